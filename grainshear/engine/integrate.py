@@ -1,0 +1,221 @@
+"""The time loop: a mutable working copy of a Packing advanced by the kernels of :mod:`.kernels`.
+
+:class:`Simulation` owns the arrays the kernels need (grains, plate and floor particles in one position
+array, the Verlet list) and converts to and from :class:`~grainshear.model.state.Packing`. Protocols
+(:mod:`grainshear.protocols`) drive it block by block; it knows nothing of MS packings beyond the stopping
+rule the kernel applies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SimulationError
+from ..model.state import Packing
+from . import kernels as kn
+
+LAWS = {"inverse": 0, "linear": 1}
+FLOOR_KINDS = {"frozen_lattice": 0, "flat_noslip": 1}
+
+ERROR_TEXT = {
+    kn.ERR_NONFINITE: "a force or velocity became NaN or infinite; try a smaller dt_factor",
+    kn.ERR_OVERLAP: "two particles overlap by more than half their contact distance; try a smaller dt_factor "
+    "or a larger kappa",
+    kn.ERR_ABOVE_PLATE: "a grain escaped through the top plate",
+    kn.ERR_BELOW_FLOOR: "a grain fell through the floor",
+}
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """Dimensional constants of one run (units of :mod:`grainshear.units`).
+
+    K : contact force scale; law : "inverse" or "linear"; floor : "frozen_lattice" or "flat_noslip";
+    B_i : (N,) drag coefficients; gravity : g' (riverbed) or 0; flow_rate : v0/H (riverbed) or 0;
+    plate_ext : (dim,) total external force on the plate, F_ext; plate_B : drag per plate particle;
+    dt, skin, F_tol, v_tol, n_check : integration and stopping rule.
+    plate_check : "total" (|F_plate,contact + F_ext| < F_tol, the LAMMPS cross-check's rule) or
+        "per_particle" (that force divided by n_plate, the spec's literal wording).
+    """
+
+    K: float
+    law: str
+    floor: str
+    B_i: np.ndarray
+    dt: float
+    skin: float
+    F_tol: float
+    v_tol: float
+    n_check: int
+    plate_ext: np.ndarray
+    plate_B: float
+    gravity: float = 0.0
+    flow_rate: float = 0.0
+    plate_check: str = "total"
+
+
+class Simulation:
+    """Working state of one system; ``run`` advances it, ``packing`` returns a Packing snapshot.
+
+    Parameters
+    ----------
+    packing : Packing, the initial state (copied; not modified).
+    config : EngineConfig.
+    """
+
+    def __init__(self, packing: Packing, config: EngineConfig):
+        self.config = config
+        self.meta = dict(packing.meta)
+        self.N = N = packing.N
+        self.dim = dim = packing.dim
+        self.L = float(packing.box[0])
+        self.n_plate = packing.plate_offsets.shape[0]
+        self.n_floor = packing.floor_pos.shape[0]
+        n_all = N + self.n_plate + self.n_floor
+        self.x = np.zeros((n_all, dim))
+        self.x[:N] = packing.pos
+        self.x[N + self.n_plate :] = packing.floor_pos
+        self.v = packing.vel.copy()
+        self.F = np.zeros((n_all, dim))
+        self.diam = np.concatenate([packing.diam, np.ones(self.n_plate + self.n_floor)])
+        self.mass = packing.mass.copy()
+        self.inv_m = 1.0 / self.mass
+        self.B_i = np.ascontiguousarray(config.B_i, dtype=np.float64)
+        if self.B_i.shape != (N,):
+            raise ValueError("B_i must have shape (N,)")
+        self.image = packing.image.copy()
+        self.touch = np.zeros(N, dtype=np.bool_)
+        self.plate_pos = packing.plate_pos.copy()
+        self.plate_vel = packing.plate_vel.copy()
+        self.plate_off = packing.plate_offsets.copy()
+        self.plate_shift = np.zeros((self.n_plate, dim))
+        self.plate_ext = np.ascontiguousarray(config.plate_ext, dtype=np.float64)
+        self.x_ref = np.zeros((N, dim))
+        self.plate_ref = np.zeros(dim)
+        self.nb_start = np.zeros(N + 1, dtype=np.int64)
+        cap = max(256, (8 if dim == 2 else 24) * n_all)
+        self.nb_j = np.zeros(cap, dtype=np.int32)
+        self.nb_img = np.zeros((cap, 2), dtype=np.int8)
+        self.counters = np.zeros(4, dtype=np.int64)
+        self.step = 0
+        self.law = LAWS[config.law]
+        self.floor_kind = FLOOR_KINDS[config.floor]
+        self.plate_check_scale = 1.0 if config.plate_check == "total" else 1.0 / max(self.n_plate, 1)
+        self.rebuild()
+        self.compute_forces()
+
+    # ------------------------------------------------------------------ kernels
+    def rebuild(self) -> None:
+        """Wrap positions and rebuild the Verlet list now."""
+        kn.wrap_kernel(self.x, self.image, self.N, self.n_plate, self.plate_pos, self.plate_off,
+                       self.plate_shift, self.L, self.dim)
+        while True:
+            n = kn.build_list_kernel(self.x, self.diam, self.N, self.L, self.dim, self.config.skin,
+                                     self.nb_start, self.nb_j, self.nb_img)
+            if n <= self.nb_j.shape[0]:
+                break
+            cap = int(1.5 * n) + 16
+            self.nb_j = np.zeros(cap, dtype=np.int32)
+            self.nb_img = np.zeros((cap, 2), dtype=np.int8)
+        self.x_ref[:] = self.x[: self.N]
+        self.plate_ref[:] = self.plate_pos
+
+    def compute_forces(self, want_energy: bool = False) -> float:
+        """Forces (no damping) at the current positions into ``self.F``; returns U if asked (else 0)."""
+        U, bad = kn.forces_kernel(self.x, self.diam, self.mass, self.B_i, self.N, self.L, self.dim,
+                                  self.config.K, self.law, self.floor_kind, self.config.gravity,
+                                  self.config.flow_rate, self.nb_start, self.nb_j, self.nb_img, self.F,
+                                  self.touch, want_energy)
+        if bad:
+            raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
+        return U
+
+    def run(self, n_steps: int, x0_plate: float = 0.0, y0_plate: float = 1.0, strain_cap: float = 0.0,
+            check: bool = True) -> int:
+        """Advance up to ``n_steps`` steps; return the kernel's status (MS_REACHED, STRAIN_CAP or RAN_OUT).
+
+        With ``check`` False the MS rule is never applied (n_check is set beyond the run).
+        Raises SimulationError on a numerical failure, naming the step.
+        """
+        c = self.config
+        n_check = c.n_check if check else np.iinfo(np.int64).max
+        status, done, self.nb_start, self.nb_j, self.nb_img = kn.run_kernel(
+            self.x, self.v, self.F, self.diam, self.mass, self.inv_m, self.B_i, self.image, self.touch,
+            self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
+            self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext, c.plate_B,
+            self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img,
+            self.step, int(n_steps), n_check, c.F_tol, c.v_tol, self.plate_check_scale, x0_plate, y0_plate,
+            strain_cap,
+            self.counters)
+        self.step += int(done)
+        if status < 0:
+            raise SimulationError(ERROR_TEXT[status], self.step)
+        return int(status)
+
+    # ------------------------------------------------------------------ observables
+    @property
+    def grain_forces(self) -> np.ndarray:
+        """(N, dim) net force on each grain (contacts, boundaries, body forces; no damping)."""
+        return self.F[: self.N]
+
+    @property
+    def plate_contact_force(self) -> np.ndarray:
+        """(dim,) total contact force of the grains on the plate."""
+        return self.F[self.N : self.N + self.n_plate].sum(axis=0)
+
+    @property
+    def floor_contact_force(self) -> np.ndarray:
+        """(dim,) total force of the grains on the floor particles (lattice floor only)."""
+        return self.F[self.N + self.n_plate :].sum(axis=0)
+
+    def residual(self) -> float:
+        """Largest net force on a grain or, per particle, on the plate (the quantity MS compares to F_tol)."""
+        r = float(np.sqrt((self.grain_forces**2).sum(axis=1).max())) if self.N else 0.0
+        if self.n_plate:
+            fp = (self.plate_contact_force + self.plate_ext) * self.plate_check_scale
+            r = max(r, float(np.sqrt((fp**2).sum())))
+        return r
+
+    def max_speed(self) -> float:
+        s = float(np.sqrt((self.v**2).sum(axis=1).max())) if self.N else 0.0
+        if self.n_plate:
+            s = max(s, float(np.sqrt((self.plate_vel**2).sum())))
+        return s
+
+    def kinetic_energy(self) -> float:
+        ke = 0.5 * float((self.mass[:, None] * self.v**2).sum())
+        return ke + 0.5 * self.n_plate * float((self.plate_vel**2).sum())
+
+    def potential_energy(self) -> float:
+        F_saved = self.F.copy()
+        U = self.compute_forces(want_energy=True)
+        self.F[:] = F_saved
+        return U
+
+    @property
+    def rebuilds(self) -> int:
+        return int(self.counters[0])
+
+    def packing(self, meta: dict | None = None) -> Packing:
+        """A Packing snapshot of the current state (positions wrapped into [0, L))."""
+        x = self.x[: self.N].copy()
+        image = self.image.copy()
+        for k in range(0, self.dim, 2):
+            c = np.floor(x[:, k] / self.L)
+            x[:, k] -= c * self.L
+            image[:, k] += c.astype(np.int64)
+            over = x[:, k] >= self.L
+            x[over, k] -= self.L
+            image[over, k] += 1
+        box = np.zeros(self.dim)
+        box[0] = self.L
+        if self.dim == 3:
+            box[2] = self.L
+        return Packing(
+            pos=x, vel=self.v.copy(), diam=self.diam[: self.N].copy(), mass=self.mass.copy(), box=box,
+            plate_pos=self.plate_pos.copy(), plate_vel=self.plate_vel.copy(),
+            plate_offsets=self.plate_off.copy(), floor_pos=self.x[self.N + self.n_plate :].copy(),
+            meta=dict(self.meta if meta is None else meta), image=image,
+        )
