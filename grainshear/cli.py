@@ -1,0 +1,60 @@
+"""The ``grainshear`` command line: one sub-command per module of :mod:`grainshear.commands`.
+
+Each module there defines ``add_parser(subparsers)`` (which registers its sub-command and sets
+``func=run`` on it) and ``run(args) -> int``. ParameterError and SweepSpecError map to exit status 2, with
+the message on stderr; sub-commands check their input before writing anything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from ._version import __version__
+from .errors import ParameterError, SweepSpecError
+
+#: sub-command modules under grainshear.commands, in the order ``--help`` lists them
+COMMANDS = ("run", "sweep", "status", "export", "fit", "measure", "reproduce", "show", "movie")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors exit 2 too; keep its format
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="grainshear", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"grainshear {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f".commands.{name}", __package__)
+        except ModuleNotFoundError as exc:  # a sub-command not built yet
+            if exc.name and exc.name.endswith(f"commands.{name}"):
+                continue
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (ParameterError, SweepSpecError) as exc:
+        print(f"grainshear {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
