@@ -22,6 +22,9 @@ DAMPING_MODES = ("uniform", "diameter", "mass")
 #: Floors: a frozen copy of the plate lattice at y = 0, or a flat mirror wall with no-slip for touching grains.
 FLOORS = ("frozen_lattice", "flat_noslip")
 GEOMETRIES = ("shear", "riverbed")
+#: How the plate's force balance enters the MS test: the total net force (the LAMMPS cross-check's rule,
+#: default) or the net force per plate particle (the spec's literal wording; looser by L^(d-1)).
+PLATE_CHECKS = ("total", "per_particle")
 
 
 def _is_number(x) -> bool:
@@ -85,6 +88,7 @@ class ShearParams:
     phi0 : float in (0, 0.6], packing fraction of the random initial placement, default 0.3.
     diameter_ratio : float >= 1 or None (None: 1.4 in 2D, 1.2 in 3D).
     skin : float > 0, Verlet-list skin in D, default 0.2.
+    plate_check : "total" (default) or "per_particle", see PLATE_CHECKS.
 
     Notes
     -----
@@ -111,6 +115,7 @@ class ShearParams:
     phi0: float = 0.3
     diameter_ratio: float | None = None
     skin: float = 0.2
+    plate_check: str = "total"
     geometry: str = field(default="shear", init=False)
 
     def __post_init__(self):
@@ -130,6 +135,7 @@ class ShearParams:
         check_choice("floor", self.floor, FLOORS)
         check_choice("damping", self.damping, DAMPING_MODES)
         check_choice("force_law", self.force_law, FORCE_LAWS)
+        check_choice("plate_check", self.plate_check, PLATE_CHECKS)
         s(self, "phi0", check_real("phi0", self.phi0, 0.0, 0.6, lo_open=True))
         s(self, "diameter_ratio", check_real("diameter_ratio", self.diameter_ratio, 1.0, 3.0, allow_none=True))
         s(self, "skin", check_real("skin", self.skin, 0.0, 1.0, lo_open=True))

@@ -1,0 +1,99 @@
+"""Frozen result objects of the protocols."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..model.state import Packing
+
+
+@dataclass(frozen=True)
+class Progress:
+    """One block of a running stage: step count, order parameter so far, largest net force, largest speed."""
+
+    stage: str
+    step: int
+    value: float
+    residual: float
+    max_speed: float
+    steps_per_second: float
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class PrepareResult:
+    """Outcome of preparing a Sigma = 0 MS packing.
+
+    converged : bool, False when the step cap was hit (the packing is then not MS).
+    steps : int; wall_seconds : float; phi : float, packing fraction (dimensionless).
+    """
+
+    packing: Packing = field(repr=False)
+    converged: bool
+    steps: int
+    wall_seconds: float
+    phi: float
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Outcome of one driven run from an MS packing to the next (or to a cap).
+
+    Attributes
+    ----------
+    geometry, dim, L, sigma, seed : the run's identity (sigma is Sigma = tau/p, or Sigma' in the riverbed).
+    observable : "gamma_ms" or "delta_ms"; value : its value (strain, or displacement in D) when MS was
+        reached, or the value reached so far when censored.
+    gamma_ms, delta_ms : the same value under its own name (the other is None).
+    censored : bool, True when a strain or step cap stopped the run (``value`` is then a lower bound).
+    converged : bool, True when the final state is MS.
+    status : "ms", "strain_cap" or "step_cap".
+    steps : int, steps of the driven stage; prepare_steps : steps of the preparation (0 when given a packing).
+    wall_seconds : float, of the driven stage; prepare_seconds likewise.
+    plate_initial, plate_final : (dim,) plate reference points (simple shear), else empty.
+    phi_ms : packing fraction of the final packing (dimensionless).
+    params : dict, every model parameter.
+    initial, final : Packing, the two states (save with ``to_npz``).
+    """
+
+    geometry: str
+    dim: int
+    L: int
+    sigma: float
+    seed: int | None
+    observable: str
+    value: float
+    censored: bool
+    converged: bool
+    status: str
+    steps: int
+    wall_seconds: float
+    prepare_steps: int
+    prepare_seconds: float
+    plate_initial: np.ndarray
+    plate_final: np.ndarray
+    phi_ms: float
+    params: dict
+    initial: Packing = field(repr=False)
+    final: Packing = field(repr=False)
+
+    @property
+    def gamma_ms(self):
+        return self.value if self.observable == "gamma_ms" else None
+
+    @property
+    def delta_ms(self):
+        return self.value if self.observable == "delta_ms" else None
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict of every field but the packings, with gamma_ms / delta_ms under their names."""
+        d = asdict(self)
+        d.pop("initial")
+        d.pop("final")
+        d["plate_initial"] = [float(v) for v in self.plate_initial]
+        d["plate_final"] = [float(v) for v in self.plate_final]
+        d["gamma_ms"] = self.gamma_ms
+        d["delta_ms"] = self.delta_ms
+        return d

@@ -1,0 +1,97 @@
+"""The driven stage: from an MS packing at Sigma = 0, apply Sigma at once and run to the next MS packing.
+
+Simple shear: tau = Sigma p on the plate; gamma_ms from the plate's displacement. Riverbed: the fluid drag at
+Sigma'; delta_ms from the grains' mean displacement. Runs that reach the strain cap or the step cap are
+returned ``censored`` with the value reached so far.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..engine.integrate import Simulation
+from ..errors import ParameterError
+from ..model.geometry import get_geometry
+from ..model.state import Packing
+from .prepare import _phi, prepare_packing
+from .results import RunResult
+from .stages import drain, iter_stage
+
+
+def _check_compatible(packing: Packing, params) -> None:
+    meta_geom = packing.meta.get("geometry", "shear")
+    if meta_geom != params.geometry:
+        raise ParameterError(f"packing geometry {meta_geom!r} does not match params.geometry {params.geometry!r}")
+    if packing.dim != params.dim or int(round(packing.L)) != params.L:
+        raise ParameterError(f"packing has dim={packing.dim}, L={packing.L:g}, but params have dim={params.dim}, "
+                             f"L={params.L}; build params with the packing's dim and L")
+
+
+def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: int | None = None,
+               prepare_steps: int = 0, prepare_seconds: float = 0.0):
+    """Generator form of :func:`shear_to_ms`: yields Progress per block, returns a RunResult."""
+    _check_compatible(packing, params)
+    geom = get_geometry(params.geometry)
+    sim = Simulation(packing, geom.engine_config(params, packing, driven=True))
+    plate = packing.n_plate if hasattr(packing, "n_plate") else packing.plate_offsets.shape[0]
+    status = yield from iter_stage(
+        sim, geom, packing, "shear", params.max_steps_shear,
+        strain_cap=params.strain_cap if plate else 0.0,
+        value_cap=None if plate else params.strain_cap, block_steps=block_steps)
+    meta = dict(packing.meta)
+    meta.update(sigma=params.sigma, stage="driven", status=status, steps=sim.step, params=params.to_dict())
+    final = sim.packing(meta)
+    value = float(geom.measure(packing, final))
+    return RunResult(
+        geometry=params.geometry, dim=params.dim, L=params.L, sigma=params.sigma,
+        seed=seed if seed is not None else packing.meta.get("seed"), observable=geom.observable, value=value,
+        censored=status != "ms", converged=status == "ms", status=status, steps=sim.step,
+        wall_seconds=sim.wall_seconds, prepare_steps=prepare_steps, prepare_seconds=prepare_seconds,
+        plate_initial=packing.plate_pos.copy() if plate else np.zeros(0),
+        plate_final=final.plate_pos.copy() if plate else np.zeros(0),
+        phi_ms=_phi(geom, final), params=params.to_dict(), initial=packing, final=final)
+
+
+def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None) -> RunResult:
+    """Drive an MS packing at ``params.sigma`` until the next MS packing or a cap.
+
+    Parameters
+    ----------
+    packing : Packing, an MS packing at Sigma = 0 (from :func:`prepare_packing` or a file).
+    params : ShearParams or RiverbedParams with the packing's dim and L; ``sigma`` is Sigma = tau/p
+        (riverbed: Sigma' = B v0/(m g')), dimensionless; ``strain_cap`` (dimensionless; riverbed: a cap on
+        delta_ms in D) and ``max_steps_shear`` are the caps.
+    seed : int or None, recorded in the result (default: the packing's meta).
+    progress : callable(Progress) or None.
+
+    Returns
+    -------
+    RunResult with ``gamma_ms`` (or ``delta_ms``), ``censored``, ``steps``, ``wall_seconds``, the plate's initial
+    and final positions, ``phi_ms`` and both packings.
+    """
+    return drain(iter_shear(packing, params, seed=seed), progress)
+
+
+def run_once(params, seed: int, progress=None) -> RunResult:
+    """Prepare the Sigma = 0 packing of ``seed`` and drive it at ``params.sigma``: one sample of gamma_ms.
+
+    A preparation that hits its step cap gives a censored result with status "prepare_cap" and no driven
+    stage (value 0): it is recorded, never silently dropped.
+    """
+    prep = prepare_packing(params, seed, progress)
+    if not prep.converged:
+        return _unprepared(params, seed, prep)
+    result = drain(iter_shear(prep.packing, params, seed=seed, prepare_steps=prep.steps,
+                              prepare_seconds=prep.wall_seconds), progress)
+    return result
+
+
+def _unprepared(params, seed, prep) -> RunResult:
+    geom = get_geometry(params.geometry)
+    p = prep.packing
+    return RunResult(
+        geometry=params.geometry, dim=params.dim, L=params.L, sigma=params.sigma, seed=seed,
+        observable=geom.observable, value=0.0, censored=True, converged=False, status="prepare_cap", steps=0,
+        wall_seconds=0.0, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds,
+        plate_initial=p.plate_pos.copy(), plate_final=p.plate_pos.copy(), phi_ms=prep.phi,
+        params=params.to_dict(), initial=p, final=p)

@@ -1,0 +1,61 @@
+"""One stage of a protocol: run a Simulation block by block until MS, a cap, or an error.
+
+The generator form yields :class:`~grainshear.protocols.results.Progress` after every block, so that the
+caller (CLI, notebook, Dask task) decides whether to log, record frames, checkpoint or stop.
+"""
+
+from __future__ import annotations
+
+import time
+
+from ..engine import kernels as kn
+from ..engine.integrate import Simulation
+from .results import Progress
+
+
+def block_size(N: int, n_check: int, requested: int | None = None) -> int:
+    """Steps per block: about 0.1 s of work (2e6 grain-steps), a multiple of n_check."""
+    b = requested if requested else max(1000, min(200_000, 2_000_000 // max(N, 1)))
+    return max(n_check, (b // n_check) * n_check)
+
+
+def iter_stage(sim: Simulation, geometry, initial, stage: str, max_steps: int, strain_cap: float = 0.0,
+               block_steps: int | None = None, value_cap: float | None = None):
+    """Advance ``sim`` until MS, a cap or ``max_steps``; yield Progress per block; return the final status.
+
+    ``strain_cap`` is applied inside the kernel (plate geometries); ``value_cap`` is checked between blocks
+    on ``geometry.progress_value`` (geometries without a plate). Returns (via StopIteration.value) one of
+    "ms", "strain_cap", "step_cap".
+    """
+    b = block_size(sim.N, sim.config.n_check, block_steps)
+    x0, y0 = float(initial.plate_pos[0]), float(initial.plate_pos[1]) if initial.plate_pos.size > 1 else 1.0
+    start = sim.step
+    t0 = time.perf_counter()
+    status = "step_cap"
+    while sim.step - start < max_steps:
+        n = min(b, max_steps - (sim.step - start))
+        t = time.perf_counter()
+        code = sim.run(n, x0, y0, strain_cap)
+        rate = n / max(time.perf_counter() - t, 1e-9)
+        value = geometry.progress_value(initial, sim)
+        if code == kn.MS_REACHED:
+            status = "ms"
+        elif code == kn.STRAIN_CAP or (value_cap is not None and abs(value) >= value_cap):
+            status = "strain_cap"
+        done = status != "step_cap"
+        yield Progress(stage, sim.step - start, value, sim.residual(), sim.max_speed(), rate, done)
+        if done:
+            break
+    sim.wall_seconds = time.perf_counter() - t0
+    return status
+
+
+def drain(gen, progress=None):
+    """Run a generator of Progress to its end, passing each item to ``progress``; return its value."""
+    while True:
+        try:
+            item = next(gen)
+        except StopIteration as stop:
+            return stop.value
+        if progress is not None:
+            progress(item)
