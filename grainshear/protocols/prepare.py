@@ -23,7 +23,7 @@ def iter_prepare(params, seed: int, block_steps: int | None = None):
     meta.update(sigma=0.0, stage="prepared", converged=status == "ms", steps=sim.step)
     packing = sim.packing(meta)
     return PrepareResult(packing=packing, converged=status == "ms", steps=sim.step,
-                         wall_seconds=sim.wall_seconds, phi=_phi(geom, packing))
+                         wall_seconds=sim.wall_seconds, phi=geom.packing_fraction(packing))
 
 
 def prepare_packing(params, seed: int, progress=None) -> PrepareResult:
@@ -40,12 +40,3 @@ def prepare_packing(params, seed: int, progress=None) -> PrepareResult:
     PrepareResult; ``converged`` is False when ``params.max_steps_prepare`` was reached first.
     """
     return drain(iter_prepare(params, seed), progress)
-
-
-def _phi(geom, packing) -> float:
-    fn = getattr(geom, "packing_fraction", None)
-    if fn is not None:
-        return float(fn(packing))
-    from ..model.geometry.shear_plate import phi_ms
-
-    return phi_ms(packing)

@@ -56,6 +56,7 @@ class RunResult:
     phi_ms : packing fraction of the final packing (dimensionless).
     params : dict, every model parameter.
     initial, final : Packing, the two states (save with ``to_npz``).
+    extras : dict, geometry-specific scalars of the final packing (plate_height; riverbed: bed_height, in D).
     """
 
     geometry: str
@@ -78,6 +79,7 @@ class RunResult:
     params: dict
     initial: Packing = field(repr=False)
     final: Packing = field(repr=False)
+    extras: dict = field(default_factory=dict)
 
     @property
     def gamma_ms(self):

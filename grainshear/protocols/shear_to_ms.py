@@ -13,7 +13,7 @@ from ..engine.integrate import Simulation
 from ..errors import ParameterError
 from ..model.geometry import get_geometry
 from ..model.state import Packing
-from .prepare import _phi, prepare_packing
+from .prepare import prepare_packing
 from .results import RunResult
 from .stages import drain, iter_stage
 
@@ -33,11 +33,10 @@ def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: i
     _check_compatible(packing, params)
     geom = get_geometry(params.geometry)
     sim = Simulation(packing, geom.engine_config(params, packing, driven=True))
-    plate = packing.n_plate if hasattr(packing, "n_plate") else packing.plate_offsets.shape[0]
-    status = yield from iter_stage(
-        sim, geom, packing, "shear", params.max_steps_shear,
-        strain_cap=params.strain_cap if plate else 0.0,
-        value_cap=None if plate else params.strain_cap, block_steps=block_steps)
+    plate = packing.plate_offsets.shape[0]
+    strain_cap, value_cap = geom.caps(params)
+    status = yield from iter_stage(sim, geom, packing, "shear", params.max_steps_shear, strain_cap=strain_cap,
+                                   value_cap=value_cap, block_steps=block_steps)
     meta = dict(packing.meta)
     meta.update(sigma=params.sigma, stage="driven", status=status, steps=sim.step, params=params.to_dict())
     final = sim.packing(meta)
@@ -49,7 +48,8 @@ def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: i
         wall_seconds=sim.wall_seconds, prepare_steps=prepare_steps, prepare_seconds=prepare_seconds,
         plate_initial=packing.plate_pos.copy() if plate else np.zeros(0),
         plate_final=final.plate_pos.copy() if plate else np.zeros(0),
-        phi_ms=_phi(geom, final), params=params.to_dict(), initial=packing, final=final)
+        phi_ms=geom.packing_fraction(final), params=params.to_dict(), initial=packing, final=final,
+        extras=geom.extras(final))
 
 
 def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None) -> RunResult:
@@ -94,4 +94,4 @@ def _unprepared(params, seed, prep) -> RunResult:
         observable=geom.observable, value=0.0, censored=True, converged=False, status="prepare_cap", steps=0,
         wall_seconds=0.0, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds,
         plate_initial=p.plate_pos.copy(), plate_final=p.plate_pos.copy(), phi_ms=prep.phi,
-        params=params.to_dict(), initial=p, final=p)
+        params=params.to_dict(), initial=p, final=p, extras=geom.extras(p))

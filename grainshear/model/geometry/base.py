@@ -27,5 +27,14 @@ class Geometry(Protocol):
     def measure(self, initial: Packing, final: Packing) -> float:
         """The order parameter between two MS packings (dimensionless strain, or displacement in D)."""
 
+    def caps(self, params) -> tuple:
+        """(strain cap applied inside the kernel or 0, cap on |order parameter| between blocks or None)."""
+
+    def packing_fraction(self, packing: Packing) -> float:
+        """Packing fraction of an MS packing, dimensionless."""
+
+    def extras(self, packing: Packing) -> dict:
+        """Geometry-specific scalars of a final packing (plate height, bed height...)."""
+
     def progress_value(self, initial: Packing, sim) -> float:
         """The order parameter so far, from a running Simulation (for progress and caps)."""

@@ -68,6 +68,16 @@ class ShearPlate:
             skin=params.skin, F_tol=params.F_tol, v_tol=params.v_tol_value, n_check=params.n_check,
             plate_ext=ext, plate_B=units.drag_coefficient(params.Gamma), plate_check=params.plate_check)
 
+    def caps(self, params):
+        """(strain cap applied inside the kernel, cap on the order parameter checked between blocks)."""
+        return params.strain_cap, None
+
+    def packing_fraction(self, packing: Packing) -> float:
+        return phi_ms(packing)
+
+    def extras(self, packing: Packing) -> dict:
+        return {"plate_height": float(packing.plate_pos[1])}
+
     @staticmethod
     def gamma(x0: float, y0: float, x1: float, y1: float) -> float:
         """gamma = (x1 - x0) / ((y0 + y1)/2), y measured from the floor particles' centres (y = 0)."""

@@ -1,0 +1,163 @@
+"""``grainshear run``: prepare one packing and drive it to the next MS packing (one sample of gamma_ms).
+
+    grainshear run --dim 2 --L 10 --sigma 0.12 --seed 3 --out runs/x --json
+    grainshear run --from runs/x/initial.npz --sigma 0.15 --out runs/y
+    grainshear run --geometry riverbed --L 40 --sigma 0.35 --seed 2 --out runs/r --json
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+
+from ..errors import ParameterError
+from ..params import ShearParams, params_from_dict
+
+
+def _param_fields():
+    """(name, type, default, help) of every settable model parameter of every geometry."""
+    from ..model.geometry.riverbed import RiverbedParams
+
+    seen = {}
+    for cls in (ShearParams, RiverbedParams):
+        for f in dataclasses.fields(cls):
+            if not f.init or f.name in ("dim", "L", "sigma") or f.name in seen:
+                continue
+            default = f.default
+            typ = type(default) if default is not None else float
+            if f.name in ("v_tol", "diameter_ratio"):
+                typ = float
+            seen[f.name] = (typ, cls.__name__)
+    return seen
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="prepare a packing and shear it to the next MS packing",
+                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
+    p.add_argument("--geometry", default="shear", help="shear (default) or riverbed")
+    p.add_argument("--dim", type=int, default=None, help="2 or 3 (default 2; riverbed: 2)")
+    p.add_argument("--L", type=int, default=None, help="box edge in D (integer; default 10)")
+    p.add_argument("--sigma", type=float, default=None, help="Sigma = tau/p (riverbed: Sigma'), default 0.12")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random initial placement (default 0)")
+    p.add_argument("--out", default=None, help="directory for initial.npz, final.npz and result.json")
+    p.add_argument("--from", dest="from_packing", default=None, metavar="PACKING.npz",
+                   help="shear this Sigma = 0 packing instead of preparing one")
+    p.add_argument("--prepare-only", action="store_true", help="stop after the preparation")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    g = p.add_argument_group("model parameters (spec defaults)")
+    for name, (typ, owner) in _param_fields().items():
+        g.add_argument(f"--{name.replace('_', '-')}", dest=f"param_{name}", type=typ, default=None,
+                       help=f"({owner})")
+    p.set_defaults(func=run)
+
+
+def _build_params(args, packing=None):
+    d = {"geometry": args.geometry}
+    if packing is not None:
+        d["geometry"] = packing.meta.get("geometry", args.geometry)
+        d["dim"], d["L"] = packing.dim, int(round(packing.L))
+        for k, v in (packing.meta.get("params") or {}).items():
+            if k not in ("geometry", "sigma", "dim", "L"):
+                d[k] = v
+        if args.dim is not None and args.dim != d["dim"] or args.L is not None and args.L != d["L"]:
+            raise ParameterError(f"--dim/--L contradict the packing (dim={d['dim']}, L={d['L']})")
+    else:
+        if args.dim is not None:
+            d["dim"] = args.dim
+        if args.L is not None:
+            d["L"] = args.L
+    d["sigma"] = 0.12 if args.sigma is None else args.sigma
+    for key, val in vars(args).items():
+        if key.startswith("param_") and val is not None:
+            d[key[6:]] = val
+    if d["geometry"] == "riverbed":
+        d.pop("dim", None) if d.get("dim") in (None, 2) else None
+    cls_fields = {f.name for f in dataclasses.fields(_params_class(d["geometry"])) if f.init}
+    extra = sorted(k for k in d if k not in cls_fields and k != "geometry")
+    if extra:
+        raise ParameterError(f"parameter(s) {', '.join(extra)} do not apply to geometry {d['geometry']!r}")
+    return params_from_dict(d)
+
+
+def _params_class(geometry):
+    if geometry == "riverbed":
+        from ..model.geometry.riverbed import RiverbedParams
+
+        return RiverbedParams
+    if geometry != "shear":
+        raise ParameterError(f"geometry must be 'shear' or 'riverbed' (got {geometry!r})")
+    return ShearParams
+
+
+class _ProgressLine:
+    """One updating line on a terminal: stage, steps, order parameter, residual, speed of the engine."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.t0 = time.time()
+
+    def __call__(self, pr):
+        name = {"prepare": "preparing", "shear": "shearing"}.get(pr.stage, pr.stage)
+        self.stream.write(f"\r{name}: step {pr.step:>10d}  value {pr.value:10.5g}  residual {pr.residual:9.2e}"
+                          f"  |v|max {pr.max_speed:9.2e}  {pr.steps_per_second:9.3g} steps/s   ")
+        self.stream.flush()
+        if pr.done:
+            self.stream.write("\n")
+
+
+def run(args) -> int:
+    from ..model.state import Packing
+    from ..protocols import prepare_packing, shear_to_ms
+
+    packing = None
+    if args.from_packing is not None:
+        if not os.path.isfile(args.from_packing):
+            raise ParameterError(f"--from: no such packing file {args.from_packing!r}")
+        try:
+            packing = Packing.from_npz(args.from_packing)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+            raise ParameterError(f"--from: cannot read {args.from_packing!r} as a packing ({exc})") from exc
+    params = _build_params(args, packing)
+    if args.seed < 0:
+        raise ParameterError(f"seed must be a non-negative integer (got {args.seed})")
+    if args.out is not None and os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise ParameterError(f"--out {args.out!r} exists and is not a directory")
+    progress = None if args.quiet or not sys.stderr.isatty() else _ProgressLine(sys.stderr)
+
+    prep = None
+    if packing is None:
+        prep = prepare_packing(params, args.seed, progress)
+        packing = prep.packing
+    out = {"params": params.to_dict(), "seed": args.seed}
+    if prep is not None:
+        out.update(prepare_converged=prep.converged, prepare_steps=prep.steps,
+                   prepare_seconds=prep.wall_seconds, phi_0=prep.phi)
+    result = None
+    if not args.prepare_only and (prep is None or prep.converged):
+        result = shear_to_ms(packing, params, seed=args.seed, progress=progress)
+        if prep is not None:
+            result = dataclasses.replace(result, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds)
+        out.update(result.to_dict())
+    if args.out is not None:
+        os.makedirs(args.out, exist_ok=True)
+        packing.to_npz(os.path.join(args.out, "initial.npz"))
+        if result is not None:
+            result.final.to_npz(os.path.join(args.out, "final.npz"))
+        tmp = os.path.join(args.out, "result.json.tmp")
+        with open(tmp, "w") as fh:
+            json.dump(out, fh, indent=1, default=float)
+        os.replace(tmp, os.path.join(args.out, "result.json"))
+    if args.json:
+        print(json.dumps(out, default=float))
+    elif result is not None:
+        print(f"{result.observable} = {result.value:.10g}  ({result.status}, {result.steps} steps, "
+              f"{result.wall_seconds:.2f} s; phi_ms = {result.phi_ms:.4f})")
+    else:
+        print(f"prepared: converged={prep.converged}, {prep.steps} steps, phi = {prep.phi:.4f}")
+    if prep is not None and not prep.converged:
+        return 1
+    return 0
