@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -11,7 +12,10 @@ from ..model.state import Packing
 
 @dataclass(frozen=True)
 class Progress:
-    """One block of a running stage: step count, order parameter so far, largest net force, largest speed."""
+    """One block of a running stage: step count, order parameter so far, largest net force, largest speed.
+
+    ``snapshot()`` returns the current state as a Packing (a copy; call it only when a frame is wanted).
+    """
 
     stage: str
     step: int
@@ -20,6 +24,7 @@ class Progress:
     max_speed: float
     steps_per_second: float
     done: bool = False
+    snapshot: Callable | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)

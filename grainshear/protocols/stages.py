@@ -43,7 +43,7 @@ def iter_stage(sim: Simulation, geometry, initial, stage: str, max_steps: int, s
         elif code == kn.STRAIN_CAP or (value_cap is not None and abs(value) >= value_cap):
             status = "strain_cap"
         done = status != "step_cap"
-        yield Progress(stage, sim.step - start, value, sim.residual(), sim.max_speed(), rate, done)
+        yield Progress(stage, sim.step - start, value, sim.residual(), sim.max_speed(), rate, done, sim.packing)
         if done:
             break
     sim.wall_seconds = time.perf_counter() - t0
