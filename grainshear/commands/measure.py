@@ -1,0 +1,57 @@
+"""``grainshear measure``: the microstructure of one packing file (Sec. III B).
+
+    grainshear measure runs/x/final.npz            # one "name = value" line per column
+    grainshear measure runs/x/final.npz --json     # one JSON object (nan written as null)
+
+The columns are those of :func:`grainshear.measure.measure_packing`: phi_ms, z (with and without rattlers),
+the stress (Eq. 8) and fabric (Eq. 9) tensors, lambda, rho, Sigma_i and theta'.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import zipfile
+
+from ..errors import ParameterError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("measure", help="packing fraction, contacts, stress and fabric tensors of a packing",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("packing", metavar="PACKING.npz", help="a packing written by 'grainshear run' (or the "
+                   "LAMMPS cross-check's layout)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def load_packing(path: str):
+    """Read a packing file, turning every way it can be unreadable into a ParameterError (exit 2)."""
+    from ..model.state import Packing
+
+    if not os.path.isfile(path):
+        raise ParameterError(f"PACKING.npz {path!r} does not exist or is not a file")
+    try:
+        return Packing.from_npz(path)
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ParameterError(f"PACKING.npz {path!r} is not a readable packing ({type(exc).__name__}: {exc})")
+
+
+def run(args) -> int:
+    from ..measure import measure_packing
+
+    packing = load_packing(args.packing)
+    if packing.N == 0:
+        raise ParameterError(f"PACKING.npz {args.packing!r} holds no grains")
+    values = measure_packing(packing)
+    if args.json:
+        clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in values.items()}
+        print(json.dumps(clean, allow_nan=False))
+    else:
+        width = max(map(len, values))
+        for k, v in values.items():
+            sys.stdout.write(f"{k:<{width}} = {v:.10g}\n")
+    return 0
