@@ -1,0 +1,137 @@
+"""Synthetic ensembles with a known scaling form, to check a finite-size-scaling analysis end to end.
+
+Runs are drawn as exponentials with mean 1/Y, Y = L^(-beta/nu) g((Sigma - Sigma_c) L^(1/nu)) and a g of known
+shape, so that a fit's output can be compared with the truth. All quantities are dimensionless; L in D.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ParameterError
+
+__all__ = ["PAPER_2D", "crossover_g", "synthetic_y", "synthetic_runs", "synthetic_points"]
+
+#: critical values of 2D simple shear (Clark et al. 2018, Sec. III A), used as defaults
+PAPER_2D = {"sigma_c": 0.11, "nu": 1.84, "beta_over_nu": 0.57}
+#: the paper's 2D sizes (L from 7 to 40) and a Sigma grid from 0.05 to 0.2 in steps of 0.005
+DEFAULT_L = (7, 10, 14, 20, 28, 40)
+DEFAULT_SIGMA = tuple(np.round(np.arange(0.05, 0.2 + 1e-9, 0.005), 4))
+
+
+def crossover_g(u, beta: float, amplitude: float = 30.0, width: float = 0.1) -> np.ndarray:
+    """A single-branch scaling function with the asymptotics Eq. (7) requires.
+
+    Parameters
+    ----------
+    u : array_like of float, dimensionless
+        (Sigma - Sigma_c) L^(1/nu).
+    beta : float, dimensionless
+        The exponent beta = (beta/nu) nu.
+    amplitude : float, optional
+        A in g = A (sqrt(u^2 + w^2) - u)^beta.
+    width : float, optional, > 0
+        w, the crossover scale in u.
+
+    Returns
+    -------
+    g : ndarray, dimensionless
+
+    Notes
+    -----
+    g(u) = A (sqrt(u^2 + w^2) - u)^beta. For u -> -inf, g ~ A (2|u|)^beta, so
+    Y -> 2^beta A |Sigma - Sigma_c|^beta independent of L (f- tends to the constant 2^beta A); for u -> +inf,
+    g ~ A (w^2 / 2u)^beta -> 0, so Y -> 0 as L grows above Sigma_c (f+ -> 0). ln g is smooth but not a
+    polynomial, so a cubic fit is only an approximation, as with real data.
+    """
+    if not width > 0:
+        raise ParameterError(f"width must be > 0 (got {width})")
+    u = np.asarray(u, dtype=float)
+    return amplitude * (np.sqrt(u**2 + width**2) - u) ** beta
+
+
+def synthetic_y(sigma, L, sigma_c: float, nu: float, beta_over_nu: float, *, amplitude: float = 30.0,
+                width: float = 0.1) -> np.ndarray:
+    """Exact Y = L^(-beta/nu) g(u) for :func:`crossover_g`; ``sigma`` and ``L`` broadcast."""
+    if not nu > 0:
+        raise ParameterError(f"nu must be > 0 (got {nu})")
+    sigma = np.asarray(sigma, dtype=float)
+    L = np.asarray(L, dtype=float)
+    u = (sigma - sigma_c) * L ** (1.0 / nu)
+    return L ** (-beta_over_nu) * crossover_g(u, beta_over_nu * nu, amplitude, width)
+
+
+def _design(sigma, L):
+    sig = np.asarray(DEFAULT_SIGMA if sigma is None else sigma, dtype=float)
+    Ls = np.asarray(DEFAULT_L if L is None else L, dtype=float)
+    S, LL = np.meshgrid(sig, Ls, indexing="ij")
+    return S.ravel(), LL.ravel()
+
+
+def synthetic_runs(*, sigma_c: float = PAPER_2D["sigma_c"], nu: float = PAPER_2D["nu"],
+                   beta_over_nu: float = PAPER_2D["beta_over_nu"], L=None, sigma=None, n_runs: int = 200,
+                   strain_cap: float | None = None, seed: int = 0, amplitude: float = 30.0,
+                   width: float = 0.1) -> pd.DataFrame:
+    """A run table (one row per run) drawn from the known scaling form.
+
+    Parameters
+    ----------
+    sigma_c, nu, beta_over_nu : float, dimensionless
+        The truth (default: the paper's 2D simple-shear values).
+    L : sequence of int, optional, in D
+        Box edges (default 7, 10, 14, 20, 28, 40).
+    sigma : sequence of float, optional, dimensionless
+        Stress ratios (default 0.05 to 0.2 in steps of 0.005).
+    n_runs : int, optional
+        Runs per (sigma, L) point (the paper: 200).
+    strain_cap : float, optional, dimensionless
+        Runs whose gamma_ms exceeds it are recorded as censored at the cap (the spec's gamma_cap is 10).
+    seed : int, optional
+    amplitude, width : float, optional
+        Shape of g (:func:`crossover_g`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns L (int), sigma, gamma_ms, censored (bool); gamma_ms of each run is exponential with mean 1/Y.
+    """
+    if int(n_runs) < 2:
+        raise ParameterError(f"n_runs must be >= 2 (got {n_runs})")
+    if strain_cap is not None and not strain_cap > 0:
+        raise ParameterError(f"strain_cap must be > 0 (got {strain_cap})")
+    S, LL = _design(sigma, L)
+    Y = synthetic_y(S, LL, sigma_c, nu, beta_over_nu, amplitude=amplitude, width=width)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    g = rng.exponential(1.0, size=(S.size, int(n_runs))) / Y[:, None]
+    cens = np.zeros(g.shape, dtype=bool)
+    if strain_cap is not None:
+        cens = g >= strain_cap
+        g = np.where(cens, strain_cap, g)
+    return pd.DataFrame({"L": np.repeat(LL.astype(int), n_runs), "sigma": np.repeat(S, n_runs),
+                         "gamma_ms": g.ravel(), "censored": cens.ravel()})
+
+
+def synthetic_points(*, sigma_c: float = PAPER_2D["sigma_c"], nu: float = PAPER_2D["nu"],
+                     beta_over_nu: float = PAPER_2D["beta_over_nu"], L=None, sigma=None, n_runs: int = 200,
+                     seed: int = 0, amplitude: float = 30.0, width: float = 0.1) -> pd.DataFrame:
+    """A point table (L, sigma, y, y_err) from ``n_runs`` uncensored exponential runs per point.
+
+    Y = 1/mean and e_Y = SEM/mean^2 exactly as :func:`~grainshear.analysis.ensemble_stats` computes them
+    without censoring; drawing the runs as one array keeps this fast. Parameters as :func:`synthetic_runs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns L, sigma, y, y_err, y_true (the exact Y).
+    """
+    if int(n_runs) < 2:
+        raise ParameterError(f"n_runs must be >= 2 (got {n_runs})")
+    S, LL = _design(sigma, L)
+    Y = synthetic_y(S, LL, sigma_c, nu, beta_over_nu, amplitude=amplitude, width=width)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    g = rng.exponential(1.0, size=(S.size, int(n_runs))) / Y[:, None]
+    mean = g.mean(axis=1)
+    sem = g.std(axis=1, ddof=1) / np.sqrt(n_runs)
+    return pd.DataFrame({"L": LL.astype(int), "sigma": S, "y": 1.0 / mean, "y_err": sem / mean**2,
+                         "y_true": Y})
