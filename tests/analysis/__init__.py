@@ -1,0 +1,1 @@
+"""Tests of grainshear.analysis: ensemble statistics and the finite-size-scaling fit."""

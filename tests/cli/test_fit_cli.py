@@ -1,0 +1,87 @@
+"""``grainshear fit``: JSON on good input, exit status 2 and nothing written on bad input."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from grainshear.analysis import synthetic_points, synthetic_runs
+from grainshear.cli import main
+
+KEYS = {"sigma_c", "sigma_c_err", "nu", "nu_err", "beta_over_nu", "beta_over_nu_err", "chi2_per_dof",
+        "n_points", "windows"}
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def points_csv(tmp_path):
+    path = tmp_path / "points.csv"
+    synthetic_points(seed=4).drop(columns="y_true").to_csv(path, index=False)
+    return path
+
+
+def test_fit_prints_json_and_writes_the_window_scan(points_csv, tmp_path, capsys):
+    out = tmp_path / "fit"
+    rc = main(["fit", str(points_csv), "--out", str(out), "--json", "--x-max", "0.15", "0.2"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert KEYS <= set(res)
+    # the 2D truth is Sigma_c = 0.11, nu = 1.84, beta/nu = 0.57: the fit lands within its stated errors
+    assert abs(res["sigma_c"] - 0.11) < 2 * res["sigma_c_err"]
+    assert abs(res["nu"] - 1.84) < 2 * res["nu_err"]
+    windows = pd.read_csv(out / "windows.csv")
+    assert len(windows) == len(res["windows"]) and set(windows["X_max"]) == {0.15, 0.2}
+    assert {"L_min", "chi2_per_dof", "nu", "nu_err", "status"} <= set(windows.columns)
+    assert len(pd.read_csv(out / "points.csv")) == 186  # 31 Sigma x 6 L
+    assert json.loads((out / "fit.json").read_text())["sigma_c"] == res["sigma_c"]
+    assert not [p for p in os.listdir(out) if p.startswith(".tmp-")]  # no half-written file left behind
+
+
+def test_fit_of_runs_prints_a_summary_with_the_bootstrap(tmp_path, capsys):
+    runs = tmp_path / "runs.csv"
+    synthetic_runs(seed=5, n_runs=100, strain_cap=10.0).to_csv(runs, index=False)
+    rc = main(["fit", str(runs), "--x-max", "0.2", "--bootstrap", "20", "--no-grid"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "Sigma_c" in text and "bootstrap" in text and "censored" in text
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [(lambda df: df.drop(columns="y_err"), "y_err"),
+     (lambda df: df[df["L"] == 20], "two distinct L"),
+     (lambda df: df.assign(y_err=-df["y_err"]), "negative"),
+     (lambda df: df.assign(y=float("nan")), "NaN")],
+    ids=["missing column", "one L", "negative errors", "NaN"],
+)
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, edit, match):
+    bad = tmp_path / "bad.csv"
+    edit(synthetic_points(seed=0, n_runs=20).drop(columns="y_true")).to_csv(bad, index=False)
+    out = tmp_path / "out"
+    assert main(["fit", str(bad), "--out", str(out), "--json"]) == 2
+    captured = capsys.readouterr()
+    assert match in captured.err and captured.out == ""
+    assert not out.exists()
+
+
+def test_an_existing_out_dir_is_left_untouched_on_bad_input(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(out)]) == 2
+    assert "neither a file nor a directory" in capsys.readouterr().err
+    assert list(out.iterdir()) == []
+    not_a_dir = tmp_path / "file"
+    not_a_dir.write_text("x")
+    assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(not_a_dir)]) == 2
+
+
+def test_fit_as_a_subprocess(points_csv, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.run([sys.executable, "-m", "grainshear.cli", "fit", str(points_csv), "--json",
+                           "--x-max", "0.2", "--no-grid"], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert KEYS <= set(json.loads(proc.stdout))
