@@ -1,0 +1,139 @@
+"""Engine speed: ns per grain-step on jammed packings under shear, and the cost of one gamma_ms sample.
+
+    python benchmarks/engine.py [--json OUT.json] [--quick]
+
+Cases: 2D N = 100, 400, 1600 (L = 10, 20, 40) and 3D N = 512, 4096 (L = 8, 16). Each packing is prepared by
+uniaxial compression with a loose force tolerance (1e-4: a jammed packing, much cheaper to make than a full MS
+one; 3D N = 4096 is 8 tiled copies of an N = 512 packing), then sheared at Sigma = 0.12 for a fixed number of steps with the MS test switched off; the time of
+those steps over (N * steps) is the figure. Single thread (numba kernels are serial). Then gamma_ms samples
+at (2D, L = 10, Sigma = 0.12): median steps and seconds over several seeds, for the preparation and the
+driven stage separately.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from grainshear import __version__
+from grainshear.engine.integrate import Simulation
+from grainshear.model.geometry import get_geometry
+from grainshear.model.packing import lattice_layer
+from grainshear.model.state import Packing
+from grainshear.params import ShearParams
+from grainshear.protocols import prepare_packing, shear_to_ms
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform()}
+
+
+def tiled(packing: Packing, n: int) -> Packing:
+    """Tile a packing n times along x (and z) and n times along y: a dense packing of edge n L.
+
+    The copies stacked in y lose their floor and plate (the plate goes on top). Seams are ~1 D loose, which
+    does not matter for the cost of a step, and the compression that would make such a packing from a dilute
+    start takes minutes at N = 4096 in 3D.
+    """
+    dim, L = packing.dim, packing.L
+    shifts = []
+    h = packing.plate_pos[1]  # stacking period: the removed plate and floor layers leave a gap of ~1 D
+    for iy in range(n):
+        for ix in range(n):
+            for iz in range(n if dim == 3 else 1):
+                s = np.zeros(dim)
+                s[0], s[1] = ix * L, iy * h
+                if dim == 3:
+                    s[2] = iz * L
+                shifts.append(s)
+    pos = np.vstack([packing.pos + s for s in shifts])
+    rep = len(shifts)
+    big = int(round(n * L))
+    params = ShearParams(dim=dim, L=big)
+    floor = lattice_layer(big, dim, 0.0)
+    out = Packing(pos=pos, vel=np.zeros_like(pos), diam=np.tile(packing.diam, rep),
+                  mass=np.tile(packing.mass, rep), box=packing.box * n, plate_pos=np.zeros(dim),
+                  plate_vel=np.zeros(dim), plate_offsets=lattice_layer(big, dim, 0.0), floor_pos=floor,
+                  meta={"geometry": "shear", "params": params.to_dict()})
+    out.plate_pos[1] = packing.plate_pos[1] + (n - 1) * h
+    return out
+
+
+def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1) -> dict:
+    params = ShearParams(dim=dim, L=L // tile, sigma=0.12, F_tol=1e-4)
+    prep = prepare_packing(params, seed)
+    packing = prep.packing if tile == 1 else tiled(prep.packing, tile)
+    params = params.replace(L=L)
+    sim = Simulation(packing, get_geometry("shear").engine_config(params, packing, driven=True))
+    sim.run(min(2000, steps), check=False)  # warm-up (and numba load)
+    best = np.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        sim.run(steps, check=False)
+        best = min(best, time.perf_counter() - t)
+    N = packing.N
+    return {"name": f"{dim}D N={N} (L={L}) under shear", "dim": dim, "N": N, "L": L,
+            "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": best,
+            "rebuilds_per_1000_steps": 1000 * sim.rebuilds / (steps * 4 + min(2000, steps))}
+
+
+def sample_case(dim: int, L: int, sigma: float, seeds) -> dict:
+    prep_steps, prep_s, steps, secs, statuses = [], [], [], [], []
+    params = ShearParams(dim=dim, L=L, sigma=sigma)
+    for seed in seeds:
+        prep = prepare_packing(params, seed)
+        res = shear_to_ms(prep.packing, params, seed=seed)
+        prep_steps.append(prep.steps)
+        prep_s.append(prep.wall_seconds)
+        steps.append(res.steps)
+        secs.append(res.wall_seconds)
+        statuses.append(res.status)
+    return {"name": f"gamma_ms sample {dim}D L={L} Sigma={sigma}", "dim": dim, "N": L**dim, "L": L,
+            "sigma": sigma, "seeds": len(seeds), "steps": statistics.median(steps),
+            "seconds": statistics.median(secs), "prepare_steps": statistics.median(prep_steps),
+            "prepare_seconds": statistics.median(prep_s), "censored": sum(s != "ms" for s in statuses)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None, help="write the results here")
+    ap.add_argument("--quick", action="store_true", help="fewer steps and seeds (a smoke check)")
+    args = ap.parse_args(argv)
+    q = args.quick
+    cases = []
+    for dim, L, steps, tile in [(2, 10, 40000, 1), (2, 20, 20000, 1), (2, 40, 5000, 1), (3, 8, 10000, 1),
+                                (3, 16, 2000, 2)]:
+        cases.append(engine_case(dim, L, steps // (10 if q else 1), tile=tile))
+        c = cases[-1]
+        print(f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
+              f"{c['seconds']:.2f} s)", flush=True)
+    s = sample_case(2, 10, 0.12, range(1, 4 if q else 10))
+    cases.append(s)
+    print(f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
+          f"(preparation: {s['prepare_steps']:.0f} steps, {s['prepare_seconds']:.2f} s; "
+          f"{s['censored']} censored of {s['seeds']})", flush=True)
+    out = {"cases": cases, "machine": machine(), "version": __version__}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
