@@ -55,6 +55,9 @@ N_PARAMS = 7
 MIN_POINTS = 2 * N_PARAMS
 #: the X_max values of the paper's scan (App. B, Figs. 8-9)
 DEFAULT_X_MAX = (0.1, 0.15, 0.2, 0.3)
+#: largest chi2/n of a fit accepted as good when choosing the primary window: the paper calls chi2/n ~ 1.5
+#: "nearly independent of L_min" and good, and chi2/n > 2.5 "a poor fit" (App. B)
+GOOD_CHI2_PER_DOF = 2.0
 #: the X_max range whose scatter gives the paper's uncertainty (App. B)
 PAPER_X_RANGE = (0.1, 0.2)
 #: default search box for (nu, beta/nu); Sigma_c's default is the interior of the data's Sigma range
@@ -1214,8 +1217,9 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
         Smallest sizes to scan. Default: every measured L, as long as the window keeps at least
         2 x 7 = 14 points.
     primary : (X_max, L_min), optional
-        The window whose fit gives the best values. Default: the largest X_max in [0.1, 0.2] with the smallest
-        L_min that fitted (the most points within the paper's range).
+        The window whose fit gives the best values. Default: among the windows with 0.1 <= X_max <= 0.2 whose
+        fit has chi2/n <= 2, the largest X_max with the smallest L_min (the most points); if none is that
+        good, the one with the lowest chi2/n, with a warning.
     initial : (sigma_c, nu, beta_over_nu), optional
         Starting values for every window. Default: found from the data by collapses on coarse grids (step 1 of
         App. B; see the Notes).
@@ -1364,7 +1368,16 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
         if not in_paper:
             warn.append("no window with 0.1 <= X_max <= 0.2 fitted: the best values come from outside the "
                         "paper's range and the scatter part of the error is taken over all windows")
-        prim = max(pool, key=lambda w: (w.X_max, -w.L_min))
+        # "we search for fits where chi2/n ~ 1" (App. B): the window with the most points among the good fits
+        good = [w for w in pool if w.fit.chi2 / (w.fit.n - N_PARAMS) <= GOOD_CHI2_PER_DOF]
+        if good:
+            prim = max(good, key=lambda w: (w.X_max, -w.L_min))
+        else:
+            prim = min(pool, key=lambda w: w.fit.chi2 / (w.fit.n - N_PARAMS))
+            best = prim.fit.chi2 / (prim.fit.n - N_PARAMS)
+            warn.append(f"no candidate window has chi2/n <= {GOOD_CHI2_PER_DOF:g} (best {best:.3g}): "
+                        "the scaling form with a cubic g does not describe these data within their errors; "
+                        "the best values come from the window with the lowest chi2/n")
     scatter_pool = in_paper or usable or [prim]
     if len(scatter_pool) < 2:
         warn.append("only one window in the paper's range fitted: the error has no scatter part")

@@ -203,6 +203,19 @@ def test_warnings_for_one_sided_windows_and_bounds():
     assert any("parameter bound" in s for s in r.warnings)
 
 
+def test_a_scaling_form_that_does_not_fit_is_reported():
+    # riverbed-like sizes (L up to 320) make u span +-2 in the window, where ln g of crossover_g with width
+    # 0.3 is far from a cubic: chi2/n is 2 to 30, so no window counts as good and the fit says so
+    pts = synthetic_points(sigma_c=0.41, nu=1.75, beta_over_nu=1.7, L=(10, 20, 40, 80, 160, 320),
+                           sigma=np.round(np.arange(0.2, 0.62, 0.02), 3), seed=1, width=0.3, amplitude=5.0)
+    r = fit_critical(pts, X_max=(0.1, 0.2), grid=False)
+    assert r.chi2_per_dof > 2
+    assert any("does not describe these data" in s for s in r.warnings)
+    # the best values then come from the lowest chi2/n, here the narrowest window
+    ok = r.windows[r.windows["status"] == "ok"]
+    assert r.chi2_per_dof == pytest.approx(ok["chi2_per_dof"].min())
+
+
 def test_sources_csv_dataframe_and_sweep_dir(tmp_path, monkeypatch):
     pts = synthetic_points(seed=2).drop(columns="y_true")
     csv = tmp_path / "points.csv"
