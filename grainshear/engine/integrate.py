@@ -87,6 +87,7 @@ class Simulation:
             raise ValueError("B_i must have shape (N,)")
         self.image = packing.image.copy()
         self.touch = np.zeros(N, dtype=np.bool_)
+        self.wall_F = np.zeros(dim)
         self.plate_pos = packing.plate_pos.copy()
         self.plate_vel = packing.plate_vel.copy()
         self.plate_off = packing.plate_offsets.copy()
@@ -127,7 +128,7 @@ class Simulation:
         U, bad = kn.forces_kernel(self.x, self.diam, self.mass, self.B_i, self.N, self.L, self.dim,
                                   self.config.K, self.law, self.floor_kind, self.config.gravity,
                                   self.config.flow_rate, self.nb_start, self.nb_j, self.nb_img, self.F,
-                                  self.touch, want_energy)
+                                  self.touch, self.wall_F, want_energy)
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
         return U
@@ -144,6 +145,7 @@ class Simulation:
         status, done, self.nb_start, self.nb_j, self.nb_img = kn.run_kernel(
             self.x, self.v, self.F, self.diam, self.mass, self.inv_m, self.B_i, self.image, self.touch,
             self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
+            self.wall_F,
             self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext, c.plate_B,
             self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img,
             self.step, int(n_steps), n_check, c.F_tol, c.v_tol, self.plate_check_scale, x0_plate, y0_plate,
@@ -167,7 +169,10 @@ class Simulation:
 
     @property
     def floor_contact_force(self) -> np.ndarray:
-        """(dim,) total force of the grains on the floor particles (lattice floor only)."""
+        """(dim,) total force of the grains on the floor: its particles, or the flat wall (normal contact
+        forces and the tangential load it takes from touching grains)."""
+        if self.floor_kind == 1:
+            return self.wall_F.copy()
         return self.F[self.N + self.n_plate :].sum(axis=0)
 
     def residual(self) -> float:
@@ -189,9 +194,9 @@ class Simulation:
         return ke + 0.5 * self.n_plate * float((self.plate_vel**2).sum())
 
     def potential_energy(self) -> float:
-        F_saved = self.F.copy()
+        F_saved, W_saved, T_saved = self.F.copy(), self.wall_F.copy(), self.touch.copy()
         U = self.compute_forces(want_energy=True)
-        self.F[:] = F_saved
+        self.F[:], self.wall_F[:], self.touch[:] = F_saved, W_saved, T_saved
         return U
 
     @property

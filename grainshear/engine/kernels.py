@@ -169,11 +169,12 @@ def build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img):
 
 @njit(cache=True)
 def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
-                  nb_start, nb_j, nb_img, F, touch, want_energy):
+                  nb_start, nb_j, nb_img, F, touch, wall_F, want_energy):
     """Contact, boundary and body forces (no damping) on every particle, into ``F`` (N_all, dim).
 
     ``gravity`` g (force -m_i g along y) and ``flow_rate`` v0/H (force B_i v0 y_i/H along x) are the
-    riverbed's body forces, zero in simple shear. ``touch[i]`` is set for grains on a flat no-slip floor.
+    riverbed's body forces, zero in simple shear. ``touch[i]`` is set for grains on a flat no-slip floor, and
+    ``wall_F`` (dim,) receives the total force of the grains on that flat floor (normal and tangential).
     Returns (U, overlap_error): the potential energy if ``want_energy`` (else 0), and whether some pair is
     closer than half its contact distance.
     """
@@ -249,6 +250,8 @@ def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flo
             F[i, 1] += fyi
             F[i, 2] += fzi
     if floor_kind == 1:
+        for k in range(dim):
+            wall_F[k] = 0.0
         for i in range(N):
             di = diam[i]
             yi = x[i, 1]
@@ -262,8 +265,12 @@ def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flo
                     if want_energy:
                         U += u
                     F[i, 1] += fr * 2.0 * yi
+                    wall_F[1] -= fr * 2.0 * yi
+                # the wall takes the grain's whole tangential load
+                wall_F[0] += F[i, 0]
                 F[i, 0] = 0.0
                 if dim == 3:
+                    wall_F[2] += F[i, 2]
                     F[i, 2] = 0.0
             else:
                 touch[i] = False
@@ -282,7 +289,7 @@ def plate_force_kernel(F, N, n_plate, dim, out):
 
 @njit(cache=True)
 def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, N, L, dim, K, law, floor_kind,
-               gravity, flow_rate, dt, skin,
+               gravity, flow_rate, dt, skin, wall_F,
                plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B,
                x_ref, plate_ref, nb_start, nb_j, nb_img,
                step0, n_steps, n_check, F_tol, v_tol, plate_check_scale, x0_plate, y0_plate, strain_cap, counters):
@@ -353,7 +360,7 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, N, L, dim, K, law, 
                 plate_ref[k] = plate_pos[k]
             counters[0] += 1
         U, bad = forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
-                               nb_start, nb_j, nb_img, F, touch, False)
+                               nb_start, nb_j, nb_img, F, touch, wall_F, False)
         # second half kick
         for i in range(N):
             im = inv_m[i]
