@@ -101,8 +101,9 @@ def censored_mean(values, censored=None) -> tuple[float, float, str]:
 
         theta_hat = (sum of all n recorded values) / d,
 
-    with Fisher-information standard error theta_hat / sqrt(d). Averaging only the completed runs is biased low
-    (it estimates the mean conditioned on gamma < cap); treating censored runs as completed is biased low too.
+    with Fisher-information standard error theta_hat / sqrt(d). Averaging only the completed runs is biased
+    low (it estimates the mean conditioned on gamma < cap); treating censored runs as completed is biased low
+    too.
 
     Examples
     --------
@@ -155,7 +156,8 @@ def kaplan_meier(values, censored=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     t_sorted = np.sort(t)
     n_at_risk = t.size - np.searchsorted(t_sorted, times, side="left")
     ev_sorted = np.sort(t[~c])
-    n_events = np.searchsorted(ev_sorted, times, side="right") - np.searchsorted(ev_sorted, times, side="left")
+    n_events = (np.searchsorted(ev_sorted, times, side="right")
+                - np.searchsorted(ev_sorted, times, side="left"))
     survival = np.cumprod(1.0 - n_events / n_at_risk)
     return times, survival, n_at_risk.astype(int), n_events.astype(int)
 
@@ -259,8 +261,8 @@ def _ks_exponential(sorted_t: np.ndarray, n_completed: np.ndarray, n_total: int,
     """KS distance between the empirical CDF (normalised by all n runs) and an exponential CDF, batched.
 
     ``sorted_t`` is (B, n) with every completed value (sorted, first ``n_completed`` entries) below ``cap``;
-    entries past ``n_completed`` are ignored. Valid for censoring at one common cap, where the Kaplan-Meier CDF
-    below the cap is the plain empirical CDF of completed runs over n.
+    entries past ``n_completed`` are ignored. Valid for censoring at one common cap, where the Kaplan-Meier
+    CDF below the cap is the plain empirical CDF of completed runs over n.
     """
     B, n = sorted_t.shape
     i = np.arange(n)[None, :]
@@ -356,7 +358,8 @@ def _value_column(runs: pd.DataFrame, value: str | None) -> str:
     if value is not None:
         if value not in runs.columns:
             raise ParameterError(
-                f"value column {value!r} is not in the run table (columns: {', '.join(map(str, runs.columns))})"
+                f"value column {value!r} is not in the run table "
+                f"(columns: {', '.join(map(str, runs.columns))})"
             )
         return value
     for name in VALUE_COLUMNS:
@@ -438,7 +441,8 @@ def clean_runs(runs: pd.DataFrame, value: str | None = None, *, censored: str = 
         cflag = cflag | (df["status"].astype(str).to_numpy() == "censored")
     L = df["L"].to_numpy(dtype=float)
     if np.any(L < 1) or np.any(L != np.round(L)):
-        raise ParameterError(f"L must be a positive integer box edge (got {L[(L < 1) | (L != np.round(L))][0]})")
+        bad = L[(L < 1) | (L != np.round(L))][0]
+        raise ParameterError(f"L must be a positive integer box edge (got {bad})")
     vals = df[value].to_numpy(dtype=float)
     if np.any(vals < 0):
         raise ParameterError(

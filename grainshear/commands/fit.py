@@ -23,7 +23,8 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "fit",
         help="fit Sigma_c, nu, beta/nu to <gamma_ms>^-1 (App. B)",
-        description=__doc__.splitlines()[0],
+        description="Fit Sigma_c, nu and beta/nu to <gamma_ms>^-1 = L^(-beta/nu) g((Sigma - Sigma_c) L^(1/nu)) "
+                    "as Appendix B of Clark et al. (2018) does, scanning the windows X_max and L_min.",
     )
     p.add_argument("source", metavar="SOURCE", help="CSV of runs or points, or a sweep results directory")
     p.add_argument("--out", metavar="DIR",

@@ -35,7 +35,8 @@ def test_without_censoring_it_is_the_papers_sample_mean_and_sem():
 
 def test_censored_mle_is_unbiased_where_the_naive_means_are_not():
     rng = np.random.default_rng(2)
-    theta, cap, n, R = 1.0, 1.5, 200, 1000  # 22 % of runs censored at the cap, like a point just above Sigma_c
+    # 22 % of runs censored at the cap, like a point just above Sigma_c
+    theta, cap, n, R = 1.0, 1.5, 200, 1000
     t, c = capped_exponentials(rng, theta, cap, (R, n))
     est = np.array([censored_mean(a, b)[:2] for a, b in zip(t, c)])
     means, errs = est[:, 0], est[:, 1]
@@ -96,7 +97,8 @@ def test_ensemble_stats_columns_errors_and_censoring_flag():
     t1 = rng.exponential(0.5, 200)  # cap 10 never reached: sample mean
     t2, c2 = capped_exponentials(rng, 8.0, 10.0, 200)  # ~29 % censored: MLE, flagged
     runs = pd.DataFrame({"L": [10] * 200 + [20] * 200, "sigma": 0.1,
-                         "gamma_ms": np.concatenate([t1, t2]), "censored": np.concatenate([np.zeros(200, bool), c2])})
+                         "gamma_ms": np.concatenate([t1, t2]),
+                         "censored": np.concatenate([np.zeros(200, bool), c2])})
     st = ensemble_stats(runs).set_index("L")
     assert list(st["n"]) == [200, 200]
     assert st.loc[10, "method"] == "sample" and not st.loc[10, "flag_censored"]
@@ -153,7 +155,8 @@ def test_exponential_fit_with_censoring():
     [
         (pd.DataFrame({"sigma": [0.1], "gamma_ms": [1.0]}), "'L'"),
         (pd.DataFrame({"L": [10], "sigma": [0.1], "phi": [1.0]}), "gamma_ms"),
-        (pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, np.nan]}), "'gamma_ms' has 1 NaN"),
+        (pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, np.nan]}),
+         "'gamma_ms' has 1 NaN"),
         (pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, -0.5]}), ">= 0"),
         (pd.DataFrame({"L": [10], "sigma": [0.1], "gamma_ms": [1.0], "censored": ["maybe"]}), "boolean"),
         (pd.DataFrame({"L": [0], "sigma": [0.1], "gamma_ms": [1.0]}), "positive integer"),
