@@ -1,0 +1,15 @@
+"""Pictures, movies and run logs of grainshear packings.
+
+:func:`draw_packing` draws one packing (grains to scale, force chains, rattlers, floor and plate, Fig. 6a/e
+arrows); :func:`record_run` drives a run recording frames and a log; :func:`write_movie` animates the frames;
+:func:`plot_run_log` plots the log. Units: D = m = p = 1.
+"""
+
+from .frames import RunFrames, read_log, read_run, record_run
+from .movie import ffmpeg_available, movie_path, write_movie
+from .packing import GrainTensors, draw_packing, grain_tensors
+from .runlog import plot_run_log
+from .style import paper_style, save_figure
+
+__all__ = ["GrainTensors", "RunFrames", "draw_packing", "ffmpeg_available", "grain_tensors", "movie_path",
+           "paper_style", "plot_run_log", "read_log", "read_run", "record_run", "save_figure", "write_movie"]
