@@ -1,0 +1,114 @@
+"""``grainshear export``: write a sweep's run table as CSV or Parquet, or one packing for other tools.
+
+    grainshear export runs/tiny-2d --format csv                  # -> runs/tiny-2d/runs.csv
+    grainshear export runs/tiny-2d --format parquet -o runs.parquet   # needs pyarrow (or fastparquet)
+    grainshear export runs/tiny-2d --format csv -o -             # to stdout
+    grainshear export runs/x/final.npz --format extxyz           # a packing: extxyz, gsd or vtk
+
+The run table is :func:`grainshear.sweep.load_results`: one row per finished run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+
+from ..errors import ParameterError
+
+TABLE_FORMATS = ("csv", "parquet")
+PACKING_FORMATS = ("extxyz", "gsd", "vtk")
+PACKING_SUFFIX = {"extxyz": ".xyz", "gsd": ".gsd", "vtk": ".vtk"}
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("export", help="write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, "
+                                      "vtk)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("source", metavar="DIR|PACKING.npz",
+                   help="a sweep's --out directory, or a packing .npz file")
+    p.add_argument("--format", dest="fmt", default=None, choices=TABLE_FORMATS + PACKING_FORMATS,
+                   help="csv (default for a directory) or parquet; extxyz, gsd or vtk for a packing")
+    p.add_argument("-o", "--output", default=None, metavar="PATH",
+                   help="file to write (default: DIR/runs.csv or .parquet; the packing's name with the "
+                        "format's suffix); '-' writes CSV to stdout")
+    p.add_argument("--pending", action="store_true", help="also list the runs not finished yet")
+    p.set_defaults(func=run)
+
+
+def parquet_engine() -> str:
+    """The installed Parquet engine of pandas ("pyarrow" or "fastparquet").
+
+    Raises
+    ------
+    ParameterError : neither is installed (``pip install pyarrow``).
+    """
+    for name in ("pyarrow", "fastparquet"):
+        if importlib.util.find_spec(name) is not None:
+            return name
+    raise ParameterError("--format parquet needs pyarrow (or fastparquet), which is not installed: "
+                         "`pip install pyarrow`, or use --format csv")
+
+
+def _export_table(args) -> int:
+    from ..sweep import StoreError, load_results
+    from ..sweep.layout import db_path
+
+    fmt = args.fmt or "csv"
+    if fmt not in TABLE_FORMATS:
+        raise ParameterError(f"--format {fmt} is for packings; a sweep directory exports as csv or parquet")
+    if not os.path.isfile(db_path(args.source)):
+        raise ParameterError(f"{args.source!r} holds no sweep store; give the --out directory of a sweep")
+    if fmt == "parquet":
+        engine = parquet_engine()
+        if args.output == "-":
+            raise ParameterError("-o - (stdout) is for csv only")
+    out = args.output or os.path.join(args.source, f"runs.{fmt}")
+    try:
+        df = load_results(args.source, include_pending=args.pending)
+    except StoreError as exc:
+        print(f"grainshear export: {exc}", file=sys.stderr)
+        return 1
+    if out == "-":
+        df.to_csv(sys.stdout, index=False)
+        return 0
+    tmp = f"{out}.tmp{os.getpid()}"
+    try:
+        if fmt == "csv":
+            df.to_csv(tmp, index=False)
+        else:
+            df.to_parquet(tmp, index=False, engine=engine)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    print(f"{out}: {len(df)} runs, {len(df.columns)} columns")
+    return 0
+
+
+def _export_packing(args) -> int:
+    fmt = args.fmt
+    if fmt is not None and fmt not in PACKING_FORMATS:
+        raise ParameterError(f"--format {fmt} is for a sweep directory; a packing exports as "
+                             f"{', '.join(PACKING_FORMATS)}")
+    if importlib.util.find_spec("grainshear.io") is None:
+        print("grainshear export: exporting a packing needs grainshear.io.export_packing, which this "
+              "installation lacks", file=sys.stderr)
+        return 1
+    from ..io import export_packing
+
+    out = args.output
+    if out is None:
+        out = os.path.splitext(args.source)[0] + PACKING_SUFFIX[fmt or "extxyz"]
+    written = export_packing(args.source, out, fmt)
+    print(written)
+    return 0
+
+
+def run(args) -> int:
+    if os.path.isdir(args.source):
+        return _export_table(args)
+    if args.source.endswith(".npz"):
+        return _export_packing(args)
+    raise ParameterError(f"{args.source!r} is neither a sweep directory nor a packing .npz file")

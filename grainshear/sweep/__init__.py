@@ -1,0 +1,17 @@
+"""Ensemble sweeps: many runs over (L, Sigma, seed) on Dask, stored in one SQLite file, resumable.
+
+Describe a study in TOML (:class:`SweepSpec`), run it with :func:`run_sweep` (or ``grainshear sweep``), and
+read the run table with :func:`load_results`. See :mod:`grainshear.sweep.spec` for the file format and
+:mod:`grainshear.sweep.layout` for what the results directory holds.
+"""
+
+from .lock import SweepLockedError
+from .progress import ProgressBar, SweepProgress
+from .results import load_preps, load_results, load_sessions, point_summary, prep_summary, running_sweep
+from .runner import SweepSummary, local_cluster, run_sweep
+from .spec import Statepoint, SweepSpec, prep_id, task_id
+from .store import StoreError
+
+__all__ = ["ProgressBar", "Statepoint", "StoreError", "SweepLockedError", "SweepProgress", "SweepSpec",
+           "SweepSummary", "load_preps", "load_results", "load_sessions", "local_cluster", "point_summary",
+           "prep_id", "prep_summary", "run_sweep", "running_sweep", "task_id"]

@@ -1,0 +1,58 @@
+"""Where a sweep keeps things in its results directory, and the clean-up of what a killed sweep half-made.
+
+    DIR/sweep.sqlite              the store (SQLite, WAL): tasks, results, preparations, sessions, studies
+    DIR/lock                      the lock file of the running sweep (see :mod:`.lock`)
+    DIR/packings/prep/<id>.npz    the Sigma = 0 packing of each preparation, named by prep_id
+    DIR/packings/final/<id>.npz   final packings, named by task_id (only with ``keep_packings = true``)
+
+Packings are written to a temporary name and moved into place (``Packing.to_npz``), and a row naming a file
+is committed only after the file is in place; a file with no row is an orphan that the next sweep overwrites.
+"""
+
+from __future__ import annotations
+
+import os
+
+DB_NAME = "sweep.sqlite"
+LOCK_NAME = "lock"
+PREP_DIR = os.path.join("packings", "prep")
+FINAL_DIR = os.path.join("packings", "final")
+#: the suffix ``Packing.to_npz`` writes before its rename
+TMP_SUFFIX = ".tmp.npz"
+
+
+def db_path(out) -> str:
+    return os.path.join(os.fspath(out), DB_NAME)
+
+
+def lock_path(out) -> str:
+    return os.path.join(os.fspath(out), LOCK_NAME)
+
+
+def prep_file(prep_id: str) -> str:
+    """Path of a preparation's packing, relative to the results directory."""
+    return os.path.join(PREP_DIR, f"{prep_id}.npz")
+
+
+def final_file(task_id: str) -> str:
+    """Path of a run's final packing, relative to the results directory."""
+    return os.path.join(FINAL_DIR, f"{task_id}.npz")
+
+
+def make_dirs(out) -> None:
+    for sub in (PREP_DIR, FINAL_DIR):
+        os.makedirs(os.path.join(os.fspath(out), sub), exist_ok=True)
+
+
+def remove_partial_files(out) -> list:
+    """Delete the temporary files of interrupted packing writes; returns the paths removed."""
+    removed = []
+    for sub in (PREP_DIR, FINAL_DIR):
+        d = os.path.join(os.fspath(out), sub)
+        if not os.path.isdir(d):
+            continue
+        for name in os.listdir(d):
+            if name.endswith(TMP_SUFFIX):
+                os.remove(os.path.join(d, name))
+                removed.append(os.path.join(d, name))
+    return removed

@@ -1,0 +1,194 @@
+"""Reading a sweep's results directory: the run table, the preparations, and per-point counts and cost.
+
+Everything here opens the store read-only, so it is safe while a sweep is writing it.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+
+import numpy as np
+import pandas as pd
+
+from . import layout
+from .store import Store, from_json
+
+#: the order parameter of each geometry (the column its values go to)
+OBSERVABLES = {"shear": "gamma_ms", "riverbed": "delta_ms"}
+_FIRST = ("task_id", "geometry", "dim", "L", "sigma", "seed")
+_AFTER = ("censored", "converged", "status", "steps", "wall_seconds", "prepare_steps", "prepare_seconds",
+          "phi_ms", "error", "version")
+_RUN_SQL = """
+SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, t.attempts AS submissions,
+       r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
+       r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
+       r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
+       p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
+FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
+ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
+"""
+
+
+def _open(out) -> Store:
+    return Store.open_readonly(layout.db_path(out))
+
+
+def load_results(out, include_pending: bool = False, params: bool = True) -> pd.DataFrame:
+    """The run table of a sweep: one row per finished run (ms, censored or failed).
+
+    Parameters
+    ----------
+    out : str or path-like, a sweep's results directory.
+    include_pending : bool, also give a row (status "pending", values missing) for every run the studies
+        name that has no result yet.
+    params : bool, add a ``param_<name>`` column for every model parameter.
+
+    Returns
+    -------
+    pandas.DataFrame with columns task_id, geometry, dim, L, sigma, seed, then ``gamma_ms`` (simple shear,
+    dimensionless) and/or ``delta_ms`` (riverbed, in D), censored, converged, status ("ms", "strain_cap",
+    "step_cap", "prepare_cap", "failed"), steps, wall_seconds (of the driven stage), prepare_steps,
+    prepare_seconds (of the shared Sigma = 0 preparation), phi_ms, error, version (of grainshear that computed
+    the run), then observable, prep_id, traceback, packing_file (relative to ``out``; None unless kept),
+    init_file, worker, session, attempts, submissions, started_at, finished_at (Unix seconds), task_seconds,
+    plate_initial_* / plate_final_* (the plate's reference point), the microstructure of the final packing
+    (``grainshear.measure.measure_packing`` columns, where it was available), the same of the Sigma = 0
+    packing prefixed ``init_``, and the parameters. ``censored`` is missing (<NA>) for failed runs.
+
+    Examples
+    --------
+    >>> df = load_results("runs/tiny-2d")                               # doctest: +SKIP
+    >>> df[~df.censored.astype(bool)].groupby(["L", "sigma"]).gamma_ms.mean()  # doctest: +SKIP
+    """
+    with _open(out) as store:
+        rows = store.query(_RUN_SQL.format(join="LEFT JOIN" if include_pending else "JOIN"))
+    records = []
+    for r in rows:
+        rec = {k: r[k] for k in _FIRST}
+        observable = r["observable"] or OBSERVABLES.get(r["geometry"], "value")
+        rec[observable] = np.nan if r["value"] is None else float(r["value"])
+        rec["status"] = r["status"] or "pending"
+        for k in ("censored", "converged"):
+            rec[k] = None if r[k] is None else bool(r[k])
+        if rec["status"] == "failed":
+            rec["censored"] = None
+        for k in _AFTER:
+            if k not in rec:
+                rec[k] = r[k]
+        rec["observable"] = observable
+        for k in ("prep_id", "traceback", "packing_file", "init_file", "worker", "session", "attempts",
+                  "submissions", "started_at", "finished_at", "task_seconds", "prepare_status"):
+            rec[k] = r[k]
+        for name in ("plate_initial", "plate_final"):
+            for axis, v in zip("xyz", from_json(r[name]) or []):
+                rec[f"{name}_{axis}"] = v
+        for k, v in (from_json(r["measure"]) or {}).items():
+            rec.setdefault(k, v)
+        rec["init_phi"] = r["init_phi"]
+        for k, v in (from_json(r["init_measure"]) or {}).items():
+            rec.setdefault(f"init_{k}", v)
+        if params:
+            for k, v in from_json(r["params"]).items():
+                if k not in ("geometry", "dim", "L", "sigma"):
+                    rec[f"param_{k}"] = v
+        records.append(rec)
+    df = pd.DataFrame.from_records(records)
+    if df.empty:
+        df = pd.DataFrame(columns=[*_FIRST, *_AFTER])
+    return _typed(df)
+
+
+def _typed(df: pd.DataFrame) -> pd.DataFrame:
+    for k in ("censored", "converged"):
+        if k in df:
+            df[k] = df[k].astype("boolean")
+    for k in ("dim", "L", "seed", "steps", "prepare_steps", "session", "attempts", "submissions"):
+        if k in df:
+            df[k] = df[k].astype("Int64")
+    for k in df.columns:  # JSON null -> NaN in float columns (measurements write NaN for absent components)
+        if df[k].dtype == object and k not in ("error", "traceback", "status", "version", "observable"):
+            vals = df[k].dropna()
+            if len(vals) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+                df[k] = df[k].astype(float)
+    return df.reset_index(drop=True)
+
+
+def load_preps(out) -> pd.DataFrame:
+    """One row per Sigma = 0 preparation: prep_id, geometry, dim, L, seed, status ("ms", "prepare_cap" or
+    "failed"), converged, steps, wall_seconds, task_seconds, phi, error, packing_file, worker, version,
+    session, finished_at, and the preparation's microstructure prefixed ``init_``."""
+    with _open(out) as store:
+        rows = store.query("SELECT * FROM preps ORDER BY geometry, dim, L, seed")
+    records = []
+    for r in rows:
+        measure = from_json(r.pop("measure")) or {}
+        r.pop("params")
+        r.update({f"init_{k}": v for k, v in measure.items()})
+        records.append(r)
+    return _typed(pd.DataFrame.from_records(records))
+
+
+def load_sessions(out) -> pd.DataFrame:
+    """One row per ``sweep`` invocation on ``out``: when, where, how many runs it skipped and submitted, and
+    how it ended ("complete", "interrupted", "error: ...", or missing when it was killed)."""
+    with _open(out) as store:
+        return pd.DataFrame.from_records(store.query("SELECT * FROM sessions ORDER BY session"))
+
+
+def point_summary(out) -> pd.DataFrame:
+    """Per (geometry, dim, L, sigma): runs named, done, censored, failed, pending, and cost.
+
+    Returns
+    -------
+    DataFrame with columns geometry, dim, L, sigma, runs, done, censored, failed, pending, steps (driven
+    stage, summed), cpu_seconds (task time of the runs, summed; preparations are counted per L by
+    :func:`prep_summary`).
+    """
+    sql = """
+    SELECT t.geometry, t.dim, t.L, t.sigma, COUNT(*) AS runs,
+           SUM(r.status IS NOT NULL AND r.status != 'failed') AS done,
+           SUM(r.status IN ('strain_cap', 'step_cap', 'prepare_cap')) AS censored,
+           SUM(r.status = 'failed') AS failed, SUM(r.status IS NULL) AS pending,
+           SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS cpu_seconds
+    FROM tasks t LEFT JOIN results r ON r.task_id = t.task_id
+    GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
+    """
+    with _open(out) as store:
+        return pd.DataFrame.from_records(store.query(sql))
+
+
+def prep_summary(out) -> pd.DataFrame:
+    """Per (geometry, dim, L): preparations done, not converged (prepare_cap), failed, steps, cpu_seconds."""
+    sql = """
+    SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = 'ms') AS done,
+           SUM(status = 'prepare_cap') AS prepare_cap, SUM(status = 'failed') AS failed,
+           SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS cpu_seconds
+    FROM preps GROUP BY geometry, dim, L ORDER BY geometry, dim, L
+    """
+    with _open(out) as store:
+        return pd.DataFrame.from_records(store.query(sql))
+
+
+def running_sweep(out) -> str | None:
+    """A description of the sweep holding ``out``'s lock ("pid N on HOST"), or None.
+
+    Reads the lock file's text (it is emptied on release) and, on this host, checks that the process lives;
+    it takes no lock itself.
+    """
+    try:
+        with open(layout.lock_path(out)) as fh:
+            text = fh.read().strip()
+    except OSError:
+        return None
+    parts = text.split()
+    if len(parts) != 4 or parts[0] != "pid":
+        return None
+    if parts[3] == socket.gethostname():
+        try:
+            os.kill(int(parts[1]), 0)
+        except (ProcessLookupError, ValueError):
+            return None
+        except PermissionError:
+            pass
+    return text

@@ -1,0 +1,467 @@
+"""Run a study on Dask: hand out the preparations and runs not yet done, and store each result as it arrives.
+
+The client is the only writer: workers return rows and packings (:mod:`.tasks`), and the client writes the npz
+files (moved into place) and then commits the rows, one transaction per batch. A re-run skips what the store
+holds, reuses stored preparations, and runs only the rest. A worker that dies mid-task has its tasks
+rescheduled by Dask; a task Dask gives up on (``KilledWorker``) is submitted again up to ``retries`` times,
+then recorded as failed.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+import traceback
+import uuid
+from collections import defaultdict
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from .._version import __version__
+from . import layout
+from .lock import DirLock
+from .progress import SweepProgress
+from .spec import SweepSpec
+from .store import Store, to_json
+from .tasks import prepare_task, run_task, stored_prep
+
+logger = logging.getLogger(__name__)
+
+#: statuses of a run that count as done (the rest of RUN_STATUSES is "failed")
+DONE_STATUSES = ("ms", "strain_cap", "step_cap", "prepare_cap")
+CENSORED_STATUSES = ("strain_cap", "step_cap", "prepare_cap")
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """What one sweep did.
+
+    Attributes
+    ----------
+    out : str, the results directory; session : int, this sweep's row in ``sessions``.
+    total : runs the study names; skipped : already finished before this sweep; executed : runs this sweep
+    finished (ms, censored or failed); done, censored, failed : totals over the study after this sweep.
+    preps_run : preparations computed by this sweep; preps_reused : stored ones its runs started from.
+    wall_seconds : float; scheduler : str, the scheduler's address (empty when nothing had to run).
+    """
+
+    out: str
+    session: int
+    total: int
+    skipped: int
+    executed: int
+    done: int
+    censored: int
+    failed: int
+    preps_run: int
+    preps_reused: int
+    wall_seconds: float
+    scheduler: str
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_cluster(n_workers: int, dashboard: bool = False):
+    """A LocalCluster of ``n_workers`` single-threaded worker processes listening on 127.0.0.1 only.
+
+    Parameters
+    ----------
+    n_workers : int >= 1.
+    dashboard : bool, serve the scheduler's dashboard on http://127.0.0.1:8787 (a free port if taken);
+        otherwise no dashboard (the scheduler's HTTP health endpoint takes a free loopback port).
+    """
+    from distributed import LocalCluster
+
+    kwargs = {}
+    if dashboard:
+        kwargs["dashboard_address"] = "127.0.0.1:8787"
+    else:
+        kwargs["dashboard_address"] = None
+        kwargs["scheduler_kwargs"] = {"dashboard_address": "127.0.0.1:0"}
+    return LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, host="127.0.0.1",
+                        **kwargs)
+
+
+@contextmanager
+def _connected(workers, scheduler, dashboard):
+    from distributed import Client
+
+    if scheduler is not None and not isinstance(scheduler, str):  # a Client of the caller's
+        yield scheduler
+        return
+    cluster = None
+    if scheduler is None:
+        cluster = local_cluster(workers or default_workers(), dashboard)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout="30s")
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_sweep(spec, out, *, workers: int | None = None, scheduler=None, retries: int = 2,
+              retry_failed: bool = False, dashboard: bool = False, progress=None,
+              poll_interval: float = 0.02) -> SweepSummary:
+    """Run every run of ``spec`` that ``out`` does not hold yet; store each result as it arrives.
+
+    Parameters
+    ----------
+    spec : SweepSpec, or the path of a study TOML file.
+    out : str or path-like, the results directory (created; see :mod:`.layout`).
+    workers : int or None, worker processes of the embedded LocalCluster (default: one per core).
+    scheduler : None (embedded LocalCluster), the address of a running Dask scheduler
+        (e.g. ``"tcp://10.0.0.1:8786"``, one started by dask-jobqueue), or a ``distributed.Client``.
+    retries : int >= 0, submissions again of a task Dask gave up on (its worker died repeatedly).
+    retry_failed : bool, run again the runs recorded as failed (by default they count as finished).
+    dashboard : bool, serve the embedded cluster's dashboard on 127.0.0.1:8787.
+    progress : callable(SweepProgress) or None, called after each batch of results and about once a second.
+    poll_interval : float, seconds between looks for finished tasks.
+
+    Returns
+    -------
+    SweepSummary.
+
+    Raises
+    ------
+    SweepSpecError : a malformed study file (nothing is written).
+    SweepLockedError : another sweep holds ``out``'s lock.
+    """
+    if not isinstance(spec, SweepSpec):
+        spec = SweepSpec.from_toml(spec)
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+        raise ValueError(f"workers must be an integer >= 1 (got {workers!r})")
+    if int(retries) < 0:
+        raise ValueError(f"retries must be an integer >= 0 (got {retries!r})")
+    points = spec.statepoints()
+    out = os.fspath(out)
+    os.makedirs(out, exist_ok=True)
+    t0 = time.perf_counter()
+    with DirLock(layout.lock_path(out)):
+        layout.make_dirs(out)
+        for path in layout.remove_partial_files(out):
+            logger.info("removed the partial file %s left by an interrupted sweep", path)
+        store = Store.open(layout.db_path(out))
+        session = run = None
+        try:
+            session = store.begin_session(pid=os.getpid(), host=socket.gethostname(), version=__version__,
+                                          study_hash=spec.study_hash, n_tasks=len(points))
+            store.add_study(spec, session)
+            finished = store.finished()
+            skip = {t for t, s in finished.items() if s != "failed" or not retry_failed}
+            todo = [p for p in points if p.task_id not in skip]
+            run = _Sweep(store, out, session, spec, points, finished, todo, retries, retry_failed, progress,
+                         poll_interval)
+            store.update_session(session, n_skipped=len(points) - len(todo))
+            address = ""
+            if todo:
+                logger.info("%d of %d runs to do in %s", len(todo), len(points), out)
+                with _connected(workers, scheduler, dashboard) as client:
+                    address = client.scheduler.address
+                    store.update_session(session, scheduler=address,
+                                         n_threads=sum(client.nthreads().values()))
+                    run.execute(client)
+            run.report(finished=True)
+            store.update_session(session, ended_at=time.time(), outcome="complete",
+                                 n_submitted=run.n_submitted, n_prep_submitted=run.preps_run)
+        except BaseException as exc:
+            if session is not None:
+                outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc!r}"[:500]
+                store.update_session(session, ended_at=time.time(), outcome=outcome,
+                                     n_submitted=run.n_submitted if run is not None else 0)
+            raise
+        finally:
+            store.close()
+    return SweepSummary(out=out, session=session, total=len(points), skipped=len(points) - len(todo),
+                        executed=run.executed, done=run.done, censored=run.censored, failed=run.failed,
+                        preps_run=run.preps_run, preps_reused=run.preps_reused,
+                        wall_seconds=time.perf_counter() - t0, scheduler=address)
+
+
+class _Sweep:
+    """The client's loop of one sweep (internal to :func:`run_sweep`)."""
+
+    def __init__(self, store, out, session, spec, points, finished, todo, retries, retry_failed, progress,
+                 poll_interval):
+        self.store, self.out, self.session = store, out, session
+        self.keep = spec.keep_packings
+        self.todo = todo
+        self.retries, self.retry_failed = int(retries), retry_failed
+        self.progress, self.poll = progress, poll_interval
+        self.token = uuid.uuid4().hex[:8]  # keeps this sweep's task keys apart on a shared scheduler
+        todo_ids = {p.task_id for p in todo}
+        mine = [finished[p.task_id] for p in points if p.task_id in finished and p.task_id not in todo_ids]
+        self.total = len(points)
+        self.skipped = len(mine)
+        self.done = sum(s in DONE_STATUSES for s in mine)
+        self.censored = sum(s in CENSORED_STATUSES for s in mine)
+        self.failed = sum(s == "failed" for s in mine)
+        self.executed = 0
+        self.n_submitted = 0
+        self.n_keys = 0
+        self.preps_run = 0
+        self.preps_reused = 0
+        self.current = {}  # task_id -> its live run future
+        self.t_start = time.perf_counter()
+        self.t_report = 0.0
+        self.nthreads = 1
+
+    # ----------------------------------------------------------------- submission
+    def execute(self, client) -> None:
+        from distributed import as_completed
+
+        self.client = client
+        self.nthreads = max(1, sum(client.nthreads().values()))
+        self.kind = {}  # future key -> ("prep", prep_id) or ("run", task_id)
+        self.point = {p.task_id: p for p in self.todo}
+        self.prep_future = {}  # prep_id -> the future its runs depend on
+        self.stored = {}  # prep_id -> payload of a preparation read back from the store
+        self.prep_attempts = defaultdict(int)
+        self.run_attempts = defaultdict(int)
+        self.first = {}  # prep_id -> one of its statepoints (for its identity columns)
+        self.runs_of = defaultdict(list)  # prep_id -> its runs not finished yet
+        self.deferred = []  # erred run futures whose preparation's fate is not known yet
+        self.ac = as_completed()
+        attempts = dict(self.store.conn.execute("SELECT task_id, attempts FROM tasks").fetchall())
+        self.attempts = {p.task_id: attempts.get(p.task_id, 0) for p in self.todo}
+        for p in self.todo:
+            self.first.setdefault(p.prep_id, p)
+            self.runs_of[p.prep_id].append(p)
+        rows = self.store.preps()
+        for pid in self.first:
+            payload = self._stored_payload(rows.get(pid))
+            if payload is not None:
+                self.stored[pid] = payload
+                self.preps_reused += 1
+            self._submit_prep(pid)
+        self.store.mark_submitted([p.task_id for p in self.todo])
+        for p in self.todo:
+            self._submit_run(p)
+        self._loop()
+
+    def _stored_payload(self, row):
+        """The stored preparation as a task input, or None when it must be (re)computed."""
+        if row is None or (row["status"] == "failed" and self.retry_failed):
+            return None
+        packing = None
+        if row["status"] != "failed":
+            from ..model.state import Packing
+
+            try:
+                packing = Packing.from_npz(os.path.join(self.out, row["packing_file"]))
+            except (OSError, ValueError, KeyError, TypeError) as exc:  # missing or unreadable: prepare again
+                logger.warning("stored preparation %s unreadable (%s); preparing it again", row["prep_id"],
+                               exc)
+                return None
+        keep = ("status", "steps", "wall_seconds", "phi", "error", "traceback")
+        return {"prep_id": row["prep_id"], "row": {k: row[k] for k in keep}, "packing": packing}
+
+    def _key(self, kind, ident) -> str:
+        self.n_keys += 1
+        return f"{kind}-{ident}-{self.token}-{self.n_keys}"
+
+    def _submit_prep(self, pid) -> None:
+        """Submit the preparation ``pid``: read back from the store if it is there, else computed."""
+        if pid in self.stored:
+            f = self.client.submit(stored_prep, self.stored[pid], key=self._key("prep-stored", pid),
+                                   pure=False)
+        else:
+            p = self.first[pid]
+            f = self.client.submit(prepare_task, p.prep_params, p.seed, pid, key=self._key("prep", pid),
+                                   pure=False)
+            self.preps_run += 1
+        self.kind[f.key] = ("prep", pid)
+        self.prep_future[pid] = f
+        self.ac.add(f)
+
+    def _submit_run(self, p) -> None:
+        f = self.client.submit(run_task, self.prep_future[p.prep_id], p.params, p.seed, p.task_id, self.keep,
+                               key=self._key("run", p.task_id), pure=False)
+        self.kind[f.key] = ("run", p.task_id)
+        self.current[p.task_id] = f
+        self.attempts[p.task_id] += 1
+        self.n_submitted += 1
+        self.ac.add(f)
+
+    # ----------------------------------------------------------------- the loop
+    def _loop(self) -> None:
+        while self.current:
+            batch = self.ac.next_batch(block=False)
+            if batch or self.deferred:
+                self._handle(batch)
+                self.report()
+            if not batch:
+                self.report(throttle=1.0)
+                time.sleep(self.poll)
+
+    def _gather(self, futures) -> list:
+        try:
+            return self.client.gather(futures)
+        except Exception:  # noqa: BLE001 - one of them was lost meanwhile: take them one by one
+            values = []
+            for f in futures:
+                try:
+                    values.append(f.result())
+                except Exception:  # noqa: BLE001 - handled as an erred future below
+                    values.append(None)
+            return values
+
+    def _handle(self, batch) -> None:
+        live = [f for f in batch if f.key in self.kind]
+        ok = [f for f in live if f.status == "finished"]
+        values = self._gather(ok) if ok else []
+        bad = [f for f in live if f.status != "finished"] + self.deferred
+        bad += [f for f, v in zip(ok, values) if v is None]
+        self.deferred = []
+        preps, runs = [], []
+        # preparations first, so that a run's preparation is stored no later than the run
+        for f, value in sorted(zip(ok, values), key=lambda fv: self.kind[fv[0].key][0] != "prep"):
+            if value is None:
+                continue
+            kind, ident = self.kind.pop(f.key)
+            if kind == "prep":
+                if self.prep_future.get(ident) is f and ident not in self.stored:
+                    preps.append(self._prep_row(ident, value))
+            elif self.current.get(ident) is f:
+                runs.append(self._run_row(self.point[ident], value))
+        for f in bad:
+            if f.key in self.kind:
+                self._on_error(f, preps, runs)
+        if preps or runs:
+            self.store.record(preps=preps, results=runs)
+        for row in runs:
+            self._finished(row)
+
+    def _prep_row(self, pid, value) -> dict:
+        row = dict(value["row"])
+        packing = value["packing"]
+        if packing is not None:
+            rel = layout.prep_file(pid)
+            packing.to_npz(os.path.join(self.out, rel))  # atomic; committed below, after the file is in place
+            row["packing_file"] = rel
+        return self._prep_identity(pid, row)
+
+    def _prep_identity(self, pid, row) -> dict:
+        p = self.first[pid]
+        row.update(prep_id=pid, geometry=p.geometry, dim=p.dim, L=p.L, seed=p.seed,
+                   params=to_json(p.prep_params), session=self.session, finished_at=time.time())
+        row["measure"] = to_json(row.get("measure"))
+        return row
+
+    def _run_row(self, p, value) -> dict:
+        row = dict(value["row"])
+        if value.get("final") is not None:
+            rel = layout.final_file(p.task_id)
+            value["final"].to_npz(os.path.join(self.out, rel))
+            row["packing_file"] = rel
+        for k in ("measure", "plate_initial", "plate_final"):
+            row[k] = to_json(row.get(k))
+        row.update(task_id=p.task_id, session=self.session, attempts=self.attempts[p.task_id])
+        row.setdefault("finished_at", time.time())
+        return row
+
+    def _on_error(self, f, preps, runs) -> None:
+        kind, ident = self.kind[f.key]
+        if kind == "run":
+            if self.current.get(ident) is not f:  # superseded by a resubmission
+                self.kind.pop(f.key)
+                return
+            dep = self.prep_future[self.point[ident].prep_id]
+            if dep.status == "error":  # the preparation's own handler resubmits or fails this run
+                self.kind.pop(f.key)
+                return
+            if dep.status != "finished":  # not known yet whether the preparation failed: look again later
+                self.deferred.append(f)
+                return
+        self.kind.pop(f.key)
+        message, tb = _future_error(f)
+        if kind == "prep":
+            pid = ident
+            if self.prep_future.get(pid) is not f:
+                return
+            self.prep_attempts[pid] += 1
+            pending = list(self.runs_of[pid])
+            if self.prep_attempts[pid] <= self.retries:
+                logger.warning("preparation %s lost (%s); submitting it again", pid, message)
+                self._submit_prep(pid)
+                self.store.mark_submitted([p.task_id for p in pending])
+                for p in pending:
+                    self._submit_run(p)
+                return
+            if pid not in self.stored:
+                row = {"status": "failed", "converged": False, "error": message, "traceback": tb,
+                       "version": __version__}
+                preps.append(self._prep_identity(pid, row))
+            for p in pending:
+                runs.append(self._failed_row(p, f"preparation failed: {message}", tb))
+            return
+        p = self.point[ident]
+        self.run_attempts[p.task_id] += 1
+        if self.run_attempts[p.task_id] <= self.retries:
+            logger.warning("run %s lost (%s); submitting it again", p.task_id, message)
+            self.store.mark_submitted([p.task_id])
+            self._submit_run(p)
+        else:
+            runs.append(self._failed_row(p, message, tb))
+
+    def _failed_row(self, p, message, tb) -> dict:
+        return {"task_id": p.task_id, "status": "failed", "converged": False, "error": message,
+                "traceback": tb,
+                "version": __version__, "session": self.session, "attempts": self.attempts[p.task_id],
+                "finished_at": time.time()}
+
+    def _finished(self, row) -> None:
+        task_id = row["task_id"]
+        self.current.pop(task_id, None)
+        p = self.point[task_id]
+        self.executed += 1
+        status = row["status"]
+        if status == "failed":
+            self.failed += 1
+        else:
+            self.done += 1
+            self.censored += status in CENSORED_STATUSES
+        rest = self.runs_of[p.prep_id]
+        rest[:] = [q for q in rest if q.task_id != task_id]
+        if not rest:  # nothing depends on this preparation any more: let Dask release it
+            self.prep_future.pop(p.prep_id, None)
+
+    # ----------------------------------------------------------------- progress
+    def report(self, finished: bool = False, throttle: float = 0.2) -> None:
+        if self.progress is None:
+            return
+        now = time.perf_counter()
+        if not finished and now - self.t_report < throttle:
+            return
+        self.t_report = now
+        elapsed = now - self.t_start
+        running = min(len(self.current), self.nthreads)
+        rate = self.executed / elapsed if self.executed and elapsed > 0 else 0.0
+        left = self.total - self.done - self.failed
+        eta = left / rate if rate > 0 else (0.0 if left == 0 else None)
+        self.progress(SweepProgress(total=self.total, skipped=self.skipped, done=self.done,
+                                    censored=self.censored, failed=self.failed, running=running,
+                                    pending=max(0, left - running), elapsed=elapsed, rate=rate, eta=eta,
+                                    finished=finished))
+
+
+def _future_error(f) -> tuple:
+    """(message, traceback text) of an erred or cancelled future."""
+    try:
+        exc = f.exception()
+        tb = f.traceback()
+    except Exception as err:  # noqa: BLE001 - a cancelled future raises on asking
+        return f"{type(err).__name__}: {err}", ""
+    text = "".join(traceback.format_exception(type(exc), exc, tb)) if exc is not None else ""
+    return f"{type(exc).__name__}: {exc}", text

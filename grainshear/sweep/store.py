@@ -1,0 +1,245 @@
+"""The results store of a sweep: one SQLite file in WAL mode, written by one process (the sweep's client).
+
+Tables: ``tasks`` (every run a study named: its statepoint and how often it was submitted), ``results`` (one
+row per finished run, ms / censored / failed), ``preps`` (one row per Sigma = 0 preparation), ``sessions``
+(one row per ``sweep`` invocation) and ``studies`` (the TOML text of every study run into the directory).
+A task is done when it has a row in ``results``. Every write is one transaction, so a killed sweep leaves
+whole rows or none. Values are plain SQL types and JSON text: nothing is ever unpickled.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sqlite3
+import time
+from pathlib import Path
+
+SCHEMA_VERSION = 1
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS studies (
+    study_hash TEXT PRIMARY KEY, name TEXT, source TEXT, toml TEXT NOT NULL, n_tasks INTEGER NOT NULL,
+    first_session INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS sessions (
+    session INTEGER PRIMARY KEY AUTOINCREMENT, started_at REAL NOT NULL, ended_at REAL, pid INTEGER,
+    host TEXT, version TEXT, scheduler TEXT, n_threads INTEGER, study_hash TEXT, n_tasks INTEGER,
+    n_skipped INTEGER, n_submitted INTEGER, n_prep_submitted INTEGER, outcome TEXT);
+CREATE TABLE IF NOT EXISTS tasks (
+    task_id TEXT PRIMARY KEY, prep_id TEXT NOT NULL, geometry TEXT NOT NULL, dim INTEGER NOT NULL,
+    L INTEGER NOT NULL, sigma REAL NOT NULL, seed INTEGER NOT NULL, params TEXT NOT NULL,
+    attempts INTEGER NOT NULL DEFAULT 0, added_session INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS preps (
+    prep_id TEXT PRIMARY KEY, geometry TEXT NOT NULL, dim INTEGER NOT NULL, L INTEGER NOT NULL,
+    seed INTEGER NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL, converged INTEGER, steps INTEGER,
+    wall_seconds REAL, task_seconds REAL, phi REAL, measure TEXT, error TEXT, traceback TEXT,
+    packing_file TEXT, worker TEXT, version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS results (
+    task_id TEXT PRIMARY KEY REFERENCES tasks(task_id), status TEXT NOT NULL, observable TEXT,
+    value REAL, censored INTEGER, converged INTEGER, steps INTEGER, wall_seconds REAL, task_seconds REAL,
+    prepare_steps INTEGER, prepare_seconds REAL, phi_ms REAL, plate_initial TEXT, plate_final TEXT,
+    measure TEXT, error TEXT, traceback TEXT, packing_file TEXT, worker TEXT, version TEXT,
+    session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL);
+CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
+"""
+
+RESULT_COLUMNS = ("task_id", "status", "observable", "value", "censored", "converged", "steps",
+                  "wall_seconds", "task_seconds", "prepare_steps", "prepare_seconds", "phi_ms",
+                  "plate_initial", "plate_final",
+                  "measure", "error", "traceback", "packing_file", "worker", "version", "session", "attempts",
+                  "started_at", "finished_at")
+PREP_COLUMNS = ("prep_id", "geometry", "dim", "L", "seed", "params", "status", "converged", "steps",
+                "wall_seconds", "task_seconds", "phi", "measure", "error", "traceback", "packing_file",
+                "worker",
+                "version", "session", "finished_at")
+#: statuses of a finished run; "failed" is the only one ``--retry-failed`` runs again
+RUN_STATUSES = ("ms", "strain_cap", "step_cap", "prepare_cap", "failed")
+
+
+class StoreError(RuntimeError):
+    """The results directory holds no store, or one this version cannot read."""
+
+
+def to_json(obj) -> str | None:
+    """JSON text with non-finite floats as null (standard JSON); None stays None."""
+    if obj is None:
+        return None
+
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+
+    return json.dumps(clean(obj), allow_nan=False)
+
+
+def from_json(text):
+    """Inverse of :func:`to_json` (null floats stay None)."""
+    return None if text is None else json.loads(text)
+
+
+class Store:
+    """A sweep's SQLite store. Open with :meth:`open` (read-write; creates it) or :meth:`open_readonly`.
+
+    Parameters
+    ----------
+    conn : sqlite3.Connection (use the constructors).
+    path : str.
+    """
+
+    def __init__(self, conn: sqlite3.Connection, path: str, readonly: bool):
+        self.conn = conn
+        self.path = path
+        self.readonly = readonly
+
+    # ----------------------------------------------------------------- opening
+    @classmethod
+    def open(cls, path) -> "Store":
+        """Open (creating if missing) for writing: WAL journal, synchronous=NORMAL (a committed transaction
+        survives the death of the process), foreign keys on."""
+        path = os.fspath(path)
+        conn = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=NORMAL")
+        conn.execute("PRAGMA foreign_keys=ON")
+        store = cls(conn, path, readonly=False)
+        with store.transaction():
+            for statement in SCHEMA.split(";"):  # not executescript, which would commit on its own
+                if statement.strip():
+                    conn.execute(statement)
+            row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+            if row is None:
+                conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+                conn.execute("INSERT INTO meta VALUES ('created_at', ?)", (repr(time.time()),))
+            elif int(row[0]) != SCHEMA_VERSION:
+                raise StoreError(f"{path}: store schema version {row[0]}, this grainshear reads "
+                                 f"{SCHEMA_VERSION}")
+        return store
+
+    @classmethod
+    def open_readonly(cls, path) -> "Store":
+        """Open an existing store for reading only (safe while a sweep writes it)."""
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise StoreError(f"no sweep store at {path} (is this a sweep's --out directory?)")
+        uri = Path(path).resolve().as_uri() + "?mode=ro"
+        conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
+        try:
+            row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        except sqlite3.DatabaseError as exc:
+            conn.close()
+            raise StoreError(f"{path}: not a sweep store ({exc})") from exc
+        if row is None or int(row[0]) != SCHEMA_VERSION:
+            conn.close()
+            raise StoreError(f"{path}: unknown store schema version {row and row[0]!r}")
+        return cls(conn, path, readonly=True)
+
+    def close(self) -> None:
+        if not self.readonly:
+            try:
+                self.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+            except sqlite3.OperationalError:  # a reader holds the WAL; the checkpoint happens later
+                pass
+        self.conn.close()
+
+    def __enter__(self) -> "Store":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def transaction(self):
+        """``with store.transaction():`` one BEGIN IMMEDIATE ... COMMIT (ROLLBACK on error)."""
+        return _Transaction(self.conn)
+
+    # ----------------------------------------------------------------- sessions and studies
+    def begin_session(self, **info) -> int:
+        info.setdefault("started_at", time.time())
+        cols = ", ".join(info)
+        with self.transaction():
+            cur = self.conn.execute(f"INSERT INTO sessions ({cols}) VALUES ({', '.join('?' * len(info))})",
+                                    tuple(info.values()))
+        return int(cur.lastrowid)
+
+    def update_session(self, session: int, **info) -> None:
+        sets = ", ".join(f"{k} = ?" for k in info)
+        with self.transaction():
+            self.conn.execute(f"UPDATE sessions SET {sets} WHERE session = ?", (*info.values(), session))
+
+    def add_study(self, spec, session: int) -> None:
+        """Record the study (its TOML text) and register every task it names (existing tasks are kept)."""
+        points = spec.statepoints()
+        with self.transaction():
+            self.conn.execute("INSERT OR IGNORE INTO studies VALUES (?, ?, ?, ?, ?, ?)",
+                              (spec.study_hash, spec.name, spec.source, spec.text, len(points), session))
+            self.conn.executemany(
+                "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params,"
+                " attempts, added_session) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?)",
+                [(p.task_id, p.prep_id, p.geometry, p.dim, p.L, p.sigma, p.seed, to_json(p.params), session)
+                 for p in points])
+
+    # ----------------------------------------------------------------- queries
+    def finished(self, include_failed: bool = True) -> dict:
+        """{task_id: status} of the runs with a result (failed ones only when ``include_failed``)."""
+        q = "SELECT task_id, status FROM results" + ("" if include_failed else " WHERE status != 'failed'")
+        return dict(self.conn.execute(q).fetchall())
+
+    def preps(self) -> dict:
+        """{prep_id: row dict} of every recorded preparation."""
+        cur = self.conn.execute(f"SELECT {', '.join(PREP_COLUMNS)} FROM preps")
+        return {r[0]: dict(zip(PREP_COLUMNS, r)) for r in cur.fetchall()}
+
+    def count(self, table: str) -> int:
+        if table not in ("tasks", "results", "preps", "sessions", "studies"):
+            raise ValueError(f"no table {table!r}")
+        return int(self.conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+
+    def query(self, sql: str, params=()) -> list:
+        """Rows of a read query, as dicts."""
+        cur = self.conn.execute(sql, params)
+        names = [d[0] for d in cur.description]
+        return [dict(zip(names, r)) for r in cur.fetchall()]
+
+    # ----------------------------------------------------------------- writes
+    def mark_submitted(self, task_ids) -> None:
+        """Count one more attempt for each task (committed before the work is handed out)."""
+        with self.transaction():
+            self.conn.executemany("UPDATE tasks SET attempts = attempts + 1 WHERE task_id = ?",
+                                  [(t,) for t in task_ids])
+
+    def record(self, preps=(), results=()) -> None:
+        """Write preparation and result rows in one transaction (an upsert: a row replaces an older one of the
+        same id, which happens only when a failed run is run again)."""
+        with self.transaction():
+            if preps:
+                self._upsert("preps", PREP_COLUMNS, "prep_id", preps)
+            if results:
+                self._upsert("results", RESULT_COLUMNS, "task_id", results)
+
+    def _upsert(self, table, columns, key, rows) -> None:
+        sets = ", ".join(f"{c} = excluded.{c}" for c in columns if c != key)
+        sql = (f"INSERT INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))}) "
+               f"ON CONFLICT({key}) DO UPDATE SET {sets}")
+        self.conn.executemany(sql, [tuple(r.get(c) for c in columns) for r in rows])
+
+
+class _Transaction:
+    def __init__(self, conn):
+        self.conn = conn
+
+    def __enter__(self):
+        self.conn.execute("BEGIN IMMEDIATE")
+        return self.conn
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.conn.execute("COMMIT")
+        else:
+            self.conn.execute("ROLLBACK")
+        return False

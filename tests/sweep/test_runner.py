@@ -1,0 +1,168 @@
+"""run_sweep on a real LocalCluster and a real SQLite file: results equal direct runs bit for bit,
+preparations are made once per (L, seed) and reused, re-runs skip what is done and extensions run only what
+is new, failed and censored runs are recorded (never dropped), packings are kept when asked."""
+
+import os
+import urllib.error
+import urllib.request
+import warnings
+
+import numpy as np
+import pytest
+
+from grainshear.errors import PhysicsWarning
+from grainshear.model.state import Packing
+from grainshear.params import ShearParams
+from grainshear.protocols import prepare_packing, shear_to_ms
+from grainshear.sweep import (SweepProgress, load_preps, load_results, load_sessions, local_cluster,
+                              run_sweep)
+from grainshear.sweep.layout import db_path
+
+
+def test_values_match_direct_runs_and_preparations_are_shared(tmp_path, write_study, cluster):
+    out = tmp_path / "out"
+    seen = []
+    s = run_sweep(write_study(L=(5,), sigma=(0.05, 0.15), runs=2), out, scheduler=cluster.scheduler_address,
+                  progress=seen.append)
+    assert (s.total, s.executed, s.done, s.failed, s.preps_run, s.preps_reused) == (4, 4, 4, 0, 2, 0)
+    df = load_results(out)
+    assert len(df) == 4 and set(df.status) == {"ms"} and not df.censored.any() and df.converged.all()
+    for row in df.itertuples():
+        # the sweep's value is the value of a direct prepare + shear of the same seed, bit for bit
+        p = ShearParams(dim=2, L=5, sigma=row.sigma)
+        direct = shear_to_ms(prepare_packing(p, row.seed).packing, p, seed=row.seed)
+        assert row.gamma_ms == direct.value and row.steps == direct.steps
+        assert row.phi_ms == direct.phi_ms and row.version == "0.1.0"
+    # both Sigma of one seed start from the same stored Sigma = 0 packing
+    assert df.groupby("seed").prep_id.nunique().eq(1).all() and df.prep_id.nunique() == 2
+    assert (df.groupby("seed").prepare_steps.nunique() == 1).all()
+    preps = load_preps(out)
+    assert len(preps) == 2 and set(preps.status) == {"ms"}
+    for r in preps.itertuples():
+        stored = Packing.from_npz(out / r.packing_file)
+        direct = prepare_packing(ShearParams(dim=2, L=5), r.seed).packing
+        for name in ("pos", "vel", "diam", "plate_pos", "image"):
+            assert np.array_equal(getattr(stored, name), getattr(direct, name))
+    # progress: counts only grow, and the last report is final and complete
+    assert all(isinstance(p, SweepProgress) for p in seen) and seen[-1].finished
+    assert (seen[-1].done, seen[-1].failed, seen[-1].pending, seen[-1].running) == (4, 0, 0, 0)
+    assert [p.done for p in seen] == sorted(p.done for p in seen)
+    # microstructure columns of the final and of the Sigma = 0 packing, when grainshear.measure exists
+    import importlib.util
+
+    if importlib.util.find_spec("grainshear.measure") is not None:
+        assert {"z", "sigma_xy", "init_z", "init_sigma_xy"} <= set(df.columns)
+        assert df.z.notna().all() and df.init_z.notna().all()
+
+
+def test_rerun_skips_and_extension_runs_only_the_new(tmp_path, write_study, cluster):
+    out = tmp_path / "out"
+    addr = cluster.scheduler_address
+    first = run_sweep(write_study(L=(5,), sigma=(0.1,), runs=2), out, scheduler=addr)
+    assert (first.executed, first.preps_run) == (2, 2)
+    before = load_results(out).set_index("task_id")
+    again = run_sweep(write_study(L=(5,), sigma=(0.1,), runs=2), out, scheduler=addr)
+    assert (again.skipped, again.executed, again.preps_run, again.scheduler) == (2, 0, 0, "")
+    # a new Sigma and a new seed: the new Sigma reuses the two stored preparations; the new seed prepares one
+    ext = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=3), out, scheduler=addr)
+    assert (ext.total, ext.skipped, ext.executed, ext.preps_run, ext.preps_reused) == (6, 2, 4, 1, 2)
+    after = load_results(out).set_index("task_id")
+    assert len(after) == 6 and after.index.is_unique
+    # the runs of the first sweep are untouched
+    assert after.loc[before.index, "finished_at"].equals(before.finished_at)
+    assert (after.loc[before.index, "session"] == 1).all()
+    sessions = load_sessions(out)
+    assert list(sessions.n_submitted) == [2, 0, 4] and list(sessions.outcome) == ["complete"] * 3
+    # a run at the new Sigma from a reused preparation equals a direct run
+    row = after[(after.sigma == 0.2) & (after.seed == 1)].iloc[0]
+    p = ShearParams(dim=2, L=5, sigma=0.2)
+    assert row.gamma_ms == shear_to_ms(prepare_packing(p, 1).packing, p, seed=1).value
+
+
+def test_keep_packings(tmp_path, write_study, cluster):
+    out = tmp_path / "out"
+    run_sweep(write_study(L=(5,), sigma=(0.1,), runs=2, keep_packings=True), out,
+              scheduler=cluster.scheduler_address)
+    df = load_results(out)
+    names = sorted(os.listdir(out / "packings" / "final"))
+    assert names == sorted(f"{t}.npz" for t in df.task_id)
+    for row in df.itertuples():
+        pk = Packing.from_npz(out / row.packing_file)
+        assert pk.plate_pos[0] == row.plate_final_x and pk.meta["sigma"] == row.sigma
+
+
+def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path, write_study, cluster):
+    """A real numerical failure in the driven stage: a stored Sigma = 0 packing damaged on disk (two grains
+    nearly on top of each other), then the study extended to a new Sigma that starts from it."""
+    out = tmp_path / "out"
+    addr = cluster.scheduler_address
+    run_sweep(write_study(L=(5,), sigma=(0.1,), runs=3), out, scheduler=addr)
+    preps = load_preps(out).set_index("seed")
+    path = out / preps.loc[1, "packing_file"]
+    pk = Packing.from_npz(path)
+    pk.pos[1] = pk.pos[0] + 0.01  # an overlap far beyond half the contact distance
+    pk.to_npz(path)
+    s = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=3), out, scheduler=addr)
+    assert (s.executed, s.failed, s.done) == (3, 1, 5)
+    df = load_results(out)
+    bad = df[df.status == "failed"]
+    assert list(bad.seed) == [1] and list(bad.sigma) == [0.2]
+    assert "SimulationError" in bad.error.iloc[0] and "overlap" in bad.error.iloc[0]
+    assert "Traceback" in bad.traceback.iloc[0] and "shear_to_ms" in bad.traceback.iloc[0]
+    assert bad.censored.isna().all() and np.isnan(bad.gamma_ms.iloc[0])
+    assert (df[df.status != "failed"].status == "ms").all()
+    # failed runs count as finished: a plain re-run skips them; --retry-failed runs them again
+    assert run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=3), out, scheduler=addr).executed == 0
+    r = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=3), out, scheduler=addr, retry_failed=True)
+    assert (r.executed, r.failed) == (1, 1)  # the damaged packing is still there: it fails again
+    assert load_results(out).attempts.max() == 2
+
+
+def test_failed_and_unconverged_preparations_are_recorded(tmp_path, write_study, cluster):
+    """No damping and a too-large time step (dt_factor 0.75, Gamma 0): seeds 1 and 2 blow up while being
+    prepared (SimulationError), seeds 0 and 3 reach the step cap without an MS packing. Deterministic: the
+    engine is bit-reproducible by seed."""
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicsWarning)
+        s = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=4,
+                                  params={"dt_factor": 0.75, "Gamma": 0.0, "max_steps_prepare": 30000}),
+                      out, scheduler=cluster.scheduler_address)
+    assert (s.total, s.executed, s.failed, s.done, s.censored) == (8, 8, 4, 4, 4)
+    df = load_results(out).set_index(["seed", "sigma"]).sort_index()
+    assert set(df.loc[[1, 2]].status) == {"failed"} and set(df.loc[[0, 3]].status) == {"prepare_cap"}
+    failed = df.loc[[1, 2]]
+    assert failed.error.str.startswith("preparation failed: SimulationError").all()
+    assert failed.traceback.str.contains("prepare_packing").all()
+    cap = df.loc[[0, 3]]
+    assert cap.censored.all() and not cap.converged.any() and (cap.gamma_ms == 0.0).all()
+    assert (cap.prepare_steps == 30000).all()
+    preps = load_preps(out).set_index("seed").sort_index()
+    assert list(preps.status) == ["prepare_cap", "failed", "failed", "prepare_cap"]
+    assert preps.loc[[0, 3]].packing_file.notna().all() and preps.loc[[1, 2]].packing_file.isna().all()
+
+
+def test_local_cluster_listens_on_loopback_only(tmp_path):
+    c = local_cluster(1)
+    try:
+        assert c.scheduler_address.startswith("tcp://127.0.0.1:")
+        info = c.scheduler_info
+        assert all(a.startswith("tcp://127.0.0.1:") for a in info["workers"])
+        # the scheduler's HTTP server (health and metrics; no dashboard pages) binds loopback only
+        http = c.scheduler.http_server
+        hosts = {sock.getsockname()[0] for sock in http._sockets.values()}
+        assert hosts == {"127.0.0.1"}
+        port = c.scheduler.http_server.port
+        with pytest.raises(urllib.error.HTTPError):  # no dashboard page is served
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/status", timeout=10)
+    finally:
+        c.close()
+    assert not os.path.exists(db_path(tmp_path))
+
+
+def test_bad_arguments(tmp_path, write_study):
+    with pytest.raises(ValueError, match="workers"):
+        run_sweep(write_study(), tmp_path / "o", workers=0)
+    with pytest.raises(ValueError, match="retries"):
+        run_sweep(write_study(), tmp_path / "o", retries=-1)
+    assert not (tmp_path / "o").exists()
