@@ -123,14 +123,52 @@ def plot_phi_vs_L(table: pd.DataFrame, ax: Axes | None = None, dim: int | None =
                    label=rf"$\phi_J = {fit.phi_J:.4f}$" + ("" if fit.fixed_phi_J else " (fit)"))
     ax.set_xlabel(LABELS["L"])
     ax.set_ylabel(LABELS["phi_ms"])
-    ax.legend(fontsize="small", frameon=False, loc="lower right")
+    ax.legend(fontsize="small", frameon=False, loc="best")
     if inset and fit is not None:
+        # phi_ms rises with L, so the lower right corner is the emptiest
         pooled = ensemble_mean(table, "phi_ms", by=("L",), dim=dim)
-        _jamming_inset(ax.inset_axes([0.5, 0.42, 0.45, 0.38]), pooled, fit)
+        _jamming_loglog(ax.inset_axes([0.6, 0.12, 0.37, 0.34]), pooled, fit, small=True)
     return ax
 
 
-def _jamming_inset(ax: Axes, pooled: pd.DataFrame, fit: JammingFit) -> None:
+def plot_jamming_loglog(table: pd.DataFrame, ax: Axes | None = None, dim: int | None = None,
+                        phi_J: float | None = None) -> Axes:
+    """Inset of Fig. 5(b) as a panel of its own: phi_J - phi_ms against L on log axes (means per L pooled
+    over Sigma, SEM error bars) with the fitted line A L^(-1/nu_J).
+
+    Parameters
+    ----------
+    table, ax, dim : as for :func:`plot_vs_sigma`.
+    phi_J : float or None, as for :func:`plot_phi_vs_L` (None: fitted).
+
+    Returns
+    -------
+    Axes (its ``jamming_fit`` attribute holds the JammingFit).
+
+    Raises
+    ------
+    ParameterError
+        When the fit is impossible (fewer than 3 sizes with phi_J free, 2 with phi_J fixed).
+    """
+    fit = jamming_fit(table, dim=dim, phi_J=phi_J)
+    ax = new_axes() if ax is None else ax
+    _jamming_loglog(ax, ensemble_mean(table, "phi_ms", by=("L",), dim=dim), fit, small=False)
+    ax.jamming_fit = fit
+    return ax
+
+
+def _nice_log_ticks(axis, values) -> None:
+    """Label a log axis at the given values (2 significant figures), without the default minor labels,
+    which clutter an axis spanning less than a decade."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+    values = sorted({float(f"{v:.2g}") for v in values if v > 0})
+    axis.set_major_locator(FixedLocator(values))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_locator(NullLocator())
+
+
+def _jamming_loglog(ax: Axes, pooled: pd.DataFrame, fit: JammingFit, small: bool) -> None:
     d = fit.phi_J - pooled["mean"].to_numpy()
     L = pooled["L"].to_numpy(dtype=float)
     ok = d > 0
@@ -138,13 +176,18 @@ def _jamming_inset(ax: Axes, pooled: pd.DataFrame, fit: JammingFit) -> None:
                 lw=0, elinewidth=1, capsize=1.5)
     Ls = np.geomspace(L.min(), L.max(), 50)
     ax.plot(Ls, fit.A * Ls ** (-1.0 / fit.nu_J), color="C3", lw=1,
-            label=rf"slope $-1/\nu_J = {-1.0 / fit.nu_J:.2f}$")
+            label=rf"slope $-1/\nu_J = {-1.0 / fit.nu_J:.2f}$, $\nu_J = {fit.nu_J:.2g} \pm {fit.nu_J_err:.1g}$")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel(LABELS["L"], fontsize="small")
-    ax.set_ylabel(r"$\phi_J - \phi_{\rm ms}$", fontsize="small")
-    ax.tick_params(labelsize="x-small")
-    ax.legend(fontsize="x-small", frameon=False)
+    _nice_log_ticks(ax.xaxis, L)
+    if ok.any():
+        _nice_log_ticks(ax.yaxis, np.geomspace(d[ok].min(), d[ok].max(), 3))
+    size = "small" if small else None
+    ax.set_xlabel(LABELS["L"], fontsize=size)
+    ax.set_ylabel(r"$\phi_J - \phi_{\rm ms}$" + ("" if fit.fixed_phi_J else r", $\phi_J$ fitted"), fontsize=size)
+    if small:
+        ax.tick_params(labelsize="x-small")
+    ax.legend(fontsize="x-small" if small else "small", frameon=False)
 
 
 def plot_ratio_vs_sigma(table: pd.DataFrame, which: str = "fabric", ax: Axes | None = None,
@@ -172,13 +215,25 @@ def plot_ratio_vs_sigma(table: pd.DataFrame, which: str = "fabric", ax: Axes | N
 
 
 def figure5(table: pd.DataFrame, dim: int | None = None, phi_J: float | None = None) -> Figure:
-    """Both panels of Fig. 5: (a) phi_ms vs Sigma per L, (b) phi_ms vs L per Sigma with the jamming inset."""
-    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+    """Fig. 5: (a) phi_ms vs Sigma per L, (b) phi_ms vs L per Sigma with phi_J dashed, and (inset of (b) in
+    the paper, here a panel of its own so that it never hides data) phi_J - phi_ms vs L on log axes with the
+    fitted slope -1/nu_J. Panel (inset) is left out when the jamming fit is impossible."""
+    try:
+        jamming_fit(table, dim=dim, phi_J=phi_J)
+        with_fit = True
+    except ParameterError:
+        with_fit = False
+    ncol = 3 if with_fit else 2
+    fig = Figure(figsize=(3.8 * ncol, 3.4), layout="constrained")
     FigureCanvasAgg(fig)
-    a, b = fig.subplots(1, 2)
-    plot_phi_vs_sigma(table, ax=a, dim=dim)
-    plot_phi_vs_L(table, ax=b, dim=dim, phi_J=phi_J)
-    for axis, tag in ((a, "(a)"), (b, "(b)")):
+    axes = fig.subplots(1, ncol)
+    plot_phi_vs_sigma(table, ax=axes[0], dim=dim)
+    plot_phi_vs_L(table, ax=axes[1], dim=dim, phi_J=phi_J, inset=False)
+    tags = ["(a)", "(b)"]
+    if with_fit:
+        plot_jamming_loglog(table, ax=axes[2], dim=dim, phi_J=phi_J)
+        tags.append("(b, inset)")
+    for axis, tag in zip(axes, tags):
         axis.set_title(tag, loc="left", fontsize="medium")
     return fig
 
@@ -210,5 +265,5 @@ def figure6(table: pd.DataFrame, dim: int | None = None) -> Figure:
     return fig
 
 
-__all__ = ["LABELS", "figure5", "figure6", "new_axes", "plot_phi_vs_L", "plot_phi_vs_sigma",
+__all__ = ["LABELS", "figure5", "figure6", "new_axes", "plot_jamming_loglog", "plot_phi_vs_L", "plot_phi_vs_sigma",
            "plot_ratio_vs_sigma", "plot_vs_sigma"]

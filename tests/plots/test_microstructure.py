@@ -9,6 +9,7 @@ from grainshear.errors import ParameterError
 from grainshear.plots.microstructure import (
     figure5,
     figure6,
+    plot_jamming_loglog,
     plot_phi_vs_L,
     plot_phi_vs_sigma,
     plot_ratio_vs_sigma,
@@ -83,6 +84,18 @@ def test_phi_vs_L_has_fitted_phi_J_line_and_log_inset():
     assert ax2.jamming_fit.fixed_phi_J and ax2.jamming_fit.phi_J == 0.643
 
 
+def test_jamming_panel_with_fixed_phi_J():
+    t = table()
+    ax = plot_jamming_loglog(t, phi_J=0.643)
+    fit = ax.jamming_fit
+    assert fit.fixed_phi_J and fit.nu_J == pytest.approx(0.8, abs=0.1)
+    x, y = ax.containers[0].lines[0].get_data()
+    means = t.groupby("L").phi_ms.mean()
+    np.testing.assert_allclose(y, 0.643 - means.loc[list(x)].to_numpy())
+    with pytest.raises(ParameterError):
+        plot_jamming_loglog(t[t.L == 4])
+
+
 def test_ratio_plots_carry_the_fitted_slope():
     t = table()
     ax = plot_ratio_vs_sigma(t, "fabric")
@@ -101,16 +114,20 @@ def test_ratio_plots_carry_the_fitted_slope():
 
 def test_figures_have_the_paper_panels(tmp_path):
     f5 = figure5(table())
-    assert [a.get_title(loc="left") for a in f5.axes] == ["(a)", "(b)"]
-    assert len(f5.axes[1].child_axes) == 1  # the inset of (b)
+    assert [a.get_title(loc="left") for a in f5.axes] == ["(a)", "(b)", "(b, inset)"]
+    assert f5.axes[2].get_xscale() == "log" and f5.axes[2].get_yscale() == "log"
+    # too few sizes for the jamming fit: the log panel is left out, the rest is drawn
+    f5_two = figure5(table()[lambda t: t.L != 16])
+    assert [a.get_title(loc="left") for a in f5_two.axes] == ["(a)", "(b)"]
     f6 = figure6(table(dim=3))
     titles = sorted(a.get_title(loc="left") for a in f6.axes)
     assert titles == ["(b)", "(c)", "(d)", "(f)", "(g)", "(h)"]
     f6_2d = figure6(table(dim=2))
     assert sorted(a.get_title(loc="left") for a in f6_2d.axes) == ["(b)", "(c)", "(f)", "(g)"]
-    for name, fig in (("f5", f5), ("f6", f6)):
+    # drawing parses every mathtext label (the 3D figure's extra panels use the same label forms)
+    for name, fig in (("f5", f5), ("f6", f6_2d)):
         path = tmp_path / f"{name}.png"
-        fig.savefig(path, dpi=60)
+        fig.savefig(path, dpi=40)
         assert path.stat().st_size > 5000
 
 
