@@ -8,7 +8,8 @@ read the run table with :func:`load_results`. See :mod:`grainshear.sweep.spec` f
 from .lock import SweepLockedError
 from .progress import ProgressBar, SweepProgress
 from .results import load_preps, load_results, load_sessions, point_summary, prep_summary, running_sweep
-from .runner import SweepSummary, local_cluster, run_sweep
+from .cluster import local_cluster
+from .runner import SweepSummary, run_sweep
 from .spec import Statepoint, SweepSpec, prep_id, task_id
 from .store import StoreError
 

@@ -16,11 +16,11 @@ import time
 import traceback
 import uuid
 from collections import defaultdict
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 from .._version import __version__
 from . import layout
+from .cluster import connected
 from .lock import DirLock
 from .progress import SweepProgress
 from .spec import SweepSpec
@@ -59,56 +59,6 @@ class SweepSummary:
     preps_reused: int
     wall_seconds: float
     scheduler: str
-
-
-def default_workers() -> int:
-    """One worker per core this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def local_cluster(n_workers: int, dashboard: bool = False):
-    """A LocalCluster of ``n_workers`` single-threaded worker processes listening on 127.0.0.1 only.
-
-    Parameters
-    ----------
-    n_workers : int >= 1.
-    dashboard : bool, serve the scheduler's dashboard on http://127.0.0.1:8787 (a free port if taken);
-        otherwise no dashboard (the scheduler's HTTP health endpoint takes a free loopback port).
-    """
-    from distributed import LocalCluster
-
-    kwargs = {}
-    if dashboard:
-        kwargs["dashboard_address"] = "127.0.0.1:8787"
-    else:
-        kwargs["dashboard_address"] = None
-        kwargs["scheduler_kwargs"] = {"dashboard_address": "127.0.0.1:0"}
-    return LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, host="127.0.0.1",
-                        **kwargs)
-
-
-@contextmanager
-def _connected(workers, scheduler, dashboard):
-    from distributed import Client
-
-    if scheduler is not None and not isinstance(scheduler, str):  # a Client of the caller's
-        yield scheduler
-        return
-    cluster = None
-    if scheduler is None:
-        cluster = local_cluster(workers or default_workers(), dashboard)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout="30s")
-    try:
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def run_sweep(spec, out, *, workers: int | None = None, scheduler=None, retries: int = 2,
@@ -167,7 +117,7 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler=None, retries:
             address = ""
             if todo:
                 logger.info("%d of %d runs to do in %s", len(todo), len(points), out)
-                with _connected(workers, scheduler, dashboard) as client:
+                with connected(workers, scheduler, dashboard) as client:
                     address = client.scheduler.address
                     store.update_session(session, scheduler=address,
                                          n_threads=sum(client.nthreads().values()))

@@ -5,6 +5,7 @@ import os
 import signal
 import sqlite3
 import subprocess
+import sys
 
 import pandas as pd
 import pytest
@@ -51,6 +52,8 @@ def test_sigkill_then_rerun_runs_only_the_missing(tmp_path, write_study):
     before = load_results(out).set_index("task_id")
     assert 3 <= len(before) < 12, f"the sweep was not killed mid-run ({len(before)} of 12 runs committed)"
     preps_before = set(load_preps(out).prep_id)
+    everything = load_results(out, include_pending=True)
+    assert len(everything) == 12 and (everything.status == "pending").sum() == 12 - len(before)
     rerun = subprocess.run(sweep_command(study, "--out", out, "--workers", "2"), cwd=ROOT,
                            capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
@@ -134,6 +137,9 @@ def test_second_sweep_on_the_same_dir_refuses(tmp_path, write_study):
         assert second.returncode == 1
         assert "another sweep" in second.stderr and f"pid {first.pid}" in second.stderr
         assert len(load_sessions(out)) == 1  # the second wrote nothing
+        status = subprocess.run([sys.executable, "-m", "grainshear.cli", "status", str(out)], cwd=ROOT,
+                                capture_output=True, text=True, timeout=120)  # reading while it writes
+        assert status.returncode == 0 and f"a sweep is running (pid {first.pid} " in status.stdout
         # SIGTERM stops the first cleanly: its session is closed as interrupted, committed runs stay
         first.send_signal(signal.SIGTERM)
         _, stderr = first.communicate(timeout=120)

@@ -166,3 +166,20 @@ def test_bad_arguments(tmp_path, write_study):
     with pytest.raises(ValueError, match="retries"):
         run_sweep(write_study(), tmp_path / "o", retries=-1)
     assert not (tmp_path / "o").exists()
+
+
+def test_riverbed_reached_by_geometry_name(tmp_path, write_study, cluster):
+    out = tmp_path / "out"
+    study = write_study(L=(3,), sigma=(0.2, 0.6), runs=2, geometry="riverbed", params={"delta_cap": 20.0})
+    s = run_sweep(study, out, scheduler=cluster.scheduler_address)
+    assert (s.executed, s.failed, s.preps_run) == (4, 0, 2)
+    df = load_results(out)
+    assert "delta_ms" in df.columns and "gamma_ms" not in df.columns
+    assert set(df.geometry) == {"riverbed"} and set(df.observable) == {"delta_ms"}
+    assert df.delta_ms.notna().all() and (df.param_delta_cap == 20.0).all()
+    from grainshear.params import params_from_dict
+
+    row = df[(df.sigma == 0.6) & (df.seed == 1)].iloc[0]
+    p = params_from_dict({"geometry": "riverbed", "L": 3, "sigma": 0.6, "delta_cap": 20.0})
+    direct = shear_to_ms(prepare_packing(p, 1).packing, p, seed=1)
+    assert row.delta_ms == direct.value and row.status == direct.status

@@ -1,0 +1,63 @@
+"""Where a sweep's work runs: an embedded LocalCluster on loopback, or a Dask scheduler given by address.
+
+The embedded cluster has one single-threaded worker process per core (the engine's kernels are serial), and
+listens on 127.0.0.1 only; its dashboard is off unless asked for, and then on loopback too.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_cluster(n_workers: int, dashboard: bool = False):
+    """A LocalCluster of ``n_workers`` single-threaded worker processes listening on 127.0.0.1 only.
+
+    Parameters
+    ----------
+    n_workers : int >= 1.
+    dashboard : bool, serve the scheduler's dashboard on http://127.0.0.1:8787 (a free port if taken);
+        otherwise no dashboard (the scheduler's HTTP health endpoint takes a free loopback port).
+    """
+    from distributed import LocalCluster
+
+    kwargs = {}
+    if dashboard:
+        kwargs["dashboard_address"] = "127.0.0.1:8787"
+    else:
+        kwargs["dashboard_address"] = None
+        kwargs["scheduler_kwargs"] = {"dashboard_address": "127.0.0.1:0"}
+    return LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, host="127.0.0.1",
+                        **kwargs)
+
+
+@contextmanager
+def connected(workers=None, scheduler=None, dashboard: bool = False):
+    """A ``distributed.Client``: to ``scheduler`` (an address), the caller's own Client passed as
+    ``scheduler``, or to a new :func:`local_cluster` of ``workers`` processes; closed (with the cluster) on
+    exit unless it was the caller's."""
+    from distributed import Client
+
+    if scheduler is not None and not isinstance(scheduler, str):  # a Client of the caller's
+        yield scheduler
+        return
+    cluster = None
+    if scheduler is None:
+        cluster = local_cluster(workers or default_workers(), dashboard)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout="30s")
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
