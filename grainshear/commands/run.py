@@ -48,6 +48,13 @@ def add_parser(sub) -> None:
     p.add_argument("--prepare-only", action="store_true", help="stop after the preparation")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--frames-every-steps", type=int, default=None, metavar="K",
+                   help="record a frame of the driven stage every K steps (a multiple of n_check) into OUT/frames")
+    p.add_argument("--frames-every-strain", type=float, default=None, metavar="DG",
+                   help="record a frame each time the strain passes a multiple of DG")
+    p.add_argument("--log", default=None, metavar="CSV",
+                   help="write a log CSV of the driven stage (step, strain, residual, steps/s); with frames, "
+                        "OUT/log.csv by default")
     g = p.add_argument_group("model parameters (spec defaults)")
     for name, (typ, owner) in _param_fields().items():
         g.add_argument(f"--{name.replace('_', '-')}", dest=f"param_{name}", type=typ, default=None,
@@ -126,6 +133,11 @@ def run(args) -> int:
         raise ParameterError(f"seed must be a non-negative integer (got {args.seed})")
     if args.out is not None and os.path.exists(args.out) and not os.path.isdir(args.out):
         raise ParameterError(f"--out {args.out!r} exists and is not a directory")
+    recording = args.frames_every_steps is not None or args.frames_every_strain is not None
+    if recording and args.out is None:
+        raise ParameterError("--frames-every-steps/--frames-every-strain need --out (the run directory)")
+    if recording and args.prepare_only:
+        raise ParameterError("frames are recorded in the driven stage: drop --prepare-only")
     progress = None if args.quiet or not sys.stderr.isatty() else _ProgressLine(sys.stderr)
 
     prep = None
@@ -138,7 +150,16 @@ def run(args) -> int:
                    prepare_seconds=prep.wall_seconds, phi_0=prep.phi)
     result = None
     if not args.prepare_only and (prep is None or prep.converged):
-        result = shear_to_ms(packing, params, seed=args.seed, progress=progress)
+        if recording or args.log is not None:
+            from ..viz.frames import record_run
+
+            if args.out is not None:
+                os.makedirs(args.out, exist_ok=True)
+            result = record_run(packing, params, args.out if recording else None,
+                                every_steps=args.frames_every_steps, every_strain=args.frames_every_strain,
+                                progress=progress, log=args.log, seed=args.seed)
+        else:
+            result = shear_to_ms(packing, params, seed=args.seed, progress=progress)
         if prep is not None:
             result = dataclasses.replace(result, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds)
         out.update(result.to_dict())

@@ -81,3 +81,17 @@ def test_cli_subprocess_exit_status(tmp_path):
     r = subprocess.run([sys.executable, "-m", "grainshear.cli", "run", "--sigma", "-1", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "sigma" in r.stderr and not out.exists()
+
+
+def test_run_records_frames_and_log(tmp_path, capsys):
+    out = tmp_path / "rec"
+    assert main(["run", "--L", "6", "--sigma", "0.1", "--seed", "2", "--out", str(out),
+                 "--frames-every-steps", "1000", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    frames = sorted(os.listdir(out / "frames"))
+    # a frame at the start and one every 1000 steps (the last one at the final state)
+    assert len(frames) >= d["steps"] // 1000
+    assert (out / "log.csv").read_text().count("\n") >= 2
+    # recording does not change the run
+    assert main(["run", "--from", str(out / "initial.npz"), "--sigma", "0.1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["gamma_ms"] == d["gamma_ms"]
