@@ -73,7 +73,7 @@ def test_contact_forces_equal_engine_lattice_floor(crosscheck, dim, name, law):
     c = find_contacts(p, law=law)
     # the engine sums the same pair forces in another order: agreement to rounding of O(10) terms of
     # size K * overlap ~ 100
-    np.testing.assert_allclose(net_contact_forces(c), sim.F[: p.N], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(net_contact_forces(c), sim.grain_forces, rtol=0, atol=1e-10)
     np.testing.assert_allclose(-c.plate.total_force, sim.plate_contact_force, rtol=0, atol=1e-10)
     np.testing.assert_allclose(-c.floor.total_force, sim.floor_contact_force, rtol=0, atol=1e-10)
 
@@ -86,7 +86,7 @@ def test_contact_forces_equal_engine_flat_floor(sheared_ms):
     c = find_contacts(p)
     assert c.floor_kind == "flat_noslip" and c.floor.n >= 3 and np.all(c.floor.j == -1)
     # the engine zeroes the tangential force of touching grains; our wall's tangential force does the same
-    np.testing.assert_allclose(net_contact_forces(c), sim.F[: p.N], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(net_contact_forces(c), sim.grain_forces, rtol=0, atol=1e-10)
     np.testing.assert_allclose(c.floor.branch[:, 1], p.pos[c.floor.i, 1])
 
 
