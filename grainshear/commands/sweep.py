@@ -45,7 +45,7 @@ def _raise_interrupt(signum, frame):
 
 
 def run(args) -> int:
-    from ..sweep import ProgressBar, SweepLockedError, SweepSpec, run_sweep
+    from ..sweep import ProgressBar, StoreError, SweepLockedError, SweepSpec, run_sweep
 
     spec = SweepSpec.from_toml(args.study)  # every check happens here, before anything is written
     if args.workers is not None and args.workers < 1:
@@ -60,7 +60,7 @@ def run(args) -> int:
         summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                             retries=args.retries, retry_failed=args.retry_failed, dashboard=args.dashboard,
                             progress=progress)
-    except SweepLockedError as exc:
+    except (SweepLockedError, StoreError) as exc:
         print(f"grainshear sweep: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -99,12 +99,12 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler=None, retries:
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     with DirLock(layout.lock_path(out)):
-        layout.make_dirs(out)
-        for path in layout.remove_partial_files(out):
-            logger.info("removed the partial file %s left by an interrupted sweep", path)
         store = Store.open(layout.db_path(out))
         session = run = None
         try:
+            layout.make_dirs(out)
+            for path in layout.remove_partial_files(out):
+                logger.info("removed the partial file %s left by an interrupted sweep", path)
             session = store.begin_session(pid=os.getpid(), host=socket.gethostname(), version=__version__,
                                           study_hash=spec.study_hash, n_tasks=len(points))
             store.add_study(spec, session)

@@ -105,6 +105,20 @@ class Store:
         survives the death of the process), foreign keys on."""
         path = os.fspath(path)
         conn = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+        try:
+            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables:  # an existing file: check what it is before changing anything in it
+                row = (conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+                       if "meta" in tables else None)
+                if row is None or row[0] != str(SCHEMA_VERSION):
+                    raise StoreError(f"{path}: not a sweep store of schema version {SCHEMA_VERSION} (found "
+                                     f"{'version ' + row[0] if row else 'other tables'}); use another --out")
+        except sqlite3.DatabaseError as exc:
+            conn.close()
+            raise StoreError(f"{path}: not a sweep store ({exc}); use another --out") from exc
+        except StoreError:
+            conn.close()
+            raise
         conn.execute("PRAGMA journal_mode=WAL")
         conn.execute("PRAGMA synchronous=NORMAL")
         conn.execute("PRAGMA foreign_keys=ON")
@@ -113,13 +127,9 @@ class Store:
             for statement in SCHEMA.split(";"):  # not executescript, which would commit on its own
                 if statement.strip():
                     conn.execute(statement)
-            row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-            if row is None:
+            if not conn.execute("SELECT 1 FROM meta WHERE key = 'schema_version'").fetchone():
                 conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
                 conn.execute("INSERT INTO meta VALUES ('created_at', ?)", (repr(time.time()),))
-            elif int(row[0]) != SCHEMA_VERSION:
-                raise StoreError(f"{path}: store schema version {row[0]}, this grainshear reads "
-                                 f"{SCHEMA_VERSION}")
         return store
 
     @classmethod

@@ -132,3 +132,27 @@ def test_status_and_export_of_a_non_sweep_dir(tmp_path, capsys):
     assert main(["export", str(tmp_path)]) == 2
     assert main(["export", str(tmp_path / "x.txt")]) == 2
     assert "no sweep store" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content", ["schema99", "other", "junk"])
+def test_a_dir_holding_another_store_refuses(tmp_path, capsys, content):
+    import sqlite3
+
+    out = tmp_path / "out"
+    out.mkdir()
+    db = out / "sweep.sqlite"
+    if content == "junk":
+        db.write_bytes(b"this is not an SQLite database, only text " * 10)
+    else:
+        conn = sqlite3.connect(db)
+        if content == "schema99":
+            conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            conn.execute("INSERT INTO meta VALUES ('schema_version', '99')")
+        else:
+            conn.execute("CREATE TABLE things (x)")
+        conn.commit()
+        conn.close()
+    before = db.read_bytes()
+    rc = main(["sweep", write(tmp_path, GOOD), "--out", str(out), "--workers", "1"])
+    assert rc == 1 and "not a sweep store" in capsys.readouterr().err
+    assert db.read_bytes() == before and sorted(os.listdir(out)) == ["lock", "sweep.sqlite"]  # as it was

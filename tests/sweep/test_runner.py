@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
-from grainshear.errors import PhysicsWarning
+from grainshear.errors import PhysicsWarning, SimulationError
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing, shear_to_ms
@@ -119,27 +119,39 @@ def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path, write_stu
 
 
 def test_failed_and_unconverged_preparations_are_recorded(tmp_path, write_study, cluster):
-    """No damping and a too-large time step (dt_factor 0.75, Gamma 0): seeds 1 and 2 blow up while being
-    prepared (SimulationError), seeds 0 and 3 reach the step cap without an MS packing. Deterministic: the
-    engine is bit-reproducible by seed."""
-    out = tmp_path / "out"
+    """No damping and a too-large time step (dt_factor 0.75, Gamma 0): some seeds blow up while being prepared
+    (SimulationError, a real numerical failure), the others reach the step cap without an MS packing. Which
+    seed does which is decided here by preparing each one directly (the engine is reproducible by seed)."""
+    params = {"dt_factor": 0.75, "Gamma": 0.0, "max_steps_prepare": 30000}
+    seeds = range(4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicsWarning)
-        s = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=4,
-                                  params={"dt_factor": 0.75, "Gamma": 0.0, "max_steps_prepare": 30000}),
-                      out, scheduler=cluster.scheduler_address)
-    assert (s.total, s.executed, s.failed, s.done, s.censored) == (8, 8, 4, 4, 4)
-    df = load_results(out).set_index(["seed", "sigma"]).sort_index()
-    assert set(df.loc[[1, 2]].status) == {"failed"} and set(df.loc[[0, 3]].status) == {"prepare_cap"}
-    failed = df.loc[[1, 2]]
+        expected = {}
+        for seed in seeds:
+            try:
+                prepare_packing(ShearParams(dim=2, L=5, **params), seed)
+                expected[seed] = "prepare_cap"  # without damping it cannot reach MS
+            except SimulationError:
+                expected[seed] = "failed"
+        out = tmp_path / "out"
+        s = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=4, params=params), out,
+                      scheduler=cluster.scheduler_address)
+    n_failed = 2 * sum(v == "failed" for v in expected.values())
+    assert n_failed > 0, "no seed blew up: pick a larger dt_factor for this test"
+    assert (s.total, s.executed, s.failed, s.done, s.censored) == (8, 8, n_failed, 8 - n_failed, 8 - n_failed)
+    df = load_results(out)
+    for row in df.itertuples():
+        assert row.status == expected[row.seed]
+    failed = df[df.status == "failed"]
     assert failed.error.str.startswith("preparation failed: SimulationError").all()
     assert failed.traceback.str.contains("prepare_packing").all()
-    cap = df.loc[[0, 3]]
+    cap = df[df.status == "prepare_cap"]
     assert cap.censored.all() and not cap.converged.any() and (cap.gamma_ms == 0.0).all()
     assert (cap.prepare_steps == 30000).all()
     preps = load_preps(out).set_index("seed").sort_index()
-    assert list(preps.status) == ["prepare_cap", "failed", "failed", "prepare_cap"]
-    assert preps.loc[[0, 3]].packing_file.notna().all() and preps.loc[[1, 2]].packing_file.isna().all()
+    assert list(preps.status) == [expected[seed] for seed in seeds]
+    assert preps[preps.status == "prepare_cap"].packing_file.notna().all()
+    assert preps[preps.status == "failed"].packing_file.isna().all()
 
 
 def test_local_cluster_listens_on_loopback_only(tmp_path):
