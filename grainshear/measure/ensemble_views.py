@@ -66,7 +66,8 @@ def select(table: pd.DataFrame, columns=(), dim: int | None = None,
     table : DataFrame with columns L, sigma (and dim, censored when present).
     columns : names that must be present.
     dim : 2 or 3, or None when the table holds one dimension only.
-    include_censored : keep rows whose ``censored`` is True (their final packing is not MS).
+    include_censored : keep rows whose ``censored`` is True (their final packing is not MS) or missing
+        (failed runs).
 
     Raises
     ------
@@ -87,8 +88,39 @@ def select(table: pd.DataFrame, columns=(), dim: int | None = None,
         else:
             t = t[t["dim"] == dim]
     if not include_censored and "censored" in t.columns:
-        t = t[~t["censored"].astype(bool)]
+        cens = t["censored"]
+        # failed runs have censored = <NA> (load_results): no final packing, so they are dropped too
+        t = t[cens.notna().to_numpy() & ~cens.fillna(True).astype(bool).to_numpy()]
     return t
+
+
+def initial_rows(table: pd.DataFrame, prefix: str = "init_") -> pd.DataFrame:
+    """Sigma = 0 rows from the measure columns of each run's initial packing.
+
+    The sweep's run table stores the microstructure of the final packing under the names of
+    :data:`grainshear.measure.COLUMNS` and that of the shared Sigma = 0 packing with the prefix ``init_``.
+    This gives one row per Sigma = 0 packing (deduplicated on ``prep_id`` when present, else on dim, L and
+    seed), with ``sigma`` = 0, ``censored`` = False and the prefixed columns renamed, ready to be
+    concatenated with the table for Figs. 5 and 6.
+
+    Parameters
+    ----------
+    table : run table; prefix : the prefix of the initial packing's columns.
+
+    Returns
+    -------
+    DataFrame (empty when the table has no prefixed columns).
+    """
+    cols = [c for c in table.columns if c.startswith(prefix)]
+    keys = [c for c in ("dim", "L", "seed", "prep_id") if c in table.columns]
+    if not cols:
+        return pd.DataFrame(columns=["L", "sigma"])
+    t = table[keys + cols].rename(columns={c: c[len(prefix):] for c in cols})
+    subset = ["prep_id"] if "prep_id" in keys else [k for k in ("dim", "L", "seed") if k in keys]
+    t = t.drop_duplicates(subset=subset or None).copy()
+    t["sigma"] = 0.0
+    t["censored"] = False
+    return t.reset_index(drop=True)
 
 
 def ensemble_mean(table: pd.DataFrame, column: str, by=("L", "sigma"), dim: int | None = None,

@@ -9,6 +9,7 @@ from grainshear.measure.ensemble_views import (
     ensemble_mean,
     fit_jamming,
     fit_ratio_slope,
+    initial_rows,
     jamming_fit,
     ratio_slope,
     select,
@@ -48,6 +49,9 @@ def test_censored_runs_and_other_dimensions_are_left_out():
     assert ensemble_mean(t, "x", dim=2, include_censored=True)["mean"].tolist() == [50.5]
     with pytest.raises(ParameterError, match="dim"):
         ensemble_mean(t, "x")
+    # the sweep's run table: censored is a nullable boolean, <NA> for failed runs (dropped with the censored)
+    t2 = t[t.dim == 2].assign(censored=pd.array([False, pd.NA], dtype="boolean"))
+    assert ensemble_mean(t2, "x")["mean"].tolist() == [1.0]
     with pytest.raises(ParameterError, match="lacks"):
         select(t, ("phi_ms",), dim=2)
 
@@ -96,3 +100,17 @@ def test_jamming_fit_bad_input():
         fit_jamming([4, 8], [0.6, 0.62])
     with pytest.raises(ParameterError, match="does not decrease"):
         fit_jamming([4, 8, 16], [0.63, 0.62, 0.61], phi_J=0.643)
+
+
+def test_initial_rows_from_the_sweeps_prefixed_columns():
+    # two Sigma > 0 runs share the Sigma = 0 packing of prep "a"; run 3 has its own
+    t = pd.DataFrame({"dim": [2, 2, 2], "L": [7, 7, 7], "seed": [0, 0, 1], "prep_id": ["a", "a", "b"],
+                      "sigma": [0.05, 0.1, 0.1], "censored": [False, False, False], "phi_ms": [0.83, 0.84, 0.82],
+                      "init_phi_ms": [0.80, 0.80, 0.81], "init_z": [3.5, 3.5, 3.6]})
+    r = initial_rows(t)
+    assert len(r) == 2 and set(r.columns) >= {"phi_ms", "z", "sigma", "L", "dim", "censored"}
+    assert r.sigma.tolist() == [0.0, 0.0] and sorted(r.phi_ms) == [0.80, 0.81]
+    both = pd.concat([t, r], ignore_index=True)
+    m = ensemble_mean(both, "phi_ms")
+    assert m[m.sigma == 0.0]["mean"].item() == pytest.approx(0.805)
+    assert initial_rows(t.drop(columns=["init_phi_ms", "init_z"])).empty
