@@ -92,7 +92,7 @@ def measure_packing(packing: Packing) -> dict:
 
     Notes
     -----
-    One k-d tree query and a few vectorised sums: about a millisecond per thousand grains.
+    One k-d tree query and a few vectorised sums: about 4 ms for N = 1600 (2D) and 25 ms for N = 4096 (3D).
     """
     contacts = find_contacts(packing)
     has_plate = np.isfinite(contacts.plate_y)
