@@ -87,6 +87,8 @@ class Simulation:
             raise ValueError("B_i must have shape (N,)")
         self.image = packing.image.copy()
         self.touch = np.zeros(N, dtype=np.bool_)
+        #: perm[k]: original index of the grain the engine keeps in slot k (grains are sorted by cell)
+        self.perm = np.arange(N, dtype=np.int64)
         self.wall_F = np.zeros(dim)
         self.plate_pos = packing.plate_pos.copy()
         self.plate_vel = packing.plate_vel.copy()
@@ -112,6 +114,9 @@ class Simulation:
         """Wrap positions and rebuild the Verlet list now."""
         kn.wrap_kernel(self.x, self.image, self.N, self.n_plate, self.plate_pos, self.plate_off,
                        self.plate_shift, self.L, self.dim)
+        if self.N:
+            kn.sort_kernel(self.x, self.v, self.diam, self.mass, self.inv_m, self.B_i, self.image, self.touch,
+                           self.perm, self.N, self.L, self.dim, float(self.diam.max()) + self.config.skin)
         while True:
             n = kn.build_list_kernel(self.x, self.diam, self.N, self.L, self.dim, self.config.skin,
                                      self.nb_start, self.nb_j, self.nb_img)
@@ -144,7 +149,7 @@ class Simulation:
         n_check = c.n_check if check else np.iinfo(np.int64).max
         status, done, self.nb_start, self.nb_j, self.nb_img = kn.run_kernel(
             self.x, self.v, self.F, self.diam, self.mass, self.inv_m, self.B_i, self.image, self.touch,
-            self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
+            self.perm, self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
             self.wall_F,
             self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext, c.plate_B,
             self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img,
@@ -157,10 +162,16 @@ class Simulation:
         return int(status)
 
     # ------------------------------------------------------------------ observables
+    def original_order(self, a: np.ndarray) -> np.ndarray:
+        """A per-grain array of the engine (sorted by cell) in the grains' original order."""
+        out = np.empty_like(a)
+        out[self.perm] = a
+        return out
+
     @property
     def grain_forces(self) -> np.ndarray:
-        """(N, dim) net force on each grain (contacts, boundaries, body forces; no damping)."""
-        return self.F[: self.N]
+        """(N, dim) net force on each grain (contacts, boundaries, body forces; no damping), original order."""
+        return self.original_order(self.F[: self.N])
 
     @property
     def plate_contact_force(self) -> np.ndarray:
@@ -205,8 +216,8 @@ class Simulation:
 
     def packing(self, meta: dict | None = None) -> Packing:
         """A Packing snapshot of the current state (positions wrapped into [0, L))."""
-        x = self.x[: self.N].copy()
-        image = self.image.copy()
+        x = self.original_order(self.x[: self.N])
+        image = self.original_order(self.image)
         for k in range(0, self.dim, 2):
             c = np.floor(x[:, k] / self.L)
             x[:, k] -= c * self.L
@@ -219,7 +230,8 @@ class Simulation:
         if self.dim == 3:
             box[2] = self.L
         return Packing(
-            pos=x, vel=self.v.copy(), diam=self.diam[: self.N].copy(), mass=self.mass.copy(), box=box,
+            pos=x, vel=self.original_order(self.v), diam=self.original_order(self.diam[: self.N]),
+            mass=self.original_order(self.mass), box=box,
             plate_pos=self.plate_pos.copy(), plate_vel=self.plate_vel.copy(),
             plate_offsets=self.plate_off.copy(), floor_pos=self.x[self.N + self.n_plate :].copy(),
             meta=dict(self.meta if meta is None else meta), image=image,

@@ -35,15 +35,20 @@ ERR_BELOW_FLOOR = -4
 
 @njit(cache=True, inline="always")
 def pair_force_kernel(r2, dij, K, law):
-    """Return (f_over_r, U) of one pair at squared distance r2 < dij^2 (see module docstring)."""
+    """|F| / r of one pair at squared distance r2 < dij^2 (see module docstring): one sqrt, one division."""
+    inv_r = 1.0 / math.sqrt(r2)
+    if law == 0:
+        return K * (dij * inv_r - 1.0) * inv_r
+    return K * (inv_r - 1.0 / dij)
+
+
+@njit(cache=True)
+def pair_energy_kernel(r2, dij, K, law):
+    """Pair energy U(r), zero at r = D_ij: K (r - D - D ln(r/D)) for law 0, K D (1 - r/D)^2 / 2 for law 1."""
     r = math.sqrt(r2)
     if law == 0:
-        f = K * (dij / r - 1.0)
-        U = K * (r - dij - dij * math.log(r / dij))
-    else:
-        f = K * (1.0 - r / dij)
-        U = 0.5 * K * dij * (1.0 - r / dij) ** 2
-    return f / r, U
+        return K * (r - dij - dij * math.log(r / dij))
+    return 0.5 * K * dij * (1.0 - r / dij) ** 2
 
 
 @njit(cache=True)
@@ -204,9 +209,9 @@ def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flo
                 if r2 < dij * dij:
                     if r2 < 0.25 * dij * dij:
                         bad = True
-                    fr, u = pair_force_kernel(r2, dij, K, law)
+                    fr = pair_force_kernel(r2, dij, K, law)
                     if want_energy:
-                        U += u
+                        U += pair_energy_kernel(r2, dij, K, law)
                     fx = fr * dx
                     fy = fr * dy
                     fxi += fx
@@ -234,9 +239,9 @@ def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flo
                 if r2 < dij * dij:
                     if r2 < 0.25 * dij * dij:
                         bad = True
-                    fr, u = pair_force_kernel(r2, dij, K, law)
+                    fr = pair_force_kernel(r2, dij, K, law)
                     if want_energy:
-                        U += u
+                        U += pair_energy_kernel(r2, dij, K, law)
                     fx = fr * dx
                     fy = fr * dy
                     fz = fr * dz
@@ -261,9 +266,9 @@ def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flo
                 if r2 < 0.25 * di * di:
                     bad = True
                 if yi > 0.0:
-                    fr, u = pair_force_kernel(r2, di, K, law)
+                    fr = pair_force_kernel(r2, di, K, law)
                     if want_energy:
-                        U += u
+                        U += pair_energy_kernel(r2, di, K, law)
                     F[i, 1] += fr * 2.0 * yi
                     wall_F[1] -= fr * 2.0 * yi
                 # the wall takes the grain's whole tangential load
@@ -288,7 +293,135 @@ def plate_force_kernel(F, N, n_plate, dim, out):
 
 
 @njit(cache=True)
-def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, N, L, dim, K, law, floor_kind,
+def sort_kernel(x, v, diam, mass, inv_m, Bi, image, touch, perm, N, L, dim, cell):
+    """Reorder the grains by cell (y-major, then x, then z) so that neighbours sit close in memory.
+
+    Every per-grain array is permuted in place; ``perm[k]`` keeps the original index of the grain now in
+    slot k. Cells of edge ``cell`` on the grid the neighbour list uses. Summation order changes with the
+    order, so results stay deterministic for a seed but are not bitwise equal to an unsorted run.
+    """
+    ymin = x[0, 1]
+    ymax = x[0, 1]
+    for i in range(N):
+        if x[i, 1] < ymin:
+            ymin = x[i, 1]
+        if x[i, 1] > ymax:
+            ymax = x[i, 1]
+    ncx = max(1, int(L / cell))
+    ncy = max(1, int((ymax - ymin) / cell) + 1)
+    ncz = max(1, int(L / cell)) if dim == 3 else 1
+    ncell = ncx * ncy * ncz
+    count = np.zeros(ncell + 1, np.int64)
+    key = np.empty(N, np.int64)
+    for i in range(N):
+        cx = min(ncx - 1, max(0, int(x[i, 0] / L * ncx)))
+        cy = min(ncy - 1, max(0, int((x[i, 1] - ymin) / cell)))
+        cz = 0
+        if dim == 3:
+            cz = min(ncz - 1, max(0, int(x[i, 2] / L * ncz)))
+        c = (cy * ncz + cz) * ncx + cx
+        key[i] = c
+        count[c + 1] += 1
+    for c in range(ncell):
+        count[c + 1] += count[c]
+    order = np.empty(N, np.int64)
+    for i in range(N):
+        order[count[key[i]]] = i
+        count[key[i]] += 1
+    tmp = np.empty((N, dim))
+    for arr in (x, v):
+        for k in range(N):
+            for d in range(dim):
+                tmp[k, d] = arr[order[k], d]
+        for k in range(N):
+            for d in range(dim):
+                arr[k, d] = tmp[k, d]
+    itmp = np.empty((N, dim), np.int64)
+    for k in range(N):
+        for d in range(dim):
+            itmp[k, d] = image[order[k], d]
+    for k in range(N):
+        for d in range(dim):
+            image[k, d] = itmp[k, d]
+    t1 = np.empty(N)
+    for arr1 in (diam, mass, inv_m, Bi):
+        for k in range(N):
+            t1[k] = arr1[order[k]]
+        for k in range(N):
+            arr1[k] = t1[k]
+    tb = np.empty(N, np.bool_)
+    tp = np.empty(N, np.int64)
+    for k in range(N):
+        tb[k] = touch[order[k]]
+        tp[k] = perm[order[k]]
+    for k in range(N):
+        touch[k] = tb[k]
+        perm[k] = tp[k]
+
+
+@njit(cache=True)
+def _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, fused):
+    """Grains: (if ``fused``) the second half kick of the step just finished, then the first half kick and
+    the drift of the next; returns the largest squared displacement since the last list build."""
+    maxd2 = 0.0
+    for i in range(N):
+        im = inv_m[i]
+        bm = Bi[i] * im
+        if fused:
+            c = 1.0 / (1.0 + h * bm)
+            for k in range(dim):
+                v[i, k] = (v[i, k] + h * F[i, k] * im) * c
+            if touch[i]:
+                v[i, 0] = 0.0
+                if dim == 3:
+                    v[i, 2] = 0.0
+        for k in range(dim):
+            v[i, k] += h * (F[i, k] * im - bm * v[i, k])
+        if touch[i]:
+            v[i, 0] = 0.0
+            if dim == 3:
+                v[i, 2] = 0.0
+        d2 = 0.0
+        for k in range(dim):
+            x[i, k] += dt * v[i, k]
+            dd = x[i, k] - x_ref[i, k]
+            d2 += dd * dd
+        if d2 > maxd2:
+            maxd2 = d2
+    return maxd2
+
+
+@njit(cache=True)
+def _final_kick(v, F, inv_m, Bi, touch, N, dim, h):
+    """Grains: the second half kick v' = (v_h + (dt/2) F/m) / (1 + (dt/2) B_i/m)."""
+    for i in range(N):
+        im = inv_m[i]
+        c = 1.0 / (1.0 + h * Bi[i] * im)
+        for k in range(dim):
+            v[i, k] = (v[i, k] + h * F[i, k] * im) * c
+        if touch[i]:
+            v[i, 0] = 0.0
+            if dim == 3:
+                v[i, 2] = 0.0
+
+
+@njit(cache=True)
+def _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B, dim, h, dt, fused):
+    """The rigid plate: as _kick_drift, with the mean force per plate particle (unit mass)."""
+    d2 = 0.0
+    for k in range(dim):
+        fpp = (Fp[k] + plate_ext[k]) / n_plate
+        if fused:
+            plate_vel[k] = (plate_vel[k] + h * fpp) / (1.0 + h * plate_B)
+        plate_vel[k] += h * (fpp - plate_B * plate_vel[k])
+        plate_pos[k] += dt * plate_vel[k]
+        dd = plate_pos[k] - plate_ref[k]
+        d2 += dd * dd
+    return d2
+
+
+@njit(cache=True)
+def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, perm, N, L, dim, K, law, floor_kind,
                gravity, flow_rate, dt, skin, wall_F,
                plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B,
                x_ref, plate_ref, nb_start, nb_j, nb_img,
@@ -298,13 +431,17 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, N, L, dim, K, law, 
     Grains:  v_h = v + (dt/2)(F/m - (B_i/m) v);  x' = x + dt v_h;  v' = (v_h + (dt/2) F(x')/m)/(1 + (dt/2) B_i/m).
     The plate is one rigid body of n_plate unit-mass particles with drag plate_B per particle, driven by
     ``plate_ext`` (the total external force F_ext); it is integrated the same way with the mean force per
-    particle. At every step whose global index is a multiple of n_check, the run stops with MS_REACHED when
-    every grain's net force and the plate's net force times ``plate_check_scale`` (1: the total, as the LAMMPS
-    cross-check does; 1/n_plate: per plate particle) are below F_tol and every speed below v_tol, with STRAIN_CAP when the plate strain reaches strain_cap, or with a negative error code.
+    particle. The second half kick of one step and the first of the next run in one pass over the grains
+    (the same arithmetic, in the same order, as two passes). At every step whose global index is a
+    multiple of n_check, the run stops with MS_REACHED when every grain's net force and the plate's net
+    force times ``plate_check_scale`` (1: the total, as the LAMMPS cross-check does; 1/n_plate: per plate
+    particle) are below F_tol and every speed below v_tol, with STRAIN_CAP when the plate strain reaches
+    strain_cap, or with a negative error code.
 
-    The neighbour list is rebuilt (after wrapping) whenever a particle has moved more than skin/2 since the
-    last build; ``counters[0]`` counts rebuilds. Returns (status, steps_done, nb_start, nb_j, nb_img): the
-    list arrays may have been reallocated larger.
+    Entry and exit: x, v at a full step and F = F(x). The neighbour list is rebuilt (after wrapping and
+    sorting the grains by cell) whenever a particle has moved more than skin/2 since the last build;
+    ``counters[0]`` counts rebuilds. Returns (status, steps_done, nb_start, nb_j, nb_img): the list arrays
+    may have been reallocated larger.
     """
     n_plate = plate_off.shape[0]
     h = 0.5 * dt
@@ -313,40 +450,23 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, N, L, dim, K, law, 
     plate_force_kernel(F, N, n_plate, dim, Fp)
     F_tol2 = F_tol * F_tol
     v_tol2 = v_tol * v_tol
+    dmax = 0.0
+    for i in range(x.shape[0]):
+        dmax = max(dmax, diam[i])
+    if n_steps <= 0:
+        return RAN_OUT, 0, nb_start, nb_j, nb_img
+    maxd2 = _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, False)
+    if n_plate > 0:
+        maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B,
+                                             dim, h, dt, False))
     for s in range(n_steps):
-        # first half kick and drift
-        maxd2 = 0.0
-        for i in range(N):
-            im = inv_m[i]
-            bm = Bi[i] * im
-            d2 = 0.0
-            for k in range(dim):
-                v[i, k] += h * (F[i, k] * im - bm * v[i, k])
-            if touch[i]:
-                v[i, 0] = 0.0
-                if dim == 3:
-                    v[i, 2] = 0.0
-            for k in range(dim):
-                x[i, k] += dt * v[i, k]
-                dd = x[i, k] - x_ref[i, k]
-                d2 += dd * dd
-            if d2 > maxd2:
-                maxd2 = d2
         if n_plate > 0:
-            d2 = 0.0
-            for k in range(dim):
-                fpp = (Fp[k] + plate_ext[k]) / n_plate
-                plate_vel[k] += h * (fpp - plate_B * plate_vel[k])
-                plate_pos[k] += dt * plate_vel[k]
-                dd = plate_pos[k] - plate_ref[k]
-                d2 += dd * dd
-            if d2 > maxd2:
-                maxd2 = d2
             for a in range(n_plate):
                 for k in range(dim):
                     x[N + a, k] = plate_pos[k] + plate_off[a, k] - plate_shift[a, k]
         if maxd2 > half_skin2:
             wrap_kernel(x, image, N, n_plate, plate_pos, plate_off, plate_shift, L, dim)
+            sort_kernel(x, v, diam, mass, inv_m, Bi, image, touch, perm, N, L, dim, dmax + skin)
             n = build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
             if n > nb_j.shape[0]:
                 cap = int(n * 1.5) + 16
@@ -361,62 +481,65 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, image, touch, N, L, dim, K, law, 
             counters[0] += 1
         U, bad = forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
                                nb_start, nb_j, nb_img, F, touch, wall_F, False)
-        # second half kick
-        for i in range(N):
-            im = inv_m[i]
-            c = 1.0 / (1.0 + h * Bi[i] * im)
-            for k in range(dim):
-                v[i, k] = (v[i, k] + h * F[i, k] * im) * c
-            if touch[i]:
-                v[i, 0] = 0.0
-                if dim == 3:
-                    v[i, 2] = 0.0
         if n_plate > 0:
             plate_force_kernel(F, N, n_plate, dim, Fp)
-            c = 1.0 / (1.0 + h * plate_B)
-            for k in range(dim):
-                fpp = (Fp[k] + plate_ext[k]) / n_plate
-                plate_vel[k] = (plate_vel[k] + h * fpp) * c
         step = step0 + s + 1
-        if bad:
-            return ERR_OVERLAP, s + 1, nb_start, nb_j, nb_img
-        if step % n_check == 0:
-            fmax2 = 0.0
-            vmax2 = 0.0
-            ok = True
-            for i in range(N):
-                f2 = 0.0
-                w2 = 0.0
-                for k in range(dim):
-                    f2 += F[i, k] * F[i, k]
-                    w2 += v[i, k] * v[i, k]
-                if not (f2 < 1e300 and w2 < 1e300):  # NaN or inf
-                    return ERR_NONFINITE, s + 1, nb_start, nb_j, nb_img
-                if f2 > fmax2:
-                    fmax2 = f2
-                if w2 > vmax2:
-                    vmax2 = w2
-                if x[i, 1] < 0.0:
-                    return ERR_BELOW_FLOOR, s + 1, nb_start, nb_j, nb_img
-                if n_plate > 0 and x[i, 1] > plate_pos[1]:
-                    return ERR_ABOVE_PLATE, s + 1, nb_start, nb_j, nb_img
+        check = step % n_check == 0
+        if bad or check or s == n_steps - 1:
+            _final_kick(v, F, inv_m, Bi, touch, N, dim, h)
             if n_plate > 0:
-                fp2 = 0.0
-                wp2 = 0.0
                 for k in range(dim):
-                    fpp = (Fp[k] + plate_ext[k]) * plate_check_scale
-                    fp2 += fpp * fpp
-                    wp2 += plate_vel[k] * plate_vel[k]
-                if not (fp2 < 1e300 and wp2 < 1e300):
-                    return ERR_NONFINITE, s + 1, nb_start, nb_j, nb_img
-                if fp2 >= F_tol2 or wp2 >= v_tol2:
-                    ok = False
-            if ok and fmax2 < F_tol2 and vmax2 < v_tol2:
-                return MS_REACHED, s + 1, nb_start, nb_j, nb_img
-            if n_plate > 0 and strain_cap > 0.0:
-                gamma = (plate_pos[0] - x0_plate) / (0.5 * (y0_plate + plate_pos[1]))
-                if abs(gamma) >= strain_cap:
-                    return STRAIN_CAP, s + 1, nb_start, nb_j, nb_img
+                    plate_vel[k] = (plate_vel[k] + h * (Fp[k] + plate_ext[k]) / n_plate) / (1.0 + h * plate_B)
+            if bad:
+                return ERR_OVERLAP, s + 1, nb_start, nb_j, nb_img
+            if check:
+                fmax2 = 0.0
+                vmax2 = 0.0
+                for i in range(N):
+                    f2 = 0.0
+                    w2 = 0.0
+                    for k in range(dim):
+                        f2 += F[i, k] * F[i, k]
+                        w2 += v[i, k] * v[i, k]
+                    if not (f2 < 1e300 and w2 < 1e300):  # NaN or inf
+                        return ERR_NONFINITE, s + 1, nb_start, nb_j, nb_img
+                    if f2 > fmax2:
+                        fmax2 = f2
+                    if w2 > vmax2:
+                        vmax2 = w2
+                    if x[i, 1] < 0.0:
+                        return ERR_BELOW_FLOOR, s + 1, nb_start, nb_j, nb_img
+                    if n_plate > 0 and x[i, 1] > plate_pos[1]:
+                        return ERR_ABOVE_PLATE, s + 1, nb_start, nb_j, nb_img
+                ok = True
+                if n_plate > 0:
+                    fp2 = 0.0
+                    wp2 = 0.0
+                    for k in range(dim):
+                        fpp = (Fp[k] + plate_ext[k]) * plate_check_scale
+                        fp2 += fpp * fpp
+                        wp2 += plate_vel[k] * plate_vel[k]
+                    if not (fp2 < 1e300 and wp2 < 1e300):
+                        return ERR_NONFINITE, s + 1, nb_start, nb_j, nb_img
+                    if fp2 >= F_tol2 or wp2 >= v_tol2:
+                        ok = False
+                if ok and fmax2 < F_tol2 and vmax2 < v_tol2:
+                    return MS_REACHED, s + 1, nb_start, nb_j, nb_img
+                if n_plate > 0 and strain_cap > 0.0:
+                    gamma = (plate_pos[0] - x0_plate) / (0.5 * (y0_plate + plate_pos[1]))
+                    if abs(gamma) >= strain_cap:
+                        return STRAIN_CAP, s + 1, nb_start, nb_j, nb_img
+            if s == n_steps - 1:
+                return RAN_OUT, n_steps, nb_start, nb_j, nb_img
+            maxd2 = _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, False)
+            if n_plate > 0:
+                maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate,
+                                                     plate_B, dim, h, dt, False))
+        else:
+            maxd2 = _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, True)
+            if n_plate > 0:
+                maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate,
+                                                     plate_B, dim, h, dt, True))
     return RAN_OUT, n_steps, nb_start, nb_j, nb_img
 
 

@@ -15,7 +15,7 @@ K = 1000.0
 @pytest.mark.parametrize("dij", [1.0, 1.2, 1.4])
 def test_kernel_matches_formula(law, dij):
     for r in np.linspace(0.55 * dij, 0.999 * dij, 17):
-        f_over_r, _ = kn.pair_force_kernel(r * r, dij, K, law)
+        f_over_r = kn.pair_force_kernel(r * r, dij, K, law)
         expected = K * (dij / r - 1.0) if law == 0 else K * (1.0 - r / dij)  # Eq. (A3) / App. A2
         assert f_over_r * r == pytest.approx(expected, rel=1e-13)
 
@@ -25,9 +25,9 @@ def test_force_is_minus_energy_gradient(law):
     dij = 1.2
     for r in np.linspace(0.7, 1.19, 11):
         h = 1e-6
-        _, up = kn.pair_force_kernel((r + h) ** 2, dij, K, law)
-        _, um = kn.pair_force_kernel((r - h) ** 2, dij, K, law)
-        f_over_r, _ = kn.pair_force_kernel(r * r, dij, K, law)
+        up = kn.pair_energy_kernel((r + h) ** 2, dij, K, law)
+        um = kn.pair_energy_kernel((r - h) ** 2, dij, K, law)
+        f_over_r = kn.pair_force_kernel(r * r, dij, K, law)
         # central difference: error O(h^2 U''') ~ 1e-12 K, round-off ~ eps U / h ~ 1e-10 K
         assert f_over_r * r == pytest.approx(-(up - um) / (2 * h), abs=1e-6 * K)
 

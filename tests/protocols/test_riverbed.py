@@ -77,14 +77,15 @@ def test_grains_on_flat_floor_never_slide():
     moved_while_touching = 0
     touched = 0
     for _ in range(400):
-        before = sim.touch.copy()
-        x0 = sim.x[: sim.N, 0].copy()
+        # the engine sorts grains by cell at list rebuilds: compare in the grains' original order
+        before = sim.original_order(sim.touch)
+        x0 = sim.packing().unwrapped_pos()[:, 0]
         sim.run(5, check=False)
-        still = before & sim.touch
+        still = before & sim.original_order(sim.touch)
         touched += still.sum()
-        # x of a grain touching the floor through all the steps must not change (wrapping aside)
-        dx = (sim.x[: sim.N, 0] - x0)[still]
-        moved_while_touching += np.count_nonzero(np.abs(dx) % sim.L > 0)
+        # x of a grain touching the floor through all the steps must not change
+        dx = (sim.packing().unwrapped_pos()[:, 0] - x0)[still]
+        moved_while_touching += np.count_nonzero(dx)
     assert touched > 100
     assert moved_while_touching == 0
     assert np.abs(sim.v[~sim.touch, 0]).max() > 1e-3  # the rest of the bed does flow

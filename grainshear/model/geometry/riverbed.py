@@ -157,8 +157,9 @@ class Riverbed:
         return float((final.unwrapped_pos()[:, 0] - initial.unwrapped_pos()[:, 0]).mean())
 
     def progress_value(self, initial: Packing, sim) -> float:
+        # a mean over grains: the engine's slot order (sorted by cell) does not matter
         x = sim.x[: sim.N, 0] + sim.image[:, 0] * sim.L
-        return float((x - initial.unwrapped_pos()[:, 0]).mean())
+        return float(x.mean() - initial.unwrapped_pos()[:, 0].mean())
 
     @staticmethod
     def bed_height(packing: Packing) -> float:
