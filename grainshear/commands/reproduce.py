@@ -1,0 +1,137 @@
+"""``grainshear reproduce``: the paper's whole study at a chosen scale, ending in one report beside the paper.
+
+    grainshear reproduce --scale smoke --out demo-out                 # minutes on 2 cores: the pipeline
+    grainshear reproduce --scale small --out runs/small               # about an hour on 2 cores
+    grainshear reproduce --scale paper --out runs/paper --scheduler tcp://host:8786   # the paper's design
+
+Runs the shipped studies (3D and 2D simple shear, the 2D riverbed; `--show-studies` prints their paths, to
+copy as templates for `grainshear sweep`), fits and measures, and writes DIR/report/index.html and report.md.
+Re-running on the same --out continues the sweeps; --report-only rewrites the report from what DIR holds.
+Exit status: 0 done, 1 some runs failed or another sweep holds DIR, 2 bad input (nothing written),
+130 interrupted (finished runs are kept; run again to continue).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import signal
+import sys
+import time
+
+from ..errors import ParameterError
+
+
+def add_parser(sub) -> None:
+    from ..reproduce import GEOMETRIES, SCALES
+
+    p = sub.add_parser("reproduce", help="run the paper's study at a scale and write the report beside the paper",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scale", required=True, choices=SCALES,
+                   help="smoke (minutes), small (about an hour on 2 cores) or paper (the paper's design)")
+    p.add_argument("--out", metavar="DIR", help="output directory (created; resumed if present)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of the embedded Dask cluster (default: one per core)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="use a running Dask scheduler instead, e.g. tcp://host:8786")
+    p.add_argument("--geometry", action="append", choices=GEOMETRIES, default=None,
+                   help="run only this geometry (repeatable; default all three)")
+    p.add_argument("--report-only", action="store_true",
+                   help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)")
+    p.add_argument("--show-studies", action="store_true",
+                   help="print the paths of the shipped study files of this scale and exit")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+class _LineProgress:
+    """Sweep progress as a line every ``every`` seconds (for logs: no carriage returns)."""
+
+    def __init__(self, stream, every: float = 30.0):
+        self.stream, self.every, self.last = stream, every, 0.0
+
+    def __call__(self, p) -> None:
+        from ..sweep.progress import format_seconds
+
+        now = time.monotonic()
+        if not p.finished and now - self.last < self.every:
+            return
+        self.last = now
+        self.stream.write(f"  {p.done + p.failed}/{p.total} runs  done {p.done}  failed {p.failed}  "
+                          f"censored {p.censored}  running {p.running}  ETA {format_seconds(p.eta)}\n")
+        self.stream.flush()
+
+
+def run(args) -> int:
+    from ..reproduce import GEOMETRIES, check_out, check_workers, reproduce, study_path
+    from ..sweep import ProgressBar, StoreError, SweepLockedError
+
+    geometries = tuple(args.geometry) if args.geometry else GEOMETRIES
+    if args.show_studies:
+        for g in geometries:
+            print(study_path(args.scale, g))
+        return 0
+    if args.out is None:
+        raise ParameterError("--out DIR is required (the directory to write the sweeps and the report into)")
+    check_workers(args.workers)
+    check_out(args.out)
+    err = sys.stderr
+    if args.quiet:
+        progress = None
+    elif err.isatty():
+        progress = ProgressBar(err)
+    else:
+        progress = _LineProgress(err)
+
+    def log(msg: str) -> None:
+        if not args.quiet:
+            if err.isatty():
+                err.write("\r\x1b[K")
+            err.write(f"grainshear reproduce: {msg}\n")
+            err.flush()
+
+    command = shlex.join(["grainshear", *sys.argv[1:]]) if "reproduce" in sys.argv[1:3] else shlex.join(
+        ["grainshear", "reproduce", "--scale", args.scale, "--out", args.out]
+        + (["--workers", str(args.workers)] if args.workers else [])
+        + (["--scheduler", args.scheduler] if args.scheduler else [])
+        + [x for g in (args.geometry or []) for x in ("--geometry", g)]
+        + (["--report-only"] if args.report_only else []))
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        result = reproduce(args.scale, args.out, workers=args.workers, scheduler=args.scheduler,
+                           geometries=geometries, run=not args.report_only, progress=progress, log=log,
+                           command=command)
+    except (SweepLockedError, StoreError) as exc:
+        print(f"grainshear reproduce: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"grainshear reproduce: interrupted; the finished runs are in {args.out} (run again to continue, "
+              "or add --report-only for a partial report now)", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    drawn = sum(1 for f in result.figures if not f.skipped)
+    skipped = [f.name for f in result.figures if f.skipped]
+    print(f"report: {result.index_html}")
+    print(f"        {result.report_md}")
+    print(f"{drawn} figures drawn" + (f", {len(skipped)} not drawn ({', '.join(skipped)}; the report says why)"
+                                      if skipped else "") + f"; {result.wall_seconds:.0f} s")
+    for g, a in result.analyses.items():
+        if a.fit is not None:
+            f = a.fit
+            print(f"{g}: Sigma_c = {f.sigma_c:.4g} +- {f.sigma_c_err:.2g}, nu = {f.nu:.3g} +- {f.nu_err:.2g}, "
+                  f"beta/nu = {f.beta_over_nu:.3g} +- {f.beta_over_nu_err:.2g} (chi2/n = {f.chi2_per_dof:.3g})")
+        else:
+            print(f"{g}: no fit ({a.fit_error})")
+    if not result.complete:
+        print("grainshear reproduce: the report is partial (runs are missing); run again to continue",
+              file=sys.stderr)
+    if result.failed:
+        print(f"grainshear reproduce: {result.failed} runs failed; the report lists their errors", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,118 @@
+"""The report of a reproduction: every figure of the paper drawn from the user's data, and the published
+numbers beside the measured ones, as ``index.html`` and ``report.md`` in one self-contained directory.
+
+:func:`build_report` takes the per-geometry analyses (:class:`grainshear.reproduce.StudyAnalysis`) and writes
+
+    report/index.html, report/report.md
+    report/figures/<name>.png, .pdf        every figure (paper numbering; extras named extra_<geometry>_*)
+    report/tables/comparison.csv           the published numbers beside ours
+    report/tables/points_<geometry>.csv    <gamma_ms>, Y = <gamma_ms>^-1 and errors per (Sigma, L)
+    report/tables/windows_<geometry>.csv   the window scan of the critical fit (Figs. 8, 9)
+    report/tables/fit_<geometry>.json      the whole FitResult
+
+The directory is built beside the old one and swapped in at the end, so a reader never sees half a report.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+
+import pandas as pd
+
+from .comparison import ComparisonRow, comparison_rows, comparison_table, format_value
+from .figures import FigureEntry, draw_figures
+from .render import render_html, render_markdown, summary_facts
+
+
+@dataclass(frozen=True, eq=False)
+class Report:
+    """A written report: its directory, the two pages, the figures and the comparison table."""
+
+    report_dir: str
+    index_html: str
+    report_md: str
+    figures: list = field(repr=False)
+    comparison: pd.DataFrame = field(repr=False)
+    tables: tuple = ()
+
+
+def _write_tables(analyses: dict, comparison: pd.DataFrame, table_dir: str) -> list[str]:
+    os.makedirs(table_dir, exist_ok=True)
+    names = []
+
+    def put(name, text):
+        with open(os.path.join(table_dir, name), "w", newline="") as fh:
+            fh.write(text)
+        names.append(f"tables/{name}")
+
+    put("comparison.csv", comparison.to_csv(index=False))
+    for g, a in analyses.items():
+        if a.points is not None:
+            put(f"points_{g}.csv", a.points.to_csv(index=False))
+        if a.fit is not None:
+            put(f"windows_{g}.csv", a.fit.windows.to_csv(index=False))
+            put(f"fit_{g}.json", json.dumps(a.fit.to_dict(), indent=2, default=str) + "\n")
+    return names
+
+
+def build_report(analyses: dict, report_dir, *, scale: str, command: str, version: str, paper: dict,
+                 started: float | None = None, sweep_seconds: float = 0.0, workers: int | None = None,
+                 scheduler: str | None = None) -> Report:
+    """Write the report of ``analyses`` into ``report_dir`` (replacing an old one only once complete).
+
+    Parameters
+    ----------
+    analyses : dict geometry -> StudyAnalysis.
+    report_dir : the directory to (re)write.
+    scale : "smoke", "small" or "paper"; command : the command line that made it; version : grainshear's.
+    paper : the parsed paper-values.toml.
+    started : ``time.perf_counter()`` when the command began (for its wall time; default now).
+    sweep_seconds : wall time the command spent in the sweeps.
+    workers, scheduler : where the sweeps ran (for the provenance).
+
+    Returns
+    -------
+    Report.
+    """
+    report_dir = os.fspath(report_dir)
+    parent = os.path.dirname(os.path.abspath(report_dir))
+    os.makedirs(parent, exist_ok=True)
+    tmp = os.path.join(parent, f".{os.path.basename(report_dir)}.tmp-{os.getpid()}")
+    if os.path.exists(tmp):
+        shutil.rmtree(tmp)
+    os.makedirs(tmp)
+    try:
+        comparison = comparison_table(paper, analyses)
+        figures = draw_figures(analyses, os.path.join(tmp, "figures"), paper)
+        tables = _write_tables(analyses, comparison, os.path.join(tmp, "tables"))
+        t_start = time.perf_counter() if started is None else started
+        ctx = {"analyses": analyses, "scale": scale, "command": command, "version": version,
+               "comparison": comparison, "figures": figures, "tables": tables, "workers": workers,
+               "scheduler": scheduler, "sweep_seconds": sweep_seconds, "written_at": time.time(),
+               "wall_seconds": time.perf_counter() - t_start}
+        ctx["facts"] = summary_facts(ctx)
+        with open(os.path.join(tmp, "report.md"), "w") as fh:
+            fh.write(render_markdown(ctx))
+        with open(os.path.join(tmp, "index.html"), "w") as fh:
+            fh.write(render_html(ctx))
+        old = None
+        if os.path.exists(report_dir):
+            old = os.path.join(parent, f".{os.path.basename(report_dir)}.old-{os.getpid()}")
+            os.replace(report_dir, old)
+        os.replace(tmp, report_dir)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return Report(report_dir=report_dir, index_html=os.path.join(report_dir, "index.html"),
+                  report_md=os.path.join(report_dir, "report.md"), figures=figures, comparison=comparison,
+                  tables=tuple(tables))
+
+
+__all__ = ["ComparisonRow", "FigureEntry", "Report", "build_report", "comparison_rows", "comparison_table",
+           "draw_figures", "format_value"]

@@ -1,0 +1,73 @@
+"""Factories of the report tests: a study's run table as load_results gives it, drawn from the synthetic
+scaling form (so the critical fit has a known answer), with microstructure columns for Figs. 5 and 6."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from grainshear.analysis import synthetic_runs
+from grainshear.sweep import SweepSpec
+
+SIZES = (5, 7, 10, 14)
+SIGMAS = (0.06, 0.08, 0.09, 0.1, 0.105, 0.11, 0.115, 0.12, 0.13, 0.14, 0.16)
+
+
+def make_spec(geometry="shear", dim=2, L=SIZES, sigma=SIGMAS, runs=24, name="synthetic"):
+    d = {"name": name, "geometry": geometry, "L": list(L), "sigma": list(sigma), "runs": runs}
+    if geometry == "shear":
+        d["dim"] = dim
+    return SweepSpec.from_dict(d)
+
+
+def make_table(spec, *, seed=0, sigma_c=0.11, pending=0, failed=0, negative=0, strain_cap=30.0):
+    """A run table of ``spec``: every run finished (MS or censored at the cap), then the last ``pending``
+    rows pending, ``failed`` rows failed and ``negative`` rows with a value below zero."""
+    value = "delta_ms" if spec.geometry == "riverbed" else "gamma_ms"
+    r = synthetic_runs(L=spec.L, sigma=spec.sigma, n_runs=spec.runs, strain_cap=strain_cap, seed=seed,
+                       sigma_c=sigma_c)
+    rng = np.random.default_rng(seed)
+    n = len(r)
+    t = pd.DataFrame({
+        "task_id": [f"t{i:05d}" for i in range(n)], "geometry": spec.geometry, "dim": spec.dim,
+        "L": r["L"].to_numpy(), "sigma": r["sigma"].to_numpy(), "seed": np.tile(np.arange(spec.runs), n // spec.runs),
+        value: r["gamma_ms"].to_numpy(), "censored": r["censored"].to_numpy(),
+        "status": np.where(r["censored"], "strain_cap", "ms"), "task_seconds": 0.5, "error": None,
+    })
+    s, L = t["sigma"].to_numpy(), t["L"].to_numpy(float)
+    t["phi_ms"] = 0.643 - 0.1 * L ** -1.25 + 1e-3 * rng.standard_normal(n)
+    t["stress_ratio_xy"] = -s + 1e-3 * rng.standard_normal(n)
+    t["fabric_ratio_xy"] = -0.4 * s + 1e-2 * rng.standard_normal(n)
+    t["lambda_x"] = 0.1 / L + 0.01 * rng.standard_normal(n)
+    t["rho_x"] = 0.2 / L + 0.01 * rng.standard_normal(n)
+    t["lambda_z"] = 0.05 / L + 0.01 * rng.standard_normal(n) if spec.dim == 3 else np.nan
+    t["rho_z"] = 0.1 / L + 0.01 * rng.standard_normal(n) if spec.dim == 3 else np.nan
+    t["censored"] = t["censored"].astype("boolean")
+    k = n
+    if negative:
+        idx = t.index[t["status"] == "ms"][:negative]
+        t.loc[idx, value] = -0.01
+    if failed:
+        idx = t.index[k - failed:k]
+        t.loc[idx, ["status", value, "censored"]] = ["failed", np.nan, pd.NA]
+        t.loc[idx, "error"] = "SimulationError: overlap (at step 7)"
+        k -= failed
+    if pending:
+        idx = t.index[k - pending:k]
+        t.loc[idx, ["status", value, "censored"]] = ["pending", np.nan, pd.NA]
+        t.loc[idx, "task_seconds"] = np.nan
+    return t
+
+
+@pytest.fixture(scope="session")
+def analyses():
+    """Three analysed synthetic studies (3D shear, 2D shear, riverbed), as reproduce() makes them."""
+    from grainshear.reproduce import analyse_table
+
+    out = {}
+    for g, spec, sc in (("shear3d", make_spec(dim=3, L=(4, 6, 8, 10)), 0.11),
+                        ("shear2d", make_spec(dim=2), 0.11),
+                        ("riverbed", make_spec("riverbed", L=(5, 10, 20, 40),
+                                               sigma=tuple(round(3.7 * x, 4) for x in SIGMAS)), 0.41)):
+        out[g] = analyse_table(spec, make_table(spec, sigma_c=sc), g, n_bootstrap=0,
+                               prep_core_seconds=12.0, sweep_wall_seconds=30.0)
+    return out
