@@ -428,6 +428,26 @@ class ReproduceResult:
     failed: int = 0
 
 
+def source_revision() -> str:
+    """The git commit of the grainshear source that runs (with "+ uncommitted changes in: ..." when its
+    tracked files differ from it), or "not a git checkout". Best effort: any failure says so."""
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        head = subprocess.run(["git", "-C", root, "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no", "--",
+                                "grainshear"], capture_output=True, text=True, timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "not a git checkout"
+    files = [line[3:] for line in dirty.splitlines() if line.strip()]
+    if files:
+        shown = ", ".join(files[:6]) + (f" and {len(files) - 6} more" if len(files) > 6 else "")
+        return f"{head} + uncommitted changes in: {shown}"
+    return head
+
+
 def sweep_dir(out, geometry: str) -> str:
     """The sweep results directory of ``geometry`` under a reproduce directory ``out``."""
     return os.path.join(os.fspath(out), "sweeps", geometry)
@@ -484,6 +504,7 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
     out = check_out(out)
     specs = {g: load_study(scale, g) for g in geometries}  # checked before anything is written
     say = log or (lambda msg: None)
+    revision = source_revision()
     if command is None:
         command = f"grainshear.reproduce.reproduce({scale!r}, {out!r})"
 
@@ -512,7 +533,8 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
         analyses[g] = analyse_study(specs[g], sweep_dir(out, g), g, n_bootstrap=BOOTSTRAP[scale])
     say("figures and report")
     rep = build_report(analyses, os.path.join(out, "report"), scale=scale, command=command,
-                       version=__version__, paper=paper_values(), started=t0, sweep_seconds=sweep_seconds,
+                       version=__version__, revision=revision, paper=paper_values(), started=t0,
+                       sweep_seconds=sweep_seconds,
                        workers=workers, scheduler=scheduler if isinstance(scheduler, str) else None)
     return ReproduceResult(scale=scale, out=out, report_dir=rep.report_dir, index_html=rep.index_html,
                            report_md=rep.report_md, analyses=analyses, figures=rep.figures,

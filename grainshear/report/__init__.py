@@ -61,7 +61,7 @@ def _write_tables(analyses: dict, comparison: pd.DataFrame, table_dir: str) -> l
 
 def build_report(analyses: dict, report_dir, *, scale: str, command: str, version: str, paper: dict,
                  started: float | None = None, sweep_seconds: float = 0.0, workers: int | None = None,
-                 scheduler: str | None = None) -> Report:
+                 scheduler: str | None = None, revision: str | None = None) -> Report:
     """Write the report of ``analyses`` into ``report_dir`` (replacing an old one only once complete).
 
     Parameters
@@ -73,6 +73,7 @@ def build_report(analyses: dict, report_dir, *, scale: str, command: str, versio
     started : ``time.perf_counter()`` when the command began (for its wall time; default now).
     sweep_seconds : wall time the command spent in the sweeps.
     workers, scheduler : where the sweeps ran (for the provenance).
+    revision : the source revision when the command began (:func:`grainshear.reproduce.source_revision`).
 
     Returns
     -------
@@ -90,7 +91,7 @@ def build_report(analyses: dict, report_dir, *, scale: str, command: str, versio
         figures = draw_figures(analyses, os.path.join(tmp, "figures"), paper)
         tables = _write_tables(analyses, comparison, os.path.join(tmp, "tables"))
         t_start = time.perf_counter() if started is None else started
-        ctx = {"analyses": analyses, "scale": scale, "command": command, "version": version,
+        ctx = {"analyses": analyses, "scale": scale, "command": command, "version": version, "revision": revision,
                "comparison": comparison, "figures": figures, "tables": tables, "workers": workers,
                "scheduler": scheduler, "sweep_seconds": sweep_seconds, "written_at": time.time(),
                "wall_seconds": time.perf_counter() - t_start}

@@ -161,7 +161,8 @@ def provenance(ctx) -> list[tuple[str, str]]:
     status = ("complete: every run finished" if f["pending"] == 0
               else f"PARTIAL: {f['finished']} of {f['named']} runs finished, {f['pending']} not run yet")
     return [
-        ("Command", ctx["command"]), ("grainshear version", ctx["version"]), ("Scale", ctx["scale"]),
+        ("Command", ctx["command"]), ("grainshear version", ctx["version"]),
+        ("Source revision", ctx.get("revision") or "not recorded"), ("Scale", ctx["scale"]),
         ("Status", status),
         ("Written", time.strftime("%Y-%m-%d %H:%M:%S %Z", time.localtime(ctx["written_at"]))),
         ("Host", socket.gethostname()), ("Workers", where),

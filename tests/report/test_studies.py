@@ -111,3 +111,9 @@ def test_reproduce_refuses_before_writing(tmp_path):
     with pytest.raises(ParameterError, match="scale"):
         reproduce("huge", out)
     assert not out.exists()
+
+
+def test_source_revision_is_stated():
+    rev = R.source_revision()
+    assert isinstance(rev, str) and rev
+    assert rev == "not a git checkout" or len(rev.split()[0]) == 12
