@@ -129,14 +129,26 @@ def _ax(ax):
 
 
 def tidy_log_axis(axis) -> None:
-    """Plain-number labels on a log axis (0.01, 0.1, 1, 10 rather than 10^-2 ... or 2 x 10^1): the decades
-    always, and the 2 and 5 of each decade too when the axis spans less than two decades."""
+    """Plain-number labels on a log axis (0.01, 0.1, 1, 10 rather than 10^-2 ... or 2 x 10^1; powers of ten
+    outside 0.001-10^4): the decades always, and the 2 and 5 of each decade too when the axis spans less than
+    two decades."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     lo, hi = sorted(axis.get_view_interval())
     if not (lo > 0 and hi > 0):
         return
-    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    def label(v, _):
+        if v <= 0:
+            return ""
+        if 1e-3 <= v < 1e4:
+            return f"{v:g}"
+        k = np.log10(v)
+        if abs(k - round(k)) < 1e-9:
+            return rf"$10^{{{round(k)}}}$"
+        m = v / 10.0 ** np.floor(k)
+        return rf"${m:g}\times10^{{{int(np.floor(k))}}}$"
+
+    fmt = FuncFormatter(label)
     axis.set_major_locator(LogLocator(base=10.0))
     axis.set_major_formatter(fmt)
     if np.log10(hi / lo) < 2.0:
@@ -498,6 +510,9 @@ def fig8_window_scan(windows: pd.DataFrame, fig: Figure | None = None, *, geomet
                     tidy_log_axis(a.yaxis)
         for a in axes[2:]:
             a.set_xlabel(r"$L_{\min}$")
+        Lmins = sorted(pd.unique(ok["L_min"].astype(float)))
+        if len(Lmins) <= 12:
+            axes[0].set_xticks(Lmins, [f"{v:g}" for v in Lmins])
         handles, names_ = axes[0].get_legend_handles_labels()
         if primary is not None:
             handles.append(Line2D([], [], marker="*", ms=8, mfc="none", mec="C3", ls="none"))
