@@ -85,6 +85,9 @@ class Simulation:
         self.B_i = np.ascontiguousarray(config.B_i, dtype=np.float64)
         if self.B_i.shape != (N,):
             raise ValueError("B_i must have shape (N,)")
+        # per-grain constants of the half-implicit kicks, permuted with the grains
+        self.bm = self.B_i * self.inv_m
+        self.kc = 1.0 / (1.0 + 0.5 * config.dt * self.bm)
         self.image = packing.image.copy()
         self.touch = np.zeros(N, dtype=np.bool_)
         #: perm[k]: original index of the grain the engine keeps in slot k (grains are sorted by cell)
@@ -97,9 +100,9 @@ class Simulation:
         self.plate_ext = np.ascontiguousarray(config.plate_ext, dtype=np.float64)
         self.x_ref = np.zeros((N, dim))
         self.plate_ref = np.zeros(dim)
-        self.nb_start = np.zeros(N + 1, dtype=np.int64)
+        self.nb_start = np.zeros(N + 1, dtype=kn.NB_START_DTYPE)
         cap = max(256, (8 if dim == 2 else 24) * n_all)
-        self.nb_j = np.zeros(cap, dtype=np.int32)
+        self.nb_j = np.zeros(cap, dtype=kn.NB_INDEX_DTYPE)
         self.nb_img = np.zeros((cap, 2), dtype=np.int8)
         self.counters = np.zeros(4, dtype=np.int64)
         self.step = 0
@@ -115,7 +118,8 @@ class Simulation:
         kn.wrap_kernel(self.x, self.image, self.N, self.n_plate, self.plate_pos, self.plate_off,
                        self.plate_shift, self.L, self.dim)
         if self.N:
-            kn.sort_kernel(self.x, self.v, self.diam, self.mass, self.inv_m, self.B_i, self.image, self.touch,
+            kn.sort_kernel(self.x, self.v, self.diam, self.mass, self.inv_m, self.B_i, self.bm, self.kc,
+                           self.image, self.touch,
                            self.perm, self.N, self.L, self.dim, float(self.diam.max()) + self.config.skin)
         while True:
             n = kn.build_list_kernel(self.x, self.diam, self.N, self.L, self.dim, self.config.skin,
@@ -123,7 +127,7 @@ class Simulation:
             if n <= self.nb_j.shape[0]:
                 break
             cap = int(1.5 * n) + 16
-            self.nb_j = np.zeros(cap, dtype=np.int32)
+            self.nb_j = np.zeros(cap, dtype=kn.NB_INDEX_DTYPE)
             self.nb_img = np.zeros((cap, 2), dtype=np.int8)
         self.x_ref[:] = self.x[: self.N]
         self.plate_ref[:] = self.plate_pos
@@ -148,8 +152,8 @@ class Simulation:
         c = self.config
         n_check = c.n_check if check else np.iinfo(np.int64).max
         status, done, self.nb_start, self.nb_j, self.nb_img = kn.run_kernel(
-            self.x, self.v, self.F, self.diam, self.mass, self.inv_m, self.B_i, self.image, self.touch,
-            self.perm, self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
+            self.x, self.v, self.F, self.diam, self.mass, self.inv_m, self.B_i, self.bm, self.kc, self.image,
+            self.touch, self.perm, self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
             self.wall_F,
             self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext, c.plate_B,
             self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img,

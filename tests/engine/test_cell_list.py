@@ -9,9 +9,9 @@ from tests.conftest import random_dense
 
 
 def pair_set_from_list(x, diam, N, L, dim, skin):
-    start = np.zeros(N + 1, np.int64)
+    start = np.zeros(N + 1, kn.NB_START_DTYPE)
     cap = 64 * len(x)
-    nb_j = np.zeros(cap, np.int32)
+    nb_j = np.zeros(cap, kn.NB_INDEX_DTYPE)
     nb_img = np.zeros((cap, 2), np.int8)
     n = kn.build_list_kernel(x, diam, N, L, dim, skin, start, nb_j, nb_img)
     assert n <= cap
