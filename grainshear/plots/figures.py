@@ -278,8 +278,15 @@ def fig2c_mean_strain(points: pd.DataFrame, ax: Axes | None = None, *, geometry:
                         label=rf"${lab.sigma} = {s:g}$")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        tidy_log_axis(ax.xaxis)
         tidy_log_axis(ax.yaxis)
+        Ns = np.unique(lab.N(p["L"]))
+        if len(Ns) <= 8:  # label every measured N: a few sizes rarely fall on the decades
+            from matplotlib.ticker import NullLocator
+
+            ax.set_xticks(Ns, [f"{v:g}" for v in Ns])
+            ax.xaxis.set_minor_locator(NullLocator())
+        else:
+            tidy_log_axis(ax.xaxis)
         ax.set_xlabel(rf"${lab.n_label}$")
         ax.set_ylabel(rf"$\langle {lab.obs} \rangle$")
         title = None

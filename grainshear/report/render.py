@@ -20,7 +20,7 @@ SCALE_NOTES = {
     "smoke": ("Smoke scale: a check that the whole pipeline runs (minutes on 2 cores). The systems are tiny "
               "and the ensembles a few runs per point, so the fitted numbers below are dominated by noise and "
               "finite-size effects; they are shown to exercise the report, not as a measurement."),
-    "small": ("Small scale: the largest study that finishes in about an hour on 2 cores. The sizes are "
+    "small": ("Small scale: the largest study that finishes in under an hour on 2 cores. The sizes are "
               "smaller and the ensembles much smaller than the paper's (200 runs per point), so expect larger "
               "uncertainties and finite-size bias; disagreements with the paper are reported as measured."),
     "paper": "Paper scale: the paper's design (its L ranges, Sigma values and 200 runs per point).",
