@@ -147,8 +147,9 @@ class StudyAnalysis:
     fit : FitResult or None; fit_error : str or None, why there is no fit.
     fit_note : str or None, set when the paper's windows could not be fitted and ``fit`` comes from the
         wider scan :data:`EXTENDED_X_MAX` (outside the paper's method).
-    micro : dict name -> SlopeFit / JammingFit or str (the error): "stress_slope", "fabric_slope",
-        "jamming" (simple shear only).
+    micro : dict name -> SlopeFit / JammingFit or str (the error): "stress_slope" (Eq. 8, grain-grain
+        contacts), "stress_slope_boundary" (the boundary-included stress), "fabric_slope", "jamming" (simple
+        shear only).
     counts : dict, runs named by the study, finished, ms, censored (strain or step cap), prepare_cap (the
         Sigma = 0 preparation never reached MS: no value), failed, pending, negative (a value below zero:
         left out of the statistics, see :func:`value_runs`).
@@ -286,8 +287,13 @@ def _micro(table: pd.DataFrame, dim: int) -> dict:
     from .measure.ensemble_views import jamming_fit, ratio_slope
 
     ms = table[table["status"] == "ms"]
+    if {"sigma_bnd_yx", "sigma_bnd_yy"} <= set(ms.columns):
+        # the boundary-included stress, which force balance fixes at -Sigma exactly (a check of the
+        # grain-grain stress of Eq. 8, which leaves out the plate and floor contacts)
+        ms = ms.assign(stress_bnd_ratio_xy=ms["sigma_bnd_yx"].astype(float) / ms["sigma_bnd_yy"].astype(float))
     out = {}
     for name, call in (("stress_slope", lambda: ratio_slope(ms, "stress_ratio_xy", dim=dim)),
+                       ("stress_slope_boundary", lambda: ratio_slope(ms, "stress_bnd_ratio_xy", dim=dim)),
                        ("fabric_slope", lambda: ratio_slope(ms, "fabric_ratio_xy", dim=dim)),
                        ("jamming", lambda: jamming_fit(ms, dim=dim))):
         try:

@@ -168,7 +168,12 @@ def _our_value(section: str, key: str, a, analyses: dict):
         v, e, m = _micro_value(a, "stress_slope", "a", sign=-1.0)
         if isinstance(m, str):
             return v, e, m, None
-        return v, e, f"−a of σ_xy/σ_yy = −a Σ, weighted fit through the origin, {m.n} points", None
+        note = f"−a of σ_xy/σ_yy = −a Σ (Eq. 8, grain–grain contacts), weighted fit through the origin, {m.n} points"
+        b = a.micro.get("stress_slope_boundary")
+        if b is not None and not isinstance(b, str):
+            note += (f"; the boundary-included stress (plate and floor contacts too) gives "
+                     f"{format_value(-b.a, b.a_err)}")
+        return v, e, note, None
     return None, None, "no counterpart computed by grainshear", None
 
 

@@ -146,7 +146,7 @@ def fit_notes(ctx) -> list[tuple[str, list[str]]]:
             out[-1][1].append(f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start, "
                               f"against the applied shear); the exponential statistics need {obs} ≥ 0, so they "
                               f"are left out of ⟨{obs}⟩ and the fits: {where}" + (" ..." if len(neg) > 8 else ""))
-        for name in ("stress_slope", "fabric_slope", "jamming"):
+        for name in ("stress_slope", "stress_slope_boundary", "fabric_slope", "jamming"):
             m = a.micro.get(name)
             if isinstance(m, str):
                 out[-1][1].append(f"Microstructure fit {name.replace('_', ' ')} not possible: {m}")
