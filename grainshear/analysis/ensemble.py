@@ -39,6 +39,10 @@ VALUE_COLUMNS = ("gamma_ms", "delta_ms", "gamma")
 CENSORED_FLAG_FRACTION = 0.10
 
 
+
+#: Statuses of runs that carry an observation of the order parameter (completed or censored by a cap).
+RESULT_STATUSES = ("done", "censored", "ms", "strain_cap", "step_cap")
+
 def _as_runs(values, censored) -> tuple[np.ndarray, np.ndarray]:
     """Check one ensemble's arrays: finite, non-negative values and a boolean censoring flag per run."""
     t = np.asarray(values, dtype=float).ravel()
@@ -372,7 +376,7 @@ def _value_column(runs: pd.DataFrame, value: str | None) -> str:
 
 
 def clean_runs(runs: pd.DataFrame, value: str | None = None, *, censored: str = "censored",
-               status_ok: tuple[str, ...] = ("done", "censored")) -> tuple[pd.DataFrame, str]:
+               status_ok: tuple[str, ...] = RESULT_STATUSES) -> tuple[pd.DataFrame, str]:
     """Check a run table and return it with the columns L, sigma, the value column and a bool censored column.
 
     Parameters
@@ -385,8 +389,10 @@ def clean_runs(runs: pd.DataFrame, value: str | None = None, *, censored: str = 
     censored : str, optional
         Name of the censoring-flag column. A missing column means no run was censored.
     status_ok : tuple of str, optional
-        When a ``status`` column exists (sweep tables), only rows with one of these statuses are runs with a
-        result; others (failed, running, pending) carry no gamma_ms and are removed. A row whose status is
+        When a ``status`` column exists (sweep tables), only rows with one of these statuses (default
+        :data:`RESULT_STATUSES`: the engine's "ms", "strain_cap", "step_cap" and the generic "done",
+        "censored") are runs with a result; a "prepare_cap" row never reached the driven stage and is no
+        observation of the strain; others (failed, running, pending) carry no gamma_ms and are removed. A row whose status is
         ``"censored"`` counts as censored.
 
     Returns
@@ -454,7 +460,7 @@ def clean_runs(runs: pd.DataFrame, value: str | None = None, *, censored: str = 
 
 
 def ensemble_stats(runs: pd.DataFrame, value: str | None = None, *, censored: str = "censored",
-                   status_ok: tuple[str, ...] = ("done", "censored"),
+                   status_ok: tuple[str, ...] = RESULT_STATUSES,
                    flag_fraction: float = CENSORED_FLAG_FRACTION) -> pd.DataFrame:
     """Per-(Sigma, L) ensemble statistics of gamma_ms (or delta_ms) from a table of runs.
 

@@ -6,6 +6,7 @@ listens on 127.0.0.1 only; its dashboard is off unless asked for, and then on lo
 
 from __future__ import annotations
 
+import logging
 import os
 from contextlib import contextmanager
 
@@ -36,7 +37,7 @@ def local_cluster(n_workers: int, dashboard: bool = False):
         kwargs["dashboard_address"] = None
         kwargs["scheduler_kwargs"] = {"dashboard_address": "127.0.0.1:0"}
     return LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, host="127.0.0.1",
-                        **kwargs)
+                        silence_logs=logging.WARNING, **kwargs)
 
 
 @contextmanager
