@@ -2,10 +2,11 @@
 
     python benchmarks/engine.py [--json OUT.json] [--quick]
 
-Cases: 2D N = 100, 400, 1600 (L = 10, 20, 40) and 3D N = 512, 4096 (L = 8, 16). Each packing is prepared by
+Cases: 2D N = 100, 196, 400, 1600 (L = 10, 14, 20, 40), 3D N = 512, 4096 (L = 8, 16), and the riverbed at
+N = 200, 1600 (L = 40, 320), compared with simple shear at about the same N. Each packing is prepared by
 uniaxial compression with a loose force tolerance (1e-4: a jammed packing, much cheaper to make than a full MS
 one; 3D N = 4096 is 8 tiled copies of an N = 512 packing), then sheared at Sigma = 0.12 for a fixed number of steps with the MS test switched off; the time of
-those steps over (N * steps) is the figure. Single thread (numba kernels are serial). Then gamma_ms samples
+those steps over (N * steps) is the figure (CPU time of the thread, best of 5). Single thread (numba kernels are serial). Then gamma_ms samples
 at (2D, L = 10, Sigma = 0.12): median steps and seconds over several seeds, for the preparation and the
 driven stage separately.
 """
@@ -25,6 +26,7 @@ import numpy as np
 from grainshear import __version__
 from grainshear.engine.integrate import Simulation
 from grainshear.model.geometry import get_geometry
+from grainshear.model.geometry.riverbed import RiverbedParams
 from grainshear.model.packing import lattice_layer
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
@@ -42,6 +44,22 @@ def machine() -> dict:
     except OSError:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform()}
+
+
+def _timed(sim, steps: int, repeats: int = 5) -> tuple[float, float]:
+    """(best CPU seconds of this thread, wall seconds of that repeat) for ``steps`` steps.
+
+    CPU time of the thread, not wall time, is the cost of a step: on a shared machine the wall clock also
+    counts the time the scheduler gives to other processes.
+    """
+    best, wall = np.inf, np.inf
+    for _ in range(repeats):
+        t, w = time.thread_time(), time.perf_counter()
+        sim.run(steps, check=False)
+        t, w = time.thread_time() - t, time.perf_counter() - w
+        if t < best:
+            best, wall = t, w
+    return best, wall
 
 
 def tiled(packing: Packing, n: int) -> Packing:
@@ -82,15 +100,23 @@ def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1) -> d
     params = params.replace(L=L)
     sim = Simulation(packing, get_geometry("shear").engine_config(params, packing, driven=True))
     sim.run(min(2000, steps), check=False)  # warm-up (and numba load)
-    best = np.inf
-    for _ in range(3):
-        t = time.perf_counter()
-        sim.run(steps, check=False)
-        best = min(best, time.perf_counter() - t)
+    best, wall = _timed(sim, steps)
     N = packing.N
     return {"name": f"{dim}D N={N} (L={L}) under shear", "dim": dim, "N": N, "L": L,
-            "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": best,
+            "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall,
             "rebuilds_per_1000_steps": 1000 * sim.rebuilds / (steps * 4 + min(2000, steps))}
+
+
+def riverbed_case(L: int, steps: int, seed: int = 1) -> dict:
+    """ns per grain-step of a sedimented bed (N = 5L) under flow at Sigma' = 0.35, as engine_case does."""
+    params = RiverbedParams(L=L, sigma=0.35, F_tol=1e-4)
+    packing = prepare_packing(params, seed).packing
+    sim = Simulation(packing, get_geometry("riverbed").engine_config(params, packing, driven=True))
+    sim.run(min(2000, steps), check=False)
+    best, wall = _timed(sim, steps)
+    N = packing.N
+    return {"name": f"riverbed N={N} (L={L}) under flow", "dim": 2, "N": N, "L": L, "geometry": "riverbed",
+            "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall}
 
 
 def sample_case(dim: int, L: int, sigma: float, seeds) -> dict:
@@ -117,12 +143,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     q = args.quick
     cases = []
-    for dim, L, steps, tile in [(2, 10, 40000, 1), (2, 20, 20000, 1), (2, 40, 5000, 1), (3, 8, 10000, 1),
-                                (3, 16, 2000, 2)]:
+    for dim, L, steps, tile in [(2, 10, 40000, 1), (2, 14, 30000, 1), (2, 20, 20000, 1), (2, 40, 5000, 1),
+                                (3, 8, 10000, 1), (3, 16, 2000, 2)]:
         cases.append(engine_case(dim, L, steps // (10 if q else 1), tile=tile))
         c = cases[-1]
         print(f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
               f"{c['seconds']:.2f} s)", flush=True)
+    for L, steps in [(40, 20000), (320, 5000)]:
+        cases.append(riverbed_case(L, steps // (10 if q else 1)))
+        c = cases[-1]
+        ref = min((x for x in cases if x.get("geometry") is None and x["dim"] == 2),
+                  key=lambda x: abs(x["N"] - c["N"]))
+        c["vs_shear_same_N"] = c["ns_per_grain_step"] / ref["ns_per_grain_step"]
+        print(f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
+              f"{c['seconds']:.2f} s; x{c['vs_shear_same_N']:.2f} of shear at N={ref['N']})", flush=True)
     s = sample_case(2, 10, 0.12, range(1, 4 if q else 10))
     cases.append(s)
     print(f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
