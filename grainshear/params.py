@@ -65,6 +65,35 @@ def check_choice(name: str, value, choices):
     return value
 
 
+def check_model_fields(params, gamma_positive: bool) -> None:
+    """Check (and normalise in place) the fields every geometry's frozen params share.
+
+    kappa > 0; Gamma >= 0 (> 0 where ``gamma_positive``: the riverbed's flow speed is Sigma'/Gamma'); dt_factor
+    in (0, 1]; F_tol > 0; v_tol > 0 or None; n_check >= 1; step caps >= 1; floor, damping and force_law from
+    their lists; phi0 in (0, 0.6]; diameter_ratio in [1, 3] or None; skin in (0, 1]. Warns (PhysicsWarning)
+    for kappa < 200 or Gamma < 3, outside the regime the paper checked.
+    """
+    s = object.__setattr__
+    s(params, "kappa", check_real("kappa", params.kappa, 0.0, lo_open=True))
+    s(params, "Gamma", check_real("Gamma", params.Gamma, 0.0, lo_open=gamma_positive))
+    s(params, "dt_factor", check_real("dt_factor", params.dt_factor, 0.0, 1.0, lo_open=True))
+    s(params, "F_tol", check_real("F_tol", params.F_tol, 0.0, lo_open=True))
+    s(params, "v_tol", check_real("v_tol", params.v_tol, 0.0, lo_open=True, allow_none=True))
+    s(params, "n_check", check_int("n_check", params.n_check, 1))
+    s(params, "max_steps_prepare", check_int("max_steps_prepare", params.max_steps_prepare, 1))
+    s(params, "max_steps_shear", check_int("max_steps_shear", params.max_steps_shear, 1))
+    check_choice("floor", params.floor, FLOORS)
+    check_choice("damping", params.damping, DAMPING_MODES)
+    check_choice("force_law", params.force_law, FORCE_LAWS)
+    s(params, "phi0", check_real("phi0", params.phi0, 0.0, 0.6, lo_open=True))
+    s(params, "diameter_ratio", check_real("diameter_ratio", params.diameter_ratio, 1.0, 3.0, allow_none=True))
+    s(params, "skin", check_real("skin", params.skin, 0.0, 1.0, lo_open=True))
+    if params.kappa < 200:
+        warnings.warn(f"kappa = {params.kappa} < 200 is softer than the paper checked", PhysicsWarning, 4)
+    if params.Gamma < 3:
+        warnings.warn(f"Gamma = {params.Gamma} < 3 is below the paper's checked damping", PhysicsWarning, 4)
+
+
 @dataclass(frozen=True)
 class ShearParams:
     """Parameters of 2D/3D boundary-driven simple shear at fixed Sigma = tau/p (Sec. II, App. A1).
@@ -123,26 +152,9 @@ class ShearParams:
         s(self, "dim", check_int("dim", self.dim, 2, 3))
         s(self, "L", check_int("L", self.L, 2, 4096))
         s(self, "sigma", check_real("sigma", self.sigma, 0.0, 10.0))
-        s(self, "kappa", check_real("kappa", self.kappa, 0.0, lo_open=True))
-        s(self, "Gamma", check_real("Gamma", self.Gamma, 0.0))
-        s(self, "dt_factor", check_real("dt_factor", self.dt_factor, 0.0, 1.0, lo_open=True))
-        s(self, "F_tol", check_real("F_tol", self.F_tol, 0.0, lo_open=True))
-        s(self, "v_tol", check_real("v_tol", self.v_tol, 0.0, lo_open=True, allow_none=True))
-        s(self, "n_check", check_int("n_check", self.n_check, 1))
         s(self, "strain_cap", check_real("strain_cap", self.strain_cap, 0.0, lo_open=True))
-        s(self, "max_steps_prepare", check_int("max_steps_prepare", self.max_steps_prepare, 1))
-        s(self, "max_steps_shear", check_int("max_steps_shear", self.max_steps_shear, 1))
-        check_choice("floor", self.floor, FLOORS)
-        check_choice("damping", self.damping, DAMPING_MODES)
-        check_choice("force_law", self.force_law, FORCE_LAWS)
         check_choice("plate_check", self.plate_check, PLATE_CHECKS)
-        s(self, "phi0", check_real("phi0", self.phi0, 0.0, 0.6, lo_open=True))
-        s(self, "diameter_ratio", check_real("diameter_ratio", self.diameter_ratio, 1.0, 3.0, allow_none=True))
-        s(self, "skin", check_real("skin", self.skin, 0.0, 1.0, lo_open=True))
-        if self.kappa < 200:
-            warnings.warn(f"kappa = {self.kappa} < 200 is softer than the paper checked", PhysicsWarning, 3)
-        if self.Gamma < 3:
-            warnings.warn(f"Gamma = {self.Gamma} < 3 is below the paper's checked damping", PhysicsWarning, 3)
+        check_model_fields(self, gamma_positive=False)
 
     @property
     def ratio(self) -> float:

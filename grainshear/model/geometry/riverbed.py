@@ -9,15 +9,13 @@ v0 = Sigma' / Gamma' and only v0/H enters the equations (Sigma'_c(H) = Sigma'_c(
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..._version import __version__
 from ...engine.integrate import EngineConfig
-from ...errors import PhysicsWarning
-from ...params import (DAMPING_MODES, FLOORS, FORCE_LAWS, check_choice, check_int, check_real)
+from ...params import check_int, check_model_fields, check_real
 from ..packing import (bidisperse_diameters, grain_volume, lattice_layer, packing_height_for,
                        random_sequential_addition, seed_sequence)
 from ..state import Packing
@@ -70,25 +68,8 @@ class RiverbedParams:
         s(self, "L", check_int("L", self.L, 3, 100_000))
         s(self, "sigma", check_real("sigma", self.sigma, 0.0, 10.0))
         s(self, "H", check_real("H", self.H, 0.0, lo_open=True))
-        s(self, "kappa", check_real("kappa", self.kappa, 0.0, lo_open=True))
-        s(self, "Gamma", check_real("Gamma", self.Gamma, 0.0, lo_open=True))
-        s(self, "dt_factor", check_real("dt_factor", self.dt_factor, 0.0, 1.0, lo_open=True))
-        s(self, "F_tol", check_real("F_tol", self.F_tol, 0.0, lo_open=True))
-        s(self, "v_tol", check_real("v_tol", self.v_tol, 0.0, lo_open=True, allow_none=True))
-        s(self, "n_check", check_int("n_check", self.n_check, 1))
         s(self, "delta_cap", check_real("delta_cap", self.delta_cap, 0.0, lo_open=True))
-        s(self, "max_steps_prepare", check_int("max_steps_prepare", self.max_steps_prepare, 1))
-        s(self, "max_steps_shear", check_int("max_steps_shear", self.max_steps_shear, 1))
-        check_choice("floor", self.floor, FLOORS)
-        check_choice("damping", self.damping, DAMPING_MODES)
-        check_choice("force_law", self.force_law, FORCE_LAWS)
-        s(self, "phi0", check_real("phi0", self.phi0, 0.0, 0.6, lo_open=True))
-        s(self, "diameter_ratio", check_real("diameter_ratio", self.diameter_ratio, 1.0, 3.0, allow_none=True))
-        s(self, "skin", check_real("skin", self.skin, 0.0, 1.0, lo_open=True))
-        if self.kappa < 200:
-            warnings.warn(f"kappa' = {self.kappa} < 200 is softer than the paper checked", PhysicsWarning, 3)
-        if self.Gamma < 3:
-            warnings.warn(f"Gamma' = {self.Gamma} < 3 is below the paper's checked damping", PhysicsWarning, 3)
+        check_model_fields(self, gamma_positive=True)
 
     @property
     def ratio(self) -> float:
