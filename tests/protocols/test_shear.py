@@ -159,3 +159,14 @@ def test_3d_small_box_L3_runs():
     r = run_once(params, 4)
     assert r.status in ("ms", "strain_cap")
     assert r.final.pos.shape == (27, 3)
+
+
+def test_numerical_blow_up_raises_naming_the_step():
+    from grainshear.errors import PhysicsWarning, SimulationError
+
+    # Gamma = 0 and dt ten times the spec's: the compression overshoots until two grains overlap by more than
+    # half a diameter (or the plate passes a grain); the engine must stop and say when, not return garbage
+    with pytest.warns(PhysicsWarning):
+        params = ShearParams(dim=2, L=6, dt_factor=1.0, Gamma=0.0, kappa=1000.0)
+    with pytest.raises(SimulationError, match=r"at step \d+"):
+        prepare_packing(params, 3)
