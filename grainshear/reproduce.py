@@ -471,7 +471,7 @@ def check_out(out) -> str:
 
 def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, geometries=GEOMETRIES,
               run: bool = True, progress=None, log=None, command: str | None = None,
-              retries: int = 2) -> ReproduceResult:
+              retries: int = 2, retry_failed: bool = False) -> ReproduceResult:
     """Run the paper's study at ``scale`` into ``out`` and write the report (resumable).
 
     Parameters
@@ -487,6 +487,7 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
     log : callable(str) or None, told each stage ("sweep shear2d: 288 runs", "fit shear2d", ...).
     command : str or None, the command line to state in the report (default: this Python call).
     retries : int >= 0, resubmissions of a task whose worker died (see :func:`~grainshear.sweep.run_sweep`).
+    retry_failed : bool, run again the runs recorded as failed (by default a failed run counts as finished).
 
     Returns
     -------
@@ -528,7 +529,8 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
             for g in geometries:
                 spec = specs[g]
                 say(f"sweep {g}: {spec.n_runs} runs ({spec.source})")
-                s = run_sweep(spec, sweep_dir(out, g), scheduler=client, progress=progress, retries=retries)
+                s = run_sweep(spec, sweep_dir(out, g), scheduler=client, progress=progress, retries=retries,
+                              retry_failed=retry_failed)
                 say(f"sweep {g}: {s.done} done ({s.censored} censored), {s.failed} failed, "
                     f"{s.executed} run now, {s.wall_seconds:.0f} s")
         sweep_seconds = time.perf_counter() - ts

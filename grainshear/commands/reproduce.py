@@ -6,7 +6,8 @@
 
 Runs the shipped studies (3D and 2D simple shear, the 2D riverbed; `--show-studies` prints their paths, to
 copy as templates for `grainshear sweep`), fits and measures, and writes DIR/report/index.html and report.md.
-Re-running on the same --out continues the sweeps; --report-only rewrites the report from what DIR holds.
+Re-running on the same --out continues the sweeps (--retry-failed also runs again the runs recorded as
+failed); --report-only rewrites the report from what DIR holds.
 Exit status: 0 done, 1 some runs failed or another sweep holds DIR, 2 bad input (nothing written),
 130 interrupted (finished runs are kept; run again to continue).
 """
@@ -37,6 +38,7 @@ def add_parser(sub) -> None:
                        help="use a running Dask scheduler instead, e.g. tcp://host:8786")
     p.add_argument("--geometry", action="append", choices=GEOMETRIES, default=None,
                    help="run only this geometry (repeatable; default all three)")
+    p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
     p.add_argument("--report-only", action="store_true",
                    help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)")
     p.add_argument("--show-studies", action="store_true",
@@ -100,12 +102,12 @@ def run(args) -> int:
         + (["--workers", str(args.workers)] if args.workers else [])
         + (["--scheduler", args.scheduler] if args.scheduler else [])
         + [x for g in (args.geometry or []) for x in ("--geometry", g)]
-        + (["--report-only"] if args.report_only else []))
+        + (["--retry-failed"] if args.retry_failed else []) + (["--report-only"] if args.report_only else []))
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         result = reproduce(args.scale, args.out, workers=args.workers, scheduler=args.scheduler,
                            geometries=geometries, run=not args.report_only, progress=progress, log=log,
-                           command=command)
+                           command=command, retry_failed=args.retry_failed)
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear reproduce: {exc}", file=sys.stderr)
         return 1

@@ -1,0 +1,53 @@
+"""reproduce() without simulations: the sweeps it hands to run_sweep (one per geometry, on one client, with
+the caller's options), the study copies, and the partial report of a directory where nothing has run."""
+
+import contextlib
+import os
+
+import pytest
+
+from grainshear import reproduce as R
+
+
+@pytest.fixture
+def fake_sweeps(monkeypatch):
+    calls = []
+
+    @contextlib.contextmanager
+    def connected(workers=None, scheduler=None, dashboard=False):
+        calls.append(("connect", workers, scheduler))
+        yield "client"
+
+    def run_sweep(spec, out, **kw):
+        calls.append(("sweep", spec.name, os.path.basename(out), kw["scheduler"], kw["retry_failed"]))
+
+        class S:
+            done = censored = failed = executed = 0
+            wall_seconds = 0.0
+
+        return S()
+
+    import grainshear.sweep as sweep
+    import grainshear.sweep.cluster as cluster
+
+    monkeypatch.setattr(sweep, "run_sweep", run_sweep)
+    monkeypatch.setattr(cluster, "connected", connected)
+    return calls
+
+
+def test_one_sweep_per_geometry_on_one_client(tmp_path, fake_sweeps):
+    res = R.reproduce("smoke", tmp_path / "o", workers=2, geometries=("riverbed", "shear2d"), retry_failed=True,
+                      command="test")
+    assert fake_sweeps == [("connect", 2, None), ("sweep", "shear2d-smoke", "shear2d", "client", True),
+                           ("sweep", "riverbed-smoke", "riverbed", "client", True)]
+    assert sorted(os.listdir(tmp_path / "o" / "studies")) == ["riverbed.toml", "shear2d.toml"]
+    # nothing ran: a partial report that says so, every figure skipped with its reason
+    assert not res.complete and res.failed == 0
+    md = open(res.report_md).read()
+    assert "This report is partial" in md and "no run has finished" in md
+    assert all(e.skipped for e in res.figures)
+
+
+def test_report_only_runs_no_sweep(tmp_path, fake_sweeps):
+    R.reproduce("smoke", tmp_path / "o", geometries=("shear3d",), run=False)
+    assert fake_sweeps == []
