@@ -17,6 +17,7 @@ gives their paths, to read or to copy as templates for ``grainshear sweep``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -154,6 +155,7 @@ class StudyAnalysis:
         Sigma = 0 preparation never reached MS: no value), failed, pending, negative (a value below zero:
         left out of the statistics, see :func:`value_runs`).
     negative : DataFrame, those runs (L, sigma, seed, value, status).
+    sessions : DataFrame or None, the sweep sessions on the study's directory (:func:`sweep_sessions`).
     run_core_seconds, prep_core_seconds : float, task time of the runs and of their preparations.
     sweep_wall_seconds : float, wall time of every sweep session on the study's directory.
     errors : tuple of str, the messages of failed runs (first few distinct ones).
@@ -175,6 +177,7 @@ class StudyAnalysis:
     errors: tuple = ()
     negative: pd.DataFrame = field(default=None, repr=False)
     fit_note: str | None = None
+    sessions: pd.DataFrame = field(default=None, repr=False)
 
     @property
     def complete(self) -> bool:
@@ -263,9 +266,28 @@ def _counts(table: pd.DataFrame, n_named: int) -> dict:
     return c
 
 
+def sweep_sessions(sweep_dir) -> pd.DataFrame:
+    """One row per sweep session on ``sweep_dir`` (every invocation, resumed ones included): session,
+    started_at, ended_at (Unix seconds), wall_seconds, n_tasks, n_skipped, n_submitted, n_threads, version,
+    outcome. Empty when nothing has run there."""
+    from .sweep import load_sessions
+
+    cols = ["session", "started_at", "ended_at", "wall_seconds", "n_tasks", "n_skipped", "n_submitted",
+            "n_threads", "version", "outcome"]
+    if not os.path.exists(os.path.join(os.fspath(sweep_dir), "sweep.sqlite")):
+        return pd.DataFrame(columns=cols)
+    s = load_sessions(sweep_dir)
+    if s.empty:
+        return pd.DataFrame(columns=cols)
+    start = pd.to_numeric(s["started_at"], errors="coerce")
+    end = pd.to_numeric(s["ended_at"], errors="coerce")
+    s = s.assign(wall_seconds=(end - start).where(end.notna()))
+    return s[[c for c in cols if c in s.columns]].reset_index(drop=True)
+
+
 def _costs(spec, sweep_dir) -> tuple[float, float]:
     """(core-seconds of the study's Sigma = 0 preparations, wall seconds of the sweep sessions)."""
-    from .sweep import load_preps, load_sessions
+    from .sweep import load_preps
 
     prep_s = wall = 0.0
     if os.path.exists(os.path.join(os.fspath(sweep_dir), "sweep.sqlite")):
@@ -274,11 +296,9 @@ def _costs(spec, sweep_dir) -> tuple[float, float]:
         if len(preps):
             mine = preps[preps["prep_id"].isin(ids)]
             prep_s = float(pd.to_numeric(mine["task_seconds"], errors="coerce").fillna(0.0).sum())
-        sessions = load_sessions(sweep_dir)
+        sessions = sweep_sessions(sweep_dir)
         if len(sessions):
-            start = pd.to_numeric(sessions["started_at"], errors="coerce")
-            end = pd.to_numeric(sessions["ended_at"], errors="coerce")
-            wall = float((end - start).where(end.notna(), 0.0).clip(lower=0.0).sum())
+            wall = float(sessions["wall_seconds"].fillna(0.0).clip(lower=0.0).sum())
     return prep_s, wall
 
 
@@ -333,8 +353,9 @@ def analyse_study(spec, sweep_dir, geometry: str, *, n_bootstrap: int = 200, see
     """
     table = study_table(spec, sweep_dir)
     prep_s, wall = _costs(spec, sweep_dir)
-    return analyse_table(spec, table, geometry, n_bootstrap=n_bootstrap, seed=seed, prep_core_seconds=prep_s,
-                         sweep_wall_seconds=wall)
+    a = analyse_table(spec, table, geometry, n_bootstrap=n_bootstrap, seed=seed, prep_core_seconds=prep_s,
+                      sweep_wall_seconds=wall)
+    return dataclasses.replace(a, sessions=sweep_sessions(sweep_dir))
 
 
 def analyse_table(spec, table: pd.DataFrame, geometry: str, *, n_bootstrap: int = 200, seed: int = 0,

@@ -77,6 +77,31 @@ def study_rows(ctx) -> list[dict]:
     return rows
 
 
+def _count(v) -> str:
+    try:
+        return str(int(v))
+    except (TypeError, ValueError):
+        return "—"
+
+
+def session_rows(ctx) -> list[dict]:
+    """One dict per sweep session of each geometry: when, how long, how many runs it ran, how it ended."""
+    rows = []
+    for g, a in ctx["analyses"].items():
+        s = getattr(a, "sessions", None)
+        if s is None:
+            continue
+        for r in s.itertuples(index=False):
+            wall = r.wall_seconds
+            rows.append({"geometry": _TITLES.get(g, g), "session": r.session,
+                         "started": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(r.started_at)) + " UTC",
+                         "wall": _dur(wall) if isinstance(wall, float) and math.isfinite(wall) else "killed",
+                         "runs named": _count(r.n_tasks), "already done": _count(r.n_skipped),
+                         "submitted": _count(r.n_submitted), "workers": _count(r.n_threads),
+                         "version": r.version, "outcome": r.outcome or "killed"})
+    return rows
+
+
 def comparison_display(ctx) -> list[dict]:
     """The comparison table as display strings."""
     out = []
@@ -212,6 +237,10 @@ def render_markdown(ctx) -> str:
     out += [f"- **{k}**: `{v}`" if k == "Command" else f"- **{k}**: {v}" for k, v in provenance(ctx)]
     out.append("\n## Studies\n")
     out.append(_md_table(study_rows(ctx)))
+    sessions = session_rows(ctx)
+    if sessions:
+        out.append("Every sweep session (a re-run resumes: it runs only what the directory lacks):\n")
+        out.append(_md_table(sessions))
     out.append("## Published numbers beside this study's\n")
     out += [f"- {s}" for s in verdict_sentences(ctx)]
     out.append("")
@@ -303,6 +332,10 @@ def render_html(ctx) -> str:
     p.append("</ul>")
     p.append("<h2>Studies</h2>")
     p.append(_html_table(study_rows(ctx)))
+    sessions = session_rows(ctx)
+    if sessions:
+        p.append("<p>Every sweep session (a re-run resumes: it runs only what the directory lacks):</p>")
+        p.append(_html_table(sessions))
     p.append("<h2>Published numbers beside this study's</h2>\n<ul>")
     p += [f"<li>{_esc(s)}</li>" for s in verdict_sentences(ctx)]
     p.append("</ul>")
@@ -336,5 +369,5 @@ def render_html(ctx) -> str:
     return "\n".join(p)
 
 
-__all__ = ["SCALE_NOTES", "comparison_display", "fit_notes", "provenance", "render_html", "render_markdown",
+__all__ = ["SCALE_NOTES", "comparison_display", "session_rows", "fit_notes", "provenance", "render_html", "render_markdown",
            "study_rows", "summary_facts", "verdict_sentences"]

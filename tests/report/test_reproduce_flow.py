@@ -51,3 +51,8 @@ def test_one_sweep_per_geometry_on_one_client(tmp_path, fake_sweeps):
 def test_report_only_runs_no_sweep(tmp_path, fake_sweeps):
     R.reproduce("smoke", tmp_path / "o", geometries=("shear3d",), run=False)
     assert fake_sweeps == []
+
+
+def test_sessions_of_an_empty_directory(tmp_path):
+    s = R.sweep_sessions(tmp_path)
+    assert s.empty and "wall_seconds" in s.columns
