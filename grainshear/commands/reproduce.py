@@ -1,7 +1,7 @@
 """``grainshear reproduce``: the paper's whole study at a chosen scale, ending in one report beside the paper.
 
     grainshear reproduce --scale smoke --out demo-out                 # minutes on 2 cores: the pipeline
-    grainshear reproduce --scale small --out runs/small               # about an hour on 2 cores
+    grainshear reproduce --scale small --out runs/small               # under an hour on 2 cores
     grainshear reproduce --scale paper --out runs/paper --scheduler tcp://host:8786   # the paper's design
 
 Runs the shipped studies (3D and 2D simple shear, the 2D riverbed; `--show-studies` prints their paths, to
@@ -28,8 +28,9 @@ def add_parser(sub) -> None:
 
     p = sub.add_parser("reproduce", help="run the paper's study at a scale and write the report beside the paper",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scale", required=True, choices=SCALES,
-                   help="smoke (minutes), small (about an hour on 2 cores) or paper (the paper's design)")
+    p.add_argument("--scale", choices=SCALES, default=None,
+                   help="smoke (minutes), small (under an hour on 2 cores) or paper (the paper's design); "
+                        "required except with --show-studies")
     p.add_argument("--out", metavar="DIR", help="output directory (created; resumed if present)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
@@ -42,7 +43,7 @@ def add_parser(sub) -> None:
     p.add_argument("--report-only", action="store_true",
                    help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)")
     p.add_argument("--show-studies", action="store_true",
-                   help="print the paths of the shipped study files of this scale and exit")
+                   help="print the paths of the shipped study files (of --scale, or of every scale) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -70,14 +71,17 @@ class _LineProgress:
 
 
 def run(args) -> int:
-    from ..reproduce import GEOMETRIES, check_out, check_workers, reproduce, study_path
+    from ..reproduce import GEOMETRIES, SCALES, check_out, check_workers, reproduce, study_path
     from ..sweep import ProgressBar, StoreError, SweepLockedError
 
     geometries = tuple(args.geometry) if args.geometry else GEOMETRIES
     if args.show_studies:
-        for g in geometries:
-            print(study_path(args.scale, g))
+        for scale in (args.scale,) if args.scale else SCALES:
+            for g in geometries:
+                print(study_path(scale, g))
         return 0
+    if args.scale is None:
+        raise ParameterError(f"--scale is required: one of {', '.join(SCALES)}")
     if args.out is None:
         raise ParameterError("--out DIR is required (the directory to write the sweeps and the report into)")
     check_workers(args.workers)

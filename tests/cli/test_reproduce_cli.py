@@ -33,6 +33,7 @@ def published_keys():
     ["--scale", "smoke", "--workers", "1", "--scheduler", "tcp://127.0.0.1:1"],
     ["--scale", "smoke", "--geometry", "shear4d"],
     ["--scale"],
+    ["--workers", "2"],
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args):
     out = tmp_path / "out"
@@ -68,6 +69,15 @@ def test_show_studies(capsys):
     paths = capsys.readouterr().out.split()
     assert [os.path.basename(p) for p in paths] == [f"{g}-paper.toml" for g in GEOMETRIES]
     assert all(os.path.isfile(p) for p in paths)
+
+
+def test_show_every_study_and_scale_required(tmp_path, capsys):
+    assert main(["reproduce", "--show-studies"]) == 0
+    paths = capsys.readouterr().out.split()
+    assert len(paths) == 9 and all(os.path.isfile(p) for p in paths)
+    assert main(["reproduce", "--out", str(tmp_path / "o")]) == 2
+    assert "--scale is required" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
 
 
 def test_help_names_the_scales(capsys):
