@@ -28,7 +28,7 @@ def fake_sweeps(monkeypatch):
         return S()
 
     import grainshear.sweep as sweep
-    import grainshear.sweep.cluster as cluster
+    from grainshear.sweep import cluster
 
     monkeypatch.setattr(sweep, "run_sweep", run_sweep)
     monkeypatch.setattr(cluster, "connected", connected)
