@@ -1,6 +1,6 @@
 """Engine speed: ns per grain-step on jammed packings under shear, and the cost of one gamma_ms sample.
 
-    python benchmarks/engine.py [--json OUT.json] [--quick]
+    python benchmarks/engine.py [--json OUT.json] [--quick] [--no-lammps]
 
 Cases: 2D N = 100, 196, 400, 1600 (L = 10, 14, 20, 40), 3D N = 512, 4096 (L = 8, 16), and the riverbed at
 N = 200, 1600 (L = 40, 320), compared with simple shear at about the same N. Each packing is prepared by
@@ -9,6 +9,15 @@ one; 3D N = 4096 is 8 tiled copies of an N = 512 packing), then sheared at Sigma
 those steps over (N * steps) is the figure (CPU time of the thread, best of 5). Single thread (numba kernels are serial). Then gamma_ms samples
 at (2D, L = 10, Sigma = 0.12): median steps and seconds over several seeds, for the preparation and the
 driven stage separately.
+
+LAMMPS on the same states (``benchmarks/lammps_side.py``), when the optional ``lammps`` wheel is installed
+(``pip install lammps mpich`` into this environment; this script installs nothing): each simple-shear packing
+above, exactly as grainshear gets it, is loaded into LAMMPS with the same model (tabulated contact law, drag,
+rigid plate by fix aveforce, frozen floor), checked against grainshear (step-0 forces, and positions after 100
+steps with LAMMPS integrating the spec's scheme step by step), then timed over the same warm-up and steps with
+``fix viscous`` (explicit drag), one MPI rank, one thread, the same clock (thread CPU time, best of 5).
+Without the wheel (or with ``--no-lammps``) the JSON records ``"lammps": null`` and the reason. The riverbed
+has no LAMMPS counterpart here (its no-slip flat floor is not a stock LAMMPS wall).
 """
 
 from __future__ import annotations
@@ -31,6 +40,17 @@ from grainshear.model.packing import lattice_layer
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing, shear_to_ms
+
+try:  # run as a script (benchmarks/ on sys.path) or imported as benchmarks.engine
+    import lammps_side
+except ImportError:  # pragma: no cover
+    from benchmarks import lammps_side
+
+#: the LAMMPS-grainshear checks must pass these before a LAMMPS figure is trusted: step-0 forces (absolute, in
+#: p D^(d-1)) and positions after the check steps with the spec's drag (relative to the largest displacement)
+CHECK_FORCE_ABS = 1e-10
+CHECK_POS_REL = 1e-9
+CHECK_STEPS = 100
 
 
 def machine() -> dict:
@@ -93,18 +113,39 @@ def tiled(packing: Packing, n: int) -> Packing:
     return out
 
 
-def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1) -> dict:
+def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1, lammps: bool = False) -> dict:
     params = ShearParams(dim=dim, L=L // tile, sigma=0.12, F_tol=1e-4)
     prep = prepare_packing(params, seed)
     packing = prep.packing if tile == 1 else tiled(prep.packing, tile)
     params = params.replace(L=L)
-    sim = Simulation(packing, get_geometry("shear").engine_config(params, packing, driven=True))
-    sim.run(min(2000, steps), check=False)  # warm-up (and numba load)
+    config = get_geometry("shear").engine_config(params, packing, driven=True)
+    sim = Simulation(packing, config)
+    warmup = min(2000, steps)
+    sim.run(warmup, check=False)  # warm-up (and numba load)
     best, wall = _timed(sim, steps)
     N = packing.N
-    return {"name": f"{dim}D N={N} (L={L}) under shear", "dim": dim, "N": N, "L": L,
-            "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall,
-            "rebuilds_per_1000_steps": 1000 * sim.rebuilds / (steps * 4 + min(2000, steps))}
+    out = {"name": f"{dim}D N={N} (L={L}) under shear", "dim": dim, "N": N, "L": L,
+           "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall,
+           "rebuilds_per_1000_steps": 1000 * sim.rebuilds / (steps * 4 + warmup)}
+    if lammps:
+        out.update(lammps_figures(packing, config, steps, warmup, out["ns_per_grain_step"]))
+    return out
+
+
+def lammps_figures(packing, config, steps: int, warmup: int, ns_grainshear: float) -> dict:
+    """LAMMPS on the same packing and model: the cross-check, then ns per grain-step timed as grainshear's."""
+    check = lammps_side.crosscheck(packing, config, CHECK_STEPS)
+    spec, pert = check["spec"], check["perturbed"]
+    ok = bool(max(spec["force_max_abs_diff"], spec["plate_force_abs_diff"], pert["force_max_abs_diff"],
+                  pert["plate_force_abs_diff"]) < CHECK_FORCE_ABS
+              and spec["pos_rel_diff"] < CHECK_POS_REL and spec["plate_y_rel_diff"] < CHECK_POS_REL
+              and spec["plate_x_rel_diff"] < CHECK_POS_REL)
+    if not ok:
+        print(f"  WARNING: LAMMPS and grainshear disagree on this state: {json.dumps(check)}", flush=True)
+    t = lammps_side.lammps_case(packing, config, steps, warmup)
+    ns = t["ns_per_grain_step"]
+    return {"lammps_ns_per_grain_step": ns, "lammps_steps": t["steps"], "lammps_seconds": t["seconds"],
+            "lammps_over_grainshear": ns / ns_grainshear, "lammps_check_ok": ok, "lammps_check": check}
 
 
 def riverbed_case(L: int, steps: int, seed: int = 1) -> dict:
@@ -136,22 +177,59 @@ def sample_case(dim: int, L: int, sigma: float, seeds) -> dict:
             "prepare_seconds": statistics.median(prep_s), "censored": sum(s != "ms" for s in statuses)}
 
 
+def lammps_setup() -> dict:
+    return {"version": lammps_side.version(), "module": "benchmarks/lammps_side.py",
+            "pair_style": f"table spline {lammps_side.NTABLE}, K (D_ij/r - 1) for r < D_ij, one table per"
+                          " type pair",
+            "neighbor": "0.2 bin, neigh_modify delay 0 every 1 check yes, plate/floor pairs excluded",
+            "fixes": "nve + viscous B (grains, plate), aveforce F_ext/n_plate (plate), floor unintegrated"
+                     " (+ enforce2d in 2D)",
+            "drag": "fix viscous: explicit (lags dt/2 in one half kick); grainshear: half explicit, half"
+                    " implicit",
+            "timer": "time.thread_time() around `run N pre no post no`, best of 5, after the same warm-up",
+            "ranks": 1, "threads": 1,
+            "check": {"steps": CHECK_STEPS, "force_abs_tol": CHECK_FORCE_ABS, "pos_rel_tol": CHECK_POS_REL}}
+
+
+def _line(c: dict) -> str:
+    s = (f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
+         f"{c['seconds']:.2f} s)")
+    if c.get("lammps_ns_per_grain_step") is not None:
+        s += (f"  LAMMPS {c['lammps_ns_per_grain_step']:7.1f} ns/grain-step"
+              f" (x{c['lammps_over_grainshear']:.2f}; check {'ok' if c['lammps_check_ok'] else 'FAILED'})")
+    return s
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--quick", action="store_true", help="fewer steps and seeds (a smoke check)")
+    ap.add_argument("--no-lammps", action="store_true",
+                    help="skip the LAMMPS side even where it is installed")
     args = ap.parse_args(argv)
     q = args.quick
+    if args.no_lammps:
+        lmp_info, lmp_reason = None, "skipped (--no-lammps)"
+    else:
+        cls, lmp_reason = lammps_side.load()
+        lmp_info = lammps_setup() if cls is not None else None
+    if lmp_info is None:
+        print(f"LAMMPS: not run ({lmp_reason})", flush=True)
+    else:
+        print(f"LAMMPS {lmp_info['version']}: timed on the same states (one rank, one thread)", flush=True)
     cases = []
     for dim, L, steps, tile in [(2, 10, 40000, 1), (2, 14, 30000, 1), (2, 20, 20000, 1), (2, 40, 5000, 1),
                                 (3, 8, 10000, 1), (3, 16, 2000, 2)]:
-        cases.append(engine_case(dim, L, steps // (10 if q else 1), tile=tile))
+        cases.append(engine_case(dim, L, steps // (10 if q else 1), tile=tile, lammps=lmp_info is not None))
         c = cases[-1]
-        print(f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
-              f"{c['seconds']:.2f} s)", flush=True)
+        if lmp_info is None:
+            c["lammps_ns_per_grain_step"] = None
+        print(_line(c), flush=True)
     for L, steps in [(40, 20000), (320, 5000)]:
         cases.append(riverbed_case(L, steps // (10 if q else 1)))
         c = cases[-1]
+        c["lammps_ns_per_grain_step"] = None
+        c["lammps_reason"] = "no LAMMPS counterpart: the riverbed's no-slip flat floor is not set up there"
         ref = min((x for x in cases if x.get("geometry") is None and x["dim"] == 2),
                   key=lambda x: abs(x["N"] - c["N"]))
         c["vs_shear_same_N"] = c["ns_per_grain_step"] / ref["ns_per_grain_step"]
@@ -162,7 +240,9 @@ def main(argv=None) -> int:
     print(f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
           f"(preparation: {s['prepare_steps']:.0f} steps, {s['prepare_seconds']:.2f} s; "
           f"{s['censored']} censored of {s['seeds']})", flush=True)
-    out = {"cases": cases, "machine": machine(), "version": __version__}
+    out = {"cases": cases, "machine": machine(), "version": __version__, "lammps": lmp_info}
+    if lmp_info is None:
+        out["lammps_reason"] = lmp_reason
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)
