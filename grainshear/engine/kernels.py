@@ -178,6 +178,24 @@ def build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img):
 
 
 @njit(cache=True)
+def pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo):
+    """Per-pair constants of the list, for the fused steps: ``nb_geo[k] = (s_x, D_ij[, s_z])``.
+
+    s_x = img_x L (and s_z = img_z L) is the periodic shift of particle j, so the pair vector is
+    (x_i - x_j - s_x, y_i - y_j[, z_i - z_j - s_z]) with the same round-off as ``x_i - x_j - img L``; D_ij is
+    (D_i + D_j)/2. Storing them saves a gather of diam[j] and an int-to-float conversion per pair and step.
+    """
+    for i in range(N):
+        di = diam[i]
+        for kk in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[kk]
+            nb_geo[kk, 0] = nb_img[kk, 0] * L
+            nb_geo[kk, 1] = 0.5 * (di + diam[j])
+            if dim == 3:
+                nb_geo[kk, 2] = nb_img[kk, 1] * L
+
+
+@njit(cache=True)
 def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
                   nb_start, nb_j, nb_img, F, touch, wall_F, want_energy):
     """Contact, boundary and body forces (no damping) on every particle, into ``F`` (N_all, dim).
@@ -432,14 +450,15 @@ def _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, p
     return d2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law, floor_kind,
-                   gravity, flow_rate, nb_start, nb_j, nb_img, wall_F, h, dt):
+                   gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt):
     """One whole 2D step in a single pass over the grains (see run_kernel): forces, kicks and drift.
 
     The half list holds, for grain i, only grains j > i and wall particles, so when row i is done the force
     on grain i is complete and grain i is not read again in this force evaluation: it can be kicked and
-    drifted at once. ``bm_a`` is B_i/m_i and ``kc_a`` is 1/(1 + (dt/2) B_i/m_i), precomputed (a division
+    drifted at once. ``nb_geo`` holds each pair's periodic shift and D_ij (:func:`pair_geometry_kernel`).
+    ``bm_a`` is B_i/m_i and ``kc_a`` is 1/(1 + (dt/2) B_i/m_i), precomputed (a division
     per grain and step costs as much as a contact). On entry F[:N] must be zero (it accumulates the rows' reactions); on exit it is zero
     again and wall particles hold this step's forces. Returns (max squared displacement since the list was
     built, overlap error).
@@ -464,10 +483,10 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
             fxi += Bi[i] * flow_rate * yi
         for kk in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[kk]
-            dx = xi - x[j, 0] - nb_img[kk, 0] * L
+            dx = xi - x[j, 0] - nb_geo[kk, 0]
             dy = yi - x[j, 1]
             r2 = dx * dx + dy * dy
-            dij = 0.5 * (di + diam[j])
+            dij = nb_geo[kk, 1]
             if r2 < dij * dij:
                 if r2 < 0.25 * dij * dij:
                     bad = True
@@ -520,9 +539,9 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
     return maxd2, bad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law, floor_kind,
-                   gravity, flow_rate, nb_start, nb_j, nb_img, wall_F, h, dt):
+                   gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt):
     """The 3D twin of :func:`_fused_step_2d` (same contract)."""
     n_all = x.shape[0]
     for a in range(N, n_all):
@@ -548,11 +567,11 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
             fxi += Bi[i] * flow_rate * yi
         for kk in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[kk]
-            dx = xi - x[j, 0] - nb_img[kk, 0] * L
+            dx = xi - x[j, 0] - nb_geo[kk, 0]
             dy = yi - x[j, 1]
-            dz = zi - x[j, 2] - nb_img[kk, 1] * L
+            dz = zi - x[j, 2] - nb_geo[kk, 2]
             r2 = dx * dx + dy * dy + dz * dz
-            dij = 0.5 * (di + diam[j])
+            dij = nb_geo[kk, 1]
             if r2 < dij * dij:
                 if r2 < 0.25 * dij * dij:
                     bad = True
@@ -642,7 +661,8 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
 
     Entry and exit: x, v at a full step and F = F(x). The neighbour list is rebuilt (after wrapping and
     sorting the grains by cell) whenever a particle has moved more than skin/2 since the last build;
-    ``counters[0]`` counts rebuilds. Returns (status, steps_done, nb_start, nb_j, nb_img): the list arrays
+    ``counters[0]`` counts rebuilds. The fused steps read the per-pair shifts and D_ij of
+    :func:`pair_geometry_kernel`, recomputed on entry and at every rebuild. Returns (status, steps_done, nb_start, nb_j, nb_img): the list arrays
     may have been reallocated larger.
     """
     n_plate = plate_off.shape[0]
@@ -657,6 +677,8 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
         dmax = max(dmax, diam[i])
     if n_steps <= 0:
         return RAN_OUT, 0, nb_start, nb_j, nb_img
+    nb_geo = np.empty((nb_j.shape[0], dim))
+    pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo)
     maxd2 = _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, False)
     if n_plate > 0:
         maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B,
@@ -676,6 +698,8 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
                 nb_j = np.empty(cap, NB_INDEX_DTYPE)
                 nb_img = np.empty((cap, 2), np.int8)
                 build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
+                nb_geo = np.empty((cap, dim))
+            pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo)
             for i in range(N):
                 for k in range(dim):
                     x_ref[i, k] = x[i, k]
@@ -688,10 +712,10 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
             # the common step: one pass (forces, second half kick, next first half kick, drift)
             if dim == 2:
                 maxd2, bad = _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law,
-                                            floor_kind, gravity, flow_rate, nb_start, nb_j, nb_img, wall_F, h, dt)
+                                            floor_kind, gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt)
             else:
                 maxd2, bad = _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law,
-                                            floor_kind, gravity, flow_rate, nb_start, nb_j, nb_img, wall_F, h, dt)
+                                            floor_kind, gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt)
             if bad:
                 return ERR_OVERLAP, s + 1, nb_start, nb_j, nb_img
             if n_plate > 0:
