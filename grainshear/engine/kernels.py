@@ -451,6 +451,32 @@ def _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, p
 
 
 @njit(cache=True, error_model="numpy")
+def _fused_plate_step(x, F, N, n_plate, dim, Fp, plate_pos, plate_vel, plate_ref, plate_off, plate_shift,
+                      plate_ext, plate_B, h, dt):
+    """The plate's part of a fused step, in one call: the contact force on it into ``Fp`` (as
+    plate_force_kernel), its second and next first half kicks and drift (as _plate_kick_drift with
+    ``fused``), and its particles placed at the new position. Returns its squared displacement since the
+    list was built."""
+    d2 = 0.0
+    for k in range(dim):
+        fk = 0.0
+        for a in range(n_plate):
+            fk += F[N + a, k]
+        Fp[k] = fk
+        fpp = (fk + plate_ext[k]) / n_plate
+        pv = (plate_vel[k] + h * fpp) / (1.0 + h * plate_B)
+        pv += h * (fpp - plate_B * pv)
+        plate_vel[k] = pv
+        pp = plate_pos[k] + dt * pv
+        plate_pos[k] = pp
+        for a in range(n_plate):
+            x[N + a, k] = pp + plate_off[a, k] - plate_shift[a, k]
+        dd = pp - plate_ref[k]
+        d2 += dd * dd
+    return d2
+
+
+@njit(cache=True, error_model="numpy")
 def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law, floor_kind,
                    gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt):
     """One whole 2D step in a single pass over the grains (see run_kernel): forces, kicks and drift.
@@ -472,16 +498,18 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
     bad = False
     maxd2 = 0.0
     body = gravity != 0.0 or flow_rate != 0.0
+    flat = floor_kind == 1
+    k0 = nb_start[0]
     for i in range(N):
         xi = x[i, 0]
         yi = x[i, 1]
-        di = diam[i]
         fxi = 0.0
         fyi = 0.0
         if body:
             fyi -= mass[i] * gravity
             fxi += Bi[i] * flow_rate * yi
-        for kk in range(nb_start[i], nb_start[i + 1]):
+        k1 = nb_start[i + 1]
+        for kk in range(k0, k1):
             j = nb_j[kk]
             dx = xi - x[j, 0] - nb_geo[kk, 0]
             dy = yi - x[j, 1]
@@ -500,7 +528,8 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
         fxi += F[i, 0]
         fyi += F[i, 1]
         on_floor = False
-        if floor_kind == 1:
+        if flat:
+            di = diam[i]
             if yi < 0.5 * di:
                 on_floor = True
                 if yi > 0.0:
@@ -510,6 +539,7 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
                 wall_F[0] += fxi
                 fxi = 0.0
             touch[i] = on_floor
+        k0 = k1
         im = inv_m[i]
         bm = bm_a[i]
         c = kc_a[i]
@@ -554,18 +584,20 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
     bad = False
     maxd2 = 0.0
     body = gravity != 0.0 or flow_rate != 0.0
+    flat = floor_kind == 1
+    k0 = nb_start[0]
     for i in range(N):
         xi = x[i, 0]
         yi = x[i, 1]
         zi = x[i, 2]
-        di = diam[i]
         fxi = 0.0
         fyi = 0.0
         fzi = 0.0
         if body:
             fyi -= mass[i] * gravity
             fxi += Bi[i] * flow_rate * yi
-        for kk in range(nb_start[i], nb_start[i + 1]):
+        k1 = nb_start[i + 1]
+        for kk in range(k0, k1):
             j = nb_j[kk]
             dx = xi - x[j, 0] - nb_geo[kk, 0]
             dy = yi - x[j, 1]
@@ -589,7 +621,8 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
         fyi += F[i, 1]
         fzi += F[i, 2]
         on_floor = False
-        if floor_kind == 1:
+        if flat:
+            di = diam[i]
             if yi < 0.5 * di:
                 on_floor = True
                 if yi > 0.0:
@@ -601,6 +634,7 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
                 fxi = 0.0
                 fzi = 0.0
             touch[i] = on_floor
+        k0 = k1
         im = inv_m[i]
         bm = bm_a[i]
         c = kc_a[i]
@@ -684,8 +718,9 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
         maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B,
                                              dim, h, dt, False))
     _zero_rows(F, N, dim)
+    place_plate = True  # False after a fused step: _fused_plate_step has placed the plate particles
     for s in range(n_steps):
-        if n_plate > 0:
+        if n_plate > 0 and place_plate:
             for a in range(n_plate):
                 for k in range(dim):
                     x[N + a, k] = plate_pos[k] + plate_off[a, k] - plate_shift[a, k]
@@ -719,11 +754,12 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
             if bad:
                 return ERR_OVERLAP, s + 1, nb_start, nb_j, nb_img
             if n_plate > 0:
-                plate_force_kernel(F, N, n_plate, dim, Fp)
-                maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate,
-                                                     plate_B, dim, h, dt, True))
+                maxd2 = max(maxd2, _fused_plate_step(x, F, N, n_plate, dim, Fp, plate_pos, plate_vel, plate_ref,
+                                                     plate_off, plate_shift, plate_ext, plate_B, h, dt))
+                place_plate = False
             continue
         # a check step, or the last of the block: end on a full step with F = F(x)
+        place_plate = True
         U, bad = forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
                                nb_start, nb_j, nb_img, F, touch, wall_F, False)
         if n_plate > 0:
