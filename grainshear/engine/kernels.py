@@ -484,10 +484,10 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
     The half list holds, for grain i, only grains j > i and wall particles, so when row i is done the force
     on grain i is complete and grain i is not read again in this force evaluation: it can be kicked and
     drifted at once. ``nb_geo`` holds each pair's periodic shift and D_ij (:func:`pair_geometry_kernel`).
-    ``bm_a`` is B_i/m_i and ``kc_a`` is 1/(1 + (dt/2) B_i/m_i), precomputed (a division
-    per grain and step costs as much as a contact). On entry F[:N] must be zero (it accumulates the rows' reactions); on exit it is zero
-    again and wall particles hold this step's forces. Returns (max squared displacement since the list was
-    built, overlap error).
+    ``bm_a`` is B_i/m_i and ``kc_a`` is 1/(1 + (dt/2) B_i/m_i), precomputed (a division per grain and step
+    costs as much as a contact). On entry F[:N] must be zero (it accumulates the rows' reactions); on exit it
+    is zero again and wall particles hold this step's forces. Returns (max squared displacement since the
+    list was built, overlap error).
     """
     n_all = x.shape[0]
     for a in range(N, n_all):
@@ -515,9 +515,9 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
             dy = yi - x[j, 1]
             r2 = dx * dx + dy * dy
             dij = nb_geo[kk, 1]
-            if r2 < dij * dij:
-                if r2 < 0.25 * dij * dij:
-                    bad = True
+            q = dij * dij
+            if r2 < q:
+                bad |= r2 < 0.25 * q  # the same bits as 0.25 * dij * dij
                 fr = pair_force_kernel(r2, dij, K, law)
                 fx = fr * dx
                 fy = fr * dy
@@ -604,9 +604,9 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
             dz = zi - x[j, 2] - nb_geo[kk, 2]
             r2 = dx * dx + dy * dy + dz * dz
             dij = nb_geo[kk, 1]
-            if r2 < dij * dij:
-                if r2 < 0.25 * dij * dij:
-                    bad = True
+            q = dij * dij
+            if r2 < q:
+                bad |= r2 < 0.25 * q  # the same bits as 0.25 * dij * dij
                 fr = pair_force_kernel(r2, dij, K, law)
                 fx = fr * dx
                 fy = fr * dy
@@ -696,8 +696,8 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
     Entry and exit: x, v at a full step and F = F(x). The neighbour list is rebuilt (after wrapping and
     sorting the grains by cell) whenever a particle has moved more than skin/2 since the last build;
     ``counters[0]`` counts rebuilds. The fused steps read the per-pair shifts and D_ij of
-    :func:`pair_geometry_kernel`, recomputed on entry and at every rebuild. Returns (status, steps_done, nb_start, nb_j, nb_img): the list arrays
-    may have been reallocated larger.
+    :func:`pair_geometry_kernel`, recomputed on entry and at every rebuild. Returns (status, steps_done,
+    nb_start, nb_j, nb_img): the list arrays may have been reallocated larger.
     """
     n_plate = plate_off.shape[0]
     h = 0.5 * dt
