@@ -9,7 +9,7 @@ from __future__ import annotations
 from ..model.geometry import get_geometry
 from ..engine.integrate import Simulation
 from .results import PrepareResult
-from .stages import drain, iter_stage
+from .stages import drain, finisher_for, iter_stage
 
 
 def iter_prepare(params, seed: int, block_steps: int | None = None):
@@ -18,7 +18,7 @@ def iter_prepare(params, seed: int, block_steps: int | None = None):
     initial = geom.initial_packing(params, seed)
     sim = Simulation(initial, geom.engine_config(params, initial, driven=False))
     status = yield from iter_stage(sim, geom, initial, "prepare", params.max_steps_prepare,
-                                   block_steps=block_steps)
+                                   block_steps=block_steps, finisher=finisher_for(sim, params, "prepare"))
     meta = dict(initial.meta)
     meta.update(sigma=0.0, stage="prepared", converged=status == "ms", steps=sim.step)
     packing = sim.packing(meta)

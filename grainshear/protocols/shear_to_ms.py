@@ -15,7 +15,7 @@ from ..model.geometry import get_geometry
 from ..model.state import Packing
 from .prepare import prepare_packing
 from .results import RunResult
-from .stages import drain, iter_stage
+from .stages import drain, finisher_for, iter_stage
 
 
 def _check_compatible(packing: Packing, params) -> None:
@@ -35,8 +35,9 @@ def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: i
     sim = Simulation(packing, geom.engine_config(params, packing, driven=True))
     plate = packing.plate_offsets.shape[0]
     strain_cap, value_cap = geom.caps(params)
+    finisher = finisher_for(sim, params, "shear")
     status = yield from iter_stage(sim, geom, packing, "shear", params.max_steps_shear, strain_cap=strain_cap,
-                                   value_cap=value_cap, block_steps=block_steps)
+                                   value_cap=value_cap, block_steps=block_steps, finisher=finisher)
     meta = dict(packing.meta)
     meta.update(sigma=params.sigma, stage="driven", status=status, steps=sim.step, params=params.to_dict())
     final = sim.packing(meta)
@@ -49,7 +50,7 @@ def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: i
         plate_initial=packing.plate_pos.copy() if plate else np.zeros(0),
         plate_final=final.plate_pos.copy() if plate else np.zeros(0),
         phi_ms=geom.packing_fraction(final), params=params.to_dict(), initial=packing, final=final,
-        extras=geom.extras(final))
+        extras={**geom.extras(final), **(finisher.stats if finisher else {})})
 
 
 def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None) -> RunResult:

@@ -19,9 +19,27 @@ def block_size(N: int, n_check: int, requested: int | None = None) -> int:
     return max(n_check, (b // n_check) * n_check)
 
 
+def finisher_for(sim: Simulation, params, stage: str):
+    """The FIRE finish of ``sim`` when ``params.finish`` is "fire" (else None): see :mod:`..engine.fire`.
+
+    The driven stage hands over on its steady tail and verifies FIRE's end point (``fire_switch``,
+    ``fire_verify``): its gamma_ms is the damped dynamics' own. The preparation hands over once the residual
+    is below ``fire_switch_prepare`` and keeps FIRE's MS packing, another member of the Sigma = 0 ensemble.
+    """
+    if getattr(params, "finish", "damped") != "fire":
+        return None
+    from ..engine.finish import FireFinish
+    if stage == "prepare":
+        return FireFinish(sim, switch_F=params.fire_switch_prepare, steady=False)
+    return FireFinish(sim, switch_F=params.fire_switch, steady=True, verify_tol=params.fire_verify)
+
+
 def iter_stage(sim: Simulation, geometry, initial, stage: str, max_steps: int, strain_cap: float = 0.0,
-               block_steps: int | None = None, value_cap: float | None = None):
+               block_steps: int | None = None, value_cap: float | None = None, finisher=None):
     """Advance ``sim`` until MS, a cap or ``max_steps``; yield Progress per block; return the final status.
+
+    ``finisher`` (a :class:`~grainshear.engine.finish.FireFinish` of ``sim``, or None) advances the
+    simulation instead of ``sim.run``: damped dynamics with a verified FIRE finish.
 
     ``strain_cap`` is applied inside the kernel (plate geometries); ``value_cap`` is checked between blocks
     on ``geometry.progress_value`` (geometries without a plate). Returns (via StopIteration.value) one of
@@ -35,7 +53,7 @@ def iter_stage(sim: Simulation, geometry, initial, stage: str, max_steps: int, s
     while sim.step - start < max_steps:
         n = min(b, max_steps - (sim.step - start))
         t = time.perf_counter()
-        code = sim.run(n, x0, y0, strain_cap)
+        code = (finisher or sim).run(n, x0, y0, strain_cap)
         rate = n / max(time.perf_counter() - t, 1e-9)
         value = geometry.progress_value(initial, sim)
         if code == kn.MS_REACHED:

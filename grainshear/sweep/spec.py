@@ -31,7 +31,7 @@ import tomllib
 from dataclasses import dataclass, field
 
 from ..errors import ParameterError, SweepSpecError
-from ..params import GEOMETRIES, params_from_dict
+from ..params import GEOMETRIES, LATER_FIELDS, params_from_dict
 
 #: top-level keys of a study file
 STUDY_KEYS = ("name", "description", "geometry", "dim", "L", "sigma", "runs", "base_seed", "keep_packings",
@@ -54,6 +54,19 @@ def _digest(obj) -> str:
     return hashlib.sha1(canonical_json(obj).encode()).hexdigest()[:ID_LENGTH]
 
 
+def identity_params(params: dict) -> dict:
+    """The parameters that name a run: ``params`` less the later fields at their defaults (LATER_FIELDS).
+
+    With ``finish = "damped"`` the FIRE settings do nothing and are left out whatever their values; so the
+    ids of runs made before those fields existed are unchanged.
+    """
+    d = dict(params)
+    for name, default in LATER_FIELDS.items():
+        if name in d and (d[name] == default or (name.startswith("fire_") and d.get("finish") == "damped")):
+            del d[name]
+    return d
+
+
 def task_id(params: dict, seed: int) -> str:
     """Identity of one run: sha1 of the canonical JSON of every model parameter and the seed.
 
@@ -72,7 +85,7 @@ def task_id(params: dict, seed: int) -> str:
     >>> a == task_id(ShearParams(L=5, sigma=0.1).to_dict(), 4)
     False
     """
-    return _digest({"kind": "run", "params": params, "seed": int(seed)})
+    return _digest({"kind": "run", "params": identity_params(params), "seed": int(seed)})
 
 
 def prep_params(params):
@@ -86,7 +99,8 @@ def prep_params(params):
 
 def prep_id(params, seed: int) -> str:
     """Identity of the Sigma = 0 preparation of (``params``, ``seed``): hash of :func:`prep_params`, seed."""
-    return _digest({"kind": "prepare", "params": prep_params(params).to_dict(), "seed": int(seed)})
+    return _digest({"kind": "prepare", "params": identity_params(prep_params(params).to_dict()),
+                    "seed": int(seed)})
 
 
 @dataclass(frozen=True)

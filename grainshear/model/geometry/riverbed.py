@@ -40,6 +40,7 @@ class RiverbedParams:
     damping : "uniform", "diameter" or "mass".   force_law : "linear" (App. A2, default) or "inverse".
     phi0 : float, packing fraction of the random column the grains sediment from (default 0.3).
     diameter_ratio : float >= 1, default 1.4.
+    finish, fire_switch and fire_switch_prepare (in m g'), fire_verify : as for ShearParams.
     """
 
     L: int = 40
@@ -60,6 +61,10 @@ class RiverbedParams:
     phi0: float = 0.3
     diameter_ratio: float | None = None
     skin: float = 0.2
+    finish: str = "damped"
+    fire_switch: float = 3e-3
+    fire_verify: float = 0.1
+    fire_switch_prepare: float = 0.1
     geometry: str = field(default="riverbed", init=False)
     dim: int = field(default=2, init=False)
 

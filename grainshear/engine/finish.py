@@ -1,0 +1,84 @@
+"""The FIRE finish of a stage, around :func:`grainshear.engine.fire.finish_kernel`.
+
+:class:`FireFinish` owns the finish's bookkeeping and work space for one :class:`~.integrate.Simulation`
+and advances it like ``Simulation.run`` does. See :mod:`grainshear.engine.fire` for the rule.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import SimulationError
+from . import fire as fk
+from .integrate import ERROR_TEXT
+
+
+class FireFinish:
+    """Damped dynamics with a verified FIRE finish for ``sim`` (units of the simulation: D = m = p = 1).
+
+    Parameters
+    ----------
+    sim : Simulation, advanced in place.
+    switch_F : float > 0, residual (p D^(d-1)) below which the stage may be handed to FIRE.
+    steady : bool, hand over only on a steadily decaying tail and verify FIRE's end point against the
+        tail's prediction (the driven stage); False: hand over at once, accept FIRE's MS state (preparation).
+    verify_tol : float > 0, largest distance (D) between FIRE's end point and the tail's prediction.
+    hist_every : int, steps between the residual records that detect the tail (rounded up to n_check).
+    dt_max : float, FIRE's largest time step in units of sqrt(m/K') (m the small grain's mass, K' the pair
+        stiffness; default 0.5, five times the spec's MD step), and never below the MD step.
+    max_fire_iter : int, iterations after which an attempt is abandoned.
+    """
+
+    def __init__(self, sim, switch_F: float = 3e-3, steady: bool = True, verify_tol: float = 0.1,
+                 hist_every: int = 1000,
+                 dt_max: float = 0.5, max_fire_iter: int = 200_000):
+        self.sim = sim
+        n_check = sim.config.n_check
+        self.hist_every = int(-(-max(int(hist_every), n_check) // n_check) * n_check)
+        self.switch_F = float(switch_F)
+        self.steady = bool(steady)
+        self.verify_tol = float(verify_tol)
+        self.dt_max = max(sim.config.dt, float(dt_max) * math.sqrt(1.0 / sim.config.K))
+        self.max_fire_iter = int(max_fire_iter)
+        N, dim, n_all = sim.N, sim.dim, sim.x.shape[0]
+        self.state = np.zeros(fk.FIRE_STATE_LEN)
+        self.state[fk.S_LIMIT] = self.switch_F
+        self.state[fk.S_NEXT_HIST] = sim.step
+        self.xs = np.zeros((n_all, dim))
+        self.vs = np.zeros((N, dim))
+        self.Fs = np.zeros((n_all, dim))
+        self.consts_s = np.zeros((6, N))
+        self.image_s = np.zeros_like(sim.image)
+        self.touch_s = np.zeros(N, dtype=np.bool_)
+        self.perm_s = np.zeros(N, dtype=np.int64)
+        self.plate_s = np.zeros((3, dim))
+        self.plate_shift_s = np.zeros_like(sim.plate_shift)
+        self.pred = np.zeros((N, dim))
+        self.pred_plate = np.zeros(dim)
+
+    def run(self, n_steps: int, x0_plate: float = 0.0, y0_plate: float = 1.0, strain_cap: float = 0.0) -> int:
+        """Advance up to ``n_steps`` steps (FIRE iterations included); return the status as Simulation.run."""
+        s, c = self.sim, self.sim.config
+        status, done, s.nb_start, s.nb_j, s.nb_img = fk.finish_kernel(
+            s.x, s.v, s.F, s.diam, s.mass, s.inv_m, s.B_i, s.bm, s.kc, s.image, s.touch, s.perm, s.N, s.L, s.dim,
+            c.K, s.law, s.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin, s.wall_F,
+            s.plate_pos, s.plate_vel, s.plate_off, s.plate_shift, s.plate_ext, c.plate_B,
+            s.x_ref, s.plate_ref, s.nb_start, s.nb_j, s.nb_img,
+            s.step, int(n_steps), c.n_check, c.F_tol, c.v_tol, s.plate_check_scale, x0_plate, y0_plate,
+            strain_cap, s.counters,
+            self.switch_F, self.steady, self.hist_every, self.verify_tol, self.dt_max, self.max_fire_iter, self.state,
+            self.xs, self.vs, self.Fs, self.consts_s, self.image_s, self.touch_s, self.perm_s, self.plate_s,
+            self.plate_shift_s, self.pred, self.pred_plate)
+        s.step += int(done)
+        if status < 0:
+            raise SimulationError(ERROR_TEXT[status], s.step)
+        return int(status)
+
+    @property
+    def stats(self) -> dict:
+        """Attempts, rejections, FIRE iterations, and the last attempt's distance from its prediction (D)."""
+        st = self.state
+        return {"fire_attempts": int(st[fk.S_ATTEMPTS]), "fire_rejected": int(st[fk.S_REJECTED]),
+                "fire_steps": int(st[fk.S_FIRE_STEPS]), "fire_last_error": float(st[fk.S_LAST_ERR])}

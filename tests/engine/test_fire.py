@@ -1,0 +1,149 @@
+"""The FIRE finish (engine/fire.py, engine/finish.py) and the fast settings: MS at the end, the damped part
+bit for bit, gamma_ms of each run unchanged against the plain damped dynamics, the rejection path."""
+
+import numpy as np
+import pytest
+
+from grainshear.engine import kernels as kn
+from grainshear.engine.finish import FireFinish
+from grainshear.engine.integrate import Simulation
+from grainshear.model.geometry import get_geometry
+from grainshear.model.geometry.riverbed import RiverbedParams
+from grainshear.params import ShearParams, fast_settings
+from grainshear.protocols import prepare_packing, shear_to_ms
+
+SIGMA = 0.12
+
+
+def _driven_sim(packing, params):
+    geom = get_geometry(params.geometry)
+    return Simulation(packing, geom.engine_config(params, packing, driven=True))
+
+
+def _advance(sim, runner, packing, max_steps=5_000_000):
+    x0, y0 = packing.plate_pos[0], packing.plate_pos[1]
+    status = kn.RAN_OUT
+    while status == kn.RAN_OUT and sim.step < max_steps:
+        status = runner.run(20_000, x0, y0, 10.0)
+    return status
+
+
+@pytest.fixture(scope="module")
+def fast_packings():
+    """Sigma = 0 MS packings of 2D L = 8 from the fast preparation (any MS packings do for these tests)."""
+    p = ShearParams(dim=2, L=8, **fast_settings("shear", 2))
+    return [prepare_packing(p, seed).packing for seed in range(50)]
+
+
+def test_fire_ends_at_force_balance(fast_packings):
+    """FIRE from a kicked state ends where every grain force and the plate's net force are below F_tol."""
+    packing = fast_packings[0]
+    p = ShearParams(dim=2, L=8, sigma=SIGMA)
+    sim = _driven_sim(packing, p)
+    rng = np.random.default_rng(3)
+    sim.v[: sim.N] = 0.05 * rng.standard_normal(sim.v[: sim.N].shape)
+    finish = FireFinish(sim, switch_F=1e9, steady=False)
+    assert _advance(sim, finish, packing) == kn.MS_REACHED
+    assert finish.stats["fire_attempts"] == 1 and finish.stats["fire_rejected"] == 0
+    sim.compute_forces()  # forces recomputed from scratch at the final positions
+    assert np.abs(sim.grain_forces).max() < p.F_tol
+    assert np.linalg.norm(sim.plate_contact_force + sim.plate_ext) < p.F_tol
+    assert np.abs(sim.v).max() == 0.0 and np.abs(sim.plate_vel).max() == 0.0
+
+
+def test_damped_part_is_run_kernel_bit_for_bit(fast_packings):
+    """With a switch limit never reached, the finish is the plain damped dynamics, to the last bit."""
+    packing = fast_packings[1]
+    p = ShearParams(dim=2, L=8, sigma=SIGMA)
+    a, b = _driven_sim(packing, p), _driven_sim(packing, p)
+    assert _advance(a, a, packing) == kn.MS_REACHED
+    assert _advance(b, FireFinish(b, switch_F=1e-300), packing) == kn.MS_REACHED
+    assert a.step == b.step
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.plate_pos, b.plate_pos)
+
+
+def test_gamma_ms_unchanged_on_50_seeds(fast_packings):
+    """The issue's test: on 50 seeds every gamma_ms changes by < 1e-4 relative, the mean by < its SEM,
+    for the FIRE finish alone and for the whole fast settings (FIRE finish and dt_factor 0.4)."""
+    base = ShearParams(dim=2, L=8, sigma=SIGMA)
+    fast = base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k != "phi0"})
+    plain, fire, both, steps = [], [], [], []
+    for packing in fast_packings:
+        r0 = shear_to_ms(packing, base)
+        r1 = shear_to_ms(packing, base.replace(finish="fire"))
+        r2 = shear_to_ms(packing, fast)
+        assert r0.status == r1.status == r2.status == "ms"
+        plain.append(r0.value)
+        fire.append(r1.value)
+        both.append(r2.value)
+        steps.append((r0.steps, r1.steps, r2.steps))
+    plain, fire, both, steps = map(np.asarray, (plain, fire, both, steps))
+    sem = plain.std(ddof=1) / np.sqrt(len(plain))
+    for other in (fire, both):
+        rel = np.abs(other - plain) / np.abs(plain)
+        assert rel.max() < 1e-4, rel.max()
+        assert abs(other.mean() - plain.mean()) < sem
+    # and they are cheaper: the median run needs fewer steps
+    med = np.median(steps, axis=0)
+    assert med[1] < 0.9 * med[0] and med[2] < 0.5 * med[0], med
+
+
+def test_rejected_attempts_fall_back_to_the_damped_dynamics(fast_packings):
+    """With a verification nothing passes, every FIRE attempt is undone and the damped dynamics ends the run
+    at its own MS packing."""
+    packing = fast_packings[2]
+    p = ShearParams(dim=2, L=8, sigma=SIGMA)
+    ref = _driven_sim(packing, p)
+    _advance(ref, ref, packing)
+    g_ref = ref.plate_pos[0] - packing.plate_pos[0]
+    sim = _driven_sim(packing, p)
+    finish = FireFinish(sim, switch_F=1e-1, verify_tol=1e-300)
+    assert _advance(sim, finish, packing) == kn.MS_REACHED
+    st = finish.stats
+    assert st["fire_attempts"] >= 1 and st["fire_rejected"] == st["fire_attempts"]
+    assert sim.step > ref.step  # the rejected FIRE iterations are counted
+    assert abs((sim.plate_pos[0] - packing.plate_pos[0]) - g_ref) < 1e-6 * abs(g_ref)
+
+
+def test_fire_finish_same_bits_for_same_seed(fast_packings):
+    p = ShearParams(dim=2, L=8, sigma=SIGMA, finish="fire")
+    a = shear_to_ms(fast_packings[3], p)
+    b = shear_to_ms(fast_packings[3], p)
+    assert a.steps == b.steps
+    np.testing.assert_array_equal(a.final.pos, b.final.pos)
+
+
+@pytest.mark.parametrize("params", [ShearParams(dim=3, L=4, sigma=0.1), RiverbedParams(L=10, sigma=0.3)],
+                         ids=["3d", "riverbed"])
+def test_fast_settings_in_3d_and_riverbed(params):
+    """3D simple shear and the riverbed (gravity, fluid drag, no-slip flat floor): same value to 1e-4."""
+    fast = params.replace(**{k: v for k, v in fast_settings(params.geometry, params.dim).items() if k != "phi0"})
+    for seed in (1, 2, 3):
+        packing = prepare_packing(params.replace(**fast_settings(params.geometry, params.dim)), seed).packing
+        r0 = shear_to_ms(packing, params)
+        r1 = shear_to_ms(packing, fast)
+        assert r0.status == r1.status == "ms"
+        assert abs(r1.value - r0.value) < 1e-4 * abs(r0.value)
+        assert r1.steps < r0.steps
+
+
+def test_fast_preparation_keeps_the_sigma0_ensemble():
+    """phi_ms and z (rattlers removed) of the Sigma = 0 ensemble, plain against fast preparation, agree
+    within three standard errors (2D L = 6, 40 seeds); the fast one needs fewer steps."""
+    from grainshear.measure import measure_packing
+
+    plain = ShearParams(dim=2, L=6)
+    fast = plain.replace(**fast_settings("shear", 2))
+    rows = {"plain": [], "fast": []}
+    for seed in range(40):
+        for name, p in (("plain", plain), ("fast", fast)):
+            r = prepare_packing(p, seed)
+            assert r.converged
+            m = measure_packing(r.packing)
+            rows[name].append((m["phi_ms"], m["z_nr"], r.steps))
+    a, b = np.asarray(rows["plain"]), np.asarray(rows["fast"])
+    for k in (0, 1):
+        se = np.hypot(a[:, k].std(ddof=1), b[:, k].std(ddof=1)) / np.sqrt(len(a))
+        assert abs(a[:, k].mean() - b[:, k].mean()) < 3 * se
+    assert np.median(b[:, 2]) < 0.5 * np.median(a[:, 2])
