@@ -18,10 +18,10 @@ gives their paths, to read or to copy as templates for ``grainshear sweep``.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import math
 import os
-import shutil
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -81,11 +81,35 @@ def study_path(scale: str, geometry: str) -> str:
     return os.fspath(_data_dir() / "studies" / f"{geometry}-{scale}.toml")
 
 
-def load_study(scale: str, geometry: str):
-    """The shipped study of ``geometry`` at ``scale`` as a checked :class:`~grainshear.sweep.SweepSpec`."""
+def load_study(scale: str, geometry: str, fast: bool = False):
+    """The shipped study of ``geometry`` at ``scale`` as a checked :class:`~grainshear.sweep.SweepSpec`.
+
+    With ``fast``, :func:`~grainshear.params.fast_settings` are added to its ``[params]`` (a key the study
+    sets itself is kept); the spec's ``text`` is then the study file as run.
+    """
     from .sweep import SweepSpec
 
-    return SweepSpec.from_toml(study_path(scale, geometry))
+    path = study_path(scale, geometry)
+    if not fast:
+        return SweepSpec.from_toml(path)
+    with open(path, encoding="utf-8") as fh:
+        text = fast_study_text(fh.read())
+    return SweepSpec.from_dict(tomllib.loads(text), source=f"{path} (with fast_settings)", text=text)
+
+
+def fast_study_text(text: str) -> str:
+    """A study file's text with :func:`~grainshear.params.fast_settings` added to its ``[params]`` table."""
+    from .params import fast_settings
+
+    data = tomllib.loads(text)
+    geometry = data.get("geometry", "shear")
+    fast = fast_settings(geometry, 2 if geometry == "riverbed" else int(data.get("dim", 2)))
+    given = data.get("params", {})
+    lines = [f"{k} = {json.dumps(v)}" for k, v in fast.items() if k not in given]
+    head = "# fast_settings added by grainshear reproduce --fast\n"
+    if "[params]" in text:
+        return head + text.replace("[params]", "[params]\n" + "\n".join(lines), 1)
+    return head + text.rstrip("\n") + "\n\n[params]\n" + "\n".join(lines) + "\n"
 
 
 def paper_values_path() -> str:
@@ -492,7 +516,7 @@ def check_out(out) -> str:
 
 def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, geometries=GEOMETRIES,
               run: bool = True, progress=None, log=None, command: str | None = None,
-              retries: int = 2, retry_failed: bool = False) -> ReproduceResult:
+              retries: int = 2, retry_failed: bool = False, fast: bool = False) -> ReproduceResult:
     """Run the paper's study at ``scale`` into ``out`` and write the report (resumable).
 
     Parameters
@@ -509,6 +533,9 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
     command : str or None, the command line to state in the report (default: this Python call).
     retries : int >= 0, resubmissions of a task whose worker died (see :func:`~grainshear.sweep.run_sweep`).
     retry_failed : bool, run again the runs recorded as failed (by default a failed run counts as finished).
+    fast : bool, run with :func:`~grainshear.params.fast_settings` (dt_factor 0.4, the FIRE finish, a denser
+        random start in 2D): gamma_ms unchanged run by run, several times fewer steps. Other runs than the
+        plain study's, so give it an ``out`` of its own.
 
     Returns
     -------
@@ -530,7 +557,7 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
     if workers is not None and scheduler is not None:
         raise ParameterError("give workers (an embedded cluster) or scheduler (a running one), not both")
     out = check_out(out)
-    specs = {g: load_study(scale, g) for g in geometries}  # checked before anything is written
+    specs = {g: load_study(scale, g, fast) for g in geometries}  # checked before anything is written
     say = log or (lambda msg: None)
     revision = source_revision()
     if command is None:
@@ -538,7 +565,8 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
 
     os.makedirs(os.path.join(out, "studies"), exist_ok=True)
     for g in geometries:
-        shutil.copyfile(study_path(scale, g), os.path.join(out, "studies", f"{g}.toml"))
+        with open(os.path.join(out, "studies", f"{g}.toml"), "w", encoding="utf-8") as fh:
+            fh.write(specs[g].text)
 
     sweep_seconds = 0.0
     if run:

@@ -40,6 +40,9 @@ def add_parser(sub) -> None:
     p.add_argument("--geometry", action="append", choices=GEOMETRIES, default=None,
                    help="run only this geometry (repeatable; default all three)")
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
+    p.add_argument("--fast", action="store_true",
+                   help="add the fast settings to every study (dt_factor 0.4, FIRE finish, phi0 0.45 in 2D): "
+                        "the same gamma_ms run by run, several times fewer steps; use a DIR of its own")
     p.add_argument("--report-only", action="store_true",
                    help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)")
     p.add_argument("--show-studies", action="store_true",
@@ -106,12 +109,13 @@ def run(args) -> int:
         + (["--workers", str(args.workers)] if args.workers else [])
         + (["--scheduler", args.scheduler] if args.scheduler else [])
         + [x for g in (args.geometry or []) for x in ("--geometry", g)]
-        + (["--retry-failed"] if args.retry_failed else []) + (["--report-only"] if args.report_only else []))
+        + (["--retry-failed"] if args.retry_failed else []) + (["--report-only"] if args.report_only else [])
+        + (["--fast"] if args.fast else []))
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         result = reproduce(args.scale, args.out, workers=args.workers, scheduler=args.scheduler,
                            geometries=geometries, run=not args.report_only, progress=progress, log=log,
-                           command=command, retry_failed=args.retry_failed)
+                           command=command, retry_failed=args.retry_failed, fast=args.fast)
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear reproduce: {exc}", file=sys.stderr)
         return 1

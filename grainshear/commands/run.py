@@ -14,7 +14,7 @@ import sys
 import time
 
 from ..errors import ParameterError
-from ..params import ShearParams, params_from_dict
+from ..params import ShearParams, fast_settings, params_from_dict
 
 
 def _param_fields():
@@ -46,6 +46,9 @@ def add_parser(sub) -> None:
     p.add_argument("--from", dest="from_packing", default=None, metavar="PACKING.npz",
                    help="shear this Sigma = 0 packing instead of preparing one")
     p.add_argument("--prepare-only", action="store_true", help="stop after the preparation")
+    p.add_argument("--fast", action="store_true",
+                   help="use the fast settings (dt_factor 0.4, FIRE finish, phi0 0.45 in 2D; see "
+                        "grainshear.params.fast_settings); explicit model flags still win")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--frames-every-steps", type=int, default=None, metavar="K",
@@ -78,6 +81,11 @@ def _build_params(args, packing=None):
         if args.L is not None:
             d["L"] = args.L
     d["sigma"] = 0.12 if args.sigma is None else args.sigma
+    if getattr(args, "fast", False):
+        fast = fast_settings(d["geometry"], d.get("dim") or 2)
+        if packing is not None:
+            fast.pop("phi0", None)  # the packing is prepared already
+        d.update(fast)
     for key, val in vars(args).items():
         if key.startswith("param_") and val is not None:
             d[key[6:]] = val

@@ -61,8 +61,9 @@ def identity_params(params: dict) -> dict:
     ids of runs made before those fields existed are unchanged.
     """
     d = dict(params)
+    damped = d.get("finish", LATER_FIELDS["finish"]) == "damped"
     for name, default in LATER_FIELDS.items():
-        if name in d and (d[name] == default or (name.startswith("fire_") and d.get("finish") == "damped")):
+        if name in d and (d[name] == default or (name.startswith("fire_") and damped)):
             del d[name]
     return d
 

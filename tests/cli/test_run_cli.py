@@ -59,7 +59,8 @@ def test_npz_round_trip_bit_for_bit(tmp_path, small_packing):
     (["--L", "1"], "L"), (["--L", "-3"], "L"), (["--sigma", "-0.1"], "sigma"), (["--sigma", "nan"], "sigma"),
     (["--kappa", "0"], "kappa"), (["--dim", "4"], "dim"), (["--floor", "ice"], "floor"),
     (["--geometry", "couette"], "geometry"), (["--L", "2.5"], "L"), (["--from", "/nonexistent.npz"], "from"),
-    (["--seed", "-1"], "seed"),
+    (["--seed", "-1"], "seed"), (["--finish", "minimise"], "finish"), (["--fire-switch", "0"], "fire_switch"),
+    (["--fast", "--geometry", "couette"], "geometry"),
 ])
 def test_bad_input_exit_2_and_nothing_written(tmp_path, capsys, argv, word):
     out = tmp_path / "never"
@@ -95,3 +96,11 @@ def test_run_records_frames_and_log(tmp_path, capsys):
     # recording does not change the run
     assert main(["run", "--from", str(out / "initial.npz"), "--sigma", "0.1", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["gamma_ms"] == d["gamma_ms"]
+
+
+def test_run_fast(tmp_path, capsys):
+    """--fast: the fast settings are the run's parameters; an explicit flag still wins."""
+    assert main(["run", "--L", "5", "--fast", "--dt-factor", "0.3", "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["status"] == "ms"
+    assert d["params"]["finish"] == "fire" and d["params"]["phi0"] == 0.45 and d["params"]["dt_factor"] == 0.3

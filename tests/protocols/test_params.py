@@ -17,6 +17,8 @@ from grainshear.params import ShearParams, params_from_dict
     ({"Gamma": -1.0}, "Gamma"), ({"dt_factor": 0.0}, "dt_factor"), ({"F_tol": 0.0}, "F_tol"),
     ({"n_check": 0}, "n_check"), ({"strain_cap": 0.0}, "strain_cap"), ({"phi0": 0.9}, "phi0"),
     ({"skin": 0.0}, "skin"), ({"plate_check": "mean"}, "plate_check"), ({"max_steps_shear": 0}, "max_steps_shear"),
+    ({"finish": "minimise"}, "finish"), ({"fire_switch": 0.0}, "fire_switch"), ({"fire_switch": math.nan}, "fire_switch"),
+    ({"fire_verify": 2.0}, "fire_verify"), ({"fire_switch_prepare": -1.0}, "fire_switch_prepare"),
 ])
 def test_bad_shear_params(kw, name):
     with pytest.raises(ParameterError, match=name):
@@ -43,3 +45,13 @@ def test_to_dict_round_trip():
     p = ShearParams(dim=3, L=4, sigma=0.1, kappa=2000.0)
     q = params_from_dict(p.to_dict())
     assert q == p.replace(diameter_ratio=1.2, v_tol=1e-8)
+
+
+def test_fast_settings():
+    from grainshear.params import fast_settings
+
+    assert fast_settings("shear", 2) == {"dt_factor": 0.4, "finish": "fire", "phi0": 0.45}
+    assert "phi0" not in fast_settings("shear", 3)
+    ShearParams(dim=3, L=4, **fast_settings("shear", 3))  # valid parameters
+    with pytest.raises(ParameterError, match="geometry"):
+        fast_settings("couette", 2)

@@ -117,3 +117,20 @@ def test_source_revision_is_stated():
     rev = R.source_revision()
     assert isinstance(rev, str) and rev
     assert rev == "not a git checkout" or len(rev.split()[0]) == 12
+
+
+@pytest.mark.parametrize("geometry", GEOMETRIES)
+def test_fast_studies_add_the_fast_settings(geometry):
+    """reproduce --fast: every point of the study gets fast_settings, the rest of the study is unchanged, and
+    the text recorded is the study as run."""
+    import tomllib
+
+    from grainshear.params import fast_settings
+
+    plain, fast = load_study("smoke", geometry), load_study("smoke", geometry, True)
+    assert (fast.L, fast.sigma, fast.runs, fast.name) == (plain.L, plain.sigma, plain.runs, plain.name)
+    want = fast_settings(*KIND[geometry])
+    assert tomllib.loads(fast.text)["params"] == {**want, **plain.params}
+    for sp in fast.statepoints()[:5]:
+        assert all(sp.params[k] == v for k, v in want.items())
+    assert not {p.task_id for p in plain.statepoints()} & {p.task_id for p in fast.statepoints()}

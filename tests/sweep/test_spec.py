@@ -46,6 +46,19 @@ def test_ids_are_content_hashes(tmp_path):
     assert prep_id(ShearParams(L=5, sigma=0.3, max_steps_shear=7), 0) == a.prep_id
 
 
+def test_ids_of_earlier_sweeps_unchanged():
+    """Fields added later (finish, fire_*) are left out of the ids at their defaults, so a sweep started
+    before they existed resumes with the same task and preparation ids (values recorded from 0.1.0)."""
+    p = ShearParams(L=5, sigma=0.1)
+    assert task_id(p.to_dict(), 3) == "d60f76bdcbe56bc2"
+    assert prep_id(p, 3) == "0181637d88e5f072"
+    # with finish = "damped" the FIRE settings do nothing and do not name the run
+    assert task_id(p.replace(fire_switch=0.5).to_dict(), 3) == "d60f76bdcbe56bc2"
+    fire = p.replace(finish="fire")
+    assert task_id(fire.to_dict(), 3) != task_id(p.to_dict(), 3) and prep_id(fire, 3) != prep_id(p, 3)
+    assert task_id(fire.replace(fire_switch=0.5).to_dict(), 3) != task_id(fire.to_dict(), 3)
+
+
 def test_riverbed_by_name(tmp_path):
     spec = spec_of(study_text(L=(20,), sigma=(0.3, 0.5), runs=1, geometry="riverbed",
                               params={"delta_cap": 50.0}), tmp_path)
