@@ -8,7 +8,8 @@ uniaxial compression with a loose force tolerance (1e-4: a jammed packing, much 
 one; 3D N = 4096 is 8 tiled copies of an N = 512 packing), then sheared at Sigma = 0.12 for a fixed number of steps with the MS test switched off; the time of
 those steps over (N * steps) is the figure (CPU time of the thread, best of 5). Single thread (numba kernels are serial). Then gamma_ms samples
 at (2D, L = 10, Sigma = 0.12): median steps and seconds over several seeds, for the preparation and the
-driven stage separately.
+driven stage separately, with the spec's settings and with ``fast_settings`` (dt_factor 0.4, FIRE finish,
+phi0 0.45; benchmarks/steps.py compares the two run by run on 50 seeds at L = 10 and 20).
 
 LAMMPS on the same states (``benchmarks/lammps_side.py``), when the optional ``lammps`` wheel is installed
 (``pip install lammps mpich`` into this environment; this script installs nothing): each simple-shear packing
@@ -38,7 +39,7 @@ from grainshear.model.geometry import get_geometry
 from grainshear.model.geometry.riverbed import RiverbedParams
 from grainshear.model.packing import lattice_layer
 from grainshear.model.state import Packing
-from grainshear.params import ShearParams
+from grainshear.params import ShearParams, fast_settings
 from grainshear.protocols import prepare_packing, shear_to_ms
 
 try:  # run as a script (benchmarks/ on sys.path) or imported as benchmarks.engine
@@ -160,9 +161,12 @@ def riverbed_case(L: int, steps: int, seed: int = 1) -> dict:
             "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall}
 
 
-def sample_case(dim: int, L: int, sigma: float, seeds) -> dict:
+def sample_case(dim: int, L: int, sigma: float, seeds, fast: bool = False) -> dict:
+    """Median steps and seconds of the preparation and the driven stage over ``seeds``, plainly (the spec)
+    or with :func:`grainshear.params.fast_settings` (``fast``). benchmarks/steps.py compares the two run by
+    run on 50 seeds."""
     prep_steps, prep_s, steps, secs, statuses = [], [], [], [], []
-    params = ShearParams(dim=dim, L=L, sigma=sigma)
+    params = ShearParams(dim=dim, L=L, sigma=sigma, **(fast_settings("shear", dim) if fast else {}))
     for seed in seeds:
         prep = prepare_packing(params, seed)
         res = shear_to_ms(prep.packing, params, seed=seed)
@@ -171,7 +175,8 @@ def sample_case(dim: int, L: int, sigma: float, seeds) -> dict:
         steps.append(res.steps)
         secs.append(res.wall_seconds)
         statuses.append(res.status)
-    return {"name": f"gamma_ms sample {dim}D L={L} Sigma={sigma}", "dim": dim, "N": L**dim, "L": L,
+    return {"name": f"gamma_ms sample {dim}D L={L} Sigma={sigma}" + (" fast" if fast else ""), "dim": dim,
+            "settings": fast_settings("shear", dim) if fast else "spec", "N": L**dim, "L": L,
             "sigma": sigma, "seeds": len(seeds), "steps": statistics.median(steps),
             "seconds": statistics.median(secs), "prepare_steps": statistics.median(prep_steps),
             "prepare_seconds": statistics.median(prep_s), "censored": sum(s != "ms" for s in statuses)}
@@ -235,11 +240,12 @@ def main(argv=None) -> int:
         c["vs_shear_same_N"] = c["ns_per_grain_step"] / ref["ns_per_grain_step"]
         print(f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
               f"{c['seconds']:.2f} s; x{c['vs_shear_same_N']:.2f} of shear at N={ref['N']})", flush=True)
-    s = sample_case(2, 10, 0.12, range(1, 4 if q else 10))
-    cases.append(s)
-    print(f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
-          f"(preparation: {s['prepare_steps']:.0f} steps, {s['prepare_seconds']:.2f} s; "
-          f"{s['censored']} censored of {s['seeds']})", flush=True)
+    for fast in (False, True):
+        s = sample_case(2, 10, 0.12, range(1, 4 if q else 10), fast=fast)
+        cases.append(s)
+        print(f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
+              f"(preparation: {s['prepare_steps']:.0f} steps, {s['prepare_seconds']:.2f} s; "
+              f"{s['censored']} censored of {s['seeds']})", flush=True)
     out = {"cases": cases, "machine": machine(), "version": __version__, "lammps": lmp_info}
     if lmp_info is None:
         out["lammps_reason"] = lmp_reason

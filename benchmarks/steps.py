@@ -1,0 +1,170 @@
+"""Steps per gamma_ms sample and per preparation: the plain damped dynamics against the FIRE finish and the
+fast settings, run by run on the same packings.
+
+    python benchmarks/steps.py [--json OUT.json] [--L 10 20] [--seeds 50] [--extra-prep-seeds 150]
+                               [--workers 2] [--quick]
+
+For each L (2D, Sigma = 0.12) and seed:
+- the Sigma = 0 packing is prepared twice: plainly (the spec: phi0 = 0.3, damped dynamics, dt_factor 0.1)
+  and with :func:`grainshear.params.fast_settings` (phi0 = 0.45, FIRE finish, dt_factor 0.4); the steps,
+  phi_ms, z and z without rattlers of both are recorded;
+- the plain packing is sheared three times: plain ("damped"), with the FIRE finish at the spec's dt
+  ("fire"), and with the whole fast settings ("fast": FIRE and dt_factor 0.4); gamma_ms, steps and the CPU
+  seconds of each, and the relative change of gamma_ms against plain.
+``--extra-prep-seeds`` more seeds get the fast preparation only, for the tail of its step counts (the
+plain preparation creeps near a saddle for 10^6-10^7 steps about once in a hundred at L = 20).
+
+Steps are deterministic; seconds are CPU seconds of the worker (``time.process_time``), honest on a loaded
+machine. Nothing is installed; runs use ``--workers`` processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from grainshear import __version__
+from grainshear.measure import measure_packing
+from grainshear.params import ShearParams, fast_settings
+from grainshear.protocols import prepare_packing, shear_to_ms
+
+SIGMA = 0.12
+
+
+def _prep(params, seed):
+    t = time.process_time()
+    r = prepare_packing(params, seed)
+    cpu = time.process_time() - t
+    m = measure_packing(r.packing)
+    return r, {"steps": r.steps, "converged": r.converged, "cpu_s": round(cpu, 3), "phi_ms": m["phi_ms"],
+               "z": m["z"], "z_nr": m["z_nr"]}
+
+
+def one_seed(args) -> dict:
+    L, seed, drive = args
+    plain = ShearParams(dim=2, L=L, sigma=SIGMA)
+    fast = fast_settings("shear", 2)
+    out = {"L": L, "seed": seed}
+    if drive:
+        prep, out["prepare_plain"] = _prep(plain, seed)
+    _, out["prepare_fast"] = _prep(plain.replace(**fast), seed)
+    if not drive or not prep.converged:
+        return out
+    modes = {"damped": plain, "fire": plain.replace(finish="fire"),
+             "fast": plain.replace(**{k: v for k, v in fast.items() if k != "phi0"})}
+    ref = None
+    for name, p in modes.items():
+        t = time.process_time()
+        r = shear_to_ms(prep.packing, p)
+        cpu = time.process_time() - t
+        row = {"gamma_ms": r.value, "steps": r.steps, "status": r.status, "cpu_s": round(cpu, 3)}
+        if name == "damped":
+            ref = r.value
+        else:
+            row["rel_change"] = abs(r.value - ref) / abs(ref) if ref else None
+            row.update({k: r.extras[k] for k in ("fire_attempts", "fire_rejected", "fire_steps") if k in r.extras})
+        out[name] = row
+    return out
+
+
+def _mean_sem(v):
+    v = np.asarray(v, float)
+    return {"mean": float(v.mean()), "sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
+            "n": int(len(v))}
+
+
+def summarise(rows: list[dict], L: int) -> dict:
+    rows = [r for r in rows if r["L"] == L]
+    driven = [r for r in rows if "damped" in r]
+    s = {"L": L, "sigma": SIGMA, "seeds": len(driven)}
+    med = {}
+    for mode in ("damped", "fire", "fast"):
+        steps = [r[mode]["steps"] for r in driven]
+        cpu = [r[mode]["cpu_s"] for r in driven]
+        med[mode] = statistics.median(steps)
+        s[mode] = {"median_steps": med[mode], "median_cpu_s": statistics.median(cpu),
+                   "gamma_ms": _mean_sem([r[mode]["gamma_ms"] for r in driven]),
+                   "all_ms": all(r[mode]["status"] == "ms" for r in driven)}
+        if mode != "damped":
+            rel = [r[mode]["rel_change"] for r in driven]
+            s[mode].update(max_rel_change=max(rel), n_rel_change_over_1e4=sum(x > 1e-4 for x in rel),
+                           median_steps_over_damped=med[mode] / med["damped"],
+                           fire_rejected=sum(r[mode].get("fire_rejected", 0) for r in driven),
+                           fire_attempts=sum(r[mode].get("fire_attempts", 0) for r in driven))
+            s[mode]["mean_change_over_sem"] = (abs(s[mode]["gamma_ms"]["mean"] - s["damped"]["gamma_ms"]["mean"])
+                                               / s["damped"]["gamma_ms"]["sem"])
+    for prep in ("prepare_plain", "prepare_fast"):
+        rr = [r[prep] for r in rows if prep in r]
+        steps = [x["steps"] for x in rr]
+        s[prep] = {"n": len(rr), "median_steps": statistics.median(steps), "max_steps": max(steps),
+                   "n_over_1e6": sum(x > 1_000_000 for x in steps), "n_over_1e7": sum(x > 10_000_000 for x in steps),
+                   "median_cpu_s": statistics.median(x["cpu_s"] for x in rr),
+                   "all_converged": all(x["converged"] for x in rr),
+                   **{k: _mean_sem([x[k] for x in rr]) for k in ("phi_ms", "z", "z_nr")}}
+    pp, pf = s["prepare_plain"], s["prepare_fast"]
+    s["prepare_fast"]["median_steps_over_plain"] = pf["median_steps"] / pp["median_steps"]
+    for k in ("phi_ms", "z", "z_nr"):
+        diff = pf[k]["mean"] - pp[k]["mean"]
+        se = float(np.hypot(pf[k]["sem"], pp[k]["sem"]))
+        s["prepare_fast"][f"{k}_change_over_se"] = diff / se if se else None
+    # a whole sample (preparation + drive), the way a sweep pays for it
+    s["sample_median_steps"] = {
+        "plain": statistics.median(r["prepare_plain"]["steps"] + r["damped"]["steps"] for r in driven),
+        "fast": statistics.median(r["prepare_fast"]["steps"] + r["fast"]["steps"] for r in driven)}
+    return s
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", default=None, metavar="OUT.json")
+    ap.add_argument("--L", type=int, nargs="+", default=[10, 20])
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--extra-prep-seeds", type=int, default=150)
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--quick", action="store_true", help="L = 8, 6 seeds, no extra preparations")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.L, a.seeds, a.extra_prep_seeds = [8], 6, 0
+    jobs = [(L, s, True) for L in a.L for s in range(a.seeds)]
+    jobs += [(L, s, False) for L in a.L for s in range(a.seeds, a.seeds + a.extra_prep_seeds)]
+    t0 = time.time()
+    rows = []
+    with ProcessPoolExecutor(a.workers) as ex:
+        for k, row in enumerate(ex.map(one_seed, jobs), 1):
+            rows.append(row)
+            if k % 10 == 0 or k == len(jobs):
+                print(f"  {k}/{len(jobs)} runs, {time.time() - t0:.0f} s", file=sys.stderr, flush=True)
+    out = {"version": __version__, "sigma": SIGMA, "dim": 2, "workers": a.workers,
+           "wall_s": round(time.time() - t0, 1), "fast_settings": fast_settings("shear", 2),
+           "summary": [summarise(rows, L) for L in a.L], "runs": rows}
+    for s in out["summary"]:
+        d, f, q = s["damped"], s["fire"], s["fast"]
+        print(f"2D L={s['L']} Sigma={SIGMA}, {s['seeds']} seeds: median steps per gamma_ms sample "
+              f"damped {d['median_steps']:.0f}, fire {f['median_steps']:.0f} ({f['median_steps_over_damped']:.2f}), "
+              f"fast {q['median_steps']:.0f} ({q['median_steps_over_damped']:.2f}); max |dgamma|/gamma "
+              f"fire {f['max_rel_change']:.1e}, fast {q['max_rel_change']:.1e}; mean change / SEM "
+              f"fire {f['mean_change_over_sem']:.3f}, fast {q['mean_change_over_sem']:.3f}")
+        pp, pf = s["prepare_plain"], s["prepare_fast"]
+        print(f"  preparation: median steps plain {pp['median_steps']:.0f} (max {pp['max_steps']}), fast "
+              f"{pf['median_steps']:.0f} (max {pf['max_steps']}, {pf['n']} seeds; {pf['median_steps_over_plain']:.2f}); "
+              f"phi_ms {pp['phi_ms']['mean']:.4f}+-{pp['phi_ms']['sem']:.4f} vs {pf['phi_ms']['mean']:.4f}+-"
+              f"{pf['phi_ms']['sem']:.4f}; z_nr {pp['z_nr']['mean']:.3f}+-{pp['z_nr']['sem']:.3f} vs "
+              f"{pf['z_nr']['mean']:.3f}+-{pf['z_nr']['sem']:.3f}")
+        print(f"  whole sample (preparation + drive), median steps: plain {s['sample_median_steps']['plain']:.0f}, "
+              f"fast {s['sample_median_steps']['fast']:.0f}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+        print(f"wrote {a.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
