@@ -6,7 +6,7 @@ Cases: 2D N = 100, 196, 400, 1600 (L = 10, 14, 20, 40), 3D N = 512, 4096 (L = 8,
 N = 200, 1600 (L = 40, 320), compared with simple shear at about the same N. Each packing is prepared by
 uniaxial compression with a loose force tolerance (1e-4: a jammed packing, much cheaper to make than a full MS
 one; 3D N = 4096 is 8 tiled copies of an N = 512 packing), then sheared at Sigma = 0.12 for a fixed number of steps with the MS test switched off; the time of
-those steps over (N * steps) is the figure (CPU time of the thread, best of 5). Single thread (numba kernels are serial). Then gamma_ms samples
+those steps over (N * steps) is the figure (CPU time of the thread, best of 9). Single thread (numba kernels are serial). Then gamma_ms samples
 at (2D, L = 10, Sigma = 0.12): median steps and seconds over several seeds, for the preparation and the
 driven stage separately, with the spec's settings and with ``fast_settings`` (dt_factor 0.4, FIRE finish,
 phi0 0.45; benchmarks/steps.py compares the two run by run on 50 seeds at L = 10 and 20).
@@ -16,7 +16,7 @@ LAMMPS on the same states (``benchmarks/lammps_side.py``), when the optional ``l
 above, exactly as grainshear gets it, is loaded into LAMMPS with the same model (tabulated contact law, drag,
 rigid plate by fix aveforce, frozen floor), checked against grainshear (step-0 forces, and positions after 100
 steps with LAMMPS integrating the spec's scheme step by step), then timed over the same warm-up and steps with
-``fix viscous`` (explicit drag), one MPI rank, one thread, the same clock (thread CPU time, best of 5).
+``fix viscous`` (explicit drag), one MPI rank, one thread, the same clock (thread CPU time, best of 9).
 Without the wheel (or with ``--no-lammps``) the JSON records ``"lammps": null`` and the reason. The riverbed
 has no LAMMPS counterpart here (its no-slip flat floor is not a stock LAMMPS wall).
 """
@@ -67,7 +67,7 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform()}
 
 
-def _timed(sim, steps: int, repeats: int = 5) -> tuple[float, float]:
+def _timed(sim, steps: int, repeats: int = 9) -> tuple[float, float]:
     """(best CPU seconds of this thread, wall seconds of that repeat) for ``steps`` steps.
 
     CPU time of the thread, not wall time, is the cost of a step: on a shared machine the wall clock also
@@ -191,7 +191,7 @@ def lammps_setup() -> dict:
                      " (+ enforce2d in 2D)",
             "drag": "fix viscous: explicit (lags dt/2 in one half kick); grainshear: half explicit, half"
                     " implicit",
-            "timer": "time.thread_time() around `run N pre no post no`, best of 5, after the same warm-up",
+            "timer": "time.thread_time() around `run N pre no post no`, best of 9, after the same warm-up",
             "ranks": 1, "threads": 1,
             "check": {"steps": CHECK_STEPS, "force_abs_tol": CHECK_FORCE_ABS, "pos_rel_tol": CHECK_POS_REL}}
 

@@ -284,7 +284,7 @@ class LammpsShear:
             t = lmp.numpy.extract_atom("type")[:n]
             lmp.numpy.extract_atom("v")[:n] /= (1.0 + c[t])[:, None]
 
-    def timed(self, steps: int, repeats: int = 5) -> tuple[float, float]:
+    def timed(self, steps: int, repeats: int = 9) -> tuple[float, float]:
         """(best CPU seconds of this thread, wall seconds of that repeat) for ``steps`` steps."""
         best, wall = np.inf, np.inf
         for _ in range(repeats):
@@ -373,7 +373,7 @@ def crosscheck(packing, config, steps: int = 100, perturb: float = 0.02) -> dict
             "perturbed": _compare(packing, config, 0, "spec", perturb=perturb)}
 
 
-def lammps_case(packing, config, steps: int, warmup: int, repeats: int = 5) -> dict:
+def lammps_case(packing, config, steps: int, warmup: int, repeats: int = 9) -> dict:
     """ns per grain-step of LAMMPS on ``packing``: ``warmup`` steps, then the best of ``repeats`` runs of
     ``steps`` steps (thread CPU time of the ``run`` command), as the grainshear figure is taken."""
     lm = LammpsShear(packing, config)
