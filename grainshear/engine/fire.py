@@ -24,9 +24,8 @@ slots are the S_* constants.
 import numpy as np
 from numba import njit
 
-from .kernels import (ERR_ABOVE_PLATE, ERR_BELOW_FLOOR, ERR_NONFINITE, ERR_OVERLAP, MS_REACHED, NB_INDEX_DTYPE,
-                      RAN_OUT, STRAIN_CAP, build_list_kernel, forces_kernel, plate_force_kernel, run_kernel,
-                      sort_kernel, wrap_kernel)
+from .kernels import (ERR_ABOVE_PLATE, ERR_BELOW_FLOOR, ERR_NONFINITE, ERR_OVERLAP, MS_REACHED, RAN_OUT,
+                      STRAIN_CAP, forces_kernel, plate_force_kernel, rebuild_kernel, run_kernel)
 
 # FIRE 2.0 constants (Guenole et al. 2020, Table 1); dt_min is a multiple of the MD step dt, dt_max is given
 FIRE_N_DELAY = 20
@@ -200,20 +199,9 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
                 for k in range(dim):
                     x[N + a, k] = plate_pos[k] + plate_off[a, k] - plate_shift[a, k]
         if maxd2 > half_skin2:
-            wrap_kernel(x, image, N, n_plate, plate_pos, plate_off, plate_shift, L, dim)
-            sort_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, dmax + skin)
-            n = build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
-            if n > nb_j.shape[0]:
-                cap = int(n * 1.5) + 16
-                nb_j = np.empty(cap, NB_INDEX_DTYPE)
-                nb_img = np.empty((cap, 2), np.int8)
-                build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
-            for i in range(N):
-                for k in range(dim):
-                    x_ref[i, k] = x[i, k]
-            for k in range(dim):
-                plate_ref[k] = plate_pos[k]
-            counters[0] += 1
+            nb_j, nb_img = rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim,
+                                          skin, dmax, plate_pos, plate_off, plate_shift, x_ref, plate_ref,
+                                          nb_start, nb_j, nb_img, counters)
         U, bad = forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
                                nb_start, nb_j, nb_img, F, touch, wall_F, False)
         if bad:
@@ -358,20 +346,9 @@ def finish_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm
             _restore_state(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, plate_pos, plate_vel,
                            plate_shift, wall_F, xs, vs, Fs, consts_s, image_s, touch_s, perm_s, plate_s,
                            plate_shift_s)
-            wrap_kernel(x, image, N, n_plate, plate_pos, plate_off, plate_shift, L, dim)
-            sort_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, dmax + skin)
-            n = build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
-            if n > nb_j.shape[0]:
-                cap = int(n * 1.5) + 16
-                nb_j = np.empty(cap, NB_INDEX_DTYPE)
-                nb_img = np.empty((cap, 2), np.int8)
-                build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
-            for i in range(N):
-                for kk in range(dim):
-                    x_ref[i, kk] = x[i, kk]
-            for kk in range(dim):
-                plate_ref[kk] = plate_pos[kk]
-            counters[0] += 1
+            nb_j, nb_img = rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim,
+                                          skin, dmax, plate_pos, plate_off, plate_shift, x_ref, plate_ref,
+                                          nb_start, nb_j, nb_img, counters)
             forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
                           nb_start, nb_j, nb_img, F, touch, wall_F, False)
             fire_state[S_NHIST] = 0.0

@@ -675,6 +675,30 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
 
 
 @njit(cache=True)
+def rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, skin, dmax,
+                   plate_pos, plate_off, plate_shift, x_ref, plate_ref, nb_start, nb_j, nb_img, counters):
+    """A neighbour-list rebuild: wrap positions, sort the grains by cell, build the half list (reallocated
+    1.5 times larger when full), reset the displacement references, count it in ``counters[0]``.
+    ``dmax`` is the largest particle diameter. Returns (nb_j, nb_img), new arrays when reallocated."""
+    n_plate = plate_off.shape[0]
+    wrap_kernel(x, image, N, n_plate, plate_pos, plate_off, plate_shift, L, dim)
+    sort_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, dmax + skin)
+    n = build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
+    if n > nb_j.shape[0]:
+        cap = int(n * 1.5) + 16
+        nb_j = np.empty(cap, NB_INDEX_DTYPE)
+        nb_img = np.empty((cap, 2), np.int8)
+        build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
+    for i in range(N):
+        for k in range(dim):
+            x_ref[i, k] = x[i, k]
+    for k in range(dim):
+        plate_ref[k] = plate_pos[k]
+    counters[0] += 1
+    return nb_j, nb_img
+
+
+@njit(cache=True)
 def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, K, law, floor_kind,
                gravity, flow_rate, dt, skin, wall_F,
                plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B,
@@ -725,22 +749,12 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
                 for k in range(dim):
                     x[N + a, k] = plate_pos[k] + plate_off[a, k] - plate_shift[a, k]
         if maxd2 > half_skin2:
-            wrap_kernel(x, image, N, n_plate, plate_pos, plate_off, plate_shift, L, dim)
-            sort_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, dmax + skin)
-            n = build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
-            if n > nb_j.shape[0]:
-                cap = int(n * 1.5) + 16
-                nb_j = np.empty(cap, NB_INDEX_DTYPE)
-                nb_img = np.empty((cap, 2), np.int8)
-                build_list_kernel(x, diam, N, L, dim, skin, nb_start, nb_j, nb_img)
-                nb_geo = np.empty((cap, dim))
+            nb_j, nb_img = rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim,
+                                          skin, dmax, plate_pos, plate_off, plate_shift, x_ref, plate_ref,
+                                          nb_start, nb_j, nb_img, counters)
+            if nb_geo.shape[0] != nb_j.shape[0]:
+                nb_geo = np.empty((nb_j.shape[0], dim))
             pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo)
-            for i in range(N):
-                for k in range(dim):
-                    x_ref[i, k] = x[i, k]
-            for k in range(dim):
-                plate_ref[k] = plate_pos[k]
-            counters[0] += 1
         step = step0 + s + 1
         check = step % n_check == 0
         if not (check or s == n_steps - 1):
