@@ -7,12 +7,13 @@ PRL 97, 170201 (2006); the FIRE 2.0 form of Guenole et al., Comput. Mater. Sci. 
 inertial with adaptive damping, so it relaxes soft modes at rate ~ sqrt(k / m) instead.
 
 :func:`finish_kernel` runs the spec's damped velocity Verlet (:func:`~grainshear.engine.kernels.run_kernel`,
-unchanged and bit for bit) in stretches of ``n_check`` steps. At a check step whose residual (largest net
-force on a grain, and the plate's net force as the MS test weighs it) is below ``switch_F``, it switches to
-FIRE on the same force field (contacts, boundaries, body forces, the plate's F_ext; no damping) and runs
-FIRE until every grain force and the plate's net force are below F_tol. Velocities are then set to zero: a
-minimiser's end point is at rest, so the MS test of the damped dynamics (speeds below v_tol) holds there
-too. Each FIRE iteration costs one force evaluation and counts as one step.
+unchanged and bit for bit) in stretches of ``n_check`` steps and watches the residual (largest net force on a
+grain, and the plate's net force as the MS test weighs it). When the rule of its docstring says the run is
+on its last tail, it switches to FIRE on the same force field (contacts, boundaries, body forces, the
+plate's F_ext; no damping), and FIRE runs until every grain force and the plate's net force are below F_tol.
+Velocities are then set to zero: a minimiser's end point is at rest, so the MS test of the damped dynamics
+(speeds below v_tol) holds there too. In the driven stage FIRE's end point must match the damped tail's
+predicted one, or the attempt is undone. Each FIRE iteration costs one force evaluation and counts as a step.
 
 Same indexing and units as :mod:`grainshear.engine.kernels`: grains ``0..N-1``, plate ``N..N+n_plate-1``
 (one rigid body of n_plate unit masses), floor particles after them.
