@@ -232,9 +232,12 @@ def fast_settings(geometry: str = "shear", dim: int = 2) -> dict:
       gamma_ms agrees with dt_factor 0.1 to about 1e-9 relative, run by run (the limit of stability lies
       between 0.7 and 1.0);
     - ``finish = "fire"``: FIRE relaxes the exponential tail of each stage (verified in the driven stage);
-    - ``phi0 = 0.45`` in 2D (a denser random start: less compression to do; random sequential addition
-      placed every one of 60 seeds at L = 3-10 and 15 at L = 20, where 0.5 failed at L = 6). 3D keeps 0.3:
-      random sequential addition of the 3D mixture does not reach 0.35 reliably.
+    - ``phi0 = 0.45`` in 2D simple shear (a denser random start: less compression to do; random sequential
+      addition placed every one of 60 seeds at L = 3-10 and 15 at L = 20, where 0.5 failed at L = 6; phi_ms
+      and z without rattlers of the Sigma = 0 ensemble unchanged within errors at L = 10 and 20). 3D keeps
+      0.3: random sequential addition of the 3D mixture does not reach 0.35 reliably. The riverbed keeps
+      0.3: a bed sedimented from a column at 0.45 is denser (bed packing fraction 0.7432 +- 0.0025 against
+      0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish and dt_factor 0.4 leave it as it was.
 
     Examples
     --------
@@ -243,6 +246,6 @@ def fast_settings(geometry: str = "shear", dim: int = 2) -> dict:
     """
     check_choice("geometry", geometry, GEOMETRIES)
     out = {"dt_factor": 0.4, "finish": "fire"}
-    if dim == 2:
+    if geometry == "shear" and dim == 2:
         out["phi0"] = 0.45
     return out

@@ -147,3 +147,24 @@ def test_fast_preparation_keeps_the_sigma0_ensemble():
         se = np.hypot(a[:, k].std(ddof=1), b[:, k].std(ddof=1)) / np.sqrt(len(a))
         assert abs(a[:, k].mean() - b[:, k].mean()) < 3 * se
     assert np.median(b[:, 2]) < 0.5 * np.median(a[:, 2])
+
+
+def test_fast_preparation_keeps_the_riverbed_bed():
+    """The sedimented bed (packing fraction, height) is the same with the fast settings (2D L = 20, 30
+    seeds, within three standard errors); a denser start (phi0 0.45) would make it denser, so the riverbed
+    keeps phi0 = 0.3."""
+    plain = RiverbedParams(L=20)
+    fast = plain.replace(**fast_settings("riverbed", 2))
+    assert fast.phi0 == plain.phi0
+    rows = {"plain": [], "fast": []}
+    geom = get_geometry("riverbed")
+    for seed in range(30):
+        for name, p in (("plain", plain), ("fast", fast)):
+            r = prepare_packing(p, seed)
+            assert r.converged
+            rows[name].append((r.phi, geom.bed_height(r.packing), r.steps))
+    a, b = np.asarray(rows["plain"]), np.asarray(rows["fast"])
+    for k in (0, 1):
+        se = np.hypot(a[:, k].std(ddof=1), b[:, k].std(ddof=1)) / np.sqrt(len(a))
+        assert abs(a[:, k].mean() - b[:, k].mean()) < 3 * se
+    assert np.median(b[:, 2]) < 0.5 * np.median(a[:, 2])

@@ -51,7 +51,7 @@ def test_fast_settings():
     from grainshear.params import fast_settings
 
     assert fast_settings("shear", 2) == {"dt_factor": 0.4, "finish": "fire", "phi0": 0.45}
-    assert "phi0" not in fast_settings("shear", 3)
+    assert "phi0" not in fast_settings("shear", 3) and "phi0" not in fast_settings("riverbed", 2)
     ShearParams(dim=3, L=4, **fast_settings("shear", 3))  # valid parameters
     with pytest.raises(ParameterError, match="geometry"):
         fast_settings("couette", 2)
