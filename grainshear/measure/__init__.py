@@ -63,13 +63,15 @@ def _components(prefix: str, T: np.ndarray, out: dict) -> None:
         out[key] = float(T[a, b]) if max(a, b) < dim else math.nan
 
 
-def measure_packing(packing: Packing) -> dict:
+def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
     """Every microstructural scalar of one packing, as plain floats keyed by :data:`COLUMNS`.
 
     Parameters
     ----------
     packing : Packing, normally an MS packing of simple shear (a riverbed packing is measured too, with
         the bed's height in place of h and nan for the boundary-included stress).
+    min_force : float >= 0, count only contacts carrying more than this force (see
+        :func:`~grainshear.measure.contacts.find_contacts`; default 0, every overlapping pair).
 
     Returns
     -------
@@ -94,7 +96,7 @@ def measure_packing(packing: Packing) -> dict:
     -----
     One k-d tree query and a few vectorised sums: about 4 ms for N = 1600 (2D) and 25 ms for N = 4096 (3D).
     """
-    contacts = find_contacts(packing)
+    contacts = find_contacts(packing, min_force=min_force)
     has_plate = np.isfinite(contacts.plate_y)
     if has_plate:
         h = gap_height(packing)

@@ -208,7 +208,7 @@ def _empty_group(dim: int) -> ContactGroup:
 
 
 def find_contacts(packing: Packing, K: float | None = None, law: str | None = None,
-                  floor_kind: str | None = None) -> Contacts:
+                  floor_kind: str | None = None, min_force: float = 0.0) -> Contacts:
     """Every contact (centre distance r < D_ij) of a packing, by kind.
 
     Parameters
@@ -216,6 +216,13 @@ def find_contacts(packing: Packing, K: float | None = None, law: str | None = No
     packing : Packing. Grain x (and z) need not be wrapped; plate particles sit at plate_pos +
         plate_offsets (diameter 1), floor particles at floor_pos (diameter 1).
     K, law, floor_kind : override the packing's meta (see :func:`contact_model`).
+    min_force : float >= 0, in p D^(d-1) (riverbed: m g'): keep only contacts whose force exceeds it
+        (default 0: every overlapping pair, the spec's "in contact"). At an MS packing, contacts with a
+        force of the order of F_tol are not resolved by the protocol: whether a rattler ends touching a
+        neighbour depends on how the relaxation ended (damped dynamics leaves some, with forces up to a few
+        F_tol; FIRE fewer), so a ``min_force`` of about 100 F_tol (1e-6) gives a contact network, z and
+        fabric independent of it (measured at 2D L = 8: such contacts carry <= 2e-8, the weakest others
+        >= 5e-3). The flat wall's contacts are not filtered.
 
     Returns
     -------
@@ -268,7 +275,11 @@ def find_contacts(packing: Packing, K: float | None = None, law: str | None = No
     d_ij = 0.5 * (diam[i] + diam[j])
     keep = r < d_ij
     i, j, branch, r, d_ij = i[keep], j[keep], branch[keep], r[keep], d_ij[keep]
-    force = (contact_force_magnitude(r, d_ij, K, law) / r)[:, None] * branch
+    f_mag = contact_force_magnitude(r, d_ij, K, law)
+    if min_force > 0.0:
+        keep = f_mag > float(min_force)
+        i, j, branch, r, d_ij, f_mag = i[keep], j[keep], branch[keep], r[keep], d_ij[keep], f_mag[keep]
+    force = (f_mag / r)[:, None] * branch
 
     def group(mask, offset):
         order = np.lexsort((j[mask], i[mask]))

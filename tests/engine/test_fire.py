@@ -168,3 +168,18 @@ def test_fast_preparation_keeps_the_riverbed_bed():
         se = np.hypot(a[:, k].std(ddof=1), b[:, k].std(ddof=1)) / np.sqrt(len(a))
         assert abs(a[:, k].mean() - b[:, k].mean()) < 3 * se
     assert np.median(b[:, 2]) < 0.5 * np.median(a[:, 2])
+
+
+def test_contacts_above_F_tol_are_the_same_after_either_finish(fast_packings):
+    """The damped and the fast ends of a run differ only by contacts carrying a few F_tol at most: counted
+    with min_force = 100 F_tol, z and the fabric tensor are the same (to round-off) run by run."""
+    from grainshear.measure import measure_packing
+
+    base = ShearParams(dim=2, L=8, sigma=SIGMA)
+    fast = base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k != "phi0"})
+    for packing in fast_packings[:8]:
+        a = measure_packing(shear_to_ms(packing, base).final, min_force=100 * base.F_tol)
+        b = measure_packing(shear_to_ms(packing, fast).final, min_force=100 * base.F_tol)
+        assert a["n_contacts"] == b["n_contacts"]
+        for key in ("z", "R_xy", "R_yy", "fabric_ratio_xy"):
+            assert abs(a[key] - b[key]) < 1e-6, key
