@@ -25,6 +25,9 @@ def add_parser(sub) -> None:
     p.add_argument("packing", metavar="PACKING.npz", help="a packing written by 'grainshear run' (or the "
                    "LAMMPS cross-check's layout)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--min-force", type=float, default=0.0, metavar="F",
+                   help="count only contacts carrying more than F (p D^(d-1)); e.g. 1e-6 = 100 F_tol leaves out "
+                        "the contacts of a few F_tol that depend on how the relaxation ended (default 0)")
     p.set_defaults(func=run)
 
 
@@ -46,7 +49,9 @@ def run(args) -> int:
     packing = load_packing(args.packing)
     if packing.N == 0:
         raise ParameterError(f"PACKING.npz {args.packing!r} holds no grains")
-    values = measure_packing(packing)
+    if not (math.isfinite(args.min_force) and args.min_force >= 0.0):
+        raise ParameterError(f"--min-force must be a finite number >= 0 (got {args.min_force!r})")
+    values = measure_packing(packing, min_force=args.min_force)
     if args.json:
         clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in values.items()}
         print(json.dumps(clean, allow_nan=False))

@@ -59,3 +59,15 @@ def test_packing_with_an_unknown_force_law_exits_2(tmp_path, capsys):
     p.to_npz(path)
     assert main(["measure", str(path)]) == 2
     assert "force_law" in capsys.readouterr().err
+
+
+def test_min_force(capsys):
+    """--min-force drops the contacts carrying less; a negative value exits 2."""
+    assert main(["measure", GOOD, "--json", "--min-force", "0.05"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    ref = measure_packing(Packing.from_npz(GOOD))
+    assert d["n_contacts"] < ref["n_contacts"]
+    assert d == {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                 for k, v in measure_packing(Packing.from_npz(GOOD), min_force=0.05).items()}
+    assert main(["measure", GOOD, "--min-force", "-1"]) == 2
+    assert "min-force" in capsys.readouterr().err
