@@ -228,9 +228,9 @@ def params_from_dict(d: dict):
 def fast_settings(geometry: str = "shear", dim: int = 2) -> dict:
     """The fast settings of a geometry, as parameter overrides: measured to leave every gamma_ms unchanged.
 
-    - ``dt_factor = 0.4``: the spec's dt = 0.1 sqrt(m/K') is four times smaller than it need be; at 0.4
-      gamma_ms agrees with dt_factor 0.1 to about 1e-9 relative, run by run (the limit of stability lies
-      between 0.7 and 1.0);
+    - ``dt_factor = 0.4``: the spec's dt = 0.1 sqrt(m/K') is four times smaller than it need be; at 0.2-0.7
+      gamma_ms agrees with dt_factor 0.1 to 3e-9 relative, run by run (2D L = 10); a run at 1.0 did not
+      reach MS in 10^6 steps, one at 0.9 did, so 0.4 keeps a margin of two;
     - ``finish = "fire"``: FIRE relaxes the exponential tail of each stage (verified in the driven stage);
     - ``phi0 = 0.45`` in 2D simple shear (a denser random start: less compression to do; random sequential
       addition placed every one of 60 seeds at L = 3-10 and 15 at L = 20, where 0.5 failed at L = 6; phi_ms
