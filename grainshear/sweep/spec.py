@@ -39,8 +39,9 @@ STUDY_KEYS = ("name", "description", "geometry", "dim", "L", "sigma", "runs", "b
 #: keys that set the statepoint and so may not appear in [params]
 POINT_KEYS = ("geometry", "dim", "L", "sigma")
 #: parameters that act only in the driven stage: the Sigma = 0 preparation does not depend on them, so runs
-#: that differ only in these share one preparation. (``H`` enters only through v0/H, and v0 = 0 at Sigma = 0.)
-DRIVE_ONLY = ("sigma", "strain_cap", "delta_cap", "max_steps_shear", "H")
+#: that differ only in these share one preparation. (``H`` enters only through v0/H, and v0 = 0 at Sigma = 0;
+#: the preparation's FIRE hand-over has its own ``fire_switch_prepare``.)
+DRIVE_ONLY = ("sigma", "strain_cap", "delta_cap", "max_steps_shear", "H", "fire_switch", "fire_verify")
 #: hex digits kept of the sha1 (64 bits: no collision expected below ~10^9 runs)
 ID_LENGTH = 16
 

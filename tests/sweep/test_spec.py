@@ -57,6 +57,9 @@ def test_ids_of_earlier_sweeps_unchanged():
     fire = p.replace(finish="fire")
     assert task_id(fire.to_dict(), 3) != task_id(p.to_dict(), 3) and prep_id(fire, 3) != prep_id(p, 3)
     assert task_id(fire.replace(fire_switch=0.5).to_dict(), 3) != task_id(fire.to_dict(), 3)
+    # the driven stage's FIRE settings do not touch the preparation: runs differing in them share it
+    assert prep_id(fire.replace(fire_switch=0.5, fire_verify=0.2), 3) == prep_id(fire, 3)
+    assert prep_id(fire.replace(fire_switch_prepare=0.5), 3) != prep_id(fire, 3)
 
 
 def test_riverbed_by_name(tmp_path):
