@@ -223,6 +223,9 @@ def main(argv=None) -> int:
     else:
         print(f"LAMMPS {lmp_info['version']}: timed on the same states (one rank, one thread)", flush=True)
     cases = []
+    # warm-up, discarded: the first case timed after an idle spell came out 20-70 % slow in 2 of 3 runs here
+    # (the same case alone, or later in the run, does not)
+    engine_case(2, 10, 40000 // (10 if q else 1), tile=1, lammps=False)
     for dim, L, steps, tile in [(2, 10, 40000, 1), (2, 14, 30000, 1), (2, 20, 20000, 1), (2, 40, 5000, 1),
                                 (3, 8, 10000, 1), (3, 16, 2000, 2)]:
         cases.append(engine_case(dim, L, steps // (10 if q else 1), tile=tile, lammps=lmp_info is not None))
