@@ -5,12 +5,12 @@ fast settings, run by run on the same packings.
                                [--workers 2] [--quick]
 
 For each L (2D, Sigma = 0.12) and seed:
-- the Sigma = 0 packing is prepared twice: plainly (the spec: phi0 = 0.3, damped dynamics, dt_factor 0.1)
-  and with :func:`grainshear.params.fast_settings` (phi0 = 0.45, FIRE finish, dt_factor 0.4); the steps,
-  phi_ms, z and z without rattlers of both are recorded;
-- the plain packing is sheared three times: plain ("damped"), with the FIRE finish at the spec's dt
-  ("fire"), and with the whole fast settings ("fast": FIRE and dt_factor 0.4); gamma_ms, steps and the CPU
-  seconds of each, and the relative change of gamma_ms against plain.
+- the Sigma = 0 packing is prepared three times: plainly (the spec: phi0 = 0.3, damped dynamics, dt_factor
+  0.1), with :func:`grainshear.params.fast_settings` (phi0 = 0.45, FIRE finish) and with them and
+  ``larger_dt`` (dt_factor 0.4 as well); the steps, phi_ms, z and z without rattlers of each are recorded;
+- the plain packing is sheared three times: plain ("damped"), with the fast settings' driven stage, the
+  FIRE finish ("fire"), and with the FIRE finish and dt_factor 0.4 ("fire_dt04"); gamma_ms, steps and the
+  CPU seconds of each, and the relative change of gamma_ms against plain.
 ``--extra-prep-seeds`` more seeds get the fast preparation only, for the tail of its step counts (the
 plain preparation creeps near a saddle for 10^6-10^7 steps about once in a hundred at L = 20).
 
@@ -57,8 +57,9 @@ def one_seed(args) -> dict:
     _, out["prepare_fast"] = _prep(plain.replace(**fast), seed)
     if not drive or not prep.converged:
         return out
+    _, out["prepare_fast_dt04"] = _prep(plain.replace(**fast_settings("shear", 2, larger_dt=True)), seed)
     modes = {"damped": plain, "fire": plain.replace(finish="fire"),
-             "fast": plain.replace(**{k: v for k, v in fast.items() if k != "phi0"})}
+             "fire_dt04": plain.replace(finish="fire", dt_factor=0.4)}
     ref = None
     for name, p in modes.items():
         t = time.process_time()
@@ -85,7 +86,7 @@ def summarise(rows: list[dict], L: int) -> dict:
     driven = [r for r in rows if "damped" in r]
     s = {"L": L, "sigma": SIGMA, "seeds": len(driven)}
     med = {}
-    for mode in ("damped", "fire", "fast"):
+    for mode in ("damped", "fire", "fire_dt04"):
         steps = [r[mode]["steps"] for r in driven]
         cpu = [r[mode]["cpu_s"] for r in driven]
         med[mode] = statistics.median(steps)
@@ -100,7 +101,7 @@ def summarise(rows: list[dict], L: int) -> dict:
                            fire_attempts=sum(r[mode].get("fire_attempts", 0) for r in driven))
             s[mode]["mean_change_over_sem"] = (abs(s[mode]["gamma_ms"]["mean"] - s["damped"]["gamma_ms"]["mean"])
                                                / s["damped"]["gamma_ms"]["sem"])
-    for prep in ("prepare_plain", "prepare_fast"):
+    for prep in ("prepare_plain", "prepare_fast", "prepare_fast_dt04"):
         rr = [r[prep] for r in rows if prep in r]
         steps = [x["steps"] for x in rr]
         s[prep] = {"n": len(rr), "median_steps": statistics.median(steps), "max_steps": max(steps),
@@ -108,16 +109,20 @@ def summarise(rows: list[dict], L: int) -> dict:
                    "median_cpu_s": statistics.median(x["cpu_s"] for x in rr),
                    "all_converged": all(x["converged"] for x in rr),
                    **{k: _mean_sem([x[k] for x in rr]) for k in ("phi_ms", "z", "z_nr")}}
-    pp, pf = s["prepare_plain"], s["prepare_fast"]
-    s["prepare_fast"]["median_steps_over_plain"] = pf["median_steps"] / pp["median_steps"]
-    for k in ("phi_ms", "z", "z_nr"):
-        diff = pf[k]["mean"] - pp[k]["mean"]
-        se = float(np.hypot(pf[k]["sem"], pp[k]["sem"]))
-        s["prepare_fast"][f"{k}_change_over_se"] = diff / se if se else None
+    pp = s["prepare_plain"]
+    for name in ("prepare_fast", "prepare_fast_dt04"):
+        pf = s[name]
+        pf["median_steps_over_plain"] = pf["median_steps"] / pp["median_steps"]
+        for k in ("phi_ms", "z", "z_nr"):
+            diff = pf[k]["mean"] - pp[k]["mean"]
+            se = float(np.hypot(pf[k]["sem"], pp[k]["sem"]))
+            pf[f"{k}_change_over_se"] = diff / se if se else None
     # a whole sample (preparation + drive), the way a sweep pays for it
     s["sample_median_steps"] = {
         "plain": statistics.median(r["prepare_plain"]["steps"] + r["damped"]["steps"] for r in driven),
-        "fast": statistics.median(r["prepare_fast"]["steps"] + r["fast"]["steps"] for r in driven)}
+        "fast": statistics.median(r["prepare_fast"]["steps"] + r["fire"]["steps"] for r in driven),
+        "fast_larger_dt": statistics.median(r["prepare_fast_dt04"]["steps"] + r["fire_dt04"]["steps"]
+                                            for r in driven)}
     return s
 
 
@@ -143,22 +148,26 @@ def main(argv=None) -> int:
                 print(f"  {k}/{len(jobs)} runs, {time.time() - t0:.0f} s", file=sys.stderr, flush=True)
     out = {"version": __version__, "sigma": SIGMA, "dim": 2, "workers": a.workers,
            "wall_s": round(time.time() - t0, 1), "fast_settings": fast_settings("shear", 2),
+           "fast_settings_larger_dt": fast_settings("shear", 2, larger_dt=True),
            "summary": [summarise(rows, L) for L in a.L], "runs": rows}
     for s in out["summary"]:
-        d, f, q = s["damped"], s["fire"], s["fast"]
+        d, f, q = s["damped"], s["fire"], s["fire_dt04"]
         print(f"2D L={s['L']} Sigma={SIGMA}, {s['seeds']} seeds: median steps per gamma_ms sample "
               f"damped {d['median_steps']:.0f}, fire {f['median_steps']:.0f} ({f['median_steps_over_damped']:.2f}), "
-              f"fast {q['median_steps']:.0f} ({q['median_steps_over_damped']:.2f}); max |dgamma|/gamma "
-              f"fire {f['max_rel_change']:.1e}, fast {q['max_rel_change']:.1e}; mean change / SEM "
-              f"fire {f['mean_change_over_sem']:.3f}, fast {q['mean_change_over_sem']:.3f}")
-        pp, pf = s["prepare_plain"], s["prepare_fast"]
-        print(f"  preparation: median steps plain {pp['median_steps']:.0f} (max {pp['max_steps']}), fast "
-              f"{pf['median_steps']:.0f} (max {pf['max_steps']}, {pf['n']} seeds; {pf['median_steps_over_plain']:.2f}); "
-              f"phi_ms {pp['phi_ms']['mean']:.4f}+-{pp['phi_ms']['sem']:.4f} vs {pf['phi_ms']['mean']:.4f}+-"
-              f"{pf['phi_ms']['sem']:.4f}; z_nr {pp['z_nr']['mean']:.3f}+-{pp['z_nr']['sem']:.3f} vs "
-              f"{pf['z_nr']['mean']:.3f}+-{pf['z_nr']['sem']:.3f}")
-        print(f"  whole sample (preparation + drive), median steps: plain {s['sample_median_steps']['plain']:.0f}, "
-              f"fast {s['sample_median_steps']['fast']:.0f}")
+              f"fire+dt0.4 {q['median_steps']:.0f} ({q['median_steps_over_damped']:.2f}); max |dgamma|/gamma "
+              f"fire {f['max_rel_change']:.1e}, fire+dt0.4 {q['max_rel_change']:.1e}; mean change / SEM "
+              f"fire {f['mean_change_over_sem']:.3f}, fire+dt0.4 {q['mean_change_over_sem']:.3f}")
+        pp = s["prepare_plain"]
+        for name in ("prepare_fast", "prepare_fast_dt04"):
+            pf = s[name]
+            print(f"  preparation: median steps plain {pp['median_steps']:.0f} (max {pp['max_steps']}), {name} "
+                  f"{pf['median_steps']:.0f} (max {pf['max_steps']}, {pf['n']} seeds; "
+                  f"{pf['median_steps_over_plain']:.2f}); phi_ms {pp['phi_ms']['mean']:.4f}+-{pp['phi_ms']['sem']:.4f}"
+                  f" vs {pf['phi_ms']['mean']:.4f}+-{pf['phi_ms']['sem']:.4f}; z_nr {pp['z_nr']['mean']:.3f}+-"
+                  f"{pp['z_nr']['sem']:.3f} vs {pf['z_nr']['mean']:.3f}+-{pf['z_nr']['sem']:.3f}")
+        sm = s["sample_median_steps"]
+        print(f"  whole sample (preparation + drive), median steps: plain {sm['plain']:.0f}, fast {sm['fast']:.0f}, "
+              f"fast with larger_dt {sm['fast_larger_dt']:.0f}")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(out, fh, indent=1)

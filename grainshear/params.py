@@ -225,27 +225,38 @@ def params_from_dict(d: dict):
     return cls(**d)
 
 
-def fast_settings(geometry: str = "shear", dim: int = 2) -> dict:
-    """The fast settings of a geometry, as parameter overrides: measured to leave every gamma_ms unchanged.
+def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False) -> dict:
+    """The fast settings of a geometry, as parameter overrides.
 
-    - ``dt_factor = 0.4``: the spec's dt = 0.1 sqrt(m/K') is four times smaller than it need be; at 0.2-0.7
-      gamma_ms agrees with dt_factor 0.1 to 3e-9 relative, run by run (2D L = 10); a run at 1.0 did not
-      reach MS in 10^6 steps, one at 0.9 did, so 0.4 keeps a margin of two;
-    - ``finish = "fire"``: FIRE relaxes the exponential tail of each stage (verified in the driven stage);
-    - ``phi0 = 0.45`` in 2D simple shear (a denser random start: less compression to do; random sequential
+    - ``finish = "fire"``: FIRE relaxes the exponential tail of each stage. In the driven stage it leaves
+      each run's value as the damped dynamics gives it (measured: 100 runs of 2D L = 10 and 20 at Sigma =
+      0.12, 32 at L = 10, Sigma = 0.06 and 0.17, 20 of 3D L = 6, 12 riverbed runs at L = 20: none changed
+      by more than 3e-7 relative);
+    - ``phi0 = 0.45`` in 2D simple shear, a denser random start (less compression to do; random sequential
       addition placed every one of 60 seeds at L = 3-10 and 15 at L = 20, where 0.5 failed at L = 6; phi_ms
-      and z without rattlers of the Sigma = 0 ensemble unchanged within errors at L = 10 and 20). 3D keeps
-      0.3: random sequential addition of the 3D mixture does not reach 0.35 reliably. The riverbed keeps
-      0.3: a bed sedimented from a column at 0.45 is denser (bed packing fraction 0.7432 +- 0.0025 against
-      0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish and dt_factor 0.4 leave it as it was.
+      and z without rattlers of the Sigma = 0 ensemble unchanged within errors). 3D keeps 0.3: random
+      sequential addition of the 3D mixture does not reach 0.35 reliably. The riverbed keeps 0.3: a bed
+      sedimented from a column at 0.45 is denser (bed packing fraction 0.7432 +- 0.0025 against
+      0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish leaves it as it was.
+
+    ``larger_dt`` adds ``dt_factor = 0.4``: four times fewer steps again, stable (a run at 0.9 still reaches
+    MS, one at 1.0 does not), and in 2D at Sigma = 0.12 every gamma_ms agreed with dt_factor 0.1 to 3e-7.
+    But a run whose path passes close to a branch point goes elsewhere: 1 of 16 at 2D L = 10, Sigma = 0.17,
+    3 of 20 in 3D L = 6 (of which 2 change as much when dt is halved instead, so the spec's dt is not
+    converged for them either), and most flowing riverbed runs (which are chaotic: halving dt changes 9 of
+    12 at L = 20, Sigma' = 0.45). So it is for ensembles, and is not part of the default fast settings.
 
     Examples
     --------
-    >>> ShearParams(L=20, sigma=0.12, **fast_settings("shear", 2)).dt_factor
+    >>> sorted(fast_settings("shear", 2).items())
+    [('finish', 'fire'), ('phi0', 0.45)]
+    >>> fast_settings("shear", 3, larger_dt=True)["dt_factor"]
     0.4
     """
     check_choice("geometry", geometry, GEOMETRIES)
-    out = {"dt_factor": 0.4, "finish": "fire"}
+    out = {"finish": "fire"}
     if geometry == "shear" and dim == 2:
         out["phi0"] = 0.45
+    if larger_dt:
+        out["dt_factor"] = 0.4
     return out

@@ -64,26 +64,25 @@ def test_damped_part_is_run_kernel_bit_for_bit(fast_packings):
 
 
 def test_gamma_ms_unchanged_on_50_seeds(fast_packings):
-    """The issue's test: on 50 seeds every gamma_ms changes by < 1e-4 relative, the mean by < its SEM,
-    for the FIRE finish alone and for the whole fast settings (FIRE finish and dt_factor 0.4)."""
+    """The issue's test: on 50 seeds every gamma_ms changes by < 1e-4 relative, the mean by < its SEM, with
+    the FIRE finish (the fast settings' driven stage), and at this Sigma also with larger_dt (dt_factor 0.4)."""
     base = ShearParams(dim=2, L=8, sigma=SIGMA)
-    fast = base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k != "phi0"})
-    plain, fire, both, steps = [], [], [], []
+    fire = base.replace(finish="fire")
+    assert fire == base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k != "phi0"})
+    both = fire.replace(dt_factor=fast_settings("shear", 2, larger_dt=True)["dt_factor"])
+    values, steps = [], []
     for packing in fast_packings:
-        r0 = shear_to_ms(packing, base)
-        r1 = shear_to_ms(packing, base.replace(finish="fire"))
-        r2 = shear_to_ms(packing, fast)
-        assert r0.status == r1.status == r2.status == "ms"
-        plain.append(r0.value)
-        fire.append(r1.value)
-        both.append(r2.value)
-        steps.append((r0.steps, r1.steps, r2.steps))
-    plain, fire, both, steps = map(np.asarray, (plain, fire, both, steps))
+        runs = [shear_to_ms(packing, p) for p in (base, fire, both)]
+        assert all(r.status == "ms" for r in runs)
+        values.append([r.value for r in runs])
+        steps.append([r.steps for r in runs])
+    values, steps = np.asarray(values), np.asarray(steps)
+    plain = values[:, 0]
     sem = plain.std(ddof=1) / np.sqrt(len(plain))
-    for other in (fire, both):
-        rel = np.abs(other - plain) / np.abs(plain)
+    for k in (1, 2):
+        rel = np.abs(values[:, k] - plain) / np.abs(plain)
         assert rel.max() < 1e-4, rel.max()
-        assert abs(other.mean() - plain.mean()) < sem
+        assert abs(values[:, k].mean() - plain.mean()) < sem
     # and they are cheaper: the median run needs fewer steps
     med = np.median(steps, axis=0)
     assert med[1] < 0.9 * med[0] and med[2] < 0.5 * med[0], med
@@ -117,7 +116,8 @@ def test_fire_finish_same_bits_for_same_seed(fast_packings):
 @pytest.mark.parametrize("params", [ShearParams(dim=3, L=4, sigma=0.1), RiverbedParams(L=10, sigma=0.3)],
                          ids=["3d", "riverbed"])
 def test_fast_settings_in_3d_and_riverbed(params):
-    """3D simple shear and the riverbed (gravity, fluid drag, no-slip flat floor): same value to 1e-4."""
+    """3D simple shear and the riverbed (gravity, fluid drag, no-slip flat floor): the FIRE finish gives the
+    same value to 1e-4 in fewer steps."""
     fast = params.replace(**{k: v for k, v in fast_settings(params.geometry, params.dim).items() if k != "phi0"})
     for seed in (1, 2, 3):
         packing = prepare_packing(params.replace(**fast_settings(params.geometry, params.dim)), seed).packing
@@ -151,8 +151,8 @@ def test_fast_preparation_keeps_the_sigma0_ensemble():
 
 def test_fast_preparation_keeps_the_riverbed_bed():
     """The sedimented bed (packing fraction, height) is the same with the fast settings (2D L = 20, 30
-    seeds, within three standard errors); a denser start (phi0 0.45) would make it denser, so the riverbed
-    keeps phi0 = 0.3."""
+    seeds, within three standard errors) in fewer steps; a denser start (phi0 0.45) would make it denser, so
+    the riverbed keeps phi0 = 0.3."""
     plain = RiverbedParams(L=20)
     fast = plain.replace(**fast_settings("riverbed", 2))
     assert fast.phi0 == plain.phi0
@@ -167,7 +167,7 @@ def test_fast_preparation_keeps_the_riverbed_bed():
     for k in (0, 1):
         se = np.hypot(a[:, k].std(ddof=1), b[:, k].std(ddof=1)) / np.sqrt(len(a))
         assert abs(a[:, k].mean() - b[:, k].mean()) < 3 * se
-    assert np.median(b[:, 2]) < 0.5 * np.median(a[:, 2])
+    assert np.median(b[:, 2]) < 0.9 * np.median(a[:, 2])
 
 
 def test_contacts_above_F_tol_are_the_same_after_either_finish(fast_packings):
