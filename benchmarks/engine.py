@@ -8,8 +8,8 @@ uniaxial compression with a loose force tolerance (1e-4: a jammed packing, much 
 one; 3D N = 4096 is 8 tiled copies of an N = 512 packing), then sheared at Sigma = 0.12 for a fixed number of steps with the MS test switched off; the time of
 those steps over (N * steps) is the figure (CPU time of the thread, best of 9). Single thread (numba kernels are serial). Then gamma_ms samples
 at (2D, L = 10, Sigma = 0.12): median steps and seconds over several seeds, for the preparation and the
-driven stage separately, with the spec's settings and with ``fast_settings`` (dt_factor 0.4, FIRE finish,
-phi0 0.45; benchmarks/steps.py compares the two run by run on 50 seeds at L = 10 and 20).
+driven stage separately, with the spec's settings and with ``fast_settings`` (FIRE finish, phi0
+0.45; benchmarks/steps.py compares the two run by run on 50 seeds at L = 10 and 20).
 
 LAMMPS on the same states (``benchmarks/lammps_side.py``), when the optional ``lammps`` wheel is installed
 (``pip install lammps mpich`` into this environment; this script installs nothing): each simple-shear packing

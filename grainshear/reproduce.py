@@ -533,9 +533,9 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
     command : str or None, the command line to state in the report (default: this Python call).
     retries : int >= 0, resubmissions of a task whose worker died (see :func:`~grainshear.sweep.run_sweep`).
     retry_failed : bool, run again the runs recorded as failed (by default a failed run counts as finished).
-    fast : bool, run with :func:`~grainshear.params.fast_settings` (dt_factor 0.4, the FIRE finish, a denser
-        random start in 2D): gamma_ms unchanged run by run, several times fewer steps. Other runs than the
-        plain study's, so give it an ``out`` of its own.
+    fast : bool, run with :func:`~grainshear.params.fast_settings` (the FIRE finish, a denser random start
+        in 2D shear): gamma_ms unchanged run by run, about half the steps. Other runs than the plain study's,
+        so give it an ``out`` of its own.
 
     Returns
     -------

@@ -41,8 +41,8 @@ def add_parser(sub) -> None:
                    help="run only this geometry (repeatable; default all three)")
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
     p.add_argument("--fast", action="store_true",
-                   help="add the fast settings to every study (dt_factor 0.4, FIRE finish, phi0 0.45 in 2D): "
-                        "the same gamma_ms run by run, several times fewer steps; use a DIR of its own")
+                   help="add the fast settings to every study (FIRE finish; phi0 0.45 in 2D shear): "
+                        "the same gamma_ms run by run, about half the steps; use a DIR of its own")
     p.add_argument("--report-only", action="store_true",
                    help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)")
     p.add_argument("--show-studies", action="store_true",

@@ -47,7 +47,7 @@ def add_parser(sub) -> None:
                    help="shear this Sigma = 0 packing instead of preparing one")
     p.add_argument("--prepare-only", action="store_true", help="stop after the preparation")
     p.add_argument("--fast", action="store_true",
-                   help="use the fast settings (dt_factor 0.4, FIRE finish, phi0 0.45 in 2D; see "
+                   help="use the fast settings (FIRE finish; phi0 0.45 in 2D shear; see "
                         "grainshear.params.fast_settings); explicit model flags still win")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
