@@ -98,7 +98,6 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
         plate_force_kernel(F, N, n_plate, dim, Fp)
         P = 0.0
         f_norm2 = 0.0
-        v_norm2 = 0.0
         fmax2 = 0.0
         for i in range(N):
             f2 = 0.0
@@ -106,7 +105,6 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
                 fk = F[i, k]
                 P += fk * v[i, k]
                 f2 += fk * fk
-                v_norm2 += v[i, k] * v[i, k]
             if not f2 < 1e300:
                 return ERR_NONFINITE, it, nb_start, nb_j, nb_img
             f_norm2 += f2
@@ -121,7 +119,6 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
             fk = Fp[k] + plate_ext[k]
             P += fk * plate_vel[k]
             f_norm2 += fk * fk
-            v_norm2 += plate_vel[k] * plate_vel[k]
             fs = fk * plate_check_scale
             fp2 += fs * fs
         if n_plate > 0 and strain_cap > 0.0:
@@ -153,7 +150,6 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
             for k in range(dim):
                 plate_pos[k] -= 0.5 * dt_f * plate_vel[k]
                 plate_vel[k] = 0.0
-            v_norm2 = 0.0
         # semi-implicit Euler with FIRE mixing: v += dt F/m; v = (1 - a) v + a |v| F_hat; x += dt v
         vn = 0.0
         for i in range(N):
