@@ -242,8 +242,8 @@ def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False
     ``larger_dt`` adds ``dt_factor = 0.4``: four times fewer steps again, stable (a run at 0.9 still reaches
     MS, one at 1.0 does not), and in 2D at Sigma = 0.12 every gamma_ms agreed with dt_factor 0.1 to 3e-7.
     But a run whose path passes close to a branch point goes elsewhere: 1 of 16 at 2D L = 10, Sigma = 0.17,
-    3 of 20 in 3D L = 6 (of which 2 change as much when dt is halved instead, so the spec's dt is not
-    converged for them either), and most flowing riverbed runs (which are chaotic: halving dt changes 9 of
+    3 of 20 in 3D L = 6 (2 of which also change, by 1.7 and 6.5 %, when dt is halved instead: the spec's
+    dt is not converged for them either), and most flowing riverbed runs (which are chaotic: halving dt changes 9 of
     12 at L = 20, Sigma' = 0.45). So it is for ensembles, and is not part of the default fast settings.
 
     Examples
