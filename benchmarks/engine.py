@@ -64,7 +64,12 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform()}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+    }
 
 
 def _timed(sim, steps: int, repeats: int = 9) -> tuple[float, float]:
@@ -106,10 +111,18 @@ def tiled(packing: Packing, n: int) -> Packing:
     big = int(round(n * L))
     params = ShearParams(dim=dim, L=big)
     floor = lattice_layer(big, dim, 0.0)
-    out = Packing(pos=pos, vel=np.zeros_like(pos), diam=np.tile(packing.diam, rep),
-                  mass=np.tile(packing.mass, rep), box=packing.box * n, plate_pos=np.zeros(dim),
-                  plate_vel=np.zeros(dim), plate_offsets=lattice_layer(big, dim, 0.0), floor_pos=floor,
-                  meta={"geometry": "shear", "params": params.to_dict()})
+    out = Packing(
+        pos=pos,
+        vel=np.zeros_like(pos),
+        diam=np.tile(packing.diam, rep),
+        mass=np.tile(packing.mass, rep),
+        box=packing.box * n,
+        plate_pos=np.zeros(dim),
+        plate_vel=np.zeros(dim),
+        plate_offsets=lattice_layer(big, dim, 0.0),
+        floor_pos=floor,
+        meta={"geometry": "shear", "params": params.to_dict()},
+    )
     out.plate_pos[1] = packing.plate_pos[1] + (n - 1) * h
     return out
 
@@ -125,9 +138,16 @@ def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1, lamm
     sim.run(warmup, check=False)  # warm-up (and numba load)
     best, wall = _timed(sim, steps)
     N = packing.N
-    out = {"name": f"{dim}D N={N} (L={L}) under shear", "dim": dim, "N": N, "L": L,
-           "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall,
-           "rebuilds_per_1000_steps": 1000 * sim.rebuilds / (steps * 4 + warmup)}
+    out = {
+        "name": f"{dim}D N={N} (L={L}) under shear",
+        "dim": dim,
+        "N": N,
+        "L": L,
+        "ns_per_grain_step": best / (steps * N) * 1e9,
+        "steps": steps,
+        "seconds": wall,
+        "rebuilds_per_1000_steps": 1000 * sim.rebuilds / (steps * 4 + warmup),
+    }
     if lammps:
         out.update(lammps_figures(packing, config, steps, warmup, out["ns_per_grain_step"]))
     return out
@@ -137,16 +157,30 @@ def lammps_figures(packing, config, steps: int, warmup: int, ns_grainshear: floa
     """LAMMPS on the same packing and model: the cross-check, then ns per grain-step timed as grainshear's."""
     check = lammps_side.crosscheck(packing, config, CHECK_STEPS)
     spec, pert = check["spec"], check["perturbed"]
-    ok = bool(max(spec["force_max_abs_diff"], spec["plate_force_abs_diff"], pert["force_max_abs_diff"],
-                  pert["plate_force_abs_diff"]) < CHECK_FORCE_ABS
-              and spec["pos_rel_diff"] < CHECK_POS_REL and spec["plate_y_rel_diff"] < CHECK_POS_REL
-              and spec["plate_x_rel_diff"] < CHECK_POS_REL)
+    ok = bool(
+        max(
+            spec["force_max_abs_diff"],
+            spec["plate_force_abs_diff"],
+            pert["force_max_abs_diff"],
+            pert["plate_force_abs_diff"],
+        )
+        < CHECK_FORCE_ABS
+        and spec["pos_rel_diff"] < CHECK_POS_REL
+        and spec["plate_y_rel_diff"] < CHECK_POS_REL
+        and spec["plate_x_rel_diff"] < CHECK_POS_REL
+    )
     if not ok:
         print(f"  WARNING: LAMMPS and grainshear disagree on this state: {json.dumps(check)}", flush=True)
     t = lammps_side.lammps_case(packing, config, steps, warmup)
     ns = t["ns_per_grain_step"]
-    return {"lammps_ns_per_grain_step": ns, "lammps_steps": t["steps"], "lammps_seconds": t["seconds"],
-            "lammps_over_grainshear": ns / ns_grainshear, "lammps_check_ok": ok, "lammps_check": check}
+    return {
+        "lammps_ns_per_grain_step": ns,
+        "lammps_steps": t["steps"],
+        "lammps_seconds": t["seconds"],
+        "lammps_over_grainshear": ns / ns_grainshear,
+        "lammps_check_ok": ok,
+        "lammps_check": check,
+    }
 
 
 def riverbed_case(L: int, steps: int, seed: int = 1) -> dict:
@@ -157,8 +191,16 @@ def riverbed_case(L: int, steps: int, seed: int = 1) -> dict:
     sim.run(min(2000, steps), check=False)
     best, wall = _timed(sim, steps)
     N = packing.N
-    return {"name": f"riverbed N={N} (L={L}) under flow", "dim": 2, "N": N, "L": L, "geometry": "riverbed",
-            "ns_per_grain_step": best / (steps * N) * 1e9, "steps": steps, "seconds": wall}
+    return {
+        "name": f"riverbed N={N} (L={L}) under flow",
+        "dim": 2,
+        "N": N,
+        "L": L,
+        "geometry": "riverbed",
+        "ns_per_grain_step": best / (steps * N) * 1e9,
+        "steps": steps,
+        "seconds": wall,
+    }
 
 
 def sample_case(dim: int, L: int, sigma: float, seeds, fast: bool = False) -> dict:
@@ -175,33 +217,50 @@ def sample_case(dim: int, L: int, sigma: float, seeds, fast: bool = False) -> di
         steps.append(res.steps)
         secs.append(res.wall_seconds)
         statuses.append(res.status)
-    return {"name": f"gamma_ms sample {dim}D L={L} Sigma={sigma}" + (" fast" if fast else ""), "dim": dim,
-            "settings": fast_settings("shear", dim) if fast else "spec", "N": L**dim, "L": L,
-            "sigma": sigma, "seeds": len(seeds), "steps": statistics.median(steps),
-            "seconds": statistics.median(secs), "prepare_steps": statistics.median(prep_steps),
-            "prepare_seconds": statistics.median(prep_s), "censored": sum(s != "ms" for s in statuses)}
+    return {
+        "name": f"gamma_ms sample {dim}D L={L} Sigma={sigma}" + (" fast" if fast else ""),
+        "dim": dim,
+        "settings": fast_settings("shear", dim) if fast else "spec",
+        "N": L**dim,
+        "L": L,
+        "sigma": sigma,
+        "seeds": len(seeds),
+        "steps": statistics.median(steps),
+        "seconds": statistics.median(secs),
+        "prepare_steps": statistics.median(prep_steps),
+        "prepare_seconds": statistics.median(prep_s),
+        "censored": sum(s != "ms" for s in statuses),
+    }
 
 
 def lammps_setup() -> dict:
-    return {"version": lammps_side.version(), "module": "benchmarks/lammps_side.py",
-            "pair_style": f"table spline {lammps_side.NTABLE}, K (D_ij/r - 1) for r < D_ij, one table per"
-                          " type pair",
-            "neighbor": "0.2 bin, neigh_modify delay 0 every 1 check yes, plate/floor pairs excluded",
-            "fixes": "nve + viscous B (grains, plate), aveforce F_ext/n_plate (plate), floor unintegrated"
-                     " (+ enforce2d in 2D)",
-            "drag": "fix viscous: explicit (lags dt/2 in one half kick); grainshear: half explicit, half"
-                    " implicit",
-            "timer": "time.thread_time() around `run N pre no post no`, best of 9, after the same warm-up",
-            "ranks": 1, "threads": 1,
-            "check": {"steps": CHECK_STEPS, "force_abs_tol": CHECK_FORCE_ABS, "pos_rel_tol": CHECK_POS_REL}}
+    return {
+        "version": lammps_side.version(),
+        "module": "benchmarks/lammps_side.py",
+        "pair_style": f"table spline {lammps_side.NTABLE}, K (D_ij/r - 1) for r < D_ij, one table per"
+        " type pair",
+        "neighbor": "0.2 bin, neigh_modify delay 0 every 1 check yes, plate/floor pairs excluded",
+        "fixes": "nve + viscous B (grains, plate), aveforce F_ext/n_plate (plate), floor unintegrated"
+        " (+ enforce2d in 2D)",
+        "drag": "fix viscous: explicit (lags dt/2 in one half kick); grainshear: half explicit, half"
+        " implicit",
+        "timer": "time.thread_time() around `run N pre no post no`, best of 9, after the same warm-up",
+        "ranks": 1,
+        "threads": 1,
+        "check": {"steps": CHECK_STEPS, "force_abs_tol": CHECK_FORCE_ABS, "pos_rel_tol": CHECK_POS_REL},
+    }
 
 
 def _line(c: dict) -> str:
-    s = (f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
-         f"{c['seconds']:.2f} s)")
+    s = (
+        f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
+        f"{c['seconds']:.2f} s)"
+    )
     if c.get("lammps_ns_per_grain_step") is not None:
-        s += (f"  LAMMPS {c['lammps_ns_per_grain_step']:7.1f} ns/grain-step"
-              f" (x{c['lammps_over_grainshear']:.2f}; check {'ok' if c['lammps_check_ok'] else 'FAILED'})")
+        s += (
+            f"  LAMMPS {c['lammps_ns_per_grain_step']:7.1f} ns/grain-step"
+            f" (x{c['lammps_over_grainshear']:.2f}; check {'ok' if c['lammps_check_ok'] else 'FAILED'})"
+        )
     return s
 
 
@@ -209,8 +268,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--quick", action="store_true", help="fewer steps and seeds (a smoke check)")
-    ap.add_argument("--no-lammps", action="store_true",
-                    help="skip the LAMMPS side even where it is installed")
+    ap.add_argument(
+        "--no-lammps", action="store_true", help="skip the LAMMPS side even where it is installed"
+    )
     args = ap.parse_args(argv)
     q = args.quick
     if args.no_lammps:
@@ -226,8 +286,14 @@ def main(argv=None) -> int:
     # warm-up, discarded: the first case timed after an idle spell came out 20-70 % slow in 2 of 3 runs here
     # (the same case alone, or later in the run, does not)
     engine_case(2, 10, 40000 // (10 if q else 1), tile=1, lammps=False)
-    for dim, L, steps, tile in [(2, 10, 40000, 1), (2, 14, 30000, 1), (2, 20, 20000, 1), (2, 40, 5000, 1),
-                                (3, 8, 10000, 1), (3, 16, 2000, 2)]:
+    for dim, L, steps, tile in [
+        (2, 10, 40000, 1),
+        (2, 14, 30000, 1),
+        (2, 20, 20000, 1),
+        (2, 40, 5000, 1),
+        (3, 8, 10000, 1),
+        (3, 16, 2000, 2),
+    ]:
         cases.append(engine_case(dim, L, steps // (10 if q else 1), tile=tile, lammps=lmp_info is not None))
         c = cases[-1]
         if lmp_info is None:
@@ -238,17 +304,25 @@ def main(argv=None) -> int:
         c = cases[-1]
         c["lammps_ns_per_grain_step"] = None
         c["lammps_reason"] = "no LAMMPS counterpart: the riverbed's no-slip flat floor is not set up there"
-        ref = min((x for x in cases if x.get("geometry") is None and x["dim"] == 2),
-                  key=lambda x: abs(x["N"] - c["N"]))
+        ref = min(
+            (x for x in cases if x.get("geometry") is None and x["dim"] == 2),
+            key=lambda x: abs(x["N"] - c["N"]),
+        )
         c["vs_shear_same_N"] = c["ns_per_grain_step"] / ref["ns_per_grain_step"]
-        print(f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
-              f"{c['seconds']:.2f} s; x{c['vs_shear_same_N']:.2f} of shear at N={ref['N']})", flush=True)
+        print(
+            f"{c['name']:<34s} {c['ns_per_grain_step']:7.1f} ns/grain-step  ({c['steps']} steps, "
+            f"{c['seconds']:.2f} s; x{c['vs_shear_same_N']:.2f} of shear at N={ref['N']})",
+            flush=True,
+        )
     for fast in (False, True):
         s = sample_case(2, 10, 0.12, range(1, 4 if q else 10), fast=fast)
         cases.append(s)
-        print(f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
-              f"(preparation: {s['prepare_steps']:.0f} steps, {s['prepare_seconds']:.2f} s; "
-              f"{s['censored']} censored of {s['seeds']})", flush=True)
+        print(
+            f"{s['name']:<34s} median {s['steps']:.0f} steps, {s['seconds']:.2f} s per sample "
+            f"(preparation: {s['prepare_steps']:.0f} steps, {s['prepare_seconds']:.2f} s; "
+            f"{s['censored']} censored of {s['seeds']})",
+            flush=True,
+        )
     out = {"cases": cases, "machine": machine(), "version": __version__, "lammps": lmp_info}
     if lmp_info is None:
         out["lammps_reason"] = lmp_reason

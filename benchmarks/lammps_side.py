@@ -67,15 +67,19 @@ def load():
     try:
         from lammps import lammps
     except ImportError as exc:
-        _REASON = (f"the lammps Python module is not importable ({exc}); install it with "
-                   f"`pip install lammps mpich` into this environment")
+        _REASON = (
+            f"the lammps Python module is not importable ({exc}); install it with "
+            f"`pip install lammps mpich` into this environment"
+        )
         return None, _REASON
     try:
         lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         lmp.close()
     except Exception as exc:  # liblammps.so present but not loadable (libmpi.so.12 missing, ...)
-        _REASON = (f"liblammps could not start ({exc}); the PyPI wheel needs libmpi.so.12, which "
-                   f"`pip install mpich` provides under {libdir}")
+        _REASON = (
+            f"liblammps could not start ({exc}); the PyPI wheel needs libmpi.so.12, which "
+            f"`pip install mpich` provides under {libdir}"
+        )
         return None, _REASON
     _LAMMPS = lammps
     return _LAMMPS, None
@@ -175,8 +179,9 @@ class LammpsShear:
         for t, m in self.m_type.items():
             c(f"mass {t} {m!r}")
         n_all = x.shape[0]
-        made = lmp.create_atoms(n_all, list(range(1, n_all + 1)), types.tolist(), x.ravel().tolist(),
-                                v.ravel().tolist())
+        made = lmp.create_atoms(
+            n_all, list(range(1, n_all + 1)), types.tolist(), x.ravel().tolist(), v.ravel().tolist()
+        )
         if made != n_all:
             raise RuntimeError(f"LAMMPS created {made} of {n_all} atoms")
         table = os.path.join(self.tmp.name, "contact.table")
@@ -319,8 +324,12 @@ def _compare(packing, config, steps: int, drag: str, perturb: float = 0.0, seed:
         dF = float(np.abs(F_l[:N, :dim] - F_g).max())
         plate_g = sim.plate_contact_force
         dP = float(np.abs(F_l[N : N + lm.n_plate, :dim].sum(axis=0) - plate_g).max())
-        out = {"force_max_abs_diff": dF, "grain_force_max": float(np.abs(F_g).max()),
-               "plate_force_abs_diff": dP, "plate_force": float(np.abs(plate_g).max())}
+        out = {
+            "force_max_abs_diff": dF,
+            "grain_force_max": float(np.abs(F_g).max()),
+            "plate_force_abs_diff": dP,
+            "plate_force": float(np.abs(plate_g).max()),
+        }
         if not steps:
             return out
         x0 = lm.positions()
@@ -342,14 +351,20 @@ def _compare(packing, config, steps: int, drag: str, perturb: float = 0.0, seed:
         # the plate: LAMMPS's plate particle 0 less its offset, against the engine's plate reference point
         dplate = np.abs(min_image((xl[N, :dim] - packing.plate_offsets[0] - sim.plate_pos)[None, :])[0])
         plate_dx = abs(float(sim.plate_pos[0] - packing.plate_pos[0]))
-        out.update({
-            "steps": steps, "drag": drag,
-            "pos_max_abs_diff": float(dx), "grain_max_displacement": float(disp),
-            "pos_rel_diff": float(dx / max(disp, 1e-300)),
-            "plate_y_abs_diff": float(dplate[1]), "plate_y_rel_diff": float(dplate[1] / sim.plate_pos[1]),
-            "plate_x_displacement": plate_dx, "plate_x_abs_diff": float(dplate[0]),
-            "plate_x_rel_diff": float(dplate[0] / max(plate_dx, 1e-300)),
-        })
+        out.update(
+            {
+                "steps": steps,
+                "drag": drag,
+                "pos_max_abs_diff": float(dx),
+                "grain_max_displacement": float(disp),
+                "pos_rel_diff": float(dx / max(disp, 1e-300)),
+                "plate_y_abs_diff": float(dplate[1]),
+                "plate_y_rel_diff": float(dplate[1] / sim.plate_pos[1]),
+                "plate_x_displacement": plate_dx,
+                "plate_x_abs_diff": float(dplate[0]),
+                "plate_x_rel_diff": float(dplate[0] / max(plate_dx, 1e-300)),
+            }
+        )
         return out
     finally:
         lm.close()
@@ -368,9 +383,11 @@ def crosscheck(packing, config, steps: int = 100, perturb: float = 0.02) -> dict
       O(K perturb) rather than O(F_tol) of a jammed packing.
     Forces in p D^(d-1), lengths in D.
     """
-    return {"spec": _compare(packing, config, steps, "spec"),
-            "viscous": _compare(packing, config, steps, "viscous"),
-            "perturbed": _compare(packing, config, 0, "spec", perturb=perturb)}
+    return {
+        "spec": _compare(packing, config, steps, "spec"),
+        "viscous": _compare(packing, config, steps, "viscous"),
+        "perturbed": _compare(packing, config, 0, "spec", perturb=perturb),
+    }
 
 
 def lammps_case(packing, config, steps: int, warmup: int, repeats: int = 9) -> dict:
@@ -380,7 +397,11 @@ def lammps_case(packing, config, steps: int, warmup: int, repeats: int = 9) -> d
     try:
         lm.run(warmup)
         best, wall = lm.timed(steps, repeats)
-        return {"ns_per_grain_step": best / (steps * packing.N) * 1e9, "steps": steps, "seconds": wall,
-                "timer": "time.thread_time() around `run N pre no post no`, best of %d" % repeats}
+        return {
+            "ns_per_grain_step": best / (steps * packing.N) * 1e9,
+            "steps": steps,
+            "seconds": wall,
+            "timer": "time.thread_time() around `run N pre no post no`, best of %d" % repeats,
+        }
     finally:
         lm.close()

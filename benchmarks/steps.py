@@ -43,8 +43,14 @@ def _prep(params, seed):
     r = prepare_packing(params, seed)
     cpu = time.process_time() - t
     m = measure_packing(r.packing)
-    return r, {"steps": r.steps, "converged": r.converged, "cpu_s": round(cpu, 3), "phi_ms": m["phi_ms"],
-               "z": m["z"], "z_nr": m["z_nr"]}
+    return r, {
+        "steps": r.steps,
+        "converged": r.converged,
+        "cpu_s": round(cpu, 3),
+        "phi_ms": m["phi_ms"],
+        "z": m["z"],
+        "z_nr": m["z_nr"],
+    }
 
 
 def one_seed(args) -> dict:
@@ -58,8 +64,11 @@ def one_seed(args) -> dict:
     if not drive or not prep.converged:
         return out
     _, out["prepare_fast_dt04"] = _prep(plain.replace(**fast_settings("shear", 2, larger_dt=True)), seed)
-    modes = {"damped": plain, "fire": plain.replace(finish="fire"),
-             "fire_dt04": plain.replace(finish="fire", dt_factor=0.4)}
+    modes = {
+        "damped": plain,
+        "fire": plain.replace(finish="fire"),
+        "fire_dt04": plain.replace(finish="fire", dt_factor=0.4),
+    }
     ref = None
     for name, p in modes.items():
         t = time.process_time()
@@ -70,15 +79,20 @@ def one_seed(args) -> dict:
             ref = r.value
         else:
             row["rel_change"] = abs(r.value - ref) / abs(ref) if ref else None
-            row.update({k: r.extras[k] for k in ("fire_attempts", "fire_rejected", "fire_steps") if k in r.extras})
+            row.update(
+                {k: r.extras[k] for k in ("fire_attempts", "fire_rejected", "fire_steps") if k in r.extras}
+            )
         out[name] = row
     return out
 
 
 def _mean_sem(v):
     v = np.asarray(v, float)
-    return {"mean": float(v.mean()), "sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
-            "n": int(len(v))}
+    return {
+        "mean": float(v.mean()),
+        "sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
+        "n": int(len(v)),
+    }
 
 
 def summarise(rows: list[dict], L: int) -> dict:
@@ -90,25 +104,38 @@ def summarise(rows: list[dict], L: int) -> dict:
         steps = [r[mode]["steps"] for r in driven]
         cpu = [r[mode]["cpu_s"] for r in driven]
         med[mode] = statistics.median(steps)
-        s[mode] = {"median_steps": med[mode], "median_cpu_s": statistics.median(cpu),
-                   "gamma_ms": _mean_sem([r[mode]["gamma_ms"] for r in driven]),
-                   "all_ms": all(r[mode]["status"] == "ms" for r in driven)}
+        s[mode] = {
+            "median_steps": med[mode],
+            "median_cpu_s": statistics.median(cpu),
+            "gamma_ms": _mean_sem([r[mode]["gamma_ms"] for r in driven]),
+            "all_ms": all(r[mode]["status"] == "ms" for r in driven),
+        }
         if mode != "damped":
             rel = [r[mode]["rel_change"] for r in driven]
-            s[mode].update(max_rel_change=max(rel), n_rel_change_over_1e4=sum(x > 1e-4 for x in rel),
-                           median_steps_over_damped=med[mode] / med["damped"],
-                           fire_rejected=sum(r[mode].get("fire_rejected", 0) for r in driven),
-                           fire_attempts=sum(r[mode].get("fire_attempts", 0) for r in driven))
-            s[mode]["mean_change_over_sem"] = (abs(s[mode]["gamma_ms"]["mean"] - s["damped"]["gamma_ms"]["mean"])
-                                               / s["damped"]["gamma_ms"]["sem"])
+            s[mode].update(
+                max_rel_change=max(rel),
+                n_rel_change_over_1e4=sum(x > 1e-4 for x in rel),
+                median_steps_over_damped=med[mode] / med["damped"],
+                fire_rejected=sum(r[mode].get("fire_rejected", 0) for r in driven),
+                fire_attempts=sum(r[mode].get("fire_attempts", 0) for r in driven),
+            )
+            s[mode]["mean_change_over_sem"] = (
+                abs(s[mode]["gamma_ms"]["mean"] - s["damped"]["gamma_ms"]["mean"])
+                / s["damped"]["gamma_ms"]["sem"]
+            )
     for prep in ("prepare_plain", "prepare_fast", "prepare_fast_dt04"):
         rr = [r[prep] for r in rows if prep in r]
         steps = [x["steps"] for x in rr]
-        s[prep] = {"n": len(rr), "median_steps": statistics.median(steps), "max_steps": max(steps),
-                   "n_over_1e6": sum(x > 1_000_000 for x in steps), "n_over_1e7": sum(x > 10_000_000 for x in steps),
-                   "median_cpu_s": statistics.median(x["cpu_s"] for x in rr),
-                   "all_converged": all(x["converged"] for x in rr),
-                   **{k: _mean_sem([x[k] for x in rr]) for k in ("phi_ms", "z", "z_nr")}}
+        s[prep] = {
+            "n": len(rr),
+            "median_steps": statistics.median(steps),
+            "max_steps": max(steps),
+            "n_over_1e6": sum(x > 1_000_000 for x in steps),
+            "n_over_1e7": sum(x > 10_000_000 for x in steps),
+            "median_cpu_s": statistics.median(x["cpu_s"] for x in rr),
+            "all_converged": all(x["converged"] for x in rr),
+            **{k: _mean_sem([x[k] for x in rr]) for k in ("phi_ms", "z", "z_nr")},
+        }
     pp = s["prepare_plain"]
     for name in ("prepare_fast", "prepare_fast_dt04"):
         pf = s[name]
@@ -121,8 +148,10 @@ def summarise(rows: list[dict], L: int) -> dict:
     s["sample_median_steps"] = {
         "plain": statistics.median(r["prepare_plain"]["steps"] + r["damped"]["steps"] for r in driven),
         "fast": statistics.median(r["prepare_fast"]["steps"] + r["fire"]["steps"] for r in driven),
-        "fast_larger_dt": statistics.median(r["prepare_fast_dt04"]["steps"] + r["fire_dt04"]["steps"]
-                                            for r in driven)}
+        "fast_larger_dt": statistics.median(
+            r["prepare_fast_dt04"]["steps"] + r["fire_dt04"]["steps"] for r in driven
+        ),
+    }
     return s
 
 
@@ -146,28 +175,41 @@ def main(argv=None) -> int:
             rows.append(row)
             if k % 10 == 0 or k == len(jobs):
                 print(f"  {k}/{len(jobs)} runs, {time.time() - t0:.0f} s", file=sys.stderr, flush=True)
-    out = {"version": __version__, "sigma": SIGMA, "dim": 2, "workers": a.workers,
-           "wall_s": round(time.time() - t0, 1), "fast_settings": fast_settings("shear", 2),
-           "fast_settings_larger_dt": fast_settings("shear", 2, larger_dt=True),
-           "summary": [summarise(rows, L) for L in a.L], "runs": rows}
+    out = {
+        "version": __version__,
+        "sigma": SIGMA,
+        "dim": 2,
+        "workers": a.workers,
+        "wall_s": round(time.time() - t0, 1),
+        "fast_settings": fast_settings("shear", 2),
+        "fast_settings_larger_dt": fast_settings("shear", 2, larger_dt=True),
+        "summary": [summarise(rows, L) for L in a.L],
+        "runs": rows,
+    }
     for s in out["summary"]:
         d, f, q = s["damped"], s["fire"], s["fire_dt04"]
-        print(f"2D L={s['L']} Sigma={SIGMA}, {s['seeds']} seeds: median steps per gamma_ms sample "
-              f"damped {d['median_steps']:.0f}, fire {f['median_steps']:.0f} ({f['median_steps_over_damped']:.2f}), "
-              f"fire+dt0.4 {q['median_steps']:.0f} ({q['median_steps_over_damped']:.2f}); max |dgamma|/gamma "
-              f"fire {f['max_rel_change']:.1e}, fire+dt0.4 {q['max_rel_change']:.1e}; mean change / SEM "
-              f"fire {f['mean_change_over_sem']:.3f}, fire+dt0.4 {q['mean_change_over_sem']:.3f}")
+        print(
+            f"2D L={s['L']} Sigma={SIGMA}, {s['seeds']} seeds: median steps per gamma_ms sample "
+            f"damped {d['median_steps']:.0f}, fire {f['median_steps']:.0f} ({f['median_steps_over_damped']:.2f}), "
+            f"fire+dt0.4 {q['median_steps']:.0f} ({q['median_steps_over_damped']:.2f}); max |dgamma|/gamma "
+            f"fire {f['max_rel_change']:.1e}, fire+dt0.4 {q['max_rel_change']:.1e}; mean change / SEM "
+            f"fire {f['mean_change_over_sem']:.3f}, fire+dt0.4 {q['mean_change_over_sem']:.3f}"
+        )
         pp = s["prepare_plain"]
         for name in ("prepare_fast", "prepare_fast_dt04"):
             pf = s[name]
-            print(f"  preparation: median steps plain {pp['median_steps']:.0f} (max {pp['max_steps']}), {name} "
-                  f"{pf['median_steps']:.0f} (max {pf['max_steps']}, {pf['n']} seeds; "
-                  f"{pf['median_steps_over_plain']:.2f}); phi_ms {pp['phi_ms']['mean']:.4f}+-{pp['phi_ms']['sem']:.4f}"
-                  f" vs {pf['phi_ms']['mean']:.4f}+-{pf['phi_ms']['sem']:.4f}; z_nr {pp['z_nr']['mean']:.3f}+-"
-                  f"{pp['z_nr']['sem']:.3f} vs {pf['z_nr']['mean']:.3f}+-{pf['z_nr']['sem']:.3f}")
+            print(
+                f"  preparation: median steps plain {pp['median_steps']:.0f} (max {pp['max_steps']}), {name} "
+                f"{pf['median_steps']:.0f} (max {pf['max_steps']}, {pf['n']} seeds; "
+                f"{pf['median_steps_over_plain']:.2f}); phi_ms {pp['phi_ms']['mean']:.4f}+-{pp['phi_ms']['sem']:.4f}"
+                f" vs {pf['phi_ms']['mean']:.4f}+-{pf['phi_ms']['sem']:.4f}; z_nr {pp['z_nr']['mean']:.3f}+-"
+                f"{pp['z_nr']['sem']:.3f} vs {pf['z_nr']['mean']:.3f}+-{pf['z_nr']['sem']:.3f}"
+            )
         sm = s["sample_median_steps"]
-        print(f"  whole sample (preparation + drive), median steps: plain {sm['plain']:.0f}, fast {sm['fast']:.0f}, "
-              f"fast with larger_dt {sm['fast_larger_dt']:.0f}")
+        print(
+            f"  whole sample (preparation + drive), median steps: plain {sm['plain']:.0f}, fast {sm['fast']:.0f}, "
+            f"fast with larger_dt {sm['fast_larger_dt']:.0f}"
+        )
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(out, fh, indent=1)

@@ -35,8 +35,10 @@ def _warm(dask_worker=None):
 
 
 def study_text(L: int, sigmas, seeds: int) -> str:
-    return (f'name = "bench"\ndim = 2\nL = [{L}]\nsigma = [{", ".join(map(repr, sigmas))}]\nruns = {seeds}\n'
-            "base_seed = 1000\n")
+    return (
+        f'name = "bench"\ndim = 2\nL = [{L}]\nsigma = [{", ".join(map(repr, sigmas))}]\nruns = {seeds}\n'
+        "base_seed = 1000\n"
+    )
 
 
 def time_sweep(spec, n_workers: int, root: str) -> dict:
@@ -59,12 +61,19 @@ def time_sweep(spec, n_workers: int, root: str) -> dict:
     preps = load_preps(out)
     compute = float(runs.task_seconds.sum() + preps.task_seconds.sum())
     n_tasks = len(runs) + len(preps)
-    return {"workers": n_workers, "runs": len(runs), "preparations": len(preps), "failed": summary.failed,
-            "wall_seconds": wall, "runs_per_second": len(runs) / wall, "compute_seconds": compute,
-            "overhead_per_task_seconds": (wall * n_workers - compute) / n_tasks,
-            "busy_fraction": compute / (wall * n_workers),
-            "mean_run_seconds": float(runs.task_seconds.mean()),
-            "mean_prep_seconds": float(preps.task_seconds.mean())}
+    return {
+        "workers": n_workers,
+        "runs": len(runs),
+        "preparations": len(preps),
+        "failed": summary.failed,
+        "wall_seconds": wall,
+        "runs_per_second": len(runs) / wall,
+        "compute_seconds": compute,
+        "overhead_per_task_seconds": (wall * n_workers - compute) / n_tasks,
+        "busy_fraction": compute / (wall * n_workers),
+        "mean_run_seconds": float(runs.task_seconds.mean()),
+        "mean_prep_seconds": float(preps.task_seconds.mean()),
+    }
 
 
 def time_direct(spec) -> dict:
@@ -107,7 +116,9 @@ def main(argv=None) -> int:
     vs_direct = (one["wall_seconds"] - direct["wall_seconds"]) / direct["tasks"]
     result = {
         "study": {"dim": 2, "L": args.L, "sigma": args.sigma, "seeds": args.seeds, "runs": spec.n_runs},
-        "one_worker": one, "two_workers": two, "direct": direct,
+        "one_worker": one,
+        "two_workers": two,
+        "direct": direct,
         "speedup_2_vs_1": speedup,
         # the speedup had every task cost what it cost with one worker: what the machinery alone delivers
         "speedup_2_vs_1_same_task_cost": speedup * two["compute_seconds"] / one["compute_seconds"],
@@ -115,26 +126,44 @@ def main(argv=None) -> int:
         "overhead_fraction_of_1s_run": overhead / 1.0,
         "overhead_vs_direct_per_task_seconds": vs_direct,
         "targets": {"speedup_2_vs_1": ">= 1.8", "overhead_fraction_of_1s_run": "< 0.05"},
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version(),
-                    "loadavg_before": load_before, "loadavg_after": load_after},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "loadavg_before": load_before,
+            "loadavg_after": load_after,
+        },
     }
     rows = [("direct (no Dask, no store)", direct["wall_seconds"], spec.n_runs / direct["wall_seconds"], "")]
     for r in (one, two):
-        rows.append((f"sweep, {r['workers']} worker{'s' if r['workers'] > 1 else ''}", r["wall_seconds"],
-                     r["runs_per_second"], f"{r['overhead_per_task_seconds'] * 1e3:.1f}"))
-    print(f"2D L = {args.L}: {spec.n_runs} runs ({len(args.sigma)} Sigma x {args.seeds} seeds) from "
-          f"{args.seeds} preparations; mean run {one['mean_run_seconds']:.2f} s, "
-          f"mean preparation {one['mean_prep_seconds']:.2f} s")
+        rows.append(
+            (
+                f"sweep, {r['workers']} worker{'s' if r['workers'] > 1 else ''}",
+                r["wall_seconds"],
+                r["runs_per_second"],
+                f"{r['overhead_per_task_seconds'] * 1e3:.1f}",
+            )
+        )
+    print(
+        f"2D L = {args.L}: {spec.n_runs} runs ({len(args.sigma)} Sigma x {args.seeds} seeds) from "
+        f"{args.seeds} preparations; mean run {one['mean_run_seconds']:.2f} s, "
+        f"mean preparation {one['mean_prep_seconds']:.2f} s"
+    )
     print(f"{'':28s} {'wall s':>8s} {'runs/s':>8s} {'overhead ms/task':>17s}")
     for name, wall, rate, ov in rows:
         print(f"{name:28s} {wall:8.2f} {rate:8.3f} {ov:>17s}")
-    print(f"throughput 2 workers / 1 worker: {speedup:.2f} (target >= 1.8); workers busy "
-          f"{one['busy_fraction'] * 100:.1f} % / {two['busy_fraction'] * 100:.1f} %")
-    print(f"the tasks themselves took {two['compute_seconds'] / one['compute_seconds']:.2f} x as long with 2 "
-          f"workers; at equal task cost the speedup is {result['speedup_2_vs_1_same_task_cost']:.2f}")
-    print(f"machinery overhead per task: {overhead * 1e3:.1f} ms = {overhead * 100:.2f} % of a 1 s run "
-          f"(target < 5 %); vs the direct loop: {vs_direct * 1e3:.1f} ms per task")
+    print(
+        f"throughput 2 workers / 1 worker: {speedup:.2f} (target >= 1.8); workers busy "
+        f"{one['busy_fraction'] * 100:.1f} % / {two['busy_fraction'] * 100:.1f} %"
+    )
+    print(
+        f"the tasks themselves took {two['compute_seconds'] / one['compute_seconds']:.2f} x as long with 2 "
+        f"workers; at equal task cost the speedup is {result['speedup_2_vs_1_same_task_cost']:.2f}"
+    )
+    print(
+        f"machinery overhead per task: {overhead * 1e3:.1f} ms = {overhead * 100:.2f} % of a 1 s run "
+        f"(target < 5 %); vs the direct loop: {vs_direct * 1e3:.1f} ms per task"
+    )
     print(f"load average before/after: {load_before[0]:.2f} / {load_after[0]:.2f} on {os.cpu_count()} CPUs")
     if args.json:
         with open(args.json, "w") as fh:

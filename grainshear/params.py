@@ -94,13 +94,20 @@ def check_model_fields(params, gamma_positive: bool) -> None:
     check_choice("damping", params.damping, DAMPING_MODES)
     check_choice("force_law", params.force_law, FORCE_LAWS)
     s(params, "phi0", check_real("phi0", params.phi0, 0.0, 0.6, lo_open=True))
-    s(params, "diameter_ratio", check_real("diameter_ratio", params.diameter_ratio, 1.0, 3.0, allow_none=True))
+    s(
+        params,
+        "diameter_ratio",
+        check_real("diameter_ratio", params.diameter_ratio, 1.0, 3.0, allow_none=True),
+    )
     s(params, "skin", check_real("skin", params.skin, 0.0, 1.0, lo_open=True))
     check_choice("finish", params.finish, FINISHES)
     s(params, "fire_switch", check_real("fire_switch", params.fire_switch, 0.0, lo_open=True))
     s(params, "fire_verify", check_real("fire_verify", params.fire_verify, 0.0, 1.0, lo_open=True))
-    s(params, "fire_switch_prepare", check_real("fire_switch_prepare", params.fire_switch_prepare, 0.0,
-                                                lo_open=True))
+    s(
+        params,
+        "fire_switch_prepare",
+        check_real("fire_switch_prepare", params.fire_switch_prepare, 0.0, lo_open=True),
+    )
     if params.kappa < 200:
         warnings.warn(f"kappa = {params.kappa} < 200 is softer than the paper checked", PhysicsWarning, 4)
     if params.Gamma < 3:

@@ -260,14 +260,25 @@ def value_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
     >= 0, so such runs are left out here and counted by :func:`negative_runs`.
     """
     if table.empty or value not in table.columns:
-        return pd.DataFrame({"L": pd.Series(dtype=int), "sigma": pd.Series(dtype=float),
-                             value: pd.Series(dtype=float), "censored": pd.Series(dtype=bool)})
+        return pd.DataFrame(
+            {
+                "L": pd.Series(dtype=int),
+                "sigma": pd.Series(dtype=float),
+                value: pd.Series(dtype=float),
+                "censored": pd.Series(dtype=bool),
+            }
+        )
     t = table[table["status"].isin(VALUE_STATUSES)]
     vals = pd.to_numeric(t[value], errors="coerce").to_numpy(dtype=float)
     t = t[np.isfinite(vals) & (vals >= 0)]
-    return pd.DataFrame({"L": t["L"].astype(int).to_numpy(), "sigma": t["sigma"].astype(float).to_numpy(),
-                         value: t[value].astype(float).to_numpy(),
-                         "censored": t["censored"].astype(bool).to_numpy()})
+    return pd.DataFrame(
+        {
+            "L": t["L"].astype(int).to_numpy(),
+            "sigma": t["sigma"].astype(float).to_numpy(),
+            value: t[value].astype(float).to_numpy(),
+            "censored": t["censored"].astype(bool).to_numpy(),
+        }
+    )
 
 
 def negative_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
@@ -277,14 +288,20 @@ def negative_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
         return pd.DataFrame(columns=["L", "sigma", "seed", value, "status"])
     t = table[table["status"].isin(VALUE_STATUSES)]
     vals = pd.to_numeric(t[value], errors="coerce").to_numpy(dtype=float)
-    return t.loc[np.isfinite(vals) & (vals < 0), ["L", "sigma", "seed", value, "status"]].reset_index(drop=True)
+    return t.loc[np.isfinite(vals) & (vals < 0), ["L", "sigma", "seed", value, "status"]].reset_index(
+        drop=True
+    )
 
 
 def _counts(table: pd.DataFrame, n_named: int) -> dict:
     status = table["status"] if "status" in table else pd.Series(dtype=str)
-    c = {"named": int(n_named), "ms": int((status == "ms").sum()),
-         "censored": int(status.isin(("strain_cap", "step_cap")).sum()),
-         "prepare_cap": int((status == "prepare_cap").sum()), "failed": int((status == "failed").sum())}
+    c = {
+        "named": int(n_named),
+        "ms": int((status == "ms").sum()),
+        "censored": int(status.isin(("strain_cap", "step_cap")).sum()),
+        "prepare_cap": int((status == "prepare_cap").sum()),
+        "failed": int((status == "failed").sum()),
+    }
     c["finished"] = c["ms"] + c["censored"] + c["prepare_cap"] + c["failed"]
     c["pending"] = c["named"] - c["finished"]
     return c
@@ -296,8 +313,18 @@ def sweep_sessions(sweep_dir) -> pd.DataFrame:
     outcome. Empty when nothing has run there."""
     from .sweep import load_sessions
 
-    cols = ["session", "started_at", "ended_at", "wall_seconds", "n_tasks", "n_skipped", "n_submitted",
-            "n_threads", "version", "outcome"]
+    cols = [
+        "session",
+        "started_at",
+        "ended_at",
+        "wall_seconds",
+        "n_tasks",
+        "n_skipped",
+        "n_submitted",
+        "n_threads",
+        "version",
+        "outcome",
+    ]
     if not os.path.exists(os.path.join(os.fspath(sweep_dir), "sweep.sqlite")):
         return pd.DataFrame(columns=cols)
     s = load_sessions(sweep_dir)
@@ -334,12 +361,16 @@ def _micro(table: pd.DataFrame, dim: int) -> dict:
     if {"sigma_bnd_yx", "sigma_bnd_yy"} <= set(ms.columns):
         # the boundary-included stress, which force balance fixes at -Sigma exactly (a check of the
         # grain-grain stress of Eq. 8, which leaves out the plate and floor contacts)
-        ms = ms.assign(stress_bnd_ratio_xy=ms["sigma_bnd_yx"].astype(float) / ms["sigma_bnd_yy"].astype(float))
+        ms = ms.assign(
+            stress_bnd_ratio_xy=ms["sigma_bnd_yx"].astype(float) / ms["sigma_bnd_yy"].astype(float)
+        )
     out = {}
-    for name, call in (("stress_slope", lambda: ratio_slope(ms, "stress_ratio_xy", dim=dim)),
-                       ("stress_slope_boundary", lambda: ratio_slope(ms, "stress_bnd_ratio_xy", dim=dim)),
-                       ("fabric_slope", lambda: ratio_slope(ms, "fabric_ratio_xy", dim=dim)),
-                       ("jamming", lambda: jamming_fit(ms, dim=dim))):
+    for name, call in (
+        ("stress_slope", lambda: ratio_slope(ms, "stress_ratio_xy", dim=dim)),
+        ("stress_slope_boundary", lambda: ratio_slope(ms, "stress_bnd_ratio_xy", dim=dim)),
+        ("fabric_slope", lambda: ratio_slope(ms, "fabric_ratio_xy", dim=dim)),
+        ("jamming", lambda: jamming_fit(ms, dim=dim)),
+    ):
         try:
             if ms.empty:
                 raise ParameterError("no run ended at an MS packing")
@@ -377,13 +408,28 @@ def analyse_study(spec, sweep_dir, geometry: str, *, n_bootstrap: int = 200, see
     """
     table = study_table(spec, sweep_dir)
     prep_s, wall = _costs(spec, sweep_dir)
-    a = analyse_table(spec, table, geometry, n_bootstrap=n_bootstrap, seed=seed, prep_core_seconds=prep_s,
-                      sweep_wall_seconds=wall)
+    a = analyse_table(
+        spec,
+        table,
+        geometry,
+        n_bootstrap=n_bootstrap,
+        seed=seed,
+        prep_core_seconds=prep_s,
+        sweep_wall_seconds=wall,
+    )
     return dataclasses.replace(a, sessions=sweep_sessions(sweep_dir))
 
 
-def analyse_table(spec, table: pd.DataFrame, geometry: str, *, n_bootstrap: int = 200, seed: int = 0,
-                  prep_core_seconds: float = 0.0, sweep_wall_seconds: float = 0.0) -> StudyAnalysis:
+def analyse_table(
+    spec,
+    table: pd.DataFrame,
+    geometry: str,
+    *,
+    n_bootstrap: int = 200,
+    seed: int = 0,
+    prep_core_seconds: float = 0.0,
+    sweep_wall_seconds: float = 0.0,
+) -> StudyAnalysis:
     """Analyse one geometry's run table (pure over the table; :func:`analyse_study` reads it from a sweep).
 
     Parameters
@@ -425,9 +471,11 @@ def analyse_table(spec, table: pd.DataFrame, geometry: str, *, n_bootstrap: int 
             # lands near the edge of a coarse Sigma grid: try wider windows, and say so wherever it is shown
             wide, wide_error = _fit(runs, value, EXTENDED_X_MAX, n_bootstrap, seed)
             if wide is not None:
-                fit_note = (f"the paper's windows (X_max = {', '.join(f'{x:g}' for x in DEFAULT_X_MAX)}) could "
-                            f"not be fitted ({fit_error}); these values come from the wider scan X_max = "
-                            f"{', '.join(f'{x:g}' for x in EXTENDED_X_MAX)}, outside the paper's method")
+                fit_note = (
+                    f"the paper's windows (X_max = {', '.join(f'{x:g}' for x in DEFAULT_X_MAX)}) could "
+                    f"not be fitted ({fit_error}); these values come from the wider scan X_max = "
+                    f"{', '.join(f'{x:g}' for x in EXTENDED_X_MAX)}, outside the paper's method"
+                )
                 fit, fit_error = wide, None
             else:
                 fit_error = f"{fit_error}; with X_max up to {EXTENDED_X_MAX[-1]:g}: {wide_error}"
@@ -438,12 +486,29 @@ def analyse_table(spec, table: pd.DataFrame, geometry: str, *, n_bootstrap: int 
     if "error" in table and counts["failed"]:
         msgs = table.loc[table["status"] == "failed", "error"].dropna().astype(str)
         errors = tuple(dict.fromkeys(msgs))[:5]
-    run_s = float(pd.to_numeric(table["task_seconds"], errors="coerce").fillna(0.0).sum()) \
-        if "task_seconds" in table else 0.0
-    return StudyAnalysis(geometry=geometry, spec=spec, table=table, runs=runs, value=value, points=points,
-                         fit=fit, fit_error=fit_error, micro=micro, counts=counts, run_core_seconds=run_s,
-                         prep_core_seconds=float(prep_core_seconds), sweep_wall_seconds=float(sweep_wall_seconds),
-                         errors=errors, negative=negative, fit_note=fit_note)
+    run_s = (
+        float(pd.to_numeric(table["task_seconds"], errors="coerce").fillna(0.0).sum())
+        if "task_seconds" in table
+        else 0.0
+    )
+    return StudyAnalysis(
+        geometry=geometry,
+        spec=spec,
+        table=table,
+        runs=runs,
+        value=value,
+        points=points,
+        fit=fit,
+        fit_error=fit_error,
+        micro=micro,
+        counts=counts,
+        run_core_seconds=run_s,
+        prep_core_seconds=float(prep_core_seconds),
+        sweep_wall_seconds=float(sweep_wall_seconds),
+        errors=errors,
+        negative=negative,
+        fit_note=fit_note,
+    )
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -486,10 +551,20 @@ def source_revision() -> str:
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     try:
-        head = subprocess.run(["git", "-C", root, "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no", "--",
-                                "grainshear"], capture_output=True, text=True, timeout=10, check=True).stdout
+        head = subprocess.run(
+            ["git", "-C", root, "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", root, "status", "--porcelain", "--untracked-files=no", "--", "grainshear"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return "not a git checkout"
     files = [line[3:] for line in dirty.splitlines() if line.strip()]
@@ -514,9 +589,21 @@ def check_out(out) -> str:
     return out
 
 
-def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, geometries=GEOMETRIES,
-              run: bool = True, progress=None, log=None, command: str | None = None,
-              retries: int = 2, retry_failed: bool = False, fast: bool = False) -> ReproduceResult:
+def reproduce(
+    scale: str,
+    out,
+    *,
+    workers: int | None = None,
+    scheduler=None,
+    geometries=GEOMETRIES,
+    run: bool = True,
+    progress=None,
+    log=None,
+    command: str | None = None,
+    retries: int = 2,
+    retry_failed: bool = False,
+    fast: bool = False,
+) -> ReproduceResult:
     """Run the paper's study at ``scale`` into ``out`` and write the report (resumable).
 
     Parameters
@@ -578,10 +665,18 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
             for g in geometries:
                 spec = specs[g]
                 say(f"sweep {g}: {spec.n_runs} runs ({spec.source})")
-                s = run_sweep(spec, sweep_dir(out, g), scheduler=client, progress=progress, retries=retries,
-                              retry_failed=retry_failed)
-                say(f"sweep {g}: {s.done} done ({s.censored} censored), {s.failed} failed, "
-                    f"{s.executed} run now, {s.wall_seconds:.0f} s")
+                s = run_sweep(
+                    spec,
+                    sweep_dir(out, g),
+                    scheduler=client,
+                    progress=progress,
+                    retries=retries,
+                    retry_failed=retry_failed,
+                )
+                say(
+                    f"sweep {g}: {s.done} done ({s.censored} censored), {s.failed} failed, "
+                    f"{s.executed} run now, {s.wall_seconds:.0f} s"
+                )
         sweep_seconds = time.perf_counter() - ts
 
     analyses = {}
@@ -589,15 +684,33 @@ def reproduce(scale: str, out, *, workers: int | None = None, scheduler=None, ge
         say(f"analyse {g}")
         analyses[g] = analyse_study(specs[g], sweep_dir(out, g), g, n_bootstrap=BOOTSTRAP[scale])
     say("figures and report")
-    rep = build_report(analyses, os.path.join(out, "report"), scale=scale, command=command,
-                       version=__version__, revision=revision, paper=paper_values(), started=t0,
-                       sweep_seconds=sweep_seconds,
-                       workers=workers, scheduler=scheduler if isinstance(scheduler, str) else None)
-    return ReproduceResult(scale=scale, out=out, report_dir=rep.report_dir, index_html=rep.index_html,
-                           report_md=rep.report_md, analyses=analyses, figures=rep.figures,
-                           comparison=rep.comparison, wall_seconds=time.perf_counter() - t0,
-                           sweep_seconds=sweep_seconds, complete=all(a.complete for a in analyses.values()),
-                           failed=sum(a.counts["failed"] for a in analyses.values()))
+    rep = build_report(
+        analyses,
+        os.path.join(out, "report"),
+        scale=scale,
+        command=command,
+        version=__version__,
+        revision=revision,
+        paper=paper_values(),
+        started=t0,
+        sweep_seconds=sweep_seconds,
+        workers=workers,
+        scheduler=scheduler if isinstance(scheduler, str) else None,
+    )
+    return ReproduceResult(
+        scale=scale,
+        out=out,
+        report_dir=rep.report_dir,
+        index_html=rep.index_html,
+        report_md=rep.report_md,
+        analyses=analyses,
+        figures=rep.figures,
+        comparison=rep.comparison,
+        wall_seconds=time.perf_counter() - t0,
+        sweep_seconds=sweep_seconds,
+        complete=all(a.complete for a in analyses.values()),
+        failed=sum(a.counts["failed"] for a in analyses.values()),
+    )
 
 
 __all__ = [

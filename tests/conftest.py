@@ -23,17 +23,50 @@ def make_packing(pos, diam, L, plate=None, floor=None, vel=None):
     plate_off = np.zeros((0, dim)) if plate is None else np.asarray(plate, float)
     floor = np.zeros((0, dim)) if floor is None else np.asarray(floor, float)
     diam = np.asarray(diam, float)
-    return Packing(pos=pos, vel=np.zeros((N, dim)) if vel is None else np.asarray(vel, float), diam=diam,
-                   mass=diam**dim, box=box, plate_pos=np.zeros(dim), plate_vel=np.zeros(dim),
-                   plate_offsets=plate_off, floor_pos=floor, meta={})
+    return Packing(
+        pos=pos,
+        vel=np.zeros((N, dim)) if vel is None else np.asarray(vel, float),
+        diam=diam,
+        mass=diam**dim,
+        box=box,
+        plate_pos=np.zeros(dim),
+        plate_vel=np.zeros(dim),
+        plate_offsets=plate_off,
+        floor_pos=floor,
+        meta={},
+    )
 
 
-def make_config(N, dim, K=1000.0, law="inverse", Gamma=5.0, dt=None, skin=0.2, plate_ext=None, floor="frozen_lattice",
-                gravity=0.0, flow_rate=0.0, F_tol=1e-8, n_check=100):
-    return EngineConfig(K=K, law=law, floor=floor, B_i=np.full(N, Gamma), dt=0.1 / np.sqrt(K) if dt is None else dt,
-                        skin=skin, F_tol=F_tol, v_tol=F_tol, n_check=n_check,
-                        plate_ext=np.zeros(dim) if plate_ext is None else np.asarray(plate_ext, float),
-                        plate_B=Gamma, gravity=gravity, flow_rate=flow_rate)
+def make_config(
+    N,
+    dim,
+    K=1000.0,
+    law="inverse",
+    Gamma=5.0,
+    dt=None,
+    skin=0.2,
+    plate_ext=None,
+    floor="frozen_lattice",
+    gravity=0.0,
+    flow_rate=0.0,
+    F_tol=1e-8,
+    n_check=100,
+):
+    return EngineConfig(
+        K=K,
+        law=law,
+        floor=floor,
+        B_i=np.full(N, Gamma),
+        dt=0.1 / np.sqrt(K) if dt is None else dt,
+        skin=skin,
+        F_tol=F_tol,
+        v_tol=F_tol,
+        n_check=n_check,
+        plate_ext=np.zeros(dim) if plate_ext is None else np.asarray(plate_ext, float),
+        plate_B=Gamma,
+        gravity=gravity,
+        flow_rate=flow_rate,
+    )
 
 
 def random_dense(dim, L, seed, phi_like=1.0, height=None):

@@ -39,9 +39,9 @@ VALUE_COLUMNS = ("gamma_ms", "delta_ms", "gamma")
 CENSORED_FLAG_FRACTION = 0.10
 
 
-
 #: Statuses of runs that carry an observation of the order parameter (completed or censored by a cap).
 RESULT_STATUSES = ("done", "censored", "ms", "strain_cap", "step_cap")
+
 
 def _as_runs(values, censored) -> tuple[np.ndarray, np.ndarray]:
     """Check one ensemble's arrays: finite, non-negative values and a boolean censoring flag per run."""
@@ -160,8 +160,9 @@ def kaplan_meier(values, censored=None) -> tuple[np.ndarray, np.ndarray, np.ndar
     t_sorted = np.sort(t)
     n_at_risk = t.size - np.searchsorted(t_sorted, times, side="left")
     ev_sorted = np.sort(t[~c])
-    n_events = (np.searchsorted(ev_sorted, times, side="right")
-                - np.searchsorted(ev_sorted, times, side="left"))
+    n_events = np.searchsorted(ev_sorted, times, side="right") - np.searchsorted(
+        ev_sorted, times, side="left"
+    )
     survival = np.cumprod(1.0 - n_events / n_at_risk)
     return times, survival, n_at_risk.astype(int), n_events.astype(int)
 
@@ -260,8 +261,9 @@ class ExponentialFit:
         return 0.5 * (self.edges[1:] + self.edges[:-1])
 
 
-def _ks_exponential(sorted_t: np.ndarray, n_completed: np.ndarray, n_total: int, theta: np.ndarray,
-                    cap: float) -> np.ndarray:
+def _ks_exponential(
+    sorted_t: np.ndarray, n_completed: np.ndarray, n_total: int, theta: np.ndarray, cap: float
+) -> np.ndarray:
     """KS distance between the empirical CDF (normalised by all n runs) and an exponential CDF, batched.
 
     ``sorted_t`` is (B, n) with every completed value (sorted, first ``n_completed`` entries) below ``cap``;
@@ -353,9 +355,19 @@ def exponential_fit(values, censored=None, *, bins="auto", n_mc: int = 500, seed
         # censored entries sort to the end (they equal the cap, above every completed value)
         D_sim = _ks_exponential(np.sort(sim_t, axis=1)[ok], sim_d[ok], t.size, theta[ok], cap)
         pvalue = float((np.count_nonzero(D_sim >= D) + 1) / (D_sim.size + 1))
-    return ExponentialFit(mean=mean, mean_err=mean_err, method=method, n=int(t.size),
-                          n_censored=int(c.sum()), edges=edges, density=density, model_density=model,
-                          ks_statistic=D, ks_pvalue=pvalue, n_mc=n_mc)
+    return ExponentialFit(
+        mean=mean,
+        mean_err=mean_err,
+        method=method,
+        n=int(t.size),
+        n_censored=int(c.sum()),
+        edges=edges,
+        density=density,
+        model_density=model,
+        ks_statistic=D,
+        ks_pvalue=pvalue,
+        n_mc=n_mc,
+    )
 
 
 def _value_column(runs: pd.DataFrame, value: str | None) -> str:
@@ -375,8 +387,13 @@ def _value_column(runs: pd.DataFrame, value: str | None) -> str:
     )
 
 
-def clean_runs(runs: pd.DataFrame, value: str | None = None, *, censored: str = "censored",
-               status_ok: tuple[str, ...] = RESULT_STATUSES) -> tuple[pd.DataFrame, str]:
+def clean_runs(
+    runs: pd.DataFrame,
+    value: str | None = None,
+    *,
+    censored: str = "censored",
+    status_ok: tuple[str, ...] = RESULT_STATUSES,
+) -> tuple[pd.DataFrame, str]:
     """Check a run table and return it with the columns L, sigma, the value column and a bool censored column.
 
     Parameters
@@ -454,14 +471,20 @@ def clean_runs(runs: pd.DataFrame, value: str | None = None, *, censored: str = 
         raise ParameterError(
             f"column {value!r} must be >= 0 (got min {vals.min():.6g} in {np.count_nonzero(vals < 0)} runs)"
         )
-    out = pd.DataFrame({"L": L.astype(int), "sigma": df["sigma"].to_numpy(dtype=float), "value": vals,
-                        "censored": cflag})
+    out = pd.DataFrame(
+        {"L": L.astype(int), "sigma": df["sigma"].to_numpy(dtype=float), "value": vals, "censored": cflag}
+    )
     return out, value
 
 
-def ensemble_stats(runs: pd.DataFrame, value: str | None = None, *, censored: str = "censored",
-                   status_ok: tuple[str, ...] = RESULT_STATUSES,
-                   flag_fraction: float = CENSORED_FLAG_FRACTION) -> pd.DataFrame:
+def ensemble_stats(
+    runs: pd.DataFrame,
+    value: str | None = None,
+    *,
+    censored: str = "censored",
+    status_ok: tuple[str, ...] = RESULT_STATUSES,
+    flag_fraction: float = CENSORED_FLAG_FRACTION,
+) -> pd.DataFrame:
     """Per-(Sigma, L) ensemble statistics of gamma_ms (or delta_ms) from a table of runs.
 
     Parameters
@@ -525,10 +548,24 @@ def ensemble_stats(runs: pd.DataFrame, value: str | None = None, *, censored: st
             y, y_err = float("inf"), float("nan")
         rmst, rmst_err, tau = km_restricted_mean(t, c) if t.max() > 0 else (0.0, 0.0, 0.0)
         exp_rmst = mean * -np.expm1(-tau / mean) if np.isfinite(mean) and mean > 0 else tau
-        rows.append({"sigma": float(sigma), "L": int(L), "n": int(t.size), "n_completed": int(t.size - n_c),
-                     "n_censored": n_c, "censored_fraction": n_c / t.size,
-                     "flag_censored": bool(n_c / t.size > flag_fraction), "method": method,
-                     "mean": mean, "mean_err": mean_err, "y": y, "y_err": y_err,
-                     "km_mean": rmst, "km_mean_err": rmst_err, "km_tau": tau,
-                     "exp_restricted_mean": float(exp_rmst)})
+        rows.append(
+            {
+                "sigma": float(sigma),
+                "L": int(L),
+                "n": int(t.size),
+                "n_completed": int(t.size - n_c),
+                "n_censored": n_c,
+                "censored_fraction": n_c / t.size,
+                "flag_censored": bool(n_c / t.size > flag_fraction),
+                "method": method,
+                "mean": mean,
+                "mean_err": mean_err,
+                "y": y,
+                "y_err": y_err,
+                "km_mean": rmst,
+                "km_mean_err": rmst_err,
+                "km_tau": tau,
+                "exp_restricted_mean": float(exp_rmst),
+            }
+        )
     return pd.DataFrame(rows)

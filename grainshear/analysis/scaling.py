@@ -178,8 +178,16 @@ class ScaledData:
 
     def to_frame(self) -> pd.DataFrame:
         """The scaled points as a DataFrame with columns sigma, L, x, y, y_err, branch."""
-        return pd.DataFrame({"sigma": self.sigma, "L": self.L, "x": self.x, "y": self.y,
-                             "y_err": self.y_err, "branch": self.branch})
+        return pd.DataFrame(
+            {
+                "sigma": self.sigma,
+                "L": self.L,
+                "x": self.x,
+                "y": self.y,
+                "y_err": self.y_err,
+                "branch": self.branch,
+            }
+        )
 
 
 def _check_critical(sigma_c: float, nu: float, beta_over_nu: float) -> None:
@@ -209,10 +217,18 @@ def scale_single_branch(table, sigma_c: float, nu: float, beta_over_nu: float) -
     pts, _, _ = _prepare(table)
     sig, L = pts["sigma"].to_numpy(), pts["L"].to_numpy(dtype=float)
     factor = L**beta_over_nu
-    return ScaledData(kind="single", sigma=sig, L=L, x=scaling_variable(sig, L, sigma_c, nu),
-                      y=pts["y"].to_numpy() * factor, y_err=pts["y_err"].to_numpy() * factor,
-                      branch=np.sign(sig - sigma_c).astype(int), sigma_c=float(sigma_c), nu=float(nu),
-                      beta_over_nu=float(beta_over_nu))
+    return ScaledData(
+        kind="single",
+        sigma=sig,
+        L=L,
+        x=scaling_variable(sig, L, sigma_c, nu),
+        y=pts["y"].to_numpy() * factor,
+        y_err=pts["y_err"].to_numpy() * factor,
+        branch=np.sign(sig - sigma_c).astype(int),
+        sigma_c=float(sigma_c),
+        nu=float(nu),
+        beta_over_nu=float(beta_over_nu),
+    )
 
 
 def scale_two_branch(table, sigma_c: float, nu: float, beta_over_nu: float) -> ScaledData:
@@ -238,11 +254,18 @@ def scale_two_branch(table, sigma_c: float, nu: float, beta_over_nu: float) -> S
     sig, L = sig[keep], L[keep]
     dev = np.abs(sig - sigma_c)
     beta = beta_over_nu * nu
-    return ScaledData(kind="two_branch", sigma=sig, L=L, x=1.0 / (L * dev**nu),
-                      y=pts["y"].to_numpy()[keep] / dev**beta,
-                      y_err=pts["y_err"].to_numpy()[keep] / dev**beta,
-                      branch=np.sign(sig - sigma_c).astype(int), sigma_c=float(sigma_c), nu=float(nu),
-                      beta_over_nu=float(beta_over_nu))
+    return ScaledData(
+        kind="two_branch",
+        sigma=sig,
+        L=L,
+        x=1.0 / (L * dev**nu),
+        y=pts["y"].to_numpy()[keep] / dev**beta,
+        y_err=pts["y_err"].to_numpy()[keep] / dev**beta,
+        branch=np.sign(sig - sigma_c).astype(int),
+        sigma_c=float(sigma_c),
+        nu=float(nu),
+        beta_over_nu=float(beta_over_nu),
+    )
 
 
 def large_system_limit(sigma, sigma_c: float, beta: float, amplitude: float) -> np.ndarray:
@@ -264,8 +287,9 @@ def large_system_limit(sigma, sigma_c: float, beta: float, amplitude: float) -> 
     return np.where(sig < sigma_c, amplitude * np.abs(sig - sigma_c) ** beta, 0.0)
 
 
-def plateau_amplitude(table, sigma_c: float, nu: float, beta_over_nu: float,
-                      x_cut: float) -> tuple[float, float, int]:
+def plateau_amplitude(
+    table, sigma_c: float, nu: float, beta_over_nu: float, x_cut: float
+) -> tuple[float, float, int]:
     """A = lim f_-(x -> 0), the weighted mean of the f- branch over x = L^-1/|Sigma - Sigma_c|^nu < x_cut.
 
     Parameters
@@ -299,8 +323,9 @@ def plateau_amplitude(table, sigma_c: float, nu: float, beta_over_nu: float,
     return A, float(1.0 / np.sqrt(w.sum())), int(sel.sum())
 
 
-def constant_ltilde_curves(sigma, ltilde_inv, sigma_c: float, nu: float, beta_over_nu: float,
-                           coeffs) -> pd.DataFrame:
+def constant_ltilde_curves(
+    sigma, ltilde_inv, sigma_c: float, nu: float, beta_over_nu: float, coeffs
+) -> pd.DataFrame:
     """Appendix C's curves at constant L~^-1 = L^-1/|Sigma - Sigma_c|^nu: Y = A_pm |Sigma - Sigma_c|^beta.
 
     Parameters
@@ -335,9 +360,17 @@ def constant_ltilde_curves(sigma, ltilde_inv, sigma_c: float, nu: float, beta_ov
     branch = np.sign(S - sigma_c).astype(int)
     A = scaling_function_f(LT, branch, nu, beta_over_nu, coeffs)
     dev = np.abs(S - sigma_c)
-    return pd.DataFrame({"ltilde_inv": LT.ravel(), "sigma": S.ravel(), "branch": branch.ravel(),
-                         "amplitude": A.ravel(), "y": (A * dev ** (beta_over_nu * nu)).ravel(),
-                         "L": (1.0 / (LT * dev**nu)).ravel(), "u": (branch * LT ** (-1.0 / nu)).ravel()})
+    return pd.DataFrame(
+        {
+            "ltilde_inv": LT.ravel(),
+            "sigma": S.ravel(),
+            "branch": branch.ravel(),
+            "amplitude": A.ravel(),
+            "y": (A * dev ** (beta_over_nu * nu)).ravel(),
+            "L": (1.0 / (LT * dev**nu)).ravel(),
+            "u": (branch * LT ** (-1.0 / nu)).ravel(),
+        }
+    )
 
 
 def constant_ltilde_data(table, sigma_c: float, nu: float, ltilde_inv) -> pd.DataFrame:
@@ -380,9 +413,16 @@ def constant_ltilde_data(table, sigma_c: float, nu: float, ltilde_inv) -> pd.Dat
             if not lnL[0] <= lnLstar <= lnL[-1]:
                 continue
             y = float(np.exp(np.interp(lnLstar, lnL, lny)))
-            rows.append({"ltilde_inv": float(lti), "sigma": float(sigma),
-                         "branch": int(np.sign(sigma - sigma_c)), "L": float(np.exp(lnLstar)), "y": y,
-                         "y_err": y * float(np.interp(lnLstar, lnL, rel))})
+            rows.append(
+                {
+                    "ltilde_inv": float(lti),
+                    "sigma": float(sigma),
+                    "branch": int(np.sign(sigma - sigma_c)),
+                    "L": float(np.exp(lnLstar)),
+                    "y": y,
+                    "y_err": y * float(np.interp(lnLstar, lnL, rel)),
+                }
+            )
     return pd.DataFrame(rows, columns=["ltilde_inv", "sigma", "branch", "L", "y", "y_err"])
 
 
@@ -475,13 +515,17 @@ def load_points(source, value: str | None = None) -> tuple[pd.DataFrame, pd.Data
         dead = ~(pts["y"] > 0) | ~np.isfinite(pts["y_err"])
         if dead.any():
             where = _list_points(pts.loc[dead, ["sigma", "L"]].itertuples(index=False), "(sigma={:g}, L={})")
-            notes.append(f"{int(dead.sum())} point(s) with every run censored (or every value 0) dropped: "
-                         f"{where}; raise the strain cap there")
+            notes.append(
+                f"{int(dead.sum())} point(s) with every run censored (or every value 0) dropped: "
+                f"{where}; raise the strain cap there"
+            )
             pts = pts[~dead]
         if pts["flag_censored"].any():
             flagged = pts[pts["flag_censored"]]
-            where = _list_points(flagged[["sigma", "L", "censored_fraction"]].itertuples(index=False),
-                                 "(sigma={:g}, L={}: {:.0%})")
+            where = _list_points(
+                flagged[["sigma", "L", "censored_fraction"]].itertuples(index=False),
+                "(sigma={:g}, L={}: {:.0%})",
+            )
             notes.append(f"{len(flagged)} point(s) more than 10% censored (exponential MLE used): {where}")
     for col in ("L", "sigma", "y", "y_err"):
         vals = pd.to_numeric(pts[col], errors="coerce").to_numpy(dtype=float)
@@ -545,16 +589,23 @@ class _Data:
     def from_points(cls, pts: pd.DataFrame) -> _Data:
         y, e = pts["y"].to_numpy(dtype=float), pts["y_err"].to_numpy(dtype=float)
         L = pts["L"].to_numpy(dtype=float)
-        return cls(sigma=pts["sigma"].to_numpy(dtype=float), L=L, lnL=np.log(L), lny=np.log(y), s=e / y,
-                   valid=np.ones(y.shape, dtype=bool))
+        return cls(
+            sigma=pts["sigma"].to_numpy(dtype=float),
+            L=L,
+            lnL=np.log(L),
+            lny=np.log(y),
+            s=e / y,
+            valid=np.ones(y.shape, dtype=bool),
+        )
 
     def window(self, sigma_c: float, X_max: float, L_min: float) -> np.ndarray:
         """Points with X = |Sigma - Sigma_c|/Sigma_c < X_max and L >= L_min."""
         return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (self.L >= L_min)
 
 
-def _profile(d: _Data, mask: np.ndarray, sigma_c: float, nu, b,
-             deg: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def _profile(
+    d: _Data, mask: np.ndarray, sigma_c: float, nu, b, deg: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
     """chi^2 minimised over the polynomial's coefficients (a linear weighted least-squares problem).
 
     Vectorised over arrays ``nu`` and ``b`` (beta/nu) of shape (G,) at one Sigma_c. Returns chi2 (G,) and
@@ -665,14 +716,16 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
         lob = np.concatenate((lo, np.full(4, -np.inf)))
         hib = np.concatenate((hi, np.full(4, np.inf)))
         try:
-            res = optimize.least_squares(resid, x0b, jac=jac, method="trf", bounds=(lob, hib), x_scale="jac",
-                                         max_nfev=500)
+            res = optimize.least_squares(
+                resid, x0b, jac=jac, method="trf", bounds=(lob, hib), x_scale="jac", max_nfev=500
+            )
         except (ValueError, np.linalg.LinAlgError) as exc:
             return _LMFit(False, f"bounded refit failed: {exc}", n=n)
         x = res.x
         tol = 1e-6 * (hi - lo)
-        at_bound = tuple(name for i, name in enumerate(_NAMES[:3])
-                         if x[i] - lo[i] < tol[i] or hi[i] - x[i] < tol[i])
+        at_bound = tuple(
+            name for i, name in enumerate(_NAMES[:3]) if x[i] - lo[i] < tol[i] or hi[i] - x[i] < tol[i]
+        )
         if not at_bound:
             at_bound = ("LM left the box; refitted inside it",)
     if not (res.status > 0 and np.all(np.isfinite(x))):
@@ -706,8 +759,16 @@ class _WindowFit:
     n_iter: int = 0
 
     def row(self, d: _Data | None) -> dict:
-        row = {"X_max": self.X_max, "L_min": self.L_min, "status": self.status, "n_points": 0, "n_below": 0,
-               "n_above": 0, "dof": 0, "chi2_per_dof": np.nan}
+        row = {
+            "X_max": self.X_max,
+            "L_min": self.L_min,
+            "status": self.status,
+            "n_points": 0,
+            "n_below": 0,
+            "n_above": 0,
+            "dof": 0,
+            "chi2_per_dof": np.nan,
+        }
         for name in _NAMES:
             row[name] = np.nan
             row[f"{name}_err"] = np.nan
@@ -717,9 +778,16 @@ class _WindowFit:
             sc = f.x[0]
             sig = d.sigma[self.mask]
             vals, errs = _values_errors(f)
-            row.update({"n_points": f.n, "n_below": int(np.sum(sig < sc)), "n_above": int(np.sum(sig > sc)),
-                        "dof": f.n - N_PARAMS, "chi2_per_dof": f.chi2 / (f.n - N_PARAMS),
-                        "at_bound": ",".join(f.at_bound)})
+            row.update(
+                {
+                    "n_points": f.n,
+                    "n_below": int(np.sum(sig < sc)),
+                    "n_above": int(np.sum(sig > sc)),
+                    "dof": f.n - N_PARAMS,
+                    "chi2_per_dof": f.chi2 / (f.n - N_PARAMS),
+                    "at_bound": ",".join(f.at_bound),
+                }
+            )
             for name in _NAMES:
                 row[name], row[f"{name}_err"] = vals[name], errs[name]
         return row
@@ -732,13 +800,18 @@ def _values_errors(f: _LMFit) -> tuple[dict, dict]:
     grad = np.array([0.0, b, nu])
     var_beta = float(grad @ C @ grad)
     vals = {"sigma_c": sc, "nu": nu, "beta_over_nu": b, "beta": b * nu}
-    errs = {"sigma_c": math.sqrt(max(C[0, 0], 0.0)), "nu": math.sqrt(max(C[1, 1], 0.0)),
-            "beta_over_nu": math.sqrt(max(C[2, 2], 0.0)), "beta": math.sqrt(max(var_beta, 0.0))}
+    errs = {
+        "sigma_c": math.sqrt(max(C[0, 0], 0.0)),
+        "nu": math.sqrt(max(C[1, 1], 0.0)),
+        "beta_over_nu": math.sqrt(max(C[2, 2], 0.0)),
+        "beta": math.sqrt(max(var_beta, 0.0)),
+    }
     return vals, errs
 
 
-def _fit_window(d: _Data, X_max: float, L_min: float, start, bounds, max_iter: int,
-                a_start=None) -> _WindowFit:
+def _fit_window(
+    d: _Data, X_max: float, L_min: float, start, bounds, max_iter: int, a_start=None
+) -> _WindowFit:
     """LM fit with the window X < X_max, L >= L_min re-selected at each new Sigma_c until it settles."""
     start = np.asarray(start, dtype=float)
     mask = d.window(start[0], X_max, L_min)
@@ -757,7 +830,7 @@ def _fit_window(d: _Data, X_max: float, L_min: float, start, bounds, max_iter: i
         seen = [h[0] for h in history]
         if new.tobytes() in seen:
             # the window cycles between point sets: keep the best fit of the cycle, and say it did not settle
-            cyc = history[seen.index(new.tobytes()):]
+            cyc = history[seen.index(new.tobytes()) :]
             k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
             return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
         mask, start, a_start = new, fit.x[:3], fit.x[3:]
@@ -834,11 +907,19 @@ class GridSearchResult:
 
     def to_dict(self) -> dict:
         """The scalars, JSON-ready."""
-        return {"sigma_c": self.sigma_c, "nu": self.nu, "beta_over_nu": self.beta_over_nu,
-                "coeffs": list(self.coeffs), "chi2_per_dof": _finite_or_none(self.chi2_per_dof),
-                "n_points": self.n_points, "X_max": _finite_or_none(self.X_max), "L_min": self.L_min,
-                "fixed_window": self.fixed_window, "step": list(self.step),
-                "at_edge": list(self.at_edge)}
+        return {
+            "sigma_c": self.sigma_c,
+            "nu": self.nu,
+            "beta_over_nu": self.beta_over_nu,
+            "coeffs": list(self.coeffs),
+            "chi2_per_dof": _finite_or_none(self.chi2_per_dof),
+            "n_points": self.n_points,
+            "X_max": _finite_or_none(self.X_max),
+            "L_min": self.L_min,
+            "fixed_window": self.fixed_window,
+            "step": list(self.step),
+            "at_edge": list(self.at_edge),
+        }
 
 
 def _default_bounds(d: _Data, bounds) -> tuple:
@@ -871,8 +952,9 @@ def _default_bounds(d: _Data, bounds) -> tuple:
     return tuple(out)
 
 
-def _grid_search(d: _Data, window, X_max: float, L_min: float, bounds, shape, refine: int,
-                 fixed: bool) -> GridSearchResult:
+def _grid_search(
+    d: _Data, window, X_max: float, L_min: float, bounds, shape, refine: int, fixed: bool
+) -> GridSearchResult:
     axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(bounds, shape)]
     coarse, coefs = _grid(d, window, *axes)
     if not np.isfinite(coarse).any():
@@ -894,12 +976,23 @@ def _grid_search(d: _Data, window, X_max: float, L_min: float, bounds, shape, re
             best, best_chi, best_coef = [ax[i] for ax, i in zip(sub, j)], float(fine[j]), fcoefs[j]
         steps = [ax[1] - ax[0] for ax in sub]
     mask = window(best[0]) if callable(window) else window
-    return GridSearchResult(sigma_c=float(best[0]), nu=float(best[1]), beta_over_nu=float(best[2]),
-                            coeffs=tuple(float(v) for v in best_coef), chi2_per_dof=best_chi,
-                            n_points=int(mask.sum()), X_max=float(X_max), L_min=float(L_min),
-                            fixed_window=fixed,
-                            step=tuple(float(s) for s in steps), at_edge=edge, sigma_c_grid=axes[0],
-                            nu_grid=axes[1], beta_over_nu_grid=axes[2], chi2_per_dof_grid=coarse)
+    return GridSearchResult(
+        sigma_c=float(best[0]),
+        nu=float(best[1]),
+        beta_over_nu=float(best[2]),
+        coeffs=tuple(float(v) for v in best_coef),
+        chi2_per_dof=best_chi,
+        n_points=int(mask.sum()),
+        X_max=float(X_max),
+        L_min=float(L_min),
+        fixed_window=fixed,
+        step=tuple(float(s) for s in steps),
+        at_edge=edge,
+        sigma_c_grid=axes[0],
+        nu_grid=axes[1],
+        beta_over_nu_grid=axes[2],
+        chi2_per_dof_grid=coarse,
+    )
 
 
 def _check_shape(shape) -> tuple:
@@ -912,9 +1005,17 @@ def _check_shape(shape) -> tuple:
     return shape
 
 
-def grid_search(table, *, X_max: float | None = None, L_min: float | None = None,
-                window_sigma_c: float | None = None, bounds: dict | None = None, shape=(31, 29, 29),
-                refine: int = 2, value: str | None = None) -> GridSearchResult:
+def grid_search(
+    table,
+    *,
+    X_max: float | None = None,
+    L_min: float | None = None,
+    window_sigma_c: float | None = None,
+    bounds: dict | None = None,
+    shape=(31, 29, 29),
+    refine: int = 2,
+    value: str | None = None,
+) -> GridSearchResult:
     """Brute-force search for the global minimum of chi^2/n over (Sigma_c, nu, beta/nu) (App. B, last line).
 
     Parameters
@@ -968,12 +1069,27 @@ def grid_search(table, *, X_max: float | None = None, L_min: float | None = None
             raise ParameterError(f"window_sigma_c must be > 0 (got {window_sigma_c})")
         window = d.window(float(window_sigma_c), float(X_max), L_min)
         return _grid_search(d, window, float(X_max), L_min, b, shape, int(refine), fixed=True)
-    return _grid_search(d, lambda sc: d.window(sc, float(X_max), L_min), float(X_max), L_min, b, shape,
-                        int(refine), fixed=False)
+    return _grid_search(
+        d,
+        lambda sc: d.window(sc, float(X_max), L_min),
+        float(X_max),
+        L_min,
+        b,
+        shape,
+        int(refine),
+        fixed=False,
+    )
 
 
-def collapse_quality(table, sigma_c: float, nu: float, beta_over_nu: float, *, X_max: float | None = None,
-                     L_min: float | None = None) -> tuple[float, tuple]:
+def collapse_quality(
+    table,
+    sigma_c: float,
+    nu: float,
+    beta_over_nu: float,
+    *,
+    X_max: float | None = None,
+    L_min: float | None = None,
+) -> tuple[float, tuple]:
     """How well the data collapse at given critical values: chi^2/n of the best cubic ln g(u).
 
     Parameters
@@ -1099,19 +1215,51 @@ class FitResult:
 
     def to_dict(self) -> dict:
         """The result as plain JSON-ready Python (NaN and inf become None)."""
-        windows = [{k: (_finite_or_none(v) if isinstance(v, (float, np.floating)) else
-                        (v.item() if isinstance(v, np.generic) else v)) for k, v in rec.items()}
-                   for rec in self.windows.to_dict("records")]
-        out = {"sigma_c": self.sigma_c, "sigma_c_err": self.sigma_c_err, "nu": self.nu, "nu_err": self.nu_err,
-               "beta_over_nu": self.beta_over_nu, "beta_over_nu_err": self.beta_over_nu_err,
-               "beta": self.beta, "beta_err": self.beta_err, "chi2_per_dof": self.chi2_per_dof,
-               "n_points": self.n_points, "dof": self.dof, "X_max": self.X_max, "L_min": self.L_min,
-               "coeffs": list(self.coeffs), "lm_err": dict(self.lm_err), "scatter": dict(self.scatter),
-               "bootstrap_err": None if self.bootstrap_err is None else dict(self.bootstrap_err),
-               "n_bootstrap": self.n_bootstrap, "grid": None if self.grid is None else self.grid.to_dict(),
-               "windows": windows, "warnings": list(self.warnings)}
-        for k in ("sigma_c", "sigma_c_err", "nu", "nu_err", "beta_over_nu", "beta_over_nu_err", "beta",
-                  "beta_err", "chi2_per_dof"):
+        windows = [
+            {
+                k: (
+                    _finite_or_none(v)
+                    if isinstance(v, (float, np.floating))
+                    else (v.item() if isinstance(v, np.generic) else v)
+                )
+                for k, v in rec.items()
+            }
+            for rec in self.windows.to_dict("records")
+        ]
+        out = {
+            "sigma_c": self.sigma_c,
+            "sigma_c_err": self.sigma_c_err,
+            "nu": self.nu,
+            "nu_err": self.nu_err,
+            "beta_over_nu": self.beta_over_nu,
+            "beta_over_nu_err": self.beta_over_nu_err,
+            "beta": self.beta,
+            "beta_err": self.beta_err,
+            "chi2_per_dof": self.chi2_per_dof,
+            "n_points": self.n_points,
+            "dof": self.dof,
+            "X_max": self.X_max,
+            "L_min": self.L_min,
+            "coeffs": list(self.coeffs),
+            "lm_err": dict(self.lm_err),
+            "scatter": dict(self.scatter),
+            "bootstrap_err": None if self.bootstrap_err is None else dict(self.bootstrap_err),
+            "n_bootstrap": self.n_bootstrap,
+            "grid": None if self.grid is None else self.grid.to_dict(),
+            "windows": windows,
+            "warnings": list(self.warnings),
+        }
+        for k in (
+            "sigma_c",
+            "sigma_c_err",
+            "nu",
+            "nu_err",
+            "beta_over_nu",
+            "beta_over_nu_err",
+            "beta",
+            "beta_err",
+            "chi2_per_dof",
+        ):
             out[k] = _finite_or_none(out[k])
         for k in ("lm_err", "scatter", "bootstrap_err"):
             if out[k] is not None:
@@ -1165,8 +1313,17 @@ def _start_values(d: _Data, L_min: float, bounds) -> np.ndarray:
     return start
 
 
-def _bootstrap(runs: pd.DataFrame, pts: pd.DataFrame, X_max: float, L_min: float, best: np.ndarray, bounds,
-               max_iter: int, n_boot: int, seed: int) -> tuple[np.ndarray, int]:
+def _bootstrap(
+    runs: pd.DataFrame,
+    pts: pd.DataFrame,
+    X_max: float,
+    L_min: float,
+    best: np.ndarray,
+    bounds,
+    max_iter: int,
+    n_boot: int,
+    seed: int,
+) -> tuple[np.ndarray, int]:
     """Refit the primary window on resamplings of the runs within each (sigma, L) point."""
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     n_pts = len(pts)
@@ -1191,8 +1348,14 @@ def _bootstrap(runs: pd.DataFrame, pts: pd.DataFrame, X_max: float, L_min: float
     out = []
     for k in range(n_boot):
         valid = np.isfinite(lny[k]) & np.isfinite(s[k]) & (s[k] > 0)
-        d = _Data(sigma=base.sigma, L=base.L, lnL=base.lnL, lny=np.where(valid, lny[k], 0.0),
-                  s=np.where(valid, s[k], 1.0), valid=valid)
+        d = _Data(
+            sigma=base.sigma,
+            L=base.L,
+            lnL=base.lnL,
+            lny=np.where(valid, lny[k], 0.0),
+            s=np.where(valid, s[k], 1.0),
+            valid=valid,
+        )
         w = _fit_window(d, X_max, L_min, best[:3], bounds, max_iter, a_start=best[3:])
         if w.fit is not None and w.fit.ok and not w.fit.at_bound:
             vals, _ = _values_errors(w.fit)
@@ -1200,10 +1363,21 @@ def _bootstrap(runs: pd.DataFrame, pts: pd.DataFrame, X_max: float, L_min: float
     return np.array(out).reshape(-1, len(_NAMES)), len(out)
 
 
-def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | None = None,
-                 initial: tuple | None = None, bounds: dict | None = None, n_bootstrap: int | None = 0,
-                 grid: bool = True, grid_shape=(31, 29, 29), seed: int = 0, value: str | None = None,
-                 max_iter: int = 20) -> FitResult:
+def fit_critical(
+    source,
+    *,
+    X_max=DEFAULT_X_MAX,
+    L_min=None,
+    primary: tuple | None = None,
+    initial: tuple | None = None,
+    bounds: dict | None = None,
+    n_bootstrap: int | None = 0,
+    grid: bool = True,
+    grid_shape=(31, 29, 29),
+    seed: int = 0,
+    value: str | None = None,
+    max_iter: int = 20,
+) -> FitResult:
     """Fit Sigma_c, nu and beta/nu to Y = <gamma_ms>^-1 as Appendix B does, with the paper's error and checks.
 
     Parameters
@@ -1344,14 +1518,20 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
     if failed:
         warn.append("fit failed in: " + "; ".join(failed))
     if one_sided:
-        warn.append("no points on one side of Sigma_c in window(s) " + ", ".join(one_sided)
-                    + "; excluded from the scatter")
+        warn.append(
+            "no points on one side of Sigma_c in window(s) "
+            + ", ".join(one_sided)
+            + "; excluded from the scatter"
+        )
     if bound:
-        warn.append("fit at a parameter bound in window(s) " + ", ".join(bound)
-                    + "; excluded from the scatter")
+        warn.append(
+            "fit at a parameter bound in window(s) " + ", ".join(bound) + "; excluded from the scatter"
+        )
     if unsettled:
-        warn.append("the window did not settle as Sigma_c moved (it cycles between point sets; the "
-                    "cycle's best fit is kept) in " + ", ".join(unsettled))
+        warn.append(
+            "the window did not settle as Sigma_c moved (it cycles between point sets; the "
+            "cycle's best fit is kept) in " + ", ".join(unsettled)
+        )
 
     lo, hi = PAPER_X_RANGE
     usable = [w for w in ok if not w.fit.at_bound and not _one_sided(d, w)]
@@ -1366,8 +1546,10 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
     else:
         pool = in_paper or usable or ok
         if not in_paper:
-            warn.append("no window with 0.1 <= X_max <= 0.2 fitted: the best values come from outside the "
-                        "paper's range and the scatter part of the error is taken over all windows")
+            warn.append(
+                "no window with 0.1 <= X_max <= 0.2 fitted: the best values come from outside the "
+                "paper's range and the scatter part of the error is taken over all windows"
+            )
         # "we search for fits where chi2/n ~ 1" (App. B): the window with the most points among the good fits
         good = [w for w in pool if w.fit.chi2 / (w.fit.n - N_PARAMS) <= GOOD_CHI2_PER_DOF]
         if good:
@@ -1375,9 +1557,11 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
         else:
             prim = min(pool, key=lambda w: w.fit.chi2 / (w.fit.n - N_PARAMS))
             best = prim.fit.chi2 / (prim.fit.n - N_PARAMS)
-            warn.append(f"no candidate window has chi2/n <= {GOOD_CHI2_PER_DOF:g} (best {best:.3g}): "
-                        "the scaling form with a cubic g does not describe these data within their errors; "
-                        "the best values come from the window with the lowest chi2/n")
+            warn.append(
+                f"no candidate window has chi2/n <= {GOOD_CHI2_PER_DOF:g} (best {best:.3g}): "
+                "the scaling form with a cubic g does not describe these data within their errors; "
+                "the best values come from the window with the lowest chi2/n"
+            )
     scatter_pool = in_paper or usable or [prim]
     if len(scatter_pool) < 2:
         warn.append("only one window in the paper's range fitted: the error has no scatter part")
@@ -1395,8 +1579,9 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
     if n_bootstrap and runs is None:
         warn.append("n_bootstrap ignored: the source held points, not runs, so there is nothing to resample")
     elif n_bootstrap:
-        samples, n_ok = _bootstrap(runs, pts, prim.X_max, prim.L_min, prim.fit.x, bnds, int(max_iter),
-                                   int(n_bootstrap), seed)
+        samples, n_ok = _bootstrap(
+            runs, pts, prim.X_max, prim.L_min, prim.fit.x, bnds, int(max_iter), int(n_bootstrap), seed
+        )
         if n_ok >= 2:
             boot_err = {n: float(v) for n, v in zip(_NAMES, samples.std(axis=0, ddof=1))}
         if n_ok < 0.9 * n_bootstrap:
@@ -1424,13 +1609,38 @@ def fit_critical(source, *, X_max=DEFAULT_X_MAX, L_min=None, primary: tuple | No
     for extra in ("n", "n_censored", "flag_censored"):
         if extra in pts.columns:
             p[extra] = pts[extra].to_numpy()
-    log.info("fit_critical: Sigma_c = %.4g +- %.2g, nu = %.3g +- %.2g, beta/nu = %.3g +- %.2g "
-             "(chi2/n = %.3g)",
-             sc, err["sigma_c"], nu, err["nu"], b, err["beta_over_nu"], chi2n)
-    return FitResult(sigma_c=float(sc), sigma_c_err=err["sigma_c"], nu=float(nu), nu_err=err["nu"],
-                     beta_over_nu=float(b), beta_over_nu_err=err["beta_over_nu"], beta=float(vals["beta"]),
-                     beta_err=err["beta"], coeffs=tuple(float(v) for v in prim.fit.x[3:]),
-                     chi2_per_dof=float(chi2n),
-                     n_points=int(prim.fit.n), dof=int(dof), X_max=float(prim.X_max), L_min=float(prim.L_min),
-                     lm_err=lm_err, scatter=scatter, bootstrap_err=boot_err, n_bootstrap=int(n_ok),
-                     covariance=prim.fit.cov, windows=windows, points=p, grid=g_res, warnings=tuple(warn))
+    log.info(
+        "fit_critical: Sigma_c = %.4g +- %.2g, nu = %.3g +- %.2g, beta/nu = %.3g +- %.2g (chi2/n = %.3g)",
+        sc,
+        err["sigma_c"],
+        nu,
+        err["nu"],
+        b,
+        err["beta_over_nu"],
+        chi2n,
+    )
+    return FitResult(
+        sigma_c=float(sc),
+        sigma_c_err=err["sigma_c"],
+        nu=float(nu),
+        nu_err=err["nu"],
+        beta_over_nu=float(b),
+        beta_over_nu_err=err["beta_over_nu"],
+        beta=float(vals["beta"]),
+        beta_err=err["beta"],
+        coeffs=tuple(float(v) for v in prim.fit.x[3:]),
+        chi2_per_dof=float(chi2n),
+        n_points=int(prim.fit.n),
+        dof=int(dof),
+        X_max=float(prim.X_max),
+        L_min=float(prim.L_min),
+        lm_err=lm_err,
+        scatter=scatter,
+        bootstrap_err=boot_err,
+        n_bootstrap=int(n_ok),
+        covariance=prim.fit.cov,
+        windows=windows,
+        points=p,
+        grid=g_res,
+        warnings=tuple(warn),
+    )

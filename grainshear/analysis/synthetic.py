@@ -51,8 +51,9 @@ def crossover_g(u, beta: float, amplitude: float = 30.0, width: float = 0.1) -> 
     return amplitude * (np.sqrt(u**2 + width**2) - u) ** beta
 
 
-def synthetic_y(sigma, L, sigma_c: float, nu: float, beta_over_nu: float, *, amplitude: float = 30.0,
-                width: float = 0.1) -> np.ndarray:
+def synthetic_y(
+    sigma, L, sigma_c: float, nu: float, beta_over_nu: float, *, amplitude: float = 30.0, width: float = 0.1
+) -> np.ndarray:
     """Exact Y = L^(-beta/nu) g(u) for :func:`crossover_g`; ``sigma`` and ``L`` broadcast."""
     if not nu > 0:
         raise ParameterError(f"nu must be > 0 (got {nu})")
@@ -69,10 +70,19 @@ def _design(sigma, L):
     return S.ravel(), LL.ravel()
 
 
-def synthetic_runs(*, sigma_c: float = PAPER_2D["sigma_c"], nu: float = PAPER_2D["nu"],
-                   beta_over_nu: float = PAPER_2D["beta_over_nu"], L=None, sigma=None, n_runs: int = 200,
-                   strain_cap: float | None = None, seed: int = 0, amplitude: float = 30.0,
-                   width: float = 0.1) -> pd.DataFrame:
+def synthetic_runs(
+    *,
+    sigma_c: float = PAPER_2D["sigma_c"],
+    nu: float = PAPER_2D["nu"],
+    beta_over_nu: float = PAPER_2D["beta_over_nu"],
+    L=None,
+    sigma=None,
+    n_runs: int = 200,
+    strain_cap: float | None = None,
+    seed: int = 0,
+    amplitude: float = 30.0,
+    width: float = 0.1,
+) -> pd.DataFrame:
     """A run table (one row per run) drawn from the known scaling form.
 
     Parameters
@@ -108,13 +118,28 @@ def synthetic_runs(*, sigma_c: float = PAPER_2D["sigma_c"], nu: float = PAPER_2D
     if strain_cap is not None:
         cens = g >= strain_cap
         g = np.where(cens, strain_cap, g)
-    return pd.DataFrame({"L": np.repeat(LL.astype(int), n_runs), "sigma": np.repeat(S, n_runs),
-                         "gamma_ms": g.ravel(), "censored": cens.ravel()})
+    return pd.DataFrame(
+        {
+            "L": np.repeat(LL.astype(int), n_runs),
+            "sigma": np.repeat(S, n_runs),
+            "gamma_ms": g.ravel(),
+            "censored": cens.ravel(),
+        }
+    )
 
 
-def synthetic_points(*, sigma_c: float = PAPER_2D["sigma_c"], nu: float = PAPER_2D["nu"],
-                     beta_over_nu: float = PAPER_2D["beta_over_nu"], L=None, sigma=None, n_runs: int = 200,
-                     seed: int = 0, amplitude: float = 30.0, width: float = 0.1) -> pd.DataFrame:
+def synthetic_points(
+    *,
+    sigma_c: float = PAPER_2D["sigma_c"],
+    nu: float = PAPER_2D["nu"],
+    beta_over_nu: float = PAPER_2D["beta_over_nu"],
+    L=None,
+    sigma=None,
+    n_runs: int = 200,
+    seed: int = 0,
+    amplitude: float = 30.0,
+    width: float = 0.1,
+) -> pd.DataFrame:
     """A point table (L, sigma, y, y_err) from ``n_runs`` uncensored exponential runs per point.
 
     Y = 1/mean and e_Y = SEM/mean^2 exactly as :func:`~grainshear.analysis.ensemble_stats` computes them
@@ -133,5 +158,6 @@ def synthetic_points(*, sigma_c: float = PAPER_2D["sigma_c"], nu: float = PAPER_
     g = rng.exponential(1.0, size=(S.size, int(n_runs))) / Y[:, None]
     mean = g.mean(axis=1)
     sem = g.std(axis=1, ddof=1) / np.sqrt(n_runs)
-    return pd.DataFrame({"L": LL.astype(int), "sigma": S, "y": 1.0 / mean, "y_err": sem / mean**2,
-                         "y_true": Y})
+    return pd.DataFrame(
+        {"L": LL.astype(int), "sigma": S, "y": 1.0 / mean, "y_err": sem / mean**2, "y_true": Y}
+    )

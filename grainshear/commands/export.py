@@ -23,16 +23,30 @@ PACKING_SUFFIX = {"extxyz": ".xyz", "gsd": ".gsd", "vtk": ".vtk"}
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("export", help="write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, "
-                                      "vtk)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("source", metavar="DIR|PACKING.npz",
-                   help="a sweep's --out directory, or a packing .npz file")
-    p.add_argument("--format", dest="fmt", default=None, choices=TABLE_FORMATS + PACKING_FORMATS,
-                   help="csv (default for a directory) or parquet; extxyz, gsd or vtk for a packing")
-    p.add_argument("-o", "--output", default=None, metavar="PATH",
-                   help="file to write (default: DIR/runs.csv or .parquet; the packing's name with the "
-                        "format's suffix); '-' writes CSV to stdout")
+    p = sub.add_parser(
+        "export",
+        help="write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, vtk)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "source", metavar="DIR|PACKING.npz", help="a sweep's --out directory, or a packing .npz file"
+    )
+    p.add_argument(
+        "--format",
+        dest="fmt",
+        default=None,
+        choices=TABLE_FORMATS + PACKING_FORMATS,
+        help="csv (default for a directory) or parquet; extxyz, gsd or vtk for a packing",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        metavar="PATH",
+        help="file to write (default: DIR/runs.csv or .parquet; the packing's name with the "
+        "format's suffix); '-' writes CSV to stdout",
+    )
     p.add_argument("--pending", action="store_true", help="also list the runs not finished yet")
     p.set_defaults(func=run)
 
@@ -47,8 +61,10 @@ def parquet_engine() -> str:
     for name in ("pyarrow", "fastparquet"):
         if importlib.util.find_spec(name) is not None:
             return name
-    raise ParameterError("--format parquet needs pyarrow (or fastparquet), which is not installed: "
-                         "`pip install pyarrow`, or use --format csv")
+    raise ParameterError(
+        "--format parquet needs pyarrow (or fastparquet), which is not installed: "
+        "`pip install pyarrow`, or use --format csv"
+    )
 
 
 def _export_table(args) -> int:
@@ -90,11 +106,15 @@ def _export_table(args) -> int:
 def _export_packing(args) -> int:
     fmt = args.fmt
     if fmt is not None and fmt not in PACKING_FORMATS:
-        raise ParameterError(f"--format {fmt} is for a sweep directory; a packing exports as "
-                             f"{', '.join(PACKING_FORMATS)}")
+        raise ParameterError(
+            f"--format {fmt} is for a sweep directory; a packing exports as {', '.join(PACKING_FORMATS)}"
+        )
     if importlib.util.find_spec("grainshear.io") is None:
-        print("grainshear export: exporting a packing needs grainshear.io.export_packing, which this "
-              "installation lacks", file=sys.stderr)
+        print(
+            "grainshear export: exporting a packing needs grainshear.io.export_packing, which this "
+            "installation lacks",
+            file=sys.stderr,
+        )
         return 1
     from ..io import export_packing
 

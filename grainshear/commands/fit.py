@@ -24,23 +24,53 @@ def add_parser(subparsers) -> None:
         "fit",
         help="fit Sigma_c, nu, beta/nu to <gamma_ms>^-1 (App. B)",
         description="Fit Sigma_c, nu and beta/nu to <gamma_ms>^-1 = L^(-beta/nu) g((Sigma - Sigma_c) L^(1/nu)) "
-                    "as Appendix B of Clark et al. (2018) does, scanning the windows X_max and L_min.",
+        "as Appendix B of Clark et al. (2018) does, scanning the windows X_max and L_min.",
     )
     p.add_argument("source", metavar="SOURCE", help="CSV of runs or points, or a sweep results directory")
-    p.add_argument("--out", metavar="DIR",
-                   help="write windows.csv (the Fig. 8/9 scan), points.csv and fit.json")
+    p.add_argument(
+        "--out", metavar="DIR", help="write windows.csv (the Fig. 8/9 scan), points.csv and fit.json"
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    p.add_argument("--x-max", type=float, nargs="+", default=list(DEFAULT_X_MAX), metavar="X",
-                   help="window half-widths in X = |Sigma - Sigma_c|/Sigma_c (default: 0.1 0.15 0.2 0.3)")
-    p.add_argument("--l-min", type=float, nargs="+", default=None, metavar="L",
-                   help="smallest sizes to scan (default: every L that leaves enough points)")
-    p.add_argument("--primary", type=float, nargs=2, default=None, metavar=("X_MAX", "L_MIN"),
-                   help="the window whose fit gives the best values")
-    p.add_argument("--initial", type=float, nargs=3, default=None, metavar=("SIGMA_C", "NU", "BETA_OVER_NU"),
-                   help="starting values (default: found from the data)")
+    p.add_argument(
+        "--x-max",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_X_MAX),
+        metavar="X",
+        help="window half-widths in X = |Sigma - Sigma_c|/Sigma_c (default: 0.1 0.15 0.2 0.3)",
+    )
+    p.add_argument(
+        "--l-min",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="L",
+        help="smallest sizes to scan (default: every L that leaves enough points)",
+    )
+    p.add_argument(
+        "--primary",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("X_MAX", "L_MIN"),
+        help="the window whose fit gives the best values",
+    )
+    p.add_argument(
+        "--initial",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("SIGMA_C", "NU", "BETA_OVER_NU"),
+        help="starting values (default: found from the data)",
+    )
     p.add_argument("--value", default=None, help="observable column of a run table (gamma_ms, delta_ms)")
-    p.add_argument("--bootstrap", type=int, default=None, metavar="N",
-                   help="bootstrap resamplings of the runs (default: 200 for a run table, 0 for points)")
+    p.add_argument(
+        "--bootstrap",
+        type=int,
+        default=None,
+        metavar="N",
+        help="bootstrap resamplings of the runs (default: 200 for a run table, 0 for points)",
+    )
     p.add_argument("--no-grid", action="store_true", help="skip the brute-force grid-search cross-check")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     p.set_defaults(func=run)
@@ -88,12 +118,16 @@ def _summary(r: FitResult) -> str:
         "LM alone    : " + ", ".join(f"{k} {v:.2g}" for k, v in r.lm_err.items()),
     ]
     if r.bootstrap_err is not None:
-        lines.append(f"bootstrap   : {', '.join(f'{k} {v:.2g}' for k, v in r.bootstrap_err.items())} "
-                     f"({r.n_bootstrap} resamplings)")
+        lines.append(
+            f"bootstrap   : {', '.join(f'{k} {v:.2g}' for k, v in r.bootstrap_err.items())} "
+            f"({r.n_bootstrap} resamplings)"
+        )
     if r.grid is not None:
         g = r.grid
-        lines.append(f"grid search : Sigma_c {g.sigma_c:.4g}, nu {g.nu:.4g}, beta/nu {g.beta_over_nu:.4g}, "
-                     f"chi2/n {g.chi2_per_dof:.3g}")
+        lines.append(
+            f"grid search : Sigma_c {g.sigma_c:.4g}, nu {g.nu:.4g}, beta/nu {g.beta_over_nu:.4g}, "
+            f"chi2/n {g.chi2_per_dof:.3g}"
+        )
     lines += [f"warning: {w}" for w in r.warnings]
     return "\n".join(lines)
 

@@ -20,14 +20,26 @@ from ..errors import ParameterError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("measure", help="packing fraction, contacts, stress and fabric tensors of a packing",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("packing", metavar="PACKING.npz", help="a packing written by 'grainshear run' (or the "
-                   "LAMMPS cross-check's layout)")
+    p = sub.add_parser(
+        "measure",
+        help="packing fraction, contacts, stress and fabric tensors of a packing",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "packing",
+        metavar="PACKING.npz",
+        help="a packing written by 'grainshear run' (or the LAMMPS cross-check's layout)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--min-force", type=float, default=0.0, metavar="F",
-                   help="count only contacts carrying more than F (p D^(d-1)); e.g. 1e-6 = 100 F_tol leaves out "
-                        "the contacts of a few F_tol that depend on how the relaxation ended (default 0)")
+    p.add_argument(
+        "--min-force",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="count only contacts carrying more than F (p D^(d-1)); e.g. 1e-6 = 100 F_tol leaves out "
+        "the contacts of a few F_tol that depend on how the relaxation ended (default 0)",
+    )
     p.set_defaults(func=run)
 
 

@@ -1,8 +1,8 @@
 """``grainshear movie``: animate the frames of a recorded run, strain and force residual in each title.
 
-    grainshear run --dim 2 --L 10 --sigma 0.1 --seed 1 --out runs/m --frames-every-strain 0.005
-    grainshear movie runs/m --out run.mp4          # .gif instead (with a message) when ffmpeg is missing
-    grainshear movie runs/m --out run.gif --fps 12 --every 2
+grainshear run --dim 2 --L 10 --sigma 0.1 --seed 1 --out runs/m --frames-every-strain 0.005
+grainshear movie runs/m --out run.mp4          # .gif instead (with a message) when ffmpeg is missing
+grainshear movie runs/m --out run.gif --fps 12 --every 2
 """
 
 from __future__ import annotations
@@ -15,8 +15,12 @@ from ..errors import ParameterError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("movie", help="animate a recorded run (mp4 with ffmpeg, else gif)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "movie",
+        help="animate a recorded run (mp4 with ffmpeg, else gif)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("run_dir", metavar="RUN_DIR", help="run directory with frames.csv and frames/")
     p.add_argument("--out", default=None, help="movie file (.mp4, .gif, ...; default RUN_DIR/run.mp4)")
     p.add_argument("--fps", type=float, default=8.0, help="frames per second (default 8)")
@@ -26,9 +30,13 @@ def add_parser(sub) -> None:
     p.add_argument("--no-forces", action="store_true", help="do not draw the contact forces")
     p.add_argument("--no-rattlers", action="store_true", help="do not mark rattlers")
     p.add_argument("--no-legend", action="store_true", help="no legend row")
-    p.add_argument("--force-width", type=float, default=None,
-                   help="line width in D of a unit contact force (default: 0.07 D per p D^(d-1) for simple shear; "
-                        "riverbed: the mean force drawn 0.085 D wide)")
+    p.add_argument(
+        "--force-width",
+        type=float,
+        default=None,
+        help="line width in D of a unit contact force (default: 0.07 D per p D^(d-1) for simple shear; "
+        "riverbed: the mean force drawn 0.085 D wide)",
+    )
     p.add_argument("--view", choices=("slab", "projection"), default="slab", help="3D: a slab or all grains")
     p.add_argument("--slab-z", type=float, default=None, help="3D: slab centre z in D (default L/2)")
     p.add_argument("--slab-width", type=float, default=1.0, help="3D: slab width in D (default 1)")
@@ -50,9 +58,20 @@ def run(args) -> int:
     if path != out:
         print(f"grainshear movie: no ffmpeg writer found; writing a GIF instead: {path}", file=sys.stderr)
     with paper_style():
-        written = write_movie(args.run_dir, out, fps=args.fps, dpi=args.dpi, every=args.every, width=args.width,
-                              forces=not args.no_forces, rattlers=not args.no_rattlers, legend=not args.no_legend,
-                              force_width=args.force_width, view=args.view, slab_z=args.slab_z,
-                              slab_width=args.slab_width)
+        written = write_movie(
+            args.run_dir,
+            out,
+            fps=args.fps,
+            dpi=args.dpi,
+            every=args.every,
+            width=args.width,
+            forces=not args.no_forces,
+            rattlers=not args.no_rattlers,
+            legend=not args.no_legend,
+            force_width=args.force_width,
+            view=args.view,
+            slab_z=args.slab_z,
+            slab_width=args.slab_width,
+        )
     print(written)
     return 0

@@ -26,27 +26,58 @@ from ..errors import ParameterError
 def add_parser(sub) -> None:
     from ..reproduce import GEOMETRIES, SCALES
 
-    p = sub.add_parser("reproduce", help="run the paper's study at a scale and write the report beside the paper",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scale", choices=SCALES, default=None,
-                   help="smoke (minutes), small (under an hour on 2 cores) or paper (the paper's design); "
-                        "required except with --show-studies")
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's study at a scale and write the report beside the paper",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--scale",
+        choices=SCALES,
+        default=None,
+        help="smoke (minutes), small (under an hour on 2 cores) or paper (the paper's design); "
+        "required except with --show-studies",
+    )
     p.add_argument("--out", metavar="DIR", help="output directory (created; resumed if present)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of the embedded Dask cluster (default: one per core)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="use a running Dask scheduler instead, e.g. tcp://host:8786")
-    p.add_argument("--geometry", action="append", choices=GEOMETRIES, default=None,
-                   help="run only this geometry (repeatable; default all three)")
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes of the embedded Dask cluster (default: one per core)",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="use a running Dask scheduler instead, e.g. tcp://host:8786",
+    )
+    p.add_argument(
+        "--geometry",
+        action="append",
+        choices=GEOMETRIES,
+        default=None,
+        help="run only this geometry (repeatable; default all three)",
+    )
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
-    p.add_argument("--fast", action="store_true",
-                   help="add the fast settings to every study (FIRE finish; phi0 0.45 in 2D shear): "
-                        "the same gamma_ms run by run, about half the steps; use a DIR of its own")
-    p.add_argument("--report-only", action="store_true",
-                   help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)")
-    p.add_argument("--show-studies", action="store_true",
-                   help="print the paths of the shipped study files (of --scale, or of every scale) and exit")
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="add the fast settings to every study (FIRE finish; phi0 0.45 in 2D shear): "
+        "the same gamma_ms run by run, about half the steps; use a DIR of its own",
+    )
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)",
+    )
+    p.add_argument(
+        "--show-studies",
+        action="store_true",
+        help="print the paths of the shipped study files (of --scale, or of every scale) and exit",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -68,8 +99,10 @@ class _LineProgress:
         if not p.finished and now - self.last < self.every:
             return
         self.last = now
-        self.stream.write(f"  {p.done + p.failed}/{p.total} runs  done {p.done}  failed {p.failed}  "
-                          f"censored {p.censored}  running {p.running}  ETA {format_seconds(p.eta)}\n")
+        self.stream.write(
+            f"  {p.done + p.failed}/{p.total} runs  done {p.done}  failed {p.failed}  "
+            f"censored {p.censored}  running {p.running}  ETA {format_seconds(p.eta)}\n"
+        )
         self.stream.flush()
 
 
@@ -104,24 +137,43 @@ def run(args) -> int:
             err.write(f"grainshear reproduce: {msg}\n")
             err.flush()
 
-    command = shlex.join(["grainshear", *sys.argv[1:]]) if "reproduce" in sys.argv[1:3] else shlex.join(
-        ["grainshear", "reproduce", "--scale", args.scale, "--out", args.out]
-        + (["--workers", str(args.workers)] if args.workers else [])
-        + (["--scheduler", args.scheduler] if args.scheduler else [])
-        + [x for g in (args.geometry or []) for x in ("--geometry", g)]
-        + (["--retry-failed"] if args.retry_failed else []) + (["--report-only"] if args.report_only else [])
-        + (["--fast"] if args.fast else []))
+    command = (
+        shlex.join(["grainshear", *sys.argv[1:]])
+        if "reproduce" in sys.argv[1:3]
+        else shlex.join(
+            ["grainshear", "reproduce", "--scale", args.scale, "--out", args.out]
+            + (["--workers", str(args.workers)] if args.workers else [])
+            + (["--scheduler", args.scheduler] if args.scheduler else [])
+            + [x for g in (args.geometry or []) for x in ("--geometry", g)]
+            + (["--retry-failed"] if args.retry_failed else [])
+            + (["--report-only"] if args.report_only else [])
+            + (["--fast"] if args.fast else [])
+        )
+    )
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        result = reproduce(args.scale, args.out, workers=args.workers, scheduler=args.scheduler,
-                           geometries=geometries, run=not args.report_only, progress=progress, log=log,
-                           command=command, retry_failed=args.retry_failed, fast=args.fast)
+        result = reproduce(
+            args.scale,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            geometries=geometries,
+            run=not args.report_only,
+            progress=progress,
+            log=log,
+            command=command,
+            retry_failed=args.retry_failed,
+            fast=args.fast,
+        )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear reproduce: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"grainshear reproduce: interrupted; the finished runs are in {args.out} (run again to continue, "
-              "or add --report-only for a partial report now)", file=sys.stderr)
+        print(
+            f"grainshear reproduce: interrupted; the finished runs are in {args.out} (run again to continue, "
+            "or add --report-only for a partial report now)",
+            file=sys.stderr,
+        )
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -129,19 +181,29 @@ def run(args) -> int:
     skipped = [f.name for f in result.figures if f.skipped]
     print(f"report: {result.index_html}")
     print(f"        {result.report_md}")
-    print(f"{drawn} figures drawn" + (f", {len(skipped)} not drawn ({', '.join(skipped)}; the report says why)"
-                                      if skipped else "") + f"; {result.wall_seconds:.0f} s")
+    print(
+        f"{drawn} figures drawn"
+        + (f", {len(skipped)} not drawn ({', '.join(skipped)}; the report says why)" if skipped else "")
+        + f"; {result.wall_seconds:.0f} s"
+    )
     for g, a in result.analyses.items():
         if a.fit is not None:
             f = a.fit
-            print(f"{g}: Sigma_c = {f.sigma_c:.4g} +- {f.sigma_c_err:.2g}, nu = {f.nu:.3g} +- {f.nu_err:.2g}, "
-                  f"beta/nu = {f.beta_over_nu:.3g} +- {f.beta_over_nu_err:.2g} (chi2/n = {f.chi2_per_dof:.3g})")
+            print(
+                f"{g}: Sigma_c = {f.sigma_c:.4g} +- {f.sigma_c_err:.2g}, nu = {f.nu:.3g} +- {f.nu_err:.2g}, "
+                f"beta/nu = {f.beta_over_nu:.3g} +- {f.beta_over_nu_err:.2g} (chi2/n = {f.chi2_per_dof:.3g})"
+            )
         else:
             print(f"{g}: no fit ({a.fit_error})")
     if not result.complete:
-        print("grainshear reproduce: the report is partial (runs are missing); run again to continue",
-              file=sys.stderr)
+        print(
+            "grainshear reproduce: the report is partial (runs are missing); run again to continue",
+            file=sys.stderr,
+        )
     if result.failed:
-        print(f"grainshear reproduce: {result.failed} runs failed; the report lists their errors", file=sys.stderr)
+        print(
+            f"grainshear reproduce: {result.failed} runs failed; the report lists their errors",
+            file=sys.stderr,
+        )
         return 1
     return 0

@@ -1,8 +1,8 @@
 """``grainshear run``: prepare one packing and drive it to the next MS packing (one sample of gamma_ms).
 
-    grainshear run --dim 2 --L 10 --sigma 0.12 --seed 3 --out runs/x --json
-    grainshear run --from runs/x/initial.npz --sigma 0.15 --out runs/y
-    grainshear run --geometry riverbed --L 40 --sigma 0.35 --seed 2 --out runs/r --json
+grainshear run --dim 2 --L 10 --sigma 0.12 --seed 3 --out runs/x --json
+grainshear run --from runs/x/initial.npz --sigma 0.15 --out runs/y
+grainshear run --geometry riverbed --L 40 --sigma 0.35 --seed 2 --out runs/r --json
 """
 
 from __future__ import annotations
@@ -35,33 +35,60 @@ def _param_fields():
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("run", help="prepare a packing and shear it to the next MS packing",
-                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "run",
+        help="prepare a packing and shear it to the next MS packing",
+        description=__doc__,
+        formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
+    )
     p.add_argument("--geometry", default="shear", help="shear (default) or riverbed")
     p.add_argument("--dim", type=int, default=None, help="2 or 3 (default 2; riverbed: 2)")
     p.add_argument("--L", type=int, default=None, help="box edge in D (integer; default 10)")
     p.add_argument("--sigma", type=float, default=None, help="Sigma = tau/p (riverbed: Sigma'), default 0.12")
     p.add_argument("--seed", type=int, default=0, help="seed of the random initial placement (default 0)")
     p.add_argument("--out", default=None, help="directory for initial.npz, final.npz and result.json")
-    p.add_argument("--from", dest="from_packing", default=None, metavar="PACKING.npz",
-                   help="shear this Sigma = 0 packing instead of preparing one")
+    p.add_argument(
+        "--from",
+        dest="from_packing",
+        default=None,
+        metavar="PACKING.npz",
+        help="shear this Sigma = 0 packing instead of preparing one",
+    )
     p.add_argument("--prepare-only", action="store_true", help="stop after the preparation")
-    p.add_argument("--fast", action="store_true",
-                   help="use the fast settings (FIRE finish; phi0 0.45 in 2D shear; see "
-                        "grainshear.params.fast_settings); explicit model flags still win")
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="use the fast settings (FIRE finish; phi0 0.45 in 2D shear; see "
+        "grainshear.params.fast_settings); explicit model flags still win",
+    )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument("--frames-every-steps", type=int, default=None, metavar="K",
-                   help="record a frame of the driven stage every K steps (a multiple of n_check) into OUT/frames")
-    p.add_argument("--frames-every-strain", type=float, default=None, metavar="DG",
-                   help="record a frame each time the strain passes a multiple of DG")
-    p.add_argument("--log", default=None, metavar="CSV",
-                   help="write a log CSV of the driven stage (step, strain, residual, steps/s); with frames, "
-                        "OUT/log.csv by default")
+    p.add_argument(
+        "--frames-every-steps",
+        type=int,
+        default=None,
+        metavar="K",
+        help="record a frame of the driven stage every K steps (a multiple of n_check) into OUT/frames",
+    )
+    p.add_argument(
+        "--frames-every-strain",
+        type=float,
+        default=None,
+        metavar="DG",
+        help="record a frame each time the strain passes a multiple of DG",
+    )
+    p.add_argument(
+        "--log",
+        default=None,
+        metavar="CSV",
+        help="write a log CSV of the driven stage (step, strain, residual, steps/s); with frames, "
+        "OUT/log.csv by default",
+    )
     g = p.add_argument_group("model parameters (spec defaults)")
     for name, (typ, owner) in _param_fields().items():
-        g.add_argument(f"--{name.replace('_', '-')}", dest=f"param_{name}", type=typ, default=None,
-                       help=f"({owner})")
+        g.add_argument(
+            f"--{name.replace('_', '-')}", dest=f"param_{name}", type=typ, default=None, help=f"({owner})"
+        )
     p.set_defaults(func=run)
 
 
@@ -117,8 +144,10 @@ class _ProgressLine:
 
     def __call__(self, pr):
         name = {"prepare": "preparing", "shear": "shearing"}.get(pr.stage, pr.stage)
-        self.stream.write(f"\r{name}: step {pr.step:>10d}  value {pr.value:10.5g}  residual {pr.residual:9.2e}"
-                          f"  |v|max {pr.max_speed:9.2e}  {pr.steps_per_second:9.3g} steps/s   ")
+        self.stream.write(
+            f"\r{name}: step {pr.step:>10d}  value {pr.value:10.5g}  residual {pr.residual:9.2e}"
+            f"  |v|max {pr.max_speed:9.2e}  {pr.steps_per_second:9.3g} steps/s   "
+        )
         self.stream.flush()
         if pr.done:
             self.stream.write("\n")
@@ -154,8 +183,12 @@ def run(args) -> int:
         packing = prep.packing
     out = {"params": params.to_dict(), "seed": args.seed}
     if prep is not None:
-        out.update(prepare_converged=prep.converged, prepare_steps=prep.steps,
-                   prepare_seconds=prep.wall_seconds, phi_0=prep.phi)
+        out.update(
+            prepare_converged=prep.converged,
+            prepare_steps=prep.steps,
+            prepare_seconds=prep.wall_seconds,
+            phi_0=prep.phi,
+        )
     result = None
     if not args.prepare_only and (prep is None or prep.converged):
         if recording or args.log is not None:
@@ -163,9 +196,16 @@ def run(args) -> int:
 
             if args.out is not None:
                 os.makedirs(args.out, exist_ok=True)
-            result = record_run(packing, params, args.out if recording else None,
-                                every_steps=args.frames_every_steps, every_strain=args.frames_every_strain,
-                                progress=progress, log=args.log, seed=args.seed)
+            result = record_run(
+                packing,
+                params,
+                args.out if recording else None,
+                every_steps=args.frames_every_steps,
+                every_strain=args.frames_every_strain,
+                progress=progress,
+                log=args.log,
+                seed=args.seed,
+            )
         else:
             result = shear_to_ms(packing, params, seed=args.seed, progress=progress)
         if prep is not None:
@@ -183,8 +223,10 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(out, default=float))
     elif result is not None:
-        print(f"{result.observable} = {result.value:.10g}  ({result.status}, {result.steps} steps, "
-              f"{result.wall_seconds:.2f} s; phi_ms = {result.phi_ms:.4f})")
+        print(
+            f"{result.observable} = {result.value:.10g}  ({result.status}, {result.steps} steps, "
+            f"{result.wall_seconds:.2f} s; phi_ms = {result.phi_ms:.4f})"
+        )
     else:
         print(f"prepared: converged={prep.converged}, {prep.steps} steps, phi = {prep.phi:.4f}")
     if prep is not None and not prep.converged:

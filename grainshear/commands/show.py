@@ -1,9 +1,9 @@
 """``grainshear show``: draw a packing (grains, force chains, rattlers, walls) or plot a run's log CSV.
 
-    grainshear show runs/x/final.npz --out final.png
-    grainshear show runs/x/final.npz --eigen both --zoom 3 --out grain.png     # Fig. 6a/e arrows
-    grainshear show runs/3d/final.npz --slab-z 4 --slab-width 1.2 --out slab.png
-    grainshear show runs/x/log.csv --out log.png
+grainshear show runs/x/final.npz --out final.png
+grainshear show runs/x/final.npz --eigen both --zoom 3 --out grain.png     # Fig. 6a/e arrows
+grainshear show runs/3d/final.npz --slab-z 4 --slab-width 1.2 --out slab.png
+grainshear show runs/x/log.csv --out log.png
 """
 
 from __future__ import annotations
@@ -18,14 +18,27 @@ OUT_SUFFIXES = (".png", ".pdf", ".svg", ".eps", ".jpg", ".jpeg", ".tif", ".tiff"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("show", help="draw a packing with its force chains, or plot a run log",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "show",
+        help="draw a packing with its force chains, or plot a run log",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("file", metavar="PACKING.npz|LOG.csv", help="a packing file or a run's log CSV")
-    p.add_argument("--out", default=None, help="picture to write (.png, .pdf, .svg, ...; default: FILE with .png)")
+    p.add_argument(
+        "--out", default=None, help="picture to write (.png, .pdf, .svg, ...; default: FILE with .png)"
+    )
     p.add_argument("--dpi", type=float, default=200.0, help="resolution of raster pictures (default 200)")
-    p.add_argument("--width", type=float, default=3.4, help="figure width in inches (default 3.4, one column)")
-    p.add_argument("--png-colors", type=int, default=None, metavar="N",
-                   help="write a palette PNG of N <= 256 colours (a third of the size; default: full colour)")
+    p.add_argument(
+        "--width", type=float, default=3.4, help="figure width in inches (default 3.4, one column)"
+    )
+    p.add_argument(
+        "--png-colors",
+        type=int,
+        default=None,
+        metavar="N",
+        help="write a palette PNG of N <= 256 colours (a third of the size; default: full colour)",
+    )
     p.add_argument("--title", default=None, help="title (default: dim, L, N, Sigma and stage; '' for none)")
     g = p.add_argument_group("packing pictures")
     g.add_argument("--no-forces", action="store_true", help="do not draw the contact forces")
@@ -33,19 +46,32 @@ def add_parser(sub) -> None:
     g.add_argument("--no-images", action="store_true", help="do not draw periodic images at x = 0 and x = L")
     g.add_argument("--no-load", action="store_true", help="do not draw the load arrows on the plate")
     g.add_argument("--no-legend", action="store_true", help="no legend row")
-    g.add_argument("--force-width", type=float, default=None,
-                   help="line width in D of a unit contact force (default: 0.07 D per p D^(d-1) for simple shear; "
-                        "riverbed: the mean force drawn 0.085 D wide)")
-    g.add_argument("--eigen", choices=("stress", "fabric", "both"), default=None,
-                   help="draw one grain's stress/fabric eigenvectors and theta' as in Fig. 6a/e")
+    g.add_argument(
+        "--force-width",
+        type=float,
+        default=None,
+        help="line width in D of a unit contact force (default: 0.07 D per p D^(d-1) for simple shear; "
+        "riverbed: the mean force drawn 0.085 D wide)",
+    )
+    g.add_argument(
+        "--eigen",
+        choices=("stress", "fabric", "both"),
+        default=None,
+        help="draw one grain's stress/fabric eigenvectors and theta' as in Fig. 6a/e",
+    )
     g.add_argument("--grain", type=int, default=None, help="the grain for --eigen/--zoom (default: central)")
     g.add_argument("--zoom", type=float, default=None, help="close-up of half-width ZOOM D around the grain")
     g.add_argument("--view", choices=("slab", "projection"), default="slab", help="3D: a slab or all grains")
     g.add_argument("--slab-z", type=float, default=None, help="3D: slab centre z in D (default L/2)")
     g.add_argument("--slab-width", type=float, default=1.0, help="3D: slab width in D (default 1)")
     g = p.add_argument_group("log plots")
-    g.add_argument("--F-tol", dest="F_tol", type=float, default=None,
-                   help="draw the MS force tolerance on the residual panel")
+    g.add_argument(
+        "--F-tol",
+        dest="F_tol",
+        type=float,
+        default=None,
+        help="draw the MS force tolerance on the residual panel",
+    )
     p.set_defaults(func=run)
 
 
@@ -62,7 +88,9 @@ def _out_path(args) -> str:
     if not args.dpi > 0 or not args.width > 0:
         raise ParameterError(f"--dpi and --width must be positive (got {args.dpi}, {args.width})")
     if args.png_colors is not None and (ext != ".png" or not 2 <= args.png_colors <= 256):
-        raise ParameterError(f"--png-colors needs a .png --out and 2 <= N <= 256 (got {args.png_colors}, {out!r})")
+        raise ParameterError(
+            f"--png-colors needs a .png --out and 2 <= N <= 256 (got {args.png_colors}, {out!r})"
+        )
     return out
 
 
@@ -80,11 +108,23 @@ def run(args) -> int:
             fig = plot_run_log(args.file, F_tol=args.F_tol, title=args.title, width=args.width)
         elif ext == ".npz":
             packing = load_packing(args.file)
-            fig = draw_packing(packing, forces=not args.no_forces, rattlers=not args.no_rattlers,
-                               images=not args.no_images, load=not args.no_load, legend=not args.no_legend,
-                               force_width=args.force_width, eigen=args.eigen, grain=args.grain, zoom=args.zoom,
-                               view=args.view, slab_z=args.slab_z, slab_width=args.slab_width, title=args.title,
-                               width=args.width)
+            fig = draw_packing(
+                packing,
+                forces=not args.no_forces,
+                rattlers=not args.no_rattlers,
+                images=not args.no_images,
+                load=not args.no_load,
+                legend=not args.no_legend,
+                force_width=args.force_width,
+                eigen=args.eigen,
+                grain=args.grain,
+                zoom=args.zoom,
+                view=args.view,
+                slab_z=args.slab_z,
+                slab_width=args.slab_width,
+                title=args.title,
+                width=args.width,
+            )
         else:
             raise ParameterError(f"show draws a packing (.npz) or a run log (.csv), not {args.file!r}")
         save_figure(fig, out, dpi=args.dpi, png_colors=args.png_colors)  # complete or absent

@@ -1,7 +1,7 @@
 """``grainshear status``: per-point counts and cost of a sweep's results directory (safe while it runs).
 
-    grainshear status runs/tiny-2d
-    grainshear status runs/tiny-2d --json
+grainshear status runs/tiny-2d
+grainshear status runs/tiny-2d --json
 """
 
 from __future__ import annotations
@@ -15,16 +15,22 @@ from ..errors import ParameterError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("status", help="per-point counts and cost of a sweep directory",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "status",
+        help="per-point counts and cost of a sweep directory",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("dir", metavar="DIR", help="a sweep's --out directory")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=run)
 
 
 def _table(df, columns, formats) -> str:
-    cells = [[formats.get(c, "{}").format(v) for c, v in zip(columns, row)]
-             for row in df[list(columns)].itertuples(index=False)]
+    cells = [
+        [formats.get(c, "{}").format(v) for c, v in zip(columns, row)]
+        for row in df[list(columns)].itertuples(index=False)
+    ]
     widths = [max(len(c), *(len(r[i]) for r in cells)) if cells else len(c) for i, c in enumerate(columns)]
     lines = ["  ".join(c.rjust(w) for c, w in zip(columns, widths))]
     lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths)) for r in cells]
@@ -36,8 +42,10 @@ def run(args) -> int:
     from ..sweep.layout import db_path
 
     if not os.path.isfile(db_path(args.dir)):
-        raise ParameterError(f"{args.dir!r} holds no sweep store ({os.path.basename(db_path(args.dir))}); "
-                             "give the --out directory of a sweep")
+        raise ParameterError(
+            f"{args.dir!r} holds no sweep store ({os.path.basename(db_path(args.dir))}); "
+            "give the --out directory of a sweep"
+        )
     try:
         points = point_summary(args.dir)
         preps = prep_summary(args.dir)
@@ -45,29 +53,66 @@ def run(args) -> int:
         print(f"grainshear status: {exc}", file=sys.stderr)
         return 1
     holder = running_sweep(args.dir)
-    tot = {k: int(points[k].sum()) if len(points) else 0 for k in ("runs", "done", "censored", "failed",
-                                                                      "pending")}
+    tot = {
+        k: int(points[k].sum()) if len(points) else 0
+        for k in ("runs", "done", "censored", "failed", "pending")
+    }
     run_s = float(points["cpu_seconds"].sum()) if len(points) else 0.0
     prep_s = float(preps["cpu_seconds"].sum()) if len(preps) else 0.0
     if args.json:
-        print(json.dumps({"dir": args.dir, "running": holder, **tot, "run_cpu_seconds": run_s,
-                          "prep_cpu_seconds": prep_s, "points": points.to_dict(orient="records"),
-                          "preparations": preps.to_dict(orient="records")}, default=float))
+        print(
+            json.dumps(
+                {
+                    "dir": args.dir,
+                    "running": holder,
+                    **tot,
+                    "run_cpu_seconds": run_s,
+                    "prep_cpu_seconds": prep_s,
+                    "points": points.to_dict(orient="records"),
+                    "preparations": preps.to_dict(orient="records"),
+                },
+                default=float,
+            )
+        )
         return 0
     state = f"a sweep is running ({holder})" if holder else "no sweep running"
-    print(f"{args.dir}: {tot['runs']} runs, {tot['done']} done ({tot['censored']} censored), {tot['failed']} "
-          f"failed, {tot['pending']} pending; {state}")
+    print(
+        f"{args.dir}: {tot['runs']} runs, {tot['done']} done ({tot['censored']} censored), {tot['failed']} "
+        f"failed, {tot['pending']} pending; {state}"
+    )
     if len(points):
         points = points.assign(s_per_run=points.cpu_seconds / points.done.where(points.done > 0))
         print()
-        print(_table(points, ("geometry", "dim", "L", "sigma", "runs", "done", "censored", "failed",
-                              "pending", "steps", "cpu_seconds", "s_per_run"),
-                     {"sigma": "{:g}", "cpu_seconds": "{:.1f}", "s_per_run": "{:.3g}"}))
+        print(
+            _table(
+                points,
+                (
+                    "geometry",
+                    "dim",
+                    "L",
+                    "sigma",
+                    "runs",
+                    "done",
+                    "censored",
+                    "failed",
+                    "pending",
+                    "steps",
+                    "cpu_seconds",
+                    "s_per_run",
+                ),
+                {"sigma": "{:g}", "cpu_seconds": "{:.1f}", "s_per_run": "{:.3g}"},
+            )
+        )
     if len(preps):
         print()
         print("Sigma = 0 preparations (one per L and seed, shared by every Sigma):")
-        print(_table(preps, ("geometry", "dim", "L", "preps", "done", "prepare_cap", "failed", "steps",
-                             "cpu_seconds"), {"cpu_seconds": "{:.1f}"}))
+        print(
+            _table(
+                preps,
+                ("geometry", "dim", "L", "preps", "done", "prepare_cap", "failed", "steps", "cpu_seconds"),
+                {"cpu_seconds": "{:.1f}"},
+            )
+        )
     print()
     print(f"cost: {run_s + prep_s:.1f} CPU seconds ({run_s:.1f} runs, {prep_s:.1f} preparations)")
     return 0

@@ -20,22 +20,43 @@ from ..errors import SweepSpecError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("sweep", help="run a study of many runs (TOML), resumably, on Dask",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "sweep",
+        help="run a study of many runs (TOML), resumably, on Dask",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/tiny-2d.toml)")
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="results directory (created; resumed if present)")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="results directory (created; resumed if present)"
+    )
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of the embedded cluster (default: one per core)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="use a running Dask scheduler instead, e.g. tcp://host:8786")
-    p.add_argument("--retries", type=int, default=2, metavar="N",
-                   help="submit a task again up to N times when Dask gives up on it (its worker died); "
-                        "default 2")
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes of the embedded cluster (default: one per core)",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="use a running Dask scheduler instead, e.g. tcp://host:8786",
+    )
+    p.add_argument(
+        "--retries",
+        type=int,
+        default=2,
+        metavar="N",
+        help="submit a task again up to N times when Dask gives up on it (its worker died); default 2",
+    )
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
-    p.add_argument("--dashboard", action="store_true",
-                   help="serve the embedded cluster's dashboard on http://127.0.0.1:8787")
+    p.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="serve the embedded cluster's dashboard on http://127.0.0.1:8787",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -57,24 +78,38 @@ def run(args) -> int:
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
     try:
-        summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                            retries=args.retries, retry_failed=args.retry_failed, dashboard=args.dashboard,
-                            progress=progress)
+        summary = run_sweep(
+            spec,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            retries=args.retries,
+            retry_failed=args.retry_failed,
+            dashboard=args.dashboard,
+            progress=progress,
+        )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear sweep: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"grainshear sweep: interrupted; the finished runs are in {args.out} (run again to resume)",
-              file=sys.stderr)
+        print(
+            f"grainshear sweep: interrupted; the finished runs are in {args.out} (run again to resume)",
+            file=sys.stderr,
+        )
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
-    print(f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
-          f"{summary.done} done ({summary.censored} censored), {summary.failed} failed; "
-          f"{summary.preps_run} preparations computed, {summary.preps_reused} reused; "
-          f"{summary.wall_seconds:.1f} s")
+    print(
+        f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
+        f"{summary.done} done ({summary.censored} censored), {summary.failed} failed; "
+        f"{summary.preps_run} preparations computed, {summary.preps_reused} reused; "
+        f"{summary.wall_seconds:.1f} s"
+    )
     if summary.failed:
-        print(f"grainshear sweep: {summary.failed} runs failed; see `grainshear status {args.out}` and the "
-              "error / traceback columns of the run table", file=sys.stderr)
+        print(
+            f"grainshear sweep: {summary.failed} runs failed; see `grainshear status {args.out}` and the "
+            "error / traceback columns of the run table",
+            file=sys.stderr,
+        )
         return 1
     return 0

@@ -31,9 +31,16 @@ class FireFinish:
     max_fire_iter : int, iterations after which an attempt is abandoned.
     """
 
-    def __init__(self, sim, switch_F: float = 3e-3, steady: bool = True, verify_tol: float = 0.1,
-                 hist_every: int = 1000,
-                 dt_max: float = 0.5, max_fire_iter: int = 200_000):
+    def __init__(
+        self,
+        sim,
+        switch_F: float = 3e-3,
+        steady: bool = True,
+        verify_tol: float = 0.1,
+        hist_every: int = 1000,
+        dt_max: float = 0.5,
+        max_fire_iter: int = 200_000,
+    ):
         self.sim = sim
         n_check = sim.config.n_check
         self.hist_every = int(-(-max(int(hist_every), n_check) // n_check) * n_check)
@@ -62,15 +69,69 @@ class FireFinish:
         """Advance up to ``n_steps`` steps (FIRE iterations included); return the status as Simulation.run."""
         s, c = self.sim, self.sim.config
         status, done, s.nb_start, s.nb_j, s.nb_img = fk.finish_kernel(
-            s.x, s.v, s.F, s.diam, s.mass, s.inv_m, s.B_i, s.bm, s.kc, s.image, s.touch, s.perm, s.N, s.L, s.dim,
-            c.K, s.law, s.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin, s.wall_F,
-            s.plate_pos, s.plate_vel, s.plate_off, s.plate_shift, s.plate_ext, c.plate_B,
-            s.x_ref, s.plate_ref, s.nb_start, s.nb_j, s.nb_img,
-            s.step, int(n_steps), c.n_check, c.F_tol, c.v_tol, s.plate_check_scale, x0_plate, y0_plate,
-            strain_cap, s.counters,
-            self.switch_F, self.steady, self.hist_every, self.verify_tol, self.dt_max, self.max_fire_iter, self.state,
-            self.xs, self.vs, self.Fs, self.consts_s, self.image_s, self.touch_s, self.perm_s, self.plate_s,
-            self.plate_shift_s, self.pred, self.pred_plate)
+            s.x,
+            s.v,
+            s.F,
+            s.diam,
+            s.mass,
+            s.inv_m,
+            s.B_i,
+            s.bm,
+            s.kc,
+            s.image,
+            s.touch,
+            s.perm,
+            s.N,
+            s.L,
+            s.dim,
+            c.K,
+            s.law,
+            s.floor_kind,
+            c.gravity,
+            c.flow_rate,
+            c.dt,
+            c.skin,
+            s.wall_F,
+            s.plate_pos,
+            s.plate_vel,
+            s.plate_off,
+            s.plate_shift,
+            s.plate_ext,
+            c.plate_B,
+            s.x_ref,
+            s.plate_ref,
+            s.nb_start,
+            s.nb_j,
+            s.nb_img,
+            s.step,
+            int(n_steps),
+            c.n_check,
+            c.F_tol,
+            c.v_tol,
+            s.plate_check_scale,
+            x0_plate,
+            y0_plate,
+            strain_cap,
+            s.counters,
+            self.switch_F,
+            self.steady,
+            self.hist_every,
+            self.verify_tol,
+            self.dt_max,
+            self.max_fire_iter,
+            self.state,
+            self.xs,
+            self.vs,
+            self.Fs,
+            self.consts_s,
+            self.image_s,
+            self.touch_s,
+            self.perm_s,
+            self.plate_s,
+            self.plate_shift_s,
+            self.pred,
+            self.pred_plate,
+        )
         s.step += int(done)
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], s.step)
@@ -80,5 +141,9 @@ class FireFinish:
     def stats(self) -> dict:
         """Attempts, rejections, FIRE iterations, and the last attempt's distance from its prediction (D)."""
         st = self.state
-        return {"fire_attempts": int(st[fk.S_ATTEMPTS]), "fire_rejected": int(st[fk.S_REJECTED]),
-                "fire_steps": int(st[fk.S_FIRE_STEPS]), "fire_last_error": float(st[fk.S_LAST_ERR])}
+        return {
+            "fire_attempts": int(st[fk.S_ATTEMPTS]),
+            "fire_rejected": int(st[fk.S_REJECTED]),
+            "fire_steps": int(st[fk.S_FIRE_STEPS]),
+            "fire_last_error": float(st[fk.S_LAST_ERR]),
+        }

@@ -25,8 +25,19 @@ slots are the S_* constants.
 import numpy as np
 from numba import njit
 
-from .kernels import (ERR_ABOVE_PLATE, ERR_BELOW_FLOOR, ERR_NONFINITE, ERR_OVERLAP, MS_REACHED, RAN_OUT,
-                      STRAIN_CAP, forces_kernel, plate_force_kernel, rebuild_kernel, run_kernel)
+from .kernels import (
+    ERR_ABOVE_PLATE,
+    ERR_BELOW_FLOOR,
+    ERR_NONFINITE,
+    ERR_OVERLAP,
+    MS_REACHED,
+    RAN_OUT,
+    STRAIN_CAP,
+    forces_kernel,
+    plate_force_kernel,
+    rebuild_kernel,
+    run_kernel,
+)
 
 # FIRE 2.0 constants (Guenole et al. 2020, Table 1); dt_min is a multiple of the MD step dt, dt_max is given
 FIRE_N_DELAY = 20
@@ -37,8 +48,23 @@ FIRE_F_ALPHA = 0.99
 FIRE_DT_MIN_FACTOR = 0.02
 
 # slots of ``fire_state``
-S_MODE, S_DT, S_ALPHA, S_NPOS, S_LAMBDA, S_R0, S_R1, S_NEXT_HIST, S_LIMIT, S_ATTEMPTS, S_REJECTED, S_ITER, \
-    S_LAST_ERR, S_FIRE_STEPS, S_NHIST = range(15)
+(
+    S_MODE,
+    S_DT,
+    S_ALPHA,
+    S_NPOS,
+    S_LAMBDA,
+    S_R0,
+    S_R1,
+    S_NEXT_HIST,
+    S_LIMIT,
+    S_ATTEMPTS,
+    S_REJECTED,
+    S_ITER,
+    S_LAST_ERR,
+    S_FIRE_STEPS,
+    S_NHIST,
+) = range(15)
 FIRE_STATE_LEN = 15
 #: the decay of the residual counts as steady when two successive ratios agree to this fraction of their log
 STEADY_TOL = 0.1
@@ -68,10 +94,50 @@ def residual_kernel(F, N, n_plate, dim, plate_ext, plate_check_scale):
 
 
 @njit(cache=True)
-def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, K, law, floor_kind,
-                gravity, flow_rate, dt, skin, wall_F, plate_pos, plate_vel, plate_off, plate_shift, plate_ext,
-                x_ref, plate_ref, nb_start, nb_j, nb_img, n_steps, F_tol, plate_check_scale, x0_plate, y0_plate,
-                strain_cap, counters, dt_max, fire_state):
+def fire_kernel(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    N,
+    L,
+    dim,
+    K,
+    law,
+    floor_kind,
+    gravity,
+    flow_rate,
+    dt,
+    skin,
+    wall_F,
+    plate_pos,
+    plate_vel,
+    plate_off,
+    plate_shift,
+    plate_ext,
+    x_ref,
+    plate_ref,
+    nb_start,
+    nb_j,
+    nb_img,
+    n_steps,
+    F_tol,
+    plate_check_scale,
+    x0_plate,
+    y0_plate,
+    strain_cap,
+    counters,
+    dt_max,
+    fire_state,
+):
     """Up to ``n_steps`` FIRE iterations (semi-implicit Euler, FIRE 2.0) from x, v with F = F(x) on entry.
 
     Grains have their masses; the plate is one body of mass n_plate driven by its contact force plus
@@ -196,11 +262,54 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
                 for k in range(dim):
                     x[N + a, k] = plate_pos[k] + plate_off[a, k] - plate_shift[a, k]
         if maxd2 > half_skin2:
-            nb_j, nb_img = rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim,
-                                          skin, dmax, plate_pos, plate_off, plate_shift, x_ref, plate_ref,
-                                          nb_start, nb_j, nb_img, counters)
-        U, bad = forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
-                               nb_start, nb_j, nb_img, F, touch, wall_F, False)
+            nb_j, nb_img = rebuild_kernel(
+                x,
+                v,
+                diam,
+                mass,
+                inv_m,
+                Bi,
+                bm_a,
+                kc_a,
+                image,
+                touch,
+                perm,
+                N,
+                L,
+                dim,
+                skin,
+                dmax,
+                plate_pos,
+                plate_off,
+                plate_shift,
+                x_ref,
+                plate_ref,
+                nb_start,
+                nb_j,
+                nb_img,
+                counters,
+            )
+        U, bad = forces_kernel(
+            x,
+            diam,
+            mass,
+            Bi,
+            N,
+            L,
+            dim,
+            K,
+            law,
+            floor_kind,
+            gravity,
+            flow_rate,
+            nb_start,
+            nb_j,
+            nb_img,
+            F,
+            touch,
+            wall_F,
+            False,
+        )
         if bad:
             return ERR_OVERLAP, it + 1, nb_start, nb_j, nb_img
         fire_state[S_DT] = dt_f
@@ -209,12 +318,34 @@ def fire_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
     return RAN_OUT, n_steps, nb_start, nb_j, nb_img
 
 
-
-
-
 @njit(cache=True)
-def _save_state(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, plate_pos, plate_vel,
-                plate_shift, wall_F, xs, vs, Fs, consts_s, image_s, touch_s, perm_s, plate_s, plate_shift_s):
+def _save_state(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    plate_pos,
+    plate_vel,
+    plate_shift,
+    wall_F,
+    xs,
+    vs,
+    Fs,
+    consts_s,
+    image_s,
+    touch_s,
+    perm_s,
+    plate_s,
+    plate_shift_s,
+):
     N = perm.shape[0]
     xs[:, :] = x
     vs[:, :] = v
@@ -236,8 +367,33 @@ def _save_state(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
 
 
 @njit(cache=True)
-def _restore_state(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, plate_pos, plate_vel,
-                   plate_shift, wall_F, xs, vs, Fs, consts_s, image_s, touch_s, perm_s, plate_s, plate_shift_s):
+def _restore_state(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    plate_pos,
+    plate_vel,
+    plate_shift,
+    wall_F,
+    xs,
+    vs,
+    Fs,
+    consts_s,
+    image_s,
+    touch_s,
+    perm_s,
+    plate_s,
+    plate_shift_s,
+):
     N = perm.shape[0]
     x[:, :] = xs
     v[:, :] = vs
@@ -284,13 +440,70 @@ def _prediction_error(x, image, perm, N, L, dim, pred, plate_pos, pred_plate, n_
 
 
 @njit(cache=True)
-def finish_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, K, law, floor_kind,
-                  gravity, flow_rate, dt, skin, wall_F,
-                  plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B,
-                  x_ref, plate_ref, nb_start, nb_j, nb_img,
-                  step0, n_steps, n_check, F_tol, v_tol, plate_check_scale, x0_plate, y0_plate, strain_cap, counters,
-                  switch_F, steady, hist_every, verify_tol, dt_max, max_fire_iter, fire_state,
-                  xs, vs, Fs, consts_s, image_s, touch_s, perm_s, plate_s, plate_shift_s, pred, pred_plate):
+def finish_kernel(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    N,
+    L,
+    dim,
+    K,
+    law,
+    floor_kind,
+    gravity,
+    flow_rate,
+    dt,
+    skin,
+    wall_F,
+    plate_pos,
+    plate_vel,
+    plate_off,
+    plate_shift,
+    plate_ext,
+    plate_B,
+    x_ref,
+    plate_ref,
+    nb_start,
+    nb_j,
+    nb_img,
+    step0,
+    n_steps,
+    n_check,
+    F_tol,
+    v_tol,
+    plate_check_scale,
+    x0_plate,
+    y0_plate,
+    strain_cap,
+    counters,
+    switch_F,
+    steady,
+    hist_every,
+    verify_tol,
+    dt_max,
+    max_fire_iter,
+    fire_state,
+    xs,
+    vs,
+    Fs,
+    consts_s,
+    image_s,
+    touch_s,
+    perm_s,
+    plate_s,
+    plate_shift_s,
+    pred,
+    pred_plate,
+):
     """Up to ``n_steps`` steps of the damped dynamics of run_kernel with a FIRE finish; same arguments,
     contract and returns as :func:`~grainshear.engine.kernels.run_kernel`, then those of the finish.
 
@@ -318,10 +531,49 @@ def finish_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm
         if fire_state[S_MODE] != 0.0:
             budget = min(n_steps - done, int(max_fire_iter - fire_state[S_ITER]) + 1)
             status, k, nb_start, nb_j, nb_img = fire_kernel(
-                x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, K, law, floor_kind,
-                gravity, flow_rate, dt, skin, wall_F, plate_pos, plate_vel, plate_off, plate_shift, plate_ext,
-                x_ref, plate_ref, nb_start, nb_j, nb_img, budget, F_tol, plate_check_scale, x0_plate,
-                y0_plate, strain_cap, counters, dt_max, fire_state)
+                x,
+                v,
+                F,
+                diam,
+                mass,
+                inv_m,
+                Bi,
+                bm_a,
+                kc_a,
+                image,
+                touch,
+                perm,
+                N,
+                L,
+                dim,
+                K,
+                law,
+                floor_kind,
+                gravity,
+                flow_rate,
+                dt,
+                skin,
+                wall_F,
+                plate_pos,
+                plate_vel,
+                plate_off,
+                plate_shift,
+                plate_ext,
+                x_ref,
+                plate_ref,
+                nb_start,
+                nb_j,
+                nb_img,
+                budget,
+                F_tol,
+                plate_check_scale,
+                x0_plate,
+                y0_plate,
+                strain_cap,
+                counters,
+                dt_max,
+                fire_state,
+            )
             done += k
             fire_state[S_ITER] += k
             fire_state[S_FIRE_STEPS] += k
@@ -340,14 +592,81 @@ def finish_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm
             # rejected: back to the saved state and the damped dynamics
             fire_state[S_REJECTED] += 1.0
             fire_state[S_MODE] = 0.0
-            _restore_state(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, plate_pos, plate_vel,
-                           plate_shift, wall_F, xs, vs, Fs, consts_s, image_s, touch_s, perm_s, plate_s,
-                           plate_shift_s)
-            nb_j, nb_img = rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim,
-                                          skin, dmax, plate_pos, plate_off, plate_shift, x_ref, plate_ref,
-                                          nb_start, nb_j, nb_img, counters)
-            forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
-                          nb_start, nb_j, nb_img, F, touch, wall_F, False)
+            _restore_state(
+                x,
+                v,
+                F,
+                diam,
+                mass,
+                inv_m,
+                Bi,
+                bm_a,
+                kc_a,
+                image,
+                touch,
+                perm,
+                plate_pos,
+                plate_vel,
+                plate_shift,
+                wall_F,
+                xs,
+                vs,
+                Fs,
+                consts_s,
+                image_s,
+                touch_s,
+                perm_s,
+                plate_s,
+                plate_shift_s,
+            )
+            nb_j, nb_img = rebuild_kernel(
+                x,
+                v,
+                diam,
+                mass,
+                inv_m,
+                Bi,
+                bm_a,
+                kc_a,
+                image,
+                touch,
+                perm,
+                N,
+                L,
+                dim,
+                skin,
+                dmax,
+                plate_pos,
+                plate_off,
+                plate_shift,
+                x_ref,
+                plate_ref,
+                nb_start,
+                nb_j,
+                nb_img,
+                counters,
+            )
+            forces_kernel(
+                x,
+                diam,
+                mass,
+                Bi,
+                N,
+                L,
+                dim,
+                K,
+                law,
+                floor_kind,
+                gravity,
+                flow_rate,
+                nb_start,
+                nb_j,
+                nb_img,
+                F,
+                touch,
+                wall_F,
+                False,
+            )
             fire_state[S_NHIST] = 0.0
             fire_state[S_NEXT_HIST] = step0 + done + hist_every
             continue
@@ -355,10 +674,51 @@ def finish_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm
         if chunk > n_steps - done:
             chunk = n_steps - done
         status, k, nb_start, nb_j, nb_img = run_kernel(
-            x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, K, law, floor_kind,
-            gravity, flow_rate, dt, skin, wall_F, plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B,
-            x_ref, plate_ref, nb_start, nb_j, nb_img, step, chunk, n_check, F_tol, v_tol, plate_check_scale,
-            x0_plate, y0_plate, strain_cap, counters)
+            x,
+            v,
+            F,
+            diam,
+            mass,
+            inv_m,
+            Bi,
+            bm_a,
+            kc_a,
+            image,
+            touch,
+            perm,
+            N,
+            L,
+            dim,
+            K,
+            law,
+            floor_kind,
+            gravity,
+            flow_rate,
+            dt,
+            skin,
+            wall_F,
+            plate_pos,
+            plate_vel,
+            plate_off,
+            plate_shift,
+            plate_ext,
+            plate_B,
+            x_ref,
+            plate_ref,
+            nb_start,
+            nb_j,
+            nb_img,
+            step,
+            chunk,
+            n_check,
+            F_tol,
+            v_tol,
+            plate_check_scale,
+            x0_plate,
+            y0_plate,
+            strain_cap,
+            counters,
+        )
         done += k
         if status != RAN_OUT:
             return status, done, nb_start, nb_j, nb_img
@@ -385,8 +745,33 @@ def finish_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm
                 continue
             lam = -l2 / (hist_every * dt)
         # on the tail: save, predict the end point, and hand over to FIRE
-        _save_state(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, plate_pos, plate_vel,
-                    plate_shift, wall_F, xs, vs, Fs, consts_s, image_s, touch_s, perm_s, plate_s, plate_shift_s)
+        _save_state(
+            x,
+            v,
+            F,
+            diam,
+            mass,
+            inv_m,
+            Bi,
+            bm_a,
+            kc_a,
+            image,
+            touch,
+            perm,
+            plate_pos,
+            plate_vel,
+            plate_shift,
+            wall_F,
+            xs,
+            vs,
+            Fs,
+            consts_s,
+            image_s,
+            touch_s,
+            perm_s,
+            plate_s,
+            plate_shift_s,
+        )
         if lam > 0.0:
             for s in range(N):
                 g = perm[s]

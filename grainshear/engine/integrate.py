@@ -115,15 +115,47 @@ class Simulation:
     # ------------------------------------------------------------------ kernels
     def rebuild(self) -> None:
         """Wrap positions and rebuild the Verlet list now."""
-        kn.wrap_kernel(self.x, self.image, self.N, self.n_plate, self.plate_pos, self.plate_off,
-                       self.plate_shift, self.L, self.dim)
+        kn.wrap_kernel(
+            self.x,
+            self.image,
+            self.N,
+            self.n_plate,
+            self.plate_pos,
+            self.plate_off,
+            self.plate_shift,
+            self.L,
+            self.dim,
+        )
         if self.N:
-            kn.sort_kernel(self.x, self.v, self.diam, self.mass, self.inv_m, self.B_i, self.bm, self.kc,
-                           self.image, self.touch,
-                           self.perm, self.N, self.L, self.dim, float(self.diam.max()) + self.config.skin)
+            kn.sort_kernel(
+                self.x,
+                self.v,
+                self.diam,
+                self.mass,
+                self.inv_m,
+                self.B_i,
+                self.bm,
+                self.kc,
+                self.image,
+                self.touch,
+                self.perm,
+                self.N,
+                self.L,
+                self.dim,
+                float(self.diam.max()) + self.config.skin,
+            )
         while True:
-            n = kn.build_list_kernel(self.x, self.diam, self.N, self.L, self.dim, self.config.skin,
-                                     self.nb_start, self.nb_j, self.nb_img)
+            n = kn.build_list_kernel(
+                self.x,
+                self.diam,
+                self.N,
+                self.L,
+                self.dim,
+                self.config.skin,
+                self.nb_start,
+                self.nb_j,
+                self.nb_img,
+            )
             if n <= self.nb_j.shape[0]:
                 break
             cap = int(1.5 * n) + 16
@@ -134,16 +166,39 @@ class Simulation:
 
     def compute_forces(self, want_energy: bool = False) -> float:
         """Forces (no damping) at the current positions into ``self.F``; returns U if asked (else 0)."""
-        U, bad = kn.forces_kernel(self.x, self.diam, self.mass, self.B_i, self.N, self.L, self.dim,
-                                  self.config.K, self.law, self.floor_kind, self.config.gravity,
-                                  self.config.flow_rate, self.nb_start, self.nb_j, self.nb_img, self.F,
-                                  self.touch, self.wall_F, want_energy)
+        U, bad = kn.forces_kernel(
+            self.x,
+            self.diam,
+            self.mass,
+            self.B_i,
+            self.N,
+            self.L,
+            self.dim,
+            self.config.K,
+            self.law,
+            self.floor_kind,
+            self.config.gravity,
+            self.config.flow_rate,
+            self.nb_start,
+            self.nb_j,
+            self.nb_img,
+            self.F,
+            self.touch,
+            self.wall_F,
+            want_energy,
+        )
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
         return U
 
-    def run(self, n_steps: int, x0_plate: float = 0.0, y0_plate: float = 1.0, strain_cap: float = 0.0,
-            check: bool = True) -> int:
+    def run(
+        self,
+        n_steps: int,
+        x0_plate: float = 0.0,
+        y0_plate: float = 1.0,
+        strain_cap: float = 0.0,
+        check: bool = True,
+    ) -> int:
         """Advance up to ``n_steps`` steps; return the kernel's status (MS_REACHED, STRAIN_CAP or RAN_OUT).
 
         With ``check`` False the MS rule is never applied (n_check is set beyond the run).
@@ -152,14 +207,51 @@ class Simulation:
         c = self.config
         n_check = c.n_check if check else np.iinfo(np.int64).max
         status, done, self.nb_start, self.nb_j, self.nb_img = kn.run_kernel(
-            self.x, self.v, self.F, self.diam, self.mass, self.inv_m, self.B_i, self.bm, self.kc, self.image,
-            self.touch, self.perm, self.N, self.L, self.dim, c.K, self.law, self.floor_kind, c.gravity, c.flow_rate, c.dt, c.skin,
+            self.x,
+            self.v,
+            self.F,
+            self.diam,
+            self.mass,
+            self.inv_m,
+            self.B_i,
+            self.bm,
+            self.kc,
+            self.image,
+            self.touch,
+            self.perm,
+            self.N,
+            self.L,
+            self.dim,
+            c.K,
+            self.law,
+            self.floor_kind,
+            c.gravity,
+            c.flow_rate,
+            c.dt,
+            c.skin,
             self.wall_F,
-            self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext, c.plate_B,
-            self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img,
-            self.step, int(n_steps), n_check, c.F_tol, c.v_tol, self.plate_check_scale, x0_plate, y0_plate,
+            self.plate_pos,
+            self.plate_vel,
+            self.plate_off,
+            self.plate_shift,
+            self.plate_ext,
+            c.plate_B,
+            self.x_ref,
+            self.plate_ref,
+            self.nb_start,
+            self.nb_j,
+            self.nb_img,
+            self.step,
+            int(n_steps),
+            n_check,
+            c.F_tol,
+            c.v_tol,
+            self.plate_check_scale,
+            x0_plate,
+            y0_plate,
             strain_cap,
-            self.counters)
+            self.counters,
+        )
         self.step += int(done)
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], self.step)
@@ -234,9 +326,15 @@ class Simulation:
         if self.dim == 3:
             box[2] = self.L
         return Packing(
-            pos=x, vel=self.original_order(self.v), diam=self.original_order(self.diam[: self.N]),
-            mass=self.original_order(self.mass), box=box,
-            plate_pos=self.plate_pos.copy(), plate_vel=self.plate_vel.copy(),
-            plate_offsets=self.plate_off.copy(), floor_pos=self.x[self.N + self.n_plate :].copy(),
-            meta=dict(self.meta if meta is None else meta), image=image,
+            pos=x,
+            vel=self.original_order(self.v),
+            diam=self.original_order(self.diam[: self.N]),
+            mass=self.original_order(self.mass),
+            box=box,
+            plate_pos=self.plate_pos.copy(),
+            plate_vel=self.plate_vel.copy(),
+            plate_offsets=self.plate_off.copy(),
+            floor_pos=self.x[self.N + self.n_plate :].copy(),
+            meta=dict(self.meta if meta is None else meta),
+            image=image,
         )

@@ -196,8 +196,27 @@ def pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo):
 
 
 @njit(cache=True)
-def forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
-                  nb_start, nb_j, nb_img, F, touch, wall_F, want_energy):
+def forces_kernel(
+    x,
+    diam,
+    mass,
+    Bi,
+    N,
+    L,
+    dim,
+    K,
+    law,
+    floor_kind,
+    gravity,
+    flow_rate,
+    nb_start,
+    nb_j,
+    nb_img,
+    F,
+    touch,
+    wall_F,
+    want_energy,
+):
     """Contact, boundary and body forces (no damping) on every particle, into ``F`` (N_all, dim).
 
     ``gravity`` g (force -m_i g along y) and ``flow_rate`` v0/H (force B_i v0 y_i/H along x) are the
@@ -451,8 +470,23 @@ def _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, p
 
 
 @njit(cache=True, error_model="numpy")
-def _fused_plate_step(x, F, N, n_plate, dim, Fp, plate_pos, plate_vel, plate_ref, plate_off, plate_shift,
-                      plate_ext, plate_B, h, dt):
+def _fused_plate_step(
+    x,
+    F,
+    N,
+    n_plate,
+    dim,
+    Fp,
+    plate_pos,
+    plate_vel,
+    plate_ref,
+    plate_off,
+    plate_shift,
+    plate_ext,
+    plate_B,
+    h,
+    dt,
+):
     """The plate's part of a fused step, in one call: the contact force on it into ``Fp`` (as
     plate_force_kernel), its second and next first half kicks and drift (as _plate_kick_drift with
     ``fused``), and its particles placed at the new position. Returns its squared displacement since the
@@ -477,8 +511,32 @@ def _fused_plate_step(x, F, N, n_plate, dim, Fp, plate_pos, plate_vel, plate_ref
 
 
 @njit(cache=True, error_model="numpy")
-def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law, floor_kind,
-                   gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt):
+def _fused_step_2d(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    touch,
+    x_ref,
+    N,
+    L,
+    K,
+    law,
+    floor_kind,
+    gravity,
+    flow_rate,
+    nb_start,
+    nb_j,
+    nb_geo,
+    wall_F,
+    h,
+    dt,
+):
     """One whole 2D step in a single pass over the grains (see run_kernel): forces, kicks and drift.
 
     The half list holds, for grain i, only grains j > i and wall particles, so when row i is done the force
@@ -570,8 +628,32 @@ def _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
 
 
 @njit(cache=True, error_model="numpy")
-def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law, floor_kind,
-                   gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt):
+def _fused_step_3d(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    touch,
+    x_ref,
+    N,
+    L,
+    K,
+    law,
+    floor_kind,
+    gravity,
+    flow_rate,
+    nb_start,
+    nb_j,
+    nb_geo,
+    wall_F,
+    h,
+    dt,
+):
     """The 3D twin of :func:`_fused_step_2d` (same contract)."""
     n_all = x.shape[0]
     for a in range(N, n_all):
@@ -675,8 +757,33 @@ def _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, 
 
 
 @njit(cache=True)
-def rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, skin, dmax,
-                   plate_pos, plate_off, plate_shift, x_ref, plate_ref, nb_start, nb_j, nb_img, counters):
+def rebuild_kernel(
+    x,
+    v,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    N,
+    L,
+    dim,
+    skin,
+    dmax,
+    plate_pos,
+    plate_off,
+    plate_shift,
+    x_ref,
+    plate_ref,
+    nb_start,
+    nb_j,
+    nb_img,
+    counters,
+):
     """A neighbour-list rebuild: wrap positions, sort the grains by cell, build the half list (reallocated
     1.5 times larger when full), reset the displacement references, count it in ``counters[0]``.
     ``dmax`` is the largest particle diameter. Returns (nb_j, nb_img), new arrays when reallocated."""
@@ -699,11 +806,52 @@ def rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, 
 
 
 @njit(cache=True)
-def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim, K, law, floor_kind,
-               gravity, flow_rate, dt, skin, wall_F,
-               plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B,
-               x_ref, plate_ref, nb_start, nb_j, nb_img,
-               step0, n_steps, n_check, F_tol, v_tol, plate_check_scale, x0_plate, y0_plate, strain_cap, counters):
+def run_kernel(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    N,
+    L,
+    dim,
+    K,
+    law,
+    floor_kind,
+    gravity,
+    flow_rate,
+    dt,
+    skin,
+    wall_F,
+    plate_pos,
+    plate_vel,
+    plate_off,
+    plate_shift,
+    plate_ext,
+    plate_B,
+    x_ref,
+    plate_ref,
+    nb_start,
+    nb_j,
+    nb_img,
+    step0,
+    n_steps,
+    n_check,
+    F_tol,
+    v_tol,
+    plate_check_scale,
+    x0_plate,
+    y0_plate,
+    strain_cap,
+    counters,
+):
     """Advance by up to ``n_steps`` steps of the spec's damped velocity Verlet, checking every n_check.
 
     Grains:  v_h = v + (dt/2)(F/m - (B_i/m) v);  x' = x + dt v_h;  v' = (v_h + (dt/2) F(x')/m)/(1 + (dt/2) B_i/m).
@@ -739,8 +887,12 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
     pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo)
     maxd2 = _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, False)
     if n_plate > 0:
-        maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B,
-                                             dim, h, dt, False))
+        maxd2 = max(
+            maxd2,
+            _plate_kick_drift(
+                plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B, dim, h, dt, False
+            ),
+        )
     _zero_rows(F, N, dim)
     place_plate = True  # False after a fused step: _fused_plate_step has placed the plate particles
     for s in range(n_steps):
@@ -749,9 +901,33 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
                 for k in range(dim):
                     x[N + a, k] = plate_pos[k] + plate_off[a, k] - plate_shift[a, k]
         if maxd2 > half_skin2:
-            nb_j, nb_img = rebuild_kernel(x, v, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N, L, dim,
-                                          skin, dmax, plate_pos, plate_off, plate_shift, x_ref, plate_ref,
-                                          nb_start, nb_j, nb_img, counters)
+            nb_j, nb_img = rebuild_kernel(
+                x,
+                v,
+                diam,
+                mass,
+                inv_m,
+                Bi,
+                bm_a,
+                kc_a,
+                image,
+                touch,
+                perm,
+                N,
+                L,
+                dim,
+                skin,
+                dmax,
+                plate_pos,
+                plate_off,
+                plate_shift,
+                x_ref,
+                plate_ref,
+                nb_start,
+                nb_j,
+                nb_img,
+                counters,
+            )
             if nb_geo.shape[0] != nb_j.shape[0]:
                 nb_geo = np.empty((nb_j.shape[0], dim))
             pair_geometry_kernel(diam, N, L, dim, nb_start, nb_j, nb_img, nb_geo)
@@ -760,22 +936,107 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
         if not (check or s == n_steps - 1):
             # the common step: one pass (forces, second half kick, next first half kick, drift)
             if dim == 2:
-                maxd2, bad = _fused_step_2d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law,
-                                            floor_kind, gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt)
+                maxd2, bad = _fused_step_2d(
+                    x,
+                    v,
+                    F,
+                    diam,
+                    mass,
+                    inv_m,
+                    Bi,
+                    bm_a,
+                    kc_a,
+                    touch,
+                    x_ref,
+                    N,
+                    L,
+                    K,
+                    law,
+                    floor_kind,
+                    gravity,
+                    flow_rate,
+                    nb_start,
+                    nb_j,
+                    nb_geo,
+                    wall_F,
+                    h,
+                    dt,
+                )
             else:
-                maxd2, bad = _fused_step_3d(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, touch, x_ref, N, L, K, law,
-                                            floor_kind, gravity, flow_rate, nb_start, nb_j, nb_geo, wall_F, h, dt)
+                maxd2, bad = _fused_step_3d(
+                    x,
+                    v,
+                    F,
+                    diam,
+                    mass,
+                    inv_m,
+                    Bi,
+                    bm_a,
+                    kc_a,
+                    touch,
+                    x_ref,
+                    N,
+                    L,
+                    K,
+                    law,
+                    floor_kind,
+                    gravity,
+                    flow_rate,
+                    nb_start,
+                    nb_j,
+                    nb_geo,
+                    wall_F,
+                    h,
+                    dt,
+                )
             if bad:
                 return ERR_OVERLAP, s + 1, nb_start, nb_j, nb_img
             if n_plate > 0:
-                maxd2 = max(maxd2, _fused_plate_step(x, F, N, n_plate, dim, Fp, plate_pos, plate_vel, plate_ref,
-                                                     plate_off, plate_shift, plate_ext, plate_B, h, dt))
+                maxd2 = max(
+                    maxd2,
+                    _fused_plate_step(
+                        x,
+                        F,
+                        N,
+                        n_plate,
+                        dim,
+                        Fp,
+                        plate_pos,
+                        plate_vel,
+                        plate_ref,
+                        plate_off,
+                        plate_shift,
+                        plate_ext,
+                        plate_B,
+                        h,
+                        dt,
+                    ),
+                )
                 place_plate = False
             continue
         # a check step, or the last of the block: end on a full step with F = F(x)
         place_plate = True
-        U, bad = forces_kernel(x, diam, mass, Bi, N, L, dim, K, law, floor_kind, gravity, flow_rate,
-                               nb_start, nb_j, nb_img, F, touch, wall_F, False)
+        U, bad = forces_kernel(
+            x,
+            diam,
+            mass,
+            Bi,
+            N,
+            L,
+            dim,
+            K,
+            law,
+            floor_kind,
+            gravity,
+            flow_rate,
+            nb_start,
+            nb_j,
+            nb_img,
+            F,
+            touch,
+            wall_F,
+            False,
+        )
         if n_plate > 0:
             plate_force_kernel(F, N, n_plate, dim, Fp)
         _final_kick(v, F, inv_m, Bi, touch, N, dim, h)
@@ -825,8 +1086,12 @@ def run_kernel(x, v, F, diam, mass, inv_m, Bi, bm_a, kc_a, image, touch, perm, N
             return RAN_OUT, n_steps, nb_start, nb_j, nb_img
         maxd2 = _kick_drift(x, v, F, inv_m, Bi, touch, x_ref, N, dim, h, dt, False)
         if n_plate > 0:
-            maxd2 = max(maxd2, _plate_kick_drift(plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate,
-                                                 plate_B, dim, h, dt, False))
+            maxd2 = max(
+                maxd2,
+                _plate_kick_drift(
+                    plate_pos, plate_vel, plate_ref, Fp, plate_ext, n_plate, plate_B, dim, h, dt, False
+                ),
+            )
         _zero_rows(F, N, dim)
     return RAN_OUT, n_steps, nb_start, nb_j, nb_img
 

@@ -16,8 +16,16 @@ from .particles import TYPES, ParticleTable, particle_table
 #: Formats and the suffixes that name them.
 FORMATS = {"extxyz": (".xyz", ".extxyz"), "gsd": (".gsd",), "vtk": (".vtk",)}
 
-__all__ = ["FORMATS", "TYPES", "ParticleTable", "export_packing", "export_run", "format_from_path",
-           "load_packing", "particle_table"]
+__all__ = [
+    "FORMATS",
+    "TYPES",
+    "ParticleTable",
+    "export_packing",
+    "export_run",
+    "format_from_path",
+    "load_packing",
+    "particle_table",
+]
 
 
 def format_from_path(out) -> str:
@@ -32,8 +40,10 @@ def format_from_path(out) -> str:
     for fmt, suffixes in FORMATS.items():
         if ext in suffixes:
             return fmt
-    raise ParameterError(f"cannot tell the format from {os.fspath(out)!r}: give fmt (one of {sorted(FORMATS)}) "
-                         "or a file ending in .xyz, .extxyz, .gsd or .vtk")
+    raise ParameterError(
+        f"cannot tell the format from {os.fspath(out)!r}: give fmt (one of {sorted(FORMATS)}) "
+        "or a file ending in .xyz, .extxyz, .gsd or .vtk"
+    )
 
 
 def load_packing(path) -> Packing:
@@ -47,8 +57,10 @@ def load_packing(path) -> Packing:
     try:
         return Packing.from_npz(path)
     except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
-        raise ParameterError(f"cannot read {path!r} as a grainshear packing (.npz from grainshear run): "
-                             f"{type(exc).__name__}: {exc}") from exc
+        raise ParameterError(
+            f"cannot read {path!r} as a grainshear packing (.npz from grainshear run): "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def _check_fmt(fmt, out) -> str:
@@ -168,8 +180,10 @@ def export_run(run_dir, out, fmt: str | None = None) -> str:
     out = os.fspath(out)
     fmt = _check_fmt(fmt, out)
     if fmt == "vtk":
-        raise ParameterError("legacy VTK holds one packing per file: export the frames/frame_*.npz files one by "
-                             "one, or use extxyz or gsd for a trajectory")
+        raise ParameterError(
+            "legacy VTK holds one packing per file: export the frames/frame_*.npz files one by "
+            "one, or use extxyz or gsd for a trajectory"
+        )
     if fmt == "gsd":
         from .gsd_format import _gsd_hoomd
 

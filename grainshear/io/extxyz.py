@@ -13,7 +13,7 @@ import numpy as np
 
 from .particles import TYPES, ParticleTable
 
-PROPERTIES = ("id:I:1:type:I:1:pos:R:3:radius:R:1:velo:R:3:force:R:3:force_sum:R:1:n_neighb:I:1:rattler:I:1")
+PROPERTIES = "id:I:1:type:I:1:pos:R:3:radius:R:1:velo:R:3:force:R:3:force_sum:R:1:n_neighb:I:1:rattler:I:1"
 
 
 def _fmt(v: float) -> str:
@@ -37,8 +37,14 @@ def extxyz_text(table: ParticleTable, info: dict | None = None) -> str:
     lattice = f"{_fmt(bx)} 0 0 0 {_fmt(by)} 0 0 0 {_fmt(bz)}"
     pbc = " ".join("T" if p else "F" for p in table.pbc)
     types = " ".join(f"{k + 1}:{t}" for k, t in enumerate(TYPES))
-    head = [f'Lattice="{lattice}"', f'Origin="{_fmt(ox)} {_fmt(oy)} {_fmt(oz)}"', f"Properties={PROPERTIES}",
-            f'pbc="{pbc}"', f'types="{types}"', f"dim={table.dim}"]
+    head = [
+        f'Lattice="{lattice}"',
+        f'Origin="{_fmt(ox)} {_fmt(oy)} {_fmt(oz)}"',
+        f"Properties={PROPERTIES}",
+        f'pbc="{pbc}"',
+        f'types="{types}"',
+        f"dim={table.dim}",
+    ]
     for k, v in (info or {}).items():
         head.append(f"{k}={v}" if isinstance(v, (int, float, np.integer, np.floating)) else f'{k}="{v}"')
     lines = [str(table.M), " ".join(head)]
@@ -46,9 +52,11 @@ def extxyz_text(table: ParticleTable, info: dict | None = None) -> str:
         x, y, z = table.pos[m]
         vx, vy, vz = table.vel[m]
         fx, fy, fz = table.force[m]
-        lines.append(f"{m + 1} {table.type_id[m] + 1} {_fmt(x)} {_fmt(y)} {_fmt(z)} {_fmt(table.radius[m])} "
-                     f"{_fmt(vx)} {_fmt(vy)} {_fmt(vz)} {_fmt(fx)} {_fmt(fy)} {_fmt(fz)} "
-                     f"{_fmt(table.force_sum[m])} {table.n_contacts[m]} {table.rattler[m]}")
+        lines.append(
+            f"{m + 1} {table.type_id[m] + 1} {_fmt(x)} {_fmt(y)} {_fmt(z)} {_fmt(table.radius[m])} "
+            f"{_fmt(vx)} {_fmt(vy)} {_fmt(vz)} {_fmt(fx)} {_fmt(fy)} {_fmt(fz)} "
+            f"{_fmt(table.force_sum[m])} {table.n_contacts[m]} {table.rattler[m]}"
+        )
     return "\n".join(lines) + "\n"
 
 

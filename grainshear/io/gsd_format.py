@@ -18,8 +18,10 @@ def _gsd_hoomd():
     try:
         import gsd.hoomd
     except ImportError as exc:  # gsd is an optional dependency
-        raise ParameterError("writing GSD needs the gsd package: pip install gsd (or pip install "
-                             "'grainshear[io]'); extxyz and vtk need nothing extra") from exc
+        raise ParameterError(
+            "writing GSD needs the gsd package: pip install gsd (or pip install "
+            "'grainshear[io]'); extxyz and vtk need nothing extra"
+        ) from exc
     return gsd.hoomd
 
 

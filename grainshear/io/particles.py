@@ -122,5 +122,17 @@ def particle_table(packing, contacts: Contacts | None = None) -> ParticleTable:
     box = np.array([L, y_max - y_min, L if dim == 3 else 1.0])
     origin = np.array([0.0, y_min, 0.0])
     pbc = np.array([True, False, dim == 3])
-    return ParticleTable(pos=pos, radius=r, type_id=type_id, vel=_to3(vel), force=_to3(force), force_sum=fsum,
-                         n_contacts=ncon, rattler=rattler, box=box, origin=origin, dim=dim, pbc=pbc)
+    return ParticleTable(
+        pos=pos,
+        radius=r,
+        type_id=type_id,
+        vel=_to3(vel),
+        force=_to3(force),
+        force_sum=fsum,
+        n_contacts=ncon,
+        rattler=rattler,
+        box=box,
+        origin=origin,
+        dim=dim,
+        pbc=pbc,
+    )

@@ -19,8 +19,13 @@ def _f(v) -> str:
 def vtk_text(table: ParticleTable, title: str = "grainshear packing") -> str:
     """The legacy VTK text of one packing."""
     M = table.M
-    out = ["# vtk DataFile Version 3.0", title.replace("\n", " ")[:255], "ASCII", "DATASET UNSTRUCTURED_GRID",
-           f"POINTS {M} double"]
+    out = [
+        "# vtk DataFile Version 3.0",
+        title.replace("\n", " ")[:255],
+        "ASCII",
+        "DATASET UNSTRUCTURED_GRID",
+        f"POINTS {M} double",
+    ]
     out += [f"{_f(x)} {_f(y)} {_f(z)}" for x, y, z in table.pos]
     out.append(f"CELLS {M} {2 * M}")
     out += [f"1 {m}" for m in range(M)]

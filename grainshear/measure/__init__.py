@@ -37,22 +37,68 @@ from .tensors import (
 
 #: The keys of :func:`measure_packing`, in order; the same in 2D and 3D (z components are nan in 2D).
 COLUMNS = (
-    "phi_ms", "h",
-    "z", "z_nr", "n_rattlers", "n_contacts", "n_contacts_plate", "n_contacts_floor",
-    "sigma_xx", "sigma_yy", "sigma_zz", "sigma_xy", "sigma_xz", "sigma_yz", "stress_ratio_xy",
-    "R_xx", "R_yy", "R_zz", "R_xy", "R_xz", "R_yz", "fabric_ratio_xy",
-    "lambda_x", "lambda_z", "rho_x", "rho_z",
-    "Sigma_i", "theta_stress", "Sigma_i_fabric", "theta_fabric",
-    "sigma_bnd_yy", "sigma_bnd_yx", "force_residual",
+    "phi_ms",
+    "h",
+    "z",
+    "z_nr",
+    "n_rattlers",
+    "n_contacts",
+    "n_contacts_plate",
+    "n_contacts_floor",
+    "sigma_xx",
+    "sigma_yy",
+    "sigma_zz",
+    "sigma_xy",
+    "sigma_xz",
+    "sigma_yz",
+    "stress_ratio_xy",
+    "R_xx",
+    "R_yy",
+    "R_zz",
+    "R_xy",
+    "R_xz",
+    "R_yz",
+    "fabric_ratio_xy",
+    "lambda_x",
+    "lambda_z",
+    "rho_x",
+    "rho_z",
+    "Sigma_i",
+    "theta_stress",
+    "Sigma_i_fabric",
+    "theta_fabric",
+    "sigma_bnd_yy",
+    "sigma_bnd_yx",
+    "force_residual",
 )
 
 _AXES = "xyz"
 
-__all__ = ["COLUMNS", "ContactGroup", "Contacts", "Coordination", "boundary_stress_tensor",
-           "contact_force_magnitude", "contact_model", "coordination", "fabric_tensor", "find_contacts",
-           "find_rattlers", "gap_height", "internal_anisotropy", "internal_anisotropy_closed_form",
-           "measure_packing", "minimal_internal_anisotropy", "net_contact_forces", "normal_anisotropies",
-           "packing_fraction", "phi_ms", "shear_ratio", "stress_tensor", "theta_closed_form"]
+__all__ = [
+    "COLUMNS",
+    "ContactGroup",
+    "Contacts",
+    "Coordination",
+    "boundary_stress_tensor",
+    "contact_force_magnitude",
+    "contact_model",
+    "coordination",
+    "fabric_tensor",
+    "find_contacts",
+    "find_rattlers",
+    "gap_height",
+    "internal_anisotropy",
+    "internal_anisotropy_closed_form",
+    "measure_packing",
+    "minimal_internal_anisotropy",
+    "net_contact_forces",
+    "normal_anisotropies",
+    "packing_fraction",
+    "phi_ms",
+    "shear_ratio",
+    "stress_tensor",
+    "theta_closed_form",
+]
 
 
 def _components(prefix: str, T: np.ndarray, out: dict) -> None:
@@ -107,9 +153,16 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
     coord = coordination(contacts)
     sigma = stress_tensor(contacts, volume=volume)
     R = fabric_tensor(contacts)
-    out = {"phi_ms": packing_fraction(packing), "h": float(h), "z": coord.z, "z_nr": coord.z_nr,
-           "n_rattlers": float(coord.n_rattlers), "n_contacts": float(contacts.grain.n),
-           "n_contacts_plate": float(contacts.plate.n), "n_contacts_floor": float(contacts.floor.n)}
+    out = {
+        "phi_ms": packing_fraction(packing),
+        "h": float(h),
+        "z": coord.z,
+        "z_nr": coord.z_nr,
+        "n_rattlers": float(coord.n_rattlers),
+        "n_contacts": float(contacts.grain.n),
+        "n_contacts_plate": float(contacts.plate.n),
+        "n_contacts_floor": float(contacts.floor.n),
+    }
     _components("sigma", sigma, out)
     out["stress_ratio_xy"] = shear_ratio(sigma)
     _components("R", R, out)

@@ -152,7 +152,12 @@ def contact_model(packing: Packing) -> tuple[float, str, str]:
         return meta.get(key, default)
 
     kappa = get("kappa", 1000.0)
-    if not isinstance(kappa, (int, float)) or isinstance(kappa, bool) or not kappa > 0 or not math.isfinite(kappa):
+    if (
+        not isinstance(kappa, (int, float))
+        or isinstance(kappa, bool)
+        or not kappa > 0
+        or not math.isfinite(kappa)
+    ):
         raise ParameterError(f"kappa must be a positive number (got {kappa!r} in the packing's meta)")
     law_name = get("force_law", "inverse")
     if law_name not in LAW_ALIASES:
@@ -203,12 +208,22 @@ def _wrap(x: np.ndarray, L: float) -> np.ndarray:
 
 
 def _empty_group(dim: int) -> ContactGroup:
-    return ContactGroup(i=np.zeros(0, np.int64), j=np.zeros(0, np.int64), branch=np.zeros((0, dim)),
-                        d_ij=np.zeros(0), force=np.zeros((0, dim)))
+    return ContactGroup(
+        i=np.zeros(0, np.int64),
+        j=np.zeros(0, np.int64),
+        branch=np.zeros((0, dim)),
+        d_ij=np.zeros(0),
+        force=np.zeros((0, dim)),
+    )
 
 
-def find_contacts(packing: Packing, K: float | None = None, law: str | None = None,
-                  floor_kind: str | None = None, min_force: float = 0.0) -> Contacts:
+def find_contacts(
+    packing: Packing,
+    K: float | None = None,
+    law: str | None = None,
+    floor_kind: str | None = None,
+    min_force: float = 0.0,
+) -> Contacts:
     """Every contact (centre distance r < D_ij) of a packing, by kind.
 
     Parameters
@@ -283,8 +298,13 @@ def find_contacts(packing: Packing, K: float | None = None, law: str | None = No
 
     def group(mask, offset):
         order = np.lexsort((j[mask], i[mask]))
-        return ContactGroup(i=i[mask][order], j=(j[mask] - offset)[order], branch=branch[mask][order],
-                            d_ij=d_ij[mask][order], force=force[mask][order])
+        return ContactGroup(
+            i=i[mask][order],
+            j=(j[mask] - offset)[order],
+            branch=branch[mask][order],
+            d_ij=d_ij[mask][order],
+            force=force[mask][order],
+        )
 
     gg = group(j < N, 0)
     gp = group((j >= N) & (j < N + n_plate), N)
@@ -293,12 +313,14 @@ def find_contacts(packing: Packing, K: float | None = None, law: str | None = No
     else:
         gf = _flat_wall_contacts(packing, gg, gp, K, law)
     plate_y = float(packing.plate_pos[1]) if n_plate else float("nan")
-    return Contacts(grain=gg, plate=gp, floor=gf, N=N, dim=dim, L=L, plate_y=plate_y, K=K, law=law,
-                    floor_kind=floor_kind)
+    return Contacts(
+        grain=gg, plate=gp, floor=gf, N=N, dim=dim, L=L, plate_y=plate_y, K=K, law=law, floor_kind=floor_kind
+    )
 
 
-def _flat_wall_contacts(packing: Packing, gg: ContactGroup, gp: ContactGroup, K: float,
-                        law: str) -> ContactGroup:
+def _flat_wall_contacts(
+    packing: Packing, gg: ContactGroup, gp: ContactGroup, K: float, law: str
+) -> ContactGroup:
     """Contacts with the flat no-slip wall at y = 0 (a grain touches it when y_i < D_i/2).
 
     The normal force is the contact law's with r = 2 y_i, D_ij = D_i (the mirror image), as in the engine;
@@ -314,16 +336,22 @@ def _flat_wall_contacts(packing: Packing, gg: ContactGroup, gp: ContactGroup, K:
     other = _sum_forces(N, dim, gg, (gp,))
     force = np.zeros((touching.size, dim))
     yt = y[touching]
-    fn = np.where(yt > 0.0, contact_force_magnitude(2.0 * np.maximum(yt, 1e-300), packing.diam[touching], K,
-                                                    law), 0.0)
+    fn = np.where(
+        yt > 0.0, contact_force_magnitude(2.0 * np.maximum(yt, 1e-300), packing.diam[touching], K, law), 0.0
+    )
     force[:, 1] = fn
     tangential = [0] if dim == 2 else [0, 2]
     for k in tangential:
         force[:, k] = -other[touching, k]
     branch = np.zeros((touching.size, dim))
     branch[:, 1] = yt
-    return ContactGroup(i=touching.astype(np.int64), j=np.full(touching.size, -1, np.int64), branch=branch,
-                        d_ij=packing.diam[touching].astype(float), force=force)
+    return ContactGroup(
+        i=touching.astype(np.int64),
+        j=np.full(touching.size, -1, np.int64),
+        branch=branch,
+        d_ij=packing.diam[touching].astype(float),
+        force=force,
+    )
 
 
 def _sum_forces(N: int, dim: int, grain: ContactGroup | None, walls=()) -> np.ndarray:
@@ -400,5 +428,10 @@ def coordination(contacts: Contacts) -> Coordination:
     n_alive = int(alive.sum())
     n_c_alive = int((alive[g.i] & alive[g.j]).sum())
     z_nr = 2.0 * n_c_alive / n_alive if n_alive else float("nan")
-    return Coordination(z=float(z), z_nr=float(z_nr), n_rattlers=int(rattler.sum()), rattler=rattler,
-                        contacts_per_grain=contacts_per_grain(contacts))
+    return Coordination(
+        z=float(z),
+        z_nr=float(z_nr),
+        n_rattlers=int(rattler.sum()),
+        rattler=rattler,
+        contacts_per_grain=contacts_per_grain(contacts),
+    )

@@ -57,8 +57,9 @@ class JammingFit:
         return self.phi_J - self.A * np.asarray(L, dtype=float) ** (-1.0 / self.nu_J)
 
 
-def select(table: pd.DataFrame, columns=(), dim: int | None = None,
-           include_censored: bool = False) -> pd.DataFrame:
+def select(
+    table: pd.DataFrame, columns=(), dim: int | None = None, include_censored: bool = False
+) -> pd.DataFrame:
     """Rows of one dimension, checked for the needed columns; censored runs dropped unless asked for.
 
     Parameters
@@ -115,7 +116,7 @@ def initial_rows(table: pd.DataFrame, prefix: str = "init_") -> pd.DataFrame:
     keys = [c for c in ("dim", "L", "seed", "prep_id") if c in table.columns]
     if not cols:
         return pd.DataFrame(columns=["L", "sigma"])
-    t = table[keys + cols].rename(columns={c: c[len(prefix):] for c in cols})
+    t = table[keys + cols].rename(columns={c: c[len(prefix) :] for c in cols})
     subset = ["prep_id"] if "prep_id" in keys else [k for k in ("dim", "L", "seed") if k in keys]
     t = t.drop_duplicates(subset=subset or None).copy()
     t["sigma"] = 0.0
@@ -123,8 +124,13 @@ def initial_rows(table: pd.DataFrame, prefix: str = "init_") -> pd.DataFrame:
     return t.reset_index(drop=True)
 
 
-def ensemble_mean(table: pd.DataFrame, column: str, by=("L", "sigma"), dim: int | None = None,
-                  include_censored: bool = False) -> pd.DataFrame:
+def ensemble_mean(
+    table: pd.DataFrame,
+    column: str,
+    by=("L", "sigma"),
+    dim: int | None = None,
+    include_censored: bool = False,
+) -> pd.DataFrame:
     """Mean, standard error of the mean and count of ``column`` per group.
 
     Parameters
@@ -238,13 +244,22 @@ def fit_jamming(L, phi, err=None, phi_J: float | None = None) -> JammingFit:
             raise ParameterError(f"phi_J - phi_ms does not decrease with L (log-log slope {slope:.3g})")
         s_err = float(np.sqrt(cov[0, 0]))
         A = float(np.exp(logA))
-        return JammingFit(phi_J=phi_J, phi_J_err=0.0, A=A, A_err=A * float(np.sqrt(cov[1, 1])),
-                          nu_J=-1.0 / slope, nu_J_err=s_err / slope**2, chi2_per_dof=chi2, n=n,
-                          fixed_phi_J=True)
+        return JammingFit(
+            phi_J=phi_J,
+            phi_J_err=0.0,
+            A=A,
+            A_err=A * float(np.sqrt(cov[1, 1])),
+            nu_J=-1.0 / slope,
+            nu_J_err=s_err / slope**2,
+            chi2_per_dof=chi2,
+            n=n,
+            fixed_phi_J=True,
+        )
     n = int(ok.sum())
     if n < 3:
-        raise ParameterError(f"fit_jamming needs >= 3 sizes to fit phi_J, A and nu_J (got {n}); "
-                             "or pass phi_J= to fix phi_J")
+        raise ParameterError(
+            f"fit_jamming needs >= 3 sizes to fit phi_J, A and nu_J (got {n}); or pass phi_J= to fix phi_J"
+        )
     Lk, pk = L[ok], phi[ok]
     sk = None if e is None else e[ok]
     c1, c0 = np.polyfit(1.0 / Lk, pk, 1)  # phi ~ phi_J - A/L: the nu_J = 1 start
@@ -255,8 +270,15 @@ def fit_jamming(L, phi, err=None, phi_J: float | None = None) -> JammingFit:
     try:
         with warnings.catch_warnings():  # three points and no errors: the covariance is undefined (inf)
             warnings.simplefilter("ignore", OptimizeWarning)
-            popt, pcov = curve_fit(model, Lk, pk, p0=(c0, max(-c1, 1e-6), 1.0), sigma=sk,
-                                   absolute_sigma=sk is not None, maxfev=20000)
+            popt, pcov = curve_fit(
+                model,
+                Lk,
+                pk,
+                p0=(c0, max(-c1, 1e-6), 1.0),
+                sigma=sk,
+                absolute_sigma=sk is not None,
+                maxfev=20000,
+            )
     except (RuntimeError, ValueError) as exc:
         raise ParameterError(f"the jamming fit did not converge ({exc}); try fixing phi_J") from exc
     pj, A, inv_nu = (float(v) for v in popt)
@@ -266,8 +288,17 @@ def fit_jamming(L, phi, err=None, phi_J: float | None = None) -> JammingFit:
         chi2 = float((((pk - model(Lk, *popt)) / sk) ** 2).sum() / dof)
     else:
         chi2 = float("nan")
-    return JammingFit(phi_J=pj, phi_J_err=float(perr[0]), A=A, A_err=float(perr[1]), nu_J=1.0 / inv_nu,
-                      nu_J_err=float(perr[2]) / inv_nu**2, chi2_per_dof=chi2, n=n, fixed_phi_J=False)
+    return JammingFit(
+        phi_J=pj,
+        phi_J_err=float(perr[0]),
+        A=A,
+        A_err=float(perr[1]),
+        nu_J=1.0 / inv_nu,
+        nu_J_err=float(perr[2]) / inv_nu**2,
+        chi2_per_dof=chi2,
+        n=n,
+        fixed_phi_J=False,
+    )
 
 
 def _line_fit(x: np.ndarray, y: np.ndarray, sy: np.ndarray | None):
@@ -291,8 +322,9 @@ def _line_fit(x: np.ndarray, y: np.ndarray, sy: np.ndarray | None):
     return coef, cov, chi2
 
 
-def ratio_slope(table: pd.DataFrame, column: str = "fabric_ratio_xy", dim: int | None = None,
-                L=None) -> SlopeFit:
+def ratio_slope(
+    table: pd.DataFrame, column: str = "fabric_ratio_xy", dim: int | None = None, L=None
+) -> SlopeFit:
     """Slope a of ``column`` = -a Sigma from the ensemble means per (L, Sigma) of a run table.
 
     Parameters
@@ -307,17 +339,22 @@ def ratio_slope(table: pd.DataFrame, column: str = "fabric_ratio_xy", dim: int |
     m = ensemble_mean(table, column, dim=dim)
     if L is not None:
         m = m[m["L"] == L]
-    err = m["sem"].to_numpy() if np.all(np.isfinite(m["sem"].to_numpy()) & (m["sem"].to_numpy() > 0)) else None
+    err = (
+        m["sem"].to_numpy() if np.all(np.isfinite(m["sem"].to_numpy()) & (m["sem"].to_numpy() > 0)) else None
+    )
     return fit_ratio_slope(m["sigma"].to_numpy(), m["mean"].to_numpy(), err)
 
 
-def jamming_fit(table: pd.DataFrame, dim: int | None = None, phi_J: float | None = None,
-                column: str = "phi_ms") -> JammingFit:
+def jamming_fit(
+    table: pd.DataFrame, dim: int | None = None, phi_J: float | None = None, column: str = "phi_ms"
+) -> JammingFit:
     """:func:`fit_jamming` on the mean phi_ms per L of a run table, pooled over every Sigma.
 
     Pooling follows Fig. 5b, where the curves of every Sigma lie on top of one another; each run counts
     once in its size's mean and SEM.
     """
     m = ensemble_mean(table, column, by=("L",), dim=dim)
-    err = m["sem"].to_numpy() if np.all(np.isfinite(m["sem"].to_numpy()) & (m["sem"].to_numpy() > 0)) else None
+    err = (
+        m["sem"].to_numpy() if np.all(np.isfinite(m["sem"].to_numpy()) & (m["sem"].to_numpy() > 0)) else None
+    )
     return fit_jamming(m["L"].to_numpy(), m["mean"].to_numpy(), err, phi_J=phi_J)

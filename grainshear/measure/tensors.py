@@ -34,7 +34,9 @@ def bulk_volume(contacts: Contacts) -> float:
     Raises ParameterError for a packing without a plate (the riverbed: use ``volume=`` explicitly).
     """
     if not np.isfinite(contacts.plate_y):
-        raise ParameterError("the packing has no plate, so V = L^(d-1) h is undefined; pass volume= explicitly")
+        raise ParameterError(
+            "the packing has no plate, so V = L^(d-1) h is undefined; pass volume= explicitly"
+        )
     return contacts.L ** (contacts.dim - 1) * (contacts.plate_y - 1.0)
 
 

@@ -24,8 +24,15 @@ def grain_volume(diam: np.ndarray, dim: int) -> np.ndarray:
     return np.pi * diam**2 / 4.0 if dim == 2 else np.pi * diam**3 / 6.0
 
 
-def random_sequential_addition(diam: np.ndarray, L: float, dim: int, y_lo: float, y_hi: float,
-                               rng: np.random.Generator, max_tries: int = 2000) -> np.ndarray:
+def random_sequential_addition(
+    diam: np.ndarray,
+    L: float,
+    dim: int,
+    y_lo: float,
+    y_hi: float,
+    rng: np.random.Generator,
+    max_tries: int = 2000,
+) -> np.ndarray:
     """Place grains uniformly at random without overlap (random sequential addition).
 
     Centres lie in x (and z) in [0, L), periodic, and y in [y_lo + D_i/2, y_hi - D_i/2]. Larger grains are
@@ -55,7 +62,8 @@ def random_sequential_addition(diam: np.ndarray, L: float, dim: int, y_lo: float
             break
         else:
             raise ParameterError(
-                f"could not place grain {idx} without overlap; lower phi0 (the initial packing fraction)")
+                f"could not place grain {idx} without overlap; lower phi0 (the initial packing fraction)"
+            )
         pos[idx] = c
         placed = np.vstack([placed, c[None, :]])
         placed_d = np.append(placed_d, diam[idx])
@@ -83,5 +91,11 @@ def packing_height_for(total_volume: float, L: int, dim: int, phi: float) -> flo
     return total_volume / (L ** (dim - 1) * phi)
 
 
-__all__ = ["bidisperse_diameters", "grain_volume", "random_sequential_addition", "lattice_layer",
-           "seed_sequence", "packing_height_for"]
+__all__ = [
+    "bidisperse_diameters",
+    "grain_volume",
+    "random_sequential_addition",
+    "lattice_layer",
+    "seed_sequence",
+    "packing_height_for",
+]

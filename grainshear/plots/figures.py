@@ -62,12 +62,33 @@ class GeometryLabels:
 
 #: the three geometries of the paper
 GEOMETRY_LABELS = {
-    "shear3d": GeometryLabels("shear3d", 3, "gamma_ms", r"\gamma_{\rm ms}", r"\Sigma", r"\beta", "N = L^3",
-                              1.0, 3, "3D simple shear"),
-    "shear2d": GeometryLabels("shear2d", 2, "gamma_ms", r"\gamma_{\rm ms}", r"\Sigma", r"\beta", "N = L^2",
-                              1.0, 2, "2D simple shear"),
-    "riverbed": GeometryLabels("riverbed", 2, "delta_ms", r"\delta_{\rm ms}", r"\Sigma'", r"\beta'", "N = 5L",
-                               5.0, 1, "2D riverbed"),
+    "shear3d": GeometryLabels(
+        "shear3d",
+        3,
+        "gamma_ms",
+        r"\gamma_{\rm ms}",
+        r"\Sigma",
+        r"\beta",
+        "N = L^3",
+        1.0,
+        3,
+        "3D simple shear",
+    ),
+    "shear2d": GeometryLabels(
+        "shear2d",
+        2,
+        "gamma_ms",
+        r"\gamma_{\rm ms}",
+        r"\Sigma",
+        r"\beta",
+        "N = L^2",
+        1.0,
+        2,
+        "2D simple shear",
+    ),
+    "riverbed": GeometryLabels(
+        "riverbed", 2, "delta_ms", r"\delta_{\rm ms}", r"\Sigma'", r"\beta'", "N = 5L", 5.0, 1, "2D riverbed"
+    ),
 }
 
 
@@ -76,8 +97,9 @@ def labels(geometry: str) -> GeometryLabels:
     try:
         return GEOMETRY_LABELS[geometry]
     except KeyError:
-        raise ParameterError(f"geometry must be one of {', '.join(map(repr, GEOMETRY_LABELS))} "
-                             f"(got {geometry!r})") from None
+        raise ParameterError(
+            f"geometry must be one of {', '.join(map(repr, GEOMETRY_LABELS))} (got {geometry!r})"
+        ) from None
 
 
 def critical_values(fit) -> dict:
@@ -89,8 +111,9 @@ def critical_values(fit) -> dict:
         When one of the three critical values is missing or not finite.
     """
     if fit is None:
-        raise ParameterError("the critical values are needed (pass a FitResult or a dict with sigma_c, nu, "
-                             "beta_over_nu)")
+        raise ParameterError(
+            "the critical values are needed (pass a FitResult or a dict with sigma_c, nu, beta_over_nu)"
+        )
     get = fit.get if isinstance(fit, Mapping) else (lambda k, d=None: getattr(fit, k, d))
     out = {}
     for k in ("sigma_c", "nu", "beta_over_nu"):
@@ -137,6 +160,7 @@ def tidy_log_axis(axis) -> None:
     lo, hi = sorted(axis.get_view_interval())
     if not (lo > 0 and hi > 0):
         return
+
     def label(v, _):
         if v <= 0:
             return ""
@@ -161,8 +185,10 @@ def tidy_log_axis(axis) -> None:
 
 def _exponents_text(c: dict, lab: GeometryLabels) -> str:
     s = lab.sigma
-    return (rf"${s}_c = {c['sigma_c']:.4g}$, $\nu = {c['nu']:.3g}$, "
-            rf"${lab.beta}/\nu = {c['beta_over_nu']:.3g}$")
+    return (
+        rf"${s}_c = {c['sigma_c']:.4g}$, $\nu = {c['nu']:.3g}$, "
+        rf"${lab.beta}/\nu = {c['beta_over_nu']:.3g}$"
+    )
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -177,8 +203,15 @@ def nearest_sigma(values, target: float) -> float:
     return float(v[np.argmin(np.abs(v - target) + 1e-12 * v)])
 
 
-def fig2ab_distribution(runs: pd.DataFrame, sigma: float, ax: Axes | None = None, *,
-                        geometry: str = "shear3d", bins: int | str = "auto", min_completed: int = 3) -> Axes:
+def fig2ab_distribution(
+    runs: pd.DataFrame,
+    sigma: float,
+    ax: Axes | None = None,
+    *,
+    geometry: str = "shear3d",
+    bins: int | str = "auto",
+    min_completed: int = 3,
+) -> Axes:
     """Fig. 2(a) or (b): P(gamma_ms) at one Sigma for several L, each with its exponential
     <gamma_ms>^-1 exp(-gamma_ms/<gamma_ms>) (dashed, same colour).
 
@@ -216,8 +249,9 @@ def fig2ab_distribution(runs: pd.DataFrame, sigma: float, ax: Axes | None = None
                 continue
             ef = exponential_fit(vals, c, bins=bins, n_mc=0)
             keep = ef.density > 0
-            ax.plot(ef.centres[keep], ef.density[keep], marker="o", ls="-", color=colours[L],
-                    label=rf"$L = {L}$")
+            ax.plot(
+                ef.centres[keep], ef.density[keep], marker="o", ls="-", color=colours[L], label=rf"$L = {L}$"
+            )
             g = np.linspace(0.0, ef.edges[-1], 100)
             ax.plot(g, np.exp(-g / ef.mean) / ef.mean, ls="--", color=colours[L], lw=0.8)
             drawn += 1
@@ -239,8 +273,15 @@ def fig2ab_distribution(runs: pd.DataFrame, sigma: float, ax: Axes | None = None
 # Fig. 2(c), 3(a), 4(a): mean against N
 
 
-def fig2c_mean_strain(points: pd.DataFrame, ax: Axes | None = None, *, geometry: str = "shear3d",
-                      sigma_c: float | None = None, sigmas=None, x_split: float = 0.5) -> Axes:
+def fig2c_mean_strain(
+    points: pd.DataFrame,
+    ax: Axes | None = None,
+    *,
+    geometry: str = "shear3d",
+    sigma_c: float | None = None,
+    sigmas=None,
+    x_split: float = 0.5,
+) -> Axes:
     """Fig. 2(c) / 3(a) / 4(a): <gamma_ms> (riverbed <delta_ms>) against N on log axes, one line per Sigma,
     error bars the standard error of the mean; solid where |Sigma - Sigma_c|/Sigma_c < ``x_split``, dashed
     above.
@@ -273,9 +314,16 @@ def fig2c_mean_strain(points: pd.DataFrame, ax: Axes | None = None, *, geometry:
             if sigma_c is not None and abs(s - sigma_c) / abs(sigma_c) >= x_split:
                 ls = "--"
             err = g["mean_err"].astype(float).fillna(0.0).to_numpy()
-            ax.errorbar(lab.N(g["L"]), g["mean"].astype(float), yerr=np.where(np.isfinite(err), err, 0.0),
-                        color=colours[s], ls=ls, marker=MARKERS[k % len(MARKERS)], ms=3.5,
-                        label=rf"${lab.sigma} = {s:g}$")
+            ax.errorbar(
+                lab.N(g["L"]),
+                g["mean"].astype(float),
+                yerr=np.where(np.isfinite(err), err, 0.0),
+                color=colours[s],
+                ls=ls,
+                marker=MARKERS[k % len(MARKERS)],
+                ms=3.5,
+                label=rf"${lab.sigma} = {s:g}$",
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         tidy_log_axis(ax.yaxis)
@@ -292,8 +340,15 @@ def fig2c_mean_strain(points: pd.DataFrame, ax: Axes | None = None, *, geometry:
         title = None
         if sigma_c is not None:
             title = rf"solid: $|{lab.sigma}-{lab.sigma}_c|/{lab.sigma}_c < {x_split:g}$"
-        ax.legend(ncols=2 if len(values) > 12 else 1, title=title, title_fontsize=6.0, fontsize=6.0,
-                  loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+        ax.legend(
+            ncols=2 if len(values) > 12 else 1,
+            title=title,
+            title_fontsize=6.0,
+            fontsize=6.0,
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            borderaxespad=0.0,
+        )
     return ax
 
 
@@ -312,8 +367,16 @@ def default_x_cut(points: pd.DataFrame, fit) -> float:
     return float(np.quantile(x, 1.0 / 3.0)) * (1.0 + 1e-9)
 
 
-def fig2d_collapse(points: pd.DataFrame, fit, ax: Axes | None = None, *, geometry: str = "shear3d",
-                   inset: bool = True, x_cut: float | None = None, min_X: float = 1e-3) -> Axes:
+def fig2d_collapse(
+    points: pd.DataFrame,
+    fit,
+    ax: Axes | None = None,
+    *,
+    geometry: str = "shear3d",
+    inset: bool = True,
+    x_cut: float | None = None,
+    min_X: float = 1e-3,
+) -> Axes:
     """Fig. 2(d) / 3(b) / 4(b): Y/|Sigma - Sigma_c|^beta against L^-1/|Sigma - Sigma_c|^nu on log axes, one
     colour per L, filled markers for Sigma < Sigma_c (f-), open for Sigma > Sigma_c (f+); the inset shows Y
     against Sigma per L with the large-system limit A |Sigma - Sigma_c|^beta (dashed) implied by the collapse.
@@ -349,11 +412,19 @@ def fig2d_collapse(points: pd.DataFrame, fit, ax: Axes | None = None, *, geometr
                 if not m.any():
                     continue
                 order = np.argsort(sd.x[m])
-                ax.errorbar(sd.x[m][order], sd.y[m][order], yerr=sd.y_err[m][order], ls="none",
-                            marker="o" if br < 0 else "s", ms=3.5, color=colours[L],
-                            mfc=colours[L] if filled else "none",
-                            label=rf"$L = {L:g}$" if br == -1 or not ((sd.L == L) & (sd.branch < 0) & far).any()
-                            else None)
+                ax.errorbar(
+                    sd.x[m][order],
+                    sd.y[m][order],
+                    yerr=sd.y_err[m][order],
+                    ls="none",
+                    marker="o" if br < 0 else "s",
+                    ms=3.5,
+                    color=colours[L],
+                    mfc=colours[L] if filled else "none",
+                    label=rf"$L = {L:g}$"
+                    if br == -1 or not ((sd.L == L) & (sd.branch < 0) & far).any()
+                    else None,
+                )
         ax.set_xscale("log")
         ax.set_yscale("log")
         tidy_log_axis(ax.xaxis)
@@ -362,16 +433,23 @@ def fig2d_collapse(points: pd.DataFrame, fit, ax: Axes | None = None, *, geometr
         ax.set_xlabel(rf"$L^{{-1}}/{d}^{{\nu}}$")
         ax.set_ylabel(rf"$\langle {lab.obs}\rangle^{{-1}}/{d}^{{{lab.beta}}}$")
         handles, names = ax.get_legend_handles_labels()
-        handles += [Line2D([], [], color="0.3", marker="o", ls="none"),
-                    Line2D([], [], color="0.3", marker="s", mfc="none", ls="none")]
+        handles += [
+            Line2D([], [], color="0.3", marker="o", ls="none"),
+            Line2D([], [], color="0.3", marker="s", mfc="none", ls="none"),
+        ]
         names += [rf"$f_-$ (${lab.sigma}<{lab.sigma}_c$)", rf"$f_+$ (${lab.sigma}>{lab.sigma}_c$)"]
         ax.legend(handles, names, fontsize=6.0, loc="best")
         ax.set_title(_exponents_text(c, lab), fontsize=7.5)
         ax.n_left_out = int((~far).sum())
         ax.amplitude = None
         try:
-            ax.amplitude = plateau_amplitude(points, c["sigma_c"], c["nu"], c["beta_over_nu"],
-                                             x_cut if x_cut is not None else default_x_cut(points, c))
+            ax.amplitude = plateau_amplitude(
+                points,
+                c["sigma_c"],
+                c["nu"],
+                c["beta_over_nu"],
+                x_cut if x_cut is not None else default_x_cut(points, c),
+            )
         except ParameterError:
             pass
         if inset:
@@ -383,13 +461,27 @@ def fig2d_collapse(points: pd.DataFrame, fit, ax: Axes | None = None, *, geometr
 def _y_vs_sigma(ax: Axes, points: pd.DataFrame, c: dict, lab: GeometryLabels, amplitude, small: bool) -> None:
     colours = size_colours(pd.unique(points["L"]))
     for L, g in points.sort_values("sigma").groupby("L", sort=True):
-        ax.errorbar(g["sigma"].astype(float), g["y"].astype(float), yerr=g["y_err"].astype(float),
-                    color=colours[L], marker="o", ms=2 if small else 3.5, lw=0.7,
-                    elinewidth=0.6, capsize=1 if small else 1.8, label=rf"$L = {L:g}$")
+        ax.errorbar(
+            g["sigma"].astype(float),
+            g["y"].astype(float),
+            yerr=g["y_err"].astype(float),
+            color=colours[L],
+            marker="o",
+            ms=2 if small else 3.5,
+            lw=0.7,
+            elinewidth=0.6,
+            capsize=1 if small else 1.8,
+            label=rf"$L = {L:g}$",
+        )
     if amplitude is not None:
         s = np.linspace(float(points["sigma"].min()), float(points["sigma"].max()), 200)
-        ax.plot(s, large_system_limit(s, c["sigma_c"], c["beta"], amplitude[0]), "k--", lw=1,
-                label=r"$L \to \infty$")
+        ax.plot(
+            s,
+            large_system_limit(s, c["sigma_c"], c["beta"], amplitude[0]),
+            "k--",
+            lw=1,
+            label=r"$L \to \infty$",
+        )
     ax.axvline(c["sigma_c"], color="0.6", lw=0.6, ls=":")
     size = 6.0 if small else None
     ax.set_xlabel(rf"${lab.sigma}$", fontsize=size, labelpad=1 if small else None)
@@ -405,8 +497,9 @@ def _y_vs_sigma(ax: Axes, points: pd.DataFrame, c: dict, lab: GeometryLabels, am
 # Fig. 7: the single-branch collapse
 
 
-def fig7_single_branch(points: pd.DataFrame, fit, ax: Axes | None = None, *, geometry: str = "shear3d",
-                       window_only: bool = False) -> Axes:
+def fig7_single_branch(
+    points: pd.DataFrame, fit, ax: Axes | None = None, *, geometry: str = "shear3d", window_only: bool = False
+) -> Axes:
     """Fig. 7: Y L^(beta/nu) against u = (Sigma - Sigma_c) L^(1/nu) (Eq. B1 with +1/nu), log y, one colour
     per L, with the fitted g(u) = exp(a0 + a1 u + a2 u^2 + a3 u^3) over the fitted window's range of u.
 
@@ -430,8 +523,10 @@ def fig7_single_branch(points: pd.DataFrame, fit, ax: Axes | None = None, *, geo
     inwin = np.ones(sd.x.shape, dtype=bool)
     fp = c["points"]
     if fp is not None and "in_window" in fp.columns:
-        key = {(round(float(s), 12), float(L)): bool(w)
-               for s, L, w in fp[["sigma", "L", "in_window"]].itertuples(index=False)}
+        key = {
+            (round(float(s), 12), float(L)): bool(w)
+            for s, L, w in fp[["sigma", "L", "in_window"]].itertuples(index=False)
+        }
         inwin = np.array([key.get((round(float(s), 12), float(L)), False) for s, L in zip(sd.sigma, sd.L)])
     with figure_style():
         ax = _ax(ax)
@@ -441,9 +536,17 @@ def fig7_single_branch(points: pd.DataFrame, fit, ax: Axes | None = None, *, geo
                 m = (sd.L == L) & (inwin == w)
                 if not m.any() or (window_only and not w):
                     continue
-                ax.errorbar(sd.x[m], sd.y[m], yerr=sd.y_err[m], ls="none", marker="o", ms=3.5,
-                            color=colours[L], mfc=colours[L] if w else "none",
-                            label=rf"$L = {L:g}$" if w or not ((sd.L == L) & inwin).any() else None)
+                ax.errorbar(
+                    sd.x[m],
+                    sd.y[m],
+                    yerr=sd.y_err[m],
+                    ls="none",
+                    marker="o",
+                    ms=3.5,
+                    color=colours[L],
+                    mfc=colours[L] if w else "none",
+                    label=rf"$L = {L:g}$" if w or not ((sd.L == L) & inwin).any() else None,
+                )
         if c["coeffs"] is not None and inwin.any():
             u = np.linspace(sd.x[inwin].min(), sd.x[inwin].max(), 200)
             ax.plot(u, scaling_function_g(u, c["coeffs"]), "k-", lw=1, label=r"fit $g(u)$")
@@ -452,8 +555,11 @@ def fig7_single_branch(points: pd.DataFrame, fit, ax: Axes | None = None, *, geo
         tidy_log_axis(ax.yaxis)
         ax.set_xlabel(rf"$u = ({lab.sigma}-{lab.sigma}_c)\,L^{{1/\nu}}$")
         ax.set_ylabel(rf"$\langle {lab.obs}\rangle^{{-1}} L^{{{lab.beta}/\nu}}$")
-        ax.legend(fontsize=6.5, title="open: outside the fitted window" if not inwin.all() else None,
-                  title_fontsize=6.0)
+        ax.legend(
+            fontsize=6.5,
+            title="open: outside the fitted window" if not inwin.all() else None,
+            title_fontsize=6.0,
+        )
         ax.set_title(_exponents_text(c, lab), fontsize=7.5)
     return ax
 
@@ -465,8 +571,13 @@ def fig7_single_branch(points: pd.DataFrame, fit, ax: Axes | None = None, *, geo
 _SCAN_PANELS = (("nu", r"$\nu$"), ("sigma_c", None), ("beta_over_nu", None), ("chi2_per_dof", r"$\chi^2/n$"))
 
 
-def fig8_window_scan(windows: pd.DataFrame, fig: Figure | None = None, *, geometry: str = "shear3d",
-                     primary: tuple | None = None) -> Figure:
+def fig8_window_scan(
+    windows: pd.DataFrame,
+    fig: Figure | None = None,
+    *,
+    geometry: str = "shear3d",
+    primary: tuple | None = None,
+) -> Figure:
     """Figs. 8 and 9: the critical values from the LM fit of each window against L_min, one line per X_max:
     (a) nu, (b) Sigma_c, (c) beta/nu with their one-standard-deviation error bars, (d) chi^2/n.
 
@@ -499,13 +610,28 @@ def fig8_window_scan(windows: pd.DataFrame, fig: Figure | None = None, *, geomet
             for j, X in enumerate(xs):
                 g = ok[ok["X_max"] == X].sort_values("L_min")
                 err = g[f"{col}_err"].astype(float).to_numpy() if f"{col}_err" in g else None
-                a.errorbar(g["L_min"].astype(float), g[col].astype(float), yerr=err, color=colours[X],
-                           marker=MARKERS[j % len(MARKERS)], ms=3.5, label=rf"$X_{{\max}} = {X:g}$")
+                a.errorbar(
+                    g["L_min"].astype(float),
+                    g[col].astype(float),
+                    yerr=err,
+                    color=colours[X],
+                    marker=MARKERS[j % len(MARKERS)],
+                    ms=3.5,
+                    label=rf"$X_{{\max}} = {X:g}$",
+                )
                 if primary is not None and abs(X - primary[0]) < 1e-12:
                     p = g[np.isclose(g["L_min"].astype(float), primary[1])]
                     if len(p):
-                        a.plot(p["L_min"].astype(float), p[col].astype(float), marker="*", ms=10, mfc="none",
-                               mec="C3", ls="none", zorder=5)
+                        a.plot(
+                            p["L_min"].astype(float),
+                            p[col].astype(float),
+                            marker="*",
+                            ms=10,
+                            mfc="none",
+                            mec="C3",
+                            ls="none",
+                            zorder=5,
+                        )
             a.set_ylabel(name or names[col])
             a.set_title(f"({'abcd'[k]})", loc="left")
             if col == "chi2_per_dof":
@@ -545,8 +671,15 @@ def default_ltilde(points: pd.DataFrame, fit, n: int = 3) -> list[float]:
     return sorted({float(f"{v:.2g}") for v in vals})
 
 
-def fig10_constant_ltilde(points: pd.DataFrame, fit, ax: Axes | None = None, *, geometry: str = "shear3d",
-                          ltilde_inv=None, n_sigma: int = 200) -> Axes:
+def fig10_constant_ltilde(
+    points: pd.DataFrame,
+    fit,
+    ax: Axes | None = None,
+    *,
+    geometry: str = "shear3d",
+    ltilde_inv=None,
+    n_sigma: int = 200,
+) -> Axes:
     """Fig. 10: Y against Sigma at constant L~^-1 = L^-1/|Sigma - Sigma_c|^nu: the data interpolated in L to
     the size with that L~ at each Sigma (:func:`constant_ltilde_data`), and the curves Y = A |Sigma -
     Sigma_c|^beta with A = f_pm(L~^-1) from the fitted g (:func:`constant_ltilde_curves`), solid where the
@@ -592,12 +725,25 @@ def fig10_constant_ltilde(points: pd.DataFrame, fit, ax: Axes | None = None, *, 
                 if len(cv):
                     ax.plot(cv["sigma"], cv["y"], color=colours[lt], lw=1)
             d = data[data["ltilde_inv"] == lt]
-            ax.errorbar(d["sigma"], d["y"], yerr=d["y_err"], ls="none", color=colours[lt],
-                        marker=MARKERS[k % len(MARKERS)], ms=3.5, label=rf"$\tilde L^{{-1}} = {lt:g}$")
+            ax.errorbar(
+                d["sigma"],
+                d["y"],
+                yerr=d["y_err"],
+                ls="none",
+                color=colours[lt],
+                marker=MARKERS[k % len(MARKERS)],
+                ms=3.5,
+                label=rf"$\tilde L^{{-1}} = {lt:g}$",
+            )
         try:
             A = plateau_amplitude(points, c["sigma_c"], c["nu"], c["beta_over_nu"], default_x_cut(points, c))
-            ax.plot(s_grid, large_system_limit(s_grid, c["sigma_c"], c["beta"], A[0]), "k--", lw=1,
-                    label=r"$L\to\infty$")
+            ax.plot(
+                s_grid,
+                large_system_limit(s_grid, c["sigma_c"], c["beta"], A[0]),
+                "k--",
+                lw=1,
+                label=r"$L\to\infty$",
+            )
         except ParameterError:
             pass
         ax.axvline(c["sigma_c"], color="0.6", lw=0.6, ls=":")
@@ -609,8 +755,9 @@ def fig10_constant_ltilde(points: pd.DataFrame, fit, ax: Axes | None = None, *, 
     return ax
 
 
-def fig_y_vs_sigma(points: pd.DataFrame, fit=None, ax: Axes | None = None, *,
-                   geometry: str = "shear3d") -> Axes:
+def fig_y_vs_sigma(
+    points: pd.DataFrame, fit=None, ax: Axes | None = None, *, geometry: str = "shear3d"
+) -> Axes:
     """The inset of Fig. 2(d) as a panel of its own: Y = <gamma_ms>^-1 against Sigma, one colour per L, with
     the large-system limit (dashed) when ``fit`` is given and the f- branch has a plateau.
 
@@ -627,8 +774,15 @@ def fig_y_vs_sigma(points: pd.DataFrame, fit=None, ax: Axes | None = None, *,
         if fit is None:
             colours = size_colours(pd.unique(points["L"]))
             for L, g in points.sort_values("sigma").groupby("L", sort=True):
-                ax.errorbar(g["sigma"].astype(float), g["y"].astype(float), yerr=g["y_err"].astype(float),
-                            color=colours[L], marker="o", ms=3.5, label=rf"$L = {L:g}$")
+                ax.errorbar(
+                    g["sigma"].astype(float),
+                    g["y"].astype(float),
+                    yerr=g["y_err"].astype(float),
+                    color=colours[L],
+                    marker="o",
+                    ms=3.5,
+                    label=rf"$L = {L:g}$",
+                )
             ax.set_xlabel(rf"${lab.sigma}$")
             ax.set_ylabel(rf"$\langle {lab.obs}\rangle^{{-1}}$")
             ax.set_ylim(bottom=0.0)

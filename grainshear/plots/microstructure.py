@@ -61,8 +61,13 @@ def _fmt(v) -> str:
     return f"{v:g}"
 
 
-def plot_vs_sigma(table: pd.DataFrame, column: str, ax: Axes | None = None, dim: int | None = None,
-                  ylabel: str | None = None) -> Axes:
+def plot_vs_sigma(
+    table: pd.DataFrame,
+    column: str,
+    ax: Axes | None = None,
+    dim: int | None = None,
+    ylabel: str | None = None,
+) -> Axes:
     """Ensemble mean of ``column`` against Sigma, one curve per L, error bars = SEM.
 
     Parameters
@@ -79,8 +84,17 @@ def plot_vs_sigma(table: pd.DataFrame, column: str, ax: Axes | None = None, dim:
     ax = new_axes() if ax is None else ax
     colours = _colours(pd.unique(m["L"]))
     for L, g in m.groupby("L", sort=True):
-        ax.errorbar(_arr(g["sigma"]), _arr(g["mean"]), yerr=_arr(g["sem"].fillna(0.0)), color=colours[L],
-                    marker="o", ms=4, capsize=2, lw=1, label=f"$L = {_fmt(L)}$")
+        ax.errorbar(
+            _arr(g["sigma"]),
+            _arr(g["mean"]),
+            yerr=_arr(g["sem"].fillna(0.0)),
+            color=colours[L],
+            marker="o",
+            ms=4,
+            capsize=2,
+            lw=1,
+            label=f"$L = {_fmt(L)}$",
+        )
     ax.set_xlabel(LABELS["sigma"])
     ax.set_ylabel(ylabel or LABELS.get(column, column))
     ax.legend(fontsize="small", frameon=False)
@@ -92,8 +106,13 @@ def plot_phi_vs_sigma(table: pd.DataFrame, ax: Axes | None = None, dim: int | No
     return plot_vs_sigma(table, "phi_ms", ax=ax, dim=dim)
 
 
-def plot_phi_vs_L(table: pd.DataFrame, ax: Axes | None = None, dim: int | None = None,
-                  phi_J: float | None = None, inset: bool = True) -> Axes:
+def plot_phi_vs_L(
+    table: pd.DataFrame,
+    ax: Axes | None = None,
+    dim: int | None = None,
+    phi_J: float | None = None,
+    inset: bool = True,
+) -> Axes:
     """Fig. 5(b): phi_ms against L, one marker per Sigma, the fitted phi_J dashed; inset phi_J - phi_ms.
 
     Parameters
@@ -111,16 +130,29 @@ def plot_phi_vs_L(table: pd.DataFrame, ax: Axes | None = None, dim: int | None =
     m = ensemble_mean(table, "phi_ms", dim=dim)
     ax = new_axes() if ax is None else ax
     for k, (s, g) in enumerate(m.groupby("sigma", sort=True)):
-        ax.errorbar(_arr(g["L"]), _arr(g["mean"]), yerr=_arr(g["sem"].fillna(0.0)),
-                    marker=MARKERS[k % len(MARKERS)], ms=4, capsize=2, lw=1, label=rf"$\Sigma = {_fmt(s)}$")
+        ax.errorbar(
+            _arr(g["L"]),
+            _arr(g["mean"]),
+            yerr=_arr(g["sem"].fillna(0.0)),
+            marker=MARKERS[k % len(MARKERS)],
+            ms=4,
+            capsize=2,
+            lw=1,
+            label=rf"$\Sigma = {_fmt(s)}$",
+        )
     try:
         fit = jamming_fit(table, dim=dim, phi_J=phi_J)
     except ParameterError:
         fit = None
     ax.jamming_fit = fit
     if fit is not None:
-        ax.axhline(fit.phi_J, color="k", ls="--", lw=1,
-                   label=rf"$\phi_J = {fit.phi_J:.4f}$" + ("" if fit.fixed_phi_J else " (fit)"))
+        ax.axhline(
+            fit.phi_J,
+            color="k",
+            ls="--",
+            lw=1,
+            label=rf"$\phi_J = {fit.phi_J:.4f}$" + ("" if fit.fixed_phi_J else " (fit)"),
+        )
     ax.set_xlabel(LABELS["L"])
     ax.set_ylabel(LABELS["phi_ms"])
     ax.legend(fontsize="small", frameon=False, loc="best")
@@ -131,8 +163,9 @@ def plot_phi_vs_L(table: pd.DataFrame, ax: Axes | None = None, dim: int | None =
     return ax
 
 
-def plot_jamming_loglog(table: pd.DataFrame, ax: Axes | None = None, dim: int | None = None,
-                        phi_J: float | None = None) -> Axes:
+def plot_jamming_loglog(
+    table: pd.DataFrame, ax: Axes | None = None, dim: int | None = None, phi_J: float | None = None
+) -> Axes:
     """Inset of Fig. 5(b) as a panel of its own: phi_J - phi_ms against L on log axes (means per L pooled
     over Sigma, SEM error bars) with the fitted line A L^(-1/nu_J).
 
@@ -172,11 +205,25 @@ def _jamming_loglog(ax: Axes, pooled: pd.DataFrame, fit: JammingFit, small: bool
     d = fit.phi_J - pooled["mean"].to_numpy()
     L = pooled["L"].to_numpy(dtype=float)
     ok = d > 0
-    ax.errorbar(L[ok], d[ok], yerr=_arr(pooled["sem"].fillna(0.0))[ok], color="k", marker="o", ms=3,
-                lw=0, elinewidth=1, capsize=1.5)
+    ax.errorbar(
+        L[ok],
+        d[ok],
+        yerr=_arr(pooled["sem"].fillna(0.0))[ok],
+        color="k",
+        marker="o",
+        ms=3,
+        lw=0,
+        elinewidth=1,
+        capsize=1.5,
+    )
     Ls = np.geomspace(L.min(), L.max(), 50)
-    ax.plot(Ls, fit.A * Ls ** (-1.0 / fit.nu_J), color="C3", lw=1,
-            label=rf"slope $-1/\nu_J = {-1.0 / fit.nu_J:.2f}$, $\nu_J = {fit.nu_J:.2g} \pm {fit.nu_J_err:.1g}$")
+    ax.plot(
+        Ls,
+        fit.A * Ls ** (-1.0 / fit.nu_J),
+        color="C3",
+        lw=1,
+        label=rf"slope $-1/\nu_J = {-1.0 / fit.nu_J:.2f}$, $\nu_J = {fit.nu_J:.2g} \pm {fit.nu_J_err:.1g}$",
+    )
     ax.set_xscale("log")
     ax.set_yscale("log")
     _nice_log_ticks(ax.xaxis, L)
@@ -184,14 +231,17 @@ def _jamming_loglog(ax: Axes, pooled: pd.DataFrame, fit: JammingFit, small: bool
         _nice_log_ticks(ax.yaxis, np.geomspace(d[ok].min(), d[ok].max(), 3))
     size = "small" if small else None
     ax.set_xlabel(LABELS["L"], fontsize=size)
-    ax.set_ylabel(r"$\phi_J - \phi_{\rm ms}$" + ("" if fit.fixed_phi_J else r", $\phi_J$ fitted"), fontsize=size)
+    ax.set_ylabel(
+        r"$\phi_J - \phi_{\rm ms}$" + ("" if fit.fixed_phi_J else r", $\phi_J$ fitted"), fontsize=size
+    )
     if small:
         ax.tick_params(labelsize="x-small")
     ax.legend(fontsize="x-small" if small else "small", frameon=False)
 
 
-def plot_ratio_vs_sigma(table: pd.DataFrame, which: str = "fabric", ax: Axes | None = None,
-                        dim: int | None = None) -> Axes:
+def plot_ratio_vs_sigma(
+    table: pd.DataFrame, which: str = "fabric", ax: Axes | None = None, dim: int | None = None
+) -> Axes:
     """Fig. 6(b) (``which="stress"``: sigma_xy/sigma_yy) or 6(f) (``"fabric"``: R_xy/R_yy) against Sigma,
     one colour per L, with the fitted line -a Sigma (and, for the stress, the force-balance line -Sigma).
 
@@ -207,7 +257,9 @@ def plot_ratio_vs_sigma(table: pd.DataFrame, which: str = "fabric", ax: Axes | N
     fit = ratio_slope(t, column, dim=dim)
     ax.slope_fit = fit
     s = np.linspace(0.0, float(t["sigma"].max()), 50)
-    ax.plot(s, -fit.a * s, color="k", lw=1, ls="--", label=rf"$-a\Sigma$, $a = {fit.a:.3f} \pm {fit.a_err:.3f}$")
+    ax.plot(
+        s, -fit.a * s, color="k", lw=1, ls="--", label=rf"$-a\Sigma$, $a = {fit.a:.3f} \pm {fit.a_err:.3f}$"
+    )
     if which == "stress":
         ax.plot(s, -s, color="0.5", lw=1, ls=":", label=r"$-\Sigma$")
     ax.legend(fontsize="small", frameon=False)
@@ -265,5 +317,14 @@ def figure6(table: pd.DataFrame, dim: int | None = None) -> Figure:
     return fig
 
 
-__all__ = ["LABELS", "figure5", "figure6", "new_axes", "plot_jamming_loglog", "plot_phi_vs_L", "plot_phi_vs_sigma",
-           "plot_ratio_vs_sigma", "plot_vs_sigma"]
+__all__ = [
+    "LABELS",
+    "figure5",
+    "figure6",
+    "new_axes",
+    "plot_jamming_loglog",
+    "plot_phi_vs_L",
+    "plot_phi_vs_sigma",
+    "plot_ratio_vs_sigma",
+    "plot_vs_sigma",
+]

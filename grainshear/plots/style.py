@@ -59,8 +59,9 @@ def figure_style():
         yield
 
 
-def new_figure(ncols: int = 1, nrows: int = 1, width: float | None = None,
-               height: float | None = None) -> Figure:
+def new_figure(
+    ncols: int = 1, nrows: int = 1, width: float | None = None, height: float | None = None
+) -> Figure:
     """A Figure of ``nrows`` x ``ncols`` panels with an Agg canvas and constrained layout (no pyplot).
 
     Parameters
@@ -120,5 +121,14 @@ def save(fig: Figure, stem, formats=("png", "pdf"), dpi: float | None = None) ->
         return [save_figure(fig, f"{stem}.{fmt}", dpi=dpi or RC["savefig.dpi"]) for fmt in formats]
 
 
-__all__ = ["MARKERS", "PANEL_HEIGHT", "PANEL_WIDTH", "RC", "figure_style", "new_axes", "new_figure", "save",
-           "size_colours"]
+__all__ = [
+    "MARKERS",
+    "PANEL_HEIGHT",
+    "PANEL_WIDTH",
+    "RC",
+    "figure_style",
+    "new_axes",
+    "new_figure",
+    "save",
+    "size_colours",
+]

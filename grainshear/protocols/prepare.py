@@ -17,13 +17,25 @@ def iter_prepare(params, seed: int, block_steps: int | None = None):
     geom = get_geometry(params.geometry)
     initial = geom.initial_packing(params, seed)
     sim = Simulation(initial, geom.engine_config(params, initial, driven=False))
-    status = yield from iter_stage(sim, geom, initial, "prepare", params.max_steps_prepare,
-                                   block_steps=block_steps, finisher=finisher_for(sim, params, "prepare"))
+    status = yield from iter_stage(
+        sim,
+        geom,
+        initial,
+        "prepare",
+        params.max_steps_prepare,
+        block_steps=block_steps,
+        finisher=finisher_for(sim, params, "prepare"),
+    )
     meta = dict(initial.meta)
     meta.update(sigma=0.0, stage="prepared", converged=status == "ms", steps=sim.step)
     packing = sim.packing(meta)
-    return PrepareResult(packing=packing, converged=status == "ms", steps=sim.step,
-                         wall_seconds=sim.wall_seconds, phi=geom.packing_fraction(packing))
+    return PrepareResult(
+        packing=packing,
+        converged=status == "ms",
+        steps=sim.step,
+        wall_seconds=sim.wall_seconds,
+        phi=geom.packing_fraction(packing),
+    )
 
 
 def prepare_packing(params, seed: int, progress=None) -> PrepareResult:

@@ -21,14 +21,24 @@ from .stages import drain, finisher_for, iter_stage
 def _check_compatible(packing: Packing, params) -> None:
     meta_geom = packing.meta.get("geometry", "shear")
     if meta_geom != params.geometry:
-        raise ParameterError(f"packing geometry {meta_geom!r} does not match params.geometry {params.geometry!r}")
+        raise ParameterError(
+            f"packing geometry {meta_geom!r} does not match params.geometry {params.geometry!r}"
+        )
     if packing.dim != params.dim or int(round(packing.L)) != params.L:
-        raise ParameterError(f"packing has dim={packing.dim}, L={packing.L:g}, but params have dim={params.dim}, "
-                             f"L={params.L}; build params with the packing's dim and L")
+        raise ParameterError(
+            f"packing has dim={packing.dim}, L={packing.L:g}, but params have dim={params.dim}, "
+            f"L={params.L}; build params with the packing's dim and L"
+        )
 
 
-def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: int | None = None,
-               prepare_steps: int = 0, prepare_seconds: float = 0.0):
+def iter_shear(
+    packing: Packing,
+    params,
+    seed: int | None = None,
+    block_steps: int | None = None,
+    prepare_steps: int = 0,
+    prepare_seconds: float = 0.0,
+):
     """Generator form of :func:`shear_to_ms`: yields Progress per block, returns a RunResult."""
     _check_compatible(packing, params)
     geom = get_geometry(params.geometry)
@@ -36,21 +46,44 @@ def iter_shear(packing: Packing, params, seed: int | None = None, block_steps: i
     plate = packing.plate_offsets.shape[0]
     strain_cap, value_cap = geom.caps(params)
     finisher = finisher_for(sim, params, "shear")
-    status = yield from iter_stage(sim, geom, packing, "shear", params.max_steps_shear, strain_cap=strain_cap,
-                                   value_cap=value_cap, block_steps=block_steps, finisher=finisher)
+    status = yield from iter_stage(
+        sim,
+        geom,
+        packing,
+        "shear",
+        params.max_steps_shear,
+        strain_cap=strain_cap,
+        value_cap=value_cap,
+        block_steps=block_steps,
+        finisher=finisher,
+    )
     meta = dict(packing.meta)
     meta.update(sigma=params.sigma, stage="driven", status=status, steps=sim.step, params=params.to_dict())
     final = sim.packing(meta)
     value = float(geom.measure(packing, final))
     return RunResult(
-        geometry=params.geometry, dim=params.dim, L=params.L, sigma=params.sigma,
-        seed=seed if seed is not None else packing.meta.get("seed"), observable=geom.observable, value=value,
-        censored=status != "ms", converged=status == "ms", status=status, steps=sim.step,
-        wall_seconds=sim.wall_seconds, prepare_steps=prepare_steps, prepare_seconds=prepare_seconds,
+        geometry=params.geometry,
+        dim=params.dim,
+        L=params.L,
+        sigma=params.sigma,
+        seed=seed if seed is not None else packing.meta.get("seed"),
+        observable=geom.observable,
+        value=value,
+        censored=status != "ms",
+        converged=status == "ms",
+        status=status,
+        steps=sim.step,
+        wall_seconds=sim.wall_seconds,
+        prepare_steps=prepare_steps,
+        prepare_seconds=prepare_seconds,
         plate_initial=packing.plate_pos.copy() if plate else np.zeros(0),
         plate_final=final.plate_pos.copy() if plate else np.zeros(0),
-        phi_ms=geom.packing_fraction(final), params=params.to_dict(), initial=packing, final=final,
-        extras={**geom.extras(final), **(finisher.stats if finisher else {})})
+        phi_ms=geom.packing_fraction(final),
+        params=params.to_dict(),
+        initial=packing,
+        final=final,
+        extras={**geom.extras(final), **(finisher.stats if finisher else {})},
+    )
 
 
 def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None) -> RunResult:
@@ -82,8 +115,12 @@ def run_once(params, seed: int, progress=None) -> RunResult:
     prep = prepare_packing(params, seed, progress)
     if not prep.converged:
         return _unprepared(params, seed, prep)
-    result = drain(iter_shear(prep.packing, params, seed=seed, prepare_steps=prep.steps,
-                              prepare_seconds=prep.wall_seconds), progress)
+    result = drain(
+        iter_shear(
+            prep.packing, params, seed=seed, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds
+        ),
+        progress,
+    )
     return result
 
 
@@ -91,8 +128,25 @@ def _unprepared(params, seed, prep) -> RunResult:
     geom = get_geometry(params.geometry)
     p = prep.packing
     return RunResult(
-        geometry=params.geometry, dim=params.dim, L=params.L, sigma=params.sigma, seed=seed,
-        observable=geom.observable, value=0.0, censored=True, converged=False, status="prepare_cap", steps=0,
-        wall_seconds=0.0, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds,
-        plate_initial=p.plate_pos.copy(), plate_final=p.plate_pos.copy(), phi_ms=prep.phi,
-        params=params.to_dict(), initial=p, final=p, extras=geom.extras(p))
+        geometry=params.geometry,
+        dim=params.dim,
+        L=params.L,
+        sigma=params.sigma,
+        seed=seed,
+        observable=geom.observable,
+        value=0.0,
+        censored=True,
+        converged=False,
+        status="prepare_cap",
+        steps=0,
+        wall_seconds=0.0,
+        prepare_steps=prep.steps,
+        prepare_seconds=prep.wall_seconds,
+        plate_initial=p.plate_pos.copy(),
+        plate_final=p.plate_pos.copy(),
+        phi_ms=prep.phi,
+        params=params.to_dict(),
+        initial=p,
+        final=p,
+        extras=geom.extras(p),
+    )

@@ -29,13 +29,23 @@ def finisher_for(sim: Simulation, params, stage: str):
     if getattr(params, "finish", "damped") != "fire":
         return None
     from ..engine.finish import FireFinish
+
     if stage == "prepare":
         return FireFinish(sim, switch_F=params.fire_switch_prepare, steady=False)
     return FireFinish(sim, switch_F=params.fire_switch, steady=True, verify_tol=params.fire_verify)
 
 
-def iter_stage(sim: Simulation, geometry, initial, stage: str, max_steps: int, strain_cap: float = 0.0,
-               block_steps: int | None = None, value_cap: float | None = None, finisher=None):
+def iter_stage(
+    sim: Simulation,
+    geometry,
+    initial,
+    stage: str,
+    max_steps: int,
+    strain_cap: float = 0.0,
+    block_steps: int | None = None,
+    value_cap: float | None = None,
+    finisher=None,
+):
     """Advance ``sim`` until MS, a cap or ``max_steps``; yield Progress per block; return the final status.
 
     ``finisher`` (a :class:`~grainshear.engine.finish.FireFinish` of ``sim``, or None) advances the
@@ -61,7 +71,9 @@ def iter_stage(sim: Simulation, geometry, initial, stage: str, max_steps: int, s
         elif code == kn.STRAIN_CAP or (value_cap is not None and abs(value) >= value_cap):
             status = "strain_cap"
         done = status != "step_cap"
-        yield Progress(stage, sim.step - start, value, sim.residual(), sim.max_speed(), rate, done, sim.packing)
+        yield Progress(
+            stage, sim.step - start, value, sim.residual(), sim.max_speed(), rate, done, sim.packing
+        )
         if done:
             break
     sim.wall_seconds = time.perf_counter() - t0

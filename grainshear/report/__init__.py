@@ -59,9 +59,20 @@ def _write_tables(analyses: dict, comparison: pd.DataFrame, table_dir: str) -> l
     return names
 
 
-def build_report(analyses: dict, report_dir, *, scale: str, command: str, version: str, paper: dict,
-                 started: float | None = None, sweep_seconds: float = 0.0, workers: int | None = None,
-                 scheduler: str | None = None, revision: str | None = None) -> Report:
+def build_report(
+    analyses: dict,
+    report_dir,
+    *,
+    scale: str,
+    command: str,
+    version: str,
+    paper: dict,
+    started: float | None = None,
+    sweep_seconds: float = 0.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    revision: str | None = None,
+) -> Report:
     """Write the report of ``analyses`` into ``report_dir`` (replacing an old one only once complete).
 
     Parameters
@@ -91,10 +102,21 @@ def build_report(analyses: dict, report_dir, *, scale: str, command: str, versio
         figures = draw_figures(analyses, os.path.join(tmp, "figures"), paper)
         tables = _write_tables(analyses, comparison, os.path.join(tmp, "tables"))
         t_start = time.perf_counter() if started is None else started
-        ctx = {"analyses": analyses, "scale": scale, "command": command, "version": version, "revision": revision,
-               "comparison": comparison, "figures": figures, "tables": tables, "workers": workers,
-               "scheduler": scheduler, "sweep_seconds": sweep_seconds, "written_at": time.time(),
-               "wall_seconds": time.perf_counter() - t_start}
+        ctx = {
+            "analyses": analyses,
+            "scale": scale,
+            "command": command,
+            "version": version,
+            "revision": revision,
+            "comparison": comparison,
+            "figures": figures,
+            "tables": tables,
+            "workers": workers,
+            "scheduler": scheduler,
+            "sweep_seconds": sweep_seconds,
+            "written_at": time.time(),
+            "wall_seconds": time.perf_counter() - t_start,
+        }
         ctx["facts"] = summary_facts(ctx)
         with open(os.path.join(tmp, "report.md"), "w") as fh:
             fh.write(render_markdown(ctx))
@@ -110,10 +132,23 @@ def build_report(analyses: dict, report_dir, *, scale: str, command: str, versio
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return Report(report_dir=report_dir, index_html=os.path.join(report_dir, "index.html"),
-                  report_md=os.path.join(report_dir, "report.md"), figures=figures, comparison=comparison,
-                  tables=tuple(tables))
+    return Report(
+        report_dir=report_dir,
+        index_html=os.path.join(report_dir, "index.html"),
+        report_md=os.path.join(report_dir, "report.md"),
+        figures=figures,
+        comparison=comparison,
+        tables=tuple(tables),
+    )
 
 
-__all__ = ["ComparisonRow", "FigureEntry", "Report", "build_report", "comparison_rows", "comparison_table",
-           "draw_figures", "format_value"]
+__all__ = [
+    "ComparisonRow",
+    "FigureEntry",
+    "Report",
+    "build_report",
+    "comparison_rows",
+    "comparison_table",
+    "draw_figures",
+    "format_value",
+]

@@ -32,7 +32,13 @@ DESCRIPTIONS = {
 }
 #: verdicts ("uninformative": within the combined errors only because ours is larger than the value itself)
 AGREES, DISAGREES, DESIGN, NOT_MEASURED, NO_ERRORS, UNINFORMATIVE = (
-    "agrees", "disagrees", "design", "not measured", "no uncertainty", "uninformative")
+    "agrees",
+    "disagrees",
+    "design",
+    "not measured",
+    "no uncertainty",
+    "uninformative",
+)
 
 
 @dataclass(frozen=True)
@@ -90,7 +96,9 @@ def _verdict(paper, paper_err, ours, ours_err) -> tuple[float, str]:
     p, o = _num(paper), _num(ours)
     if p is None or o is None or not math.isfinite(o):
         return math.nan, NOT_MEASURED
-    var = (paper_err or 0.0) ** 2 + (ours_err if ours_err is not None and math.isfinite(ours_err) else 0.0) ** 2
+    var = (paper_err or 0.0) ** 2 + (
+        ours_err if ours_err is not None and math.isfinite(ours_err) else 0.0
+    ) ** 2
     if var <= 0:
         return math.nan, NO_ERRORS
     n = abs(o - p) / math.sqrt(var)
@@ -115,8 +123,10 @@ def _fit_value(a, name: str):
     at_bound = str(prim["at_bound"].iloc[0]) if len(prim) and "at_bound" in prim else ""
     if at_bound:
         flags.append(f"AT A BOUND OF THE SEARCH BOX ({at_bound})")
-    text = (f"App. B fit, window X_max = {f.X_max:g}, L_min = {f.L_min:g} ({f.n_points} points, "
-            f"χ²/n = {f.chi2_per_dof:.3g})")
+    text = (
+        f"App. B fit, window X_max = {f.X_max:g}, L_min = {f.L_min:g} ({f.n_points} points, "
+        f"χ²/n = {f.chi2_per_dof:.3g})"
+    )
     if f.warnings:
         text += f"; {len(f.warnings)} fit warning(s), see Fits"
     return float(getattr(f, name)), float(getattr(f, f"{name}_err")), "; ".join([*flags, text])
@@ -142,8 +152,13 @@ def _our_value(section: str, key: str, a, analyses: dict):
         return (*_fit_value(a, base), None)
     if base.startswith("collapse_used_in_fig") and sub in ("sigma_c", "nu", "beta_over_nu"):
         v, e, note = _fit_value(a, sub)
-        return v, e, "the paper's values for its collapse figure; ours: the fitted value, which our collapse " \
-            "uses. " + note, None
+        return (
+            v,
+            e,
+            "the paper's values for its collapse figure; ours: the fitted value, which our collapse "
+            "uses. " + note,
+            None,
+        )
     if base == "L":
         if a is None:
             return None, None, "geometry not run in this study", DESIGN
@@ -157,8 +172,15 @@ def _our_value(section: str, key: str, a, analyses: dict):
         v, e, m = _micro_value(a, "jamming", base)
         if isinstance(m, str):
             return v, e, m, None
-        return v, e, (f"fit of the mean φ_ms per L (pooled over Σ, MS runs) to φ_J − A L^(−1/ν_J) over "
-                      f"{m.n} sizes, φ_J free; χ²/n = {m.chi2_per_dof:.3g}"), None
+        return (
+            v,
+            e,
+            (
+                f"fit of the mean φ_ms per L (pooled over Σ, MS runs) to φ_J − A L^(−1/ν_J) over "
+                f"{m.n} sizes, φ_J free; χ²/n = {m.chi2_per_dof:.3g}"
+            ),
+            None,
+        )
     if base == "fabric_slope_a":
         v, e, m = _micro_value(a, "fabric_slope", "a")
         if isinstance(m, str):
@@ -171,8 +193,10 @@ def _our_value(section: str, key: str, a, analyses: dict):
         note = f"−a of σ_xy/σ_yy = −a Σ (Eq. 8, grain–grain contacts), weighted fit through the origin, {m.n} points"
         b = a.micro.get("stress_slope_boundary")
         if b is not None and not isinstance(b, str):
-            note += (f"; the boundary-included stress (plate and floor contacts too) gives "
-                     f"{format_value(-b.a, b.a_err)}")
+            note += (
+                f"; the boundary-included stress (plate and floor contacts too) gives "
+                f"{format_value(-b.a, b.a_err)}"
+            )
         return v, e, note, None
     return None, None, "no counterpart computed by grainshear", None
 
@@ -186,44 +210,135 @@ def _fit_quality_rows(key: str, v, analyses: dict) -> list[ComparisonRow]:
         wide = [g for g, a in analyses.items() if getattr(a, "fit_note", None)]
         note = "the X_max scanned by every fit of this report"
         if wide:
-            note = (f"the X_max scanned first; for {', '.join(wide)} none of these windows could be fitted and "
-                    "the wider scan up to X_max = 1 was used (see the fit notes)")
-        return [ComparisonRow("fit_quality", key, "", DESCRIPTIONS[key], paper, None, list(DEFAULT_X_MAX), None,
-                              math.nan, DESIGN, note)]
+            note = (
+                f"the X_max scanned first; for {', '.join(wide)} none of these windows could be fitted and "
+                "the wider scan up to X_max = 1 was used (see the fit notes)"
+            )
+        return [
+            ComparisonRow(
+                "fit_quality",
+                key,
+                "",
+                DESCRIPTIONS[key],
+                paper,
+                None,
+                list(DEFAULT_X_MAX),
+                None,
+                math.nan,
+                DESIGN,
+                note,
+            )
+        ]
     if key == "chi2_per_dof_good":
         for g, a in analyses.items():
             if a.fit is None:
-                rows.append(ComparisonRow("fit_quality", key, g, DESCRIPTIONS[key], paper, perr, None, None,
-                                          math.nan, NOT_MEASURED, f"no fit: {a.fit_error}"))
+                rows.append(
+                    ComparisonRow(
+                        "fit_quality",
+                        key,
+                        g,
+                        DESCRIPTIONS[key],
+                        paper,
+                        perr,
+                        None,
+                        None,
+                        math.nan,
+                        NOT_MEASURED,
+                        f"no fit: {a.fit_error}",
+                    )
+                )
                 continue
             f = a.fit
             err = math.sqrt(2.0 / f.dof) if f.dof > 0 else math.nan
             n, verdict = _verdict(paper, perr, f.chi2_per_dof, err)
-            rows.append(ComparisonRow("fit_quality", key, g, DESCRIPTIONS[key], paper, perr, f.chi2_per_dof,
-                                      err, n, verdict,
-                                      f"window X_max = {f.X_max:g}, L_min = {f.L_min:g}, n = {f.dof}; error "
-                                      "sqrt(2/n), the spread of χ²/n when the model is right"))
+            rows.append(
+                ComparisonRow(
+                    "fit_quality",
+                    key,
+                    g,
+                    DESCRIPTIONS[key],
+                    paper,
+                    perr,
+                    f.chi2_per_dof,
+                    err,
+                    n,
+                    verdict,
+                    f"window X_max = {f.X_max:g}, L_min = {f.L_min:g}, n = {f.dof}; error "
+                    "sqrt(2/n), the spread of χ²/n when the model is right",
+                )
+            )
         return rows
     if key == "chi2_per_dof_3d_best":
         a = analyses.get("shear3d")
         if a is None or a.fit is None:
             why = "3D shear not run in this study" if a is None else f"no fit: {a.fit_error}"
-            return [ComparisonRow("fit_quality", key, "shear3d", DESCRIPTIONS[key], paper, perr, None, None,
-                                  math.nan, NOT_MEASURED, why)]
+            return [
+                ComparisonRow(
+                    "fit_quality",
+                    key,
+                    "shear3d",
+                    DESCRIPTIONS[key],
+                    paper,
+                    perr,
+                    None,
+                    None,
+                    math.nan,
+                    NOT_MEASURED,
+                    why,
+                )
+            ]
         w = a.fit.windows
         w = w[(w["status"] == "ok") & (w["X_max"] >= 0.1 - 1e-12) & (w["X_max"] <= 0.2 + 1e-12)]
         if w.empty:
-            return [ComparisonRow("fit_quality", key, "shear3d", DESCRIPTIONS[key], paper, perr, None, None,
-                                  math.nan, NOT_MEASURED, "no window with 0.1 ≤ X_max ≤ 0.2 could be fitted "
-                                  "(too few points in it)")]
+            return [
+                ComparisonRow(
+                    "fit_quality",
+                    key,
+                    "shear3d",
+                    DESCRIPTIONS[key],
+                    paper,
+                    perr,
+                    None,
+                    None,
+                    math.nan,
+                    NOT_MEASURED,
+                    "no window with 0.1 ≤ X_max ≤ 0.2 could be fitted (too few points in it)",
+                )
+            ]
         med = float(np.median(w["chi2_per_dof"]))
         dof = float(np.median(w["dof"]))
         err = math.sqrt(2.0 / dof) if dof > 0 else math.nan
         n, verdict = _verdict(paper, perr, med, err)
-        return [ComparisonRow("fit_quality", key, "shear3d", DESCRIPTIONS[key], paper, perr, med, err, n,
-                              verdict, f"median over {len(w)} window(s); error sqrt(2/n) at the median n")]
-    return [ComparisonRow("fit_quality", key, "", DESCRIPTIONS.get(key, key), paper, perr, None, None,
-                          math.nan, NOT_MEASURED, "no counterpart computed by grainshear")]
+        return [
+            ComparisonRow(
+                "fit_quality",
+                key,
+                "shear3d",
+                DESCRIPTIONS[key],
+                paper,
+                perr,
+                med,
+                err,
+                n,
+                verdict,
+                f"median over {len(w)} window(s); error sqrt(2/n) at the median n",
+            )
+        ]
+    return [
+        ComparisonRow(
+            "fit_quality",
+            key,
+            "",
+            DESCRIPTIONS.get(key, key),
+            paper,
+            perr,
+            None,
+            None,
+            math.nan,
+            NOT_MEASURED,
+            "no counterpart computed by grainshear",
+        )
+    ]
 
 
 def comparison_rows(paper: dict, analyses: dict) -> list[ComparisonRow]:
@@ -241,8 +356,21 @@ def comparison_rows(paper: dict, analyses: dict) -> list[ComparisonRow]:
     rows: list[ComparisonRow] = []
     for section, body in paper.items():
         if not isinstance(body, dict):
-            rows.append(ComparisonRow(section, "", "", section, body, None, None, None, math.nan, NOT_MEASURED,
-                                      "no counterpart computed by grainshear"))
+            rows.append(
+                ComparisonRow(
+                    section,
+                    "",
+                    "",
+                    section,
+                    body,
+                    None,
+                    None,
+                    None,
+                    math.nan,
+                    NOT_MEASURED,
+                    "no counterpart computed by grainshear",
+                )
+            )
             continue
         if section == "fit_quality":
             for key, v in _leaves(body):
@@ -259,10 +387,13 @@ def comparison_rows(paper: dict, analyses: dict) -> list[ComparisonRow]:
             base = key.partition(".")[0]
             quantity = DESCRIPTIONS.get(base, DESCRIPTIONS.get(key.partition(".")[2], key))
             if base.startswith("collapse_used_in_fig"):
-                quantity = f"collapse of Fig. {base.removeprefix('collapse_used_in_fig')}: " \
-                           + DESCRIPTIONS.get(key.partition(".")[2], key).split(",")[0]
-            rows.append(ComparisonRow(section, key, geometry, quantity, paper_v, perr, ours, oerr, n, verdict,
-                                      note))
+                quantity = (
+                    f"collapse of Fig. {base.removeprefix('collapse_used_in_fig')}: "
+                    + DESCRIPTIONS.get(key.partition(".")[2], key).split(",")[0]
+                )
+            rows.append(
+                ComparisonRow(section, key, geometry, quantity, paper_v, perr, ours, oerr, n, verdict, note)
+            )
     return rows
 
 
@@ -292,5 +423,15 @@ def format_value(v, err=None) -> str:
     return f"{x:.{digits}f} ± {e:.{digits}f}"
 
 
-__all__ = ["AGREES", "DESIGN", "DISAGREES", "NOT_MEASURED", "NO_ERRORS", "UNINFORMATIVE", "ComparisonRow", "comparison_rows",
-           "comparison_table", "format_value"]
+__all__ = [
+    "AGREES",
+    "DESIGN",
+    "DISAGREES",
+    "NOT_MEASURED",
+    "NO_ERRORS",
+    "UNINFORMATIVE",
+    "ComparisonRow",
+    "comparison_rows",
+    "comparison_table",
+    "format_value",
+]

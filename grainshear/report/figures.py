@@ -50,9 +50,11 @@ def _fit_caption(a) -> str:
     f = a.fit
     sym = "Σ'" if a.geometry == "riverbed" else "Σ"
     beta = "β'" if a.geometry == "riverbed" else "β"
-    return (f"{sym}_c = {_num(f.sigma_c, f.sigma_c_err)}, ν = {_num(f.nu, f.nu_err)}, "
-            f"{beta}/ν = {_num(f.beta_over_nu, f.beta_over_nu_err)} (this study's fit, window X_max = "
-            f"{f.X_max:g}, L_min = {f.L_min:g}, χ²/n = {f.chi2_per_dof:.3g})")
+    return (
+        f"{sym}_c = {_num(f.sigma_c, f.sigma_c_err)}, ν = {_num(f.nu, f.nu_err)}, "
+        f"{beta}/ν = {_num(f.beta_over_nu, f.beta_over_nu_err)} (this study's fit, window X_max = "
+        f"{f.X_max:g}, L_min = {f.L_min:g}, χ²/n = {f.chi2_per_dof:.3g})"
+    )
 
 
 def _paper_collapse(a, paper: dict) -> str:
@@ -61,8 +63,11 @@ def _paper_collapse(a, paper: dict) -> str:
     sec = paper.get(PAPER_SECTIONS[a.geometry], {})
     for k, v in sec.items():
         if k.startswith("collapse_used_in_fig") and isinstance(v, dict):
-            return (f" The paper's collapse (Fig. {k.removeprefix('collapse_used_in_fig')}) used "
-                    + ", ".join(f"{n} = {v[n]:g}" for n in ("sigma_c", "nu", "beta_over_nu") if n in v) + ".")
+            return (
+                f" The paper's collapse (Fig. {k.removeprefix('collapse_used_in_fig')}) used "
+                + ", ".join(f"{n} = {v[n]:g}" for n in ("sigma_c", "nu", "beta_over_nu") if n in v)
+                + "."
+            )
     return ""
 
 
@@ -79,18 +84,39 @@ def pick_sigmas(sigmas, sigma_c: float, x: float = DISTRIBUTION_X) -> tuple[floa
 def _refs(geometry: str) -> dict:
     """Paper figure numbers of each view of ``geometry`` ("" where the paper has none)."""
     if geometry == "shear3d":
-        return {"dist_below": "Fig. 2(a)", "dist_above": "Fig. 2(b)", "mean": "Fig. 2(c)",
-                "collapse": "Fig. 2(d)", "phi": "Fig. 5", "aniso": "Fig. 6(b-d, f-h)", "single": "Fig. 7(a)",
-                "scan": "Fig. 8", "ltilde": "Fig. 10"}
+        return {
+            "dist_below": "Fig. 2(a)",
+            "dist_above": "Fig. 2(b)",
+            "mean": "Fig. 2(c)",
+            "collapse": "Fig. 2(d)",
+            "phi": "Fig. 5",
+            "aniso": "Fig. 6(b-d, f-h)",
+            "single": "Fig. 7(a)",
+            "scan": "Fig. 8",
+            "ltilde": "Fig. 10",
+        }
     if geometry == "shear2d":
         return {"mean": "Fig. 3(a)", "collapse": "Fig. 3(b)"}
     return {"mean": "Fig. 4(a)", "collapse": "Fig. 4(b)", "single": "Fig. 7(b)", "scan": "Fig. 9"}
 
 
-_PAPER_NAMES = {"Fig. 2(a)": "fig2a", "Fig. 2(b)": "fig2b", "Fig. 2(c)": "fig2c", "Fig. 2(d)": "fig2d",
-                "Fig. 3(a)": "fig3a", "Fig. 3(b)": "fig3b", "Fig. 4(a)": "fig4a", "Fig. 4(b)": "fig4b",
-                "Fig. 5": "fig5", "Fig. 6(b-d, f-h)": "fig6", "Fig. 7(a)": "fig7a", "Fig. 7(b)": "fig7b",
-                "Fig. 8": "fig8", "Fig. 9": "fig9", "Fig. 10": "fig10"}
+_PAPER_NAMES = {
+    "Fig. 2(a)": "fig2a",
+    "Fig. 2(b)": "fig2b",
+    "Fig. 2(c)": "fig2c",
+    "Fig. 2(d)": "fig2d",
+    "Fig. 3(a)": "fig3a",
+    "Fig. 3(b)": "fig3b",
+    "Fig. 4(a)": "fig4a",
+    "Fig. 4(b)": "fig4b",
+    "Fig. 5": "fig5",
+    "Fig. 6(b-d, f-h)": "fig6",
+    "Fig. 7(a)": "fig7a",
+    "Fig. 7(b)": "fig7b",
+    "Fig. 8": "fig8",
+    "Fig. 9": "fig9",
+    "Fig. 10": "fig10",
+}
 
 
 def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
@@ -139,46 +165,84 @@ def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
     lo, hi = pick_sigmas(a.runs["sigma"], sc) if sc is not None and not a.runs.empty else (None, None)
     where = "the fitted" if fit is not None else "the median Σ standing in for (no fit)"
     for view, s, side in (("dist_below", lo, "below"), ("dist_above", hi, "above")):
+
         def draw(s=s, side=side):
             if s is None:
                 raise ParameterError(f"no measured {sym} {side} {sym}_c")
             return F.fig2ab_distribution(a.runs, s, geometry=g).figure
+
         at = f"{s:g}" if s is not None else "—"
-        add(view, f"P({obs}) {side} {sym}_c",
-            (f"Distribution P({obs}) at {sym} = {at} ({side} {where} {sym}_c) for each L, normalised by every run "
-             f"(censored ones included); dashed: the exponential ⟨{obs}⟩⁻¹ exp(−{obs}/⟨{obs}⟩) with the "
-             "censored-exponential mean."), draw)
+        add(
+            view,
+            f"P({obs}) {side} {sym}_c",
+            (
+                f"Distribution P({obs}) at {sym} = {at} ({side} {where} {sym}_c) for each L, normalised by every run "
+                f"(censored ones included); dashed: the exponential ⟨{obs}⟩⁻¹ exp(−{obs}/⟨{obs}⟩) with the "
+                "censored-exponential mean."
+            ),
+            draw,
+        )
 
     # Fig. 2(c), 3(a), 4(a)
-    split = (f", with the fitted {sym}_c = {fit.sigma_c:.4g}." if fit is not None
-             else "; no fit, so every line is solid.")
-    add("mean", f"⟨{obs}⟩ against N",
-        (f"Mean ⟨{obs}⟩ against {lab.n_label.replace(' ', '')} for each {sym}; error bars: standard error of the "
-         f"mean (censored points: exponential maximum-likelihood mean and its error). Solid (dashed): "
-         f"{dev}/{sym}_c below (above) 0.5{split}"),
-        lambda: F.fig2c_mean_strain(need_points(), geometry=g, sigma_c=sc if fit is not None else None).figure)
+    split = (
+        f", with the fitted {sym}_c = {fit.sigma_c:.4g}."
+        if fit is not None
+        else "; no fit, so every line is solid."
+    )
+    add(
+        "mean",
+        f"⟨{obs}⟩ against N",
+        (
+            f"Mean ⟨{obs}⟩ against {lab.n_label.replace(' ', '')} for each {sym}; error bars: standard error of the "
+            f"mean (censored points: exponential maximum-likelihood mean and its error). Solid (dashed): "
+            f"{dev}/{sym}_c below (above) 0.5{split}"
+        ),
+        lambda: (
+            F.fig2c_mean_strain(need_points(), geometry=g, sigma_c=sc if fit is not None else None).figure
+        ),
+    )
 
     # Fig. 2(d), 3(b), 4(b); Fig. 7; Figs. 8, 9; Fig. 10
     cap = f" {_fit_caption(a)}." if fit is not None else ""
-    add("collapse", "two-branch collapse (Eq. 7)",
-        (f"⟨{obs}⟩⁻¹/{dev}^β against L⁻¹/{dev}^ν, one colour per L; filled: {sym} < {sym}_c (f−), open: "
-         f"{sym} > {sym}_c (f+).{cap}{_paper_collapse(a, paper)} Inset: ⟨{obs}⟩⁻¹ against {sym} per L with the "
-         f"large-system limit A{dev}^β (dashed), A the mean of f− over the lower third of its L⁻¹/{dev}^ν."),
-        lambda: F.fig2d_collapse(finite_points(), need_fit(), geometry=g).figure)
-    add("single", "single-branch collapse (Eq. B1)",
-        (f"⟨{obs}⟩⁻¹ L^(β/ν) against u = ({sym} − {sym}_c) L^(1/ν), one colour per L, with the fitted cubic "
-         f"ln g(u) (line) over the fitted window; open symbols lie outside that window.{cap}"),
-        lambda: F.fig7_single_branch(finite_points(), need_fit(), geometry=g).figure)
-    add("scan", "critical values against L_min (App. B)",
-        (f"LM fits of each window X = {dev}/{sym}_c < X_max, L ≥ L_min: (a) ν, (b) {sym}_c, (c) β/ν with "
-         "one-standard-deviation error bars, (d) χ²/n; star: the window whose values are reported. Windows "
-         "with fewer than 14 points are not fitted and not drawn."),
-        lambda: F.fig8_window_scan(need_fit().windows, geometry=g, primary=(fit.X_max, fit.L_min)))
-    add("ltilde", f"⟨{obs}⟩⁻¹ at constant L̃⁻¹ (App. C)",
-        (f"⟨{obs}⟩⁻¹ against {sym} at constant L̃⁻¹ = L⁻¹/{dev}^ν (data interpolated in ln L between the "
-         f"measured sizes), with the curves A{dev}^β, A = f±(L̃⁻¹) from the fitted g (drawn only where g is not "
-         f"extrapolated); dashed: the large-system limit.{cap}"),
-        lambda: F.fig10_constant_ltilde(finite_points(), need_fit(), geometry=g).figure)
+    add(
+        "collapse",
+        "two-branch collapse (Eq. 7)",
+        (
+            f"⟨{obs}⟩⁻¹/{dev}^β against L⁻¹/{dev}^ν, one colour per L; filled: {sym} < {sym}_c (f−), open: "
+            f"{sym} > {sym}_c (f+).{cap}{_paper_collapse(a, paper)} Inset: ⟨{obs}⟩⁻¹ against {sym} per L with the "
+            f"large-system limit A{dev}^β (dashed), A the mean of f− over the lower third of its L⁻¹/{dev}^ν."
+        ),
+        lambda: F.fig2d_collapse(finite_points(), need_fit(), geometry=g).figure,
+    )
+    add(
+        "single",
+        "single-branch collapse (Eq. B1)",
+        (
+            f"⟨{obs}⟩⁻¹ L^(β/ν) against u = ({sym} − {sym}_c) L^(1/ν), one colour per L, with the fitted cubic "
+            f"ln g(u) (line) over the fitted window; open symbols lie outside that window.{cap}"
+        ),
+        lambda: F.fig7_single_branch(finite_points(), need_fit(), geometry=g).figure,
+    )
+    add(
+        "scan",
+        "critical values against L_min (App. B)",
+        (
+            f"LM fits of each window X = {dev}/{sym}_c < X_max, L ≥ L_min: (a) ν, (b) {sym}_c, (c) β/ν with "
+            "one-standard-deviation error bars, (d) χ²/n; star: the window whose values are reported. Windows "
+            "with fewer than 14 points are not fitted and not drawn."
+        ),
+        lambda: F.fig8_window_scan(need_fit().windows, geometry=g, primary=(fit.X_max, fit.L_min)),
+    )
+    add(
+        "ltilde",
+        f"⟨{obs}⟩⁻¹ at constant L̃⁻¹ (App. C)",
+        (
+            f"⟨{obs}⟩⁻¹ against {sym} at constant L̃⁻¹ = L⁻¹/{dev}^ν (data interpolated in ln L between the "
+            f"measured sizes), with the curves A{dev}^β, A = f±(L̃⁻¹) from the fitted g (drawn only where g is not "
+            f"extrapolated); dashed: the large-system limit.{cap}"
+        ),
+        lambda: F.fig10_constant_ltilde(finite_points(), need_fit(), geometry=g).figure,
+    )
 
     # Figs. 5, 6: simple shear only
     if a.spec.geometry == "shear":
@@ -188,22 +252,39 @@ def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
             if ms.empty or "phi_ms" not in ms:
                 raise ParameterError("no run ended at an MS packing")
             return ms
+
         jam = a.micro.get("jamming")
-        jam_text = (f"fitted φ_J = {_num(jam.phi_J, jam.phi_J_err)}, ν_J = {_num(jam.nu_J, jam.nu_J_err)}"
-                    if jam is not None and not isinstance(jam, str) else f"jamming fit not possible: {jam}")
-        add("phi", "packing fraction of MS packings",
-            ("(a) φ_ms against Σ per L; (b) φ_ms against L per Σ with φ_J dashed; (b, inset, here its own panel) "
-             f"φ_J − φ_ms against L on log axes with slope −1/ν_J; {jam_text}. Means over MS runs, error bars "
-             "SEM."),
-            lambda: M.figure5(need_ms(), dim=a.spec.dim))
+        jam_text = (
+            f"fitted φ_J = {_num(jam.phi_J, jam.phi_J_err)}, ν_J = {_num(jam.nu_J, jam.nu_J_err)}"
+            if jam is not None and not isinstance(jam, str)
+            else f"jamming fit not possible: {jam}"
+        )
+        add(
+            "phi",
+            "packing fraction of MS packings",
+            (
+                "(a) φ_ms against Σ per L; (b) φ_ms against L per Σ with φ_J dashed; (b, inset, here its own panel) "
+                f"φ_J − φ_ms against L on log axes with slope −1/ν_J; {jam_text}. Means over MS runs, error bars "
+                "SEM."
+            ),
+            lambda: M.figure5(need_ms(), dim=a.spec.dim),
+        )
         fab = a.micro.get("fabric_slope")
-        fab_text = (f"fitted a = {_num(fab.a, fab.a_err)}" if fab is not None and not isinstance(fab, str)
-                    else f"fabric slope fit not possible: {fab}")
+        fab_text = (
+            f"fitted a = {_num(fab.a, fab.a_err)}"
+            if fab is not None and not isinstance(fab, str)
+            else f"fabric slope fit not possible: {fab}"
+        )
         z = "; (d, h) λ_z, ρ_z" if a.spec.dim == 3 else ""
-        add("aniso", "stress and fabric anisotropy of MS packings",
-            (f"(b) σ_xy/σ_yy and (f) R_xy/R_yy against Σ per L with the fitted −aΣ; (c, g) λ_x, ρ_x{z}. "
-             f"{fab_text}. Means over MS runs, error bars SEM."),
-            lambda: M.figure6(need_ms(), dim=a.spec.dim))
+        add(
+            "aniso",
+            "stress and fabric anisotropy of MS packings",
+            (
+                f"(b) σ_xy/σ_yy and (f) R_xy/R_yy against Σ per L with the fitted −aΣ; (c, g) λ_x, ρ_x{z}. "
+                f"{fab_text}. Means over MS runs, error bars SEM."
+            ),
+            lambda: M.figure6(need_ms(), dim=a.spec.dim),
+        )
     return plan
 
 

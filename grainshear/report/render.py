@@ -17,12 +17,16 @@ from .comparison import AGREES, DESIGN, DISAGREES, NO_ERRORS, NOT_MEASURED, UNIN
 
 #: one line on what each scale is good for
 SCALE_NOTES = {
-    "smoke": ("Smoke scale: a check that the whole pipeline runs (minutes on 2 cores). The systems are tiny "
-              "and the ensembles a few runs per point, so the fitted numbers below are dominated by noise and "
-              "finite-size effects; they are shown to exercise the report, not as a measurement."),
-    "small": ("Small scale: the largest study that finishes in under an hour on 2 cores. The sizes are "
-              "smaller and the ensembles much smaller than the paper's (200 runs per point), so expect larger "
-              "uncertainties and finite-size bias; disagreements with the paper are reported as measured."),
+    "smoke": (
+        "Smoke scale: a check that the whole pipeline runs (minutes on 2 cores). The systems are tiny "
+        "and the ensembles a few runs per point, so the fitted numbers below are dominated by noise and "
+        "finite-size effects; they are shown to exercise the report, not as a measurement."
+    ),
+    "small": (
+        "Small scale: the largest study that finishes in under an hour on 2 cores. The sizes are "
+        "smaller and the ensembles much smaller than the paper's (200 runs per point), so expect larger "
+        "uncertainties and finite-size bias; disagreements with the paper are reported as measured."
+    ),
     "paper": "Paper scale: the paper's design (its L ranges, Sigma values and 200 runs per point).",
 }
 
@@ -50,11 +54,17 @@ def summary_facts(ctx) -> dict:
     censored = sum(a.counts["censored"] for a in an.values())
     valued = sum(a.counts["ms"] + a.counts["censored"] for a in an.values())
     core = sum(a.run_core_seconds + a.prep_core_seconds for a in an.values())
-    return {"named": named, "finished": finished, "pending": named - finished,
-            "failed": sum(a.counts["failed"] for a in an.values()),
-            "prepare_cap": sum(a.counts["prepare_cap"] for a in an.values()),
-            "censored": censored, "censored_fraction": censored / valued if valued else math.nan,
-            "core_seconds": core, "sweep_wall": sum(a.sweep_wall_seconds for a in an.values())}
+    return {
+        "named": named,
+        "finished": finished,
+        "pending": named - finished,
+        "failed": sum(a.counts["failed"] for a in an.values()),
+        "prepare_cap": sum(a.counts["prepare_cap"] for a in an.values()),
+        "censored": censored,
+        "censored_fraction": censored / valued if valued else math.nan,
+        "core_seconds": core,
+        "sweep_wall": sum(a.sweep_wall_seconds for a in an.values()),
+    }
 
 
 def study_rows(ctx) -> list[dict]:
@@ -62,18 +72,32 @@ def study_rows(ctx) -> list[dict]:
     rows = []
     for g, a in ctx["analyses"].items():
         c = a.counts
-        rows.append({
-            "geometry": _TITLES.get(g, g), "study": f"studies/{g}.toml ({a.spec.name})",
-            "L": ", ".join(map(str, sorted(a.spec.L))), "sigma": _sigma_list(a.spec.sigma),
-            "runs per point": a.spec.runs, "runs": c["named"], "finished": c["finished"], "MS": c["ms"],
-            "censored": f"{c['censored']} ({a.censored_fraction:.1%})" if c["ms"] + c["censored"] else "0",
-            "max censored per point": (f"{a.max_point_censored_fraction:.0%}"
-                                       if math.isfinite(a.max_point_censored_fraction) else "—"),
-            "prep. not MS": c["prepare_cap"], "value < 0": c.get("negative", 0), "failed": c["failed"],
-            "pending": c["pending"],
-            "core-hours": _hours(a.run_core_seconds + a.prep_core_seconds),
-            "sweep wall": _dur(a.sweep_wall_seconds),
-        })
+        rows.append(
+            {
+                "geometry": _TITLES.get(g, g),
+                "study": f"studies/{g}.toml ({a.spec.name})",
+                "L": ", ".join(map(str, sorted(a.spec.L))),
+                "sigma": _sigma_list(a.spec.sigma),
+                "runs per point": a.spec.runs,
+                "runs": c["named"],
+                "finished": c["finished"],
+                "MS": c["ms"],
+                "censored": f"{c['censored']} ({a.censored_fraction:.1%})"
+                if c["ms"] + c["censored"]
+                else "0",
+                "max censored per point": (
+                    f"{a.max_point_censored_fraction:.0%}"
+                    if math.isfinite(a.max_point_censored_fraction)
+                    else "—"
+                ),
+                "prep. not MS": c["prepare_cap"],
+                "value < 0": c.get("negative", 0),
+                "failed": c["failed"],
+                "pending": c["pending"],
+                "core-hours": _hours(a.run_core_seconds + a.prep_core_seconds),
+                "sweep wall": _dur(a.sweep_wall_seconds),
+            }
+        )
     return rows
 
 
@@ -93,12 +117,20 @@ def session_rows(ctx) -> list[dict]:
             continue
         for r in s.itertuples(index=False):
             wall = r.wall_seconds
-            rows.append({"geometry": _TITLES.get(g, g), "session": r.session,
-                         "started": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(r.started_at)) + " UTC",
-                         "wall": _dur(wall) if isinstance(wall, float) and math.isfinite(wall) else "killed",
-                         "runs named": _count(r.n_tasks), "already done": _count(r.n_skipped),
-                         "submitted": _count(r.n_submitted), "workers": _count(r.n_threads),
-                         "version": r.version, "outcome": r.outcome or "killed"})
+            rows.append(
+                {
+                    "geometry": _TITLES.get(g, g),
+                    "session": r.session,
+                    "started": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(r.started_at)) + " UTC",
+                    "wall": _dur(wall) if isinstance(wall, float) and math.isfinite(wall) else "killed",
+                    "runs named": _count(r.n_tasks),
+                    "already done": _count(r.n_skipped),
+                    "submitted": _count(r.n_submitted),
+                    "workers": _count(r.n_threads),
+                    "version": r.version,
+                    "outcome": r.outcome or "killed",
+                }
+            )
     return rows
 
 
@@ -106,12 +138,20 @@ def comparison_display(ctx) -> list[dict]:
     """The comparison table as display strings."""
     out = []
     for r in ctx["comparison"].itertuples(index=False):
-        out.append({"geometry": _TITLES.get(r.geometry, r.geometry or "all"), "quantity": r.quantity,
-                    "key": f"{r.section}.{r.key}", "paper": format_value(r.paper, r.paper_err),
-                    "ours": format_value(r.ours, r.ours_err),
-                    "|Δ|/σ": f"{r.n_sigma:.1f}" if isinstance(r.n_sigma, float) and math.isfinite(r.n_sigma)
-                    else "—",
-                    "verdict": r.verdict, "note": r.note})
+        out.append(
+            {
+                "geometry": _TITLES.get(r.geometry, r.geometry or "all"),
+                "quantity": r.quantity,
+                "key": f"{r.section}.{r.key}",
+                "paper": format_value(r.paper, r.paper_err),
+                "ours": format_value(r.ours, r.ours_err),
+                "|Δ|/σ": f"{r.n_sigma:.1f}"
+                if isinstance(r.n_sigma, float) and math.isfinite(r.n_sigma)
+                else "—",
+                "verdict": r.verdict,
+                "note": r.note,
+            }
+        )
     return out
 
 
@@ -124,22 +164,30 @@ def verdict_sentences(ctx) -> list[str]:
     unin = cmp[cmp["verdict"] == UNINFORMATIVE]
     nm = cmp[cmp["verdict"] == NOT_MEASURED]
     noerr = cmp[cmp["verdict"] == NO_ERRORS]
-    out = [(f"{len(agree)} of the {n_cmp} published numbers that could be compared agree with this study "
+    out = [
+        (
+            f"{len(agree)} of the {n_cmp} published numbers that could be compared agree with this study "
             "within the combined errors (|Δ| ≤ sqrt(σ_paper² + σ_ours²)) and with an uncertainty smaller "
             f"than the value; {len(unin)} lie within the errors only because this study's uncertainty is "
-            f"larger than its value (uninformative); {len(dis)} disagree.")]
+            f"larger than its value (uninformative); {len(dis)} disagree."
+        )
+    ]
     for r in dis.itertuples(index=False):
-        out.append(f"Disagrees: {_TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: paper "
-                   f"{format_value(r.paper, r.paper_err)}, this study {format_value(r.ours, r.ours_err)} "
-                   f"({r.n_sigma:.1f} combined standard deviations apart).")
+        out.append(
+            f"Disagrees: {_TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: paper "
+            f"{format_value(r.paper, r.paper_err)}, this study {format_value(r.ours, r.ours_err)} "
+            f"({r.n_sigma:.1f} combined standard deviations apart)."
+        )
     for r in nm.itertuples(index=False):
         out.append(f"Not measured: {_TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: {r.note}.")
     if len(noerr):
         out.append(f"{len(noerr)} number(s) have no uncertainty on either side and are not judged.")
     n_design = int((cmp["verdict"] == DESIGN).sum())
     if n_design:
-        out.append(f"{n_design} row(s) are design choices of the study (sizes, runs per point, windows), "
-                   "listed for comparison with the paper's, not results.")
+        out.append(
+            f"{n_design} row(s) are design choices of the study (sizes, runs per point, windows), "
+            "listed for comparison with the paper's, not results."
+        )
     return out
 
 
@@ -151,26 +199,41 @@ def fit_notes(ctx) -> list[tuple[str, list[str]]]:
             out.append((_TITLES.get(g, g), [f"No critical fit: {a.fit_error}"]))
         else:
             f = a.fit
-            lines = [(f"Reported window X_max = {f.X_max:g}, L_min = {f.L_min:g}: {f.n_points} points, "
-                      f"χ²/n = {f.chi2_per_dof:.3g} (n = {f.dof}).")]
+            lines = [
+                (
+                    f"Reported window X_max = {f.X_max:g}, L_min = {f.L_min:g}: {f.n_points} points, "
+                    f"χ²/n = {f.chi2_per_dof:.3g} (n = {f.dof})."
+                )
+            ]
             if a.fit_note:
                 lines.insert(0, f"Outside the paper's method: {a.fit_note}.")
             if f.bootstrap_err is not None:
-                lines.append("Bootstrap over runs (" + str(f.n_bootstrap) + " resamplings): "
-                             + ", ".join(f"{k} ± {v:.2g}" for k, v in f.bootstrap_err.items()) + ".")
+                lines.append(
+                    "Bootstrap over runs ("
+                    + str(f.n_bootstrap)
+                    + " resamplings): "
+                    + ", ".join(f"{k} ± {v:.2g}" for k, v in f.bootstrap_err.items())
+                    + "."
+                )
             if f.grid is not None:
-                lines.append(f"Grid-search cross-check: Σ_c = {f.grid.sigma_c:.4g}, ν = {f.grid.nu:.3g}, "
-                             f"β/ν = {f.grid.beta_over_nu:.3g}, χ²/n = {f.grid.chi2_per_dof:.3g}.")
+                lines.append(
+                    f"Grid-search cross-check: Σ_c = {f.grid.sigma_c:.4g}, ν = {f.grid.nu:.3g}, "
+                    f"β/ν = {f.grid.beta_over_nu:.3g}, χ²/n = {f.grid.chi2_per_dof:.3g}."
+                )
             lines += [f"Warning: {w}" for w in f.warnings]
             out.append((_TITLES.get(g, g), lines))
         neg = a.negative
         if neg is not None and len(neg):
             obs = "δ_ms" if g == "riverbed" else "γ_ms"
-            where = "; ".join(f"L = {r.L}, Σ = {r.sigma:g}, seed {r.seed}: {getattr(r, a.value):.3g}"
-                              for r in neg.head(8).itertuples(index=False))
-            out[-1][1].append(f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start, "
-                              f"against the applied shear); the exponential statistics need {obs} ≥ 0, so they "
-                              f"are left out of ⟨{obs}⟩ and the fits: {where}" + (" ..." if len(neg) > 8 else ""))
+            where = "; ".join(
+                f"L = {r.L}, Σ = {r.sigma:g}, seed {r.seed}: {getattr(r, a.value):.3g}"
+                for r in neg.head(8).itertuples(index=False)
+            )
+            out[-1][1].append(
+                f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start, "
+                f"against the applied shear); the exponential statistics need {obs} ≥ 0, so they "
+                f"are left out of ⟨{obs}⟩ and the fits: {where}" + (" ..." if len(neg) > 8 else "")
+            )
         for name in ("stress_slope", "stress_slope_boundary", "fabric_slope", "jamming"):
             m = a.micro.get(name)
             if isinstance(m, str):
@@ -181,25 +244,48 @@ def fit_notes(ctx) -> list[tuple[str, list[str]]]:
 def provenance(ctx) -> list[tuple[str, str]]:
     """(label, value) pairs: command, version, when, where, workers, wall time, cost."""
     f = ctx["facts"]
-    where = ctx.get("scheduler") or (f"embedded Dask cluster, {ctx['workers']} worker(s)" if ctx.get("workers")
-                                     else "embedded Dask cluster, one worker per core")
-    status = ("complete: every run finished" if f["pending"] == 0
-              else f"PARTIAL: {f['finished']} of {f['named']} runs finished, {f['pending']} not run yet")
+    where = ctx.get("scheduler") or (
+        f"embedded Dask cluster, {ctx['workers']} worker(s)"
+        if ctx.get("workers")
+        else "embedded Dask cluster, one worker per core"
+    )
+    status = (
+        "complete: every run finished"
+        if f["pending"] == 0
+        else f"PARTIAL: {f['finished']} of {f['named']} runs finished, {f['pending']} not run yet"
+    )
     return [
-        ("Command", ctx["command"]), ("grainshear version", ctx["version"]),
-        ("Source revision", ctx.get("revision") or "not recorded"), ("Scale", ctx["scale"]),
+        ("Command", ctx["command"]),
+        ("grainshear version", ctx["version"]),
+        ("Source revision", ctx.get("revision") or "not recorded"),
+        ("Scale", ctx["scale"]),
         ("Status", status),
         ("Written", time.strftime("%Y-%m-%d %H:%M:%S %Z", time.localtime(ctx["written_at"]))),
-        ("Host", socket.gethostname()), ("Workers", where),
-        ("Runs", (f"{f['named']} named, {f['finished']} finished, {f['failed']} failed, "
-                  f"{f['prepare_cap']} with a Σ = 0 preparation that never reached MS")),
-        ("Censored runs", f"{f['censored']} ({f['censored_fraction']:.1%} of the runs with a value); the "
-                          "analysis keeps them (exponential maximum-likelihood mean)"
-         if math.isfinite(f["censored_fraction"]) else "none finished"),
-        ("Wall time of this command", _dur(ctx["wall_seconds"]) + f", of which sweeps {_dur(ctx['sweep_seconds'])}"),
+        ("Host", socket.gethostname()),
+        ("Workers", where),
+        (
+            "Runs",
+            (
+                f"{f['named']} named, {f['finished']} finished, {f['failed']} failed, "
+                f"{f['prepare_cap']} with a Σ = 0 preparation that never reached MS"
+            ),
+        ),
+        (
+            "Censored runs",
+            f"{f['censored']} ({f['censored_fraction']:.1%} of the runs with a value); the "
+            "analysis keeps them (exponential maximum-likelihood mean)"
+            if math.isfinite(f["censored_fraction"])
+            else "none finished",
+        ),
+        (
+            "Wall time of this command",
+            _dur(ctx["wall_seconds"]) + f", of which sweeps {_dur(ctx['sweep_seconds'])}",
+        ),
         ("Wall time of every sweep session", _dur(f["sweep_wall"])),
-        ("Compute", (f"{_hours(f['core_seconds'])} core-hours (task time of the runs and their Σ = 0 "
-                     "preparations)")),
+        (
+            "Compute",
+            (f"{_hours(f['core_seconds'])} core-hours (task time of the runs and their Σ = 0 preparations)"),
+        ),
     ]
 
 
@@ -226,13 +312,19 @@ def _md_table(rows: list[dict]) -> str:
 
 def render_markdown(ctx) -> str:
     """report.md."""
-    out = [f"# Clark et al. (2018) reproduced by grainshear: {ctx['scale']} scale\n",
-           ("Critical scaling near the yielding transition in granular media, Phys. Rev. E 97, 062901 "
-            "(2018): every figure drawn from this study's data, and the published numbers beside ours.\n"),
-           f"> {SCALE_NOTES[ctx['scale']]}\n"]
+    out = [
+        f"# Clark et al. (2018) reproduced by grainshear: {ctx['scale']} scale\n",
+        (
+            "Critical scaling near the yielding transition in granular media, Phys. Rev. E 97, 062901 "
+            "(2018): every figure drawn from this study's data, and the published numbers beside ours.\n"
+        ),
+        f"> {SCALE_NOTES[ctx['scale']]}\n",
+    ]
     if ctx["facts"]["pending"]:
-        out.append(f"> **This report is partial**: {ctx['facts']['pending']} of {ctx['facts']['named']} runs "
-                   "have not been run; re-run the command to continue the sweeps and rewrite the report.\n")
+        out.append(
+            f"> **This report is partial**: {ctx['facts']['pending']} of {ctx['facts']['named']} runs "
+            "have not been run; re-run the command to continue the sweeps and rewrite the report.\n"
+        )
     out.append("## Provenance\n")
     out += [f"- **{k}**: `{v}`" if k == "Command" else f"- **{k}**: {v}" for k, v in provenance(ctx)]
     out.append("\n## Studies\n")
@@ -245,9 +337,11 @@ def render_markdown(ctx) -> str:
     out += [f"- {s}" for s in verdict_sentences(ctx)]
     out.append("")
     out.append(_md_table(comparison_display(ctx)))
-    out.append("Uncertainties: the paper's as printed (scatter across fit windows plus one standard deviation); "
-               "ours the same construction from `fit_critical` for Σ_c, ν, β/ν, and the fits' standard errors "
-               "otherwise. `|Δ|/σ` is the difference over the combined error; *agrees* means ≤ 1.\n")
+    out.append(
+        "Uncertainties: the paper's as printed (scatter across fit windows plus one standard deviation); "
+        "ours the same construction from `fit_critical` for Σ_c, ν, β/ν, and the fits' standard errors "
+        "otherwise. `|Δ|/σ` is the difference over the combined error; *agrees* means ≤ 1.\n"
+    )
     out.append("## Fits\n")
     for title, lines in fit_notes(ctx):
         out.append(f"**{title}**\n")
@@ -314,17 +408,23 @@ def render_html(ctx) -> str:
     """index.html."""
     p = []
     title = f"Clark et al. (2018) reproduced by grainshear: {ctx['scale']} scale"
-    p.append(f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{_esc(title)}</title>"
-             f"\n<style>{_CSS}</style>\n</head>\n<body>")
+    p.append(
+        f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{_esc(title)}</title>'
+        f"\n<style>{_CSS}</style>\n</head>\n<body>"
+    )
     p.append(f"<h1>{_esc(title)}</h1>")
-    p.append("<p><em>Critical scaling near the yielding transition in granular media</em>, Phys. Rev. E 97, "
-             "062901 (2018): every figure drawn from this study's data, and the published numbers beside ours."
-             "</p>")
+    p.append(
+        "<p><em>Critical scaling near the yielding transition in granular media</em>, Phys. Rev. E 97, "
+        "062901 (2018): every figure drawn from this study's data, and the published numbers beside ours."
+        "</p>"
+    )
     p.append(f'<p class="note">{_esc(SCALE_NOTES[ctx["scale"]])}</p>')
     if ctx["facts"]["pending"]:
-        p.append(f'<p class="partial"><strong>This report is partial</strong>: {ctx["facts"]["pending"]} of '
-                 f'{ctx["facts"]["named"]} runs have not been run; re-run the command to continue the sweeps '
-                 "and rewrite the report.</p>")
+        p.append(
+            f'<p class="partial"><strong>This report is partial</strong>: {ctx["facts"]["pending"]} of '
+            f"{ctx['facts']['named']} runs have not been run; re-run the command to continue the sweeps "
+            "and rewrite the report.</p>"
+        )
     p.append("<h2>Provenance</h2>\n<ul>")
     for k, v in provenance(ctx):
         val = f"<code>{_esc(v)}</code>" if k == "Command" else _esc(v)
@@ -340,25 +440,34 @@ def render_html(ctx) -> str:
     p += [f"<li>{_esc(s)}</li>" for s in verdict_sentences(ctx)]
     p.append("</ul>")
     p.append(_html_table(comparison_display(ctx), row_class=lambda r: r["verdict"].replace(" ", "")))
-    p.append("<p>Uncertainties: the paper's as printed (scatter across fit windows plus one standard deviation); "
-             "ours the same construction from <code>fit_critical</code> for Σ_c, ν, β/ν, and the fits' standard "
-             "errors otherwise. |Δ|/σ is the difference over the combined error; <em>agrees</em> means ≤ 1.</p>")
+    p.append(
+        "<p>Uncertainties: the paper's as printed (scatter across fit windows plus one standard deviation); "
+        "ours the same construction from <code>fit_critical</code> for Σ_c, ν, β/ν, and the fits' standard "
+        "errors otherwise. |Δ|/σ is the difference over the combined error; <em>agrees</em> means ≤ 1.</p>"
+    )
     p.append("<h2>Fits</h2>")
     for t, lines in fit_notes(ctx):
         p.append(f"<h3>{_esc(t)}</h3>\n<ul>" + "".join(f"<li>{_esc(x)}</li>" for x in lines) + "</ul>")
     p.append("<h2>Figures</h2>")
     for e in ctx["figures"]:
         ref = f"paper {e.paper_ref}" if e.paper_ref else "not shown in the paper"
-        head = f"<h3 id=\"{_esc(e.name)}\">{_esc(e.name)}: {_esc(e.title)} <small>({_esc(ref)})</small></h3>"
+        head = f'<h3 id="{_esc(e.name)}">{_esc(e.name)}: {_esc(e.title)} <small>({_esc(ref)})</small></h3>'
         if e.skipped:
-            p.append(f"{head}\n<p class=\"skipped\"><strong>Not drawn</strong>: {_esc(e.skipped)}</p>"
-                     f"<p>{_esc(e.caption)}</p>")
+            p.append(
+                f'{head}\n<p class="skipped"><strong>Not drawn</strong>: {_esc(e.skipped)}</p>'
+                f"<p>{_esc(e.caption)}</p>"
+            )
             continue
         links = " ".join(f'<a href="{_esc(f)}">{_esc(_ext(f))}</a>' for f in e.files)
-        p.append(f"{head}\n<figure><img src=\"{_esc(e.files[0])}\" alt=\"{_esc(e.title)}\">"
-                 f"<figcaption>{_esc(e.caption)} [{links}]</figcaption></figure>")
-    p.append("<h2>Tables</h2>\n<ul>" + "".join(f'<li><a href="{_esc(t)}">{_esc(t)}</a></li>'
-                                                   for t in ctx["tables"]) + "</ul>")
+        p.append(
+            f'{head}\n<figure><img src="{_esc(e.files[0])}" alt="{_esc(e.title)}">'
+            f"<figcaption>{_esc(e.caption)} [{links}]</figcaption></figure>"
+        )
+    p.append(
+        "<h2>Tables</h2>\n<ul>"
+        + "".join(f'<li><a href="{_esc(t)}">{_esc(t)}</a></li>' for t in ctx["tables"])
+        + "</ul>"
+    )
     errs = [(g, a.errors) for g, a in ctx["analyses"].items() if a.errors]
     if errs:
         p.append("<h2>Failed runs</h2>\n<ul>")
@@ -369,5 +478,15 @@ def render_html(ctx) -> str:
     return "\n".join(p)
 
 
-__all__ = ["SCALE_NOTES", "comparison_display", "session_rows", "fit_notes", "provenance", "render_html", "render_markdown",
-           "study_rows", "summary_facts", "verdict_sentences"]
+__all__ = [
+    "SCALE_NOTES",
+    "comparison_display",
+    "session_rows",
+    "fit_notes",
+    "provenance",
+    "render_html",
+    "render_markdown",
+    "study_rows",
+    "summary_facts",
+    "verdict_sentences",
+]

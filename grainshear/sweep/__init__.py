@@ -13,6 +13,22 @@ from .runner import SweepSummary, run_sweep
 from .spec import Statepoint, SweepSpec, prep_id, task_id
 from .store import StoreError
 
-__all__ = ["ProgressBar", "Statepoint", "StoreError", "SweepLockedError", "SweepProgress", "SweepSpec",
-           "SweepSummary", "load_preps", "load_results", "load_sessions", "local_cluster", "point_summary",
-           "prep_id", "prep_summary", "run_sweep", "running_sweep", "task_id"]
+__all__ = [
+    "ProgressBar",
+    "Statepoint",
+    "StoreError",
+    "SweepLockedError",
+    "SweepProgress",
+    "SweepSpec",
+    "SweepSummary",
+    "load_preps",
+    "load_results",
+    "load_sessions",
+    "local_cluster",
+    "point_summary",
+    "prep_id",
+    "prep_summary",
+    "run_sweep",
+    "running_sweep",
+    "task_id",
+]

@@ -36,8 +36,14 @@ def local_cluster(n_workers: int, dashboard: bool = False):
     else:
         kwargs["dashboard_address"] = None
         kwargs["scheduler_kwargs"] = {"dashboard_address": "127.0.0.1:0"}
-    return LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, host="127.0.0.1",
-                        silence_logs=logging.WARNING, **kwargs)
+    return LocalCluster(
+        n_workers=int(n_workers),
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        silence_logs=logging.WARNING,
+        **kwargs,
+    )
 
 
 @contextmanager

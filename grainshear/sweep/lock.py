@@ -43,7 +43,8 @@ class DirLock:
             directory = os.path.dirname(os.path.abspath(self.path))
             raise SweepLockedError(
                 f"another sweep ({holder}) is running on {directory}; wait for it to finish or stop it, "
-                "then run this sweep again (it resumes where the other left off)") from None
+                "then run this sweep again (it resumes where the other left off)"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
         self._fd = fd

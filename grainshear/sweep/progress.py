@@ -67,9 +67,11 @@ class ProgressBar:
         ended = p.done + p.failed
         frac = ended / p.total if p.total else 1.0
         n = int(round(frac * self.width))
-        return (f"[{'#' * n}{'.' * (self.width - n)}] {ended}/{p.total}  done {p.done}  failed {p.failed}  "
-                f"censored {p.censored}  running {p.running}  {p.rate:.3g} runs/s  "
-                f"ETA {format_seconds(p.eta)}")
+        return (
+            f"[{'#' * n}{'.' * (self.width - n)}] {ended}/{p.total}  done {p.done}  failed {p.failed}  "
+            f"censored {p.censored}  running {p.running}  {p.rate:.3g} runs/s  "
+            f"ETA {format_seconds(p.eta)}"
+        )
 
     def __call__(self, p: SweepProgress) -> None:
         self.stream.write("\r" + self.render(p) + "\x1b[K")

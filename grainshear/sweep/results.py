@@ -17,8 +17,18 @@ from .store import Store, from_json
 #: the order parameter of each geometry (the column its values go to)
 OBSERVABLES = {"shear": "gamma_ms", "riverbed": "delta_ms"}
 _FIRST = ("task_id", "geometry", "dim", "L", "sigma", "seed")
-_AFTER = ("censored", "converged", "status", "steps", "wall_seconds", "prepare_steps", "prepare_seconds",
-          "phi_ms", "error", "version")
+_AFTER = (
+    "censored",
+    "converged",
+    "status",
+    "steps",
+    "wall_seconds",
+    "prepare_steps",
+    "prepare_seconds",
+    "phi_ms",
+    "error",
+    "version",
+)
 _RUN_SQL = """
 SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, t.attempts AS submissions,
        r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
@@ -77,8 +87,20 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
             if k not in rec:
                 rec[k] = r[k]
         rec["observable"] = observable
-        for k in ("prep_id", "traceback", "packing_file", "init_file", "worker", "session", "attempts",
-                  "submissions", "started_at", "finished_at", "task_seconds", "prepare_status"):
+        for k in (
+            "prep_id",
+            "traceback",
+            "packing_file",
+            "init_file",
+            "worker",
+            "session",
+            "attempts",
+            "submissions",
+            "started_at",
+            "finished_at",
+            "task_seconds",
+            "prepare_status",
+        ):
             rec[k] = r[k]
         for name in ("plate_initial", "plate_final"):
             for axis, v in zip("xyz", from_json(r[name]) or []):

@@ -61,9 +61,18 @@ class SweepSummary:
     scheduler: str
 
 
-def run_sweep(spec, out, *, workers: int | None = None, scheduler=None, retries: int = 2,
-              retry_failed: bool = False, dashboard: bool = False, progress=None,
-              poll_interval: float = 0.02) -> SweepSummary:
+def run_sweep(
+    spec,
+    out,
+    *,
+    workers: int | None = None,
+    scheduler=None,
+    retries: int = 2,
+    retry_failed: bool = False,
+    dashboard: bool = False,
+    progress=None,
+    poll_interval: float = 0.02,
+) -> SweepSummary:
     """Run every run of ``spec`` that ``out`` does not hold yet; store each result as it arrives.
 
     Parameters
@@ -105,45 +114,93 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler=None, retries:
             layout.make_dirs(out)
             for path in layout.remove_partial_files(out):
                 logger.info("removed the partial file %s left by an interrupted sweep", path)
-            session = store.begin_session(pid=os.getpid(), host=socket.gethostname(), version=__version__,
-                                          study_hash=spec.study_hash, n_tasks=len(points))
+            session = store.begin_session(
+                pid=os.getpid(),
+                host=socket.gethostname(),
+                version=__version__,
+                study_hash=spec.study_hash,
+                n_tasks=len(points),
+            )
             store.add_study(spec, session)
             finished = store.finished()
             skip = {t for t, s in finished.items() if s != "failed" or not retry_failed}
             todo = [p for p in points if p.task_id not in skip]
-            run = _Sweep(store, out, session, spec, points, finished, todo, retries, retry_failed, progress,
-                         poll_interval)
+            run = _Sweep(
+                store,
+                out,
+                session,
+                spec,
+                points,
+                finished,
+                todo,
+                retries,
+                retry_failed,
+                progress,
+                poll_interval,
+            )
             store.update_session(session, n_skipped=len(points) - len(todo))
             address = ""
             if todo:
                 logger.info("%d of %d runs to do in %s", len(todo), len(points), out)
                 with connected(workers, scheduler, dashboard) as client:
                     address = client.scheduler.address
-                    store.update_session(session, scheduler=address,
-                                         n_threads=sum(client.nthreads().values()))
+                    store.update_session(
+                        session, scheduler=address, n_threads=sum(client.nthreads().values())
+                    )
                     run.execute(client)
             run.report(finished=True)
-            store.update_session(session, ended_at=time.time(), outcome="complete",
-                                 n_submitted=run.n_submitted, n_prep_submitted=run.preps_run)
+            store.update_session(
+                session,
+                ended_at=time.time(),
+                outcome="complete",
+                n_submitted=run.n_submitted,
+                n_prep_submitted=run.preps_run,
+            )
         except BaseException as exc:
             if session is not None:
                 outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc!r}"[:500]
-                store.update_session(session, ended_at=time.time(), outcome=outcome,
-                                     n_submitted=run.n_submitted if run is not None else 0)
+                store.update_session(
+                    session,
+                    ended_at=time.time(),
+                    outcome=outcome,
+                    n_submitted=run.n_submitted if run is not None else 0,
+                )
             raise
         finally:
             store.close()
-    return SweepSummary(out=out, session=session, total=len(points), skipped=len(points) - len(todo),
-                        executed=run.executed, done=run.done, censored=run.censored, failed=run.failed,
-                        preps_run=run.preps_run, preps_reused=run.preps_reused,
-                        wall_seconds=time.perf_counter() - t0, scheduler=address)
+    return SweepSummary(
+        out=out,
+        session=session,
+        total=len(points),
+        skipped=len(points) - len(todo),
+        executed=run.executed,
+        done=run.done,
+        censored=run.censored,
+        failed=run.failed,
+        preps_run=run.preps_run,
+        preps_reused=run.preps_reused,
+        wall_seconds=time.perf_counter() - t0,
+        scheduler=address,
+    )
 
 
 class _Sweep:
     """The client's loop of one sweep (internal to :func:`run_sweep`)."""
 
-    def __init__(self, store, out, session, spec, points, finished, todo, retries, retry_failed, progress,
-                 poll_interval):
+    def __init__(
+        self,
+        store,
+        out,
+        session,
+        spec,
+        points,
+        finished,
+        todo,
+        retries,
+        retry_failed,
+        progress,
+        poll_interval,
+    ):
         self.store, self.out, self.session = store, out, session
         self.keep = spec.keep_packings
         self.todo = todo
@@ -211,8 +268,9 @@ class _Sweep:
             try:
                 packing = Packing.from_npz(os.path.join(self.out, row["packing_file"]))
             except (OSError, ValueError, KeyError, TypeError) as exc:  # missing or unreadable: prepare again
-                logger.warning("stored preparation %s unreadable (%s); preparing it again", row["prep_id"],
-                               exc)
+                logger.warning(
+                    "stored preparation %s unreadable (%s); preparing it again", row["prep_id"], exc
+                )
                 return None
         keep = ("status", "steps", "wall_seconds", "phi", "error", "traceback")
         return {"prep_id": row["prep_id"], "row": {k: row[k] for k in keep}, "packing": packing}
@@ -224,20 +282,30 @@ class _Sweep:
     def _submit_prep(self, pid) -> None:
         """Submit the preparation ``pid``: read back from the store if it is there, else computed."""
         if pid in self.stored:
-            f = self.client.submit(stored_prep, self.stored[pid], key=self._key("prep-stored", pid),
-                                   pure=False)
+            f = self.client.submit(
+                stored_prep, self.stored[pid], key=self._key("prep-stored", pid), pure=False
+            )
         else:
             p = self.first[pid]
-            f = self.client.submit(prepare_task, p.prep_params, p.seed, pid, key=self._key("prep", pid),
-                                   pure=False)
+            f = self.client.submit(
+                prepare_task, p.prep_params, p.seed, pid, key=self._key("prep", pid), pure=False
+            )
             self.preps_run += 1
         self.kind[f.key] = ("prep", pid)
         self.prep_future[pid] = f
         self.ac.add(f)
 
     def _submit_run(self, p) -> None:
-        f = self.client.submit(run_task, self.prep_future[p.prep_id], p.params, p.seed, p.task_id, self.keep,
-                               key=self._key("run", p.task_id), pure=False)
+        f = self.client.submit(
+            run_task,
+            self.prep_future[p.prep_id],
+            p.params,
+            p.seed,
+            p.task_id,
+            self.keep,
+            key=self._key("run", p.task_id),
+            pure=False,
+        )
         self.kind[f.key] = ("run", p.task_id)
         self.current[p.task_id] = f
         self.attempts[p.task_id] += 1
@@ -304,8 +372,16 @@ class _Sweep:
 
     def _prep_identity(self, pid, row) -> dict:
         p = self.first[pid]
-        row.update(prep_id=pid, geometry=p.geometry, dim=p.dim, L=p.L, seed=p.seed,
-                   params=to_json(p.prep_params), session=self.session, finished_at=time.time())
+        row.update(
+            prep_id=pid,
+            geometry=p.geometry,
+            dim=p.dim,
+            L=p.L,
+            seed=p.seed,
+            params=to_json(p.prep_params),
+            session=self.session,
+            finished_at=time.time(),
+        )
         row["measure"] = to_json(row.get("measure"))
         return row
 
@@ -350,8 +426,13 @@ class _Sweep:
                     self._submit_run(p)
                 return
             if pid not in self.stored:
-                row = {"status": "failed", "converged": False, "error": message, "traceback": tb,
-                       "version": __version__}
+                row = {
+                    "status": "failed",
+                    "converged": False,
+                    "error": message,
+                    "traceback": tb,
+                    "version": __version__,
+                }
                 preps.append(self._prep_identity(pid, row))
             for p in pending:
                 runs.append(self._failed_row(p, f"preparation failed: {message}", tb))
@@ -366,10 +447,17 @@ class _Sweep:
             runs.append(self._failed_row(p, message, tb))
 
     def _failed_row(self, p, message, tb) -> dict:
-        return {"task_id": p.task_id, "status": "failed", "converged": False, "error": message,
-                "traceback": tb,
-                "version": __version__, "session": self.session, "attempts": self.attempts[p.task_id],
-                "finished_at": time.time()}
+        return {
+            "task_id": p.task_id,
+            "status": "failed",
+            "converged": False,
+            "error": message,
+            "traceback": tb,
+            "version": __version__,
+            "session": self.session,
+            "attempts": self.attempts[p.task_id],
+            "finished_at": time.time(),
+        }
 
     def _finished(self, row) -> None:
         task_id = row["task_id"]
@@ -400,10 +488,21 @@ class _Sweep:
         rate = self.executed / elapsed if self.executed and elapsed > 0 else 0.0
         left = self.total - self.done - self.failed
         eta = left / rate if rate > 0 else (0.0 if left == 0 else None)
-        self.progress(SweepProgress(total=self.total, skipped=self.skipped, done=self.done,
-                                    censored=self.censored, failed=self.failed, running=running,
-                                    pending=max(0, left - running), elapsed=elapsed, rate=rate, eta=eta,
-                                    finished=finished))
+        self.progress(
+            SweepProgress(
+                total=self.total,
+                skipped=self.skipped,
+                done=self.done,
+                censored=self.censored,
+                failed=self.failed,
+                running=running,
+                pending=max(0, left - running),
+                elapsed=elapsed,
+                rate=rate,
+                eta=eta,
+                finished=finished,
+            )
+        )
 
 
 def _future_error(f) -> tuple:

@@ -34,8 +34,18 @@ from ..errors import ParameterError, SweepSpecError
 from ..params import GEOMETRIES, LATER_FIELDS, params_from_dict
 
 #: top-level keys of a study file
-STUDY_KEYS = ("name", "description", "geometry", "dim", "L", "sigma", "runs", "base_seed", "keep_packings",
-              "params")
+STUDY_KEYS = (
+    "name",
+    "description",
+    "geometry",
+    "dim",
+    "L",
+    "sigma",
+    "runs",
+    "base_seed",
+    "keep_packings",
+    "params",
+)
 #: keys that set the statepoint and so may not appear in [params]
 POINT_KEYS = ("geometry", "dim", "L", "sigma")
 #: parameters that act only in the driven stage: the Sigma = 0 preparation does not depend on them, so runs
@@ -101,8 +111,9 @@ def prep_params(params):
 
 def prep_id(params, seed: int) -> str:
     """Identity of the Sigma = 0 preparation of (``params``, ``seed``): hash of :func:`prep_params`, seed."""
-    return _digest({"kind": "prepare", "params": identity_params(prep_params(params).to_dict()),
-                    "seed": int(seed)})
+    return _digest(
+        {"kind": "prepare", "params": identity_params(prep_params(params).to_dict()), "seed": int(seed)}
+    )
 
 
 @dataclass(frozen=True)
@@ -212,8 +223,13 @@ class SweepSpec:
         for key in data:
             if key not in STUDY_KEYS:
                 hint = difflib.get_close_matches(key, STUDY_KEYS, n=1)
-                _fail(source, key, "unknown key" + (f" (did you mean {hint[0]!r}?)" if hint else "")
-                      + f"; allowed keys: {', '.join(STUDY_KEYS)}")
+                _fail(
+                    source,
+                    key,
+                    "unknown key"
+                    + (f" (did you mean {hint[0]!r}?)" if hint else "")
+                    + f"; allowed keys: {', '.join(STUDY_KEYS)}",
+                )
         for key in ("L", "sigma", "runs"):
             if key not in data:
                 _fail(source, key, "missing (a study needs L, sigma and runs)")
@@ -253,10 +269,20 @@ class SweepSpec:
                 _fail(source, f"params.{key}", f"set {key} at the top level of the study, not in [params]")
             if isinstance(v, (dict, list)):
                 _fail(source, f"params.{key}", f"must be a single value (got {v!r})")
-        spec = cls(geometry=geometry, dim=int(dim), L=tuple(int(v) for v in Ls),
-                   sigma=tuple(float(v) for v in sigmas), runs=int(runs), base_seed=int(base_seed),
-                   keep_packings=keep, params=dict(params), name=name, description=description, source=source,
-                   text=text)
+        spec = cls(
+            geometry=geometry,
+            dim=int(dim),
+            L=tuple(int(v) for v in Ls),
+            sigma=tuple(float(v) for v in sigmas),
+            runs=int(runs),
+            base_seed=int(base_seed),
+            keep_packings=keep,
+            params=dict(params),
+            name=name,
+            description=description,
+            source=source,
+            text=text,
+        )
         spec.statepoints()  # builds (and so checks) every statepoint's parameters
         return spec
 
@@ -302,14 +328,28 @@ class SweepSpec:
             for L in sorted(self.L, reverse=True):
                 for s in sorted(self.sigma):
                     p = built[(L, s)]
-                    points.append(Statepoint(
-                        task_id=task_id(p.to_dict(), seed), prep_id=prep_id(p, seed), geometry=p.geometry,
-                        dim=p.dim, L=p.L, sigma=p.sigma, seed=seed, params=p.to_dict(),
-                        prep_params=prep_params(p).to_dict()))
+                    points.append(
+                        Statepoint(
+                            task_id=task_id(p.to_dict(), seed),
+                            prep_id=prep_id(p, seed),
+                            geometry=p.geometry,
+                            dim=p.dim,
+                            L=p.L,
+                            sigma=p.sigma,
+                            seed=seed,
+                            params=p.to_dict(),
+                            prep_params=prep_params(p).to_dict(),
+                        )
+                    )
         return points
 
     @property
     def study_hash(self) -> str:
         """Hash of the study's content (the statepoints it names and keep_packings)."""
-        return _digest({"kind": "study", "tasks": sorted(sp.task_id for sp in self.statepoints()),
-                        "keep_packings": self.keep_packings})
+        return _digest(
+            {
+                "kind": "study",
+                "tasks": sorted(sp.task_id for sp in self.statepoints()),
+                "keep_packings": self.keep_packings,
+            }
+        )

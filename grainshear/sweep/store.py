@@ -45,15 +45,54 @@ CREATE TABLE IF NOT EXISTS results (
 CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
 """
 
-RESULT_COLUMNS = ("task_id", "status", "observable", "value", "censored", "converged", "steps",
-                  "wall_seconds", "task_seconds", "prepare_steps", "prepare_seconds", "phi_ms",
-                  "plate_initial", "plate_final",
-                  "measure", "error", "traceback", "packing_file", "worker", "version", "session", "attempts",
-                  "started_at", "finished_at")
-PREP_COLUMNS = ("prep_id", "geometry", "dim", "L", "seed", "params", "status", "converged", "steps",
-                "wall_seconds", "task_seconds", "phi", "measure", "error", "traceback", "packing_file",
-                "worker",
-                "version", "session", "finished_at")
+RESULT_COLUMNS = (
+    "task_id",
+    "status",
+    "observable",
+    "value",
+    "censored",
+    "converged",
+    "steps",
+    "wall_seconds",
+    "task_seconds",
+    "prepare_steps",
+    "prepare_seconds",
+    "phi_ms",
+    "plate_initial",
+    "plate_final",
+    "measure",
+    "error",
+    "traceback",
+    "packing_file",
+    "worker",
+    "version",
+    "session",
+    "attempts",
+    "started_at",
+    "finished_at",
+)
+PREP_COLUMNS = (
+    "prep_id",
+    "geometry",
+    "dim",
+    "L",
+    "seed",
+    "params",
+    "status",
+    "converged",
+    "steps",
+    "wall_seconds",
+    "task_seconds",
+    "phi",
+    "measure",
+    "error",
+    "traceback",
+    "packing_file",
+    "worker",
+    "version",
+    "session",
+    "finished_at",
+)
 #: statuses of a finished run; "failed" is the only one ``--retry-failed`` runs again
 RUN_STATUSES = ("ms", "strain_cap", "step_cap", "prepare_cap", "failed")
 
@@ -108,11 +147,16 @@ class Store:
         try:
             tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             if tables:  # an existing file: check what it is before changing anything in it
-                row = (conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-                       if "meta" in tables else None)
+                row = (
+                    conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+                    if "meta" in tables
+                    else None
+                )
                 if row is None or row[0] != str(SCHEMA_VERSION):
-                    raise StoreError(f"{path}: not a sweep store of schema version {SCHEMA_VERSION} (found "
-                                     f"{'version ' + row[0] if row else 'other tables'}); use another --out")
+                    raise StoreError(
+                        f"{path}: not a sweep store of schema version {SCHEMA_VERSION} (found "
+                        f"{'version ' + row[0] if row else 'other tables'}); use another --out"
+                    )
         except sqlite3.DatabaseError as exc:
             conn.close()
             raise StoreError(f"{path}: not a sweep store ({exc}); use another --out") from exc
@@ -173,8 +217,9 @@ class Store:
         info.setdefault("started_at", time.time())
         cols = ", ".join(info)
         with self.transaction():
-            cur = self.conn.execute(f"INSERT INTO sessions ({cols}) VALUES ({', '.join('?' * len(info))})",
-                                    tuple(info.values()))
+            cur = self.conn.execute(
+                f"INSERT INTO sessions ({cols}) VALUES ({', '.join('?' * len(info))})", tuple(info.values())
+            )
         return int(cur.lastrowid)
 
     def update_session(self, session: int, **info) -> None:
@@ -186,13 +231,28 @@ class Store:
         """Record the study (its TOML text) and register every task it names (existing tasks are kept)."""
         points = spec.statepoints()
         with self.transaction():
-            self.conn.execute("INSERT OR IGNORE INTO studies VALUES (?, ?, ?, ?, ?, ?)",
-                              (spec.study_hash, spec.name, spec.source, spec.text, len(points), session))
+            self.conn.execute(
+                "INSERT OR IGNORE INTO studies VALUES (?, ?, ?, ?, ?, ?)",
+                (spec.study_hash, spec.name, spec.source, spec.text, len(points), session),
+            )
             self.conn.executemany(
                 "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params,"
                 " attempts, added_session) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?)",
-                [(p.task_id, p.prep_id, p.geometry, p.dim, p.L, p.sigma, p.seed, to_json(p.params), session)
-                 for p in points])
+                [
+                    (
+                        p.task_id,
+                        p.prep_id,
+                        p.geometry,
+                        p.dim,
+                        p.L,
+                        p.sigma,
+                        p.seed,
+                        to_json(p.params),
+                        session,
+                    )
+                    for p in points
+                ],
+            )
 
     # ----------------------------------------------------------------- queries
     def finished(self, include_failed: bool = True) -> dict:
@@ -220,8 +280,9 @@ class Store:
     def mark_submitted(self, task_ids) -> None:
         """Count one more attempt for each task (committed before the work is handed out)."""
         with self.transaction():
-            self.conn.executemany("UPDATE tasks SET attempts = attempts + 1 WHERE task_id = ?",
-                                  [(t,) for t in task_ids])
+            self.conn.executemany(
+                "UPDATE tasks SET attempts = attempts + 1 WHERE task_id = ?", [(t,) for t in task_ids]
+            )
 
     def record(self, preps=(), results=()) -> None:
         """Write preparation and result rows in one transaction (an upsert: a row replaces an older one of the
@@ -234,8 +295,10 @@ class Store:
 
     def _upsert(self, table, columns, key, rows) -> None:
         sets = ", ".join(f"{c} = excluded.{c}" for c in columns if c != key)
-        sql = (f"INSERT INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))}) "
-               f"ON CONFLICT({key}) DO UPDATE SET {sets}")
+        sql = (
+            f"INSERT INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))}) "
+            f"ON CONFLICT({key}) DO UPDATE SET {sets}"
+        )
         self.conn.executemany(sql, [tuple(r.get(c) for c in columns) for r in rows])
 
 

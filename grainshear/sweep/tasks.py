@@ -80,9 +80,16 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
 
         res = prepare_packing(_build_params(prep_params), seed)
         packing = res.packing
-        row = {"status": "ms" if res.converged else "prepare_cap", "converged": bool(res.converged),
-               "steps": int(res.steps), "wall_seconds": float(res.wall_seconds), "phi": float(res.phi),
-               "measure": measure_columns(packing), "error": None, "traceback": None}
+        row = {
+            "status": "ms" if res.converged else "prepare_cap",
+            "converged": bool(res.converged),
+            "steps": int(res.steps),
+            "wall_seconds": float(res.wall_seconds),
+            "phi": float(res.phi),
+            "measure": measure_columns(packing),
+            "error": None,
+            "traceback": None,
+        }
     except Exception as exc:  # noqa: BLE001 - recorded as failed, with its traceback
         message, tb = _error(exc)
         row = {"status": "failed", "converged": False, "error": message, "traceback": tb}
@@ -113,36 +120,69 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
     started = time.time()
     final = None
     p = prep["row"]
-    row = {"prepare_steps": p.get("steps"), "prepare_seconds": p.get("wall_seconds"), "error": None,
-           "traceback": None, "measure": None}
+    row = {
+        "prepare_steps": p.get("steps"),
+        "prepare_seconds": p.get("wall_seconds"),
+        "error": None,
+        "traceback": None,
+        "measure": None,
+    }
     try:
         from ..model.geometry import get_geometry
 
         pr = _build_params(params)
         observable = get_geometry(pr.geometry).observable
         if p["status"] == "failed":
-            row.update(status="failed", observable=observable, converged=False,
-                       error=f"preparation failed: {p['error']}", traceback=p["traceback"])
+            row.update(
+                status="failed",
+                observable=observable,
+                converged=False,
+                error=f"preparation failed: {p['error']}",
+                traceback=p["traceback"],
+            )
         elif p["status"] == "prepare_cap":
             # recorded, never dropped: censored at zero strain, the preparation never reached MS
             packing = prep["packing"]
             plate = [float(v) for v in packing.plate_pos] if packing.plate_offsets.shape[0] else []
-            row.update(status="prepare_cap", observable=observable, value=0.0, censored=True, converged=False,
-                       steps=0, wall_seconds=0.0, phi_ms=p.get("phi"), plate_initial=plate, plate_final=plate)
+            row.update(
+                status="prepare_cap",
+                observable=observable,
+                value=0.0,
+                censored=True,
+                converged=False,
+                steps=0,
+                wall_seconds=0.0,
+                phi_ms=p.get("phi"),
+                plate_initial=plate,
+                plate_final=plate,
+            )
         else:
             from ..protocols import shear_to_ms
 
             res = shear_to_ms(prep["packing"], pr, seed=seed)
-            row.update(status=res.status, observable=res.observable, value=float(res.value),
-                       censored=bool(res.censored), converged=bool(res.converged), steps=int(res.steps),
-                       wall_seconds=float(res.wall_seconds), phi_ms=float(res.phi_ms),
-                       plate_initial=[float(v) for v in res.plate_initial],
-                       plate_final=[float(v) for v in res.plate_final], measure=measure_columns(res.final))
+            row.update(
+                status=res.status,
+                observable=res.observable,
+                value=float(res.value),
+                censored=bool(res.censored),
+                converged=bool(res.converged),
+                steps=int(res.steps),
+                wall_seconds=float(res.wall_seconds),
+                phi_ms=float(res.phi_ms),
+                plate_initial=[float(v) for v in res.plate_initial],
+                plate_final=[float(v) for v in res.plate_final],
+                measure=measure_columns(res.final),
+            )
             if keep_packing:
                 final = res.final
     except Exception as exc:  # noqa: BLE001 - a run that raises is recorded as failed; the sweep goes on
         message, tb = _error(exc)
         row.update(status="failed", converged=False, error=message, traceback=tb)
-    row.update(worker=_worker_address(), version=__version__, started_at=started, finished_at=time.time(),
-               task_seconds=time.perf_counter() - t0)
+    row.update(
+        worker=_worker_address(),
+        version=__version__,
+        started_at=started,
+        finished_at=time.time(),
+        task_seconds=time.perf_counter() - t0,
+    )
     return {"task_id": task_id, "row": row, "final": final}

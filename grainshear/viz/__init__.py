@@ -11,5 +11,18 @@ from .packing import GrainTensors, draw_packing, grain_tensors
 from .runlog import plot_run_log
 from .style import paper_style, save_figure
 
-__all__ = ["GrainTensors", "RunFrames", "draw_packing", "ffmpeg_available", "grain_tensors", "movie_path",
-           "paper_style", "plot_run_log", "read_log", "read_run", "record_run", "save_figure", "write_movie"]
+__all__ = [
+    "GrainTensors",
+    "RunFrames",
+    "draw_packing",
+    "ffmpeg_available",
+    "grain_tensors",
+    "movie_path",
+    "paper_style",
+    "plot_run_log",
+    "read_log",
+    "read_run",
+    "record_run",
+    "save_figure",
+    "write_movie",
+]

@@ -65,9 +65,18 @@ class _CsvWriter:
         self.fh.close()
 
 
-def record_run(packing: Packing, params, out_dir=None, every_steps: int | None = None,
-               every_strain: float | None = None, progress=None, *, log=None, seed: int | None = None,
-               block_steps: int | None = None) -> RunResult:
+def record_run(
+    packing: Packing,
+    params,
+    out_dir=None,
+    every_steps: int | None = None,
+    every_strain: float | None = None,
+    progress=None,
+    *,
+    log=None,
+    seed: int | None = None,
+    block_steps: int | None = None,
+) -> RunResult:
     """Drive ``packing`` at ``params.sigma`` to the next MS packing (as :func:`~grainshear.protocols.shear_to_ms`),
     recording frames and a log.
 
@@ -112,8 +121,10 @@ def record_run(packing: Packing, params, out_dir=None, every_steps: int | None =
     n_check = int(params.n_check)
     if every_steps is not None and every_steps % n_check:
         lo = max(n_check, every_steps // n_check * n_check)
-        raise ParameterError(f"every_steps must be a multiple of n_check = {n_check} (got {every_steps}); "
-                             f"try {lo} or {lo + n_check}")
+        raise ParameterError(
+            f"every_steps must be a multiple of n_check = {n_check} (got {every_steps}); "
+            f"try {lo} or {lo + n_check}"
+        )
     want_frames = every_steps is not None or every_strain is not None
     if want_frames and out_dir is None:
         raise ParameterError("frames (every_steps / every_strain) need an out_dir to be written to")
@@ -159,14 +170,28 @@ def record_run(packing: Packing, params, out_dir=None, every_steps: int | None =
         nonlocal n_frames
         name = f"frame_{n_frames:06d}.npz"
         meta = dict(base_meta)
-        meta.update(stage="frame", frame=n_frames, step=int(step), residual=float(residual), status="running",
-                    value_name=vname)
+        meta.update(
+            stage="frame",
+            frame=n_frames,
+            step=int(step),
+            residual=float(residual),
+            status="running",
+            value_name=vname,
+        )
         meta[vname] = float(value)
         snap.meta = meta
         snap.to_npz(os.path.join(frames_dir, name))
         last_frame[:] = [snap, name]
-        idx_w.row([n_frames, int(step), repr(float(value)), repr(float(residual)), repr(float(max_speed)),
-                   f"{FRAMES_DIR}/{name}"])
+        idx_w.row(
+            [
+                n_frames,
+                int(step),
+                repr(float(value)),
+                repr(float(residual)),
+                repr(float(max_speed)),
+                f"{FRAMES_DIR}/{name}",
+            ]
+        )
         n_frames += 1
 
     last_step = 0
@@ -176,9 +201,17 @@ def record_run(packing: Packing, params, out_dir=None, every_steps: int | None =
             save_frame(packing.copy(), 0, 0.0, math.nan, float(np.sqrt((packing.vel**2).sum(axis=1)).max()))
         while pr is not None:
             if log_w is not None:
-                log_w.row([pr.stage, pr.step, repr(float(pr.value)), repr(float(pr.residual)),
-                           repr(float(pr.max_speed)), repr(float(pr.steps_per_second)),
-                           repr(time.perf_counter() - t0)])
+                log_w.row(
+                    [
+                        pr.stage,
+                        pr.step,
+                        repr(float(pr.value)),
+                        repr(float(pr.residual)),
+                        repr(float(pr.max_speed)),
+                        repr(float(pr.steps_per_second)),
+                        repr(time.perf_counter() - t0),
+                    ]
+                )
             if want_frames:
                 take = pr.done or every_steps is not None
                 if every_strain is not None and abs(pr.value) >= next_strain:
@@ -237,8 +270,10 @@ def read_log(path) -> dict:
         raise ParameterError(f"cannot read {os.fspath(path)!r} as a CSV log ({exc})") from exc
     need = {"step", "residual"}
     if not need <= set(header) or not ({"strain", "displacement"} & set(header)):
-        raise ParameterError(f"{os.fspath(path)!r} is not a grainshear run log (columns {header}; need step, "
-                             "strain or displacement, residual)")
+        raise ParameterError(
+            f"{os.fspath(path)!r} is not a grainshear run log (columns {header}; need step, "
+            "strain or displacement, residual)"
+        )
     out = {"value_name": "strain" if "strain" in header else "displacement"}
     for k, name in enumerate(header):
         col = [r[k] for r in rows if len(r) == len(header)]
@@ -291,8 +326,10 @@ def read_run(run_dir) -> RunFrames:
     run_dir = os.fspath(run_dir)
     index = os.path.join(run_dir, FRAME_INDEX)
     if not os.path.isdir(run_dir) or not os.path.isfile(index):
-        raise ParameterError(f"{run_dir!r} is not a run directory with frames (no {FRAME_INDEX}); record one "
-                             "with grainshear run --frames-every-steps K (or --frames-every-strain DG)")
+        raise ParameterError(
+            f"{run_dir!r} is not a run directory with frames (no {FRAME_INDEX}); record one "
+            "with grainshear run --frames-every-steps K (or --frames-every-strain DG)"
+        )
     header, rows = _read_csv(index)
     vname = "strain" if "strain" in header else "displacement"
     if not {"frame", "step", vname, "residual", "file"} <= set(header):
@@ -304,9 +341,17 @@ def read_run(run_dir) -> RunFrames:
     files = [os.path.join(run_dir, r[col["file"]]) for r in rows]
     missing = [f for f in files if not os.path.isfile(f)]
     if missing:
-        raise ParameterError(f"{len(missing)} frame file(s) listed in {index!r} are missing, e.g. {missing[0]!r}")
-    return RunFrames(run_dir=run_dir, files=files, step=np.array([int(r[col["step"]]) for r in rows]),
-                     value=np.array([float(r[col[vname]]) for r in rows]),
-                     residual=np.array([float(r[col["residual"]]) for r in rows]),
-                     max_speed=np.array([float(r[col["max_speed"]]) for r in rows]) if "max_speed" in col
-                     else np.full(len(rows), np.nan), value_name=vname)
+        raise ParameterError(
+            f"{len(missing)} frame file(s) listed in {index!r} are missing, e.g. {missing[0]!r}"
+        )
+    return RunFrames(
+        run_dir=run_dir,
+        files=files,
+        step=np.array([int(r[col["step"]]) for r in rows]),
+        value=np.array([float(r[col[vname]]) for r in rows]),
+        residual=np.array([float(r[col["residual"]]) for r in rows]),
+        max_speed=np.array([float(r[col["max_speed"]]) for r in rows])
+        if "max_speed" in col
+        else np.full(len(rows), np.nan),
+        value_name=vname,
+    )

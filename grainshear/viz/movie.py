@@ -43,8 +43,9 @@ def movie_path(out, ffmpeg: bool | None = None) -> str:
     if ext == GIF_SUFFIX:
         return out
     if ext not in VIDEO_SUFFIXES:
-        raise ParameterError(f"movie file must end in {GIF_SUFFIX} or one of {', '.join(VIDEO_SUFFIXES)} "
-                             f"(got {out!r})")
+        raise ParameterError(
+            f"movie file must end in {GIF_SUFFIX} or one of {', '.join(VIDEO_SUFFIXES)} (got {out!r})"
+        )
     if ffmpeg is None:
         ffmpeg = ffmpeg_available()
     return out if ffmpeg else root + GIF_SUFFIX
@@ -120,8 +121,10 @@ def write_movie(run_dir, out, *, fps: float = 8.0, dpi: float = 120.0, every: in
 
     def title(k):
         unit = "pD" if frames_dim == 2 else "pD^2"
-        return (rf"${sym}={frames.value[k]:.4f}$,  residual ${sci_tex(frames.residual[k])}\,{unit}$"
-                f"\nframe {k}/{len(frames) - 1}, step {frames.step[k]}")
+        return (
+            rf"${sym}={frames.value[k]:.4f}$,  residual ${sci_tex(frames.residual[k])}\,{unit}$"
+            f"\nframe {k}/{len(frames) - 1}, step {frames.step[k]}"
+        )
 
     first = frames.packing(use[0])
     frames_dim = first.dim
@@ -139,8 +142,13 @@ def write_movie(run_dir, out, *, fps: float = 8.0, dpi: float = 120.0, every: in
             for n, k in enumerate(use):
                 if n:
                     ax.clear()
-                    draw_packing(frames.packing(k), ax=ax, ylim=ylim, title=title(k),
-                                 **{kw: v for kw, v in draw_kw.items() if kw != "width"})
+                    draw_packing(
+                        frames.packing(k),
+                        ax=ax,
+                        ylim=ylim,
+                        title=title(k),
+                        **{kw: v for kw, v in draw_kw.items() if kw != "width"},
+                    )
                 writer.grab_frame()
         os.replace(tmp, path)
     finally:

@@ -133,8 +133,11 @@ def _check_options(packing, eigen, view, slab_width, force_width, zoom, width):
         raise ParameterError(f"eigen must be one of {EIGEN_CHOICES} (got {eigen!r})")
     if view not in VIEWS:
         raise ParameterError(f"view must be one of {VIEWS} (got {view!r})")
-    for name, val in (("slab_width", slab_width), ("force_width", 1.0 if force_width is None else force_width),
-                      ("width", width)):
+    for name, val in (
+        ("slab_width", slab_width),
+        ("force_width", 1.0 if force_width is None else force_width),
+        ("width", width),
+    ):
         if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val < 0:
             raise ParameterError(f"{name} must be a non-negative number (got {val!r})")
     if slab_width == 0 or width == 0:
@@ -180,7 +183,9 @@ def _default_title(packing: Packing, z0: float, view: str, slab_width: float) ->
         sym = r"\gamma" if vname == "strain" else r"\delta/D"
         stage = rf"frame {packing.meta.get('frame', '?')}, ${sym}={float(packing.meta.get(vname, 0.0)):.4g}$"
     else:
-        driven = "sheared MS packing" if packing.meta.get("geometry", "shear") == "shear" else "driven MS packing"
+        driven = (
+            "sheared MS packing" if packing.meta.get("geometry", "shear") == "shear" else "driven MS packing"
+        )
         stage = {"prepared": "prepared MS packing", "driven": driven}.get(stage, stage)
         if packing.meta.get("status") not in (None, "ms") and stage == driven:
             stage = f"final state, {packing.meta.get('status')}"
@@ -188,17 +193,33 @@ def _default_title(packing: Packing, z0: float, view: str, slab_width: float) ->
     title = ", ".join([f"{dim}D", f"$L={L:g}$", f"$N={N}$", rf"${sym}={sigma:.3g}$"])
     title += f" ({stage})" if stage else ""
     if dim == 3:
-        title += "\n" + (f"slab $|z-{z0:.3g}|\\leq{slab_width / 2:.3g}$" if view == "slab"
-                         else "projected along $z$")
+        title += "\n" + (
+            f"slab $|z-{z0:.3g}|\\leq{slab_width / 2:.3g}$" if view == "slab" else "projected along $z$"
+        )
     return title
 
 
-def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bool = True,
-                 eigen: str | None = None, grain: int | None = None, zoom: float | None = None,
-                 view: str = "slab", slab_z: float | None = None, slab_width: float = 1.0,
-                 force_width: float | None = None, images: bool = True, load: bool = True, legend: bool = True,
-                 title: str | None = None, ylim: tuple[float, float] | None = None, width: float = 3.4,
-                 contacts: Contacts | None = None) -> Figure:
+def draw_packing(
+    packing: Packing,
+    ax=None,
+    *,
+    forces: bool = True,
+    rattlers: bool = True,
+    eigen: str | None = None,
+    grain: int | None = None,
+    zoom: float | None = None,
+    view: str = "slab",
+    slab_z: float | None = None,
+    slab_width: float = 1.0,
+    force_width: float | None = None,
+    images: bool = True,
+    load: bool = True,
+    legend: bool = True,
+    title: str | None = None,
+    ylim: tuple[float, float] | None = None,
+    width: float = 3.4,
+    contacts: Contacts | None = None,
+) -> Figure:
     """Draw a packing to scale with its contact forces; return the matplotlib Figure.
 
     Parameters
@@ -346,9 +367,18 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
         order = np.argsort(dz[idx], kind="stable")  # back to front
         idx, sh = idx[order], sh[order]
         off = np.column_stack([xy[idx, 0] + sh, xy[idx, 1]])
-        coll = EllipseCollection(d[idx], d[idx], np.zeros(idx.size), units="xy", offsets=off,
-                                 offset_transform=ax.transData, facecolors=face[idx], edgecolors=edge,
-                                 linewidths=lw, zorder=zorder)
+        coll = EllipseCollection(
+            d[idx],
+            d[idx],
+            np.zeros(idx.size),
+            units="xy",
+            offsets=off,
+            offset_transform=ax.transData,
+            facecolors=face[idx],
+            edgecolors=edge,
+            linewidths=lw,
+            zorder=zorder,
+        )
         coll.set_gid(gid)
         coll.particle_index = idx  # which particle each disc shows (periodic images repeat it)
         ax.add_collection(coll)
@@ -359,11 +389,27 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
     if wall_xy.shape[0]:
         wall_dz = np.concatenate([dz_p[in_p], dz_f[in_f]])
         # walls are not depth-shaded: they are the same lattice at every z
-        discs(wall_xy[:, :2], np.ones(len(wall_xy)), np.tile(to_rgba(COLORS["wall"]), (len(wall_xy), 1)),
-              wall_dz, "walls", 1.0, edge="#1e1e1e")
+        discs(
+            wall_xy[:, :2],
+            np.ones(len(wall_xy)),
+            np.tile(to_rgba(COLORS["wall"]), (len(wall_xy), 1)),
+            wall_dz,
+            "walls",
+            1.0,
+            edge="#1e1e1e",
+        )
     if floor.shape[0] == 0:  # flat no-slip wall at y = 0
-        ax.add_patch(Rectangle((x0, y_bottom), x1 - x0, -y_bottom, facecolor="#bdbdbd", edgecolor="none",
-                               hatch="////", zorder=0.5))
+        ax.add_patch(
+            Rectangle(
+                (x0, y_bottom),
+                x1 - x0,
+                -y_bottom,
+                facecolor="#bdbdbd",
+                edgecolor="none",
+                hatch="////",
+                zorder=0.5,
+            )
+        )
         ax.axhline(0.0, color=COLORS["wall"], lw=0.8, zorder=0.6)
 
     # --- grains
@@ -408,8 +454,13 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
             color = np.array(to_rgba(COLORS["force"]))
             if eigen is not None:  # paler (but opaque: overlapping round caps would show) under the arrows
                 color[:3] = 0.5 * color[:3] + 0.5
-            lc = LineCollection(seg, linewidths=force_width * pts_per_D * mag[idx], colors=[tuple(color)],
-                                capstyle="round", zorder=3.0)
+            lc = LineCollection(
+                seg,
+                linewidths=force_width * pts_per_D * mag[idx],
+                colors=[tuple(color)],
+                capstyle="round",
+                zorder=3.0,
+            )
             lc.set_gid("forces")
             lc.force_magnitude = mag[idx]  # p D^(d-1), one per segment
             ax.add_collection(lc)
@@ -419,14 +470,31 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
     if load and has_plate and zoom is None:
         y_arrow = float(plate[:, 1].max()) + 0.6
         xm = 0.5 * (x0 + x1)
-        ax.add_patch(FancyArrowPatch((xm, y_arrow + 1.1), (xm, y_arrow), arrowstyle="-|>", mutation_scale=7,
-                                     lw=0.8, color=COLORS["load"], zorder=5))
+        ax.add_patch(
+            FancyArrowPatch(
+                (xm, y_arrow + 1.1),
+                (xm, y_arrow),
+                arrowstyle="-|>",
+                mutation_scale=7,
+                lw=0.8,
+                color=COLORS["load"],
+                zorder=5,
+            )
+        )
         ax.text(xm + 0.25, y_arrow + 0.55, r"$p$", fontsize=8, va="center", ha="left")
         if sigma > 0:
             xa = x0 + 0.62 * (x1 - x0)
-            ax.add_patch(FancyArrowPatch((xa, y_arrow + 0.3), (xa + max(1.0, 0.16 * (x1 - x0)), y_arrow + 0.3),
-                                         arrowstyle="-|>", mutation_scale=7, lw=0.8, color=COLORS["load"],
-                                         zorder=5))
+            ax.add_patch(
+                FancyArrowPatch(
+                    (xa, y_arrow + 0.3),
+                    (xa + max(1.0, 0.16 * (x1 - x0)), y_arrow + 0.3),
+                    arrowstyle="-|>",
+                    mutation_scale=7,
+                    lw=0.8,
+                    color=COLORS["load"],
+                    zorder=5,
+                )
+            )
             ax.text(xa, y_arrow + 0.85, r"$\tau=\Sigma p$", fontsize=8, va="center", ha="left")
 
     # --- eigenvectors of one grain (Fig. 6a, e)
@@ -437,9 +505,15 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
         rad = 0.5 * packing.diam[gi]
         centre = pos[gi, :2]
         comp = np.array([1.0, -1.0]) / math.sqrt(2.0)
-        ax.plot([centre[0] - 2.2 * rad * comp[0], centre[0] + 2.2 * rad * comp[0]],
-                [centre[1] - 2.2 * rad * comp[1], centre[1] + 2.2 * rad * comp[1]], ls=(0, (3, 2)), lw=0.7,
-                color="black", zorder=4.0, gid="compression")
+        ax.plot(
+            [centre[0] - 2.2 * rad * comp[0], centre[0] + 2.2 * rad * comp[0]],
+            [centre[1] - 2.2 * rad * comp[1], centre[1] + 2.2 * rad * comp[1]],
+            ls=(0, (3, 2)),
+            lw=0.7,
+            color="black",
+            zorder=4.0,
+            gid="compression",
+        )
         for kind in kinds:
             M = (T.stress if kind == "stress" else T.fabric)[:2, :2]
             w, v = np.linalg.eigh(M)
@@ -452,20 +526,46 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
                 if hl <= 0:
                     continue
                 d = v[:, m] * hl
-                arr = FancyArrowPatch(tuple(centre - d), tuple(centre + d), arrowstyle="<|-|>", mutation_scale=7,
-                                      lw=1.3, color=COLORS[kind], zorder=4.5, shrinkA=0, shrinkB=0,
-                                      path_effects=[patheffects.withStroke(linewidth=2.8, foreground="white")])
+                arr = FancyArrowPatch(
+                    tuple(centre - d),
+                    tuple(centre + d),
+                    arrowstyle="<|-|>",
+                    mutation_scale=7,
+                    lw=1.3,
+                    color=COLORS[kind],
+                    zorder=4.5,
+                    shrinkA=0,
+                    shrinkB=0,
+                    path_effects=[patheffects.withStroke(linewidth=2.8, foreground="white")],
+                )
                 arr.set_gid(f"eigen-{kind}")
                 ax.add_patch(arr)
                 tip = centre + d * (1.0 + 0.18 / max(hl, 1e-9) * 2)
-                ax.text(tip[0], tip[1], rf"${sym}_{m + 1}$", color=COLORS[kind], fontsize=7, ha="center",
-                        va="center", zorder=6,
-                        bbox=dict(boxstyle="round,pad=0.08", fc="white", ec="none", alpha=0.8))
+                ax.text(
+                    tip[0],
+                    tip[1],
+                    rf"${sym}_{m + 1}$",
+                    color=COLORS[kind],
+                    fontsize=7,
+                    ha="center",
+                    va="center",
+                    zorder=6,
+                    bbox=dict(boxstyle="round,pad=0.08", fc="white", ec="none", alpha=0.8),
+                )
             _, theta = internal_anisotropy(M)
             info.append(rf"${sym}$: $\theta' = {math.degrees(theta):.1f}^\circ$")
         if info:
-            ax.text(0.02, 0.98, f"grain {gi}\n" + "\n".join(info), transform=ax.transAxes, ha="left", va="top",
-                    fontsize=7, zorder=7, bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", lw=0.4))
+            ax.text(
+                0.02,
+                0.98,
+                f"grain {gi}\n" + "\n".join(info),
+                transform=ax.transAxes,
+                ha="left",
+                va="top",
+                fontsize=7,
+                zorder=7,
+                bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", lw=0.4),
+            )
 
     # --- labels
     ax.set_xlabel(r"$x/D$", labelpad=1.5)
@@ -474,8 +574,10 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
     if title:
         ax.set_title(title, fontsize=8, pad=3)
     if legend_here:
-        handles = [Patch(fc=COLORS["small"], ec=COLORS["edge"], lw=0.4, label="small"),
-                   Patch(fc=COLORS["large"], ec=COLORS["edge"], lw=0.4, label="large")]
+        handles = [
+            Patch(fc=COLORS["small"], ec=COLORS["edge"], lw=0.4, label="small"),
+            Patch(fc=COLORS["large"], ec=COLORS["edge"], lw=0.4, label="large"),
+        ]
         if rattlers:
             handles.append(Patch(fc=COLORS["rattler"], ec=COLORS["edge"], lw=0.4, label="rattler"))
         if wall_xy.shape[0] or has_plate:
@@ -486,6 +588,15 @@ def draw_packing(packing: Packing, ax=None, *, forces: bool = True, rattlers: bo
             else:
                 unit = r"$|F|=mg'$"
             handles.append(Line2D([], [], color=COLORS["force"], lw=force_width * pts_per_D, label=unit))
-        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=6.5, frameon=False,
-                   handlelength=1.2, handletextpad=0.4, columnspacing=0.9, borderaxespad=0.15)
+        fig.legend(
+            handles=handles,
+            loc="lower center",
+            ncol=len(handles),
+            fontsize=6.5,
+            frameon=False,
+            handlelength=1.2,
+            handletextpad=0.4,
+            columnspacing=0.9,
+            borderaxespad=0.15,
+        )
     return fig

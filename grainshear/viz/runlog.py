@@ -15,8 +15,14 @@ from ..errors import ParameterError
 from .frames import read_log
 
 
-def plot_run_log(log, fig: Figure | None = None, *, F_tol: float | None = None, title: str | None = None,
-                 width: float = 3.4) -> Figure:
+def plot_run_log(
+    log,
+    fig: Figure | None = None,
+    *,
+    F_tol: float | None = None,
+    title: str | None = None,
+    width: float = 3.4,
+) -> Figure:
     """Three stacked panels against the step: strain, residual (log scale), steps per second.
 
     Parameters
@@ -48,8 +54,9 @@ def plot_run_log(log, fig: Figure | None = None, *, F_tol: float | None = None, 
         fig = Figure(figsize=(width, 0.9 * width))
     else:
         fig.clear()
-    axs = fig.subplots(3, 1, sharex=True, gridspec_kw=dict(hspace=0.08, left=0.17, right=0.96, top=0.93,
-                                                            bottom=0.12))
+    axs = fig.subplots(
+        3, 1, sharex=True, gridspec_kw=dict(hspace=0.08, left=0.17, right=0.96, top=0.93, bottom=0.12)
+    )
     axs[0].plot(step, log[vname], color="#2166ac", lw=1.0)
     axs[0].set_ylabel(r"$\gamma$" if vname == "strain" else r"$\delta/D$")
     res = np.where(log["residual"] > 0, log["residual"], np.nan)

@@ -104,8 +104,9 @@ def save_figure(fig, path, dpi: float = 200.0, png_colors: int | None = None) ->
             fig.savefig(buf, dpi=dpi, format="png")
             buf.seek(0)
             with Image.open(buf) as im:
-                q = im.convert("RGB").quantize(colors=png_colors, method=Image.Quantize.MEDIANCUT,
-                                               dither=Image.Dither.NONE)
+                q = im.convert("RGB").quantize(
+                    colors=png_colors, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+                )
                 q.save(tmp, format="PNG", optimize=True)
         os.replace(tmp, path)
     finally:

@@ -96,9 +96,14 @@ def test_ensemble_stats_columns_errors_and_censoring_flag():
     rng = np.random.default_rng(5)
     t1 = rng.exponential(0.5, 200)  # cap 10 never reached: sample mean
     t2, c2 = capped_exponentials(rng, 8.0, 10.0, 200)  # ~29 % censored: MLE, flagged
-    runs = pd.DataFrame({"L": [10] * 200 + [20] * 200, "sigma": 0.1,
-                         "gamma_ms": np.concatenate([t1, t2]),
-                         "censored": np.concatenate([np.zeros(200, bool), c2])})
+    runs = pd.DataFrame(
+        {
+            "L": [10] * 200 + [20] * 200,
+            "sigma": 0.1,
+            "gamma_ms": np.concatenate([t1, t2]),
+            "censored": np.concatenate([np.zeros(200, bool), c2]),
+        }
+    )
     st = ensemble_stats(runs).set_index("L")
     assert list(st["n"]) == [200, 200]
     assert st.loc[10, "method"] == "sample" and not st.loc[10, "flag_censored"]
@@ -115,8 +120,14 @@ def test_ensemble_stats_columns_errors_and_censoring_flag():
 
 
 def test_ensemble_stats_finds_delta_ms_and_drops_failed_runs():
-    runs = pd.DataFrame({"L": [20, 20, 20, 20], "sigma": [0.4] * 4, "delta_ms": [1.0, 3.0, np.nan, 2.0],
-                         "status": ["done", "done", "failed", "done"]})
+    runs = pd.DataFrame(
+        {
+            "L": [20, 20, 20, 20],
+            "sigma": [0.4] * 4,
+            "delta_ms": [1.0, 3.0, np.nan, 2.0],
+            "status": ["done", "done", "failed", "done"],
+        }
+    )
     st = ensemble_stats(runs)
     assert st.loc[0, "n"] == 3 and st.loc[0, "mean"] == pytest.approx(2.0)
     # a row whose status says censored counts as censored even without a censored column
@@ -155,8 +166,10 @@ def test_exponential_fit_with_censoring():
     [
         (pd.DataFrame({"sigma": [0.1], "gamma_ms": [1.0]}), "'L'"),
         (pd.DataFrame({"L": [10], "sigma": [0.1], "phi": [1.0]}), "gamma_ms"),
-        (pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, np.nan]}),
-         "'gamma_ms' has 1 NaN"),
+        (
+            pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, np.nan]}),
+            "'gamma_ms' has 1 NaN",
+        ),
         (pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, -0.5]}), ">= 0"),
         (pd.DataFrame({"L": [10], "sigma": [0.1], "gamma_ms": [1.0], "censored": ["maybe"]}), "boolean"),
         (pd.DataFrame({"L": [0], "sigma": [0.1], "gamma_ms": [1.0]}), "positive integer"),

@@ -86,8 +86,9 @@ def test_constant_ltilde_curves_and_data_agree_with_the_truth():
     sig = np.array([0.09, 0.1, 0.12, 0.13])
     curves = constant_ltilde_curves(sig, lt, SC, NU, BN, CUBIC)
     # at constant L~ the curve is Y(Sigma, L*) with L* = 1/(L~^-1 |Sigma - Sigma_c|^nu): exact for an exact g
-    y_direct = curves["L"] ** (-BN) * np.exp(np.polynomial.polynomial.polyval(
-        scaling_variable(curves["sigma"], curves["L"], SC, NU), CUBIC))
+    y_direct = curves["L"] ** (-BN) * np.exp(
+        np.polynomial.polynomial.polyval(scaling_variable(curves["sigma"], curves["L"], SC, NU), CUBIC)
+    )
     np.testing.assert_allclose(curves["y"], y_direct, rtol=1e-10)
     # the data interpolated in ln L to L* follow the same curves: to 3 %, the error of linear interpolation
     # in ln L between sizes a factor 1.4 apart for this g (1.1 % at most, measured)
@@ -195,8 +196,9 @@ def test_censored_runs_end_to_end_with_bootstrap():
 def test_warnings_for_one_sided_windows_and_bounds():
     pts = synthetic_points(seed=1)
     above = pts[pts["sigma"] >= 0.115]  # every point above the true Sigma_c = 0.11
-    r = fit_critical(above, X_max=(0.2,), bounds={"sigma_c": (0.05, 0.2)}, initial=(0.11, 1.8, 0.57),
-                     grid=False)
+    r = fit_critical(
+        above, X_max=(0.2,), bounds={"sigma_c": (0.05, 0.2)}, initial=(0.11, 1.8, 0.57), grid=False
+    )
     assert any("no points on one side" in s for s in r.warnings)
     # with the default box (the interior of the measured Sigma) LM's Sigma_c ends on the box's edge
     r = fit_critical(above, X_max=(0.3,), initial=(0.11, 1.8, 0.57), grid=False)
@@ -206,8 +208,16 @@ def test_warnings_for_one_sided_windows_and_bounds():
 def test_a_scaling_form_that_does_not_fit_is_reported():
     # riverbed-like sizes (L up to 320) make u span +-2 in the window, where ln g of crossover_g with width
     # 0.3 is far from a cubic: chi2/n is 2 to 30, so no window counts as good and the fit says so
-    pts = synthetic_points(sigma_c=0.41, nu=1.75, beta_over_nu=1.7, L=(10, 20, 40, 80, 160, 320),
-                           sigma=np.round(np.arange(0.2, 0.62, 0.02), 3), seed=1, width=0.3, amplitude=5.0)
+    pts = synthetic_points(
+        sigma_c=0.41,
+        nu=1.75,
+        beta_over_nu=1.7,
+        L=(10, 20, 40, 80, 160, 320),
+        sigma=np.round(np.arange(0.2, 0.62, 0.02), 3),
+        seed=1,
+        width=0.3,
+        amplitude=5.0,
+    )
     r = fit_critical(pts, X_max=(0.1, 0.2), grid=False)
     assert r.chi2_per_dof > 2
     assert any("does not describe these data" in s for s in r.warnings)
@@ -261,8 +271,9 @@ def _bad(kind):
     raise AssertionError(kind)
 
 
-@pytest.mark.parametrize("kind", ["missing column", "one L only", "negative errors", "NaN", "zero Y",
-                                  "too few points"])
+@pytest.mark.parametrize(
+    "kind", ["missing column", "one L only", "negative errors", "NaN", "zero Y", "too few points"]
+)
 def test_bad_input_raises_parameter_error_naming_the_problem(kind):
     table, match = _bad(kind)
     with pytest.raises(ParameterError, match=match):
@@ -271,10 +282,16 @@ def test_bad_input_raises_parameter_error_naming_the_problem(kind):
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"X_max": (0.2, -0.1)}, "X_max"), ({"L_min": (0,)}, "L_min"), ({"n_bootstrap": -1}, "n_bootstrap"),
-     ({"bounds": {"nu": (2.0, 1.0)}}, "lo < hi"), ({"bounds": {"zeta": (0, 1)}}, "unknown bounds"),
-     ({"initial": (0.1, -1.0, 0.5)}, "initial"), ({"grid_shape": (2, 10, 10)}, "grid shape"),
-     ({"primary": (0.5, 7)}, "primary window")],
+    [
+        ({"X_max": (0.2, -0.1)}, "X_max"),
+        ({"L_min": (0,)}, "L_min"),
+        ({"n_bootstrap": -1}, "n_bootstrap"),
+        ({"bounds": {"nu": (2.0, 1.0)}}, "lo < hi"),
+        ({"bounds": {"zeta": (0, 1)}}, "unknown bounds"),
+        ({"initial": (0.1, -1.0, 0.5)}, "initial"),
+        ({"grid_shape": (2, 10, 10)}, "grid shape"),
+        ({"primary": (0.5, 7)}, "primary window"),
+    ],
 )
 def test_bad_options_raise_parameter_error(kwargs, match):
     with pytest.raises(ParameterError, match=match):

@@ -12,8 +12,17 @@ import pytest
 from grainshear.analysis import synthetic_points, synthetic_runs
 from grainshear.cli import main
 
-KEYS = {"sigma_c", "sigma_c_err", "nu", "nu_err", "beta_over_nu", "beta_over_nu_err", "chi2_per_dof",
-        "n_points", "windows"}
+KEYS = {
+    "sigma_c",
+    "sigma_c_err",
+    "nu",
+    "nu_err",
+    "beta_over_nu",
+    "beta_over_nu_err",
+    "chi2_per_dof",
+    "n_points",
+    "windows",
+}
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -52,10 +61,12 @@ def test_fit_of_runs_prints_a_summary_with_the_bootstrap(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "edit, match",
-    [(lambda df: df.drop(columns="y_err"), "y_err"),
-     (lambda df: df[df["L"] == 20], "two distinct L"),
-     (lambda df: df.assign(y_err=-df["y_err"]), "negative"),
-     (lambda df: df.assign(y=float("nan")), "NaN")],
+    [
+        (lambda df: df.drop(columns="y_err"), "y_err"),
+        (lambda df: df[df["L"] == 20], "two distinct L"),
+        (lambda df: df.assign(y_err=-df["y_err"]), "negative"),
+        (lambda df: df.assign(y=float("nan")), "NaN"),
+    ],
     ids=["missing column", "one L", "negative errors", "NaN"],
 )
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, edit, match):
@@ -81,7 +92,22 @@ def test_an_existing_out_dir_is_left_untouched_on_bad_input(tmp_path, capsys):
 
 def test_fit_as_a_subprocess(points_csv, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.run([sys.executable, "-m", "grainshear.cli", "fit", str(points_csv), "--json",
-                           "--x-max", "0.2", "--no-grid"], capture_output=True, text=True, env=env, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "grainshear.cli",
+            "fit",
+            str(points_csv),
+            "--json",
+            "--x-max",
+            "0.2",
+            "--no-grid",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert KEYS <= set(json.loads(proc.stdout))

@@ -67,7 +67,9 @@ def test_min_force(capsys):
     d = json.loads(capsys.readouterr().out)
     ref = measure_packing(Packing.from_npz(GOOD))
     assert d["n_contacts"] < ref["n_contacts"]
-    assert d == {k: (None if isinstance(v, float) and math.isnan(v) else v)
-                 for k, v in measure_packing(Packing.from_npz(GOOD), min_force=0.05).items()}
+    assert d == {
+        k: (None if isinstance(v, float) and math.isnan(v) else v)
+        for k, v in measure_packing(Packing.from_npz(GOOD), min_force=0.05).items()
+    }
     assert main(["measure", GOOD, "--min-force", "-1"]) == 2
     assert "min-force" in capsys.readouterr().err

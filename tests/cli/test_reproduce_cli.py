@@ -21,20 +21,25 @@ def published_keys():
     keys = []
     for sec, body in paper_values().items():
         for k, v in body.items():
-            keys += [f"{sec}.{k}.{s}" for s in v] if isinstance(v, dict) and "value" not in v else [f"{sec}.{k}"]
+            keys += (
+                [f"{sec}.{k}.{s}" for s in v] if isinstance(v, dict) and "value" not in v else [f"{sec}.{k}"]
+            )
     return keys
 
 
-@pytest.mark.parametrize("args", [
-    ["--scale", "huge"],
-    ["--scale", "smoke", "--workers", "0"],
-    ["--scale", "smoke", "--workers", "-3"],
-    ["--scale", "smoke", "--workers", "two"],
-    ["--scale", "smoke", "--workers", "1", "--scheduler", "tcp://127.0.0.1:1"],
-    ["--scale", "smoke", "--geometry", "shear4d"],
-    ["--scale"],
-    ["--workers", "2"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--scale", "huge"],
+        ["--scale", "smoke", "--workers", "0"],
+        ["--scale", "smoke", "--workers", "-3"],
+        ["--scale", "smoke", "--workers", "two"],
+        ["--scale", "smoke", "--workers", "1", "--scheduler", "tcp://127.0.0.1:1"],
+        ["--scale", "smoke", "--geometry", "shear4d"],
+        ["--scale"],
+        ["--workers", "2"],
+    ],
+)
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args):
     out = tmp_path / "out"
     try:
@@ -58,8 +63,14 @@ def test_out_is_a_file_or_missing(tmp_path, capsys):
 
 def test_bad_scale_as_a_process(tmp_path):
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "grainshear.cli", "reproduce", "--scale", "huge", "--out", str(out)],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    r = subprocess.run(
+        [sys.executable, "-m", "grainshear.cli", "reproduce", "--scale", "huge", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert r.returncode == 2 and "huge" in r.stderr and "smoke" in r.stderr
     assert not out.exists()
 

@@ -23,16 +23,19 @@ def write(tmp_path, text, name="study.toml"):
     return str(p)
 
 
-@pytest.mark.parametrize("text, key, reason", [
-    (GOOD + "sigmas = [0.2]\n", "sigmas", "unknown key"),
-    (GOOD.replace("[5]", "[-4]"), "L[0]", "integer >= 2"),
-    (GOOD.replace("[0.1]", "[]"), "sigma", "non-empty"),
-    (GOOD.replace("runs = 2", "runs = 'two'"), "runs", "integer >= 1"),
-    (GOOD.replace("[0.1]", "['0.1']"), "sigma[0]", "real number"),
-    (GOOD + "[params]\nkappa = 'stiff'\n", "params.kappa", "kappa must be a finite real number"),
-    (GOOD + "[params]\nGama = 5.0\n", "params", "unknown parameter"),
-    ("L = [5\n", "study.toml", "not a valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, key, reason",
+    [
+        (GOOD + "sigmas = [0.2]\n", "sigmas", "unknown key"),
+        (GOOD.replace("[5]", "[-4]"), "L[0]", "integer >= 2"),
+        (GOOD.replace("[0.1]", "[]"), "sigma", "non-empty"),
+        (GOOD.replace("runs = 2", "runs = 'two'"), "runs", "integer >= 1"),
+        (GOOD.replace("[0.1]", "['0.1']"), "sigma[0]", "real number"),
+        (GOOD + "[params]\nkappa = 'stiff'\n", "params.kappa", "kappa must be a finite real number"),
+        (GOOD + "[params]\nGama = 5.0\n", "params", "unknown parameter"),
+        ("L = [5\n", "study.toml", "not a valid TOML"),
+    ],
+)
 def test_bad_study_exits_2_and_writes_nothing(tmp_path, capsys, text, key, reason):
     out = tmp_path / "out"
     rc = main(["sweep", write(tmp_path, text), "--out", str(out), "--workers", "1"])
@@ -44,8 +47,21 @@ def test_bad_study_exits_2_and_writes_nothing(tmp_path, capsys, text, key, reaso
 
 def test_bad_study_as_a_process(tmp_path):
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "grainshear.cli", "sweep", write(tmp_path, GOOD + "L2 = 3\n"),
-                        "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "grainshear.cli",
+            "sweep",
+            write(tmp_path, GOOD + "L2 = 3\n"),
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "L2" in r.stderr and "unknown key" in r.stderr
     assert not out.exists()
 
@@ -74,8 +90,23 @@ def test_locked_dir_refuses(tmp_path, capsys):
 
 def test_example_end_to_end_then_status_and_export(tmp_path, capsys):
     out = tmp_path / "tiny"
-    r = subprocess.run([sys.executable, "-m", "grainshear.cli", "sweep", "examples/tiny-2d.toml", "--out",
-                        str(out), "--workers", "2"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "grainshear.cli",
+            "sweep",
+            "examples/tiny-2d.toml",
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert "24 runs" in r.stdout and "8 preparations computed" in r.stdout
     assert "\r" not in r.stderr  # no progress bar when stderr is not a terminal
@@ -94,8 +125,23 @@ def test_example_end_to_end_then_status_and_export(tmp_path, capsys):
     assert main(["export", str(out), "--format", "csv"]) == 0
     csv = pd.read_csv(out / "runs.csv")
     assert len(csv) == 24
-    for col in ("task_id", "geometry", "dim", "L", "sigma", "seed", "gamma_ms", "censored", "converged",
-                "steps", "wall_seconds", "phi_ms", "status", "error", "version"):
+    for col in (
+        "task_id",
+        "geometry",
+        "dim",
+        "L",
+        "sigma",
+        "seed",
+        "gamma_ms",
+        "censored",
+        "converged",
+        "steps",
+        "wall_seconds",
+        "phi_ms",
+        "status",
+        "error",
+        "version",
+    ):
         assert col in csv.columns
     assert list(csv.gamma_ms) == list(df.gamma_ms)  # full precision
     assert main(["export", str(out), "--format", "csv", "-o", str(tmp_path / "t.csv")]) == 0
@@ -112,16 +158,31 @@ def test_example_end_to_end_then_status_and_export(tmp_path, capsys):
 
 def test_export_parquet(tmp_path, capsys, monkeypatch):
     out = tmp_path / "out"
-    assert main(["sweep", write(tmp_path, "L = 5\nsigma = 0.1\nruns = 1\n"), "--out", str(out),
-                 "--workers", "1", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                write(tmp_path, "L = 5\nsigma = 0.1\nruns = 1\n"),
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     import importlib.util
 
     if importlib.util.find_spec("pyarrow") or importlib.util.find_spec("fastparquet"):
         assert main(["export", str(out), "--format", "parquet"]) == 0
         assert len(pd.read_parquet(out / "runs.parquet")) == 1
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name in ("pyarrow", "fastparquet") else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name in ("pyarrow", "fastparquet") else real(name, *a),
+    )
     capsys.readouterr()
     assert main(["export", str(out), "--format", "parquet", "-o", str(tmp_path / "x.parquet")]) == 2
     assert "pip install pyarrow" in capsys.readouterr().err and not (tmp_path / "x.parquet").exists()

@@ -113,12 +113,15 @@ def test_fire_finish_same_bits_for_same_seed(fast_packings):
     np.testing.assert_array_equal(a.final.pos, b.final.pos)
 
 
-@pytest.mark.parametrize("params", [ShearParams(dim=3, L=4, sigma=0.1), RiverbedParams(L=10, sigma=0.3)],
-                         ids=["3d", "riverbed"])
+@pytest.mark.parametrize(
+    "params", [ShearParams(dim=3, L=4, sigma=0.1), RiverbedParams(L=10, sigma=0.3)], ids=["3d", "riverbed"]
+)
 def test_fast_settings_in_3d_and_riverbed(params):
     """3D simple shear and the riverbed (gravity, fluid drag, no-slip flat floor): the FIRE finish gives the
     same value to 1e-4 in fewer steps."""
-    fast = params.replace(**{k: v for k, v in fast_settings(params.geometry, params.dim).items() if k != "phi0"})
+    fast = params.replace(
+        **{k: v for k, v in fast_settings(params.geometry, params.dim).items() if k != "phi0"}
+    )
     for seed in (1, 2, 3):
         packing = prepare_packing(params.replace(**fast_settings(params.geometry, params.dim)), seed).packing
         r0 = shear_to_ms(packing, params)

@@ -57,8 +57,27 @@ def test_newton_third_law_periodic_bulk(dim, L):
     nb_img = np.zeros((64 * N, 2), np.int8)
     kn.build_list_kernel(x, diam, N, float(L), dim, 0.2, start, nb_j, nb_img)
     F = np.zeros_like(x)
-    kn.forces_kernel(x, diam, diam**dim, np.ones(N), N, float(L), dim, K, 0, 0, 0.0, 0.0, start, nb_j, nb_img, F,
-                     np.zeros(N, np.bool_), np.zeros(dim), False)
+    kn.forces_kernel(
+        x,
+        diam,
+        diam**dim,
+        np.ones(N),
+        N,
+        float(L),
+        dim,
+        K,
+        0,
+        0,
+        0.0,
+        0.0,
+        start,
+        nb_j,
+        nb_img,
+        F,
+        np.zeros(N, np.bool_),
+        np.zeros(dim),
+        False,
+    )
     assert np.abs(F).max() > 1.0  # the configuration really is compressed
     # every pair force enters twice with opposite signs: the sum is round-off, ~ eps * sum|F|
     assert np.abs(F.sum(axis=0)).max() < 1e-12 * np.abs(F).sum()

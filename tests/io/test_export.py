@@ -25,8 +25,11 @@ def expected_particles(pk):
     pos3 = np.zeros((pos.shape[0], 3))
     pos3[:, : pk.dim] = pos
     radius = 0.5 * np.concatenate([pk.diam, np.ones(plate.shape[0] + pk.floor_pos.shape[0])])
-    kinds = ["small" if d < 1.1 else "large" for d in pk.diam] + ["plate"] * plate.shape[0] + \
-        ["floor"] * pk.floor_pos.shape[0]
+    kinds = (
+        ["small" if d < 1.1 else "large" for d in pk.diam]
+        + ["plate"] * plate.shape[0]
+        + ["floor"] * pk.floor_pos.shape[0]
+    )
     return pos3, radius, np.array(kinds)
 
 

@@ -21,11 +21,23 @@ def packing_from_arrays(pos, diam, L, plate_pos, plate_offsets, floor_pos, meta=
     if dim == 3:
         box[2] = L
     diam = np.broadcast_to(np.asarray(diam, float), (N,)).copy()
-    return Packing(pos=pos, vel=np.zeros((N, dim)), diam=diam, mass=diam**dim, box=box,
-                   plate_pos=np.asarray(plate_pos, float), plate_vel=np.zeros(dim),
-                   plate_offsets=np.asarray(plate_offsets, float), floor_pos=np.asarray(floor_pos, float),
-                   meta={"geometry": "shear", "params": {"kappa": 1000.0, "force_law": "inverse",
-                                                         "floor": "frozen_lattice"}} if meta is None else meta)
+    return Packing(
+        pos=pos,
+        vel=np.zeros((N, dim)),
+        diam=diam,
+        mass=diam**dim,
+        box=box,
+        plate_pos=np.asarray(plate_pos, float),
+        plate_vel=np.zeros(dim),
+        plate_offsets=np.asarray(plate_offsets, float),
+        floor_pos=np.asarray(floor_pos, float),
+        meta={
+            "geometry": "shear",
+            "params": {"kappa": 1000.0, "force_law": "inverse", "floor": "frozen_lattice"},
+        }
+        if meta is None
+        else meta,
+    )
 
 
 def lattice_layer(L, dim, y):
@@ -44,7 +56,9 @@ def square_crystal(L, n_rows, dim=2):
     plate_y = n_rows + 1.0
     plate_pos = np.zeros(dim)
     plate_pos[1] = plate_y
-    return packing_from_arrays(pos, CRYSTAL_D, L, plate_pos, lattice_layer(L, dim, 0.0), lattice_layer(L, dim, 0.0))
+    return packing_from_arrays(
+        pos, CRYSTAL_D, L, plate_pos, lattice_layer(L, dim, 0.0), lattice_layer(L, dim, 0.0)
+    )
 
 
 def hexagonal_crystal(L, n_rows):
@@ -61,4 +75,6 @@ def hexagonal_crystal(L, n_rows):
     plate_y = 1.0 + n_rows * b
     # with n_rows even, the bottom (top) row sits 1/4 off the floor (plate) lattice sites in x and
     # 1/2 + sqrt(3)/4 from them in y: each of its grains touches exactly one wall particle (r = 0.966 < 1.0005)
-    return packing_from_arrays(pos, CRYSTAL_D, L, [0.0, plate_y], lattice_layer(L, 2, 0.0), lattice_layer(L, 2, 0.0))
+    return packing_from_arrays(
+        pos, CRYSTAL_D, L, [0.0, plate_y], lattice_layer(L, 2, 0.0), lattice_layer(L, 2, 0.0)
+    )

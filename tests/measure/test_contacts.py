@@ -36,8 +36,8 @@ def brute_force_pairs(packing):
         return np.sqrt((d**2).sum(-1))
 
     for i in range(N):
-        r = mi(packing.pos[i] - packing.pos[i + 1:])
-        for k in np.flatnonzero(r < 0.5 * (packing.diam[i] + packing.diam[i + 1:])):
+        r = mi(packing.pos[i] - packing.pos[i + 1 :])
+        for k in np.flatnonzero(r < 0.5 * (packing.diam[i] + packing.diam[i + 1 :])):
             out.add(("grain", i, i + 1 + int(k)))
         for name, w in walls.items():
             if w.shape[0]:
@@ -48,9 +48,11 @@ def brute_force_pairs(packing):
 
 
 def as_set(c):
-    return ({("grain", int(a), int(b)) for a, b in zip(c.grain.i, c.grain.j)}
-            | {("plate", int(a), int(b)) for a, b in zip(c.plate.i, c.plate.j)}
-            | {("floor", int(a), int(b)) for a, b in zip(c.floor.i, c.floor.j)})
+    return (
+        {("grain", int(a), int(b)) for a, b in zip(c.grain.i, c.grain.j)}
+        | {("plate", int(a), int(b)) for a, b in zip(c.plate.i, c.plate.j)}
+        | {("floor", int(a), int(b)) for a, b in zip(c.floor.i, c.floor.j)}
+    )
 
 
 @pytest.mark.parametrize("dim,name", [(2, "2d_L7_seed1"), (3, "3d_L8_seed1")])
@@ -104,15 +106,31 @@ def test_translation_by_L_gives_the_same_contacts(crosscheck):
 
 def _graph_contacts(N, dim, pairs, walls=()):
     """Contacts with the given grain-grain pairs and grain-wall contacts (unit branches and forces)."""
+
     def group(i, j):
         n = len(i)
-        return ContactGroup(i=np.asarray(i, np.int64), j=np.asarray(j, np.int64), branch=np.ones((n, dim)),
-                            d_ij=np.ones(n), force=np.ones((n, dim)))
+        return ContactGroup(
+            i=np.asarray(i, np.int64),
+            j=np.asarray(j, np.int64),
+            branch=np.ones((n, dim)),
+            d_ij=np.ones(n),
+            force=np.ones((n, dim)),
+        )
 
     gi, gj = zip(*pairs) if pairs else ((), ())
     wi = list(walls)
-    return Contacts(grain=group(gi, gj), plate=group(wi, [0] * len(wi)), floor=group([], []), N=N, dim=dim,
-                    L=10.0, plate_y=5.0, K=1000.0, law="inverse", floor_kind="frozen_lattice")
+    return Contacts(
+        grain=group(gi, gj),
+        plate=group(wi, [0] * len(wi)),
+        floor=group([], []),
+        N=N,
+        dim=dim,
+        L=10.0,
+        plate_y=5.0,
+        K=1000.0,
+        law="inverse",
+        floor_kind="frozen_lattice",
+    )
 
 
 def test_rattlers_removed_iteratively():
@@ -149,11 +167,14 @@ def test_meta_at_top_level_and_under_params(crosscheck):
     assert c.K == 500.0 and c.law == "linear"
 
 
-@pytest.mark.parametrize("meta,match", [
-    ({"force_law": "hertz"}, "force_law"),
-    ({"kappa": -3.0}, "kappa"),
-    ({"floor": "sticky"}, "floor"),
-])
+@pytest.mark.parametrize(
+    "meta,match",
+    [
+        ({"force_law": "hertz"}, "force_law"),
+        ({"kappa": -3.0}, "kappa"),
+        ({"floor": "sticky"}, "floor"),
+    ],
+)
 def test_bad_meta_raises(crosscheck, meta, match):
     p = crosscheck("2d_L7_seed1")
     p.meta = meta

@@ -40,8 +40,9 @@ def test_square_crystal(L, n_rows):
     np.testing.assert_allclose(stress_tensor(c), np.diag([F_GG, F_GG * (n - 1) / n]), atol=TIGHT)
     # walls add 2 L contacts of r_y F_y = F_GW over V_b = L y_plate = L (n + 1)
     sb = boundary_stress_tensor(c)
-    np.testing.assert_allclose(sb, np.diag([F_GG * n / (n + 1), (F_GG * (n - 1) + 2 * F_GW) / (n + 1)]),
-                               atol=TIGHT)
+    np.testing.assert_allclose(
+        sb, np.diag([F_GG * n / (n + 1), (F_GG * (n - 1) + 2 * F_GW) / (n + 1)]), atol=TIGHT
+    )
 
 
 @pytest.mark.parametrize("L,n_rows", [(6, 4), (8, 6)])
@@ -86,7 +87,13 @@ def test_square_crystal_removed_grain_leaves_exact_counts():
     p = square_crystal(6, 5, dim=2)
     k = 2 * 6 + 3  # row 3 (y = 3), column 3
     keep = np.arange(p.N) != k
-    p.pos, p.vel, p.diam, p.mass, p.image = p.pos[keep], p.vel[keep], p.diam[keep], p.mass[keep], p.image[keep]
+    p.pos, p.vel, p.diam, p.mass, p.image = (
+        p.pos[keep],
+        p.vel[keep],
+        p.diam[keep],
+        p.mass[keep],
+        p.image[keep],
+    )
     c = find_contacts(p)
     assert c.grain.n == 6 * 5 + 6 * 4 - 4
     co = coordination(c)

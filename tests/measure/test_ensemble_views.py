@@ -25,10 +25,17 @@ def synthetic_table(seed=0, runs=200, noise_phi=2e-3, noise_ratio=0.02, dim=3):
     for L in (4, 6, 8, 12, 16):
         for s in (0.0, 0.05, 0.1, 0.15):
             for _ in range(runs):
-                rows.append(dict(dim=dim, L=L, sigma=s, censored=False,
-                                 phi_ms=PHI_J - A * L ** (-1 / NU_J) + noise_phi * rng.standard_normal(),
-                                 fabric_ratio_xy=-SLOPE_A * s + noise_ratio * rng.standard_normal(),
-                                 stress_ratio_xy=-s + 0.1 * noise_ratio * rng.standard_normal()))
+                rows.append(
+                    dict(
+                        dim=dim,
+                        L=L,
+                        sigma=s,
+                        censored=False,
+                        phi_ms=PHI_J - A * L ** (-1 / NU_J) + noise_phi * rng.standard_normal(),
+                        fabric_ratio_xy=-SLOPE_A * s + noise_ratio * rng.standard_normal(),
+                        stress_ratio_xy=-s + 0.1 * noise_ratio * rng.standard_normal(),
+                    )
+                )
     return pd.DataFrame(rows)
 
 
@@ -43,8 +50,9 @@ def test_ensemble_mean_is_mean_and_sem():
 
 
 def test_censored_runs_and_other_dimensions_are_left_out():
-    t = pd.DataFrame(dict(dim=[2, 2, 3], L=[4, 4, 4], sigma=[0.1] * 3, censored=[False, True, False],
-                          x=[1.0, 100.0, 7.0]))
+    t = pd.DataFrame(
+        dict(dim=[2, 2, 3], L=[4, 4, 4], sigma=[0.1] * 3, censored=[False, True, False], x=[1.0, 100.0, 7.0])
+    )
     assert ensemble_mean(t, "x", dim=2)["mean"].tolist() == [1.0]
     assert ensemble_mean(t, "x", dim=2, include_censored=True)["mean"].tolist() == [50.5]
     with pytest.raises(ParameterError, match="dim"):
@@ -79,10 +87,16 @@ def test_jamming_fit_recovers_phi_J_and_nu_J():
     t = synthetic_table(seed=2)
     fit = jamming_fit(t)
     assert not fit.fixed_phi_J and fit.n == 5
-    for est, err, true in ((fit.phi_J, fit.phi_J_err, PHI_J), (fit.nu_J, fit.nu_J_err, NU_J), (fit.A, fit.A_err, A)):
+    for est, err, true in (
+        (fit.phi_J, fit.phi_J_err, PHI_J),
+        (fit.nu_J, fit.nu_J_err, NU_J),
+        (fit.A, fit.A_err, A),
+    ):
         assert abs(est - true) < 4 * err, (est, err, true)
     assert fit.nu_J_err < 0.2
-    np.testing.assert_allclose(fit.curve([4, 16]), [fit.phi_J - fit.A * L ** (-1 / fit.nu_J) for L in (4, 16)])
+    np.testing.assert_allclose(
+        fit.curve([4, 16]), [fit.phi_J - fit.A * L ** (-1 / fit.nu_J) for L in (4, 16)]
+    )
 
 
 def test_jamming_fit_with_fixed_phi_J_is_the_log_log_line():
@@ -104,9 +118,19 @@ def test_jamming_fit_bad_input():
 
 def test_initial_rows_from_the_sweeps_prefixed_columns():
     # two Sigma > 0 runs share the Sigma = 0 packing of prep "a"; run 3 has its own
-    t = pd.DataFrame({"dim": [2, 2, 2], "L": [7, 7, 7], "seed": [0, 0, 1], "prep_id": ["a", "a", "b"],
-                      "sigma": [0.05, 0.1, 0.1], "censored": [False, False, False], "phi_ms": [0.83, 0.84, 0.82],
-                      "init_phi_ms": [0.80, 0.80, 0.81], "init_z": [3.5, 3.5, 3.6]})
+    t = pd.DataFrame(
+        {
+            "dim": [2, 2, 2],
+            "L": [7, 7, 7],
+            "seed": [0, 0, 1],
+            "prep_id": ["a", "a", "b"],
+            "sigma": [0.05, 0.1, 0.1],
+            "censored": [False, False, False],
+            "phi_ms": [0.83, 0.84, 0.82],
+            "init_phi_ms": [0.80, 0.80, 0.81],
+            "init_z": [3.5, 3.5, 3.6],
+        }
+    )
     r = initial_rows(t)
     assert len(r) == 2 and set(r.columns) >= {"phi_ms", "z", "sigma", "L", "dim", "censored"}
     assert r.sigma.tolist() == [0.0, 0.0] and sorted(r.phi_ms) == [0.80, 0.81]

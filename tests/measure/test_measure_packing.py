@@ -35,10 +35,12 @@ def test_values_agree_with_their_definitions(sheared_ms):
     assert m["rho_x"] == pytest.approx(m["R_xx"] / m["R_yy"] - 1.0, rel=1e-14)
     assert m["R_xx"] + m["R_yy"] == pytest.approx(m["z"], rel=1e-14)
     # Sigma_i from the tensor is the closed form with Sigma -> -sigma_xy/sigma_yy
-    assert m["Sigma_i"] == pytest.approx(internal_anisotropy_closed_form(-m["stress_ratio_xy"], m["lambda_x"]),
-                                         rel=1e-12)
+    assert m["Sigma_i"] == pytest.approx(
+        internal_anisotropy_closed_form(-m["stress_ratio_xy"], m["lambda_x"]), rel=1e-12
+    )
     assert m["Sigma_i_fabric"] == pytest.approx(
-        internal_anisotropy_closed_form(-m["fabric_ratio_xy"], m["rho_x"]), rel=1e-12)
+        internal_anisotropy_closed_form(-m["fabric_ratio_xy"], m["rho_x"]), rel=1e-12
+    )
     assert m["z_nr"] >= m["z"] - 1e-12 and m["n_rattlers"] >= 0  # removing rattlers removes low-z grains
     assert m["sigma_bnd_yy"] == pytest.approx(1.0, abs=1e-6)
     assert m["sigma_bnd_yx"] == pytest.approx(-0.1, abs=1e-6)
@@ -49,8 +51,15 @@ def test_packing_without_plate_is_measured_with_the_bed_height():
     # a riverbed-like packing (no plate, flat floor): the volume uses the bed's top, the boundary stress is nan
     s = np.sqrt(3.0) / 2.0
     pos = [[x + 0.5 * (r % 2) + 0.25, 0.499 + r * s * 0.999] for r in range(4) for x in range(6)]
-    p = packing_from_arrays(pos, 1.0, 6, np.zeros(2), np.zeros((0, 2)), np.zeros((0, 2)),
-                            meta={"geometry": "riverbed", "params": {"kappa": 1000.0, "floor": "flat_noslip"}})
+    p = packing_from_arrays(
+        pos,
+        1.0,
+        6,
+        np.zeros(2),
+        np.zeros((0, 2)),
+        np.zeros((0, 2)),
+        meta={"geometry": "riverbed", "params": {"kappa": 1000.0, "floor": "flat_noslip"}},
+    )
     m = measure_packing(p)
     assert math.isnan(m["sigma_bnd_yy"]) and math.isnan(m["sigma_bnd_yx"])
     assert m["h"] == pytest.approx(0.499 + 3 * s * 0.999 + 0.5)

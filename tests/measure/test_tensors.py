@@ -92,6 +92,8 @@ def test_fabric_like_tensor_uses_its_own_ratio():
 def test_closed_forms_are_vectorised():
     s = np.array([0.05, 0.1])
     lam = np.array([0.0, 0.02])
-    np.testing.assert_allclose(internal_anisotropy_closed_form(s, lam),
-                               [internal_anisotropy_closed_form(a, b) for a, b in zip(s, lam)])
+    np.testing.assert_allclose(
+        internal_anisotropy_closed_form(s, lam),
+        [internal_anisotropy_closed_form(a, b) for a, b in zip(s, lam)],
+    )
     np.testing.assert_allclose(theta_closed_form(s, lam), [theta_closed_form(a, b) for a, b in zip(s, lam)])

@@ -120,7 +120,9 @@ def test_distribution_picks_nearest_sigma(runs):
 
 
 def test_distribution_riverbed_uses_delta():
-    r = synthetic_runs(L=(5, 10), sigma=(0.3, 0.5), n_runs=20, seed=1).rename(columns={"gamma_ms": "delta_ms"})
+    r = synthetic_runs(L=(5, 10), sigma=(0.3, 0.5), n_runs=20, seed=1).rename(
+        columns={"gamma_ms": "delta_ms"}
+    )
     ax = F.fig2ab_distribution(r, 0.3, geometry="riverbed")
     assert "delta" in ax.get_xlabel() and r"\Sigma'" in ax.get_legend().get_title().get_text()
     with pytest.raises(ParameterError, match="gamma_ms"):
@@ -202,8 +204,10 @@ def test_collapse_draws_scaled_points_per_L(points, fit):
 
 def test_collapse_open_markers_above_sigma_c(points, fit):
     ax = F.fig2d_collapse(points, fit, geometry="shear2d", inset=False)
-    face = {c.lines[0].get_markerfacecolor() if isinstance(c.lines[0].get_markerfacecolor(), str) else "filled"
-            for c in ax.containers}
+    face = {
+        c.lines[0].get_markerfacecolor() if isinstance(c.lines[0].get_markerfacecolor(), str) else "filled"
+        for c in ax.containers
+    }
     assert "none" in face and "filled" in face
     assert not ax.child_axes
 

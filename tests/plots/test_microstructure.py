@@ -26,14 +26,21 @@ def table(dim=3, runs=20, seed=0):
     for L in SIZES:
         for s in SIGMAS:
             for _ in range(runs):
-                rows.append(dict(dim=dim, L=L, sigma=s, censored=False,
-                                 phi_ms=0.643 - 0.1 * L ** -1.25 + 1e-3 * rng.standard_normal(),
-                                 stress_ratio_xy=-s + 1e-3 * rng.standard_normal(),
-                                 fabric_ratio_xy=-0.4 * s + 1e-2 * rng.standard_normal(),
-                                 lambda_x=0.1 / L + 0.01 * rng.standard_normal(),
-                                 lambda_z=0.05 / L + 0.01 * rng.standard_normal() if dim == 3 else np.nan,
-                                 rho_x=0.2 / L + 0.01 * rng.standard_normal(),
-                                 rho_z=0.1 / L + 0.01 * rng.standard_normal() if dim == 3 else np.nan))
+                rows.append(
+                    dict(
+                        dim=dim,
+                        L=L,
+                        sigma=s,
+                        censored=False,
+                        phi_ms=0.643 - 0.1 * L**-1.25 + 1e-3 * rng.standard_normal(),
+                        stress_ratio_xy=-s + 1e-3 * rng.standard_normal(),
+                        fabric_ratio_xy=-0.4 * s + 1e-2 * rng.standard_normal(),
+                        lambda_x=0.1 / L + 0.01 * rng.standard_normal(),
+                        lambda_z=0.05 / L + 0.01 * rng.standard_normal() if dim == 3 else np.nan,
+                        rho_x=0.2 / L + 0.01 * rng.standard_normal(),
+                        rho_z=0.1 / L + 0.01 * rng.standard_normal() if dim == 3 else np.nan,
+                    )
+                )
     return pd.DataFrame(rows)
 
 

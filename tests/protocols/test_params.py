@@ -9,17 +9,40 @@ from grainshear.model.geometry import get_geometry
 from grainshear.params import ShearParams, params_from_dict
 
 
-@pytest.mark.parametrize("kw,name", [
-    ({"L": 1}, "L"), ({"L": -4}, "L"), ({"L": 7.5}, "L"), ({"L": 7.0}, "L"), ({"L": "7"}, "L"),
-    ({"sigma": -0.1}, "sigma"), ({"sigma": math.nan}, "sigma"), ({"sigma": math.inf}, "sigma"),
-    ({"kappa": 0.0}, "kappa"), ({"kappa": -5.0}, "kappa"), ({"dim": 4}, "dim"), ({"dim": 1}, "dim"),
-    ({"floor": "sandpaper"}, "floor"), ({"damping": "x"}, "damping"), ({"force_law": "hertz"}, "force_law"),
-    ({"Gamma": -1.0}, "Gamma"), ({"dt_factor": 0.0}, "dt_factor"), ({"F_tol": 0.0}, "F_tol"),
-    ({"n_check": 0}, "n_check"), ({"strain_cap": 0.0}, "strain_cap"), ({"phi0": 0.9}, "phi0"),
-    ({"skin": 0.0}, "skin"), ({"plate_check": "mean"}, "plate_check"), ({"max_steps_shear": 0}, "max_steps_shear"),
-    ({"finish": "minimise"}, "finish"), ({"fire_switch": 0.0}, "fire_switch"), ({"fire_switch": math.nan}, "fire_switch"),
-    ({"fire_verify": 2.0}, "fire_verify"), ({"fire_switch_prepare": -1.0}, "fire_switch_prepare"),
-])
+@pytest.mark.parametrize(
+    "kw,name",
+    [
+        ({"L": 1}, "L"),
+        ({"L": -4}, "L"),
+        ({"L": 7.5}, "L"),
+        ({"L": 7.0}, "L"),
+        ({"L": "7"}, "L"),
+        ({"sigma": -0.1}, "sigma"),
+        ({"sigma": math.nan}, "sigma"),
+        ({"sigma": math.inf}, "sigma"),
+        ({"kappa": 0.0}, "kappa"),
+        ({"kappa": -5.0}, "kappa"),
+        ({"dim": 4}, "dim"),
+        ({"dim": 1}, "dim"),
+        ({"floor": "sandpaper"}, "floor"),
+        ({"damping": "x"}, "damping"),
+        ({"force_law": "hertz"}, "force_law"),
+        ({"Gamma": -1.0}, "Gamma"),
+        ({"dt_factor": 0.0}, "dt_factor"),
+        ({"F_tol": 0.0}, "F_tol"),
+        ({"n_check": 0}, "n_check"),
+        ({"strain_cap": 0.0}, "strain_cap"),
+        ({"phi0": 0.9}, "phi0"),
+        ({"skin": 0.0}, "skin"),
+        ({"plate_check": "mean"}, "plate_check"),
+        ({"max_steps_shear": 0}, "max_steps_shear"),
+        ({"finish": "minimise"}, "finish"),
+        ({"fire_switch": 0.0}, "fire_switch"),
+        ({"fire_switch": math.nan}, "fire_switch"),
+        ({"fire_verify": 2.0}, "fire_verify"),
+        ({"fire_switch_prepare": -1.0}, "fire_switch_prepare"),
+    ],
+)
 def test_bad_shear_params(kw, name):
     with pytest.raises(ParameterError, match=name):
         ShearParams(**kw)

@@ -32,9 +32,18 @@ def engine(packing, params, driven=True):
 def test_lone_grain_reaches_terminal_velocity():
     params = RiverbedParams(L=10, sigma=0.4)
     y = 30.0
-    p = Packing(pos=np.array([[3.0, y]]), vel=np.zeros((1, 2)), diam=np.array([1.4]), mass=np.array([1.96]),
-                box=np.array([10.0, 0.0]), plate_pos=np.zeros(2), plate_vel=np.zeros(2),
-                plate_offsets=np.zeros((0, 2)), floor_pos=np.zeros((0, 2)), meta={"geometry": "riverbed"})
+    p = Packing(
+        pos=np.array([[3.0, y]]),
+        vel=np.zeros((1, 2)),
+        diam=np.array([1.4]),
+        mass=np.array([1.96]),
+        box=np.array([10.0, 0.0]),
+        plate_pos=np.zeros(2),
+        plate_vel=np.zeros(2),
+        plate_offsets=np.zeros((0, 2)),
+        floor_pos=np.zeros((0, 2)),
+        meta={"geometry": "riverbed"},
+    )
     sim = engine(p, params)
     m, B = 1.96, params.Gamma
     sim.run(6000, check=False)  # t = 19 = 48 relaxation times m/B: transients ~ exp(-48)
@@ -109,8 +118,17 @@ def test_same_seed_same_bits():
     assert a.final.equals(b.final) and a.delta_ms == b.delta_ms
 
 
-@pytest.mark.parametrize("kw,name", [({"L": 2}, "L"), ({"L": -3}, "L"), ({"sigma": -0.1}, "sigma"),
-                                     ({"H": 0.0}, "H"), ({"H": -1.0}, "H"), ({"floor": "mud"}, "floor")])
+@pytest.mark.parametrize(
+    "kw,name",
+    [
+        ({"L": 2}, "L"),
+        ({"L": -3}, "L"),
+        ({"sigma": -0.1}, "sigma"),
+        ({"H": 0.0}, "H"),
+        ({"H": -1.0}, "H"),
+        ({"floor": "mud"}, "floor"),
+    ],
+)
 def test_bad_riverbed_params(kw, name):
     with pytest.raises(ParameterError, match=name):
         RiverbedParams(**kw)

@@ -23,18 +23,28 @@ def make_table(spec, *, seed=0, sigma_c=0.11, pending=0, failed=0, negative=0, s
     """A run table of ``spec``: every run finished (MS or censored at the cap), then the last ``pending``
     rows pending, ``failed`` rows failed and ``negative`` rows with a value below zero."""
     value = "delta_ms" if spec.geometry == "riverbed" else "gamma_ms"
-    r = synthetic_runs(L=spec.L, sigma=spec.sigma, n_runs=spec.runs, strain_cap=strain_cap, seed=seed,
-                       sigma_c=sigma_c)
+    r = synthetic_runs(
+        L=spec.L, sigma=spec.sigma, n_runs=spec.runs, strain_cap=strain_cap, seed=seed, sigma_c=sigma_c
+    )
     rng = np.random.default_rng(seed)
     n = len(r)
-    t = pd.DataFrame({
-        "task_id": [f"t{i:05d}" for i in range(n)], "geometry": spec.geometry, "dim": spec.dim,
-        "L": r["L"].to_numpy(), "sigma": r["sigma"].to_numpy(), "seed": np.tile(np.arange(spec.runs), n // spec.runs),
-        value: r["gamma_ms"].to_numpy(), "censored": r["censored"].to_numpy(),
-        "status": np.where(r["censored"], "strain_cap", "ms"), "task_seconds": 0.5, "error": None,
-    })
+    t = pd.DataFrame(
+        {
+            "task_id": [f"t{i:05d}" for i in range(n)],
+            "geometry": spec.geometry,
+            "dim": spec.dim,
+            "L": r["L"].to_numpy(),
+            "sigma": r["sigma"].to_numpy(),
+            "seed": np.tile(np.arange(spec.runs), n // spec.runs),
+            value: r["gamma_ms"].to_numpy(),
+            "censored": r["censored"].to_numpy(),
+            "status": np.where(r["censored"], "strain_cap", "ms"),
+            "task_seconds": 0.5,
+            "error": None,
+        }
+    )
     s, L = t["sigma"].to_numpy(), t["L"].to_numpy(float)
-    t["phi_ms"] = 0.643 - 0.1 * L ** -1.25 + 1e-3 * rng.standard_normal(n)
+    t["phi_ms"] = 0.643 - 0.1 * L**-1.25 + 1e-3 * rng.standard_normal(n)
     t["stress_ratio_xy"] = -s + 1e-3 * rng.standard_normal(n)
     t["fabric_ratio_xy"] = -0.4 * s + 1e-2 * rng.standard_normal(n)
     t["lambda_x"] = 0.1 / L + 0.01 * rng.standard_normal(n)
@@ -47,12 +57,12 @@ def make_table(spec, *, seed=0, sigma_c=0.11, pending=0, failed=0, negative=0, s
         idx = t.index[t["status"] == "ms"][:negative]
         t.loc[idx, value] = -0.01
     if failed:
-        idx = t.index[k - failed:k]
+        idx = t.index[k - failed : k]
         t.loc[idx, ["status", value, "censored"]] = ["failed", np.nan, pd.NA]
         t.loc[idx, "error"] = "SimulationError: overlap (at step 7)"
         k -= failed
     if pending:
-        idx = t.index[k - pending:k]
+        idx = t.index[k - pending : k]
         t.loc[idx, ["status", value, "censored"]] = ["pending", np.nan, pd.NA]
         t.loc[idx, "task_seconds"] = np.nan
     return t
@@ -64,10 +74,21 @@ def analyses():
     from grainshear.reproduce import analyse_table
 
     out = {}
-    for g, spec, sc in (("shear3d", make_spec(dim=3, L=(4, 6, 8, 10)), 0.11),
-                        ("shear2d", make_spec(dim=2), 0.11),
-                        ("riverbed", make_spec("riverbed", L=(5, 10, 20, 40),
-                                               sigma=tuple(round(3.7 * x, 4) for x in SIGMAS)), 0.41)):
-        out[g] = analyse_table(spec, make_table(spec, sigma_c=sc), g, n_bootstrap=0,
-                               prep_core_seconds=12.0, sweep_wall_seconds=30.0)
+    for g, spec, sc in (
+        ("shear3d", make_spec(dim=3, L=(4, 6, 8, 10)), 0.11),
+        ("shear2d", make_spec(dim=2), 0.11),
+        (
+            "riverbed",
+            make_spec("riverbed", L=(5, 10, 20, 40), sigma=tuple(round(3.7 * x, 4) for x in SIGMAS)),
+            0.41,
+        ),
+    ):
+        out[g] = analyse_table(
+            spec,
+            make_table(spec, sigma_c=sc),
+            g,
+            n_bootstrap=0,
+            prep_core_seconds=12.0,
+            sweep_wall_seconds=30.0,
+        )
     return out

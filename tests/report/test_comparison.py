@@ -61,7 +61,10 @@ def test_fitted_values_and_verdicts(analyses):
     assert row.verdict in (AGREES, DISAGREES, UNINFORMATIVE)
     # the study's design rows are not judged
     assert t[(t.key == "L")]["verdict"].eq(DESIGN).all()
-    assert t[(t.key == "runs_per_point")]["ours"].tolist() == [24, 24, 24][: int((t.key == "runs_per_point").sum())]
+    assert (
+        t[(t.key == "runs_per_point")]["ours"].tolist()
+        == [24, 24, 24][: int((t.key == "runs_per_point").sum())]
+    )
 
 
 def test_microstructure_rows(analyses):
@@ -94,14 +97,17 @@ def test_unknown_published_number_gets_a_row(analyses):
     assert t.note.str.contains("no counterpart").all()
 
 
-@pytest.mark.parametrize("args, verdict", [
-    ((1.0, 0.1, 1.05, 0.1), AGREES),
-    ((1.0, 0.1, 2.0, 0.1), DISAGREES),
-    ((1.0, 0.1, 0.5, 0.9), UNINFORMATIVE),  # within the errors only because ours is larger than its value
-    ((1.0, None, 1.0, None), NO_ERRORS),
-    ((1.0, 0.1, None, None), NOT_MEASURED),
-    ((1.0, 0.1, float("nan"), 0.1), NOT_MEASURED),
-])
+@pytest.mark.parametrize(
+    "args, verdict",
+    [
+        ((1.0, 0.1, 1.05, 0.1), AGREES),
+        ((1.0, 0.1, 2.0, 0.1), DISAGREES),
+        ((1.0, 0.1, 0.5, 0.9), UNINFORMATIVE),  # within the errors only because ours is larger than its value
+        ((1.0, None, 1.0, None), NO_ERRORS),
+        ((1.0, 0.1, None, None), NOT_MEASURED),
+        ((1.0, 0.1, float("nan"), 0.1), NOT_MEASURED),
+    ],
+)
 def test_verdict(args, verdict):
     assert _verdict(*args)[1] == verdict
 

@@ -35,9 +35,15 @@ def check_image(path):
 
 
 def build(analyses, tmp_path, **kw):
-    return build_report(analyses, tmp_path / "report", scale=kw.pop("scale", "smoke"),
-                        command="grainshear reproduce --scale smoke --out x", version="9.9.9", paper=paper_values(),
-                        **kw)
+    return build_report(
+        analyses,
+        tmp_path / "report",
+        scale=kw.pop("scale", "smoke"),
+        command="grainshear reproduce --scale smoke --out x",
+        version="9.9.9",
+        paper=paper_values(),
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -51,8 +57,23 @@ def test_every_figure_drawn_and_named_by_both_pages(report):
     drawn = [e for e in report.figures if not e.skipped]
     assert not [e.name for e in report.figures if e.skipped]
     names = {e.name for e in drawn}
-    for ref in ("fig2a", "fig2b", "fig2c", "fig2d", "fig3a", "fig3b", "fig4a", "fig4b", "fig5", "fig6", "fig7a",
-                "fig7b", "fig8", "fig9", "fig10"):
+    for ref in (
+        "fig2a",
+        "fig2b",
+        "fig2c",
+        "fig2d",
+        "fig3a",
+        "fig3b",
+        "fig4a",
+        "fig4b",
+        "fig5",
+        "fig6",
+        "fig7a",
+        "fig7b",
+        "fig8",
+        "fig9",
+        "fig10",
+    ):
         assert ref in names, ref
     for e in drawn:
         assert [f.rsplit(".", 1)[1] for f in e.files] == ["png", "pdf"]

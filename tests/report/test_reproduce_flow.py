@@ -36,10 +36,19 @@ def fake_sweeps(monkeypatch):
 
 
 def test_one_sweep_per_geometry_on_one_client(tmp_path, fake_sweeps):
-    res = R.reproduce("smoke", tmp_path / "o", workers=2, geometries=("riverbed", "shear2d"), retry_failed=True,
-                      command="test")
-    assert fake_sweeps == [("connect", 2, None), ("sweep", "shear2d-smoke", "shear2d", "client", True),
-                           ("sweep", "riverbed-smoke", "riverbed", "client", True)]
+    res = R.reproduce(
+        "smoke",
+        tmp_path / "o",
+        workers=2,
+        geometries=("riverbed", "shear2d"),
+        retry_failed=True,
+        command="test",
+    )
+    assert fake_sweeps == [
+        ("connect", 2, None),
+        ("sweep", "shear2d-smoke", "shear2d", "client", True),
+        ("sweep", "riverbed-smoke", "riverbed", "client", True),
+    ]
     assert sorted(os.listdir(tmp_path / "o" / "studies")) == ["riverbed.toml", "shear2d.toml"]
     # nothing ran: a partial report that says so, every figure skipped with its reason
     assert not res.complete and res.failed == 0

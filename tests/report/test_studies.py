@@ -80,15 +80,18 @@ def test_paper_values_ship():
     assert set(PAPER_SECTIONS.values()) <= set(pv)
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda: study_path("huge", "shear2d"), "scale"),
-    (lambda: study_path("smoke", "shear4d"), "geometry"),
-    (lambda: check_geometries([]), "at least one"),
-    (lambda: check_workers(0), "workers"),
-    (lambda: check_workers(-2), "workers"),
-    (lambda: check_workers(True), "workers"),
-    (lambda: check_workers(1.5), "workers"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: study_path("huge", "shear2d"), "scale"),
+        (lambda: study_path("smoke", "shear4d"), "geometry"),
+        (lambda: check_geometries([]), "at least one"),
+        (lambda: check_workers(0), "workers"),
+        (lambda: check_workers(-2), "workers"),
+        (lambda: check_workers(True), "workers"),
+        (lambda: check_workers(1.5), "workers"),
+    ],
+)
 def test_bad_input(call, match):
     with pytest.raises(ParameterError, match=match):
         call()

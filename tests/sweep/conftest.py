@@ -12,8 +12,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def study_text(L=(5,), sigma=(0.1,), runs=2, base_seed=0, keep_packings=False, params=None, **extra) -> str:
     """The TOML text of a small 2D shear study."""
-    lines = [f"L = {list(L)}", f"sigma = {list(sigma)}", f"runs = {runs}", f"base_seed = {base_seed}",
-             f"keep_packings = {'true' if keep_packings else 'false'}"]
+    lines = [
+        f"L = {list(L)}",
+        f"sigma = {list(sigma)}",
+        f"runs = {runs}",
+        f"base_seed = {base_seed}",
+        f"keep_packings = {'true' if keep_packings else 'false'}",
+    ]
     lines += [f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"' for k, v in extra.items()]
     if params:
         lines.append("[params]")
@@ -62,5 +67,12 @@ def wait_for(predicate, timeout=120.0, interval=0.02, what="condition"):
 
 def popen_sweep(*args, **kw):
     """Start ``grainshear sweep`` in its own process group (so that the test can clean up after a SIGKILL)."""
-    return subprocess.Popen(sweep_command(*args), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True, **kw)
+    return subprocess.Popen(
+        sweep_command(*args),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **kw,
+    )

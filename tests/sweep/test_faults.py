@@ -54,8 +54,13 @@ def test_sigkill_then_rerun_runs_only_the_missing(tmp_path, write_study):
     preps_before = set(load_preps(out).prep_id)
     everything = load_results(out, include_pending=True)
     assert len(everything) == 12 and (everything.status == "pending").sum() == 12 - len(before)
-    rerun = subprocess.run(sweep_command(study, "--out", out, "--workers", "2"), cwd=ROOT,
-                           capture_output=True, text=True, timeout=300)
+    rerun = subprocess.run(
+        sweep_command(study, "--out", out, "--workers", "2"),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert rerun.returncode == 0, rerun.stderr
     after = load_results(out).set_index("task_id")
     # every run once, none twice; the runs committed before the kill are untouched
@@ -88,8 +93,9 @@ def test_worker_killed_mid_task_is_retried_elsewhere(tmp_path, write_study):
 
     study = write_study(L=(10,), sigma=(0.1, 0.15), runs=2)
     out = tmp_path / "out"
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None)
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    )
     client = Client(cluster)
     proc = None
     try:
@@ -101,8 +107,9 @@ def test_worker_killed_mid_task_is_retried_elsewhere(tmp_path, write_study):
 
         def busy():
             for addr, keys in client.run(executing).items():
-                work = [k for k in keys
-                        if k.startswith(("prep-", "run-")) and not k.startswith("prep-stored-")]
+                work = [
+                    k for k in keys if k.startswith(("prep-", "run-")) and not k.startswith("prep-stored-")
+                ]
                 if work:
                     return addr, work[0]
             return None
@@ -131,14 +138,24 @@ def test_second_sweep_on_the_same_dir_refuses(tmp_path, write_study):
     try:
         holder = wait_for(lambda: running_sweep(out), timeout=120, what="the first sweep to take the lock")
         assert holder.startswith(f"pid {first.pid} ")
-        second = subprocess.run(sweep_command(study, "--out", out, "--workers", "1"), cwd=ROOT,
-                                capture_output=True, text=True, timeout=120)
+        second = subprocess.run(
+            sweep_command(study, "--out", out, "--workers", "1"),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert first.poll() is None, "the first sweep ended before the second was tried"
         assert second.returncode == 1
         assert "another sweep" in second.stderr and f"pid {first.pid}" in second.stderr
         assert len(load_sessions(out)) == 1  # the second wrote nothing
-        status = subprocess.run([sys.executable, "-m", "grainshear.cli", "status", str(out)], cwd=ROOT,
-                                capture_output=True, text=True, timeout=120)  # reading while it writes
+        status = subprocess.run(
+            [sys.executable, "-m", "grainshear.cli", "status", str(out)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )  # reading while it writes
         assert status.returncode == 0 and f"a sweep is running (pid {first.pid} " in status.stdout
         # SIGTERM stops the first cleanly: its session is closed as interrupted, committed runs stay
         first.send_signal(signal.SIGTERM)

@@ -12,8 +12,18 @@ from .conftest import ROOT, sweep_command
 
 
 def test_render():
-    p = SweepProgress(total=20, skipped=2, done=9, censored=3, failed=1, running=2, pending=8, elapsed=10.0,
-                      rate=0.7, eta=11.4)
+    p = SweepProgress(
+        total=20,
+        skipped=2,
+        done=9,
+        censored=3,
+        failed=1,
+        running=2,
+        pending=8,
+        elapsed=10.0,
+        rate=0.7,
+        eta=11.4,
+    )
     text = ProgressBar(io.StringIO(), width=10).render(p)
     assert text.startswith("[#####.....] 10/20")
     for part in ("done 9", "failed 1", "censored 3", "running 2", "0.7 runs/s", "ETA 0:00:11"):
@@ -28,8 +38,14 @@ def test_cli_draws_the_bar_on_a_terminal(write_study, tmp_path):
     study = write_study(L=(5,), sigma=(0.1,), runs=2)
     master, slave = pty.openpty()
     try:
-        r = subprocess.run(sweep_command(study, "--out", tmp_path / "out", "--workers", "1"), cwd=ROOT,
-                           stdout=subprocess.PIPE, stderr=slave, text=True, timeout=300)
+        r = subprocess.run(
+            sweep_command(study, "--out", tmp_path / "out", "--workers", "1"),
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=slave,
+            text=True,
+            timeout=300,
+        )
         os.close(slave)
         slave = None
         chunks = []

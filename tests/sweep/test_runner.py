@@ -14,16 +14,19 @@ from grainshear.errors import PhysicsWarning, SimulationError
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing, shear_to_ms
-from grainshear.sweep import (SweepProgress, load_preps, load_results, load_sessions, local_cluster,
-                              run_sweep)
+from grainshear.sweep import SweepProgress, load_preps, load_results, load_sessions, local_cluster, run_sweep
 from grainshear.sweep.layout import db_path
 
 
 def test_values_match_direct_runs_and_preparations_are_shared(tmp_path, write_study, cluster):
     out = tmp_path / "out"
     seen = []
-    s = run_sweep(write_study(L=(5,), sigma=(0.05, 0.15), runs=2), out, scheduler=cluster.scheduler_address,
-                  progress=seen.append)
+    s = run_sweep(
+        write_study(L=(5,), sigma=(0.05, 0.15), runs=2),
+        out,
+        scheduler=cluster.scheduler_address,
+        progress=seen.append,
+    )
     assert (s.total, s.executed, s.done, s.failed, s.preps_run, s.preps_reused) == (4, 4, 4, 0, 2, 0)
     df = load_results(out)
     assert len(df) == 4 and set(df.status) == {"ms"} and not df.censored.any() and df.converged.all()
@@ -81,8 +84,11 @@ def test_rerun_skips_and_extension_runs_only_the_new(tmp_path, write_study, clus
 
 def test_keep_packings(tmp_path, write_study, cluster):
     out = tmp_path / "out"
-    run_sweep(write_study(L=(5,), sigma=(0.1,), runs=2, keep_packings=True), out,
-              scheduler=cluster.scheduler_address)
+    run_sweep(
+        write_study(L=(5,), sigma=(0.1,), runs=2, keep_packings=True),
+        out,
+        scheduler=cluster.scheduler_address,
+    )
     df = load_results(out)
     names = sorted(os.listdir(out / "packings" / "final"))
     assert names == sorted(f"{t}.npz" for t in df.task_id)
@@ -134,8 +140,11 @@ def test_failed_and_unconverged_preparations_are_recorded(tmp_path, write_study,
             except SimulationError:
                 expected[seed] = "failed"
         out = tmp_path / "out"
-        s = run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=4, params=params), out,
-                      scheduler=cluster.scheduler_address)
+        s = run_sweep(
+            write_study(L=(5,), sigma=(0.1, 0.2), runs=4, params=params),
+            out,
+            scheduler=cluster.scheduler_address,
+        )
     n_failed = 2 * sum(v == "failed" for v in expected.values())
     assert n_failed > 0, "no seed blew up: pick a larger dt_factor for this test"
     assert (s.total, s.executed, s.failed, s.done, s.censored) == (8, 8, n_failed, 8 - n_failed, 8 - n_failed)

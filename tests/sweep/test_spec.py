@@ -33,8 +33,9 @@ def test_expansion_seeds_and_order(tmp_path):
 def test_ids_are_content_hashes(tmp_path):
     a = spec_of(study_text(sigma=(0.1,), runs=1), tmp_path).statepoints()[0]
     # the same run spelled differently (a default given explicitly, an int for a float) has the same id
-    b = spec_of(study_text(sigma=(0.1,), runs=1, params={"kappa": 1000, "strain_cap": 10.0}),
-                tmp_path).statepoints()[0]
+    b = spec_of(
+        study_text(sigma=(0.1,), runs=1, params={"kappa": 1000, "strain_cap": 10.0}), tmp_path
+    ).statepoints()[0]
     assert a.task_id == b.task_id and a.prep_id == b.prep_id
     assert a.task_id == task_id(ShearParams(L=5, sigma=0.1).to_dict(), 0)
     # a model parameter or the seed changes the id; a drive-only one keeps the preparation
@@ -63,8 +64,10 @@ def test_ids_of_earlier_sweeps_unchanged():
 
 
 def test_riverbed_by_name(tmp_path):
-    spec = spec_of(study_text(L=(20,), sigma=(0.3, 0.5), runs=1, geometry="riverbed",
-                              params={"delta_cap": 50.0}), tmp_path)
+    spec = spec_of(
+        study_text(L=(20,), sigma=(0.3, 0.5), runs=1, geometry="riverbed", params={"delta_cap": 50.0}),
+        tmp_path,
+    )
     pts = spec.statepoints()
     assert {p.geometry for p in pts} == {"riverbed"} and pts[0].params["delta_cap"] == 50.0
     assert pts[0].prep_id == pts[1].prep_id  # Sigma' and delta_cap act only in the driven stage
@@ -77,33 +80,40 @@ def test_example_tiny_2d():
     assert spec.L == (5, 7) and spec.sigma == (0.05, 0.1, 0.15) and spec.dim == 2
 
 
-@pytest.mark.parametrize("text, key, reason", [
-    (study_text() + "sigmas = [0.1]\n", "sigmas", "unknown key"),
-    (study_text(L=(-4,)), "L[0]", "integer >= 2"),
-    (study_text(L=(5, 1)), "L[1]", "integer >= 2"),
-    ("L = 5\nsigma = []\nruns = 2\n", "sigma", "non-empty"),
-    ("L = []\nsigma = 0.1\nruns = 2\n", "L", "non-empty"),
-    ("L = 5\nsigma = 0.1\nruns = '4'\n", "runs", "integer >= 1"),
-    ("L = 5\nsigma = 0.1\nruns = 0\n", "runs", "integer >= 1"),
-    ("L = 5.0\nsigma = 0.1\nruns = 2\n", "L", "integer"),
-    ("L = true\nsigma = 0.1\nruns = 2\n", "L", "integer"),
-    ("L = 5\nsigma = ['a']\nruns = 2\n", "sigma[0]", "real number"),
-    ("L = 5\nsigma = [0.1, 0.1]\nruns = 2\n", "sigma", "repeated"),
-    ("L = 5\nsigma = 0.1\n", "runs", "missing"),
-    ("L = 5\nsigma = 0.1\nruns = 2\ndim = 4\n", "dim", "2 or 3"),
-    ("L = 5\nsigma = 0.1\nruns = 2\nbase_seed = -1\n", "base_seed", ">= 0"),
-    ("L = 5\nsigma = 0.1\nruns = 2\nkeep_packings = 'yes'\n", "keep_packings", "true or false"),
-    ("L = 5\nsigma = 0.1\nruns = 2\ngeometry = 'hopper'\n", "geometry", "must be one of"),
-    ("L = 20\nsigma = 0.1\nruns = 2\ngeometry = 'riverbed'\ndim = 3\n", "dim", "2D only"),
-    ("L = 5\nsigma = 0.1\nruns = 2\nparams = 3\n", "params", "table"),
-    (study_text(params={"kappa": -1.0}), "params.kappa", "kappa must be > 0"),
-    (study_text(params={"kapa": 1.0}), "params", "unknown parameter"),
-    (study_text(params={"L": 7}), "params.L", "top level"),
-    (study_text(params={"floor": "sand"}), "params.floor", "floor must be one of"),
-    (study_text(sigma=(12.0,)), "sigma=12", "sigma must be <= 10"),
-    (study_text(params={"delta_cap": 5.0}), "params", "unknown parameter"),  # a riverbed key in a shear study
-    ("L = [5\n", "", "not a valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, key, reason",
+    [
+        (study_text() + "sigmas = [0.1]\n", "sigmas", "unknown key"),
+        (study_text(L=(-4,)), "L[0]", "integer >= 2"),
+        (study_text(L=(5, 1)), "L[1]", "integer >= 2"),
+        ("L = 5\nsigma = []\nruns = 2\n", "sigma", "non-empty"),
+        ("L = []\nsigma = 0.1\nruns = 2\n", "L", "non-empty"),
+        ("L = 5\nsigma = 0.1\nruns = '4'\n", "runs", "integer >= 1"),
+        ("L = 5\nsigma = 0.1\nruns = 0\n", "runs", "integer >= 1"),
+        ("L = 5.0\nsigma = 0.1\nruns = 2\n", "L", "integer"),
+        ("L = true\nsigma = 0.1\nruns = 2\n", "L", "integer"),
+        ("L = 5\nsigma = ['a']\nruns = 2\n", "sigma[0]", "real number"),
+        ("L = 5\nsigma = [0.1, 0.1]\nruns = 2\n", "sigma", "repeated"),
+        ("L = 5\nsigma = 0.1\n", "runs", "missing"),
+        ("L = 5\nsigma = 0.1\nruns = 2\ndim = 4\n", "dim", "2 or 3"),
+        ("L = 5\nsigma = 0.1\nruns = 2\nbase_seed = -1\n", "base_seed", ">= 0"),
+        ("L = 5\nsigma = 0.1\nruns = 2\nkeep_packings = 'yes'\n", "keep_packings", "true or false"),
+        ("L = 5\nsigma = 0.1\nruns = 2\ngeometry = 'hopper'\n", "geometry", "must be one of"),
+        ("L = 20\nsigma = 0.1\nruns = 2\ngeometry = 'riverbed'\ndim = 3\n", "dim", "2D only"),
+        ("L = 5\nsigma = 0.1\nruns = 2\nparams = 3\n", "params", "table"),
+        (study_text(params={"kappa": -1.0}), "params.kappa", "kappa must be > 0"),
+        (study_text(params={"kapa": 1.0}), "params", "unknown parameter"),
+        (study_text(params={"L": 7}), "params.L", "top level"),
+        (study_text(params={"floor": "sand"}), "params.floor", "floor must be one of"),
+        (study_text(sigma=(12.0,)), "sigma=12", "sigma must be <= 10"),
+        (
+            study_text(params={"delta_cap": 5.0}),
+            "params",
+            "unknown parameter",
+        ),  # a riverbed key in a shear study
+        ("L = [5\n", "", "not a valid TOML"),
+    ],
+)
 def test_bad_study_names_key_and_reason(tmp_path, text, key, reason):
     with pytest.raises(SweepSpecError) as info:
         spec_of(text, tmp_path)

@@ -23,9 +23,18 @@ def make_store(tmp_path, text=None):
 
 
 def result_row(task_id, session, value=0.5, status="ms"):
-    return {"task_id": task_id, "status": status, "observable": "gamma_ms", "value": value, "censored": 0,
-            "converged": 1, "steps": 10, "measure": to_json({"z": 4.0, "sigma_zz": float("nan")}),
-            "session": session, "finished_at": 1.0}
+    return {
+        "task_id": task_id,
+        "status": status,
+        "observable": "gamma_ms",
+        "value": value,
+        "censored": 0,
+        "converged": 1,
+        "steps": 10,
+        "measure": to_json({"z": 4.0, "sigma_zz": float("nan")}),
+        "session": session,
+        "finished_at": 1.0,
+    }
 
 
 def test_wal_and_idempotent_registration(tmp_path):

@@ -27,7 +27,9 @@ def test_show_packing_writes_png(packing_file, tmp_path, capsys):
 
 
 def test_show_options_and_default_name(packing_file, tmp_path):
-    assert main(["show", str(packing_file), "--eigen", "both", "--zoom", "3", "--no-legend", "--dpi", "50"]) == 0
+    assert (
+        main(["show", str(packing_file), "--eigen", "both", "--zoom", "3", "--no-legend", "--dpi", "50"]) == 0
+    )
     assert (tmp_path / "p.png").is_file()
 
 
@@ -46,15 +48,18 @@ def test_show_log_csv(small_packing, tmp_path):
     assert out.is_file()
 
 
-@pytest.mark.parametrize("make,args", [
-    (None, ["--out", "x.png"]),                               # no such file
-    ("junk.npz", ["--out", "x.png"]),                         # not an npz archive
-    ("junk.csv", ["--out", "x.png"]),                         # not a run log
-    ("junk.txt", ["--out", "x.png"]),                         # neither kind
-    ("good", ["--out", "x.mp3"]),                             # unknown picture format
-    ("good", ["--out", "x.png", "--eigen", "stress", "--grain", "9999"]),
-    ("good", ["--out", "x.png", "--slab-width", "0"]),
-])
+@pytest.mark.parametrize(
+    "make,args",
+    [
+        (None, ["--out", "x.png"]),  # no such file
+        ("junk.npz", ["--out", "x.png"]),  # not an npz archive
+        ("junk.csv", ["--out", "x.png"]),  # not a run log
+        ("junk.txt", ["--out", "x.png"]),  # neither kind
+        ("good", ["--out", "x.mp3"]),  # unknown picture format
+        ("good", ["--out", "x.png", "--eigen", "stress", "--grain", "9999"]),
+        ("good", ["--out", "x.png", "--slab-width", "0"]),
+    ],
+)
 def test_show_bad_input_exit_2_nothing_written(packing_file, tmp_path, capsys, make, args):
     if make is None:
         src = tmp_path / "missing.npz"

@@ -202,8 +202,17 @@ def test_default_eigen_grain_is_central_and_not_a_rattler(small_packing):
     assert abs(pk.pos[gi, 0] - pk.L / 2) < 2.5
 
 
-@pytest.mark.parametrize("kw", [dict(eigen="strain"), dict(view="side"), dict(grain=10**6, eigen="stress"),
-                                dict(slab_width=0.0), dict(force_width=-1.0), dict(zoom=-2.0)])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(eigen="strain"),
+        dict(view="side"),
+        dict(grain=10**6, eigen="stress"),
+        dict(slab_width=0.0),
+        dict(force_width=-1.0),
+        dict(zoom=-2.0),
+    ],
+)
 def test_bad_options_raise(small_packing, kw):
     with pytest.raises(ParameterError):
         draw_packing(small_packing(2, 7, 1), **kw)

@@ -74,8 +74,15 @@ def test_log_csv_has_one_row_per_block(run_setup, reference, tmp_path):
     log = tmp_path / "elsewhere.csv"
     res = record_run(pk, params, None, log=log, block_steps=5000)
     rows = read_rows(log)
-    assert list(rows[0]) == ["stage", "step", "strain", "residual", "max_speed", "steps_per_second",
-                             "wall_seconds"]
+    assert list(rows[0]) == [
+        "stage",
+        "step",
+        "strain",
+        "residual",
+        "max_speed",
+        "steps_per_second",
+        "wall_seconds",
+    ]
     steps = [int(r["step"]) for r in rows]
     assert steps == list(range(5000, res.steps, 5000)) + [res.steps]
     assert float(rows[-1]["strain"]) == res.value
@@ -85,10 +92,15 @@ def test_log_csv_has_one_row_per_block(run_setup, reference, tmp_path):
     assert d["value_name"] == "strain" and d["step"].size == len(rows)
 
 
-@pytest.mark.parametrize("kw,msg", [(dict(every_steps=150), "multiple of n_check"),
-                                    (dict(every_steps=0), "positive"),
-                                    (dict(every_strain=-0.1), "positive"),
-                                    (dict(every_strain=0.01, out_dir=None), "out_dir")])
+@pytest.mark.parametrize(
+    "kw,msg",
+    [
+        (dict(every_steps=150), "multiple of n_check"),
+        (dict(every_steps=0), "positive"),
+        (dict(every_strain=-0.1), "positive"),
+        (dict(every_strain=0.01, out_dir=None), "out_dir"),
+    ],
+)
 def test_bad_recording_options_write_nothing(run_setup, tmp_path, kw, msg):
     pk, params = run_setup
     kw.setdefault("out_dir", tmp_path / "bad")

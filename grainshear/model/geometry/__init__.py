@@ -17,4 +17,6 @@ def get_geometry(name: str):
     try:
         return _REGISTRY[name]()
     except KeyError:
-        raise ParameterError(f"geometry must be one of {sorted(set(_REGISTRY) | {'riverbed'})} (got {name!r})")
+        raise ParameterError(
+            f"geometry must be one of {sorted(set(_REGISTRY) | {'riverbed'})} (got {name!r})"
+        )

@@ -16,8 +16,14 @@ import numpy as np
 from ..._version import __version__
 from ...engine.integrate import EngineConfig
 from ...params import check_int, check_model_fields, check_real
-from ..packing import (bidisperse_diameters, grain_volume, lattice_layer, packing_height_for,
-                       random_sequential_addition, seed_sequence)
+from ..packing import (
+    bidisperse_diameters,
+    grain_volume,
+    lattice_layer,
+    packing_height_for,
+    random_sequential_addition,
+    seed_sequence,
+)
 from ..state import Packing
 from . import register
 from .shear_plate import drag_per_grain
@@ -119,20 +125,45 @@ class Riverbed:
         y_lo = 0.5 if params.floor == "frozen_lattice" else 0.0
         pos = random_sequential_addition(diam, L, 2, y_lo, y_lo + h, rng)
         floor = lattice_layer(L, 2, 0.0) if params.floor == "frozen_lattice" else np.zeros((0, 2))
-        meta = {"geometry": "riverbed", "dim": 2, "L": L, "sigma": 0.0, "seed": int(seed),
-                "params": params.to_dict(), "version": __version__}
-        return Packing(pos=pos, vel=np.zeros((N, 2)), diam=diam, mass=mass, box=np.array([float(L), 0.0]),
-                       plate_pos=np.zeros(2), plate_vel=np.zeros(2), plate_offsets=np.zeros((0, 2)),
-                       floor_pos=floor, meta=meta)
+        meta = {
+            "geometry": "riverbed",
+            "dim": 2,
+            "L": L,
+            "sigma": 0.0,
+            "seed": int(seed),
+            "params": params.to_dict(),
+            "version": __version__,
+        }
+        return Packing(
+            pos=pos,
+            vel=np.zeros((N, 2)),
+            diam=diam,
+            mass=mass,
+            box=np.array([float(L), 0.0]),
+            plate_pos=np.zeros(2),
+            plate_vel=np.zeros(2),
+            plate_offsets=np.zeros((0, 2)),
+            floor_pos=floor,
+            meta=meta,
+        )
 
     def engine_config(self, params: RiverbedParams, packing: Packing, driven: bool) -> EngineConfig:
         v0 = params.v0 if driven else 0.0
         return EngineConfig(
-            K=params.kappa, law=params.force_law, floor=params.floor,
+            K=params.kappa,
+            law=params.force_law,
+            floor=params.floor,
             B_i=drag_per_grain(params, packing.diam, packing.mass),
-            dt=params.dt_factor * np.sqrt(1.0 / params.kappa), skin=params.skin, F_tol=params.F_tol,
-            v_tol=params.v_tol_value, n_check=params.n_check, plate_ext=np.zeros(2), plate_B=0.0,
-            gravity=1.0, flow_rate=v0 / params.H)
+            dt=params.dt_factor * np.sqrt(1.0 / params.kappa),
+            skin=params.skin,
+            F_tol=params.F_tol,
+            v_tol=params.v_tol_value,
+            n_check=params.n_check,
+            plate_ext=np.zeros(2),
+            plate_B=0.0,
+            gravity=1.0,
+            flow_rate=v0 / params.H,
+        )
 
     def caps(self, params):
         """(kernel strain cap, cap on the order parameter checked between blocks)."""

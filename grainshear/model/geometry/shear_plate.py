@@ -10,8 +10,14 @@ import numpy as np
 from ... import units
 from ..._version import __version__
 from ...engine.integrate import EngineConfig
-from ..packing import (bidisperse_diameters, grain_volume, lattice_layer, packing_height_for,
-                       random_sequential_addition, seed_sequence)
+from ..packing import (
+    bidisperse_diameters,
+    grain_volume,
+    lattice_layer,
+    packing_height_for,
+    random_sequential_addition,
+    seed_sequence,
+)
 from ..state import Packing
 
 
@@ -49,10 +55,27 @@ class ShearPlate:
             box[2] = L
         plate_pos = np.zeros(dim)
         plate_pos[1] = plate_y
-        meta = {"geometry": "shear", "dim": dim, "L": L, "sigma": 0.0, "seed": int(seed),
-                "params": params.to_dict(), "version": __version__}
-        return Packing(pos=pos, vel=np.zeros((N, dim)), diam=diam, mass=mass, box=box, plate_pos=plate_pos,
-                       plate_vel=np.zeros(dim), plate_offsets=plate_offsets, floor_pos=floor, meta=meta)
+        meta = {
+            "geometry": "shear",
+            "dim": dim,
+            "L": L,
+            "sigma": 0.0,
+            "seed": int(seed),
+            "params": params.to_dict(),
+            "version": __version__,
+        }
+        return Packing(
+            pos=pos,
+            vel=np.zeros((N, dim)),
+            diam=diam,
+            mass=mass,
+            box=box,
+            plate_pos=plate_pos,
+            plate_vel=np.zeros(dim),
+            plate_offsets=plate_offsets,
+            floor_pos=floor,
+            meta=meta,
+        )
 
     def engine_config(self, params, packing: Packing, driven: bool) -> EngineConfig:
         dim, L = packing.dim, int(round(packing.L))
@@ -62,11 +85,19 @@ class ShearPlate:
         ext[1] = -units.p
         ext *= float(L) ** (dim - 1)
         return EngineConfig(
-            K=units.spring_constant(params.kappa), law=params.force_law, floor=params.floor,
-            B_i=drag_per_grain(params, packing.diam, packing.mass), dt=units.time_step(params.kappa,
-                                                                                     params.dt_factor),
-            skin=params.skin, F_tol=params.F_tol, v_tol=params.v_tol_value, n_check=params.n_check,
-            plate_ext=ext, plate_B=units.drag_coefficient(params.Gamma), plate_check=params.plate_check)
+            K=units.spring_constant(params.kappa),
+            law=params.force_law,
+            floor=params.floor,
+            B_i=drag_per_grain(params, packing.diam, packing.mass),
+            dt=units.time_step(params.kappa, params.dt_factor),
+            skin=params.skin,
+            F_tol=params.F_tol,
+            v_tol=params.v_tol_value,
+            n_check=params.n_check,
+            plate_ext=ext,
+            plate_B=units.drag_coefficient(params.Gamma),
+            plate_check=params.plate_check,
+        )
 
     def caps(self, params):
         """(strain cap applied inside the kernel, cap on the order parameter checked between blocks)."""
