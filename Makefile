@@ -1,28 +1,55 @@
-# The two set-up commands of the README: each creates the virtual environment and installs on a fresh clone.
+# The two set-up commands of the README (make demo, make test) each create the virtual environment and install
+# on a fresh clone. To use an interpreter that already has the package and the test/lint extras installed,
+# name it: `make test-fast PYTHON=/path/to/venv/bin/python` (then nothing is installed).
 PY ?= python3
-VENV := .venv
-BIN := $(VENV)/bin
+VENV ?= .venv
 STAMP := $(VENV)/.installed
+PYTHON ?= $(VENV)/bin/python
+ifeq ($(PYTHON),$(VENV)/bin/python)
+DEPS := $(STAMP)
+else
+DEPS :=
+endif
+SOURCES := grainshear tests benchmarks
 
-.PHONY: demo test bench clean
+.PHONY: demo lint typecheck format test test-fast bench clean
 
 $(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	test -x $(VENV)/bin/python || $(PY) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(VENV)/bin/python -m pip install --quiet -e ".[test,lint]"
 	touch $(STAMP)
 
 ## demo: the main job, a small real study (sweep, fit, report) at the smoke scale
-demo: $(STAMP)
-	$(BIN)/grainshear reproduce --scale smoke --out demo-out
+demo: $(DEPS)
+	$(dir $(PYTHON))grainshear reproduce --scale smoke --out demo-out
 
-## test: the whole test suite
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
+## lint: ruff (rules and format, as pyproject.toml sets them) and the type check; changes nothing
+lint: $(DEPS)
+	$(PYTHON) -m ruff check $(SOURCES)
+	$(PYTHON) -m ruff format --check $(SOURCES)
+	$(PYTHON) -m mypy
+
+## typecheck: mypy on the public API (the modules listed in pyproject.toml's [tool.mypy] files)
+typecheck: $(DEPS)
+	$(PYTHON) -m mypy
+
+## format: apply ruff's safe fixes and the formatter
+format: $(DEPS)
+	$(PYTHON) -m ruff check --fix $(SOURCES)
+	$(PYTHON) -m ruff format $(SOURCES)
+
+## test-fast: the fast tier (every test not marked slow) and the docstring examples, a few minutes
+test-fast: $(DEPS)
+	$(PYTHON) -m pytest -q -m "not slow"
+
+## test: the whole test suite, slow tier and docstring examples included
+test: $(DEPS)
+	$(PYTHON) -m pytest -q
 
 ## bench: engine speed (writes benchmarks/engine.json)
-bench: $(STAMP)
-	$(BIN)/python benchmarks/engine.py --json benchmarks/engine.json
+bench: $(DEPS)
+	$(PYTHON) benchmarks/engine.py --json benchmarks/engine.json
 
 clean:
-	rm -rf $(VENV) demo-out .pytest_cache
+	rm -rf $(VENV) demo-out .pytest_cache .mypy_cache .ruff_cache

@@ -1,7 +1,9 @@
 """The published numbers beside ours: one row per number of paper-values.toml, verdicts, and rows that say
 why a number could not be measured."""
 
+import fnmatch
 import math
+from pathlib import Path
 
 import pytest
 
@@ -40,14 +42,55 @@ def test_every_published_number_has_a_row(analyses):
     assert len(leaves(paper)) > 25
 
 
-def test_the_shipped_paper_values_are_the_reference_file():
+def test_the_published_values_ship_with_the_package():
+    """paper_values() reads the package's data file (installed with it, as pyproject's package-data says)."""
     import tomllib
-    from pathlib import Path
+    from importlib.resources import files
 
-    ref = Path(__file__).resolve().parents[3] / "shared" / "reference" / "paper-values.toml"
-    if not ref.exists():
-        pytest.skip("the shared reference file is not beside this checkout")
-    assert paper_values() == tomllib.loads(ref.read_text())
+    shipped = files("grainshear") / "data" / "paper-values.toml"
+    assert shipped.is_file()
+    assert paper_values() == tomllib.loads(shipped.read_text(encoding="utf-8"))
+    with open(Path(__file__).resolve().parents[2] / "pyproject.toml", "rb") as fh:
+        package_data = tomllib.load(fh)["tool"]["setuptools"]["package-data"]["grainshear"]
+    assert any(fnmatch.fnmatch("data/paper-values.toml", pattern) for pattern in package_data)
+
+
+def test_the_published_values_are_well_formed():
+    """Each judged number has a finite value and a positive error; each geometry has its three exponents
+    and the range of L it studied."""
+    paper = paper_values()
+    for section in ("simple_shear_2d", "simple_shear_3d", "riverbed_2d"):
+        body = paper[section]
+        for key in ("sigma_c", "nu", "beta_over_nu"):
+            assert set(body[key]) == {"value", "err"}, (section, key)
+            assert math.isfinite(body[key]["value"]) and body[key]["err"] > 0, (section, key)
+        lo, hi = body["L"]
+        assert 1 <= lo < hi, section
+    for sec, key in leaves(paper):
+        v = paper[sec]
+        for part in key.split("."):
+            v = v[part]
+        if isinstance(v, dict):
+            assert all(math.isfinite(x) for x in v.values()), (sec, key)
+
+
+def _shared_reference():
+    """../shared/reference/paper-values.toml beside some folder above this checkout, or None."""
+    for parent in Path(__file__).resolve().parents:
+        candidate = parent / "shared" / "reference" / "paper-values.toml"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def test_the_shipped_paper_values_are_the_reference_file():
+    """An extra check where the project's shared folder is at hand: the shipped copy is the reference."""
+    import tomllib
+
+    ref = _shared_reference()
+    if ref is None:
+        pytest.skip("no shared/reference/paper-values.toml above this checkout (the shipped copy is checked)")
+    assert paper_values() == tomllib.loads(ref.read_text(encoding="utf-8"))
 
 
 def test_fitted_values_and_verdicts(analyses):
@@ -98,7 +141,7 @@ def test_unknown_published_number_gets_a_row(analyses):
 
 
 @pytest.mark.parametrize(
-    "args, verdict",
+    ("args", "verdict"),
     [
         ((1.0, 0.1, 1.05, 0.1), AGREES),
         ((1.0, 0.1, 2.0, 0.1), DISAGREES),
