@@ -4,7 +4,7 @@ Optional: it needs the ``lammps`` wheel (PyPI) and, for that wheel's ``liblammps
 ``libmpi.so.12``, which ``pip install mpich`` puts under the Python prefix's ``lib/``. Nothing here installs
 anything: without them :func:`load` returns the reason and the benchmark records ``"lammps": null``.
 
-The model as LAMMPS runs it (the simple-shear spec, /work/shared/spec/model.md, set up as in the LAMMPS
+The model as LAMMPS runs it (the simple-shear spec, docs/model.md, set up as in the LAMMPS
 cross-check of the reference data):
 
 - atom types 1 (small grains), 2 (large grains), 3 (plate particles), 4 (floor particles); masses D^d

@@ -1,6 +1,6 @@
 """Model and protocol parameters, checked when built.
 
-Every parameter of ``../shared/spec/model.md`` is a field with the spec's default. Units: D = m = p = 1
+Every parameter of the model (``docs/model.md``) is a field with its default there. Units: D = m = p = 1
 (simple shear) or D = m = g' = 1 (riverbed); see :mod:`grainshear.units`. Invalid values raise
 :class:`~grainshear.errors.ParameterError` naming the parameter, the allowed range and the value.
 """
@@ -149,7 +149,7 @@ class ShearParams:
 
     Notes
     -----
-    The spec writes v_tol = F_tol / B; the LAMMPS cross-check (``shared/reference/lammps-crosscheck``) and the
+    The spec writes v_tol = F_tol / B; the LAMMPS cross-check (``tests/data/lammps-crosscheck``) and the
     packings it ships use max speed < 1e-8 = F_tol. We default to F_tol so that the step counts of the
     cross-check are reproduced; ``v_tol = F_tol / Gamma`` gives the spec's literal rule.
     """
