@@ -126,6 +126,7 @@ def test_exact_data_are_recovered_exactly():
     assert r.points["in_window"].sum() == r.n_points == 54  # X < 0.2 about 0.11: 9 Sigma values x 6 L
 
 
+@pytest.mark.slow
 def test_fit_recovers_the_truth_within_its_errors_over_repeated_draws():
     """Coverage over 20 independent draws of the paper's design: 6 L from 7 to 40, 31 Sigma, 200 runs each."""
     n_draws = 20

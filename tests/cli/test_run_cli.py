@@ -163,6 +163,7 @@ def test_run_records_frames_and_log(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["gamma_ms"] == d["gamma_ms"]
 
 
+@pytest.mark.slow
 def test_run_fast(tmp_path, capsys):
     """--fast: the fast settings are the run's parameters; an explicit flag still wins."""
     assert main(["run", "--L", "5", "--fast", "--dt-factor", "0.3", "--json", "--quiet"]) == 0

@@ -88,6 +88,7 @@ def test_locked_dir_refuses(tmp_path, capsys):
     assert sorted(os.listdir(out)) == ["lock"]
 
 
+@pytest.mark.slow
 def test_example_end_to_end_then_status_and_export(tmp_path, capsys):
     out = tmp_path / "tiny"
     r = subprocess.run(

@@ -15,6 +15,10 @@ from grainshear.protocols import prepare_packing, shear_to_ms
 SIGMA = 0.12
 
 
+#: hundreds of simulations in all (minutes): the slow tier, which `make test` and CI run
+pytestmark = pytest.mark.slow
+
+
 def _driven_sim(packing, params):
     geom = get_geometry(params.geometry)
     return Simulation(packing, geom.engine_config(params, packing, driven=True))

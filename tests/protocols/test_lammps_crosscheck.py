@@ -19,7 +19,12 @@ REF = os.path.join(DATA, "lammps-crosscheck")
 ROWS = list(csv.DictReader(open(os.path.join(REF, "gamma_ms.csv"))))
 
 
-@pytest.mark.parametrize("row", ROWS, ids=[f"{r['packing']}-{r['sigma']}" for r in ROWS])
+@pytest.mark.parametrize(
+    "row",
+    # the 3D run takes a few times all the 2D ones together: the slow tier
+    [pytest.param(r, marks=pytest.mark.slow) if r["packing"].startswith("3d") else r for r in ROWS],
+    ids=[f"{r['packing']}-{r['sigma']}" for r in ROWS],
+)
 def test_gamma_ms_matches_lammps(row):
     packing = Packing.from_npz(os.path.join(REF, row["packing"] + ".npz"))
     params = ShearParams(dim=packing.dim, L=int(packing.L), sigma=float(row["sigma"]))

@@ -17,6 +17,10 @@ from .test_comparison import leaves
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+#: every figure and page of a report drawn (a minute or more): the slow tier
+pytestmark = pytest.mark.slow
+
+
 def check_image(path):
     """A valid, non-empty PNG or PDF."""
     assert os.path.getsize(path) > 1000, path

@@ -17,6 +17,10 @@ from grainshear.sweep.layout import db_path
 from .conftest import ROOT, popen_sweep, sweep_command, wait_for
 
 
+#: real sweeps killed and resumed as processes (a minute or more): the slow tier
+pytestmark = pytest.mark.slow
+
+
 def n_results(out):
     """Committed result rows, read as another process would (0 before the store exists)."""
     if not os.path.exists(db_path(out)):
