@@ -16,7 +16,6 @@ from grainshear.sweep.layout import db_path
 
 from .conftest import ROOT, popen_sweep, sweep_command, wait_for
 
-
 #: real sweeps killed and resumed as processes (a minute or more): the slow tier
 pytestmark = pytest.mark.slow
 
