@@ -8,16 +8,15 @@ rule the kernel applies.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import SimulationError
+from ..model.laws import floor_code, law_code
 from ..model.state import Packing
 from . import kernels as kn
+from .config import EngineConfig
 
-LAWS = {"inverse": 0, "linear": 1}
-FLOOR_KINDS = {"frozen_lattice": 0, "flat_noslip": 1}
+__all__ = ["EngineConfig", "Simulation", "ERROR_TEXT"]
 
 ERROR_TEXT = {
     kn.ERR_NONFINITE: "a force or velocity became NaN or infinite; try a smaller dt_factor",
@@ -26,34 +25,6 @@ ERROR_TEXT = {
     kn.ERR_ABOVE_PLATE: "a grain escaped through the top plate",
     kn.ERR_BELOW_FLOOR: "a grain fell through the floor",
 }
-
-
-@dataclass(frozen=True)
-class EngineConfig:
-    """Dimensional constants of one run (units of :mod:`grainshear.units`).
-
-    K : contact force scale; law : "inverse" or "linear"; floor : "frozen_lattice" or "flat_noslip";
-    B_i : (N,) drag coefficients; gravity : g' (riverbed) or 0; flow_rate : v0/H (riverbed) or 0;
-    plate_ext : (dim,) total external force on the plate, F_ext; plate_B : drag per plate particle;
-    dt, skin, F_tol, v_tol, n_check : integration and stopping rule.
-    plate_check : "total" (|F_plate,contact + F_ext| < F_tol, the LAMMPS cross-check's rule) or
-        "per_particle" (that force divided by n_plate, the spec's literal wording).
-    """
-
-    K: float
-    law: str
-    floor: str
-    B_i: np.ndarray
-    dt: float
-    skin: float
-    F_tol: float
-    v_tol: float
-    n_check: int
-    plate_ext: np.ndarray
-    plate_B: float
-    gravity: float = 0.0
-    flow_rate: float = 0.0
-    plate_check: str = "total"
 
 
 class Simulation:
@@ -106,8 +77,8 @@ class Simulation:
         self.nb_img = np.zeros((cap, 2), dtype=np.int8)
         self.counters = np.zeros(4, dtype=np.int64)
         self.step = 0
-        self.law = LAWS[config.law]
-        self.floor_kind = FLOOR_KINDS[config.floor]
+        self.law = law_code(config.law)
+        self.floor_kind = floor_code(config.floor)
         self.plate_check_scale = 1.0 if config.plate_check == "total" else 1.0 / max(self.n_plate, 1)
         self.rebuild()
         self.compute_forces()

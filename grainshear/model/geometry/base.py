@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from ...engine.integrate import EngineConfig
+from ...engine.config import EngineConfig
 from ..state import Packing
 
 

@@ -8,14 +8,12 @@ v0 = Sigma' / Gamma' and only v0/H enters the equations (Sigma'_c(H) = Sigma'_c(
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..._version import __version__
-from ...engine.integrate import EngineConfig
-from ...params import check_int, check_model_fields, check_real
+from ...engine.config import EngineConfig
+from ...params.riverbed import RiverbedParams
+from ..laws import has_floor_particles
 from ..packing import (
     bidisperse_diameters,
     grain_volume,
@@ -28,85 +26,7 @@ from ..state import Packing
 from . import register
 from .shear_plate import drag_per_grain
 
-
-@dataclass(frozen=True)
-class RiverbedParams:
-    """Parameters of the 2D riverbed.
-
-    Parameters
-    ----------
-    L : int >= 3, width along the periodic x axis, in D; N = 5 L grains (half large, ratio 1.4).
-    sigma : float in [0, 10], Sigma' = B v0 / (m g'), the Shields-like number, dimensionless.
-    H : float > 0, the height in D at which the flow speed is v0 (default 5, the paper's bed height).
-    kappa : float > 0, K/(m g'), default 1000.   Gamma : float >= 0, (B/m)/sqrt(g'/D), default 5.
-    dt_factor, F_tol (in m g'), v_tol (None: F_tol), n_check, skin : as for ShearParams.
-    delta_cap : float > 0, a driven run stops (censored) once |delta_ms| reaches this, in D (default 1000).
-    max_steps_prepare, max_steps_shear : int step caps (censored when hit).
-    floor : "flat_noslip" (default, as printed) or "frozen_lattice".
-    damping : "uniform", "diameter" or "mass".   force_law : "linear" (App. A2, default) or "inverse".
-    phi0 : float, packing fraction of the random column the grains sediment from (default 0.3).
-    diameter_ratio : float >= 1, default 1.4.
-    finish, fire_switch and fire_switch_prepare (in m g'), fire_verify : as for ShearParams.
-    """
-
-    L: int = 40
-    sigma: float = 0.0
-    H: float = 5.0
-    kappa: float = 1000.0
-    Gamma: float = 5.0
-    dt_factor: float = 0.1
-    F_tol: float = 1e-8
-    v_tol: float | None = None
-    n_check: int = 100
-    delta_cap: float = 1000.0
-    max_steps_prepare: int = 20_000_000
-    max_steps_shear: int = 50_000_000
-    floor: str = "flat_noslip"
-    damping: str = "uniform"
-    force_law: str = "linear"
-    phi0: float = 0.3
-    diameter_ratio: float | None = None
-    skin: float = 0.2
-    finish: str = "damped"
-    fire_switch: float = 3e-3
-    fire_verify: float = 0.1
-    fire_switch_prepare: float = 0.1
-    geometry: str = field(default="riverbed", init=False)
-    dim: int = field(default=2, init=False)
-
-    def __post_init__(self):
-        s = object.__setattr__
-        s(self, "L", check_int("L", self.L, 3, 100_000))
-        s(self, "sigma", check_real("sigma", self.sigma, 0.0, 10.0))
-        s(self, "H", check_real("H", self.H, 0.0, lo_open=True))
-        s(self, "delta_cap", check_real("delta_cap", self.delta_cap, 0.0, lo_open=True))
-        check_model_fields(self, gamma_positive=True)
-
-    @property
-    def ratio(self) -> float:
-        return 1.4 if self.diameter_ratio is None else self.diameter_ratio
-
-    @property
-    def N(self) -> int:
-        return 5 * self.L
-
-    @property
-    def v_tol_value(self) -> float:
-        return self.F_tol if self.v_tol is None else self.v_tol
-
-    @property
-    def v0(self) -> float:
-        """Flow speed at y = H, in sqrt(g' D): v0 = Sigma' m g' / B."""
-        return self.sigma / self.Gamma
-
-    def replace(self, **changes) -> "RiverbedParams":
-        return dataclasses.replace(self, **changes)
-
-    def to_dict(self) -> dict:
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "dim"}
-        d["diameter_ratio"] = self.ratio
-        d["v_tol"] = self.v_tol_value
-        return d
+__all__ = ["Riverbed", "RiverbedParams"]
 
 
 class Riverbed:
@@ -122,9 +42,10 @@ class Riverbed:
         diam = bidisperse_diameters(N, N // 2, params.ratio, rng)
         mass = diam**2
         h = packing_height_for(float(grain_volume(diam, 2).sum()), L, 2, params.phi0)
-        y_lo = 0.5 if params.floor == "frozen_lattice" else 0.0
+        frozen = has_floor_particles(params.floor)
+        y_lo = 0.5 if frozen else 0.0
         pos = random_sequential_addition(diam, L, 2, y_lo, y_lo + h, rng)
-        floor = lattice_layer(L, 2, 0.0) if params.floor == "frozen_lattice" else np.zeros((0, 2))
+        floor = lattice_layer(L, 2, 0.0) if frozen else np.zeros((0, 2))
         meta = {
             "geometry": "riverbed",
             "dim": 2,

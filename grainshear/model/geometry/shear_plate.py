@@ -9,7 +9,8 @@ import numpy as np
 
 from ... import units
 from ..._version import __version__
-from ...engine.integrate import EngineConfig
+from ...engine.config import EngineConfig
+from ..laws import has_floor_particles
 from ..packing import (
     bidisperse_diameters,
     grain_volume,
@@ -48,7 +49,7 @@ class ShearPlate:
         pos = random_sequential_addition(diam, L, dim, 0.5, 0.5 + h, rng)
         plate_y = float(pos[:, 1].max() + 0.5 * diam.max()) + 0.5
         plate_offsets = lattice_layer(L, dim, 0.0)
-        floor = lattice_layer(L, dim, 0.0) if params.floor == "frozen_lattice" else np.zeros((0, dim))
+        floor = lattice_layer(L, dim, 0.0) if has_floor_particles(params.floor) else np.zeros((0, dim))
         box = np.zeros(dim)
         box[0] = L
         if dim == 3:

@@ -1,0 +1,82 @@
+"""Run ids pinned: task_id and prep_id of a few parameter sets, as computed on main before the parameter
+classes were restructured (a shared base for both geometries). A change here would orphan every stored run."""
+
+import pytest
+
+from grainshear.params import params_from_dict
+from grainshear.sweep.spec import prep_id, task_id
+
+PINNED = [
+    ({"geometry": "shear", "dim": 2, "L": 10, "sigma": 0.12}, "bf956f79ff86e855", "fb385a9ede0d7979"),
+    (
+        {"geometry": "shear", "dim": 3, "L": 6, "sigma": 0.08, "finish": "fire"},
+        "6b632f9215821d33",
+        "b6fa6c4f495bf947",
+    ),
+    (
+        {"geometry": "shear", "dim": 2, "L": 14, "sigma": 0.14, "finish": "fire", "phi0": 0.45},
+        "342024ac8d0447e7",
+        "47de672d49f6bc1f",
+    ),
+    (
+        {
+            "geometry": "shear",
+            "dim": 2,
+            "L": 8,
+            "sigma": 0.1,
+            "dt_factor": 0.4,
+            "force_law": "linear",
+            "floor": "flat_noslip",
+        },
+        "0a7cc25bca492b08",
+        "60382c2aad15938b",
+    ),
+    ({"geometry": "riverbed", "L": 20, "sigma": 0.45}, "4023814dd955ad03", "56606b190fbeedca"),
+    (
+        {"geometry": "riverbed", "L": 40, "sigma": 0.5, "finish": "fire", "fire_switch": 0.001},
+        "fb7118bb732d5c2b",
+        "c20e8b25c0f64e50",
+    ),
+    (
+        {
+            "geometry": "shear",
+            "dim": 2,
+            "L": 6,
+            "sigma": 0.0,
+            "diameter_ratio": 1.4,
+            "v_tol": 1e-09,
+            "damping": "mass",
+            "plate_check": "per_particle",
+        },
+        "c3c992140afaefab",
+        "69aac0ed812e699b",
+    ),
+]
+
+
+@pytest.mark.parametrize(("params", "tid", "pid"), PINNED)
+def test_ids_unchanged(params, tid, pid):
+    p = params_from_dict(params)
+    assert task_id(p.to_dict(), 1001) == tid
+    assert prep_id(p, 1001) == pid
+
+
+def test_to_dict_keys_and_order_unchanged():
+    shear = params_from_dict({"geometry": "shear"}).to_dict()
+    assert list(shear) == [
+        "dim", "L", "sigma", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "strain_cap",
+        "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
+        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+    ]  # fmt: skip
+    river = params_from_dict({"geometry": "riverbed"}).to_dict()
+    assert list(river) == [
+        "L", "sigma", "H", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "delta_cap",
+        "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
+        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+    ]  # fmt: skip
+    assert (river["L"], river["floor"], river["force_law"], river["diameter_ratio"]) == (
+        40,
+        "flat_noslip",
+        "linear",
+        1.4,
+    )
