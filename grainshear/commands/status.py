@@ -12,6 +12,10 @@ import os
 import sys
 
 from ..errors import ParameterError
+from ..status import RunStatus
+
+#: the count column of runs whose preparation never reached MS (not censored: counted apart)
+PREP_CAP = RunStatus.PREPARE_CAP.value
 
 
 def add_parser(sub) -> None:
@@ -55,7 +59,7 @@ def run(args) -> int:
     holder = running_sweep(args.dir)
     tot = {
         k: int(points[k].sum()) if len(points) else 0
-        for k in ("runs", "done", "censored", "failed", "pending")
+        for k in ("runs", "done", "censored", "prepare_cap", "failed", "pending")
     }
     run_s = float(points["cpu_seconds"].sum()) if len(points) else 0.0
     prep_s = float(preps["cpu_seconds"].sum()) if len(preps) else 0.0
@@ -77,7 +81,8 @@ def run(args) -> int:
         return 0
     state = f"a sweep is running ({holder})" if holder else "no sweep running"
     print(
-        f"{args.dir}: {tot['runs']} runs, {tot['done']} done ({tot['censored']} censored), {tot['failed']} "
+        f"{args.dir}: {tot['runs']} runs, {tot['done']} done ({tot['censored']} censored"
+        f"{f', {tot[PREP_CAP]} prepare_cap' if tot[PREP_CAP] else ''}), {tot['failed']} "
         f"failed, {tot['pending']} pending; {state}"
     )
     if len(points):
@@ -94,6 +99,7 @@ def run(args) -> int:
                     "runs",
                     "done",
                     "censored",
+                    "prepare_cap",
                     "failed",
                     "pending",
                     "steps",

@@ -101,7 +101,8 @@ def run(args) -> int:
         signal.signal(signal.SIGTERM, previous)
     print(
         f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
-        f"{summary.done} done ({summary.censored} censored), {summary.failed} failed; "
+        f"{summary.done} done ({summary.censored} censored"
+        f"{f', {summary.prepare_cap} prepare_cap' if summary.prepare_cap else ''}), {summary.failed} failed; "
         f"{summary.preps_run} preparations computed, {summary.preps_reused} reused; "
         f"{summary.wall_seconds:.1f} s"
     )

@@ -5,12 +5,12 @@ from .results import PrepareResult, Progress, RunResult
 from .shear_to_ms import iter_shear, run_once, shear_to_ms
 
 __all__ = [
-    "iter_prepare",
-    "prepare_packing",
-    "iter_shear",
-    "shear_to_ms",
-    "run_once",
     "PrepareResult",
     "Progress",
     "RunResult",
+    "iter_prepare",
+    "iter_shear",
+    "prepare_packing",
+    "run_once",
+    "shear_to_ms",
 ]

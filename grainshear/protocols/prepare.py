@@ -6,8 +6,9 @@ until MS (spec, "Preparation"). Units: D = m = p = 1.
 
 from __future__ import annotations
 
-from ..model.geometry import get_geometry
 from ..engine.integrate import Simulation
+from ..model.geometry import get_geometry
+from ..status import RunStatus
 from .results import PrepareResult
 from .stages import drain, finisher_for, iter_stage
 
@@ -27,11 +28,11 @@ def iter_prepare(params, seed: int, block_steps: int | None = None):
         finisher=finisher_for(sim, params, "prepare"),
     )
     meta = dict(initial.meta)
-    meta.update(sigma=0.0, stage="prepared", converged=status == "ms", steps=sim.step)
+    meta.update(sigma=0.0, stage="prepared", converged=status is RunStatus.MS, steps=sim.step)
     packing = sim.packing(meta)
     return PrepareResult(
         packing=packing,
-        converged=status == "ms",
+        converged=status is RunStatus.MS,
         steps=sim.step,
         wall_seconds=sim.wall_seconds,
         phi=geom.packing_fraction(packing),

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..model.state import Packing
+from ..status import RunStatus
 
 
 @dataclass(frozen=True)
@@ -52,9 +53,11 @@ class RunResult:
     observable : "gamma_ms" or "delta_ms"; value : its value (strain, or displacement in D) when MS was
         reached, or the value reached so far when censored.
     gamma_ms, delta_ms : the same value under its own name (the other is None).
-    censored : bool, True when a strain or step cap stopped the run (``value`` is then a lower bound).
+    censored : bool, True when a strain or step cap stopped the run (``value`` is then a lower bound);
+        ``status.censored``.
     converged : bool, True when the final state is MS.
-    status : "ms", "strain_cap" or "step_cap".
+    status : a :class:`~grainshear.status.RunStatus`: MS, STRAIN_CAP, STEP_CAP (or PREPARE_CAP from
+        :func:`~grainshear.protocols.run_once`, whose preparation never reached MS).
     steps : int, steps of the driven stage; prepare_steps : steps of the preparation (0 when given a packing).
     wall_seconds : float, of the driven stage; prepare_seconds likewise.
     plate_initial, plate_final : (dim,) plate reference points (simple shear), else empty.
@@ -73,7 +76,7 @@ class RunResult:
     value: float
     censored: bool
     converged: bool
-    status: str
+    status: RunStatus
     steps: int
     wall_seconds: float
     prepare_steps: int
@@ -94,6 +97,9 @@ class RunResult:
     def delta_ms(self):
         return self.value if self.observable == "delta_ms" else None
 
+    def __post_init__(self):
+        object.__setattr__(self, "status", RunStatus(self.status))
+
     def to_dict(self) -> dict:
         """JSON-ready dict of every field but the packings, with gamma_ms / delta_ms under their names."""
         d = asdict(self)
@@ -103,4 +109,5 @@ class RunResult:
         d["plate_final"] = [float(v) for v in self.plate_final]
         d["gamma_ms"] = self.gamma_ms
         d["delta_ms"] = self.delta_ms
+        d["status"] = str(self.status)
         return d

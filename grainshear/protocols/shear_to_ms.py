@@ -13,6 +13,7 @@ from ..engine.integrate import Simulation
 from ..errors import ParameterError
 from ..model.geometry import get_geometry
 from ..model.state import Packing
+from ..status import RunStatus
 from .prepare import prepare_packing
 from .results import RunResult
 from .stages import drain, finisher_for, iter_stage
@@ -69,8 +70,8 @@ def iter_shear(
         seed=seed if seed is not None else packing.meta.get("seed"),
         observable=geom.observable,
         value=value,
-        censored=status != "ms",
-        converged=status == "ms",
+        censored=status.censored,
+        converged=status is RunStatus.MS,
         status=status,
         steps=sim.step,
         wall_seconds=sim.wall_seconds,
@@ -109,8 +110,9 @@ def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None
 def run_once(params, seed: int, progress=None) -> RunResult:
     """Prepare the Sigma = 0 packing of ``seed`` and drive it at ``params.sigma``: one sample of gamma_ms.
 
-    A preparation that hits its step cap gives a censored result with status "prepare_cap" and no driven
-    stage (value 0): it is recorded, never silently dropped.
+    A preparation that hits its step cap gives a result with status ``RunStatus.PREPARE_CAP`` and no driven
+    stage (value 0, not censored: no observation of the driven stage, counted apart): it is recorded, never
+    silently dropped.
     """
     prep = prepare_packing(params, seed, progress)
     if not prep.converged:
@@ -135,9 +137,9 @@ def _unprepared(params, seed, prep) -> RunResult:
         seed=seed,
         observable=geom.observable,
         value=0.0,
-        censored=True,
+        censored=RunStatus.PREPARE_CAP.censored,
         converged=False,
-        status="prepare_cap",
+        status=RunStatus.PREPARE_CAP,
         steps=0,
         wall_seconds=0.0,
         prepare_steps=prep.steps,

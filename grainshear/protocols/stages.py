@@ -10,6 +10,7 @@ import time
 
 from ..engine import kernels as kn
 from ..engine.integrate import Simulation
+from ..status import RunStatus
 from .results import Progress
 
 
@@ -53,13 +54,13 @@ def iter_stage(
 
     ``strain_cap`` is applied inside the kernel (plate geometries); ``value_cap`` is checked between blocks
     on ``geometry.progress_value`` (geometries without a plate). Returns (via StopIteration.value) one of
-    "ms", "strain_cap", "step_cap".
+    RunStatus.MS, STRAIN_CAP or STEP_CAP.
     """
     b = block_size(sim.N, sim.config.n_check, block_steps)
     x0, y0 = float(initial.plate_pos[0]), float(initial.plate_pos[1]) if initial.plate_pos.size > 1 else 1.0
     start = sim.step
     t0 = time.perf_counter()
-    status = "step_cap"
+    status = RunStatus.STEP_CAP
     while sim.step - start < max_steps:
         n = min(b, max_steps - (sim.step - start))
         t = time.perf_counter()
@@ -67,10 +68,10 @@ def iter_stage(
         rate = n / max(time.perf_counter() - t, 1e-9)
         value = geometry.progress_value(initial, sim)
         if code == kn.MS_REACHED:
-            status = "ms"
+            status = RunStatus.MS
         elif code == kn.STRAIN_CAP or (value_cap is not None and abs(value) >= value_cap):
-            status = "strain_cap"
-        done = status != "step_cap"
+            status = RunStatus.STRAIN_CAP
+        done = status is not RunStatus.STEP_CAP
         yield Progress(
             stage, sim.step - start, value, sim.residual(), sim.max_speed(), rate, done, sim.packing
         )

@@ -5,10 +5,10 @@ read the run table with :func:`load_results`. See :mod:`grainshear.sweep.spec` f
 :mod:`grainshear.sweep.layout` for what the results directory holds.
 """
 
+from .cluster import local_cluster
 from .lock import SweepLockedError
 from .progress import ProgressBar, SweepProgress
 from .results import load_preps, load_results, load_sessions, point_summary, prep_summary, running_sweep
-from .cluster import local_cluster
 from .runner import SweepSummary, run_sweep
 from .spec import Statepoint, SweepSpec, prep_id, task_id
 from .store import StoreError

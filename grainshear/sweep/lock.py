@@ -58,7 +58,7 @@ class DirLock:
                 os.close(self._fd)
                 self._fd = None
 
-    def __enter__(self) -> "DirLock":
+    def __enter__(self) -> DirLock:
         self.acquire()
         return self
 

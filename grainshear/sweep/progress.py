@@ -18,8 +18,8 @@ class SweepProgress:
     ----------
     total : runs the study names.
     skipped : runs already finished in the directory when this sweep began (not run again).
-    done : runs finished, ms or censored, this sweep and before (failed ones excluded).
-    censored : of ``done``, those stopped by a cap (strain, steps, or a preparation that never reached MS).
+    done : runs finished, this sweep and before (failed ones excluded).
+    censored : of ``done``, those stopped by a cap of the driven stage (strain or steps).
     failed : runs recorded as failed (this sweep and before).
     running : runs being computed now (at most the number of worker threads).
     pending : runs neither finished nor running.
@@ -27,6 +27,7 @@ class SweepProgress:
     rate : runs finished per second by this sweep (0 until the first one).
     eta : seconds left at that rate (None when unknown).
     finished : True for the last report of the sweep.
+    prepare_cap : of ``done``, those whose preparation never reached MS (no value; not censored).
     """
 
     total: int
@@ -40,6 +41,7 @@ class SweepProgress:
     rate: float
     eta: float | None
     finished: bool = False
+    prepare_cap: int = 0
 
 
 def format_seconds(s: float | None) -> str:
@@ -69,7 +71,7 @@ class ProgressBar:
         n = int(round(frac * self.width))
         return (
             f"[{'#' * n}{'.' * (self.width - n)}] {ended}/{p.total}  done {p.done}  failed {p.failed}  "
-            f"censored {p.censored}  running {p.running}  {p.rate:.3g} runs/s  "
+            f"censored {p.censored}  {f'prepare_cap {p.prepare_cap}  ' if p.prepare_cap else ''}running {p.running}  {p.rate:.3g} runs/s  "
             f"ETA {format_seconds(p.eta)}"
         )
 

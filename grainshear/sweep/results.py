@@ -11,8 +11,9 @@ import socket
 import numpy as np
 import pandas as pd
 
+from ..status import CENSORED_STATUSES, RunStatus
 from . import layout
-from .store import Store, from_json
+from .store import Store, from_json, sql_in
 
 #: the order parameter of each geometry (the column its values go to)
 OBSERVABLES = {"shear": "gamma_ms", "riverbed": "delta_ms"}
@@ -57,14 +58,17 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     Returns
     -------
     pandas.DataFrame with columns task_id, geometry, dim, L, sigma, seed, then ``gamma_ms`` (simple shear,
-    dimensionless) and/or ``delta_ms`` (riverbed, in D), censored, converged, status ("ms", "strain_cap",
-    "step_cap", "prepare_cap", "failed"), steps, wall_seconds (of the driven stage), prepare_steps,
+    dimensionless) and/or ``delta_ms`` (riverbed, in D), censored, converged, status (the values of
+    :class:`~grainshear.status.RunStatus`: "ms", "strain_cap", "step_cap", "prepare_cap", "failed",
+    "pending"), steps, wall_seconds (of the driven stage), prepare_steps,
     prepare_seconds (of the shared Sigma = 0 preparation), phi_ms, error, version (of grainshear that computed
     the run), then observable, prep_id, traceback, packing_file (relative to ``out``; None unless kept),
     init_file, worker, session, attempts, submissions, started_at, finished_at (Unix seconds), task_seconds,
     plate_initial_* / plate_final_* (the plate's reference point), the microstructure of the final packing
     (``grainshear.measure.measure_packing`` columns, where it was available), the same of the Sigma = 0
-    packing prefixed ``init_``, and the parameters. ``censored`` is missing (<NA>) for failed runs.
+    packing prefixed ``init_``, and the parameters. ``censored`` follows the status (``RunStatus.censored``:
+    True for strain_cap and step_cap, False for ms and prepare_cap) and is missing (<NA>) for failed and
+    pending runs.
 
     Examples
     --------
@@ -78,11 +82,10 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
         rec = {k: r[k] for k in _FIRST}
         observable = r["observable"] or OBSERVABLES.get(r["geometry"], "value")
         rec[observable] = np.nan if r["value"] is None else float(r["value"])
-        rec["status"] = r["status"] or "pending"
-        for k in ("censored", "converged"):
-            rec[k] = None if r[k] is None else bool(r[k])
-        if rec["status"] == "failed":
-            rec["censored"] = None
+        status = RunStatus(r["status"] or RunStatus.PENDING)
+        rec["status"] = status.value
+        rec["converged"] = None if r["converged"] is None else bool(r["converged"])
+        rec["censored"] = status.censored if status.has_value or status is RunStatus.PREPARE_CAP else None
         for k in _AFTER:
             if k not in rec:
                 rec[k] = r[k]
@@ -138,7 +141,7 @@ def _typed(df: pd.DataFrame) -> pd.DataFrame:
 
 def load_preps(out) -> pd.DataFrame:
     """One row per Sigma = 0 preparation: prep_id, geometry, dim, L, seed, status ("ms", "prepare_cap" or
-    "failed"), converged, steps, wall_seconds, task_seconds, phi, error, packing_file, worker, version,
+    "failed", values of :class:`~grainshear.status.RunStatus`), converged, steps, wall_seconds, task_seconds, phi, error, packing_file, worker, version,
     session, finished_at, and the preparation's microstructure prefixed ``init_``."""
     with _open(out) as store:
         rows = store.query("SELECT * FROM preps ORDER BY geometry, dim, L, seed")
@@ -159,19 +162,25 @@ def load_sessions(out) -> pd.DataFrame:
 
 
 def point_summary(out) -> pd.DataFrame:
-    """Per (geometry, dim, L, sigma): runs named, done, censored, failed, pending, and cost.
+    """Per (geometry, dim, L, sigma): runs named, done, censored, prepare_cap, failed, pending, and cost.
+
+    ``done`` counts every finished run but the failed ones; of those, ``censored`` the ones cut off at a cap
+    of the driven stage and ``prepare_cap`` the ones whose preparation never reached MS (not censored: no
+    observation; :mod:`grainshear.status`).
 
     Returns
     -------
-    DataFrame with columns geometry, dim, L, sigma, runs, done, censored, failed, pending, steps (driven
+    DataFrame with columns geometry, dim, L, sigma, runs, done, censored, prepare_cap, failed, pending, steps (driven
     stage, summed), cpu_seconds (task time of the runs, summed; preparations are counted per L by
     :func:`prep_summary`).
     """
-    sql = """
+    failed, prepare_cap = RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value
+    sql = f"""
     SELECT t.geometry, t.dim, t.L, t.sigma, COUNT(*) AS runs,
-           SUM(r.status IS NOT NULL AND r.status != 'failed') AS done,
-           SUM(r.status IN ('strain_cap', 'step_cap', 'prepare_cap')) AS censored,
-           SUM(r.status = 'failed') AS failed, SUM(r.status IS NULL) AS pending,
+           SUM(r.status IS NOT NULL AND r.status != '{failed}') AS done,
+           SUM(r.status IN {sql_in(CENSORED_STATUSES)}) AS censored,
+           SUM(r.status = '{prepare_cap}') AS prepare_cap,
+           SUM(r.status = '{failed}') AS failed, SUM(r.status IS NULL) AS pending,
            SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS cpu_seconds
     FROM tasks t LEFT JOIN results r ON r.task_id = t.task_id
     GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
@@ -182,9 +191,10 @@ def point_summary(out) -> pd.DataFrame:
 
 def prep_summary(out) -> pd.DataFrame:
     """Per (geometry, dim, L): preparations done, not converged (prepare_cap), failed, steps, cpu_seconds."""
-    sql = """
-    SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = 'ms') AS done,
-           SUM(status = 'prepare_cap') AS prepare_cap, SUM(status = 'failed') AS failed,
+    ms, failed, prepare_cap = RunStatus.MS.value, RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value
+    sql = f"""
+    SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = '{ms}') AS done,
+           SUM(status = '{prepare_cap}') AS prepare_cap, SUM(status = '{failed}') AS failed,
            SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS cpu_seconds
     FROM preps GROUP BY geometry, dim, L ORDER BY geometry, dim, L
     """

@@ -19,6 +19,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 from .._version import __version__
+from ..status import RunStatus
 from . import layout
 from .cluster import connected
 from .lock import DirLock
@@ -29,10 +30,6 @@ from .tasks import prepare_task, run_task, stored_prep
 
 logger = logging.getLogger(__name__)
 
-#: statuses of a run that count as done (the rest of RUN_STATUSES is "failed")
-DONE_STATUSES = ("ms", "strain_cap", "step_cap", "prepare_cap")
-CENSORED_STATUSES = ("strain_cap", "step_cap", "prepare_cap")
-
 
 @dataclass(frozen=True)
 class SweepSummary:
@@ -42,7 +39,10 @@ class SweepSummary:
     ----------
     out : str, the results directory; session : int, this sweep's row in ``sessions``.
     total : runs the study names; skipped : already finished before this sweep; executed : runs this sweep
-    finished (ms, censored or failed); done, censored, failed : totals over the study after this sweep.
+    finished (ms, censored, prepare_cap or failed); done (every finished run but the failed ones), censored
+    (of those, the ones cut off at a cap of the driven stage), prepare_cap (of those, the ones whose
+    preparation never reached MS: no observation, counted apart from the censored), failed : totals over the
+    study after this sweep (:mod:`grainshear.status`).
     preps_run : preparations computed by this sweep; preps_reused : stored ones its runs started from.
     wall_seconds : float; scheduler : str, the scheduler's address (empty when nothing had to run).
     """
@@ -54,6 +54,7 @@ class SweepSummary:
     executed: int
     done: int
     censored: int
+    prepare_cap: int
     failed: int
     preps_run: int
     preps_reused: int
@@ -123,7 +124,7 @@ def run_sweep(
             )
             store.add_study(spec, session)
             finished = store.finished()
-            skip = {t for t, s in finished.items() if s != "failed" or not retry_failed}
+            skip = {t for t, s in finished.items() if s != RunStatus.FAILED or not retry_failed}
             todo = [p for p in points if p.task_id not in skip]
             run = _Sweep(
                 store,
@@ -176,6 +177,7 @@ def run_sweep(
         executed=run.executed,
         done=run.done,
         censored=run.censored,
+        prepare_cap=run.prepare_cap,
         failed=run.failed,
         preps_run=run.preps_run,
         preps_reused=run.preps_reused,
@@ -211,9 +213,10 @@ class _Sweep:
         mine = [finished[p.task_id] for p in points if p.task_id in finished and p.task_id not in todo_ids]
         self.total = len(points)
         self.skipped = len(mine)
-        self.done = sum(s in DONE_STATUSES for s in mine)
-        self.censored = sum(s in CENSORED_STATUSES for s in mine)
-        self.failed = sum(s == "failed" for s in mine)
+        self.done = sum(s != RunStatus.FAILED for s in mine)
+        self.censored = sum(RunStatus(s).censored for s in mine)
+        self.prepare_cap = sum(s == RunStatus.PREPARE_CAP for s in mine)
+        self.failed = sum(s == RunStatus.FAILED for s in mine)
         self.executed = 0
         self.n_submitted = 0
         self.n_keys = 0
@@ -259,10 +262,10 @@ class _Sweep:
 
     def _stored_payload(self, row):
         """The stored preparation as a task input, or None when it must be (re)computed."""
-        if row is None or (row["status"] == "failed" and self.retry_failed):
+        if row is None or (row["status"] == RunStatus.FAILED and self.retry_failed):
             return None
         packing = None
-        if row["status"] != "failed":
+        if row["status"] != RunStatus.FAILED:
             from ..model.state import Packing
 
             try:
@@ -427,7 +430,7 @@ class _Sweep:
                 return
             if pid not in self.stored:
                 row = {
-                    "status": "failed",
+                    "status": RunStatus.FAILED,
                     "converged": False,
                     "error": message,
                     "traceback": tb,
@@ -449,7 +452,7 @@ class _Sweep:
     def _failed_row(self, p, message, tb) -> dict:
         return {
             "task_id": p.task_id,
-            "status": "failed",
+            "status": RunStatus.FAILED,
             "converged": False,
             "error": message,
             "traceback": tb,
@@ -464,12 +467,13 @@ class _Sweep:
         self.current.pop(task_id, None)
         p = self.point[task_id]
         self.executed += 1
-        status = row["status"]
-        if status == "failed":
+        status = RunStatus(row["status"])
+        if status is RunStatus.FAILED:
             self.failed += 1
         else:
             self.done += 1
-            self.censored += status in CENSORED_STATUSES
+            self.censored += status.censored
+            self.prepare_cap += status is RunStatus.PREPARE_CAP
         rest = self.runs_of[p.prep_id]
         rest[:] = [q for q in rest if q.task_id != task_id]
         if not rest:  # nothing depends on this preparation any more: let Dask release it
@@ -501,6 +505,7 @@ class _Sweep:
                 rate=rate,
                 eta=eta,
                 finished=finished,
+                prepare_cap=self.prepare_cap,
             )
         )
 

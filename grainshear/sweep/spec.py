@@ -194,7 +194,7 @@ class SweepSpec:
 
     # ----------------------------------------------------------------- construction
     @classmethod
-    def from_toml(cls, path) -> "SweepSpec":
+    def from_toml(cls, path) -> SweepSpec:
         """Read and check a study file.
 
         Raises
@@ -216,7 +216,7 @@ class SweepSpec:
         return cls.from_dict(data, source=path, text=text)
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "", text: str = "") -> "SweepSpec":
+    def from_dict(cls, data: dict, source: str = "", text: str = "") -> SweepSpec:
         """Check a study given as a dict (the parsed TOML); see the module docstring for the keys."""
         if not isinstance(data, dict):
             raise SweepSpecError(f"{source or 'study'}: must be a table of keys")

@@ -16,6 +16,8 @@ import sqlite3
 import time
 from pathlib import Path
 
+from ..status import STORED_STATUSES, RunStatus
+
 SCHEMA_VERSION = 1
 
 SCHEMA = """
@@ -93,8 +95,13 @@ PREP_COLUMNS = (
     "session",
     "finished_at",
 )
-#: statuses of a finished run; "failed" is the only one ``--retry-failed`` runs again
-RUN_STATUSES = ("ms", "strain_cap", "step_cap", "prepare_cap", "failed")
+#: statuses of a finished run; FAILED is the only one ``--retry-failed`` runs again
+RUN_STATUSES = STORED_STATUSES
+
+
+def sql_in(statuses) -> str:
+    """An SQL ``IN`` list of status values, e.g. ``('strain_cap', 'step_cap')`` (values are fixed enum strings)."""
+    return "(" + ", ".join(f"'{RunStatus(s).value}'" for s in sorted(statuses)) + ")"
 
 
 class StoreError(RuntimeError):
@@ -139,7 +146,7 @@ class Store:
 
     # ----------------------------------------------------------------- opening
     @classmethod
-    def open(cls, path) -> "Store":
+    def open(cls, path) -> Store:
         """Open (creating if missing) for writing: WAL journal, synchronous=NORMAL (a committed transaction
         survives the death of the process), foreign keys on."""
         path = os.fspath(path)
@@ -177,7 +184,7 @@ class Store:
         return store
 
     @classmethod
-    def open_readonly(cls, path) -> "Store":
+    def open_readonly(cls, path) -> Store:
         """Open an existing store for reading only (safe while a sweep writes it)."""
         path = os.fspath(path)
         if not os.path.isfile(path):
@@ -202,7 +209,7 @@ class Store:
                 pass
         self.conn.close()
 
-    def __enter__(self) -> "Store":
+    def __enter__(self) -> Store:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -257,7 +264,9 @@ class Store:
     # ----------------------------------------------------------------- queries
     def finished(self, include_failed: bool = True) -> dict:
         """{task_id: status} of the runs with a result (failed ones only when ``include_failed``)."""
-        q = "SELECT task_id, status FROM results" + ("" if include_failed else " WHERE status != 'failed'")
+        q = "SELECT task_id, status FROM results" + (
+            "" if include_failed else f" WHERE status != '{RunStatus.FAILED.value}'"
+        )
         return dict(self.conn.execute(q).fetchall())
 
     def preps(self) -> dict:

@@ -17,6 +17,7 @@ import warnings
 
 from .._version import __version__
 from ..errors import PhysicsWarning
+from ..status import RunStatus
 
 logger = logging.getLogger(__name__)
 
@@ -55,7 +56,7 @@ def measure_columns(packing) -> dict | None:
         return None
     try:
         return {k: float(v) for k, v in fn(packing).items()}
-    except Exception as exc:  # noqa: BLE001 - a broken measurement must not discard a finished run
+    except Exception as exc:
         logger.warning("measure_packing failed: %s", exc, exc_info=True)
         return {"measure_error": f"{type(exc).__name__}: {exc}"}
 
@@ -69,8 +70,9 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
 
     Returns
     -------
-    dict with ``prep_id``, ``packing`` (Packing, None when the preparation raised) and ``row``: status ("ms",
-    "prepare_cap" when ``max_steps_prepare`` was reached first, "failed" when it raised), converged, steps,
+    dict with ``prep_id``, ``packing`` (Packing, None when the preparation raised) and ``row``: status (a
+    :class:`~grainshear.status.RunStatus`: MS, PREPARE_CAP when ``max_steps_prepare`` was reached first, FAILED
+    when it raised), converged, steps,
     wall_seconds, phi, measure (dict or None), error, traceback, worker, version, task_seconds.
     """
     t0 = time.perf_counter()
@@ -81,7 +83,7 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
         res = prepare_packing(_build_params(prep_params), seed)
         packing = res.packing
         row = {
-            "status": "ms" if res.converged else "prepare_cap",
+            "status": RunStatus.MS if res.converged else RunStatus.PREPARE_CAP,
             "converged": bool(res.converged),
             "steps": int(res.steps),
             "wall_seconds": float(res.wall_seconds),
@@ -92,7 +94,7 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
         }
     except Exception as exc:  # noqa: BLE001 - recorded as failed, with its traceback
         message, tb = _error(exc)
-        row = {"status": "failed", "converged": False, "error": message, "traceback": tb}
+        row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
     row.update(worker=_worker_address(), version=__version__, task_seconds=time.perf_counter() - t0)
     return {"prep_id": prep_id, "row": row, "packing": packing}
 
@@ -112,7 +114,7 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
     Returns
     -------
     dict with ``task_id``, ``final`` (the final Packing when ``keep_packing``, else None) and ``row``: status
-    ("ms", "strain_cap", "step_cap", "prepare_cap" or "failed"), observable, value, censored, converged,
+    (a :class:`~grainshear.status.RunStatus`), observable, value, censored, converged,
     steps, wall_seconds, prepare_steps, prepare_seconds, phi_ms, plate_initial, plate_final, measure, error,
     traceback, worker, version, started_at, finished_at, task_seconds.
     """
@@ -132,23 +134,23 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
 
         pr = _build_params(params)
         observable = get_geometry(pr.geometry).observable
-        if p["status"] == "failed":
+        if p["status"] == RunStatus.FAILED:
             row.update(
-                status="failed",
+                status=RunStatus.FAILED,
                 observable=observable,
                 converged=False,
                 error=f"preparation failed: {p['error']}",
                 traceback=p["traceback"],
             )
-        elif p["status"] == "prepare_cap":
-            # recorded, never dropped: censored at zero strain, the preparation never reached MS
+        elif p["status"] == RunStatus.PREPARE_CAP:
+            # recorded, never dropped: the preparation never reached MS (not censored: counted apart)
             packing = prep["packing"]
             plate = [float(v) for v in packing.plate_pos] if packing.plate_offsets.shape[0] else []
             row.update(
-                status="prepare_cap",
+                status=RunStatus.PREPARE_CAP,
                 observable=observable,
                 value=0.0,
-                censored=True,
+                censored=RunStatus.PREPARE_CAP.censored,
                 converged=False,
                 steps=0,
                 wall_seconds=0.0,
@@ -177,7 +179,7 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
                 final = res.final
     except Exception as exc:  # noqa: BLE001 - a run that raises is recorded as failed; the sweep goes on
         message, tb = _error(exc)
-        row.update(status="failed", converged=False, error=message, traceback=tb)
+        row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
     row.update(
         worker=_worker_address(),
         version=__version__,

@@ -22,6 +22,7 @@ from ..errors import ParameterError
 from ..measure.contacts import Contacts, find_contacts, find_rattlers
 from ..measure.tensors import internal_anisotropy
 from ..model.state import Packing
+from ..status import RunStatus
 from .style import COLORS
 
 EIGEN_CHOICES = (None, "stress", "fabric", "both")
@@ -187,7 +188,7 @@ def _default_title(packing: Packing, z0: float, view: str, slab_width: float) ->
             "sheared MS packing" if packing.meta.get("geometry", "shear") == "shear" else "driven MS packing"
         )
         stage = {"prepared": "prepared MS packing", "driven": driven}.get(stage, stage)
-        if packing.meta.get("status") not in (None, "ms") and stage == driven:
+        if packing.meta.get("status") not in (None, RunStatus.MS) and stage == driven:
             stage = f"final state, {packing.meta.get('status')}"
     sym = r"\Sigma" if packing.meta.get("geometry", "shear") == "shear" else r"\Sigma'"
     title = ", ".join([f"{dim}D", f"$L={L:g}$", f"$N={N}$", rf"${sym}={sigma:.3g}$"])

@@ -142,7 +142,7 @@ def test_step_caps_censor_and_flag_unconverged_preparation():
     prep = prepare_packing(params.replace(max_steps_prepare=1000), 1)
     assert not prep.converged and prep.steps == 1000
     r = run_once(params.replace(max_steps_prepare=1000), 1)
-    assert r.status == "prepare_cap" and r.censored
+    assert r.status == "prepare_cap" and not r.censored  # no observation: counted apart, not censored
 
 
 def test_result_fields_and_phi(small_packing):

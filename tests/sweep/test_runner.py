@@ -147,7 +147,9 @@ def test_failed_and_unconverged_preparations_are_recorded(tmp_path, write_study,
         )
     n_failed = 2 * sum(v == "failed" for v in expected.values())
     assert n_failed > 0, "no seed blew up: pick a larger dt_factor for this test"
-    assert (s.total, s.executed, s.failed, s.done, s.censored) == (8, 8, n_failed, 8 - n_failed, 8 - n_failed)
+    # prepare_cap runs are finished (done) but no observation: counted apart, never as censored
+    assert (s.total, s.executed, s.failed, s.done) == (8, 8, n_failed, 8 - n_failed)
+    assert (s.censored, s.prepare_cap) == (0, 8 - n_failed)
     df = load_results(out)
     for row in df.itertuples():
         assert row.status == expected[row.seed]
@@ -155,7 +157,7 @@ def test_failed_and_unconverged_preparations_are_recorded(tmp_path, write_study,
     assert failed.error.str.startswith("preparation failed: SimulationError").all()
     assert failed.traceback.str.contains("prepare_packing").all()
     cap = df[df.status == "prepare_cap"]
-    assert cap.censored.all() and not cap.converged.any() and (cap.gamma_ms == 0.0).all()
+    assert not cap.censored.any() and not cap.converged.any() and (cap.gamma_ms == 0.0).all()
     assert (cap.prepare_steps == 30000).all()
     preps = load_preps(out).set_index("seed").sort_index()
     assert list(preps.status) == [expected[seed] for seed in seeds]
