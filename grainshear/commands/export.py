@@ -15,6 +15,7 @@ import importlib.util
 import os
 import sys
 
+from ..atomic import atomic_path
 from ..errors import ParameterError
 
 TABLE_FORMATS = ("csv", "parquet")
@@ -89,16 +90,11 @@ def _export_table(args) -> int:
     if out == "-":
         df.to_csv(sys.stdout, index=False)
         return 0
-    tmp = f"{out}.tmp{os.getpid()}"
-    try:
+    with atomic_path(out) as tmp:
         if fmt == "csv":
             df.to_csv(tmp, index=False)
         else:
             df.to_parquet(tmp, index=False, engine=engine)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
     print(f"{out}: {len(df)} runs, {len(df.columns)} columns")
     return 0
 

@@ -13,6 +13,7 @@ import os
 import sys
 import time
 
+from ..atomic import write_text
 from ..errors import ParameterError
 from ..params import ShearParams, fast_settings, params_from_dict
 
@@ -192,7 +193,7 @@ def run(args) -> int:
     result = None
     if not args.prepare_only and (prep is None or prep.converged):
         if recording or args.log is not None:
-            from ..viz.frames import record_run
+            from ..io.record import record_run
 
             if args.out is not None:
                 os.makedirs(args.out, exist_ok=True)
@@ -216,10 +217,7 @@ def run(args) -> int:
         packing.to_npz(os.path.join(args.out, "initial.npz"))
         if result is not None:
             result.final.to_npz(os.path.join(args.out, "final.npz"))
-        tmp = os.path.join(args.out, "result.json.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(out, fh, indent=1, default=float)
-        os.replace(tmp, os.path.join(args.out, "result.json"))
+        write_text(os.path.join(args.out, "result.json"), json.dumps(out, indent=1, default=float))
     if args.json:
         print(json.dumps(out, default=float))
     elif result is not None:

@@ -3,12 +3,17 @@ legacy VTK (ParaView).
 
 Every format holds all particles (grains, then plate, then floor particles, with a type to tell them apart),
 their radii, velocities and contact forces. Units: D = m = p = 1 (lengths in D, forces in p D^(d-1)).
+
+Recorded runs: :func:`record_run` (:mod:`.record`) drives a run writing frames and a log into a run
+directory, laid out and read back by :mod:`.runs` (:func:`read_run`, :func:`read_log`). They are loaded on
+first use, so that ``import grainshear.io`` does not load the engine.
 """
 
 from __future__ import annotations
 
 import os
 
+from ..atomic import atomic_path
 from ..errors import ParameterError
 from ..model.state import Packing
 from .particles import TYPES, ParticleTable, particle_table
@@ -20,12 +25,26 @@ __all__ = [
     "FORMATS",
     "TYPES",
     "ParticleTable",
+    "RunFrames",
     "export_packing",
     "export_run",
     "format_from_path",
     "load_packing",
     "particle_table",
+    "read_log",
+    "read_run",
+    "record_run",
 ]
+
+_LAZY = {"record_run": ".record", "read_run": ".runs", "read_log": ".runs", "RunFrames": ".runs"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def format_from_path(out) -> str:
@@ -56,7 +75,7 @@ def load_packing(path) -> Packing:
             raise ParameterError(f"{path!r} is not a grainshear packing (.npz archive from grainshear run)")
     try:
         return Packing.from_npz(path)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+    except Exception as exc:
         raise ParameterError(
             f"cannot read {path!r} as a grainshear packing (.npz from grainshear run): "
             f"{type(exc).__name__}: {exc}"
@@ -87,14 +106,8 @@ def _atomic_write(out: str, write) -> str:
     d = os.path.dirname(os.path.abspath(out))
     if not os.path.isdir(d):
         raise ParameterError(f"the directory of {out!r} does not exist")
-    root, ext = os.path.splitext(out)
-    tmp = f"{root}.tmp{os.getpid()}{ext}"
-    try:
+    with atomic_path(out) as tmp:
         write(tmp)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
     return out
 
 
@@ -158,7 +171,7 @@ def _write(tables, packings, out, fmt) -> str:
 
 
 def export_run(run_dir, out, fmt: str | None = None) -> str:
-    """Write every frame of a recorded run (see :func:`grainshear.viz.record_run`) as one trajectory file.
+    """Write every frame of a recorded run (see :func:`grainshear.io.record_run`) as one trajectory file.
 
     Parameters
     ----------
@@ -175,7 +188,7 @@ def export_run(run_dir, out, fmt: str | None = None) -> str:
         For "vtk" (one file per packing: export the frame files one by one), a directory without frames, or
         the reasons of :func:`export_packing`.
     """
-    from ..viz.frames import read_run
+    from .runs import read_run
 
     out = os.fspath(out)
     fmt = _check_fmt(fmt, out)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._version import __version__
+from ..atomic import atomic_path
 
 ARRAY_FIELDS = ("pos", "vel", "diam", "mass", "box", "plate_pos", "plate_vel", "plate_offsets", "floor_pos")
 
@@ -88,13 +89,15 @@ class Packing:
         )
 
     def to_npz(self, path) -> None:
-        """Write to ``path`` atomically (temporary file, then rename); the meta dict is stored as JSON."""
+        """Write to ``path`` atomically (:func:`grainshear.atomic.atomic_path`), under exactly that name; the
+        meta dict is stored as JSON."""
         path = os.fspath(path)
         meta = dict(self.meta)
         meta.setdefault("version", __version__)
-        tmp = path + ".tmp.npz"
-        np.savez(tmp, **{k: getattr(self, k) for k in ARRAY_FIELDS}, image=self.image, meta=json.dumps(meta))
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:  # a file object: savez adds no extension
+            np.savez(
+                fh, **{k: getattr(self, k) for k in ARRAY_FIELDS}, image=self.image, meta=json.dumps(meta)
+            )
 
     @classmethod
     def from_npz(cls, path) -> "Packing":

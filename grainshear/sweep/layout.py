@@ -12,13 +12,16 @@ is committed only after the file is in place; a file with no row is an orphan th
 from __future__ import annotations
 
 import os
+import re
 
 DB_NAME = "sweep.sqlite"
 LOCK_NAME = "lock"
 PREP_DIR = os.path.join("packings", "prep")
 FINAL_DIR = os.path.join("packings", "final")
-#: the suffix ``Packing.to_npz`` writes before its rename
+#: the suffix ``Packing.to_npz`` wrote before its rename up to version 0.1 (``name.npz.tmp.npz``)
 TMP_SUFFIX = ".tmp.npz"
+#: the temporary names of :func:`grainshear.atomic.atomic_path` for a ``.npz`` (``.name.tmp<pid>.npz``)
+_ATOMIC_TMP = re.compile(r"^\..+\.tmp\d+\.npz$")
 
 
 def db_path(out) -> str:
@@ -52,7 +55,7 @@ def remove_partial_files(out) -> list:
         if not os.path.isdir(d):
             continue
         for name in os.listdir(d):
-            if name.endswith(TMP_SUFFIX):
+            if name.endswith(TMP_SUFFIX) or _ATOMIC_TMP.match(name):
                 os.remove(os.path.join(d, name))
                 removed.append(os.path.join(d, name))
     return removed

@@ -1,11 +1,12 @@
 """Pictures, movies and run logs of grainshear packings.
 
 :func:`draw_packing` draws one packing (grains to scale, force chains, rattlers, floor and plate, Fig. 6a/e
-arrows); :func:`record_run` drives a run recording frames and a log; :func:`write_movie` animates the frames;
-:func:`plot_run_log` plots the log. Units: D = m = p = 1.
+arrows); :func:`write_movie` animates the frames of a recorded run and :func:`plot_run_log` plots its log
+(runs are recorded by :func:`grainshear.io.record_run`; :func:`read_run` and :func:`read_log` read them
+back). This package reads and draws only. Units: D = m = p = 1.
 """
 
-from .frames import RunFrames, read_log, read_run, record_run
+from ..io.runs import RunFrames, read_log, read_run
 from .movie import ffmpeg_available, movie_path, write_movie
 from .packing import GrainTensors, draw_packing, grain_tensors
 from .runlog import plot_run_log
@@ -22,7 +23,6 @@ __all__ = [
     "plot_run_log",
     "read_log",
     "read_run",
-    "record_run",
     "save_figure",
     "write_movie",
 ]

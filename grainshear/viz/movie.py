@@ -13,8 +13,9 @@ import os
 import numpy as np
 from matplotlib import animation
 
+from ..atomic import atomic_path
 from ..errors import ParameterError
-from .frames import read_run
+from ..io.runs import read_run
 from .packing import default_force_width, draw_packing
 
 log = logging.getLogger(__name__)
@@ -79,7 +80,7 @@ def _y_range(files) -> tuple[float, float]:
 
 
 def write_movie(run_dir, out, *, fps: float = 8.0, dpi: float = 120.0, every: int = 1, **draw_kw) -> str:
-    """Animate the frames of a run directory written by :func:`~grainshear.viz.record_run`.
+    """Animate the frames of a run directory written by :func:`~grainshear.io.record_run`.
 
     Parameters
     ----------
@@ -136,22 +137,16 @@ def write_movie(run_dir, out, *, fps: float = 8.0, dpi: float = 120.0, every: in
         writer = animation.PillowWriter(fps=fps)
     else:
         writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
-    tmp = path + ".part" + os.path.splitext(path)[1]
-    try:
-        with writer.saving(fig, tmp, dpi):
-            for n, k in enumerate(use):
-                if n:
-                    ax.clear()
-                    draw_packing(
-                        frames.packing(k),
-                        ax=ax,
-                        ylim=ylim,
-                        title=title(k),
-                        **{kw: v for kw, v in draw_kw.items() if kw != "width"},
-                    )
-                writer.grab_frame()
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    with atomic_path(path) as tmp, writer.saving(fig, tmp, dpi):
+        for n, k in enumerate(use):
+            if n:
+                ax.clear()
+                draw_packing(
+                    frames.packing(k),
+                    ax=ax,
+                    ylim=ylim,
+                    title=title(k),
+                    **{kw: v for kw, v in draw_kw.items() if kw != "width"},
+                )
+            writer.grab_frame()
     return path

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..errors import ParameterError
-from .frames import read_log
+from ..io.runs import read_log
 
 
 def plot_run_log(
@@ -27,7 +27,7 @@ def plot_run_log(
 
     Parameters
     ----------
-    log : path of a log CSV written by :func:`~grainshear.viz.record_run`, or the dict of
+    log : path of a log CSV written by :func:`~grainshear.io.record_run`, or the dict of
         :func:`~grainshear.viz.read_log`.
     fig : Figure or None, drawn into (cleared first); None makes a new one ``width`` inches wide.
     F_tol : float or None, the force tolerance of the MS rule, drawn as a dashed line (p D^(d-1)).

@@ -82,19 +82,19 @@ def save_figure(fig, path, dpi: float = 200.0, png_colors: int | None = None) ->
     import io
     import os
 
+    from ..atomic import atomic_path
     from ..errors import ParameterError
 
     path = os.fspath(path)
-    root, sfx = os.path.splitext(path)
+    sfx = os.path.splitext(path)[1]
     ext = sfx.lower()
     if png_colors is not None:
         if ext != ".png":
             raise ParameterError(f"png_colors applies to .png files only (got {path!r})")
         if isinstance(png_colors, bool) or not isinstance(png_colors, int) or not 2 <= png_colors <= 256:
             raise ParameterError(f"png_colors must be an integer in [2, 256] (got {png_colors!r})")
-    tmp = f"{root}.tmp{os.getpid()}{sfx}"
     fmt = {".jpg": "jpeg", ".tif": "tiff"}.get(ext, ext[1:])
-    try:
+    with atomic_path(path) as tmp:
         if png_colors is None:
             fig.savefig(tmp, dpi=dpi, format=fmt)
         else:
@@ -108,8 +108,4 @@ def save_figure(fig, path, dpi: float = 200.0, png_colors: int | None = None) ->
                     colors=png_colors, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
                 )
                 q.save(tmp, format="PNG", optimize=True)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
     return path

@@ -134,7 +134,7 @@ def test_gsd_missing_is_a_clear_error(small_packing, tmp_path, monkeypatch):
 
 def test_run_trajectories(small_packing, tmp_path):
     from grainshear.params import ShearParams
-    from grainshear.viz import read_run, record_run
+    from grainshear.io import read_run, record_run
 
     pk = small_packing(2, 7, 1)
     record_run(pk, ShearParams(dim=2, L=7, sigma=0.05), tmp_path / "r", every_strain=0.03)

@@ -8,7 +8,7 @@ from PIL import Image
 
 from grainshear.cli import main
 from grainshear.params import ShearParams
-from grainshear.viz import read_run, record_run
+from grainshear.io import read_run, record_run
 
 
 @pytest.fixture

@@ -13,7 +13,8 @@ from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import shear_to_ms
 from grainshear.viz import movie as movie_mod
-from grainshear.viz import plot_run_log, read_log, read_run, record_run, write_movie
+from grainshear.io import record_run
+from grainshear.viz import plot_run_log, read_log, read_run, write_movie
 
 # L = 7, seed 1 at Sigma = 0.05 reaches MS after about 2e5 steps and gamma ~ 0.1 (a few tenths of a second)
 DIM, L, SEED, SIGMA = 2, 7, 1, 0.05

@@ -1,41 +1,37 @@
 """Recording a driven run: frames (packings every k steps or every delta-gamma) and a log CSV per block.
 
-A run directory holds ``frames/frame_NNNNNN.npz`` (each a :class:`~grainshear.model.state.Packing` file that
-``grainshear show`` draws), ``frames.csv`` (one row per frame) and ``log.csv`` (one row per block of the
-engine). :func:`record_run` writes them while it drives the run; :func:`read_run` and :func:`read_log` read
-them back. Strains are dimensionless (riverbed: displacements in D), forces in p D^(d-1).
+:func:`record_run` drives the run (as :func:`~grainshear.protocols.shear_to_ms`) and writes the run
+directory laid out in :mod:`grainshear.io.runs` (which reads it back). It lives in the I/O layer, above the
+protocols it drives. Strains are dimensionless (riverbed:
+displacements in D), forces in p D^(d-1).
 """
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..model.state import Packing
-from ..protocols import iter_shear
 from ..protocols.results import RunResult
+from ..protocols.shear_to_ms import iter_shear
+from .runs import (
+    FRAME_COLUMNS,
+    FRAME_INDEX,
+    FRAME_RUNNING,
+    FRAMES_DIR,
+    LOG_COLUMNS,
+    LOG_NAME,
+    CsvWriter,
+    value_name,
+)
 
-#: Columns of the log CSV (the value column is "strain" for simple shear, "displacement" for the riverbed).
-LOG_COLUMNS = ("stage", "step", "{value}", "residual", "max_speed", "steps_per_second", "wall_seconds")
-#: Columns of the frame index.
-FRAME_COLUMNS = ("frame", "step", "{value}", "residual", "max_speed", "file")
-FRAMES_DIR = "frames"
-FRAME_INDEX = "frames.csv"
-LOG_NAME = "log.csv"
 #: Steps per block when frames are taken by strain: fine enough to place frames within ~1e-3 of strain
 #: (about 2e6 steps per unit strain at kappa = 1000), coarse enough that the Python overhead stays ~1%.
 STRAIN_BLOCK_CHECKS = 10
-
-
-def value_name(geometry: str) -> str:
-    """Name of the order-parameter column: "strain" (simple shear) or "displacement" (riverbed)."""
-    return "displacement" if geometry == "riverbed" else "strain"
 
 
 def _positive_number(name, val, integer=False):
@@ -46,23 +42,6 @@ def _positive_number(name, val, integer=False):
         kind = "a positive integer" if integer else "a positive number"
         raise ParameterError(f"{name} must be {kind} (got {val!r})")
     return int(val) if integer else float(val)
-
-
-class _CsvWriter:
-    """Rows appended and flushed one by one, so that a run stopped half-way leaves a readable file."""
-
-    def __init__(self, path, header):
-        self.path = path
-        self.fh = open(path, "w", newline="")
-        self.w = csv.writer(self.fh)
-        self.w.writerow(header)
-
-    def row(self, values):
-        self.w.writerow(values)
-        self.fh.flush()
-
-    def close(self):
-        self.fh.close()
 
 
 def record_run(
@@ -151,7 +130,7 @@ def record_run(
         os.makedirs(out_dir, exist_ok=True)
     if log is None and out_dir is not None:
         log = os.path.join(out_dir, LOG_NAME)
-    log_w = _CsvWriter(log, [c.format(value=vname) for c in LOG_COLUMNS]) if log is not None else None
+    log_w = CsvWriter(log, [c.format(value=vname) for c in LOG_COLUMNS]) if log is not None else None
     idx_w = None
     frames_dir = None
     if want_frames:
@@ -160,7 +139,7 @@ def record_run(
         for old in os.listdir(frames_dir):  # a rerun into the same directory replaces the old frames
             if old.startswith("frame_") and old.endswith(".npz"):
                 os.remove(os.path.join(frames_dir, old))
-        idx_w = _CsvWriter(os.path.join(out_dir, FRAME_INDEX), [c.format(value=vname) for c in FRAME_COLUMNS])
+        idx_w = CsvWriter(os.path.join(out_dir, FRAME_INDEX), [c.format(value=vname) for c in FRAME_COLUMNS])
     n_frames = 0
     base_meta = dict(packing.meta)
     base_meta.update(sigma=params.sigma, params=params.to_dict())
@@ -175,7 +154,7 @@ def record_run(
             frame=n_frames,
             step=int(step),
             residual=float(residual),
-            status="running",
+            status=FRAME_RUNNING,
             value_name=vname,
         )
         meta[vname] = float(value)
@@ -232,126 +211,6 @@ def record_run(
                 w.close()
     if want_frames and n_frames > 1:  # the last frame is the final state: record how the run ended
         snap, name = last_frame
-        snap.meta["status"] = result.status
+        snap.meta["status"] = str(result.status)
         snap.to_npz(os.path.join(frames_dir, name))
     return result
-
-
-def _read_csv(path) -> tuple[list[str], list[list[str]]]:
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        raise ParameterError(f"{os.fspath(path)!r} is empty, not a grainshear CSV")
-    return rows[0], rows[1:]
-
-
-def read_log(path) -> dict:
-    """Read a run's log CSV into columns.
-
-    Parameters
-    ----------
-    path : path of a log written by :func:`record_run`.
-
-    Returns
-    -------
-    dict: "stage" (list of str) and float64 arrays "step", "strain" or "displacement", "residual",
-    "max_speed", "steps_per_second", "wall_seconds" (whichever the file has), plus "value_name".
-
-    Raises
-    ------
-    ParameterError
-        If the file is missing or lacks the step and residual columns.
-    """
-    if not os.path.isfile(path):
-        raise ParameterError(f"no such log file {os.fspath(path)!r}")
-    try:
-        header, rows = _read_csv(path)
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise ParameterError(f"cannot read {os.fspath(path)!r} as a CSV log ({exc})") from exc
-    need = {"step", "residual"}
-    if not need <= set(header) or not ({"strain", "displacement"} & set(header)):
-        raise ParameterError(
-            f"{os.fspath(path)!r} is not a grainshear run log (columns {header}; need step, "
-            "strain or displacement, residual)"
-        )
-    out = {"value_name": "strain" if "strain" in header else "displacement"}
-    for k, name in enumerate(header):
-        col = [r[k] for r in rows if len(r) == len(header)]
-        if name == "stage":
-            out[name] = col
-        else:
-            try:
-                out[name] = np.array(col, dtype=float)
-            except ValueError as exc:
-                raise ParameterError(f"column {name!r} of {os.fspath(path)!r} is not numeric") from exc
-    return out
-
-
-@dataclass(frozen=True)
-class RunFrames:
-    """The frames of a recorded run.
-
-    Attributes
-    ----------
-    run_dir : str.
-    files : list of str, the frame files in order.
-    step : (n,) int64; value : (n,) float64, strain (or displacement, in D); residual, max_speed : (n,).
-    value_name : "strain" or "displacement".
-    """
-
-    run_dir: str
-    files: list
-    step: np.ndarray
-    value: np.ndarray
-    residual: np.ndarray
-    max_speed: np.ndarray
-    value_name: str
-
-    def __len__(self) -> int:
-        return len(self.files)
-
-    def packing(self, k: int) -> Packing:
-        """Frame ``k`` as a Packing."""
-        return Packing.from_npz(self.files[k])
-
-
-def read_run(run_dir) -> RunFrames:
-    """Read the frame index of a run directory written by :func:`record_run`.
-
-    Raises
-    ------
-    ParameterError
-        If ``run_dir`` is not a directory with a frames.csv, or a listed frame file is missing.
-    """
-    run_dir = os.fspath(run_dir)
-    index = os.path.join(run_dir, FRAME_INDEX)
-    if not os.path.isdir(run_dir) or not os.path.isfile(index):
-        raise ParameterError(
-            f"{run_dir!r} is not a run directory with frames (no {FRAME_INDEX}); record one "
-            "with grainshear run --frames-every-steps K (or --frames-every-strain DG)"
-        )
-    header, rows = _read_csv(index)
-    vname = "strain" if "strain" in header else "displacement"
-    if not {"frame", "step", vname, "residual", "file"} <= set(header):
-        raise ParameterError(f"{index!r} is not a grainshear frame index (columns {header})")
-    col = {name: k for k, name in enumerate(header)}
-    rows = [r for r in rows if len(r) == len(header)]
-    if not rows:
-        raise ParameterError(f"{index!r} lists no frames")
-    files = [os.path.join(run_dir, r[col["file"]]) for r in rows]
-    missing = [f for f in files if not os.path.isfile(f)]
-    if missing:
-        raise ParameterError(
-            f"{len(missing)} frame file(s) listed in {index!r} are missing, e.g. {missing[0]!r}"
-        )
-    return RunFrames(
-        run_dir=run_dir,
-        files=files,
-        step=np.array([int(r[col["step"]]) for r in rows]),
-        value=np.array([float(r[col[vname]]) for r in rows]),
-        residual=np.array([float(r[col["residual"]]) for r in rows]),
-        max_speed=np.array([float(r[col["max_speed"]]) for r in rows])
-        if "max_speed" in col
-        else np.full(len(rows), np.nan),
-        value_name=vname,
-    )
