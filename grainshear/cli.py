@@ -2,7 +2,9 @@
 
 Each module there defines ``add_parser(subparsers)`` (which registers its sub-command and sets
 ``func=run`` on it) and ``run(args) -> int``. ParameterError and SweepSpecError map to exit status 2, with
-the message on stderr; sub-commands check their input before writing anything.
+the message on stderr; sub-commands check their input before writing anything. Output into a pipe that
+closes early (``grainshear status DIR | head -1``) ends quietly, as Unix tools do: no traceback, exit status
+141 (128 + SIGPIPE).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import argparse
 import importlib
 import logging
 import os
+import signal
 import sys
 
 from ._version import __version__
@@ -42,7 +45,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: exit status of a command whose output pipe closed (a Unix tool killed by SIGPIPE reports 128 + 13)
+BROKEN_PIPE_STATUS = 128 + int(getattr(signal, "SIGPIPE", 13))
+
+
 def main(argv=None) -> int:
+    """Run the command line; returns the exit status (0 success, 1 a failed run, 2 bad input)."""
+    try:
+        try:
+            status = _main(argv)
+        except SystemExit:  # argparse's --help, --version and usage errors
+            sys.stdout.flush()
+            raise
+        sys.stdout.flush()  # a closed pipe shows here if the last write was buffered
+        return status
+    except BrokenPipeError:
+        # the reader left: point stdout at /dev/null so that the interpreter's final flush is quiet too
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        except (OSError, ValueError):  # stdout without a file descriptor (captured): nothing to flush
+            pass
+        return BROKEN_PIPE_STATUS
+
+
+def _main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.INFO if args.verbose else logging.WARNING

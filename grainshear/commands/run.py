@@ -3,6 +3,10 @@
 grainshear run --dim 2 --L 10 --sigma 0.12 --seed 3 --out runs/x --json
 grainshear run --from runs/x/initial.npz --sigma 0.15 --out runs/y
 grainshear run --geometry riverbed --L 40 --sigma 0.35 --seed 2 --out runs/r --json
+grainshear run --dim 3 --L 4 --seed 1 --prepare-only --out runs/p
+
+--sigma has no default: a driven run (with or without --from) needs it; --prepare-only does not (the
+preparation is at Sigma = 0 whatever --sigma says).
 """
 
 from __future__ import annotations
@@ -15,24 +19,42 @@ import time
 
 from ..atomic import write_text
 from ..errors import ParameterError
-from ..params import ShearParams, fast_settings, params_from_dict
+from ..params import GEOMETRIES, describe, fast_settings, params_class, params_from_dict
+
+#: the fields with flags of their own (above the generated ones)
+_OWN_FLAGS = ("dim", "L", "sigma")
 
 
-def _param_fields():
-    """(name, type, default, help) of every settable model parameter of every geometry."""
-    from ..model.geometry.riverbed import RiverbedParams
-
-    seen = {}
-    for cls in (ShearParams, RiverbedParams):
-        for f in dataclasses.fields(cls):
-            if not f.init or f.name in ("dim", "L", "sigma") or f.name in seen:
-                continue
-            default = f.default
-            typ = type(default) if default is not None else float
-            if f.name in ("v_tol", "diameter_ratio"):
-                typ = float
-            seen[f.name] = (typ, cls.__name__)
-    return seen
+def _param_fields() -> dict:
+    """{name: (type, metavar, help)} of every settable model parameter of every geometry, the help from the
+    parameter definitions (:func:`grainshear.params.describe`: meaning, unit, allowed range, default; where
+    the geometries differ, each one's)."""
+    per = {}  # name -> {geometry: field}
+    for geometry in GEOMETRIES:
+        for f in params_class(geometry).checked_fields():
+            if f.name not in _OWN_FLAGS:
+                per.setdefault(f.name, {})[geometry] = f
+    out = {}
+    for name, by_geom in per.items():
+        first = next(iter(by_geom.values()))
+        lines = {g: describe(f).split("; ") for g, f in by_geom.items()}
+        # meaning [unit]; range; default -- each part once where every geometry agrees
+        parts = []
+        for k in range(3):
+            texts = {g: ln[k] if k < 2 else ln[-1] for g, ln in lines.items()}
+            if len(set(texts.values())) == 1:
+                parts.append(next(iter(texts.values())))
+            elif k == 2:
+                parts.append(
+                    "default " + ", ".join(f"{t.removeprefix('default ')} ({g})" for g, t in texts.items())
+                )
+            else:
+                parts.append(", ".join(f"{t} ({g})" for g, t in texts.items()))
+        only = "" if len(by_geom) == len(GEOMETRIES) else f" [{', '.join(by_geom)} only]"
+        typ = float if first.default is None else type(first.default)
+        metavar = {int: "N", float: "X", str: "NAME"}.get(typ, "X")
+        out[name] = (typ, metavar, ("; ".join(parts) + only).replace("%", "%%"))
+    return out
 
 
 def add_parser(sub) -> None:
@@ -45,7 +67,13 @@ def add_parser(sub) -> None:
     p.add_argument("--geometry", default="shear", help="shear (default) or riverbed")
     p.add_argument("--dim", type=int, default=None, help="2 or 3 (default 2; riverbed: 2)")
     p.add_argument("--L", type=int, default=None, help="box edge in D (integer; default 10)")
-    p.add_argument("--sigma", type=float, default=None, help="Sigma = tau/p (riverbed: Sigma'), default 0.12")
+    p.add_argument(
+        "--sigma",
+        type=float,
+        default=None,
+        help="Sigma = tau/p (riverbed: Sigma' = B v0/(m g')), dimensionless, in [0, 10]; required for a "
+        "driven run (also with --from), not with --prepare-only",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the random initial placement (default 0)")
     p.add_argument("--out", default=None, help="directory for initial.npz, final.npz and result.json")
     p.add_argument(
@@ -85,10 +113,15 @@ def add_parser(sub) -> None:
         help="write a log CSV of the driven stage (step, strain, residual, steps/s); with frames, "
         "OUT/log.csv by default",
     )
-    g = p.add_argument_group("model parameters (spec defaults)")
-    for name, (typ, owner) in _param_fields().items():
+    g = p.add_argument_group("model parameters (spec defaults; units D = m = p = 1, riverbed D = m = g' = 1)")
+    for name, (typ, metavar, text) in _param_fields().items():
         g.add_argument(
-            f"--{name.replace('_', '-')}", dest=f"param_{name}", type=typ, default=None, help=f"({owner})"
+            f"--{name.replace('_', '-')}",
+            dest=f"param_{name}",
+            type=typ,
+            default=None,
+            metavar=metavar,
+            help=text,
         )
     p.set_defaults(func=run)
 
@@ -108,7 +141,8 @@ def _build_params(args, packing=None):
             d["dim"] = args.dim
         if args.L is not None:
             d["L"] = args.L
-    d["sigma"] = 0.12 if args.sigma is None else args.sigma
+    if args.sigma is not None:
+        d["sigma"] = args.sigma
     if getattr(args, "fast", False):
         fast = fast_settings(d["geometry"], d.get("dim") or 2)
         if packing is not None:
@@ -119,21 +153,17 @@ def _build_params(args, packing=None):
             d[key[6:]] = val
     if d["geometry"] == "riverbed":
         d.pop("dim", None) if d.get("dim") in (None, 2) else None
-    cls_fields = {f.name for f in dataclasses.fields(_params_class(d["geometry"])) if f.init}
+    cls_fields = {f.name for f in dataclasses.fields(params_class(d["geometry"])) if f.init}
     extra = sorted(k for k in d if k not in cls_fields and k != "geometry")
     if extra:
         raise ParameterError(f"parameter(s) {', '.join(extra)} do not apply to geometry {d['geometry']!r}")
-    return params_from_dict(d)
-
-
-def _params_class(geometry):
-    if geometry == "riverbed":
-        from ..model.geometry.riverbed import RiverbedParams
-
-        return RiverbedParams
-    if geometry != "shear":
-        raise ParameterError(f"geometry must be 'shear' or 'riverbed' (got {geometry!r})")
-    return ShearParams
+    params = params_from_dict(d)
+    if args.sigma is None and not args.prepare_only:
+        raise ParameterError(
+            "--sigma is required for a driven run (Sigma = tau/p, riverbed Sigma', in [0, 10]); "
+            "give --sigma, or --prepare-only to stop after the Sigma = 0 preparation"
+        )
+    return params
 
 
 class _ProgressLine:

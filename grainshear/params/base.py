@@ -37,9 +37,8 @@ def param(default, help: str, unit: str = "", check=None, **kwargs):
 def describe(f: dataclasses.Field) -> str:
     """One line for a field: meaning, unit, allowed range and default (the CLI's help text)."""
     meta = f.metadata
-    parts = [meta.get("help", f.name)]
-    if meta.get("unit"):
-        parts.append(f"in {meta['unit']}")
+    text = meta.get("help", f.name) + (f" [{meta['unit']}]" if meta.get("unit") else "")
+    parts = [text]
     if meta.get("check") is not None:
         parts.append(meta["check"].describe())
     parts.append(f"default {f.default}")
@@ -65,12 +64,12 @@ class ModelParams:
     v_tol: float | None = param(
         None, "MS speed tolerance (None: F_tol)", "sqrt(p D^d/m)", Real(0.0, lo_open=True, allow_none=True)
     )
-    n_check: int = param(100, "steps between MS checks", "steps", Int(1))
+    n_check: int = param(100, "steps between MS checks", "", Int(1))
     max_steps_prepare: int = param(
-        20_000_000, "step cap of the preparation (the run is prepare_cap when hit)", "steps", Int(1)
+        20_000_000, "step cap of the preparation (the run is prepare_cap when hit)", "", Int(1)
     )
     max_steps_shear: int = param(
-        50_000_000, "step cap of the driven stage (censored step_cap when hit)", "steps", Int(1)
+        50_000_000, "step cap of the driven stage (censored step_cap when hit)", "", Int(1)
     )
     floor: str = param("frozen_lattice", "floor at y = 0", "", Choice(FLOORS))
     damping: str = param("uniform", "drag per grain: B, B D_i or B m_i", "", Choice(DAMPING_MODES))

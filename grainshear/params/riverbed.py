@@ -9,6 +9,11 @@ from .base import ModelParams, param
 from .checks import Choice, Int, Real
 
 
+def _help(name: str) -> str:
+    """The shared field's meaning, kept when the riverbed changes only its default or range."""
+    return ModelParams.__dataclass_fields__[name].metadata["help"]
+
+
 @dataclass(frozen=True, kw_only=True)
 class RiverbedParams(ModelParams):
     """Parameters of the 2D riverbed.
@@ -39,9 +44,9 @@ class RiverbedParams(ModelParams):
 
     # the shared fields whose default or range differ here (they keep their place and their help)
     L: int = param(40, "bed width along the periodic x axis (N = 5 L grains)", "D", Int(3, 100_000))
-    Gamma: float = param(5.0, "damping (B/m)/sqrt(g'/D)", "", Real(0.0, lo_open=True))
-    floor: str = param("flat_noslip", "floor at y = 0", "", Choice(FLOORS))
-    force_law: str = param("linear", "contact law: App. A2 or Eq. (A3)", "", Choice(FORCE_LAWS))
+    Gamma: float = param(ModelParams.Gamma, _help("Gamma"), "", Real(0.0, lo_open=True))
+    floor: str = param("flat_noslip", _help("floor"), "", Choice(FLOORS))
+    force_law: str = param("linear", _help("force_law"), "", Choice(FORCE_LAWS))
     # the riverbed's own
     H: float = param(5.0, "height at which the flow speed is v0", "D", Real(0.0, lo_open=True))
     delta_cap: float = param(1000.0, "a driven run stops (censored) once |delta_ms| reaches this", "D",
