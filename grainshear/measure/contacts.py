@@ -14,17 +14,17 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
+from ..model.laws import FLOORS, FORCE_LAWS
 from ..model.state import Packing
 
-#: Names under which packings record the contact law: our own ("inverse", "linear") and the LAMMPS
-#: cross-check's printed forms.
+#: Names under which packings record the contact law: the registry's (:mod:`grainshear.model.laws`) and the
+#: LAMMPS cross-check's printed forms of the same laws.
 LAW_ALIASES = {
-    "inverse": "inverse",
+    **{name: name for name in FORCE_LAWS},
     "K(D_ij/r_ij - 1)": "inverse",
-    "linear": "linear",
     "K(1 - r_ij/D_ij)": "linear",
 }
-FLOOR_KINDS = ("frozen_lattice", "flat_noslip")
+FLOOR_KINDS = FLOORS
 
 
 @dataclass(frozen=True)
