@@ -157,13 +157,7 @@ def _build_params(args, packing=None):
     extra = sorted(k for k in d if k not in cls_fields and k != "geometry")
     if extra:
         raise ParameterError(f"parameter(s) {', '.join(extra)} do not apply to geometry {d['geometry']!r}")
-    params = params_from_dict(d)
-    if args.sigma is None and not args.prepare_only:
-        raise ParameterError(
-            "--sigma is required for a driven run (Sigma = tau/p, riverbed Sigma', in [0, 10]); "
-            "give --sigma, or --prepare-only to stop after the Sigma = 0 preparation"
-        )
-    return params
+    return params_from_dict(d)
 
 
 class _ProgressLine:
@@ -199,6 +193,11 @@ def run(args) -> int:
     params = _build_params(args, packing)
     if args.seed < 0:
         raise ParameterError(f"seed must be a non-negative integer (got {args.seed})")
+    if args.sigma is None and not args.prepare_only:
+        raise ParameterError(
+            "--sigma is required for a driven run (Sigma = tau/p, riverbed Sigma', in [0, 10]); "
+            "give --sigma, or --prepare-only to stop after the Sigma = 0 preparation"
+        )
     if args.out is not None and os.path.exists(args.out) and not os.path.isdir(args.out):
         raise ParameterError(f"--out {args.out!r} exists and is not a directory")
     recording = args.frames_every_steps is not None or args.frames_every_strain is not None
