@@ -1,9 +1,17 @@
 """Finite-size-scaling analysis: ensemble statistics of gamma_ms and the critical fit of Clark et al. (2018).
 
-Pure functions over tables (pandas DataFrames, numpy arrays); nothing here runs a simulation. All quantities
-are dimensionless (Sigma = tau/p, strains, Y = <gamma_ms>^-1); L is the box edge in grain diameters D.
+Pure functions over tables (pandas DataFrames, numpy arrays); nothing here runs a simulation or opens a sweep
+(a sweep's run table comes from :func:`grainshear.sweep.load_results`). All quantities are dimensionless
+(Sigma = tau/p, strains, Y = <gamma_ms>^-1); L is the box edge in grain diameters D.
+
+Modules, one concept each: :mod:`.ensemble` (statistics of one point's runs), :mod:`.points` (input tables of
+the fit), :mod:`.scaling` (the scaling form of Eq. 7 and data in its variables), :mod:`.window_fit` (the
+windowed LM fit of App. B), :mod:`.grid` (the brute-force grid search), :mod:`.critical` (``fit_critical``
+and ``FitResult``), :mod:`.microstructure` (the fits of Sec. III B across ensembles), :mod:`.synthetic`
+(ensembles with a known answer).
 """
 
+from .critical import FitResult, fit_critical
 from .ensemble import (
     ExponentialFit,
     censored_mean,
@@ -13,19 +21,14 @@ from .ensemble import (
     kaplan_meier,
     km_restricted_mean,
 )
+from .grid import GridSearchResult, collapse_quality, grid_search
+from .microstructure import JammingFit, SlopeFit, ensemble_mean, jamming_fit, ratio_slope
+from .points import load_points
 from .scaling import (
-    DEFAULT_X_MAX,
-    N_PARAMS,
-    FitResult,
-    GridSearchResult,
     ScaledData,
-    collapse_quality,
     constant_ltilde_curves,
     constant_ltilde_data,
-    fit_critical,
-    grid_search,
     large_system_limit,
-    load_points,
     plateau_amplitude,
     scale_single_branch,
     scale_two_branch,
@@ -34,6 +37,7 @@ from .scaling import (
     scaling_variable,
 )
 from .synthetic import crossover_g, synthetic_points, synthetic_runs, synthetic_y
+from .window_fit import DEFAULT_X_MAX, N_PARAMS
 
 __all__ = [
     "DEFAULT_X_MAX",
@@ -41,22 +45,27 @@ __all__ = [
     "ExponentialFit",
     "FitResult",
     "GridSearchResult",
+    "JammingFit",
     "ScaledData",
+    "SlopeFit",
     "censored_mean",
     "clean_runs",
-    "crossover_g",
     "collapse_quality",
     "constant_ltilde_curves",
     "constant_ltilde_data",
+    "crossover_g",
+    "ensemble_mean",
     "ensemble_stats",
     "exponential_fit",
     "fit_critical",
     "grid_search",
+    "jamming_fit",
     "kaplan_meier",
     "km_restricted_mean",
     "large_system_limit",
     "load_points",
     "plateau_amplitude",
+    "ratio_slope",
     "scale_single_branch",
     "scale_two_branch",
     "scaling_function_f",

@@ -11,7 +11,7 @@ import pandas as pd
 
 from ..errors import ParameterError
 
-__all__ = ["PAPER_2D", "crossover_g", "synthetic_y", "synthetic_runs", "synthetic_points"]
+__all__ = ["PAPER_2D", "crossover_g", "synthetic_points", "synthetic_runs", "synthetic_y"]
 
 #: critical values of 2D simple shear (Clark et al. 2018, Sec. III A), used as defaults
 PAPER_2D = {"sigma_c": 0.11, "nu": 1.84, "beta_over_nu": 0.57}

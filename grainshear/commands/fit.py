@@ -9,9 +9,9 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 
-from ..analysis.scaling import DEFAULT_X_MAX, FitResult, fit_critical
+from .. import atomic
+from ..analysis import DEFAULT_X_MAX, FitResult, fit_critical
 from ..errors import ParameterError
 
 #: files written into --out
@@ -76,27 +76,23 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _write_atomic(path: str, text: str) -> None:
-    """Write a file so that it is either absent or complete (tmp file + os.replace)."""
-    folder = os.path.dirname(path) or "."
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+def read_source(source: str):
+    """The table to fit: a sweep results directory's run table (:func:`grainshear.sweep.load_results`), or the
+    CSV path itself (read and checked by the analysis)."""
+    if os.path.isdir(source):
+        from ..sweep import load_results
+
+        return load_results(source)
+    return source
 
 
 def write_outputs(result: FitResult, out: str) -> list[str]:
     """Write the window scan, the points and the whole result into directory ``out``; return the paths."""
     os.makedirs(out, exist_ok=True)
     paths = [os.path.join(out, name) for name in OUTPUT_FILES]
-    _write_atomic(paths[0], result.windows.to_csv(index=False))
-    _write_atomic(paths[1], result.points.to_csv(index=False))
-    _write_atomic(paths[2], json.dumps(result.to_dict(), indent=2) + "\n")
+    atomic.write_text(paths[0], result.windows.to_csv(index=False))
+    atomic.write_text(paths[1], result.points.to_csv(index=False))
+    atomic.write_text(paths[2], json.dumps(result.to_dict(), indent=2) + "\n")
     return paths
 
 
@@ -140,7 +136,7 @@ def run(args) -> int:
     if args.bootstrap is not None and args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0 (got {args.bootstrap})")
     result = fit_critical(
-        args.source,
+        read_source(args.source),
         X_max=args.x_max,
         L_min=args.l_min,
         primary=None if args.primary is None else tuple(args.primary),

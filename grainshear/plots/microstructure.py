@@ -13,8 +13,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..analysis.microstructure import JammingFit, ensemble_mean, jamming_fit, ratio_slope, select
 from ..errors import ParameterError
-from ..measure.ensemble_views import JammingFit, ensemble_mean, jamming_fit, ratio_slope, select
 
 #: Axis labels in the paper's symbols.
 LABELS = {
@@ -120,7 +120,7 @@ def plot_phi_vs_L(
     table : run table (see :func:`plot_vs_sigma`).
     ax, dim : as there.
     phi_J : float or None; None fits phi_J, A and nu_J to the means per L pooled over Sigma
-        (:func:`~grainshear.measure.ensemble_views.jamming_fit`); a number holds phi_J fixed.
+        (:func:`~grainshear.analysis.microstructure.jamming_fit`); a number holds phi_J fixed.
     inset : draw the inset: phi_J - phi_ms against L on log axes with the fitted line of slope -1/nu_J.
 
     Returns

@@ -1,8 +1,5 @@
 """Finite-size scaling and the critical fit (Eq. 7, App. B, App. C) on data with a known answer."""
 
-import sys
-import types
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -26,6 +23,7 @@ from grainshear.analysis import (
 )
 from grainshear.analysis.synthetic import DEFAULT_L, DEFAULT_SIGMA, PAPER_2D
 from grainshear.errors import ParameterError
+from grainshear.status import RunStatus
 
 SC, NU, BN = PAPER_2D["sigma_c"], PAPER_2D["nu"], PAPER_2D["beta_over_nu"]
 #: a cubic ln g for data the fit's model describes exactly
@@ -226,7 +224,7 @@ def test_a_scaling_form_that_does_not_fit_is_reported():
     assert r.chi2_per_dof == pytest.approx(ok["chi2_per_dof"].min())
 
 
-def test_sources_csv_dataframe_and_sweep_dir(tmp_path, monkeypatch):
+def test_sources_csv_dataframe_and_a_sweep_shaped_table(tmp_path):
     pts = synthetic_points(seed=2).drop(columns="y_true")
     csv = tmp_path / "points.csv"
     pts.to_csv(csv, index=False)
@@ -235,18 +233,22 @@ def test_sources_csv_dataframe_and_sweep_dir(tmp_path, monkeypatch):
     # the CSV round trip keeps float64 to 17 significant digits: the same fit to rounding
     assert a.sigma_c == pytest.approx(b.sigma_c, rel=1e-9) and a.nu == pytest.approx(b.nu, rel=1e-9)
 
-    runs = synthetic_runs(seed=2, n_runs=50)
-    runs["status"] = "done"
-    runs.loc[0, ["status", "gamma_ms"]] = ["failed", np.nan]  # a failed run has no strain: it is left out
-    fake = types.ModuleType("grainshear.sweep")
-    fake.load_results = lambda path: runs.copy()
-    monkeypatch.setitem(sys.modules, "grainshear.sweep", fake)
-    r = fit_critical(tmp_path, X_max=(0.2,), grid=False)
+    # a table as grainshear.sweep.load_results gives it: the run statuses of grainshear.status
+    runs = synthetic_runs(seed=2, n_runs=50, strain_cap=10.0)
+    runs["status"] = np.where(runs["censored"], RunStatus.STRAIN_CAP, RunStatus.MS)
+    runs["censored"] = runs["censored"].astype("boolean")  # load_results: <NA> for runs without a value
+    runs.loc[0, ["status", "gamma_ms", "censored"]] = [RunStatus.FAILED, np.nan, pd.NA]
+    runs.loc[1, ["status", "gamma_ms", "censored"]] = [RunStatus.PREPARE_CAP, np.nan, pd.NA]
+    r = fit_critical(runs, X_max=(0.2,), grid=False)
     pt = r.points.set_index(["sigma", "L"])
-    assert pt.loc[(runs.loc[0, "sigma"], runs.loc[0, "L"]), "n"] == 49
+    # a failed run and a run whose preparation never reached MS have no strain: both left out
+    assert pt.loc[(runs.loc[0, "sigma"], runs.loc[0, "L"]), "n"] == 48
+    plain = runs[runs["status"].isin(["ms", "strain_cap"])].drop(columns="status")
+    same = fit_critical(plain, X_max=(0.2,), grid=False)
+    assert same.sigma_c == r.sigma_c and same.nu == r.nu
 
-    monkeypatch.setitem(sys.modules, "grainshear.sweep", types.ModuleType("grainshear.sweep"))
-    with pytest.raises(ParameterError, match="cannot read sweep results"):
+    # a directory is the caller's to load (the analysis takes tables)
+    with pytest.raises(ParameterError, match=r"load_results\(path\)"):
         fit_critical(tmp_path)
 
 
@@ -301,7 +303,7 @@ def test_bad_options_raise_parameter_error(kwargs, match):
 def test_bad_source_raises_parameter_error(tmp_path):
     with pytest.raises(ParameterError, match="neither a file nor a directory"):
         fit_critical(tmp_path / "nothing.csv")
-    with pytest.raises(ParameterError, match="DataFrame, a CSV path"):
+    with pytest.raises(ParameterError, match="DataFrame or a CSV path"):
         fit_critical(42)
     with pytest.raises(ParameterError, match="nu must be > 0"):
         scale_two_branch(synthetic_points(n_runs=2), SC, 0.0, BN)

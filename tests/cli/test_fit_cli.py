@@ -9,8 +9,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from grainshear.analysis import synthetic_points, synthetic_runs
+from grainshear.analysis import fit_critical, synthetic_points, synthetic_runs
 from grainshear.cli import main
+from grainshear.commands.fit import OUTPUT_FILES
+from grainshear.errors import ParameterError
+from grainshear.sweep import load_results
 
 KEYS = {
     "sigma_c",
@@ -47,7 +50,8 @@ def test_fit_prints_json_and_writes_the_window_scan(points_csv, tmp_path, capsys
     assert {"L_min", "chi2_per_dof", "nu", "nu_err", "status"} <= set(windows.columns)
     assert len(pd.read_csv(out / "points.csv")) == 186  # 31 Sigma x 6 L
     assert json.loads((out / "fit.json").read_text())["sigma_c"] == res["sigma_c"]
-    assert not [p for p in os.listdir(out) if p.startswith(".tmp-")]  # no half-written file left behind
+    # the three files and no temporary (half-written) one left behind
+    assert sorted(os.listdir(out)) == sorted(OUTPUT_FILES)
 
 
 def test_fit_of_runs_prints_a_summary_with_the_bootstrap(tmp_path, capsys):
@@ -88,6 +92,37 @@ def test_an_existing_out_dir_is_left_untouched_on_bad_input(tmp_path, capsys):
     not_a_dir = tmp_path / "file"
     not_a_dir.write_text("x")
     assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(not_a_dir)]) == 2
+
+
+STUDY = """name = "fit-cli"
+geometry = "shear"
+dim = 2
+L = [5]
+sigma = [0.1, 0.15]
+runs = 2
+base_seed = 0
+keep_packings = false
+[params]
+strain_cap = 1.0
+"""
+
+
+def test_a_real_sweep_directory_is_read_by_the_command_not_the_analysis(tmp_path, capsys):
+    """A real 4-run sweep (2 points: too few to fit): the command reads its table, the analysis refuses a path."""
+    study, sweep = tmp_path / "study.toml", tmp_path / "sweep"
+    study.write_text(STUDY)
+    assert main(["sweep", str(study), "--out", str(sweep), "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert main(["fit", str(sweep), "--json"]) == 2
+    err = capsys.readouterr().err
+    # the sweep's own points reached the fit: one L (5), two Sigma
+    assert "finite-size scaling needs at least two distinct L (got only L = 5)" in err
+    table = load_results(sweep)
+    assert len(table) == 4 and set(table["status"]) <= {"ms", "strain_cap"}
+    with pytest.raises(ParameterError, match="grainshear.sweep.load_results"):
+        fit_critical(sweep)
+    with pytest.raises(ParameterError, match="two distinct L"):
+        fit_critical(table)
 
 
 def test_fit_as_a_subprocess(points_csv, tmp_path):

@@ -4,8 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from grainshear.errors import ParameterError
-from grainshear.measure.ensemble_views import (
+from grainshear.analysis.microstructure import (
     ensemble_mean,
     fit_jamming,
     fit_ratio_slope,
@@ -14,6 +13,7 @@ from grainshear.measure.ensemble_views import (
     ratio_slope,
     select,
 )
+from grainshear.errors import ParameterError
 
 PHI_J, A, NU_J, SLOPE_A = 0.643, 0.12, 0.8, 0.4
 

@@ -1,0 +1,308 @@
+"""The windowed Levenberg-Marquardt fit of Appendix B: ln Y = -(beta/nu) ln L + cubic(u) on a window of points.
+
+Internal to the critical fit (:mod:`.critical`, :mod:`.grid`): the arrays of a point table in the form the fit
+uses (:class:`_Data`), chi^2 profiled over the cubic's coefficients (:func:`_profile`, exact: they enter
+linearly), one LM fit on a fixed set of points (:func:`_lm`), and the window X = |Sigma - Sigma_c|/Sigma_c <
+X_max, L >= L_min re-selected at each new Sigma_c until it settles (:func:`_fit_window`). Dimensionless
+throughout (L in D).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import optimize
+
+from ..errors import ParameterError
+
+__all__ = ["DEFAULT_X_MAX", "MIN_POINTS", "N_PARAMS"]
+
+#: fit parameters: Sigma_c, nu, beta/nu and the cubic's a0..a3
+N_PARAMS = 7
+#: a window needs at least twice as many points as parameters (issue 5, step 3)
+MIN_POINTS = 2 * N_PARAMS
+#: the X_max values of the paper's scan (App. B, Figs. 8-9)
+DEFAULT_X_MAX = (0.1, 0.15, 0.2, 0.3)
+_NAMES = ("sigma_c", "nu", "beta_over_nu", "beta")
+
+
+@dataclass(frozen=True, eq=False)
+class _Data:
+    """Arrays of one point table in the form the fit uses: ln Y with its error e_Y/Y."""
+
+    sigma: np.ndarray
+    L: np.ndarray
+    lnL: np.ndarray
+    lny: np.ndarray
+    s: np.ndarray
+    valid: np.ndarray
+
+    @classmethod
+    def from_points(cls, pts: pd.DataFrame) -> _Data:
+        y, e = pts["y"].to_numpy(dtype=float), pts["y_err"].to_numpy(dtype=float)
+        L = pts["L"].to_numpy(dtype=float)
+        return cls(
+            sigma=pts["sigma"].to_numpy(dtype=float),
+            L=L,
+            lnL=np.log(L),
+            lny=np.log(y),
+            s=e / y,
+            valid=np.ones(y.shape, dtype=bool),
+        )
+
+    def window(self, sigma_c: float, X_max: float, L_min: float) -> np.ndarray:
+        """Points with X = |Sigma - Sigma_c|/Sigma_c < X_max and L >= L_min."""
+        return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (self.L >= L_min)
+
+
+def _profile(
+    d: _Data, mask: np.ndarray, sigma_c: float, nu, b, deg: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
+    """chi^2 minimised over the polynomial's coefficients (a linear weighted least-squares problem).
+
+    Vectorised over arrays ``nu`` and ``b`` (beta/nu) of shape (G,) at one Sigma_c. Returns chi2 (G,) and
+    the coefficients a0..a_deg (G, deg + 1) in powers of u. Each row's u is scaled to [-1, 1] before solving,
+    which changes no chi^2 (it reparametrises the polynomial) but keeps the normal equations well conditioned;
+    these are built from the weighted moments sum_i w_i t_i^m, so the cost is O(G n deg).
+    """
+    nu = np.atleast_1d(np.asarray(nu, dtype=float))
+    b = np.broadcast_to(np.asarray(b, dtype=float), nu.shape)
+    k = deg + 1
+    sig, lnL, lny, w = d.sigma[mask], d.lnL[mask], d.lny[mask], 1.0 / d.s[mask] ** 2
+    with np.errstate(over="ignore", invalid="ignore"):
+        u = (sig - sigma_c)[None, :] * np.exp(lnL[None, :] / nu[:, None])
+    scale = np.max(np.abs(u), axis=1)
+    scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+    t = u / scale[:, None]
+    z = lny[None, :] + b[:, None] * lnL[None, :]
+    S = np.empty((nu.size, 2 * deg + 1))
+    R = np.empty((nu.size, k))
+    p = np.ones_like(t)
+    zw = z * w[None, :]
+    for m in range(2 * deg + 1):
+        S[:, m] = p @ w
+        if m < k:
+            R[:, m] = np.sum(p * zw, axis=1)
+        p *= t
+    A = S[:, np.arange(k)[:, None] + np.arange(k)[None, :]]
+    coef = np.full(R.shape, np.nan)
+    good = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(R), axis=1)
+    if good.any():
+        try:
+            coef[good] = np.linalg.solve(A[good], R[good][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            for i in np.flatnonzero(good):
+                coef[i] = np.linalg.lstsq(A[i], R[i], rcond=None)[0]
+    P = np.zeros_like(t)
+    for j in range(deg, -1, -1):
+        P = P * t + coef[:, j : j + 1]
+    chi2 = np.sum(w[None, :] * (z - P) ** 2, axis=1)
+    chi2 = np.where(np.isfinite(chi2), chi2, np.inf)
+    return chi2, coef / scale[:, None] ** np.arange(k)
+
+
+@dataclass
+class _LMFit:
+    ok: bool
+    message: str
+    x: np.ndarray | None = None  # sigma_c, nu, b, a0..a3 (a in powers of u)
+    cov: np.ndarray | None = None  # (7, 7), same order
+    chi2: float = np.nan
+    n: int = 0
+    at_bound: tuple = ()
+
+
+def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFit:
+    """Levenberg-Marquardt over (Sigma_c, nu, beta/nu, a0..a3) on a fixed set of points (App. B)."""
+    sig, lnL, lny, s = d.sigma[mask], d.lnL[mask], d.lny[mask], d.s[mask]
+    n = sig.size
+    sc0, nu0, b0 = (float(v) for v in start[:3])
+    if a_start is None:
+        chi2, a = _profile(d, mask, sc0, np.array([nu0]), b0)
+        a_start = a[0]
+    # fixed scale of u for this fit, so that the cubic's coefficients are of similar size
+    c = float(np.max(np.abs((sig - sc0) * np.exp(lnL / nu0)))) or 1.0
+    powers = np.arange(4)
+    x0 = np.concatenate(([sc0, nu0, b0], np.asarray(a_start, dtype=float) * c**powers))
+    if not np.all(np.isfinite(x0)):
+        return _LMFit(False, "no finite starting values (the cubic collapse failed)", n=n)
+
+    def parts(x):
+        sc, nu, b = x[:3]
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            E = np.exp(lnL / nu)
+            u = (sig - sc) * E
+            t = u / c
+        return sc, nu, b, E, u, t
+
+    def resid(x):
+        _, _, b, _, _, t = parts(x)
+        with np.errstate(over="ignore", invalid="ignore"):
+            P = x[3] + t * (x[4] + t * (x[5] + t * x[6]))
+            r = (lny + b * lnL - P) / s
+        return np.where(np.isfinite(r), r, 1e10)
+
+    def jac(x):
+        _, nu, _, E, u, t = parts(x)
+        J = np.empty((n, N_PARAMS))
+        with np.errstate(over="ignore", invalid="ignore"):
+            dPdu = (x[4] + t * (2 * x[5] + 3 * x[6] * t)) / c
+            J[:, 0] = dPdu * E / s
+            J[:, 1] = dPdu * u * lnL / nu**2 / s
+            J[:, 2] = lnL / s
+            J[:, 3:] = -(t[:, None] ** powers) / s[:, None]
+        return np.where(np.isfinite(J), J, 0.0)
+
+    lo = np.array([bounds[0][0], bounds[1][0], bounds[2][0]])
+    hi = np.array([bounds[0][1], bounds[1][1], bounds[2][1]])
+    try:
+        res = optimize.least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", max_nfev=500)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return _LMFit(False, f"Levenberg-Marquardt failed: {exc}", n=n)
+    x = res.x
+    at_bound: tuple = ()
+    if not (np.all(np.isfinite(x)) and np.all(x[:3] >= lo) and np.all(x[:3] <= hi)):
+        # LM left the physical box (e.g. nu -> 0 or Sigma_c outside the data): refit inside it and say so
+        x0b = x0.copy()
+        x0b[:3] = np.clip(x0b[:3], lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+        lob = np.concatenate((lo, np.full(4, -np.inf)))
+        hib = np.concatenate((hi, np.full(4, np.inf)))
+        try:
+            res = optimize.least_squares(
+                resid, x0b, jac=jac, method="trf", bounds=(lob, hib), x_scale="jac", max_nfev=500
+            )
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            return _LMFit(False, f"bounded refit failed: {exc}", n=n)
+        x = res.x
+        tol = 1e-6 * (hi - lo)
+        at_bound = tuple(
+            name for i, name in enumerate(_NAMES[:3]) if x[i] - lo[i] < tol[i] or hi[i] - x[i] < tol[i]
+        )
+        if not at_bound:
+            at_bound = ("LM left the box; refitted inside it",)
+    if not (res.status > 0 and np.all(np.isfinite(x))):
+        return _LMFit(False, f"fit did not converge: {res.message}", n=n)
+    r = resid(x)
+    chi2 = float(r @ r)
+    J = jac(x)
+    # covariance as in scipy's curve_fit: pseudo-inverse of J^T J from the SVD of J
+    _, sv, VT = np.linalg.svd(J, full_matrices=False)
+    thresh = np.finfo(float).eps * max(J.shape) * sv[0]
+    sv = sv[sv > thresh]
+    VT = VT[: sv.size]
+    cov = (VT.T / sv**2) @ VT
+    dof = n - N_PARAMS
+    if dof > 0 and chi2 / dof > 1.0:
+        # errors are known standard errors; inflate only when the fit is worse than they allow (chi2/n > 1)
+        cov = cov * (chi2 / dof)
+    T = np.concatenate((np.ones(3), c ** (-powers.astype(float))))
+    x_out = x * T
+    return _LMFit(True, "ok", x=x_out, cov=cov * np.outer(T, T), chi2=chi2, n=n, at_bound=at_bound)
+
+
+@dataclass
+class _WindowFit:
+    X_max: float
+    L_min: float
+    status: str
+    fit: _LMFit | None = None
+    mask: np.ndarray | None = None
+    settled: bool = False
+    n_iter: int = 0
+
+    def row(self, d: _Data | None) -> dict:
+        row = {
+            "X_max": self.X_max,
+            "L_min": self.L_min,
+            "status": self.status,
+            "n_points": 0,
+            "n_below": 0,
+            "n_above": 0,
+            "dof": 0,
+            "chi2_per_dof": np.nan,
+        }
+        for name in _NAMES:
+            row[name] = np.nan
+            row[f"{name}_err"] = np.nan
+        row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": ""})
+        if self.fit is not None and self.fit.ok:
+            f = self.fit
+            sc = f.x[0]
+            sig = d.sigma[self.mask]
+            vals, errs = _values_errors(f)
+            row.update(
+                {
+                    "n_points": f.n,
+                    "n_below": int(np.sum(sig < sc)),
+                    "n_above": int(np.sum(sig > sc)),
+                    "dof": f.n - N_PARAMS,
+                    "chi2_per_dof": f.chi2 / (f.n - N_PARAMS),
+                    "at_bound": ",".join(f.at_bound),
+                }
+            )
+            for name in _NAMES:
+                row[name], row[f"{name}_err"] = vals[name], errs[name]
+        return row
+
+
+def _values_errors(f: _LMFit) -> tuple[dict, dict]:
+    sc, nu, b = f.x[:3]
+    C = f.cov[:3, :3]
+    # beta = (beta/nu) nu, first-order propagation with the nu-(beta/nu) covariance
+    grad = np.array([0.0, b, nu])
+    var_beta = float(grad @ C @ grad)
+    vals = {"sigma_c": sc, "nu": nu, "beta_over_nu": b, "beta": b * nu}
+    errs = {
+        "sigma_c": math.sqrt(max(C[0, 0], 0.0)),
+        "nu": math.sqrt(max(C[1, 1], 0.0)),
+        "beta_over_nu": math.sqrt(max(C[2, 2], 0.0)),
+        "beta": math.sqrt(max(var_beta, 0.0)),
+    }
+    return vals, errs
+
+
+def _fit_window(
+    d: _Data, X_max: float, L_min: float, start, bounds, max_iter: int, a_start=None
+) -> _WindowFit:
+    """LM fit with the window X < X_max, L >= L_min re-selected at each new Sigma_c until it settles."""
+    start = np.asarray(start, dtype=float)
+    mask = d.window(start[0], X_max, L_min)
+    history: list[tuple[bytes, _LMFit, np.ndarray]] = []
+    for it in range(1, max_iter + 1):
+        if mask.sum() < MIN_POINTS:
+            return _WindowFit(X_max, L_min, f"too few points ({int(mask.sum())} < {MIN_POINTS})", n_iter=it)
+        fit = _lm(d, mask, start, a_start, bounds)
+        if not fit.ok:
+            return _WindowFit(X_max, L_min, fit.message, n_iter=it)
+        new = d.window(fit.x[0], X_max, L_min)
+        key = mask.tobytes()
+        history.append((key, fit, mask))
+        if np.array_equal(new, mask):
+            return _WindowFit(X_max, L_min, "ok", fit=fit, mask=mask, settled=True, n_iter=it)
+        seen = [h[0] for h in history]
+        if new.tobytes() in seen:
+            # the window cycles between point sets: keep the best fit of the cycle, and say it did not settle
+            cyc = history[seen.index(new.tobytes()) :]
+            k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
+            return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
+        mask, start, a_start = new, fit.x[:3], fit.x[3:]
+    _, best, m = history[-1]
+    return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=max_iter)
+
+
+def _check_window_args(X_max, L_min) -> None:
+    for x in X_max:
+        if not (np.isfinite(x) and x > 0):
+            raise ParameterError(f"X_max values must be > 0 (got {x})")
+    if L_min is not None:
+        for v in L_min:
+            if not (np.isfinite(v) and v >= 1):
+                raise ParameterError(f"L_min values must be >= 1 (got {v})")
+
+
+def _finite_or_none(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
