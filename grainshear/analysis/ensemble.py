@@ -17,19 +17,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from ..errors import ParameterError
+from ..status import CENSORED_STATUSES, VALUE_STATUSES, RunStatus
 
 __all__ = [
     "VALUE_COLUMNS",
     "ExponentialFit",
     "censored_mean",
-    "kaplan_meier",
-    "km_restricted_mean",
-    "exponential_fit",
     "clean_runs",
     "ensemble_stats",
+    "exponential_fit",
+    "kaplan_meier",
+    "km_restricted_mean",
 ]
 
 #: run-table columns recognised as the per-run observable, in the order they are looked for
@@ -39,8 +39,9 @@ VALUE_COLUMNS = ("gamma_ms", "delta_ms", "gamma")
 CENSORED_FLAG_FRACTION = 0.10
 
 
-#: Statuses of runs that carry an observation of the order parameter (completed or censored by a cap).
-RESULT_STATUSES = ("done", "censored", "ms", "strain_cap", "step_cap")
+#: Statuses of runs that carry an observation of the order parameter (measured, or censored by a cap): the
+#: values of :data:`grainshear.status.VALUE_STATUSES`, in the order of :class:`~grainshear.status.RunStatus`.
+RESULT_STATUSES = tuple(str(s) for s in RunStatus if s in VALUE_STATUSES)
 
 
 def _as_runs(values, censored) -> tuple[np.ndarray, np.ndarray]:
@@ -406,11 +407,12 @@ def clean_runs(
     censored : str, optional
         Name of the censoring-flag column. A missing column means no run was censored.
     status_ok : tuple of str, optional
-        When a ``status`` column exists (sweep tables), only rows with one of these statuses (default
-        :data:`RESULT_STATUSES`: the engine's "ms", "strain_cap", "step_cap" and the generic "done",
-        "censored") are runs with a result; a "prepare_cap" row never reached the driven stage and is no
-        observation of the strain; others (failed, running, pending) carry no gamma_ms and are removed. A row whose status is
-        ``"censored"`` counts as censored.
+        When a ``status`` column exists (sweep tables, :class:`grainshear.status.RunStatus` values), only rows
+        with one of these statuses (default :data:`RESULT_STATUSES`: "ms", "strain_cap", "step_cap") are runs
+        with a result; a "prepare_cap" row never reached the driven stage and is no observation of the strain;
+        "failed" and "pending" rows carry no value; all of these are removed. A row whose status is censored
+        (:data:`grainshear.status.CENSORED_STATUSES`: "strain_cap", "step_cap") counts as censored whatever its
+        ``censored`` column says. A table without a ``status`` column is taken as it is.
 
     Returns
     -------
@@ -422,7 +424,8 @@ def clean_runs(
     Raises
     ------
     ParameterError
-        A missing column, NaN in L/sigma/value, negative values, L < 1, or no runs left.
+        A missing column, NaN in L/sigma/value, negative values, L < 1, a status outside
+        :class:`~grainshear.status.RunStatus`, or no runs left.
     """
     if not isinstance(runs, pd.DataFrame):
         raise ParameterError(f"runs must be a pandas DataFrame (got {type(runs).__name__})")
@@ -435,7 +438,15 @@ def clean_runs(
         )
     df = runs
     if "status" in df.columns:
-        df = df[df["status"].astype(str).isin(status_ok)]
+        status = df["status"].astype(str)
+        known = {str(s) for s in RunStatus}
+        unknown = sorted(set(status) - known)
+        if unknown:
+            raise ParameterError(
+                f"column 'status' has unknown value(s) {', '.join(map(repr, unknown[:5]))}; run statuses are "
+                f"{', '.join(sorted(known))} (grainshear.status.RunStatus)"
+            )
+        df = df[status.isin(status_ok)]
     if len(df) == 0:
         raise ParameterError(
             f"the run table has no runs with a result (statuses accepted: {', '.join(status_ok)})"
@@ -461,7 +472,7 @@ def clean_runs(
     else:
         cflag = np.zeros(len(df), dtype=bool)
     if "status" in df.columns:
-        cflag = cflag | (df["status"].astype(str).to_numpy() == "censored")
+        cflag = cflag | df["status"].astype(str).isin({str(s) for s in CENSORED_STATUSES}).to_numpy()
     L = df["L"].to_numpy(dtype=float)
     if np.any(L < 1) or np.any(L != np.round(L)):
         bad = L[(L < 1) | (L != np.round(L))][0]

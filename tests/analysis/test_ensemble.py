@@ -119,20 +119,35 @@ def test_ensemble_stats_columns_errors_and_censoring_flag():
     assert abs(row["km_mean"] - row["exp_restricted_mean"]) < 3 * row["km_mean_err"]
 
 
-def test_ensemble_stats_finds_delta_ms_and_drops_failed_runs():
+def test_ensemble_stats_finds_delta_ms_and_keeps_only_runs_with_a_value():
     runs = pd.DataFrame(
         {
-            "L": [20, 20, 20, 20],
-            "sigma": [0.4] * 4,
-            "delta_ms": [1.0, 3.0, np.nan, 2.0],
-            "status": ["done", "done", "failed", "done"],
+            "L": [20] * 6,
+            "sigma": [0.4] * 6,
+            "delta_ms": [1.0, 3.0, np.nan, 2.0, np.nan, np.nan],
+            "status": ["ms", "ms", "failed", "ms", "prepare_cap", "pending"],
         }
     )
     st = ensemble_stats(runs)
+    # failed, prepare_cap (no driven stage) and pending runs carry no value: three runs remain
     assert st.loc[0, "n"] == 3 and st.loc[0, "mean"] == pytest.approx(2.0)
-    # a row whose status says censored counts as censored even without a censored column
-    runs.loc[3, "status"] = "censored"
-    assert ensemble_stats(runs).loc[0, "n_censored"] == 1
+    assert st.loc[0, "n_censored"] == 0
+    # a run cut off at a cap is censored by its status even without a censored column
+    for cap in ("strain_cap", "step_cap"):
+        runs.loc[3, "status"] = cap
+        assert ensemble_stats(runs).loc[0, "n_censored"] == 1
+    # a table without a status column is taken as it is
+    plain = runs.drop(columns="status").dropna()
+    assert ensemble_stats(plain).loc[0, "n"] == 3
+
+
+@pytest.mark.parametrize("status", ["done", "censored", "running"])
+def test_a_status_outside_the_vocabulary_is_an_error_naming_it(status):
+    runs = pd.DataFrame(
+        {"L": [20, 20], "sigma": [0.4, 0.4], "delta_ms": [1.0, 2.0], "status": ["ms", status]}
+    )
+    with pytest.raises(ParameterError, match=f"unknown value.*'{status}'.*RunStatus"):
+        ensemble_stats(runs)
 
 
 def test_exponential_fit_accepts_exponentials_and_rejects_a_peaked_distribution():
