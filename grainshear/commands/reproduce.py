@@ -24,7 +24,7 @@ from ..errors import ParameterError
 
 
 def add_parser(sub) -> None:
-    from ..reproduce import GEOMETRIES, SCALES
+    from ..study import GEOMETRIES, SCALES
 
     p = sub.add_parser(
         "reproduce",
@@ -107,7 +107,8 @@ class _LineProgress:
 
 
 def run(args) -> int:
-    from ..reproduce import GEOMETRIES, SCALES, check_out, check_workers, reproduce, study_path
+    from ..reproduce import check_out, check_workers, reproduce
+    from ..study import GEOMETRIES, SCALES, study_path
     from ..sweep import ProgressBar, StoreError, SweepLockedError
 
     geometries = tuple(args.geometry) if args.geometry else GEOMETRIES

@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-#: the geometry key of each section of paper-values.toml
-SECTION_GEOMETRY = {"simple_shear_3d": "shear3d", "simple_shear_2d": "shear2d", "riverbed_2d": "riverbed"}
+from ..study.paper import SECTION_GEOMETRY
+
 #: what each key of a geometry's section is
 DESCRIPTIONS = {
     "sigma_c": "critical stress ratio Σ_c (riverbed: Σ'_c), App. B fit",
@@ -346,7 +346,7 @@ def comparison_rows(paper: dict, analyses: dict) -> list[ComparisonRow]:
 
     Parameters
     ----------
-    paper : dict of sections (see :func:`grainshear.reproduce.paper_values`).
+    paper : dict of sections (see :func:`grainshear.study.paper_values`).
     analyses : dict geometry -> StudyAnalysis (geometries not run give "not measured" rows).
 
     Returns

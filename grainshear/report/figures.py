@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
+from ..status import RunStatus
+from ..study.paper import PAPER_SECTIONS
 
 logger = logging.getLogger(__name__)
 
@@ -58,8 +60,6 @@ def _fit_caption(a) -> str:
 
 
 def _paper_collapse(a, paper: dict) -> str:
-    from ..reproduce import PAPER_SECTIONS
-
     sec = paper.get(PAPER_SECTIONS[a.geometry], {})
     for k, v in sec.items():
         if k.startswith("collapse_used_in_fig") and isinstance(v, dict):
@@ -246,7 +246,7 @@ def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
 
     # Figs. 5, 6: simple shear only
     if a.spec.geometry == "shear":
-        ms = a.table[a.table["status"] == "ms"] if "status" in a.table else a.table
+        ms = a.table[a.table["status"] == RunStatus.MS] if "status" in a.table else a.table
 
         def need_ms():
             if ms.empty or "phi_ms" not in ms:

@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 from grainshear.cli import main
-from grainshear.reproduce import GEOMETRIES, paper_values
+from grainshear.study import GEOMETRIES, paper_values
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PNG = b"\x89PNG\r\n\x1a\n"

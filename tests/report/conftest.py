@@ -71,7 +71,7 @@ def make_table(spec, *, seed=0, sigma_c=0.11, pending=0, failed=0, negative=0, s
 @pytest.fixture(scope="session")
 def analyses():
     """Three analysed synthetic studies (3D shear, 2D shear, riverbed), as reproduce() makes them."""
-    from grainshear.reproduce import analyse_table
+    from grainshear.study import analyse_table
 
     out = {}
     for g, spec, sc in (

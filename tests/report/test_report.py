@@ -3,13 +3,14 @@ by the pages, every published number in the table, partial and failed studies sa
 
 import os
 import re
+from pathlib import Path
 
 import pytest
 from PIL import Image
 
 from grainshear.report import build_report
 from grainshear.report.figures import pick_sigmas
-from grainshear.reproduce import analyse_table, paper_values
+from grainshear.study import analyse_table, paper_values
 
 from .conftest import make_spec, make_table
 from .test_comparison import leaves
@@ -52,8 +53,8 @@ def report(analyses, tmp_path_factory):
 
 
 def test_every_figure_drawn_and_named_by_both_pages(report):
-    html = open(report.index_html).read()
-    md = open(report.report_md).read()
+    html = Path(report.index_html).read_text(encoding="utf-8")
+    md = Path(report.report_md).read_text(encoding="utf-8")
     drawn = [e for e in report.figures if not e.skipped]
     assert not [e.name for e in report.figures if e.skipped]
     names = {e.name for e in drawn}
@@ -88,8 +89,8 @@ def test_every_figure_drawn_and_named_by_both_pages(report):
 
 
 def test_table_has_every_published_number(report):
-    html = open(report.index_html).read()
-    md = open(report.report_md).read()
+    html = Path(report.index_html).read_text(encoding="utf-8")
+    md = Path(report.report_md).read_text(encoding="utf-8")
     paper = paper_values()
     for sec, key in leaves(paper):
         assert f"{sec}.{key}" in html and f"{sec}.{key}" in md, (sec, key)
@@ -98,7 +99,7 @@ def test_table_has_every_published_number(report):
 
 
 def test_provenance_and_costs(report, analyses):
-    md = open(report.report_md).read()
+    md = Path(report.report_md).read_text(encoding="utf-8")
     assert "`grainshear reproduce --scale smoke --out x`" in md and "9.9.9" in md
     assert "Smoke scale" in md and "complete: every run finished" in md
     n = sum(a.counts["named"] for a in analyses.values())
@@ -125,8 +126,8 @@ def test_partial_failed_and_unfittable_studies_said_plainly(tmp_path):
     assert a.counts["pending"] == 3 and a.counts["failed"] == 2 and a.counts["negative"] == 1
     assert a.fit is None and "points" in a.fit_error
     rep = build({"shear2d": a}, tmp_path)
-    md = open(rep.report_md).read()
-    html = open(rep.index_html).read()
+    md = Path(rep.report_md).read_text(encoding="utf-8")
+    html = Path(rep.index_html).read_text(encoding="utf-8")
     assert "This report is partial" in md and "PARTIAL" in md and "partial" in html
     assert "No critical fit" in md and "SimulationError: overlap" in md
     assert "γ_ms < 0" in md
@@ -169,7 +170,7 @@ def test_wider_window_fallback_is_flagged(tmp_path):
     assert a.fit is not None, a.fit_error
     assert a.fit.X_max > 0.3 and a.fit_note and "outside the paper's method" in a.fit_note
     rep = build({"shear2d": a}, tmp_path)
-    md = open(rep.report_md).read()
+    md = Path(rep.report_md).read_text(encoding="utf-8")
     assert "Outside the paper's method" in md and "WIDER WINDOWS THAN THE PAPER'S" in md
 
 

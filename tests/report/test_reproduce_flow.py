@@ -3,6 +3,7 @@ the caller's options), the study copies, and the partial report of a directory w
 
 import contextlib
 import os
+from pathlib import Path
 
 import pytest
 
@@ -27,7 +28,7 @@ def fake_sweeps(monkeypatch):
 
         return S()
 
-    import grainshear.sweep as sweep
+    from grainshear import sweep
     from grainshear.sweep import cluster
 
     monkeypatch.setattr(sweep, "run_sweep", run_sweep)
@@ -52,7 +53,7 @@ def test_one_sweep_per_geometry_on_one_client(tmp_path, fake_sweeps):
     assert sorted(os.listdir(tmp_path / "o" / "studies")) == ["riverbed.toml", "shear2d.toml"]
     # nothing ran: a partial report that says so, every figure skipped with its reason
     assert not res.complete and res.failed == 0
-    md = open(res.report_md).read()
+    md = Path(res.report_md).read_text(encoding="utf-8")
     assert "This report is partial" in md and "no run has finished" in md
     assert all(e.skipped for e in res.figures)
 
@@ -63,5 +64,7 @@ def test_report_only_runs_no_sweep(tmp_path, fake_sweeps):
 
 
 def test_sessions_of_an_empty_directory(tmp_path):
-    s = R.sweep_sessions(tmp_path)
+    from grainshear.study import sweep_sessions
+
+    s = sweep_sessions(tmp_path)
     assert s.empty and "wall_seconds" in s.columns

@@ -7,22 +7,21 @@ import os
 import pytest
 
 from grainshear import reproduce as R
+from grainshear import study as S
 from grainshear.errors import ParameterError
-from grainshear.reproduce import (
+from grainshear.reproduce import check_out, check_workers, reproduce
+from grainshear.study import (
     GEOMETRIES,
     PAPER_SECTIONS,
     SCALES,
     check_geometries,
-    check_out,
-    check_workers,
     paper_values,
     paper_values_path,
-    reproduce,
     study_path,
 )
 
 #: the paper studies name ~30000 runs each, whose parameters are all built and checked on loading: once
-load_study = functools.lru_cache(maxsize=None)(R.load_study)
+load_study = functools.lru_cache(maxsize=None)(S.load_study)
 
 KIND = {"shear3d": ("shear", 3), "shear2d": ("shear", 2), "riverbed": ("riverbed", 2)}
 
