@@ -1,7 +1,7 @@
 """The report of a reproduction: every figure of the paper drawn from the user's data, and the published
 numbers beside the measured ones, as ``index.html`` and ``report.md`` in one self-contained directory.
 
-:func:`build_report` takes the per-geometry analyses (:class:`grainshear.reproduce.StudyAnalysis`) and writes
+:func:`build_report` takes the per-geometry analyses (:class:`grainshear.study.StudyAnalysis`) and writes
 
     report/index.html, report/report.md
     report/figures/<name>.png, .pdf        every figure (paper numbering; extras named extra_<geometry>_*)
@@ -10,22 +10,25 @@ numbers beside the measured ones, as ``index.html`` and ``report.md`` in one sel
     report/tables/windows_<geometry>.csv   the window scan of the critical fit (Figs. 8, 9)
     report/tables/fit_<geometry>.json      the whole FitResult
 
-The directory is built beside the old one and swapped in at the end, so a reader never sees half a report.
+The directory is built beside the old one and swapped in whole at the end (:func:`grainshear.atomic.atomic_path`),
+so a reader never sees half a report. Both pages are rendered from one context
+(:func:`grainshear.report.context.build_context`) by the jinja2 templates of ``report/templates/``.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import shutil
 import time
 from dataclasses import dataclass, field
 
 import pandas as pd
 
+from ..atomic import atomic_path
 from .comparison import ComparisonRow, comparison_rows, comparison_table, format_value
+from .context import build_context
 from .figures import FigureEntry, draw_figures
-from .render import render_html, render_markdown, summary_facts
+from .render import render_html, render_markdown
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,47 +94,33 @@ def build_report(
     Report.
     """
     report_dir = os.fspath(report_dir)
-    parent = os.path.dirname(os.path.abspath(report_dir))
-    os.makedirs(parent, exist_ok=True)
-    tmp = os.path.join(parent, f".{os.path.basename(report_dir)}.tmp-{os.getpid()}")
-    if os.path.exists(tmp):
-        shutil.rmtree(tmp)
-    os.makedirs(tmp)
-    try:
+    os.makedirs(os.path.dirname(os.path.abspath(report_dir)), exist_ok=True)
+    with atomic_path(report_dir) as tmp:
+        os.makedirs(tmp)
         comparison = comparison_table(paper, analyses)
         figures = draw_figures(analyses, os.path.join(tmp, "figures"), paper)
         tables = _write_tables(analyses, comparison, os.path.join(tmp, "tables"))
         t_start = time.perf_counter() if started is None else started
-        ctx = {
-            "analyses": analyses,
-            "scale": scale,
-            "command": command,
-            "version": version,
-            "revision": revision,
-            "comparison": comparison,
-            "figures": figures,
-            "tables": tables,
-            "workers": workers,
-            "scheduler": scheduler,
-            "sweep_seconds": sweep_seconds,
-            "written_at": time.time(),
-            "wall_seconds": time.perf_counter() - t_start,
-        }
-        ctx["facts"] = summary_facts(ctx)
-        with open(os.path.join(tmp, "report.md"), "w") as fh:
-            fh.write(render_markdown(ctx))
-        with open(os.path.join(tmp, "index.html"), "w") as fh:
-            fh.write(render_html(ctx))
-        old = None
-        if os.path.exists(report_dir):
-            old = os.path.join(parent, f".{os.path.basename(report_dir)}.old-{os.getpid()}")
-            os.replace(report_dir, old)
-        os.replace(tmp, report_dir)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        ctx = build_context(
+            {
+                "analyses": analyses,
+                "scale": scale,
+                "command": command,
+                "version": version,
+                "revision": revision,
+                "comparison": comparison,
+                "figures": figures,
+                "tables": tables,
+                "workers": workers,
+                "scheduler": scheduler,
+                "sweep_seconds": sweep_seconds,
+                "written_at": time.time(),
+                "wall_seconds": time.perf_counter() - t_start,
+            }
+        )
+        for name, text in (("report.md", render_markdown(ctx)), ("index.html", render_html(ctx))):
+            with open(os.path.join(tmp, name), "w", encoding="utf-8") as fh:
+                fh.write(text)
     return Report(
         report_dir=report_dir,
         index_html=os.path.join(report_dir, "index.html"),
@@ -146,6 +135,7 @@ __all__ = [
     "ComparisonRow",
     "FigureEntry",
     "Report",
+    "build_context",
     "build_report",
     "comparison_rows",
     "comparison_table",
