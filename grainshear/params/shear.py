@@ -45,7 +45,7 @@ class ShearParams(ModelParams):
 
     Notes
     -----
-    The spec writes v_tol = F_tol / B; the LAMMPS cross-check (``shared/reference/lammps-crosscheck``) and the
+    The spec writes v_tol = F_tol / B; the LAMMPS cross-check (``tests/data/lammps-crosscheck``) and the
     packings it ships use max speed < 1e-8 = F_tol. We default to F_tol so that the step counts of the
     cross-check are reproduced; ``v_tol = F_tol / Gamma`` gives the spec's literal rule.
     """
