@@ -118,7 +118,7 @@ def _frame(out: str, case: str, dt: float) -> pd.DataFrame | None:
         return None
     try:
         df = load_results(d, params=False)
-    except Exception:  # noqa: BLE001 - a sweep not started yet
+    except Exception:  # a sweep not started yet
         return None
     return df[df.status != "failed"]
 
@@ -132,6 +132,11 @@ def _mean(values, censored) -> dict:
 def _fin(x):
     x = float(x)
     return None if not math.isfinite(x) else x
+
+
+def _mean_pm(d: dict) -> str:
+    """A point's mean +- its error, or n/a."""
+    return f"{d['mean']:.4f}+-{d['err']:.4f}" if d["mean"] is not None else "n/a"
 
 
 def compare_point(a: pd.DataFrame, b: pd.DataFrame, value: str) -> dict:
@@ -156,7 +161,7 @@ def compare_point(a: pd.DataFrame, b: pd.DataFrame, value: str) -> dict:
                 [ta, tb], variant="midrank", method=stats.PermutationMethod(n_resamples=999, random_state=1)
             ).pvalue
         )
-    except Exception:  # noqa: BLE001 - degenerate samples
+    except Exception:  # degenerate samples
         out["ad_p"] = None
     table = [[int(ca.sum()), int((~ca).sum())], [int(cb.sum()), int((~cb).sum())]]
     out["censored_fisher_p"] = float(stats.fisher_exact(table).pvalue)
@@ -247,11 +252,10 @@ def print_table(res: dict) -> None:
             )
             for p in e["points"]:
                 r, a = p["ref"], p["alt"]
-                fm = lambda d: f"{d['mean']:.4f}+-{d['err']:.4f}" if d["mean"] is not None else "n/a"
                 pull = f"{p['mean_pull']:+.2f}" if p["mean_pull"] is not None else "n/a"
                 ad = f"{p['ad_p']:.3f}" if p["ad_p"] is not None else "n/a"
                 print(
-                    f"{p['L']:>4} {p['sigma']:>6.3f} {r['n']:>5} {fm(r):>18} {fm(a):>18} {pull:>6} "
+                    f"{p['L']:>4} {p['sigma']:>6.3f} {r['n']:>5} {_mean_pm(r):>18} {_mean_pm(a):>18} {pull:>6} "
                     f"{r['censored_fraction']:.3f}/{a['censored_fraction']:.3f} {p['ks_p']:>6.3f} {ad:>6}"
                 )
             for pr in e["sigma0"]:

@@ -127,8 +127,7 @@ def _write_table(path: str, key: str, K: float, D: float, n: int) -> None:
     fplo, fphi = -K * D / lo**2, -K * D / hi**2  # dF/dr at the ends
     with open(path, "a") as fh:
         fh.write(f"\n{key}\nN {n} RSQ {lo:.17g} {hi:.17g} FPRIME {fplo:.17g} {fphi:.17g}\n\n")
-        for i in range(n):
-            fh.write(f"{i + 1} {r[i]:.17g} {e[i]:.17g} {f[i]:.17g}\n")
+        fh.writelines(f"{i + 1} {r[i]:.17g} {e[i]:.17g} {f[i]:.17g}\n" for i in range(n))
 
 
 class LammpsShear:
@@ -401,7 +400,7 @@ def lammps_case(packing, config, steps: int, warmup: int, repeats: int = 9) -> d
             "ns_per_grain_step": best / (steps * packing.N) * 1e9,
             "steps": steps,
             "seconds": wall,
-            "timer": "time.thread_time() around `run N pre no post no`, best of %d" % repeats,
+            "timer": f"time.thread_time() around `run N pre no post no`, best of {repeats}",
         }
     finally:
         lm.close()

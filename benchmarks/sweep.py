@@ -135,15 +135,15 @@ def main(argv=None) -> int:
         },
     }
     rows = [("direct (no Dask, no store)", direct["wall_seconds"], spec.n_runs / direct["wall_seconds"], "")]
-    for r in (one, two):
-        rows.append(
-            (
-                f"sweep, {r['workers']} worker{'s' if r['workers'] > 1 else ''}",
-                r["wall_seconds"],
-                r["runs_per_second"],
-                f"{r['overhead_per_task_seconds'] * 1e3:.1f}",
-            )
+    rows += [
+        (
+            f"sweep, {r['workers']} worker{'s' if r['workers'] > 1 else ''}",
+            r["wall_seconds"],
+            r["runs_per_second"],
+            f"{r['overhead_per_task_seconds'] * 1e3:.1f}",
         )
+        for r in (one, two)
+    ]
     print(
         f"2D L = {args.L}: {spec.n_runs} runs ({len(args.sigma)} Sigma x {args.seeds} seeds) from "
         f"{args.seeds} preparations; mean run {one['mean_run_seconds']:.2f} s, "
