@@ -96,7 +96,7 @@ def two_grains():
     return build
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _prepared(dim, L, seed, kw=()):
     from grainshear.params import ShearParams
     from grainshear.protocols import prepare_packing

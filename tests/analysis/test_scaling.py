@@ -284,7 +284,7 @@ def test_bad_input_raises_parameter_error_naming_the_problem(kind):
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    ("kwargs", "match"),
     [
         ({"X_max": (0.2, -0.1)}, "X_max"),
         ({"L_min": (0,)}, "L_min"),

@@ -64,7 +64,7 @@ def test_fit_of_runs_prints_a_summary_with_the_bootstrap(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "edit, match",
+    ("edit", "match"),
     [
         (lambda df: df.drop(columns="y_err"), "y_err"),
         (lambda df: df[df["L"] == 20], "two distinct L"),
@@ -119,7 +119,7 @@ def test_a_real_sweep_directory_is_read_by_the_command_not_the_analysis(tmp_path
     assert "finite-size scaling needs at least two distinct L (got only L = 5)" in err
     table = load_results(sweep)
     assert len(table) == 4 and set(table["status"]) <= {"ms", "strain_cap"}
-    with pytest.raises(ParameterError, match="grainshear.sweep.load_results"):
+    with pytest.raises(ParameterError, match=r"grainshear\.sweep\.load_results"):
         fit_critical(sweep)
     with pytest.raises(ParameterError, match="two distinct L"):
         fit_critical(table)

@@ -89,7 +89,7 @@ def test_npz_round_trip_bit_for_bit(tmp_path, small_packing):
 
 
 @pytest.mark.parametrize(
-    "argv,word",
+    ("argv", "word"),
     [
         (["--L", "1"], "L"),
         (["--L", "-3"], "L"),
@@ -166,7 +166,9 @@ def test_run_records_frames_and_log(tmp_path, capsys):
 @pytest.mark.slow
 def test_run_fast(tmp_path, capsys):
     """--fast: the fast settings are the run's parameters; an explicit flag still wins."""
-    assert main(["run", "--L", "5", "--sigma", "0.12", "--fast", "--dt-factor", "0.3", "--json", "--quiet"]) == 0
+    assert (
+        main(["run", "--L", "5", "--sigma", "0.12", "--fast", "--dt-factor", "0.3", "--json", "--quiet"]) == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert d["status"] == "ms"
     assert d["params"]["finish"] == "fire" and d["params"]["phi0"] == 0.45 and d["params"]["dt_factor"] == 0.3

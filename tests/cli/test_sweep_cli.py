@@ -24,7 +24,7 @@ def write(tmp_path, text, name="study.toml"):
 
 
 @pytest.mark.parametrize(
-    "text, key, reason",
+    ("text", "key", "reason"),
     [
         (GOOD + "sigmas = [0.2]\n", "sigmas", "unknown key"),
         (GOOD.replace("[5]", "[-4]"), "L[0]", "integer >= 2"),
@@ -149,7 +149,7 @@ def test_example_end_to_end_then_status_and_export(tmp_path, capsys):
     assert (tmp_path / "t.csv").exists()
 
     # a packing file goes to grainshear.io (extxyz here)
-    prep = sorted((out / "packings" / "prep").iterdir())[0]
+    prep = min((out / "packings" / "prep").iterdir())
     capsys.readouterr()
     assert main(["export", str(prep), "--format", "extxyz", "-o", str(tmp_path / "p.xyz")]) == 0
     assert (tmp_path / "p.xyz").read_text().splitlines()[0].strip().isdigit()

@@ -47,7 +47,9 @@ def with_walls(pos, diam, L, dim, top):
     return np.ascontiguousarray(x), d
 
 
-@pytest.mark.parametrize("dim,L,seed", [(2, 8, 1), (2, 3, 2), (2, 2, 3), (3, 4, 4), (3, 3, 5), (3, 2, 6)])
+@pytest.mark.parametrize(
+    ("dim", "L", "seed"), [(2, 8, 1), (2, 3, 2), (2, 2, 3), (3, 4, 4), (3, 3, 5), (3, 2, 6)]
+)
 @pytest.mark.parametrize("skin", [0.05, 0.3])
 def test_list_equals_brute_force(dim, L, seed, skin):
     pos, diam = random_dense(dim, L, seed, phi_like=0.8, height=6.0)

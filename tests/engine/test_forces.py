@@ -6,7 +6,7 @@ import pytest
 
 from grainshear.engine import kernels as kn
 from grainshear.engine.integrate import Simulation
-from tests.conftest import make_config, make_packing, random_dense
+from tests.conftest import make_config, random_dense
 
 K = 1000.0
 
@@ -47,7 +47,7 @@ def test_zero_at_and_beyond_contact(two_grains, dim, law):
             assert F[1, 0] == -F[0, 0]
 
 
-@pytest.mark.parametrize("dim,L", [(2, 8), (3, 4), (3, 3)])
+@pytest.mark.parametrize(("dim", "L"), [(2, 8), (3, 4), (3, 3)])
 def test_newton_third_law_periodic_bulk(dim, L):
     pos, diam = random_dense(dim, L, seed=5, phi_like=0.9)
     N = len(pos)

@@ -37,7 +37,7 @@ def plate_rows(pk):
     return slice(pk.N, pk.N + pk.plate_offsets.shape[0])
 
 
-@pytest.mark.parametrize("dim,L", CASES)
+@pytest.mark.parametrize(("dim", "L"), CASES)
 def test_extxyz_read_by_ase(small_packing, tmp_path, dim, L):
     pk = small_packing(dim, L, 1)
     pk.plate_pos[0] += 3 * L  # the same contacts, but plate particles beyond L must come out wrapped
@@ -59,7 +59,7 @@ def test_extxyz_read_by_ase(small_packing, tmp_path, dim, L):
     assert np.all(atoms.arrays["force_sum"][: pk.N][atoms.arrays["rattler"][: pk.N] == 0] > 0)
 
 
-@pytest.mark.parametrize("dim,L", CASES)
+@pytest.mark.parametrize(("dim", "L"), CASES)
 def test_gsd_read_by_gsd(small_packing, tmp_path, dim, L):
     pk = small_packing(dim, L, 1)
     out = export_packing(pk, tmp_path / "p.gsd", "gsd")
@@ -84,7 +84,7 @@ def test_gsd_read_by_gsd(small_packing, tmp_path, dim, L):
     assert f.log["particles/net_force"].shape == (pos.shape[0], 3)
 
 
-@pytest.mark.parametrize("dim,L", CASES)
+@pytest.mark.parametrize(("dim", "L"), CASES)
 def test_vtk_read_by_meshio(small_packing, tmp_path, dim, L):
     pk = small_packing(dim, L, 1)
     out = export_packing(pk, tmp_path / "p.vtk", "vtk")
@@ -133,8 +133,8 @@ def test_gsd_missing_is_a_clear_error(small_packing, tmp_path, monkeypatch):
 
 
 def test_run_trajectories(small_packing, tmp_path):
-    from grainshear.params import ShearParams
     from grainshear.io import read_run, record_run
+    from grainshear.params import ShearParams
 
     pk = small_packing(2, 7, 1)
     record_run(pk, ShearParams(dim=2, L=7, sigma=0.05), tmp_path / "r", every_strain=0.03)

@@ -55,7 +55,7 @@ def as_set(c):
     )
 
 
-@pytest.mark.parametrize("dim,name", [(2, "2d_L7_seed1"), (3, "3d_L8_seed1")])
+@pytest.mark.parametrize(("dim", "name"), [(2, "2d_L7_seed1"), (3, "3d_L8_seed1")])
 def test_contacts_equal_brute_force(crosscheck, dim, name):
     p = jiggled(crosscheck(name), seed=dim, amplitude=0.02)
     # shift by half a box so that many grains and wall particles straddle the periodic edges
@@ -68,7 +68,7 @@ def test_contacts_equal_brute_force(crosscheck, dim, name):
 
 
 @pytest.mark.parametrize("law", ["inverse", "linear"])
-@pytest.mark.parametrize("dim,name", [(2, "2d_L10_seed1"), (3, "3d_L8_seed1")])
+@pytest.mark.parametrize(("dim", "name"), [(2, "2d_L10_seed1"), (3, "3d_L8_seed1")])
 def test_contact_forces_equal_engine_lattice_floor(crosscheck, dim, name, law):
     p = jiggled(crosscheck(name), seed=5)
     sim = Simulation(p, make_config(p.N, dim, law=law))  # computes forces at construction
@@ -168,7 +168,7 @@ def test_meta_at_top_level_and_under_params(crosscheck):
 
 
 @pytest.mark.parametrize(
-    "meta,match",
+    ("meta", "match"),
     [
         ({"force_law": "hertz"}, "force_law"),
         ({"kappa": -3.0}, "kappa"),

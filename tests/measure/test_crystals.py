@@ -22,7 +22,7 @@ F_GG = 1000.0 * (CRYSTAL_D - 1.0)
 F_GW = 1000.0 * ((1.0 + CRYSTAL_D) / 2.0 - 1.0)
 
 
-@pytest.mark.parametrize("L,n_rows", [(5, 4), (6, 7)])
+@pytest.mark.parametrize(("L", "n_rows"), [(5, 4), (6, 7)])
 def test_square_crystal(L, n_rows):
     p = square_crystal(L, n_rows, dim=2)
     c = find_contacts(p)
@@ -45,7 +45,7 @@ def test_square_crystal(L, n_rows):
     )
 
 
-@pytest.mark.parametrize("L,n_rows", [(6, 4), (8, 6)])
+@pytest.mark.parametrize(("L", "n_rows"), [(6, 4), (8, 6)])
 def test_hexagonal_crystal(L, n_rows):
     p = hexagonal_crystal(L, n_rows)
     c = find_contacts(p)
@@ -63,7 +63,7 @@ def test_hexagonal_crystal(L, n_rows):
     assert np.trace(R) == pytest.approx(co.z, rel=TIGHT)
 
 
-@pytest.mark.parametrize("L,n_rows", [(3, 3), (4, 5)])
+@pytest.mark.parametrize(("L", "n_rows"), [(3, 3), (4, 5)])
 def test_simple_cubic_crystal(L, n_rows):
     p = square_crystal(L, n_rows, dim=3)
     c = find_contacts(p)

@@ -77,7 +77,8 @@ def test_save_writes_valid_png_and_pdf(tmp_path):
     assert [p.rsplit(".", 1)[1] for p in paths] == ["png", "pdf"]
     with Image.open(paths[0]) as im:
         assert im.format == "PNG" and im.size[0] > 100
-    assert open(paths[1], "rb").read(5) == b"%PDF-"
+    with open(paths[1], "rb") as fh:
+        assert fh.read(5) == b"%PDF-"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.pdf", "f.png"]  # no temporary left
 
 

@@ -56,7 +56,7 @@ def test_phi_vs_sigma_one_curve_per_L_with_means():
     assert [d[0] for d in data] == [f"$L = {L}$" for L in SIZES]
     colours = {c.lines[0].get_color() for c in ax.containers}
     assert len(colours) == len(SIZES)
-    for (label, x, y), L in zip(data, SIZES):
+    for (_label, x, y), L in zip(data, SIZES):
         np.testing.assert_allclose(x, SIGMAS)
         np.testing.assert_allclose(y, [t[(t.L == L) & (t.sigma == s)].phi_ms.mean() for s in SIGMAS])
     assert ax.get_xlabel() == r"$\Sigma$" and "phi" in ax.get_ylabel()

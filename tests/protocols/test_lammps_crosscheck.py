@@ -16,7 +16,8 @@ from grainshear.protocols import shear_to_ms
 from tests.conftest import DATA
 
 REF = os.path.join(DATA, "lammps-crosscheck")
-ROWS = list(csv.DictReader(open(os.path.join(REF, "gamma_ms.csv"))))
+with open(os.path.join(REF, "gamma_ms.csv"), newline="") as _fh:
+    ROWS = list(csv.DictReader(_fh))
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,7 @@ from grainshear.params import ShearParams, params_from_dict
 
 
 @pytest.mark.parametrize(
-    "kw,name",
+    ("kw", "name"),
     [
         ({"L": 1}, "L"),
         ({"L": -4}, "L"),

@@ -17,7 +17,7 @@ from grainshear.protocols import prepare_packing, run_once, shear_to_ms
 RB = get_geometry("riverbed")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def bed(L=10, seed=1, **kw):
     params = RiverbedParams(L=L, **kw)
     prep = prepare_packing(params, seed)
@@ -119,7 +119,7 @@ def test_same_seed_same_bits():
 
 
 @pytest.mark.parametrize(
-    "kw,name",
+    ("kw", "name"),
     [
         ({"L": 2}, "L"),
         ({"L": -3}, "L"),

@@ -12,7 +12,7 @@ from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing, run_once, shear_to_ms
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def sheared(dim, L, sigma, seed):
     params = ShearParams(dim=dim, L=L, sigma=sigma)
     prep = prepare_packing(params, seed)
@@ -48,7 +48,7 @@ def pair_force(sim, i, j, img):
 CASES = [(2, 7, 0.1, 1), (2, 8, 0.05, 2), (3, 4, 0.08, 1)]
 
 
-@pytest.mark.parametrize("dim,L,sigma,seed", CASES)
+@pytest.mark.parametrize(("dim", "L", "sigma", "seed"), CASES)
 def test_final_packing_is_force_balanced(dim, L, sigma, seed):
     params, res = sheared(dim, L, sigma, seed)
     sim = engine_at(res.final, params)
@@ -64,7 +64,7 @@ def test_final_packing_is_force_balanced(dim, L, sigma, seed):
     assert np.abs(F_ext[1]) == pytest.approx(L ** (dim - 1))
 
 
-@pytest.mark.parametrize("dim,L,sigma,seed", CASES)
+@pytest.mark.parametrize(("dim", "L", "sigma", "seed"), CASES)
 def test_contacts_across_a_plane_carry_tau_and_p(dim, L, sigma, seed):
     params, res = sheared(dim, L, sigma, seed)
     sim = engine_at(res.final, params)
@@ -88,7 +88,7 @@ def test_contacts_across_a_plane_carry_tau_and_p(dim, L, sigma, seed):
     assert np.abs(total - expect).max() < sim.N * params.F_tol
 
 
-@pytest.mark.parametrize("dim,L,sigma,seed", CASES)
+@pytest.mark.parametrize(("dim", "L", "sigma", "seed"), CASES)
 def test_virial_stress_ratio_is_minus_sigma(dim, L, sigma, seed):
     params, res = sheared(dim, L, sigma, seed)
     sim = engine_at(res.final, params)
@@ -146,7 +146,7 @@ def test_step_caps_censor_and_flag_unconverged_preparation():
 
 
 def test_result_fields_and_phi(small_packing):
-    params, res = sheared(2, 7, 0.1, 1)
+    _params, res = sheared(2, 7, 0.1, 1)
     d = res.to_dict()
     for key in ("gamma_ms", "censored", "steps", "wall_seconds", "plate_initial", "plate_final", "phi_ms"):
         assert key in d

@@ -1,6 +1,7 @@
 """Faults with real processes and real signals: the sweep process SIGKILLed mid-run and re-run, a worker
 process SIGKILLed mid-task, a second sweep on a directory in use, SIGTERM."""
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -36,10 +37,8 @@ def n_results(out):
 
 def kill_group(proc):
     """SIGKILL what is left of the process group the test started (orphaned worker processes)."""
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
 
 
 def test_sigkill_then_rerun_runs_only_the_missing(tmp_path, write_study):
@@ -84,7 +83,7 @@ def test_sigkill_then_rerun_runs_only_the_missing(tmp_path, write_study):
     finals = sorted(os.listdir(out / "packings" / "final"))
     assert finals == sorted(f"{t}.npz" for t in after.index)
     assert sorted(os.listdir(out / "packings" / "prep")) == sorted(f"{p}.npz" for p in preps.prep_id)
-    for t, row in after.iterrows():
+    for _t, row in after.iterrows():
         assert Packing.from_npz(out / row.packing_file).plate_pos[0] == row.plate_final_x
     conn = sqlite3.connect(db_path(out))
     assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
@@ -119,7 +118,7 @@ def test_worker_killed_mid_task_is_retried_elsewhere(tmp_path, write_study):
 
         addr, key = wait_for(busy, timeout=120, interval=0.05, what="a task executing on a worker")
         os.kill(pids[addr], signal.SIGKILL)
-        stdout, stderr = proc.communicate(timeout=300)
+        _stdout, stderr = proc.communicate(timeout=300)
         assert proc.returncode == 0, stderr
     finally:
         if proc is not None and proc.poll() is None:

@@ -81,7 +81,7 @@ def test_example_tiny_2d():
 
 
 @pytest.mark.parametrize(
-    "text, key, reason",
+    ("text", "key", "reason"),
     [
         (study_text() + "sigmas = [0.1]\n", "sigmas", "unknown key"),
         (study_text(L=(-4,)), "L[0]", "integer >= 2"),

@@ -105,9 +105,11 @@ def test_readonly_needs_a_store(tmp_path):
 
 
 def test_dir_lock_excludes_a_second_holder(tmp_path):
-    with DirLock(tmp_path / "lock"):
-        with pytest.raises(SweepLockedError, match=r"another sweep \(pid \d+ on "):
-            DirLock(tmp_path / "lock").acquire()
+    with (
+        DirLock(tmp_path / "lock"),
+        pytest.raises(SweepLockedError, match=r"another sweep \(pid \d+ on "),
+    ):
+        DirLock(tmp_path / "lock").acquire()
     with DirLock(tmp_path / "lock"):  # released on exit: a later sweep gets it
         pass
     assert (tmp_path / "lock").read_text() == ""

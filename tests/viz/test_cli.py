@@ -7,8 +7,8 @@ import pytest
 from PIL import Image
 
 from grainshear.cli import main
-from grainshear.params import ShearParams
 from grainshear.io import read_run, record_run
+from grainshear.params import ShearParams
 
 
 @pytest.fixture
@@ -49,7 +49,7 @@ def test_show_log_csv(small_packing, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "make,args",
+    ("make", "args"),
     [
         (None, ["--out", "x.png"]),  # no such file
         ("junk.npz", ["--out", "x.png"]),  # not an npz archive

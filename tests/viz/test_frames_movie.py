@@ -9,11 +9,11 @@ import pytest
 from PIL import Image
 
 from grainshear.errors import ParameterError
+from grainshear.io import record_run
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import shear_to_ms
 from grainshear.viz import movie as movie_mod
-from grainshear.io import record_run
 from grainshear.viz import plot_run_log, read_log, read_run, write_movie
 
 # L = 7, seed 1 at Sigma = 0.05 reaches MS after about 2e5 steps and gamma ~ 0.1 (a few tenths of a second)
@@ -46,7 +46,7 @@ def test_frames_every_k_steps_do_not_change_the_run(run_setup, reference, tmp_pa
     assert res.value == reference.value and res.steps == reference.steps and res.status == "ms"
     assert res.final.equals(reference.final)
     fr = read_run(tmp_path / "r")
-    expected = list(range(0, res.steps, k)) + [res.steps]
+    expected = [*range(0, res.steps, k), res.steps]
     assert fr.step.tolist() == expected
     assert len(os.listdir(tmp_path / "r" / "frames")) == len(expected)
     first, last = fr.packing(0), fr.packing(len(fr) - 1)
@@ -85,7 +85,7 @@ def test_log_csv_has_one_row_per_block(run_setup, reference, tmp_path):
         "wall_seconds",
     ]
     steps = [int(r["step"]) for r in rows]
-    assert steps == list(range(5000, res.steps, 5000)) + [res.steps]
+    assert steps == [*range(5000, res.steps, 5000), res.steps]
     assert float(rows[-1]["strain"]) == res.value
     assert float(rows[-1]["residual"]) < params.F_tol * 10
     assert all(float(r["steps_per_second"]) > 0 for r in rows)
@@ -94,7 +94,7 @@ def test_log_csv_has_one_row_per_block(run_setup, reference, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "kw,msg",
+    ("kw", "msg"),
     [
         (dict(every_steps=150), "multiple of n_check"),
         (dict(every_steps=0), "positive"),
