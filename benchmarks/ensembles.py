@@ -118,7 +118,7 @@ def _frame(out: str, case: str, dt: float) -> pd.DataFrame | None:
         return None
     try:
         df = load_results(d, params=False)
-    except Exception:  # a sweep not started yet
+    except Exception:  # noqa: BLE001 - a sweep not started yet
         return None
     return df[df.status != "failed"]
 
@@ -161,7 +161,7 @@ def compare_point(a: pd.DataFrame, b: pd.DataFrame, value: str) -> dict:
                 [ta, tb], variant="midrank", method=stats.PermutationMethod(n_resamples=999, random_state=1)
             ).pvalue
         )
-    except Exception:  # degenerate samples
+    except Exception:  # noqa: BLE001 - degenerate samples
         out["ad_p"] = None
     table = [[int(ca.sum()), int((~ca).sum())], [int(cb.sum()), int((~cb).sum())]]
     out["censored_fisher_p"] = float(stats.fisher_exact(table).pvalue)

@@ -75,7 +75,7 @@ def load():
     try:
         lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         lmp.close()
-    except Exception as exc:  # liblammps.so present but not loadable (libmpi.so.12 missing, ...)
+    except Exception as exc:  # noqa: BLE001 - liblammps.so present but not loadable (libmpi.so.12 missing, ...)
         _REASON = (
             f"liblammps could not start ({exc}); the PyPI wheel needs libmpi.so.12, which "
             f"`pip install mpich` provides under {libdir}"

@@ -38,7 +38,7 @@ _EXPORTS = {
     "RunStatus": ".status",
 }
 
-__all__ = [  # noqa: RUF022 - grouped as _EXPORTS
+__all__ = [  # grouped as _EXPORTS
     "__version__",
     "ShearParams",
     "RiverbedParams",

@@ -236,7 +236,8 @@ def _bootstrap(
     n_pts = len(pts)
     lny = np.full((n_boot, n_pts), np.nan)
     s = np.full((n_boot, n_pts), np.nan)
-    groups = {key: grp for key, grp in runs.groupby(["sigma", "L"], sort=False)}
+    # C416 is wrong here: a GroupBy has .keys (its key list), so dict(groupby) takes it for a mapping
+    groups = {key: grp for key, grp in runs.groupby(["sigma", "L"], sort=False)}  # noqa: C416
     for j, (sigma, L) in enumerate(pts[["sigma", "L"]].itertuples(index=False)):
         grp = groups[(float(sigma), int(L))]
         t = grp["value"].to_numpy()

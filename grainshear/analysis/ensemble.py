@@ -271,7 +271,7 @@ def _ks_exponential(
     entries past ``n_completed`` are ignored. Valid for censoring at one common cap, where the Kaplan-Meier
     CDF below the cap is the plain empirical CDF of completed runs over n.
     """
-    B, n = sorted_t.shape
+    n = sorted_t.shape[1]
     i = np.arange(n)[None, :]
     live = i < n_completed[:, None]
     F = -np.expm1(-sorted_t / theta[:, None])

@@ -286,7 +286,7 @@ def _fit_window(
         if new.tobytes() in seen:
             # the window cycles between point sets: keep the best fit of the cycle, and say it did not settle
             cyc = history[seen.index(new.tobytes()) :]
-            k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
+            _, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
             return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
         mask, start, a_start = new, fit.x[:3], fit.x[3:]
     _, best, m = history[-1]

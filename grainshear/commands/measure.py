@@ -52,7 +52,9 @@ def load_packing(path: str):
     try:
         return Packing.from_npz(path)
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ParameterError(f"PACKING.npz {path!r} is not a readable packing ({type(exc).__name__}: {exc})")
+        raise ParameterError(
+            f"PACKING.npz {path!r} is not a readable packing ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 def run(args) -> int:

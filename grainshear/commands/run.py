@@ -131,10 +131,14 @@ def _build_params(args, packing=None):
     if packing is not None:
         d["geometry"] = packing.meta.get("geometry", args.geometry)
         d["dim"], d["L"] = packing.dim, int(round(packing.L))
-        for k, v in (packing.meta.get("params") or {}).items():
-            if k not in ("geometry", "sigma", "dim", "L"):
-                d[k] = v
-        if args.dim is not None and args.dim != d["dim"] or args.L is not None and args.L != d["L"]:
+        d.update(
+            {
+                k: v
+                for k, v in (packing.meta.get("params") or {}).items()
+                if k not in ("geometry", "sigma", "dim", "L")
+            }
+        )
+        if (args.dim is not None and args.dim != d["dim"]) or (args.L is not None and args.L != d["L"]):
             raise ParameterError(f"--dim/--L contradict the packing (dim={d['dim']}, L={d['L']})")
     else:
         if args.dim is not None:
@@ -188,7 +192,7 @@ def run(args) -> int:
             raise ParameterError(f"--from: no such packing file {args.from_packing!r}")
         try:
             packing = Packing.from_npz(args.from_packing)
-        except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+        except Exception as exc:  # any unreadable file is bad input
             raise ParameterError(f"--from: cannot read {args.from_packing!r} as a packing ({exc})") from exc
     params = _build_params(args, packing)
     if args.seed < 0:

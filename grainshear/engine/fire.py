@@ -289,7 +289,7 @@ def fire_kernel(
                 nb_img,
                 counters,
             )
-        U, bad = forces_kernel(
+        _U, bad = forces_kernel(
             x,
             diam,
             mass,

@@ -1016,7 +1016,7 @@ def run_kernel(
             continue
         # a check step, or the last of the block: end on a full step with F = F(x)
         place_plate = True
-        U, bad = forces_kernel(
+        _U, bad = forces_kernel(
             x,
             diam,
             mass,

@@ -144,10 +144,7 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
     """
     contacts = find_contacts(packing, min_force=min_force)
     has_plate = np.isfinite(contacts.plate_y)
-    if has_plate:
-        h = gap_height(packing)
-    else:
-        h = float((packing.pos[:, 1] + 0.5 * packing.diam).max())
+    h = gap_height(packing) if has_plate else float((packing.pos[:, 1] + 0.5 * packing.diam).max())
     dim = packing.dim
     volume = packing.L ** (dim - 1) * h
     coord = coordination(contacts)

@@ -381,10 +381,7 @@ def contacts_per_grain(contacts: Contacts, alive: np.ndarray | None = None) -> n
     plus grain-plate and grain-floor (a boundary is never a rattler)."""
     N = contacts.N
     g = contacts.grain
-    if alive is None:
-        w = None
-    else:
-        w = (alive[g.i] & alive[g.j]).astype(float)
+    w = None if alive is None else (alive[g.i] & alive[g.j]).astype(float)
     n = np.bincount(g.i, weights=w, minlength=N) + np.bincount(g.j, weights=w, minlength=N)
     for b in contacts.boundary_groups:
         n = n + np.bincount(b.i, minlength=N)

@@ -5,7 +5,6 @@ Lengths in D (small-grain diameter), masses in m (small-grain mass): m_i = D_i^d
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..errors import ParameterError

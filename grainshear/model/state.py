@@ -81,7 +81,7 @@ class Packing:
     def unwrapped_pos(self) -> np.ndarray:
         return self.pos + self.image * self.box[None, :]
 
-    def copy(self) -> "Packing":
+    def copy(self) -> Packing:
         return Packing(
             **{k: getattr(self, k).copy() for k in ARRAY_FIELDS},
             meta=json.loads(json.dumps(self.meta)),
@@ -100,7 +100,7 @@ class Packing:
             )
 
     @classmethod
-    def from_npz(cls, path) -> "Packing":
+    def from_npz(cls, path) -> Packing:
         """Read a packing written by :meth:`to_npz` (or by the LAMMPS cross-check); no pickles are loaded."""
         with np.load(os.fspath(path), allow_pickle=False) as f:
             arrays = {k: f[k] for k in ARRAY_FIELDS}
@@ -108,7 +108,7 @@ class Packing:
             image = f["image"] if "image" in f.files else None
         return cls(**arrays, meta=meta, image=image)
 
-    def equals(self, other: "Packing") -> bool:
+    def equals(self, other: Packing) -> bool:
         """Bitwise equality of every array and of meta."""
         return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ARRAY_FIELDS) and (
             np.array_equal(self.image, other.image) and self.meta == other.meta

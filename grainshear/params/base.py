@@ -29,7 +29,7 @@ PLATE_CHECKS = ("total", "per_particle")
 FINISHES = ("damped", "fire")
 
 
-def param(default, help: str, unit: str = "", check=None, **kwargs):
+def param(default, help: str, unit: str = "", check=None, **kwargs):  # noqa: A002 - argparse's name
     """A dataclass field with its meaning (``help``), ``unit`` and rule (``check``) kept in its metadata."""
     return field(default=default, metadata={"help": help, "unit": unit, "check": check}, **kwargs)
 

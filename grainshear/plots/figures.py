@@ -13,6 +13,7 @@ Figs. 8 and 9 :func:`fig8_window_scan`; Fig. 10 :func:`fig10_constant_ltilde`.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -442,7 +443,7 @@ def fig2d_collapse(
         ax.set_title(_exponents_text(c, lab), fontsize=7.5)
         ax.n_left_out = int((~far).sum())
         ax.amplitude = None
-        try:
+        with contextlib.suppress(ParameterError):
             ax.amplitude = plateau_amplitude(
                 points,
                 c["sigma_c"],
@@ -450,8 +451,6 @@ def fig2d_collapse(
                 c["beta_over_nu"],
                 x_cut if x_cut is not None else default_x_cut(points, c),
             )
-        except ParameterError:
-            pass
         if inset:
             ins = ax.inset_axes([0.63, 0.60, 0.35, 0.37])
             _y_vs_sigma(ins, points, c, lab, ax.amplitude, small=True)

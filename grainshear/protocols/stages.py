@@ -16,7 +16,7 @@ from .results import Progress
 
 def block_size(N: int, n_check: int, requested: int | None = None) -> int:
     """Steps per block: about 0.1 s of work (2e6 grain-steps), a multiple of n_check."""
-    b = requested if requested else max(1000, min(200_000, 2_000_000 // max(N, 1)))
+    b = requested or max(1000, min(200_000, 2_000_000 // max(N, 1)))
     return max(n_check, (b // n_check) * n_check)
 
 

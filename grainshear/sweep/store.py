@@ -9,6 +9,7 @@ whole rows or none. Values are plain SQL types and JSON text: nothing is ever un
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -203,10 +204,8 @@ class Store:
 
     def close(self) -> None:
         if not self.readonly:
-            try:
+            with contextlib.suppress(sqlite3.OperationalError):  # a reader holds the WAL: checkpoint later
                 self.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-            except sqlite3.OperationalError:  # a reader holds the WAL; the checkpoint happens later
-                pass
         self.conn.close()
 
     def __enter__(self) -> Store:

@@ -19,4 +19,4 @@ def get_geometry(name: str):
     except KeyError:
         raise ParameterError(
             f"geometry must be one of {sorted(set(_REGISTRY) | {'riverbed'})} (got {name!r})"
-        )
+        ) from None
