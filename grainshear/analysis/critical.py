@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -133,7 +134,7 @@ class FitResult:
             }
             for rec in self.windows.to_dict("records")
         ]
-        out = {
+        out: dict[str, Any] = {
             "sigma_c": self.sigma_c,
             "sigma_c_err": self.sigma_c_err,
             "nu": self.nu,
@@ -369,12 +370,11 @@ def fit_critical(
     pts, runs, notes = load_points(source, value)
     d = _Data.from_points(pts)
     bnds = _default_bounds(d, bounds)
-    if initial is not None:
-        initial = np.asarray(initial, dtype=float)
-        if initial.shape != (3,) or not np.all(np.isfinite(initial)) or initial[1] <= 0 or initial[0] <= 0:
-            raise ParameterError(
-                f"initial must be (sigma_c > 0, nu > 0, beta_over_nu), finite (got {initial})"
-            )
+    init = None if initial is None else np.asarray(initial, dtype=float)
+    if init is not None and (
+        init.shape != (3,) or not np.all(np.isfinite(init)) or init[1] <= 0 or init[0] <= 0
+    ):
+        raise ParameterError(f"initial must be (sigma_c > 0, nu > 0, beta_over_nu), finite (got {init})")
     warn = list(notes)
     if n_bootstrap is None:
         n_bootstrap = 200 if runs is not None else 0
@@ -393,7 +393,7 @@ def fit_critical(
             )
 
     fits: list[_WindowFit] = []
-    start = initial if initial is not None else _start_values(d, float(Ls[0]), bnds)
+    start = init if init is not None else _start_values(d, float(Ls[0]), bnds)
     for X in X_list:
         for Lm in L_scan:
             n0 = int(d.window(start[0], X, Lm).sum())
@@ -409,7 +409,11 @@ def fit_critical(
             f"no window has enough points to fit {N_PARAMS} parameters (each needs >= {MIN_POINTS} points): "
             + "; ".join(f"X_max={w.X_max:g}, L_min={w.L_min:g}: {w.status}" for w in fits)
         )
-    few, one_sided, bound, unsettled, failed = [], [], [], [], []
+    few: list[str] = []
+    one_sided: list[str] = []
+    bound: list[str] = []
+    unsettled: list[str] = []
+    failed: list[str] = []
     for w in fits:
         tag = f"(X_max={w.X_max:g}, L_min={w.L_min:g})"
         if w.status != "ok":

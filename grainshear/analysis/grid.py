@@ -31,7 +31,7 @@ DEFAULT_NU_RANGE = (0.5, 4.0)
 DEFAULT_BETA_OVER_NU_RANGE = (-1.0, 3.0)
 
 
-def _grid(d: _Data, window, sc_vals, nu_vals, b_vals, deg: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def _grid(d: _Data, window, sc_vals, nu_vals, b_vals, *, deg: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """chi^2/n on a (Sigma_c, nu, beta/nu) grid, the polynomial's coefficients solved exactly at each point.
 
     ``window`` is either a fixed boolean mask (the same points at every Sigma_c) or a callable

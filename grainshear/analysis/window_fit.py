@@ -10,7 +10,7 @@ throughout (L in D).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -108,8 +108,10 @@ def _profile(
 class _LMFit:
     ok: bool
     message: str
-    x: np.ndarray | None = None  # sigma_c, nu, b, a0..a3 (a in powers of u)
-    cov: np.ndarray | None = None  # (7, 7), same order
+    # sigma_c, nu, b, a0..a3 (a in powers of u); NaN where the fit failed
+    x: np.ndarray = field(default_factory=lambda: np.full(N_PARAMS, np.nan))
+    # (7, 7), same order; NaN where the fit failed
+    cov: np.ndarray = field(default_factory=lambda: np.full((N_PARAMS, N_PARAMS), np.nan))
     chi2: float = np.nan
     n: int = 0
     at_bound: tuple = ()
@@ -121,7 +123,7 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
     n = sig.size
     sc0, nu0, b0 = (float(v) for v in start[:3])
     if a_start is None:
-        chi2, a = _profile(d, mask, sc0, np.array([nu0]), b0)
+        _, a = _profile(d, mask, sc0, np.array([nu0]), b0)
         a_start = a[0]
     # fixed scale of u for this fit, so that the cubic's coefficients are of similar size
     c = float(np.max(np.abs((sig - sc0) * np.exp(lnL / nu0)))) or 1.0
@@ -208,12 +210,13 @@ class _WindowFit:
     X_max: float
     L_min: float
     status: str
-    fit: _LMFit | None = None
-    mask: np.ndarray | None = None
+    # a failed _LMFit and no points unless status is "ok"
+    fit: _LMFit = field(default_factory=lambda: _LMFit(False, "not fitted"))
+    mask: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     settled: bool = False
     n_iter: int = 0
 
-    def row(self, d: _Data | None) -> dict:
+    def row(self, d: _Data) -> dict:
         row = {
             "X_max": self.X_max,
             "L_min": self.L_min,
@@ -228,7 +231,7 @@ class _WindowFit:
             row[name] = np.nan
             row[f"{name}_err"] = np.nan
         row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": ""})
-        if self.fit is not None and self.fit.ok:
+        if self.fit.ok:
             f = self.fit
             sc = f.x[0]
             sig = d.sigma[self.mask]

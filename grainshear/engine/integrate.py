@@ -39,6 +39,8 @@ class Simulation:
     def __init__(self, packing: Packing, config: EngineConfig):
         self.config = config
         self.meta = dict(packing.meta)
+        #: wall-clock seconds of the protocol stage that last drove it (set by that stage)
+        self.wall_seconds = 0.0
         self.N = N = packing.N
         self.dim = dim = packing.dim
         self.L = float(packing.box[0])

@@ -144,7 +144,8 @@ def contact_model(packing: Packing) -> tuple[float, str, str]:
         For an unknown law or floor, a non-positive kappa, or a lattice floor without floor particles.
     """
     meta = packing.meta or {}
-    params = meta.get("params") if isinstance(meta.get("params"), dict) else {}
+    raw = meta.get("params")
+    params: dict = raw if isinstance(raw, dict) else {}
 
     def get(key, default):
         if key in params:

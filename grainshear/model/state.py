@@ -49,7 +49,8 @@ class Packing:
     plate_offsets: np.ndarray
     floor_pos: np.ndarray
     meta: dict = field(default_factory=dict)
-    image: np.ndarray | None = None
+    #: periodic images of each grain; None (the default) means zeros, filled in by __post_init__
+    image: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):
         for name in ARRAY_FIELDS:
@@ -105,7 +106,7 @@ class Packing:
         with np.load(os.fspath(path), allow_pickle=False) as f:
             arrays = {k: f[k] for k in ARRAY_FIELDS}
             meta = json.loads(str(f["meta"])) if "meta" in f.files else {}
-            image = f["image"] if "image" in f.files else None
+            image = f["image"] if "image" in f.files else np.zeros(arrays["pos"].shape, dtype=np.int64)
         return cls(**arrays, meta=meta, image=image)
 
     def equals(self, other: Packing) -> bool:

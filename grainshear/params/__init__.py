@@ -91,7 +91,7 @@ def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False
     0.4
     """
     check_choice("geometry", geometry, GEOMETRIES)
-    out = {"finish": "fire"}
+    out: dict[str, str | float] = {"finish": "fire"}
     if geometry == "shear" and dim == 2:
         out["phi0"] = 0.45
     if larger_dt:

@@ -52,7 +52,7 @@ def figure_style():
     --------
     >>> with figure_style():
     ...     ax = new_axes()
-    >>> ax.figure.get_figwidth() == PANEL_WIDTH
+    >>> float(ax.figure.get_figwidth()) == PANEL_WIDTH
     True
     """
     with mpl.rc_context(RC):

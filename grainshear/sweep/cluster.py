@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import os
 from contextlib import contextmanager
+from typing import Any
 
 
 def default_workers() -> int:
@@ -30,7 +31,7 @@ def local_cluster(n_workers: int, dashboard: bool = False):
     """
     from distributed import LocalCluster
 
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     if dashboard:
         kwargs["dashboard_address"] = "127.0.0.1:8787"
     else:

@@ -17,6 +17,7 @@ import traceback
 import uuid
 from collections import defaultdict
 from dataclasses import dataclass
+from typing import Any
 
 from .._version import __version__
 from ..status import RunStatus
@@ -24,7 +25,7 @@ from . import layout
 from .cluster import connected
 from .lock import DirLock
 from .progress import SweepProgress
-from .spec import SweepSpec
+from .spec import Statepoint, SweepSpec
 from .store import Store, to_json
 from .tasks import prepare_task, run_task, stored_prep
 
@@ -222,7 +223,7 @@ class _Sweep:
         self.n_keys = 0
         self.preps_run = 0
         self.preps_reused = 0
-        self.current = {}  # task_id -> its live run future
+        self.current: dict[str, Any] = {}  # task_id -> its live run future
         self.t_start = time.perf_counter()
         self.t_report = 0.0
         self.nthreads = 1
@@ -233,15 +234,15 @@ class _Sweep:
 
         self.client = client
         self.nthreads = max(1, sum(client.nthreads().values()))
-        self.kind = {}  # future key -> ("prep", prep_id) or ("run", task_id)
+        self.kind: dict[str, tuple[str, str]] = {}  # future key -> ("prep", prep_id) or ("run", task_id)
         self.point = {p.task_id: p for p in self.todo}
-        self.prep_future = {}  # prep_id -> the future its runs depend on
+        self.prep_future: dict[str, Any] = {}  # prep_id -> the future its runs depend on
         self.stored = {}  # prep_id -> payload of a preparation read back from the store
-        self.prep_attempts = defaultdict(int)
-        self.run_attempts = defaultdict(int)
-        self.first = {}  # prep_id -> one of its statepoints (for its identity columns)
+        self.prep_attempts: defaultdict[str, int] = defaultdict(int)
+        self.run_attempts: defaultdict[str, int] = defaultdict(int)
+        self.first: dict[str, Statepoint] = {}  # prep_id -> one of its statepoints (for its identity columns)
         self.runs_of = defaultdict(list)  # prep_id -> its runs not finished yet
-        self.deferred = []  # erred run futures whose preparation's fate is not known yet
+        self.deferred: list[Any] = []  # erred run futures whose preparation's fate is not known yet
         self.ac = as_completed()
         attempts = dict(self.store.conn.execute("SELECT task_id, attempts FROM tasks").fetchall())
         self.attempts = {p.task_id: attempts.get(p.task_id, 0) for p in self.todo}
@@ -403,7 +404,7 @@ class _Sweep:
     def _on_error(self, f, preps, runs) -> None:
         kind, ident = self.kind[f.key]
         if kind == "run":
-            if self.current.get(ident) is not f:  # superseded by a resubmission
+            if ident not in self.current or self.current[ident] is not f:  # superseded by a resubmission
                 self.kind.pop(f.key)
                 return
             dep = self.prep_future[self.point[ident].prep_id]

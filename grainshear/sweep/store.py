@@ -226,7 +226,9 @@ class Store:
             cur = self.conn.execute(
                 f"INSERT INTO sessions ({cols}) VALUES ({', '.join('?' * len(info))})", tuple(info.values())
             )
-        return int(cur.lastrowid)
+        rowid = cur.lastrowid
+        assert rowid is not None  # an INSERT sets it
+        return int(rowid)
 
     def update_session(self, session: int, **info) -> None:
         sets = ", ".join(f"{k} = ?" for k in info)

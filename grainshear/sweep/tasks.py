@@ -14,6 +14,7 @@ import logging
 import time
 import traceback
 import warnings
+from typing import Any
 
 from .._version import __version__
 from ..errors import PhysicsWarning
@@ -82,7 +83,7 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
 
         res = prepare_packing(_build_params(prep_params), seed)
         packing = res.packing
-        row = {
+        row: dict[str, Any] = {
             "status": RunStatus.MS if res.converged else RunStatus.PREPARE_CAP,
             "converged": bool(res.converged),
             "steps": int(res.steps),
