@@ -239,6 +239,7 @@ def reproduce(
         sweep_seconds=sweep_seconds,
         workers=workers,
         scheduler=scheduler if isinstance(scheduler, str) else None,
+        study_dir=out,
     )
     return ReproduceResult(
         scale=scale,

@@ -75,6 +75,8 @@ def build_report(
     workers: int | None = None,
     scheduler: str | None = None,
     revision: str | None = None,
+    study_dir=None,
+    plan: dict | None = None,
 ) -> Report:
     """Write the report of ``analyses`` into ``report_dir`` (replacing an old one only once complete).
 
@@ -88,6 +90,10 @@ def build_report(
     sweep_seconds : wall time the command spent in the sweeps.
     workers, scheduler : where the sweeps ran (for the provenance).
     revision : the source revision when the command began (:func:`grainshear.reproduce.source_revision`).
+    study_dir : the study directory (the report's parent by default): the report names it ``DIR`` and
+        writes every path relative to it.
+    plan : dict geometry -> one line of what a planner predicts more data would buy, or None ("not
+        computed" in the report).
 
     Returns
     -------
@@ -116,6 +122,10 @@ def build_report(
                 "sweep_seconds": sweep_seconds,
                 "written_at": time.time(),
                 "wall_seconds": time.perf_counter() - t_start,
+                "study_dir": study_dir
+                if study_dir is not None
+                else os.path.dirname(os.path.abspath(report_dir)),
+                "plan": plan,
             }
         )
         for name, text in (("report.md", render_markdown(ctx)), ("index.html", render_html(ctx))):

@@ -117,18 +117,18 @@ def _fit_value(a, name: str):
     f = a.fit
     flags = []
     if getattr(a, "fit_note", None):
-        flags.append("WIDER WINDOWS THAN THE PAPER'S")
+        flags.append("from wider windows than the paper's")
     w = f.windows
     prim = w[(w["X_max"] == f.X_max) & (w["L_min"] == f.L_min)]
     at_bound = str(prim["at_bound"].iloc[0]) if len(prim) and "at_bound" in prim else ""
     if at_bound:
-        flags.append(f"AT A BOUND OF THE SEARCH BOX ({at_bound})")
+        flags.append(f"at a bound of the search box ({at_bound}), so not a measurement")
     text = (
         f"App. B fit, window X_max = {f.X_max:g}, L_min = {f.L_min:g} ({f.n_points} points, "
         f"χ²/n = {f.chi2_per_dof:.3g})"
     )
     if f.warnings:
-        text += f"; {len(f.warnings)} fit warning(s), see Fits"
+        text += f"; {len(f.warnings)} fit warning(s), see Fit details"
     return float(getattr(f, name)), float(getattr(f, f"{name}_err")), "; ".join([*flags, text])
 
 

@@ -1,15 +1,25 @@
 """The one context both pages of the report are rendered from (index.html and report.md say the same things
 in the same order): plain display data (strings, lists of dicts) built once from the analyses, the
 figures and the comparison, so that the templates only lay it out.
+
+The order is the order a reader digs in: per geometry, does the study reproduce the paper (the headline,
+:mod:`grainshear.report.headline`); every figure; the full comparison; the fit details and the warnings
+grouped by kind (:mod:`grainshear.report.fit_warnings`); the studies and sessions; provenance last. Paths
+are relative to the study directory (``DIR``, the report's parent); nothing names the machine's file system.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
+import shlex
 import socket
 import time
 
 from .comparison import AGREES, DESIGN, DISAGREES, NO_ERRORS, NOT_MEASURED, UNINFORMATIVE, format_value
+from .fit_warnings import group_warnings
+from .headline import format_interval, headline
 
 #: one line on what each scale is good for
 SCALE_NOTES = {
@@ -187,54 +197,177 @@ def verdict_sentences(ctx) -> list[str]:
     return out
 
 
-def fit_notes(ctx) -> list[tuple[str, list[str]]]:
-    """Per geometry: the fit's failure or its warnings (the FitResult's, verbatim)."""
+_SYMBOLS = {"sigma_c": "Σ_c", "nu": "ν", "beta_over_nu": "β/ν", "beta": "β"}
+
+
+def _line(text: str, detail: str | None = None) -> dict:
+    return {"text": text, "detail": detail}
+
+
+def fit_notes(ctx) -> list[tuple[str, list[dict]]]:
+    """Per geometry: the fit's failure, or its window, intervals, points left out, bootstrap and grid
+    cross-check, then the runs left out and the microstructure fits that failed. Each line is a dict with
+    text and detail (None, or the long form to fold away); the fit's warnings are grouped by
+    :func:`warning_groups`."""
+    from ..study.analysis_input import EXTENDED_X_MAX
+
     out = []
     for g, a in ctx["analyses"].items():
+        lines = []
         if a.fit is None:
-            out.append((TITLES.get(g, g), [f"No critical fit: {a.fit_error}"]))
+            lines.append(_line(f"No critical fit: {a.fit_error}"))
         else:
             f = a.fit
-            lines = [
-                (
+            if a.fit_note:
+                lines.append(
+                    _line(
+                        "Outside the paper's method: none of the paper's windows could be fitted; these values "
+                        f"come from the wider scan X_max up to {EXTENDED_X_MAX[-1]:g}.",
+                        f"{a.fit_note}.",
+                    )
+                )
+            lines.append(
+                _line(
                     f"Reported window X_max = {f.X_max:g}, L_min = {f.L_min:g}: {f.n_points} points, "
                     f"χ²/n = {f.chi2_per_dof:.3g} (n = {f.dof})."
                 )
-            ]
-            if a.fit_note:
-                lines.insert(0, f"Outside the paper's method: {a.fit_note}.")
+            )
+            cis = {n: getattr(f, f"{n}_ci95", None) for n in ("sigma_c", "nu", "beta_over_nu")}
+            lines.append(
+                _line(
+                    "95 % intervals: "
+                    + (
+                        ", ".join(f"{_SYMBOLS[n]} {format_interval(c)}" for n, c in cis.items())
+                        if any(c is not None for c in cis.values())
+                        else "not computed by this analysis"
+                    )
+                    + "."
+                )
+            )
+            excluded = getattr(f, "points_excluded", None)
+            if excluded is None:
+                lines.append(_line("Points left out by the fit's rules: not computed by this analysis."))
+            elif len(excluded):
+                detail = "; ".join(
+                    f"Σ = {_g(p, 'sigma')}, L = {_g(p, 'L')}: {_g(p, 'reason')}" for p in list(excluded)
+                )
+                lines.append(_line(f"{len(excluded)} point(s) left out by the fit's rules.", detail + "."))
+            else:
+                lines.append(_line("No point left out by the fit's rules."))
             if f.bootstrap_err is not None:
                 lines.append(
-                    "Bootstrap over runs ("
-                    + str(f.n_bootstrap)
-                    + " resamplings): "
-                    + ", ".join(f"{k} ± {v:.2g}" for k, v in f.bootstrap_err.items())
-                    + "."
+                    _line(
+                        f"Bootstrap over runs ({f.n_bootstrap} resamplings): "
+                        + ", ".join(f"{_SYMBOLS.get(k, k)} ± {v:.2g}" for k, v in f.bootstrap_err.items())
+                        + "."
+                    )
                 )
             if f.grid is not None:
                 lines.append(
-                    f"Grid-search cross-check: Σ_c = {f.grid.sigma_c:.4g}, ν = {f.grid.nu:.3g}, "
-                    f"β/ν = {f.grid.beta_over_nu:.3g}, χ²/n = {f.grid.chi2_per_dof:.3g}."
+                    _line(
+                        f"Grid-search cross-check: Σ_c = {f.grid.sigma_c:.4g}, ν = {f.grid.nu:.3g}, "
+                        f"β/ν = {f.grid.beta_over_nu:.3g}, χ²/n = {f.grid.chi2_per_dof:.3g}."
+                    )
                 )
-            lines += [f"Warning: {w}" for w in f.warnings]
-            out.append((TITLES.get(g, g), lines))
+            if f.warnings:
+                lines.append(
+                    _line(f"{len(f.warnings)} warning(s) of the fit, grouped by kind under Fit warnings.")
+                )
         neg = a.negative
         if neg is not None and len(neg):
             obs = "δ_ms" if g == "riverbed" else "γ_ms"
             where = "; ".join(
                 f"L = {r.L}, Σ = {r.sigma:g}, seed {r.seed}: {getattr(r, a.value):.3g}"
-                for r in neg.head(8).itertuples(index=False)
+                for r in neg.itertuples(index=False)
             )
-            out[-1][1].append(
-                f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start, "
-                f"against the applied shear); the exponential statistics need {obs} ≥ 0, so they "
-                f"are left out of ⟨{obs}⟩ and the fits: {where}" + (" ..." if len(neg) > 8 else "")
+            lines.append(
+                _line(
+                    f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start, against "
+                    f"the applied shear); the exponential statistics need {obs} ≥ 0, so they are left out of "
+                    f"⟨{obs}⟩ and the fits.",
+                    where + ".",
+                )
             )
         for name in ("stress_slope", "stress_slope_boundary", "fabric_slope", "jamming"):
             m = a.micro.get(name)
             if isinstance(m, str):
-                out[-1][1].append(f"Microstructure fit {name.replace('_', ' ')} not possible: {m}")
+                lines.append(_line(f"Microstructure fit {name.replace('_', ' ')} not possible: {m}"))
+        out.append((TITLES.get(g, g), lines))
     return out
+
+
+def overview(ctx) -> str:
+    """One line: runs, failures, compute and wall time of the whole study."""
+    f = ctx["facts"]
+    text = f"{f['named']} runs, {f['finished']} finished"
+    if f["failed"]:
+        text += f", {f['failed']} failed"
+    if math.isfinite(f["censored_fraction"]):
+        text += f", {f['censored_fraction']:.0%} of those with a value censored"
+    return text + (
+        f"; {_hours(f['core_seconds'])} core-hours; sweep wall time {_dur(f['sweep_wall'])}"
+        f"; {len(ctx['analyses'])} geometr{'y' if len(ctx['analyses']) == 1 else 'ies'}."
+    )
+
+
+def _g(p, name):
+    return p.get(name, "?") if isinstance(p, dict) else getattr(p, name, "?")
+
+
+def warning_groups(ctx) -> list[dict]:
+    """The fit warnings of every geometry grouped by kind: one dict per kind with text (plain words),
+    counts (one per geometry of the report, "" where none), total and details (title, warning verbatim)."""
+    by_geometry = {
+        TITLES.get(g, g): list(a.fit.warnings) for g, a in ctx["analyses"].items() if a.fit is not None
+    }
+    titles = [TITLES.get(g, g) for g in ctx["analyses"]]
+    out = []
+    for k in group_warnings(by_geometry):
+        out.append(
+            {
+                "key": k.key,
+                "text": k.text,
+                "counts": [k.counts.get(t, "") for t in titles],
+                "total": k.total,
+                "details": k.details,
+            }
+        )
+    return out
+
+
+def relative_command(command: str, study_dir) -> str:
+    """``command`` with the study directory written as ``DIR`` (the value of ``--out``, and any argument
+    inside it, relative to it), so that the report names nothing of the machine's file system.
+
+    Examples
+    --------
+    >>> relative_command("grainshear reproduce --scale small --out /work/runs/small --report-only", None)
+    'grainshear reproduce --scale small --out DIR --report-only'
+    """
+    try:
+        words = shlex.split(command)
+    except ValueError:
+        return command
+    root = os.path.abspath(os.fspath(study_dir)) if study_dir is not None else None
+    out = []
+    for i, w in enumerate(words):
+        if i and words[i - 1] == "--out":
+            out.append("DIR")
+        elif w.startswith("--out="):
+            out.append("--out=DIR")
+        elif root and os.path.isabs(w) and (w == root or w.startswith(root + os.sep)):
+            out.append(os.path.join("DIR", os.path.relpath(w, root)).rstrip("/."))
+        else:
+            out.append(w)
+    return shlex.join(out)
+
+
+def _hide_paths(text: str, study_dir) -> str:
+    """``text`` with the study directory's absolute path written as DIR."""
+    if study_dir is None:
+        return text
+    root = os.path.abspath(os.fspath(study_dir))
+    return re.sub(re.escape(root) + r"(?=/|\b|$)", "DIR", text)
 
 
 def provenance(ctx) -> list[tuple[str, str]]:
@@ -251,7 +384,7 @@ def provenance(ctx) -> list[tuple[str, str]]:
         else f"PARTIAL: {f['finished']} of {f['named']} runs finished, {f['pending']} not run yet"
     )
     return [
-        ("Command", ctx["command"]),
+        ("Command", relative_command(ctx["command"], ctx.get("study_dir"))),
         ("grainshear version", ctx["version"]),
         ("Source revision", ctx.get("revision") or "not recorded"),
         ("Scale", ctx["scale"]),
@@ -289,6 +422,17 @@ def _ext(path: str) -> str:
     return path.rsplit(".", 1)[-1].upper()
 
 
+def _first_sentence(text: str) -> str:
+    """The caption's first sentence (up to the first ". " outside parentheses)."""
+    depth = 0
+    for i, ch in enumerate(text):
+        depth += ch == "("
+        depth -= ch == ")"
+        if depth == 0 and ch == "." and text[i + 1 : i + 2] in (" ", ""):
+            return text[: i + 1]
+    return text
+
+
 def figure_rows(ctx) -> list[dict]:
     """One dict per figure: name, title, ref ("paper Fig. 2(d)" or "not shown in the paper"), paper_ref,
     caption, skipped (None or why), files (list of dicts: path, ext), image (the PNG, or None)."""
@@ -302,6 +446,8 @@ def figure_rows(ctx) -> list[dict]:
                 "paper_ref": e.paper_ref,
                 "ref": f"paper {e.paper_ref}" if e.paper_ref else "not shown in the paper",
                 "caption": e.caption,
+                "caption_head": _first_sentence(e.caption),
+                "caption_rest": e.caption[len(_first_sentence(e.caption)) :].strip(),
                 "skipped": e.skipped,
                 "files": [{"path": f, "ext": _ext(f)} for f in e.files],
                 "image": e.files[0] if e.files and not e.skipped else None,
@@ -312,24 +458,39 @@ def figure_rows(ctx) -> list[dict]:
 
 def failed_runs(ctx) -> list[tuple[str, str]]:
     """(geometry title, message) of the failed runs' distinct errors."""
-    return [(TITLES.get(g, g), m) for g, a in ctx["analyses"].items() for m in a.errors]
+    return [
+        (TITLES.get(g, g), _hide_paths(m, ctx.get("study_dir")))
+        for g, a in ctx["analyses"].items()
+        for m in a.errors
+    ]
 
 
 def build_context(ctx) -> dict:
     """The template context: ``ctx`` (analyses, scale, command, version, revision, comparison, figures,
-    tables, workers, scheduler, sweep_seconds, written_at, wall_seconds) with every display part added."""
+    tables, workers, scheduler, sweep_seconds, written_at, wall_seconds; optionally study_dir, the study
+    directory, and plan, geometry -> a planner's one line) with every display part added."""
     ctx = dict(ctx)
+    ctx.setdefault("study_dir", None)
+    ctx.setdefault("plan", None)
     ctx["facts"] = summary_facts(ctx)
+    figs = figure_rows(ctx)
     ctx.update(
         title=f"Clark et al. (2018) reproduced by grainshear: {ctx['scale']} scale",
+        overview=overview(ctx),
         scale_note=SCALE_NOTES[ctx["scale"]],
         provenance=provenance(ctx),
         studies=study_rows(ctx),
         sessions=session_rows(ctx),
         verdicts=verdict_sentences(ctx),
+        verdict_summary=verdict_sentences(ctx)[0],
         comparison_rows=comparison_display(ctx),
         fit_notes=fit_notes(ctx),
-        figure_rows=figure_rows(ctx),
+        warning_groups=warning_groups(ctx),
+        geometry_titles=[TITLES.get(g, g) for g in ctx["analyses"]],
+        figure_rows=figs,
+        headlines=[
+            headline(a, ctx["comparison"], figs, TITLES, ctx["plan"]) for a in ctx["analyses"].values()
+        ],
         failed_runs=failed_runs(ctx),
     )
     return ctx
@@ -343,9 +504,12 @@ __all__ = [
     "failed_runs",
     "figure_rows",
     "fit_notes",
+    "overview",
     "provenance",
+    "relative_command",
     "session_rows",
     "study_rows",
     "summary_facts",
     "verdict_sentences",
+    "warning_groups",
 ]

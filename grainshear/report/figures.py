@@ -119,6 +119,13 @@ _PAPER_NAMES = {
 }
 
 
+def headline_names(geometry: str) -> tuple[str, str]:
+    """The file stems of the two figures that carry a geometry's result: the mean against N and the
+    two-branch collapse (``("fig2c", "fig2d")`` in 3D shear)."""
+    refs = _refs(geometry)
+    return _PAPER_NAMES[refs["mean"]], _PAPER_NAMES[refs["collapse"]]
+
+
 def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
     """The figures of one geometry: (name, paper_ref, title, caption, draw), ``draw()`` returning a Figure.
 
@@ -329,4 +336,4 @@ def _styled(draw):
         return draw()
 
 
-__all__ = ["DISTRIBUTION_X", "FigureEntry", "draw_figures", "figure_plan", "pick_sigmas"]
+__all__ = ["DISTRIBUTION_X", "FigureEntry", "draw_figures", "figure_plan", "headline_names", "pick_sigmas"]

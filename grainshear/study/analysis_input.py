@@ -62,6 +62,9 @@ class StudyAnalysis:
     run_core_seconds, prep_core_seconds : float, task time of the runs and of their preparations.
     sweep_wall_seconds : float, wall time of every sweep session on the study's directory.
     errors : tuple of str, the messages of failed runs (first few distinct ones).
+    consistency : None, or the consistency of the data with the paper's (Sigma_c, nu, beta/nu) held fixed
+        (an object or dict with chi2_per_dof, p_value, inside_joint_95, as the analysis's consistency test
+        gives it); None means not computed, and the report says so.
     """
 
     geometry: str
@@ -81,6 +84,7 @@ class StudyAnalysis:
     negative: pd.DataFrame = field(default=None, repr=False)
     fit_note: str | None = None
     sessions: pd.DataFrame = field(default=None, repr=False)
+    consistency: object = field(default=None, repr=False)
 
     @property
     def complete(self) -> bool:

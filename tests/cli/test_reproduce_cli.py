@@ -130,15 +130,20 @@ def test_smoke_end_to_end(tmp_path, capsys):
             assert f.endswith(".pdf") and path.read_bytes()[:5] == b"%PDF-"
     # every file in figures/ is named by the page, and each figure comes as PNG and PDF
     on_disk = sorted(f"figures/{n}" for n in os.listdir(rep / "figures"))
-    assert on_disk == sorted(links)
+    assert on_disk == sorted(set(links))
     stems = {f.rsplit(".", 1)[0] for f in links}
     assert {f"{s}.png" for s in stems} | {f"{s}.pdf" for s in stems} == set(links)
     for name in ("fig2a", "fig2c", "fig3a", "fig4a", "fig5", "fig6"):  # drawn whatever the fits do
         assert f"figures/{name}.png" in srcs, name
     # a figure that could not be drawn is named with the reason
-    for block in html.split('<h3 id="')[1:]:
-        name, body = block.split('"', 1)[0], block.split("<h3", 1)[0]
+    blocks = html.split('<figure id="')[1:]
+    assert len(blocks) >= 20
+    for block in blocks:
+        name, body = block.split('"', 1)[0], block.split("</figure>", 1)[0]
         assert f'src="figures/{name}.png"' in body or "Not drawn</strong>: " in body, name
+    # nothing names the machine's file system: the study directory is DIR
+    assert str(tmp_path) not in html and str(tmp_path) not in md
+    assert "--out DIR" in md
 
     # the table has every published number, with a verdict
     for key in published_keys():

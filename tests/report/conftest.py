@@ -92,3 +92,30 @@ def analyses():
             sweep_wall_seconds=30.0,
         )
     return out
+
+
+#: the planner's line given for 2D shear in the shared report (the other geometries have none)
+PLAN = {"shear2d": "twice the runs at L = 14 halve sd(ν)"}
+
+
+@pytest.fixture(scope="session")
+def study_dir(tmp_path_factory):
+    """The study directory of the shared report: deep inside the machine's temporary folder."""
+    return tmp_path_factory.mktemp("rep") / "deep" / "study"
+
+
+@pytest.fixture(scope="session")
+def report(analyses, study_dir):
+    """The report of the three synthetic studies (smoke scale), written once for the report tests."""
+    from grainshear.report import build_report
+    from grainshear.study import paper_values
+
+    return build_report(
+        analyses,
+        study_dir / "report",
+        scale="smoke",
+        command=f"grainshear reproduce --scale smoke --out {study_dir}",
+        version="9.9.9",
+        paper=paper_values(),
+        plan=PLAN,
+    )

@@ -47,11 +47,6 @@ def build(analyses, tmp_path, **kw):
     )
 
 
-@pytest.fixture(scope="module")
-def report(analyses, tmp_path_factory):
-    return build(analyses, tmp_path_factory.mktemp("rep"))
-
-
 def test_every_figure_drawn_and_named_by_both_pages(report):
     html = Path(report.index_html).read_text(encoding="utf-8")
     md = Path(report.report_md).read_text(encoding="utf-8")
@@ -85,7 +80,19 @@ def test_every_figure_drawn_and_named_by_both_pages(report):
     on_disk = sorted(os.listdir(os.path.join(report.report_dir, "figures")))
     assert on_disk == sorted(f.split("/", 1)[1] for e in drawn for f in e.files)
     srcs = re.findall(r'<img src="([^"]+)"', html)
-    assert sorted(srcs) == sorted(e.files[0] for e in drawn)
+    assert set(srcs) == {e.files[0] for e in drawn}
+    # the grid shows each figure once; the first screen shows the two that carry each geometry's result
+    grid = html.split('<h2 id="figures">', 1)[1]
+    assert sorted(re.findall(r'<img src="([^"]+)"', grid)) == sorted(e.files[0] for e in drawn)
+    first = html.split('<h2 id="figures">', 1)[0]
+    assert re.findall(r'<img src="figures/([^".]+)\.png"', first) == [
+        "fig2c",
+        "fig2d",
+        "fig3a",
+        "fig3b",
+        "fig4a",
+        "fig4b",
+    ]
 
 
 def test_table_has_every_published_number(report):
@@ -100,7 +107,7 @@ def test_table_has_every_published_number(report):
 
 def test_provenance_and_costs(report, analyses):
     md = Path(report.report_md).read_text(encoding="utf-8")
-    assert "`grainshear reproduce --scale smoke --out x`" in md and "9.9.9" in md
+    assert "`grainshear reproduce --scale smoke --out DIR`" in md and "9.9.9" in md
     assert "Smoke scale" in md and "complete: every run finished" in md
     n = sum(a.counts["named"] for a in analyses.values())
     assert f"{n} named" in md
@@ -171,7 +178,8 @@ def test_wider_window_fallback_is_flagged(tmp_path):
     assert a.fit.X_max > 0.3 and a.fit_note and "outside the paper's method" in a.fit_note
     rep = build({"shear2d": a}, tmp_path)
     md = Path(rep.report_md).read_text(encoding="utf-8")
-    assert "Outside the paper's method" in md and "WIDER WINDOWS THAN THE PAPER'S" in md
+    assert "Outside the paper's method" in md and "from wider windows than the paper's" in md
+    assert "WIDER" not in md and "BOUND" not in md
 
 
 def test_pick_sigmas():

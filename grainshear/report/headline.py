@@ -1,0 +1,212 @@
+"""The report's first screen: for each geometry, does this study reproduce the paper?
+
+One dict per geometry (:func:`headline`): the three critical numbers (Σ_c, ν, β/ν) beside the paper's, with
+the 95 % intervals and the consistency verdict where the analysis gives them (``sigma_c_ci95`` ... and
+``points_excluded`` on the fit, a ``compare`` result; "not computed" plainly where it does not), the two
+figures that carry the result (⟨γ_ms⟩ against N and the collapse), the cost, and one line of what more data
+would buy (from a planner's prediction when one is given).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..study.paper import PAPER_SECTIONS
+from .comparison import AGREES, DISAGREES, UNINFORMATIVE, format_value
+from .figures import headline_names
+
+NOT_COMPUTED = "not computed"
+#: the three critical numbers, with their symbols for simple shear and for the riverbed
+CRITICAL = (
+    ("sigma_c", "Σ_c", "Σ'_c"),
+    ("nu", "ν", "ν"),
+    ("beta_over_nu", "β/ν", "β'/ν"),
+)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def format_interval(ci) -> str:
+    """``[low, high]`` as "[0.101, 0.119]", or "not computed" when absent or not finite."""
+    try:
+        lo, hi = (float(v) for v in ci)
+    except (TypeError, ValueError):
+        return NOT_COMPUTED
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return NOT_COMPUTED
+    return f"[{lo:.3g}, {hi:.3g}]"
+
+
+def _get(obj, name, default=None):
+    """``obj.name`` or ``obj[name]`` (a result may be an object or a dict), else ``default``."""
+    if isinstance(obj, dict):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def consistency(a, comparison=None):
+    """The consistency of geometry ``a``'s data with the paper's (Σ_c, ν, β/ν) held fixed, as the analysis
+    gives it, or None when it is not computed.
+
+    Taken from ``a.consistency`` (set by whoever ran the test) or the fit's ``compare`` attribute: an object
+    or dict with chi2_per_dof, p_value, inside_joint_95.
+    """
+    for src in (getattr(a, "consistency", None), _get(a.fit, "compare") if a.fit is not None else None):
+        if src is not None and not callable(src):
+            return src
+    return None
+
+
+def consistency_text(c) -> tuple[str, str]:
+    """(css class, sentence) of a consistency result (see :func:`consistency`)."""
+    if c is None:
+        return "unknown", "Joint test against the paper's (Σ_c, ν, β/ν): not computed."
+    chi2, p, inside = _get(c, "chi2_per_dof"), _get(c, "p_value"), _get(c, "inside_joint_95")
+    parts = []
+    if _finite(chi2):
+        parts.append(f"χ²/n = {chi2:.3g} with the paper's values held fixed")
+    if _finite(p):
+        parts.append(f"p = {p:.2g}")
+    where = ""
+    if inside is not None:
+        where = (
+            "; the paper's point lies inside this study's joint 95 % region"
+            if inside
+            else "; the paper's point lies outside this study's joint 95 % region"
+        )
+    ok = (not _finite(p) or p >= 0.05) and inside is not False
+    verdict = "Consistent with the paper" if ok else "Not consistent with the paper"
+    return ("agrees" if ok else "disagrees"), f"{verdict}: {', '.join(parts) or 'no statistic given'}{where}."
+
+
+def _comparison_row(comparison, section: str, key: str):
+    if comparison is None or comparison.empty:
+        return None
+    m = comparison[(comparison["section"] == section) & (comparison["key"] == key)]
+    return None if m.empty else m.iloc[0]
+
+
+def _numbers(a, comparison) -> list[dict]:
+    section = PAPER_SECTIONS[a.geometry]
+    rows = []
+    for name, sym, sym_rb in CRITICAL:
+        r = _comparison_row(comparison, section, name)
+        f = a.fit
+        ours = format_value(getattr(f, name), getattr(f, f"{name}_err")) if f is not None else "no fit"
+        n_sigma = r["n_sigma"] if r is not None else math.nan
+        rows.append(
+            {
+                "symbol": sym_rb if a.geometry == "riverbed" else sym,
+                "ours": ours,
+                "ci95": format_interval(getattr(f, f"{name}_ci95", None)) if f is not None else "—",
+                "paper": format_value(r["paper"], r["paper_err"]) if r is not None else "—",
+                "n_sigma": f"{n_sigma:.1f}" if _finite(n_sigma) else "—",
+                "verdict": r["verdict"] if r is not None else "not measured",
+            }
+        )
+    return rows
+
+
+def _summary(a, numbers) -> tuple[str, str]:
+    """(css class, one sentence) of the per-number verdicts."""
+    if a.fit is None:
+        return "disagrees", f"No critical fit: {a.fit_error}."
+    by = {v: [n["symbol"] for n in numbers if n["verdict"] == v] for v in (AGREES, DISAGREES, UNINFORMATIVE)}
+    parts = []
+    if by[AGREES]:
+        parts.append(f"agrees on {', '.join(by[AGREES])}")
+    if by[DISAGREES]:
+        parts.append(f"disagrees on {', '.join(by[DISAGREES])}")
+    if by[UNINFORMATIVE]:
+        parts.append(f"{', '.join(by[UNINFORMATIVE])} too uncertain to judge")
+    text = "; ".join(parts) or "no number could be judged"
+    cls = "disagrees" if by[DISAGREES] else ("agrees" if by[AGREES] and not by[UNINFORMATIVE] else "unknown")
+    return cls, text[:1].upper() + text[1:] + "."
+
+
+def _fit_flags(a) -> list[str]:
+    """Plain caveats of the reported fit: outside the paper's windows, at a bound, points left out."""
+    f = a.fit
+    if f is None:
+        return []
+    out = [
+        f"Fit window X_max = {f.X_max:g}, L ≥ {f.L_min:g}: {f.n_points} points, χ²/n = {f.chi2_per_dof:.3g}."
+    ]
+    if a.fit_note:
+        out.append("Outside the paper's method: none of its windows (X_max ≤ 0.3) could be fitted.")
+    w = f.windows
+    prim = w[(w["X_max"] == f.X_max) & (w["L_min"] == f.L_min)] if w is not None else []
+    at_bound = str(prim["at_bound"].iloc[0]) if len(prim) and "at_bound" in prim else ""
+    if at_bound and at_bound != "nan":
+        names = {"sigma_c": "Σ_c", "nu": "ν", "beta_over_nu": "β/ν"}
+        shown = ", ".join(names.get(x.strip(), x.strip()) for x in at_bound.split(","))
+        out.append(f"At a bound of the search box in {shown}: not a measurement there.")
+    excluded = getattr(f, "points_excluded", None)
+    if excluded is None:
+        out.append("Points left out by the fit's rules: not computed.")
+    elif len(excluded):
+        out.append(f"{len(excluded)} point(s) left out by the fit's rules (see Fit details).")
+    return out
+
+
+def _cost(a) -> str:
+    c = a.counts
+    valued = c["ms"] + c["censored"]
+    core = (a.run_core_seconds + a.prep_core_seconds) / 3600
+    text = f"{c['named']} runs"
+    if c["pending"]:
+        text += f" ({c['pending']} not run yet)"
+    text += f", {c['censored']} of {valued} with a value censored"
+    if c["failed"]:
+        text += f", {c['failed']} failed"
+    return text + f"; {core:.2g} core-hours"
+
+
+def _more_data(geometry: str, plan) -> str:
+    line = (plan or {}).get(geometry)
+    if line:
+        return f"More data: {line}"
+    return "What more data would buy: not computed (no study planner has been run)."
+
+
+def headline(a, comparison, figures, titles: dict, plan=None) -> dict:
+    """The first-screen block of one geometry (see the module docstring).
+
+    Parameters
+    ----------
+    a : StudyAnalysis.
+    comparison : DataFrame of :func:`~grainshear.report.comparison.comparison_table`.
+    figures : list of figure dicts of :func:`~grainshear.report.context.figure_rows`.
+    titles : geometry -> its title ("3D simple shear").
+    plan : dict geometry -> one line of a planner's prediction, or None.
+    """
+    numbers = _numbers(a, comparison)
+    cls, summary = _summary(a, numbers)
+    c = consistency(a, comparison)
+    ccls, ctext = consistency_text(c)
+    if a.fit is None:
+        badge = ("disagrees", "no fit")
+    elif c is not None:
+        badge = (ccls, "consistent with the paper" if ccls == "agrees" else "not consistent with the paper")
+    else:
+        badge = (cls, {"agrees": "agrees", "disagrees": "disagrees"}.get(cls, "undecided"))
+    by_name = {f["name"]: f for f in figures}
+    return {
+        "geometry": a.geometry,
+        "title": titles.get(a.geometry, a.geometry),
+        "numbers": numbers,
+        "verdict_class": badge[0],
+        "verdict_label": badge[1],
+        "summary": summary,
+        "consistency_class": ccls,
+        "consistency": ctext,
+        "fit_flags": _fit_flags(a),
+        "figures": [by_name[n] for n in headline_names(a.geometry) if n in by_name],
+        "cost": _cost(a),
+        "more_data": _more_data(a.geometry, plan),
+    }
+
+
+__all__ = ["CRITICAL", "NOT_COMPUTED", "consistency", "consistency_text", "format_interval", "headline"]
