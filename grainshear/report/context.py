@@ -142,23 +142,19 @@ def session_rows(ctx) -> list[dict]:
 
 def comparison_display(ctx) -> list[dict]:
     """The comparison table as display strings."""
-    out = []
-    for r in ctx["comparison"].itertuples(index=False):
-        out.append(
-            {
-                "geometry": TITLES.get(r.geometry, r.geometry or "all"),
-                "quantity": r.quantity,
-                "key": f"{r.section}.{r.key}",
-                "paper": format_value(r.paper, r.paper_err),
-                "ours": format_value(r.ours, r.ours_err),
-                "|Δ|/σ": f"{r.n_sigma:.1f}"
-                if isinstance(r.n_sigma, float) and math.isfinite(r.n_sigma)
-                else "—",
-                "verdict": r.verdict,
-                "note": r.note,
-            }
-        )
-    return out
+    return [
+        {
+            "geometry": TITLES.get(r.geometry, r.geometry or "all"),
+            "quantity": r.quantity,
+            "key": f"{r.section}.{r.key}",
+            "paper": format_value(r.paper, r.paper_err),
+            "ours": format_value(r.ours, r.ours_err),
+            "|Δ|/σ": f"{r.n_sigma:.1f}" if isinstance(r.n_sigma, float) and math.isfinite(r.n_sigma) else "—",
+            "verdict": r.verdict,
+            "note": r.note,
+        }
+        for r in ctx["comparison"].itertuples(index=False)
+    ]
 
 
 def verdict_sentences(ctx) -> list[str]:
@@ -178,14 +174,16 @@ def verdict_sentences(ctx) -> list[str]:
             f"larger than its value (uninformative); {len(dis)} disagree."
         )
     ]
-    for r in dis.itertuples(index=False):
-        out.append(
-            f"Disagrees: {TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: paper "
-            f"{format_value(r.paper, r.paper_err)}, this study {format_value(r.ours, r.ours_err)} "
-            f"({r.n_sigma:.1f} combined standard deviations apart)."
-        )
-    for r in nm.itertuples(index=False):
-        out.append(f"Not measured: {TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: {r.note}.")
+    out += [
+        f"Disagrees: {TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: paper "
+        f"{format_value(r.paper, r.paper_err)}, this study {format_value(r.ours, r.ours_err)} "
+        f"({r.n_sigma:.1f} combined standard deviations apart)."
+        for r in dis.itertuples(index=False)
+    ]
+    out += [
+        f"Not measured: {TITLES.get(r.geometry, r.geometry or 'all')}, {r.quantity}: {r.note}."
+        for r in nm.itertuples(index=False)
+    ]
     if len(noerr):
         out.append(f"{len(noerr)} number(s) have no uncertainty on either side and are not judged.")
     n_design = int((cmp["verdict"] == DESIGN).sum())
@@ -321,18 +319,16 @@ def warning_groups(ctx) -> list[dict]:
         TITLES.get(g, g): list(a.fit.warnings) for g, a in ctx["analyses"].items() if a.fit is not None
     }
     titles = [TITLES.get(g, g) for g in ctx["analyses"]]
-    out = []
-    for k in group_warnings(by_geometry):
-        out.append(
-            {
-                "key": k.key,
-                "text": k.text,
-                "counts": [k.counts.get(t, "") for t in titles],
-                "total": k.total,
-                "details": k.details,
-            }
-        )
-    return out
+    return [
+        {
+            "key": k.key,
+            "text": k.text,
+            "counts": [k.counts.get(t, "") for t in titles],
+            "total": k.total,
+            "details": k.details,
+        }
+        for k in group_warnings(by_geometry)
+    ]
 
 
 def relative_command(command: str, study_dir) -> str:
@@ -436,24 +432,22 @@ def _first_sentence(text: str) -> str:
 def figure_rows(ctx) -> list[dict]:
     """One dict per figure: name, title, ref ("paper Fig. 2(d)" or "not shown in the paper"), paper_ref,
     caption, skipped (None or why), files (list of dicts: path, ext), image (the PNG, or None)."""
-    out = []
-    for e in ctx["figures"]:
-        out.append(
-            {
-                "name": e.name,
-                "geometry": e.geometry,
-                "title": e.title,
-                "paper_ref": e.paper_ref,
-                "ref": f"paper {e.paper_ref}" if e.paper_ref else "not shown in the paper",
-                "caption": e.caption,
-                "caption_head": _first_sentence(e.caption),
-                "caption_rest": e.caption[len(_first_sentence(e.caption)) :].strip(),
-                "skipped": e.skipped,
-                "files": [{"path": f, "ext": _ext(f)} for f in e.files],
-                "image": e.files[0] if e.files and not e.skipped else None,
-            }
-        )
-    return out
+    return [
+        {
+            "name": e.name,
+            "geometry": e.geometry,
+            "title": e.title,
+            "paper_ref": e.paper_ref,
+            "ref": f"paper {e.paper_ref}" if e.paper_ref else "not shown in the paper",
+            "caption": e.caption,
+            "caption_head": _first_sentence(e.caption),
+            "caption_rest": e.caption[len(_first_sentence(e.caption)) :].strip(),
+            "skipped": e.skipped,
+            "files": [{"path": f, "ext": _ext(f)} for f in e.files],
+            "image": e.files[0] if e.files and not e.skipped else None,
+        }
+        for e in ctx["figures"]
+    ]
 
 
 def failed_runs(ctx) -> list[tuple[str, str]]:

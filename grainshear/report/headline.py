@@ -137,8 +137,10 @@ def _fit_flags(a) -> list[str]:
     if a.fit_note:
         out.append("Outside the paper's method: none of its windows (X_max ≤ 0.3) could be fitted.")
     w = f.windows
-    prim = w[(w["X_max"] == f.X_max) & (w["L_min"] == f.L_min)] if w is not None else []
-    at_bound = str(prim["at_bound"].iloc[0]) if len(prim) and "at_bound" in prim else ""
+    at_bound = ""
+    if w is not None and "at_bound" in w:
+        prim = w[(w["X_max"] == f.X_max) & (w["L_min"] == f.L_min)]
+        at_bound = str(prim["at_bound"].iloc[0]) if len(prim) else ""
     if at_bound and at_bound != "nan":
         names = {"sigma_c": "Σ_c", "nu": "ν", "beta_over_nu": "β/ν"}
         shown = ", ".join(names.get(x.strip(), x.strip()) for x in at_bound.split(","))

@@ -23,7 +23,7 @@ def environment() -> jinja2.Environment:
     """The jinja2 environment of the report templates (HTML autoescaped, Markdown not)."""
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("grainshear.report", "templates"),
-        autoescape=lambda name: bool(name) and name.endswith(".html.j2"),
+        autoescape=lambda name: name is not None and name.endswith(".html.j2"),
         trim_blocks=True,
         lstrip_blocks=True,
         keep_trailing_newline=True,

@@ -184,7 +184,7 @@ def run_counts(table: pd.DataFrame, n_named: int) -> dict:
 
 def _micro(table: pd.DataFrame, dim: int) -> dict:
     """The microstructure fits of Sec. III B on the MS runs of a simple-shear table."""
-    from ..measure.ensemble_views import jamming_fit, ratio_slope
+    from ..analysis import jamming_fit, ratio_slope
 
     ms = table[table["status"] == RunStatus.MS]
     if {"sigma_bnd_yx", "sigma_bnd_yy"} <= set(ms.columns):
@@ -193,7 +193,7 @@ def _micro(table: pd.DataFrame, dim: int) -> dict:
         ms = ms.assign(
             stress_bnd_ratio_xy=ms["sigma_bnd_yx"].astype(float) / ms["sigma_bnd_yy"].astype(float)
         )
-    out = {}
+    out: dict[str, object] = {}
     for name, call in (
         ("stress_slope", lambda: ratio_slope(ms, "stress_ratio_xy", dim=dim)),
         ("stress_slope_boundary", lambda: ratio_slope(ms, "stress_bnd_ratio_xy", dim=dim)),

@@ -36,6 +36,7 @@ def test_probe_catches_a_missing_image_and_a_script_error(tmp_path):
     assert os.listdir(tmp_path) == ["index.html"]  # the probed copy is removed
 
 
+@pytest.mark.slow  # the shared report of three synthetic studies (every figure drawn)
 def test_report_in_chromium(report, tmp_path):
     rep = report
     v = check_page(rep.index_html)

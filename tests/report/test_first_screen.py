@@ -14,6 +14,8 @@ from grainshear.report import build_report
 from grainshear.report.comparison import format_value
 from grainshear.study import paper_values
 
+pytestmark = pytest.mark.slow  # builds a whole report (every figure) of three synthetic studies
+
 HTML_SECTIONS = (
     '<section id="verdict">',
     '<h2 id="figures">',

@@ -80,7 +80,7 @@ def test_paper_values_ship():
 
 
 @pytest.mark.parametrize(
-    "call, match",
+    ("call", "match"),
     [
         (lambda: study_path("huge", "shear2d"), "scale"),
         (lambda: study_path("smoke", "shear4d"), "geometry"),
