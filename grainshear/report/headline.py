@@ -46,7 +46,7 @@ def _get(obj, name, default=None):
     return getattr(obj, name, default)
 
 
-def consistency(a, comparison=None):
+def consistency(a):
     """The consistency of geometry ``a``'s data with the paper's (Σ_c, ν, β/ν) held fixed, as the analysis
     gives it, or None when it is not computed.
 
@@ -186,7 +186,7 @@ def headline(a, comparison, figures, titles: dict, plan=None) -> dict:
     """
     numbers = _numbers(a, comparison)
     cls, summary = _summary(a, numbers)
-    c = consistency(a, comparison)
+    c = consistency(a)
     ccls, ctext = consistency_text(c)
     if a.fit is None:
         badge = ("disagrees", "no fit")
