@@ -18,8 +18,10 @@ mean with its error (censored runs at the cap: the exponential MLE and the Kapla
 from :mod:`grainshear.analysis.ensemble`), the two-sample Kolmogorov-Smirnov and Anderson-Darling p-values of the
 values (censored runs enter at the cap, which both share), Fisher's exact p of the censored counts, and the
 steps and CPU seconds per run; and per (geometry, L) the Sigma = 0 ensemble: phi_ms and z without rattlers
-(mean +- SEM, KS p). A geometry *agrees* at a dt when no test of it rejects at the 1 % level after a Bonferroni
-correction over that geometry's tests.
+(mean +- SEM, KS p). A shift of one sign at every point is tested by a combined pull (the pulls of each L
+averaged, the L combined by Stouffer's rule: conservative, since the points of one L share preparations). A
+geometry *agrees* at a dt when no test of it, the combined pull included, rejects at the 1 % level after a
+Bonferroni correction over that geometry's tests.
 """
 
 from __future__ import annotations
@@ -120,13 +122,24 @@ def _frame(out: str, case: str, dt: float) -> pd.DataFrame | None:
         df = load_results(d, params=False)
     except Exception:  # noqa: BLE001 - a sweep not started yet
         return None
+    df.attrs["failed"] = int((df.status == "failed").sum())
     return df[df.status != "failed"]
 
 
 def _mean(values, censored) -> dict:
-    m, e, method = censored_mean(values, censored)
-    km, km_e, _ = km_restricted_mean(values, censored)
-    return {"mean": m, "err": e, "method": method, "km_mean": km, "km_err": km_e}
+    # as the analysis does (grainshear.analysis.ensemble.clean_runs): a run whose plate slid back (value < 0)
+    # is left out of the exponential and Kaplan-Meier means, and counted; the distribution tests keep it
+    keep = values >= 0
+    m, e, method = censored_mean(values[keep], censored[keep])
+    km, km_e, _ = km_restricted_mean(values[keep], censored[keep])
+    return {
+        "mean": m,
+        "err": e,
+        "method": method,
+        "km_mean": km,
+        "km_err": km_e,
+        "negative": int((~keep).sum()),
+    }
 
 
 def _fin(x):
@@ -222,6 +235,17 @@ def analyse(out: str, cases, dts) -> dict:
                 pr = {"L": int(L), **compare_prep(a[a.seed.isin(seeds)], b[b.seed.isin(seeds)])}
                 preps.append(pr)
                 pvals += [v["ks_p"] for k, v in pr.items() if isinstance(v, dict)]
+            # a shift of the mean with one sign at every point is what a per-point test misses: the points of
+            # one L share their preparations (correlated), those of different L do not. So average the pulls
+            # of each L (its variance is then at most 1) and combine the L by Stouffer: conservative.
+            by_L: dict[int, list[float]] = {}
+            for p in points:
+                if p["mean_pull"] is not None:
+                    by_L.setdefault(p["L"], []).append(p["mean_pull"])
+            z_L = [float(np.mean(v)) for v in by_L.values()]
+            combined_pull = float(np.sum(z_L) / math.sqrt(len(z_L))) if z_L else None
+            if combined_pull is not None:
+                pvals.append(float(2 * stats.norm.sf(abs(combined_pull))))
             n_tests = len(pvals)
             min_p = min(pvals) if pvals else None
             ok = bool(pvals) and min_p * n_tests > ALPHA
@@ -232,6 +256,7 @@ def analyse(out: str, cases, dts) -> dict:
                 "sigma0": preps,
                 "n_tests": n_tests,
                 "min_p": min_p,
+                "combined_pull": combined_pull,
                 "agrees": ok,
                 "total_steps_ratio": cost_alt / cost_ref if cost_ref else None,
             }
@@ -244,7 +269,8 @@ def print_table(res: dict) -> None:
         for dt, e in entry["dt"].items():
             print(
                 f"\n{case}, dt_factor {dt} against {res['dt_reference']}: agrees = {e['agrees']} "
-                f"(min p {e['min_p']:.3g} over {e['n_tests']} tests), steps ratio {e['total_steps_ratio']:.3f}"
+                f"(min p {e['min_p']:.3g} over {e['n_tests']} tests; combined pull {e['combined_pull']:+.2f}), "
+                f"steps ratio {e['total_steps_ratio']:.3f}"
             )
             print(
                 f"{'L':>4} {'Sigma':>6} {'n':>5} {'mean ref':>18} {'mean alt':>18} {'pull':>6} "
