@@ -11,7 +11,8 @@ and ``FitResult``), :mod:`.microstructure` (the fits of Sec. III B across ensemb
 (ensembles with a known answer).
 """
 
-from .critical import FitResult, fit_critical
+from .consistency import Consistency, consistency, joint_region
+from .critical import fit_critical
 from .ensemble import (
     ExponentialFit,
     censored_mean,
@@ -24,6 +25,7 @@ from .ensemble import (
 from .grid import GridSearchResult, collapse_quality, grid_search
 from .microstructure import JammingFit, SlopeFit, ensemble_mean, jamming_fit, ratio_slope
 from .points import load_points
+from .result import FitResult
 from .scaling import (
     ScaledData,
     constant_ltilde_curves,
@@ -36,12 +38,14 @@ from .scaling import (
     scaling_function_g,
     scaling_variable,
 )
-from .synthetic import crossover_g, synthetic_points, synthetic_runs, synthetic_y
+from .selection import select_points
+from .synthetic import crossover_g, realistic_runs, synthetic_points, synthetic_runs, synthetic_y
 from .window_fit import DEFAULT_X_MAX, N_PARAMS
 
 __all__ = [
     "DEFAULT_X_MAX",
     "N_PARAMS",
+    "Consistency",
     "ExponentialFit",
     "FitResult",
     "GridSearchResult",
@@ -51,6 +55,7 @@ __all__ = [
     "censored_mean",
     "clean_runs",
     "collapse_quality",
+    "consistency",
     "constant_ltilde_curves",
     "constant_ltilde_data",
     "crossover_g",
@@ -60,17 +65,20 @@ __all__ = [
     "fit_critical",
     "grid_search",
     "jamming_fit",
+    "joint_region",
     "kaplan_meier",
     "km_restricted_mean",
     "large_system_limit",
     "load_points",
     "plateau_amplitude",
     "ratio_slope",
+    "realistic_runs",
     "scale_single_branch",
     "scale_two_branch",
     "scaling_function_f",
     "scaling_function_g",
     "scaling_variable",
+    "select_points",
     "synthetic_points",
     "synthetic_runs",
     "synthetic_y",

@@ -1,9 +1,11 @@
-"""The critical fit of Appendix B: :func:`fit_critical` and its result, :class:`FitResult`.
+"""The critical fit of Appendix B: :func:`fit_critical`, which returns a :class:`~.result.FitResult`.
 
-Steps: start values from collapses, the windowed LM fit (:mod:`.window_fit`) scanned over (X_max, L_min), the
-primary window and the paper's uncertainty (the scatter over 0.1 <= X_max <= 0.2), a bootstrap over runs and the
-grid search (:mod:`.grid`) in the primary window. Tables in, results out: a sweep's runs come from
-``grainshear.sweep.load_results``. Every quantity is dimensionless (L in D).
+Steps: the points the fit may use (:mod:`.selection`), start values (:mod:`.start`), the windowed LM fit
+(:mod:`.window_fit`) scanned over (X_max, L_min) from several starts, the primary window and the paper's
+uncertainty (the scatter over 0.1 <= X_max <= 0.2), profile and bootstrap intervals (:mod:`.intervals`), the
+grid search (:mod:`.grid`), the L_min drift, an optional correction to scaling (:mod:`.correction`) and the
+model-light collapse check (:mod:`.collapse`) in the primary window. Tables in, results out: a sweep's runs
+come from ``grainshear.sweep.load_results``. Every quantity is dimensionless (L in D).
 
 References
 ----------
@@ -13,15 +15,21 @@ Clark et al., Phys. Rev. E 97, 062901 (2018): Eq. (7), Appendix B (Figs. 7-9).
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+import math
 
 import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError
-from .grid import GridSearchResult, _check_shape, _default_bounds, _grid, _grid_search
+from .collapse import houdayer_hartmann
+from .correction import check_omega, fit_with_correction
+from .grid import _check_shape, _default_bounds, _grid_search
+from .intervals import bootstrap_intervals, bootstrap_refits, profile_intervals
 from .points import load_points
-from .scaling import scaling_function_g, scaling_variable
+from .result import FitResult
+from .scaling import scaling_variable
+from .selection import DEFAULT_CENSORED_SHARE, DEFAULT_KS_ALPHA, select_points, selection_rule
+from .start import start_candidates
 from .window_fit import (
     _NAMES,
     DEFAULT_X_MAX,
@@ -29,7 +37,6 @@ from .window_fit import (
     N_PARAMS,
     _check_window_args,
     _Data,
-    _finite_or_none,
     _fit_window,
     _values_errors,
     _WindowFit,
@@ -44,134 +51,7 @@ log = logging.getLogger(__name__)
 GOOD_CHI2_PER_DOF = 2.0
 #: the X_max range whose scatter gives the paper's uncertainty (App. B)
 PAPER_X_RANGE = (0.1, 0.2)
-
-
-@dataclass(frozen=True, eq=False)
-class FitResult:
-    """Critical values from the finite-size-scaling fit of Appendix B.
-
-    Attributes
-    ----------
-    sigma_c, nu, beta_over_nu, beta : float, dimensionless
-        Best values: the LM fit in the primary window (``X_max``, ``L_min``).
-    sigma_c_err, nu_err, beta_over_nu_err, beta_err : float
-        The paper's uncertainty: the scatter of the values over the windows with 0.1 <= X_max <= 0.2 (their
-        standard deviation, each window weighted by 1/LM error^2), plus the median LM standard deviation of
-        those windows. Windows whose fit ended at a parameter bound or has no point on one side of its Sigma_c
-        are left out of both (and named in ``warnings``). On synthetic data of the paper's size this is
-        conservative, about twice the actual spread of the best values; ``lm_err`` alone is somewhat
-        optimistic (0.5-0.75 of that spread).
-    coeffs : tuple of 4 float
-        a0..a3 of ln g(u), u = (Sigma - Sigma_c) L^(1/nu), in the primary window.
-    chi2_per_dof : float
-        chi^2/n of the primary fit, n = points - 7.
-    n_points, dof : int
-        Points in the primary window, and n = n_points - 7.
-    X_max, L_min : float
-        The primary window.
-    lm_err, scatter : dict
-        Per parameter (keys sigma_c, nu, beta_over_nu, beta): the primary fit's own LM standard deviation, and
-        the weighted scatter over the paper's windows (the scatter part of the paper's uncertainty).
-    bootstrap_err : dict or None
-        Standard deviation of the primary-window fit over resamplings of the runs within each point (None
-        when the table held no runs or ``n_bootstrap == 0``).
-    n_bootstrap : int
-        Successful bootstrap refits.
-    covariance : (7, 7) ndarray
-        LM covariance of (Sigma_c, nu, beta/nu, a0..a3) in the primary window.
-    windows : pandas.DataFrame
-        One row per scanned window (X_max, L_min): status, n_points, n_below, n_above, dof, chi2_per_dof,
-        each parameter with its LM error, settled (the window re-selection reached a fixed point), n_iter,
-        at_bound (Figs. 8 and 9).
-    points : pandas.DataFrame
-        The points fitted (sigma, L, y, y_err), with u, X and in_window for the primary fit.
-    grid : GridSearchResult or None
-        The brute-force cross-check in the primary window.
-    warnings : tuple of str
-        Everything a reader of the numbers should know: too few points, one-sided windows, fits at a bound,
-        unsettled windows, LM and grid disagreeing, censoring.
-    """
-
-    sigma_c: float
-    sigma_c_err: float
-    nu: float
-    nu_err: float
-    beta_over_nu: float
-    beta_over_nu_err: float
-    beta: float
-    beta_err: float
-    coeffs: tuple
-    chi2_per_dof: float
-    n_points: int
-    dof: int
-    X_max: float
-    L_min: float
-    lm_err: dict
-    scatter: dict
-    bootstrap_err: dict | None
-    n_bootstrap: int
-    covariance: np.ndarray = field(repr=False)
-    windows: pd.DataFrame = field(repr=False)
-    points: pd.DataFrame = field(repr=False)
-    grid: GridSearchResult | None = field(repr=False)
-    warnings: tuple = ()
-
-    def g(self, u) -> np.ndarray:
-        """The fitted scaling function g(u), dimensionless (valid over the fitted u range)."""
-        return scaling_function_g(u, self.coeffs)
-
-    def to_dict(self) -> dict:
-        """The result as plain JSON-ready Python (NaN and inf become None)."""
-        windows = [
-            {
-                k: (
-                    _finite_or_none(v)
-                    if isinstance(v, (float, np.floating))
-                    else (v.item() if isinstance(v, np.generic) else v)
-                )
-                for k, v in rec.items()
-            }
-            for rec in self.windows.to_dict("records")
-        ]
-        out = {
-            "sigma_c": self.sigma_c,
-            "sigma_c_err": self.sigma_c_err,
-            "nu": self.nu,
-            "nu_err": self.nu_err,
-            "beta_over_nu": self.beta_over_nu,
-            "beta_over_nu_err": self.beta_over_nu_err,
-            "beta": self.beta,
-            "beta_err": self.beta_err,
-            "chi2_per_dof": self.chi2_per_dof,
-            "n_points": self.n_points,
-            "dof": self.dof,
-            "X_max": self.X_max,
-            "L_min": self.L_min,
-            "coeffs": list(self.coeffs),
-            "lm_err": dict(self.lm_err),
-            "scatter": dict(self.scatter),
-            "bootstrap_err": None if self.bootstrap_err is None else dict(self.bootstrap_err),
-            "n_bootstrap": self.n_bootstrap,
-            "grid": None if self.grid is None else self.grid.to_dict(),
-            "windows": windows,
-            "warnings": list(self.warnings),
-        }
-        for k in (
-            "sigma_c",
-            "sigma_c_err",
-            "nu",
-            "nu_err",
-            "beta_over_nu",
-            "beta_over_nu_err",
-            "beta",
-            "beta_err",
-            "chi2_per_dof",
-        ):
-            out[k] = _finite_or_none(out[k])
-        for k in ("lm_err", "scatter", "bootstrap_err"):
-            if out[k] is not None:
-                out[k] = {name: _finite_or_none(v) for name, v in out[k].items()}
-        return out
+_CRIT = ("sigma_c", "nu", "beta_over_nu")
 
 
 def _weighted_sd(values, errors) -> float:
@@ -195,79 +75,76 @@ def _one_sided(d: _Data, w: _WindowFit) -> bool:
     return not (np.any(sig < w.fit.x[0]) and np.any(sig > w.fit.x[0]))
 
 
-def _start_values(d: _Data, L_min: float, bounds) -> np.ndarray:
-    """Step 1 of App. B: (Sigma_c, nu, beta/nu) from collapses of ln(Y L^(beta/nu)) against u.
-
-    The paper starts LM from a collapse found by eye (Fig. 7); this automates it in two grid searches, each
-    over one fixed set of points so that chi^2/n compares like with like: (1) every point with L >= L_min and
-    a quintic ln g, flexible enough for the whole measured range of u; (2) the points with X < 0.3 about that
-    Sigma_c and the paper's cubic. A window that followed Sigma_c here would favour spurious Sigma_c whose
-    window holds few points (see :func:`grid_search`).
-    """
-    axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(bounds, (21, 15, 15))]
-    everything = d.window(1.0, np.inf, L_min)
-    start = np.array([np.mean(bounds[0]), np.mean(bounds[1]), np.mean(bounds[2])])
-    chi, _ = _grid(d, everything, *axes, deg=5)
-    if np.isfinite(chi).any():
-        i = np.unravel_index(np.argmin(chi), chi.shape)
-        start = np.array([ax[k] for ax, k in zip(axes, i)])
-    near = d.window(start[0], 0.3, L_min)
-    if near.sum() >= MIN_POINTS:
-        chi, _ = _grid(d, near, *axes, deg=3)
-        if np.isfinite(chi).any():
-            i = np.unravel_index(np.argmin(chi), chi.shape)
-            start = np.array([ax[k] for ax, k in zip(axes, i)])
-    return start
+def _clean(d: _Data, w: _WindowFit) -> bool:
+    """A window fit one can quote: fitted, interior, settled and with points on both sides of its Sigma_c."""
+    return w.status == "ok" and not w.fit.at_bound and w.settled and not _one_sided(d, w)
 
 
-def _bootstrap(
-    runs: pd.DataFrame,
-    pts: pd.DataFrame,
-    X_max: float,
-    L_min: float,
-    best: np.ndarray,
-    bounds,
-    max_iter: int,
-    n_boot: int,
-    seed: int,
-) -> tuple[np.ndarray, int]:
-    """Refit the primary window on resamplings of the runs within each (sigma, L) point."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    n_pts = len(pts)
-    lny = np.full((n_boot, n_pts), np.nan)
-    s = np.full((n_boot, n_pts), np.nan)
-    groups = {key: grp for key, grp in runs.groupby(["sigma", "L"], sort=False)}
-    for j, (sigma, L) in enumerate(pts[["sigma", "L"]].itertuples(index=False)):
-        grp = groups[(float(sigma), int(L))]
-        t = grp["value"].to_numpy()
-        c = grp["censored"].to_numpy()
-        idx = rng.integers(0, t.size, size=(n_boot, t.size))
-        tt, cc = t[idx], c[idx]
-        d_done = np.count_nonzero(~cc, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # the same estimator as censored_mean: the sample mean and SEM without censoring, else the MLE
-            plain = d_done == t.size
-            mean = np.where(plain, tt.mean(axis=1), tt.sum(axis=1) / d_done)
-            err = np.where(plain, tt.std(axis=1, ddof=1) / np.sqrt(t.size), mean / np.sqrt(d_done))
-            lny[:, j] = -np.log(mean)
-            s[:, j] = err / mean
-    base = _Data.from_points(pts)
-    out = []
-    for k in range(n_boot):
-        valid = np.isfinite(lny[k]) & np.isfinite(s[k]) & (s[k] > 0)
-        d = _Data(
-            sigma=base.sigma,
-            L=base.L,
-            lnL=base.lnL,
-            lny=np.where(valid, lny[k], 0.0),
-            s=np.where(valid, s[k], 1.0),
-            valid=valid,
+def _rank(d: _Data, w: _WindowFit) -> tuple:
+    if w.status != "ok":
+        return (1, 1, 1, 1, math.inf)
+    return (0, bool(w.fit.at_bound), _one_sided(d, w), not w.settled, w.fit.chi2 / max(w.fit.n - N_PARAMS, 1))
+
+
+def _fit_window_multi(d: _Data, X: float, Lm: float, starts, bnds, max_iter: int) -> _WindowFit:
+    """The window fitted from each start in turn until one gives a fit inside the box; else the best of them.
+
+    (A window that cycles or is one-sided is a property of the data about that Sigma_c, which another start
+    rarely changes; a fit at a bound or a failed one often is the start's.)"""
+    best = None
+    for name, st in starts:
+        w = _fit_window(d, X, Lm, st, bnds, max_iter)
+        w.start = name
+        if w.status == "ok" and not w.fit.at_bound:
+            if best is None or _rank(d, w) < _rank(d, best):
+                best = w
+            return best
+        if best is None or _rank(d, w) < _rank(d, best):
+            best = w
+    return best
+
+
+def _data_needed(d: _Data, sigma_c: float, X: float, L_min: float) -> str:
+    """What the data lack for a window X < X about sigma_c, in words."""
+    lo, hi = sigma_c * (1 - X), sigma_c * (1 + X)
+    inside = d.valid & (np.abs(d.sigma - sigma_c) < X * sigma_c) & (d.L >= L_min)
+    below = int(np.sum(inside & (d.sigma < sigma_c)))
+    above = int(np.sum(inside & (d.sigma > sigma_c)))
+    n_sig = np.unique(d.sigma[inside]).size
+    n_L = max(np.unique(d.L[d.valid & (d.L >= L_min)]).size, 1)
+    need_sig = math.ceil(MIN_POINTS / n_L)
+    text = (
+        f"about Sigma_c = {sigma_c:.4g} the window X < {X:g} spans {lo:.4g} < Sigma < {hi:.4g}, where the "
+        f"usable data hold {int(inside.sum())} point(s) at {n_sig} distinct Sigma ({below} below Sigma_c, "
+        f"{above} above); "
+    )
+    if inside.sum() < MIN_POINTS:
+        return text + (
+            f"a fit needs >= {MIN_POINTS}: measure at least {need_sig} Sigma values in that range at each of "
+            f"the {n_L} sizes L >= {L_min:g} (a spacing of {2 * X * sigma_c / max(need_sig, 1):.2g} or "
+            "finer), or add sizes"
         )
-        w = _fit_window(d, X_max, L_min, best[:3], bounds, max_iter, a_start=best[3:])
-        if w.fit is not None and w.fit.ok and not w.fit.at_bound:
-            vals, _ = _values_errors(w.fit)
-            out.append([vals[name] for name in _NAMES])
-    return np.array(out).reshape(-1, len(_NAMES)), len(out)
+    return text + (
+        "the fit moves Sigma_c until its window holds too few points or none on one side: measure more "
+        "Sigma values on the thin side (and enough runs that the points are not censoring-dominated)"
+    )
+
+
+def _drift(windows: pd.DataFrame, X: float) -> pd.DataFrame:
+    cols = ["L_min", "status", "n_points", "chi2_per_dof", "settled", "at_bound"]
+    for n in _NAMES:
+        cols += [n, f"{n}_err"]
+    w = windows[np.isclose(windows["X_max"], X)]
+    return w[cols].sort_values("L_min").reset_index(drop=True)
+
+
+def _union(a, b):
+    """The union of two [low, high] intervals (None: unbounded)."""
+    if b is None:
+        return a.as_list()
+    lo = None if (a.low is None or b.low is None) else min(a.low, b.low)
+    hi = None if (a.high is None or b.high is None) else max(a.high, b.high)
+    return [lo, hi]
 
 
 def fit_critical(
@@ -284,6 +161,12 @@ def fit_critical(
     seed: int = 0,
     value: str | None = None,
     max_iter: int = 20,
+    select: bool = True,
+    ks_alpha: float = DEFAULT_KS_ALPHA,
+    censored_share: float = DEFAULT_CENSORED_SHARE,
+    omega=None,
+    collapse_check: bool = True,
+    strict: bool = False,
 ) -> FitResult:
     """Fit Sigma_c, nu and beta/nu to Y = <gamma_ms>^-1 as Appendix B does, with the paper's error and checks.
 
@@ -298,20 +181,22 @@ def fit_critical(
         Smallest sizes to scan. Default: every measured L, as long as the window keeps at least
         2 x 7 = 14 points.
     primary : (X_max, L_min), optional
-        The window whose fit gives the best values. Default: among the windows with 0.1 <= X_max <= 0.2 whose
-        fit has chi2/n <= 2, the largest X_max with the smallest L_min (the most points); if none is that
-        good, the one with the lowest chi2/n, with a warning.
+        The window whose fit gives the best values. Default: among the clean fits (interior, settled, points
+        on both sides of Sigma_c) with 0.1 <= X_max <= 0.2 and chi2/n <= 2, the largest X_max with the
+        smallest L_min (the most points); if none is that good, the one with the lowest chi2/n, with a
+        warning; if no clean fit is in that range, the best other one, reported in ``fallback`` (and
+        ``reliable`` False).
     initial : (sigma_c, nu, beta_over_nu), optional
-        Starting values for every window. Default: found from the data by collapses on coarse grids (step 1 of
-        App. B; see the Notes).
+        Starting values for every window. Default: several, tried in turn (step 1 of App. B; see the Notes).
     bounds : dict, optional
         Physical box ``{"sigma_c": (lo, hi), "nu": (lo, hi), "beta_over_nu": (lo, hi)}`` (defaults: Sigma_c
         over the interior of the measured Sigma values, nu in (0.5, 4), beta/nu in (-1, 3)). LM runs
         unbounded; a solution outside the box is refitted inside it and reported as at a bound. It is also the
         grid's box.
     n_bootstrap : int or None, optional
-        Resamplings of the runs within each point for ``bootstrap_err`` (needs runs, not points). 0 skips it;
-        None means 200 when the source holds runs and 0 otherwise.
+        Resamplings of the runs within each point for the bootstrap intervals and ``bootstrap_err`` (needs
+        runs, not points), each refitted on the primary window's points. 0 skips it; None means 200 when the
+        source holds runs and 0 otherwise.
     grid : bool, optional
         Run the brute-force grid search in the primary window as the global-minimum check.
     grid_shape : 3 ints, optional
@@ -322,6 +207,20 @@ def fit_critical(
         Observable column of a run table (``gamma_ms``, ``delta_ms``).
     max_iter : int, optional
         Most re-selections of a window as Sigma_c moves.
+    select : bool, optional
+        Leave out the points whose mean is untrustworthy (:mod:`~grainshear.analysis.selection`): runs that
+        reject the exponential form (KS p < ``ks_alpha``; needs runs) or censored runs carrying more than
+        ``censored_share`` of the point's total strain. They are listed in ``points_excluded``.
+    ks_alpha, censored_share : float, optional
+        The thresholds of the two tests (defaults 0.01 and 0.5).
+    omega : None, float or "fit", optional
+        Also fit Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) in the primary window, omega given or fitted
+        (``correction``).
+    collapse_check : bool, optional
+        Minimise the Houdayer-Hartmann collapse quality in the primary window (``collapse_check``).
+    strict : bool, optional
+        Raise instead of falling back to a window the paper would not use (outside 0.1 <= X_max <= 0.2, at a
+        bound, unsettled or one-sided); the message names the data that would fix it.
 
     Returns
     -------
@@ -345,15 +244,19 @@ def fit_critical(
 
     Steps (App. B and issue 5):
 
-    1. starting values from collapses on coarse grids: a quintic ln g over every point, then the paper's cubic
-       over X < 0.3 about that Sigma_c (the paper found its start by eye);
+    0. the points whose mean is untrustworthy are left out (``select``);
+    1. start values (:mod:`~grainshear.analysis.start`): where the curves ln(Y L^(beta/nu)) of consecutive L
+       cross, a collapse on coarse grids, and the centre of the box, each kept off the box's edges; each is
+       tried on the widest paper window and the best goes first; every window falls back on the others when
+       its fit is at a bound, unsettled or one-sided (the paper found its start by eye);
     2. Levenberg-Marquardt over the seven parameters (``scipy.optimize.least_squares(method="lm")``, analytic
        Jacobian), chi^2/n with n = points - 7, covariance (J^T J)^-1 multiplied by chi^2/n when that
        exceeds 1;
     3. the window X < X_max, L >= L_min re-selected at the fitted Sigma_c and refitted until it no longer
        changes (a window that cycles between point sets keeps the cycle's best fit, and is reported);
-    4. the uncertainty as the paper states it, a bootstrap over runs, and the grid search on the primary
-       window's points.
+    4. the uncertainty as the paper states it; 68 % and 95 % intervals from the profile of chi^2 and from the
+       bootstrap percentiles (failed refits counted), reported as their union; the grid search, the L_min
+       drift, the correction to scaling and the Houdayer-Hartmann collapse on the primary window's points.
     """
     X_list = tuple(float(x) for x in np.atleast_1d(np.asarray(X_max, dtype=float)))
     if not X_list:
@@ -365,7 +268,28 @@ def fit_critical(
     if int(max_iter) < 1:
         raise ParameterError(f"max_iter must be >= 1 (got {max_iter})")
     shape = _check_shape(grid_shape)
-    pts, runs, notes = load_points(source, value)
+    omega = check_omega(omega)
+    ks = ks_alpha if select else None
+    share = censored_share if select else None
+    pts_all, runs, notes = load_points(source, value)
+    keep, excluded = select_points(pts_all, runs, ks_alpha=ks, censored_share=share, seed=seed)
+    rule = selection_rule(ks, share)
+    pts = pts_all[keep].reset_index(drop=True)
+    warn = list(notes)
+    if excluded:
+        by = {}
+        for e in excluded:
+            by.setdefault(e["reason"], []).append(f"(sigma={e['sigma']:g}, L={e['L']})")
+        warn.append(
+            f"{len(excluded)} point(s) left out of the fit ({rule}): "
+            + "; ".join(f"{r}: {', '.join(v)}" for r, v in by.items())
+        )
+    if pts["L"].nunique() < 2 or pts["sigma"].nunique() < 2:
+        raise ParameterError(
+            f"after the selection ({rule}) {len(pts)} point(s) remain, at {pts['L'].nunique()} size(s) and "
+            f"{pts['sigma'].nunique()} Sigma value(s): too few to fit; {len(excluded)} point(s) were left out "
+            "(select=False, or grainshear fit --keep-all-points, uses them anyway)"
+        )
     d = _Data.from_points(pts)
     bnds = _default_bounds(d, bounds)
     if initial is not None:
@@ -374,7 +298,6 @@ def fit_critical(
             raise ParameterError(
                 f"initial must be (sigma_c > 0, nu > 0, beta_over_nu), finite (got {initial})"
             )
-    warn = list(notes)
     if n_bootstrap is None:
         n_bootstrap = 200 if runs is not None else 0
     Ls = np.unique(d.L)
@@ -391,22 +314,40 @@ def fit_critical(
                 f"L_min in {[float(v) for v in L_scan]})"
             )
 
+    # 1. start values: the given ones, else the crossing of the curves, the collapse, the box's centre
+    if initial is not None:
+        starts = [("initial", initial)]
+    else:
+        starts = start_candidates(d, float(Ls[0]), bnds)
+        # try each once on the widest paper window; the one with the best fit goes first everywhere
+        X_ref = max(
+            [x for x in X_list if PAPER_X_RANGE[0] - 1e-12 <= x <= PAPER_X_RANGE[1] + 1e-12] or X_list
+        )
+        trial = [
+            (_fit_window(d, X_ref, float(Ls[0]), st, bnds, int(max_iter)), name, st) for name, st in starts
+        ]
+        order = sorted(range(len(trial)), key=lambda i: _rank(d, trial[i][0]))
+        starts = [starts[i] for i in order]
+
+    # 2-3. every window, from the starts in turn until one gives a clean fit
     fits: list[_WindowFit] = []
-    start = initial if initial is not None else _start_values(d, float(Ls[0]), bnds)
     for X in X_list:
         for Lm in L_scan:
-            n0 = int(d.window(start[0], X, Lm).sum())
+            n0 = int(d.window(starts[0][1][0], X, Lm).sum())
             if L_list is None and n0 < MIN_POINTS and Lm > Ls[0]:
                 # larger L_min only removes points: stop this X_max's scan here
                 fits.append(_WindowFit(X, Lm, f"too few points ({n0} < {MIN_POINTS})"))
                 break
-            fits.append(_fit_window(d, X, Lm, start, bnds, int(max_iter)))
+            fits.append(_fit_window_multi(d, X, Lm, starts, bnds, int(max_iter)))
     windows = pd.DataFrame([w.row(d) for w in fits])
     ok = [w for w in fits if w.status == "ok"]
     if not ok:
+        sc_guess = float(starts[0][1][0])
         raise ParameterError(
             f"no window has enough points to fit {N_PARAMS} parameters (each needs >= {MIN_POINTS} points): "
             + "; ".join(f"X_max={w.X_max:g}, L_min={w.L_min:g}: {w.status}" for w in fits)
+            + f". What would fix it: {_data_needed(d, sc_guess, max(X_list), float(Ls[0]))}"
+            + (f" ({len(excluded)} point(s) were left out by the selection rule)" if excluded else "")
         )
     few, one_sided, bound, unsettled, failed = [], [], [], [], []
     for w in fits:
@@ -437,12 +378,15 @@ def fit_critical(
     if unsettled:
         warn.append(
             "the window did not settle as Sigma_c moved (it cycles between point sets; the "
-            "cycle's best fit is kept) in " + ", ".join(unsettled)
+            "cycle's best fit is kept) in " + ", ".join(unsettled) + "; excluded from the scatter"
         )
 
+    # the primary window: the paper's range, clean fits only, unless nothing else exists (then say so)
     lo, hi = PAPER_X_RANGE
-    usable = [w for w in ok if not w.fit.at_bound and not _one_sided(d, w)]
-    in_paper = [w for w in usable if lo - 1e-12 <= w.X_max <= hi + 1e-12]
+    in_range = lambda w: lo - 1e-12 <= w.X_max <= hi + 1e-12
+    clean = [w for w in ok if _clean(d, w)]
+    clean_paper = [w for w in clean if in_range(w)]
+    fallback = None
     if primary is not None:
         cand = [w for w in ok if abs(w.X_max - pX) < 1e-12 and abs(w.L_min - pL) < 1e-12]
         if not cand:
@@ -451,13 +395,7 @@ def fit_critical(
             )
         prim = cand[0]
     else:
-        pool = in_paper or usable or ok
-        if not in_paper:
-            warn.append(
-                "no window with 0.1 <= X_max <= 0.2 fitted: the best values come from outside the "
-                "paper's range and the scatter part of the error is taken over all windows"
-            )
-        # "we search for fits where chi2/n ~ 1" (App. B): the window with the most points among the good fits
+        pool = clean_paper or clean or ok
         good = [w for w in pool if w.fit.chi2 / (w.fit.n - N_PARAMS) <= GOOD_CHI2_PER_DOF]
         if good:
             prim = max(good, key=lambda w: (w.X_max, -w.L_min))
@@ -469,7 +407,20 @@ def fit_critical(
                 "the scaling form with a cubic g does not describe these data within their errors; "
                 "the best values come from the window with the lowest chi2/n"
             )
-    scatter_pool = in_paper or usable or [prim]
+        if not clean_paper:
+            what = (
+                "the only clean fits have X_max outside 0.1-0.2"
+                if clean
+                else "no window gives a clean fit (each is at a bound of the box, unsettled or one-sided)"
+            )
+            fallback = (
+                f"{what}: the best values come from (X_max={prim.X_max:g}, L_min={prim.L_min:g}), which the "
+                f"paper would not use; {_data_needed(d, float(prim.fit.x[0]), hi, float(Ls[0]))}"
+            )
+            warn.append("fallback: " + fallback)
+            if strict:
+                raise ParameterError(f"strict: {fallback}")
+    scatter_pool = [w for w in clean_paper] or [w for w in clean] or [prim]
     if len(scatter_pool) < 2:
         warn.append("only one window in the paper's range fitted: the error has no scatter part")
 
@@ -478,23 +429,44 @@ def fit_critical(
     scatter = {n: _weighted_sd([v[n] for v, _ in per_w], [e[n] for _, e in per_w]) for n in _NAMES}
     typical = {n: float(np.median([e[n] for _, e in per_w])) for n in _NAMES}
     err = {n: scatter[n] + typical[n] for n in _NAMES}
-
     dof = prim.fit.n - N_PARAMS
     chi2n = prim.fit.chi2 / dof
 
-    boot_err, n_ok = None, 0
+    # 4. intervals: the profile of chi^2 on the primary window's points, and the bootstrap over runs
+    best3 = prim.fit.x[:3]
+    prof, _ = profile_intervals(
+        d, prim.mask, best3, np.array([lm_err[n] for n in _CRIT]), prim.fit.chi2, dof, bnds
+    )
+    boot_err, n_ok, n_failed, n_bound, boot_ci = None, 0, 0, 0, None
     if n_bootstrap and runs is None:
         warn.append("n_bootstrap ignored: the source held points, not runs, so there is nothing to resample")
+        n_bootstrap = 0
     elif n_bootstrap:
-        samples, n_ok = _bootstrap(
-            runs, pts, prim.X_max, prim.L_min, prim.fit.x, bnds, int(max_iter), int(n_bootstrap), seed
+        samples, n_failed, n_bound = bootstrap_refits(
+            runs, pts, prim.mask, prim.fit.x, bnds, int(n_bootstrap), seed
         )
+        good_rows = np.all(np.isfinite(samples), axis=1)
+        n_ok = int(good_rows.sum())
         if n_ok >= 2:
-            boot_err = {n: float(v) for n, v in zip(_NAMES, samples.std(axis=0, ddof=1))}
-        if n_ok < 0.9 * n_bootstrap:
-            warn.append(f"bootstrap: only {n_ok} of {n_bootstrap} resamplings gave a fit inside the bounds")
+            boot_err = {n: float(v) for n, v in zip(_NAMES, samples[good_rows].std(axis=0, ddof=1))}
+        boot_ci = bootstrap_intervals(samples[:, :3], int(n_bootstrap))
+        if n_failed or n_bound:
+            warn.append(
+                f"bootstrap: {n_failed} of {n_bootstrap} refits failed (counted beyond both ends of the "
+                f"percentile intervals) and {n_bound} ended at a bound of the box (kept there)"
+            )
+    ci68 = {n: _union(prof["68"][n], None if boot_ci is None else boot_ci["68"][n]) for n in _CRIT}
+    ci95 = {n: _union(prof["95"][n], None if boot_ci is None else boot_ci["95"][n]) for n in _CRIT}
+    method = "profile chi^2" + (" and bootstrap percentiles (their union)" if boot_ci is not None else "")
+    open_ends = [n for n in _CRIT if prof["95"][n].open_low or prof["95"][n].open_high or None in ci95[n]]
+    if open_ends:
+        warn.append(
+            "the 95 % interval of " + ", ".join(open_ends) + " reaches the search box (or is unbounded): "
+            "the data do not bound it"
+        )
 
     g_res = None
+    grid_disagrees = False
     if grid:
         # the same points as the primary LM fit, so that both minimise the same chi^2 (see grid_search)
         g_res = _grid_search(d, prim.mask, prim.X_max, prim.L_min, bnds, shape, refine=2, fixed=True)
@@ -502,20 +474,63 @@ def fit_critical(
             warn.append(f"grid search: minimum on the edge of the box in {', '.join(g_res.at_edge)}")
         # a grid minimum lower by more than Delta chi^2 = 1 than LM's means LM stopped in a local minimum
         if (g_res.chi2_per_dof - chi2n) * dof < -1.0:
+            grid_disagrees = True
             warn.append(
                 f"grid search found chi2/n = {g_res.chi2_per_dof:.4g} at (Sigma_c, nu, beta/nu) = "
                 f"({g_res.sigma_c:.4g}, {g_res.nu:.4g}, {g_res.beta_over_nu:.4g}), below LM's {chi2n:.4g}: "
                 "LM may have stopped in a local minimum"
             )
 
-    sc, nu, b = prim.fit.x[:3]
-    p = pts[["sigma", "L", "y", "y_err"]].copy()
+    drift = _drift(windows, prim.X_max)
+    okd = drift[drift["status"] == "ok"]
+    if len(okd) >= 2:
+        first, last = okd.iloc[0], okd.iloc[-1]
+        moved = [
+            n for n in _CRIT if abs(last[n] - first[n]) > 2 * math.hypot(first[f"{n}_err"], last[f"{n}_err"])
+        ]
+        if moved:
+            warn.append(
+                f"L_min drift at X_max = {prim.X_max:g}: "
+                + ", ".join(f"{n} {first[n]:.4g} -> {last[n]:.4g}" for n in moved)
+                + f" as L_min goes {first['L_min']:g} -> {last['L_min']:g} (more than 2 sigma): corrections "
+                "to scaling, or small sizes outside the scaling regime"
+            )
+
+    corr = None
+    if omega is not None:
+        corr = fit_with_correction(d, prim.mask, prim.fit.x, omega, bnds)
+    cc = houdayer_hartmann(d, prim.mask, best3, bnds) if collapse_check else None
+    if cc is not None:
+        far = [
+            n
+            for n in _CRIT
+            if cc[f"{n}_err"] is not None and abs(cc[n] - vals[n]) > 2 * math.hypot(cc[f"{n}_err"], lm_err[n])
+        ]
+        if far:
+            warn.append(
+                "the Houdayer-Hartmann collapse disagrees with the cubic fit by more than 2 sigma in "
+                + ", ".join(f"{n} ({cc[n]:.4g} against {vals[n]:.4g})" for n in far)
+            )
+
+    reliable = (
+        _clean(d, prim)
+        and in_range(prim)
+        and chi2n <= GOOD_CHI2_PER_DOF
+        and not grid_disagrees
+        and not open_ends
+    )
+    sc, nu, b = best3
+    p = pts_all[["sigma", "L", "y", "y_err"]].copy()
     p["u"] = scaling_variable(p["sigma"], p["L"], sc, nu)
     p["X"] = np.abs(p["sigma"] - sc) / sc
-    p["in_window"] = prim.mask
+    in_win = np.zeros(len(pts_all), dtype=bool)
+    in_win[np.flatnonzero(keep)] = prim.mask
+    p["in_window"] = in_win
+    reason = {(e["sigma"], e["L"]): e["reason"] for e in excluded}
+    p["excluded"] = [reason.get((float(s_), int(L_)), "") for s_, L_ in zip(p["sigma"], p["L"])]
     for extra in ("n", "n_censored", "flag_censored"):
-        if extra in pts.columns:
-            p[extra] = pts[extra].to_numpy()
+        if extra in pts_all.columns:
+            p[extra] = pts_all[extra].to_numpy()
     log.info(
         "fit_critical: Sigma_c = %.4g +- %.2g, nu = %.3g +- %.2g, beta/nu = %.3g +- %.2g (chi2/n = %.3g)",
         sc,
@@ -526,6 +541,12 @@ def fit_critical(
         err["beta_over_nu"],
         chi2n,
     )
+    start_used = dict(zip(_CRIT, (float(v) for v in dict(starts)[prim.start or starts[0][0]])))
+    start_info = {
+        "method": prim.start or starts[0][0],
+        **start_used,
+        "candidates": [{"method": nm, **dict(zip(_CRIT, (float(v) for v in st)))} for nm, st in starts],
+    }
     return FitResult(
         sigma_c=float(sc),
         sigma_c_err=err["sigma_c"],
@@ -550,4 +571,23 @@ def fit_critical(
         points=p,
         grid=g_res,
         warnings=tuple(warn),
+        ci68=ci68,
+        ci95=ci95,
+        interval_method=method,
+        profile_ci=prof,
+        bootstrap_ci=boot_ci,
+        n_bootstrap_total=int(n_bootstrap or 0),
+        n_bootstrap_failed=int(n_failed),
+        n_bootstrap_at_bound=int(n_bound),
+        at_bound=tuple(prim.fit.at_bound),
+        settled=bool(prim.settled),
+        fallback=fallback,
+        reliable=bool(reliable),
+        start=start_info,
+        points_excluded=tuple(excluded),
+        selection_rule=rule,
+        lmin_drift=drift,
+        correction=corr,
+        collapse_check=cc,
+        bounds=tuple(bnds),
     )

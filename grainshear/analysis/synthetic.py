@@ -11,7 +11,7 @@ import pandas as pd
 
 from ..errors import ParameterError
 
-__all__ = ["PAPER_2D", "crossover_g", "synthetic_points", "synthetic_runs", "synthetic_y"]
+__all__ = ["PAPER_2D", "crossover_g", "realistic_runs", "synthetic_points", "synthetic_runs", "synthetic_y"]
 
 #: critical values of 2D simple shear (Clark et al. 2018, Sec. III A), used as defaults
 PAPER_2D = {"sigma_c": 0.11, "nu": 1.84, "beta_over_nu": 0.57}
@@ -161,3 +161,54 @@ def synthetic_points(
     return pd.DataFrame(
         {"L": LL.astype(int), "sigma": S, "y": 1.0 / mean, "y_err": sem / mean**2, "y_true": Y}
     )
+
+
+def realistic_runs(
+    *,
+    sigma_c: float = PAPER_2D["sigma_c"],
+    nu: float = PAPER_2D["nu"],
+    beta_over_nu: float = PAPER_2D["beta_over_nu"],
+    L=(7, 10, 14, 20),
+    sigma=None,
+    n_runs=60,
+    strain_cap: float | None = 10.0,
+    correction_b: float = 0.3,
+    correction_omega: float = 1.0,
+    n_non_exponential: int = 3,
+    shape: float = 0.35,
+    seed: int = 0,
+    amplitude: float = 30.0,
+    width: float = 0.1,
+) -> pd.DataFrame:
+    """A run table with the features of real studies: censoring, non-exponential points, a 1/L correction.
+
+    Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) with :func:`crossover_g`; each run exponential with mean 1/Y,
+    except at ``n_non_exponential`` points drawn at random, whose runs are Gamma-distributed with the same
+    mean and shape ``shape`` < 1 (over-dispersed, SD/mean = shape^-1/2, as the small-L points of real 2D
+    studies); runs beyond ``strain_cap`` are censored there. ``n_runs`` is one count, or one per L.
+    ``sigma`` defaults to 0.08-0.15 in steps of 0.005. Columns as :func:`synthetic_runs` plus ``shape``
+    (1 for exponential points).
+    """
+    sig = np.round(np.arange(0.08, 0.15 + 1e-9, 0.005), 4) if sigma is None else np.asarray(sigma, float)
+    S, LL = _design(sig, L)
+    Y = synthetic_y(S, LL, sigma_c, nu, beta_over_nu, amplitude=amplitude, width=width)
+    Y = Y * (1.0 + correction_b * LL ** (-correction_omega))
+    counts = np.broadcast_to(np.asarray(n_runs, dtype=int), (len(np.atleast_1d(L)),))
+    per_L = dict(zip(np.asarray(L, dtype=float), counts))
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    bad = set(rng.choice(S.size, size=min(int(n_non_exponential), S.size), replace=False).tolist())
+    cols = {"L": [], "sigma": [], "gamma_ms": [], "censored": [], "shape": []}
+    for i, (s_, L_, y) in enumerate(zip(S, LL, Y)):
+        n = int(per_L[float(L_)])
+        k = shape if i in bad else 1.0
+        g = rng.gamma(k, 1.0 / (k * y), size=n)
+        c = np.zeros(n, dtype=bool)
+        if strain_cap is not None:
+            c = g >= strain_cap
+            g = np.where(c, strain_cap, g)
+        cols["L"].append(np.full(n, int(L_)))
+        cols["sigma"].append(np.full(n, s_))
+        cols["gamma_ms"].append(g)
+        cols["censored"].append(c)
+        cols["shape"].append(np.full(n, k))
+    return pd.DataFrame({k: np.concatenate(v) for k, v in cols.items()})

@@ -212,6 +212,7 @@ class _WindowFit:
     mask: np.ndarray | None = None
     settled: bool = False
     n_iter: int = 0
+    start: str = ""
 
     def row(self, d: _Data | None) -> dict:
         row = {
@@ -227,7 +228,7 @@ class _WindowFit:
         for name in _NAMES:
             row[name] = np.nan
             row[f"{name}_err"] = np.nan
-        row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": ""})
+        row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": "", "start": self.start})
         if self.fit is not None and self.fit.ok:
             f = self.fit
             sc = f.x[0]

@@ -25,6 +25,12 @@ KEYS = {
     "chi2_per_dof",
     "n_points",
     "windows",
+    "sigma_c_ci95",
+    "nu_ci95",
+    "beta_over_nu_ci95",
+    "points_excluded",
+    "lmin_drift",
+    "collapse_check",
 }
 REPO = Path(__file__).resolve().parents[2]
 
@@ -92,6 +98,43 @@ def test_an_existing_out_dir_is_left_untouched_on_bad_input(tmp_path, capsys):
     not_a_dir = tmp_path / "file"
     not_a_dir.write_text("x")
     assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(not_a_dir)]) == 2
+
+
+def test_compare_gives_the_verdict_in_the_json(points_csv, capsys):
+    rc = main(
+        ["fit", str(points_csv), "--json", "--no-grid", "--compare", "sigma_c=0.11,nu=1.84,beta_over_nu=0.57"]
+    )
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    cmp = res["compare"]
+    assert set(cmp) >= {"chi2_per_dof", "p_value", "inside_joint_95"}
+    # the points were drawn at these values
+    assert cmp["p_value"] > 0.01 and cmp["inside_joint_95"] is True
+    lo, hi = res["sigma_c_ci95"]
+    assert lo < res["sigma_c"] < hi
+
+
+@pytest.mark.parametrize(
+    "value, match",
+    [
+        ("zeta=0.1,nu=1.8,beta_over_nu=0.5", "unknown parameter 'zeta'"),
+        ("sigma_c=abc,nu=1.8,beta_over_nu=0.5", "sigma_c must be a number"),
+        ("sigma_c=0.11,nu=1.8", "missing beta_over_nu"),
+        ("sigma_c,nu=1.8,beta_over_nu=0.5", "not NAME=VALUE"),
+        ("sigma_c=0.11,nu=-1,beta_over_nu=0.5", "nu must be > 0"),
+    ],
+)
+def test_bad_compare_exits_2_naming_it(points_csv, tmp_path, capsys, value, match):
+    out = tmp_path / "out"
+    assert main(["fit", str(points_csv), "--compare", value, "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert match in captured.err and captured.out == ""
+    assert not out.exists()
+
+
+def test_bad_omega_exits_2(points_csv, capsys):
+    assert main(["fit", str(points_csv), "--omega", "soon"]) == 2
+    assert "--omega" in capsys.readouterr().err
 
 
 STUDY = """name = "fit-cli"

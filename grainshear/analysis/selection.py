@@ -1,0 +1,126 @@
+"""Which points enter the critical fit, by a stated rule: points whose mean is not an honest <gamma_ms> are left out.
+
+Y = 1/<gamma_ms> of a point is the sample mean of its runs, or, with censored runs, the exponential
+maximum-likelihood mean sum(values)/completed (:func:`~grainshear.analysis.censored_mean`). Two things make
+that number untrustworthy, and each is tested per point:
+
+- ``non_exponential``: the runs reject the exponential form P(gamma_ms) ~ exp(-gamma_ms/<gamma_ms>) of
+  Sec. III A (the parametric-bootstrap Kolmogorov-Smirnov test of
+  :func:`~grainshear.analysis.exponential_fit`, p below ``ks_alpha``); the MLE then extrapolates a model the
+  data do not follow. Needs the runs.
+- ``censored_dominated``: the censored runs carry more than ``censored_share`` of the total strain
+  sum(values) (the strain at which they were cut off), so that the mean is mostly the model's extrapolation
+  beyond the cap: one run at gamma = 3 among 20 can triple the estimate. From runs, or from a point table
+  with ``n_censored``, ``n_completed``, ``mean`` and ``km_tau`` (the cap) columns.
+
+Dimensionless throughout (L in D).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ParameterError
+from .ensemble import exponential_fit
+
+__all__ = ["DEFAULT_CENSORED_SHARE", "DEFAULT_KS_ALPHA", "select_points"]
+
+#: p-value below which a point's runs reject the exponential form. With ~100 points a few true exponentials
+#: fall below 0.01 by chance (1 in 100), which costs them nothing but their weight; the points the issue
+#: found (p < 0.005) are caught
+DEFAULT_KS_ALPHA = 0.01
+#: largest share of a point's total strain that its censored runs may carry
+DEFAULT_CENSORED_SHARE = 0.5
+#: Monte Carlo samples of each point's KS p-value (resolution 1/(n_mc + 1), well below DEFAULT_KS_ALPHA)
+KS_N_MC = 400
+
+
+def selection_rule(ks_alpha: float | None, censored_share: float | None) -> str:
+    """The rule in words, as the fit's output states it."""
+    parts = []
+    if ks_alpha is not None:
+        parts.append(
+            f"a point whose runs reject the exponential P(gamma_ms) (KS test with the mean re-fitted, "
+            f"parametric bootstrap, p < {ks_alpha:g}) is left out"
+        )
+    if censored_share is not None:
+        parts.append(
+            f"a point whose censored runs carry more than {censored_share:.0%} of its total strain (its "
+            "exponential-MLE mean is then mostly extrapolation beyond the cap) is left out"
+        )
+    return "; ".join(parts) if parts else "every point is used"
+
+
+def _check(ks_alpha, censored_share) -> None:
+    if ks_alpha is not None and not (0.0 < float(ks_alpha) < 1.0):
+        raise ParameterError(f"ks_alpha must be in (0, 1) or None (got {ks_alpha})")
+    if censored_share is not None and not (0.0 < float(censored_share) <= 1.0):
+        raise ParameterError(f"censored_share must be in (0, 1] or None (got {censored_share})")
+
+
+def select_points(
+    points: pd.DataFrame,
+    runs: pd.DataFrame | None = None,
+    *,
+    ks_alpha: float | None = DEFAULT_KS_ALPHA,
+    censored_share: float | None = DEFAULT_CENSORED_SHARE,
+    seed: int = 0,
+) -> tuple[np.ndarray, list[dict]]:
+    """Test each point; return which to keep and why the others were left out.
+
+    Parameters
+    ----------
+    points : pandas.DataFrame
+        The point table (:func:`~grainshear.analysis.load_points`), columns sigma, L and, for the censoring
+        test without runs, n_censored, n_completed, mean, km_tau.
+    runs : pandas.DataFrame, optional
+        The cleaned runs (columns L, sigma, value, censored), as :func:`load_points` returns them.
+    ks_alpha : float or None
+        Significance of the exponential test (None: no test).
+    censored_share : float or None
+        Largest share of the total strain carried by censored runs (None: no test).
+    seed : int
+        Seed of the KS Monte Carlo (point j uses ``seed + j``).
+
+    Returns
+    -------
+    keep : (n_points,) bool ndarray, in the order of ``points``
+    excluded : list of dict
+        One per point left out: ``sigma``, ``L``, ``reason`` (``"non_exponential"`` or
+        ``"censored_dominated"``), ``detail`` (the number behind it).
+    """
+    _check(ks_alpha, censored_share)
+    n = len(points)
+    keep = np.ones(n, dtype=bool)
+    excluded: list[dict] = []
+    groups = {} if runs is None else {k: g for k, g in runs.groupby(["sigma", "L"], sort=False)}
+    cols = set(points.columns)
+    for j, row in enumerate(points.itertuples(index=False)):
+        sigma, L = float(row.sigma), int(row.L)
+        grp = groups.get((sigma, L))
+        reason = detail = None
+        share = np.nan
+        if grp is not None:
+            t = grp["value"].to_numpy(dtype=float)
+            c = grp["censored"].to_numpy(dtype=bool)
+            total = t.sum()
+            share = float(t[c].sum() / total) if total > 0 else 0.0
+        elif {"n_censored", "n_completed", "mean", "km_tau"} <= cols:
+            nc, nd = float(row.n_censored), float(row.n_completed)
+            mean, tau = float(row.mean), float(row.km_tau)
+            if nc > 0 and nd > 0 and mean > 0:
+                share = nc * tau / (mean * nd)
+            elif nc == 0:
+                share = 0.0
+        if censored_share is not None and np.isfinite(share) and share > censored_share:
+            reason, detail = "censored_dominated", f"censored runs carry {share:.0%} of the total strain"
+        elif ks_alpha is not None and grp is not None and np.count_nonzero(~c) >= 2 and t.size >= 5:
+            fit = exponential_fit(t, c, bins=10, n_mc=KS_N_MC, seed=seed + j)
+            if fit.ks_pvalue < ks_alpha:
+                reason = "non_exponential"
+                detail = f"KS p = {fit.ks_pvalue:.3g} against the exponential of mean {fit.mean:.3g}"
+        if reason is not None:
+            keep[j] = False
+            excluded.append({"sigma": sigma, "L": L, "reason": reason, "detail": detail})
+    return keep, excluded
