@@ -39,12 +39,12 @@ def collapse_s(sigma, L, lny, s, sigma_c: float, nu: float, beta_over_nu: float)
     Wty = np.zeros(n)
     sizes = np.unique(L)
     for Lb in sizes:
-        other = np.flatnonzero(L == Lb)
+        other = np.flatnonzero(Lb == L)
         order = other[np.argsort(x[other])]
         xb = x[order]
         if xb.size < 2:
             continue
-        me = np.flatnonzero(L != Lb)
+        me = np.flatnonzero(Lb != L)
         k = np.searchsorted(xb, x[me])
         inside = (k > 0) & (k < xb.size)
         me, k = me[inside], k[inside]

@@ -110,9 +110,7 @@ def fit_with_correction(d: _Data, mask: np.ndarray, best: np.ndarray, omega, bou
     out["at_bound"] = [
         name
         for i, name in enumerate(names + ["a0", "a1", "a2", "a3", "b"] + (["omega"] if fit_w else []))
-        if np.isfinite(lo[i])
-        and x[i] - lo[i] < tol * max(1, abs(lo[i]))
-        or np.isfinite(hi[i])
-        and hi[i] - x[i] < tol * max(1, abs(hi[i]))
+        if (np.isfinite(lo[i]) and x[i] - lo[i] < tol * max(1, abs(lo[i])))
+        or (np.isfinite(hi[i]) and hi[i] - x[i] < tol * max(1, abs(hi[i])))
     ]
     return out

@@ -107,11 +107,11 @@ def _fit_window_multi(d: _Data, X: float, Lm: float, starts, bnds, max_iter: int
 def _data_needed(d: _Data, sigma_c: float, X: float, L_min: float) -> str:
     """What the data lack for a window X < X about sigma_c, in words."""
     lo, hi = sigma_c * (1 - X), sigma_c * (1 + X)
-    inside = d.valid & (np.abs(d.sigma - sigma_c) < X * sigma_c) & (d.L >= L_min)
+    inside = d.valid & (np.abs(d.sigma - sigma_c) < X * sigma_c) & (L_min <= d.L)
     below = int(np.sum(inside & (d.sigma < sigma_c)))
     above = int(np.sum(inside & (d.sigma > sigma_c)))
     n_sig = np.unique(d.sigma[inside]).size
-    n_L = max(np.unique(d.L[d.valid & (d.L >= L_min)]).size, 1)
+    n_L = max(np.unique(d.L[d.valid & (L_min <= d.L)]).size, 1)
     need_sig = math.ceil(MIN_POINTS / n_L)
     text = (
         f"about Sigma_c = {sigma_c:.4g} the window X < {X:g} spans {lo:.4g} < Sigma < {hi:.4g}, where the "
@@ -383,7 +383,10 @@ def fit_critical(
 
     # the primary window: the paper's range, clean fits only, unless nothing else exists (then say so)
     lo, hi = PAPER_X_RANGE
-    in_range = lambda w: lo - 1e-12 <= w.X_max <= hi + 1e-12
+
+    def in_range(w):
+        return lo - 1e-12 <= w.X_max <= hi + 1e-12
+
     clean = [w for w in ok if _clean(d, w)]
     clean_paper = [w for w in clean if in_range(w)]
     fallback = None
@@ -420,7 +423,7 @@ def fit_critical(
             warn.append("fallback: " + fallback)
             if strict:
                 raise ParameterError(f"strict: {fallback}")
-    scatter_pool = [w for w in clean_paper] or [w for w in clean] or [prim]
+    scatter_pool = list(clean_paper) or list(clean) or [prim]
     if len(scatter_pool) < 2:
         warn.append("only one window in the paper's range fitted: the error has no scatter part")
 

@@ -271,7 +271,7 @@ def _ks_exponential(
     entries past ``n_completed`` are ignored. Valid for censoring at one common cap, where the Kaplan-Meier
     CDF below the cap is the plain empirical CDF of completed runs over n.
     """
-    B, n = sorted_t.shape
+    _B, n = sorted_t.shape
     i = np.arange(n)[None, :]
     live = i < n_completed[:, None]
     F = -np.expm1(-sorted_t / theta[:, None])
@@ -474,8 +474,8 @@ def clean_runs(
     if "status" in df.columns:
         cflag = cflag | df["status"].astype(str).isin({str(s) for s in CENSORED_STATUSES}).to_numpy()
     L = df["L"].to_numpy(dtype=float)
-    if np.any(L < 1) or np.any(L != np.round(L)):
-        bad = L[(L < 1) | (L != np.round(L))][0]
+    if np.any(L < 1) or np.any(np.round(L) != L):
+        bad = L[(L < 1) | (np.round(L) != L)][0]
         raise ParameterError(f"L must be a positive integer box edge (got {bad})")
     vals = df[value].to_numpy(dtype=float)
     if np.any(vals < 0):

@@ -48,7 +48,10 @@ class Interval:
 
     def as_list(self) -> list:
         """[low, high], None for an unbounded end (JSON-ready)."""
-        f = lambda v: None if v is None or not math.isfinite(v) else float(v)
+
+        def f(v):
+            return None if v is None or not math.isfinite(v) else float(v)
+
         return [f(self.low), f(self.high)]
 
     def contains(self, v: float) -> bool:
@@ -225,7 +228,7 @@ def bootstrap_refits(
     n_pts = len(pts)
     lny = np.full((n_boot, n_pts), np.nan)
     s = np.full((n_boot, n_pts), np.nan)
-    groups = {key: grp for key, grp in runs.groupby(["sigma", "L"], sort=False)}
+    groups = {k: g for k, g in runs.groupby(["sigma", "L"], sort=False)}  # noqa: C416
     for j, (sigma, L) in enumerate(pts[["sigma", "L"]].itertuples(index=False)):
         if not mask[j]:
             continue

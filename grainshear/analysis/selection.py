@@ -94,7 +94,7 @@ def select_points(
     n = len(points)
     keep = np.ones(n, dtype=bool)
     excluded: list[dict] = []
-    groups = {} if runs is None else {k: g for k, g in runs.groupby(["sigma", "L"], sort=False)}
+    groups = {} if runs is None else {k: g for k, g in runs.groupby(["sigma", "L"], sort=False)}  # noqa: C416
     cols = set(points.columns)
     for j, row in enumerate(points.itertuples(index=False)):
         sigma, L = float(row.sigma), int(row.L)

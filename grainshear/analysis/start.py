@@ -10,6 +10,8 @@ grids. Both stay inside the search box, never on its edge. Dimensionless through
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from .grid import _grid
@@ -43,7 +45,7 @@ def _crossings(curves, b: float, lo: float, hi: float) -> list[float]:
     Where a pair's curves cross more than once, the crossing where they separate fastest is kept."""
     out = []
     P = np.polynomial.polynomial
-    for (la, ca, a0, a1), (lb, cb, b0, b1) in zip(curves[:-1], curves[1:]):
+    for (la, ca, a0, a1), (lb, cb, b0, b1) in itertools.pairwise(curves):
         s0, s1 = max(a0, b0, lo), min(a1, b1, hi)
         if not s1 > s0:
             continue
@@ -66,7 +68,7 @@ def crossing_start(d: _Data, L_min: float, bounds, n_b: int = 41) -> np.ndarray 
     Sigma_c box; keeps the beta/nu whose crossings (at least half as many as pairs of sizes) have the smallest weighted
     spread.
     """
-    use = d.valid & (d.L >= L_min)
+    use = d.valid & (L_min <= d.L)
     (slo, shi), (nlo, nhi), (blo, bhi) = bounds
     curves = _smooth_curves(d, use)
     n_pairs = len(curves) - 1

@@ -55,7 +55,7 @@ class _Data:
 
     def window(self, sigma_c: float, X_max: float, L_min: float) -> np.ndarray:
         """Points with X = |Sigma - Sigma_c|/Sigma_c < X_max and L >= L_min."""
-        return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (self.L >= L_min)
+        return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (L_min <= self.L)
 
 
 def _profile(
@@ -287,7 +287,7 @@ def _fit_window(
         if new.tobytes() in seen:
             # the window cycles between point sets: keep the best fit of the cycle, and say it did not settle
             cyc = history[seen.index(new.tobytes()) :]
-            k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
+            _k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
             return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
         mask, start, a_start = new, fit.x[:3], fit.x[3:]
     _, best, m = history[-1]

@@ -194,8 +194,10 @@ def _summary(r: FitResult, compare=None) -> str:
         f"nu           = {_fmt(r.nu, r.nu_err)}",
         f"beta/nu      = {_fmt(r.beta_over_nu, r.beta_over_nu_err)}",
         f"beta         = {_fmt(r.beta, r.beta_err)}",
-        f"chi2/n       = {r.chi2_per_dof:.3g} ({r.n_points} points, n = {r.dof}; window X_max = {r.X_max:g}, "
-        f"L_min = {r.L_min:g})",
+        (
+            f"chi2/n       = {r.chi2_per_dof:.3g} ({r.n_points} points, n = {r.dof}; window X_max = {r.X_max:g}, "
+            f"L_min = {r.L_min:g})"
+        ),
         "errors above: scatter over 0.1 <= X_max <= 0.2 plus one LM standard deviation (the paper's)",
         "LM alone    : " + ", ".join(f"{k} {v:.2g}" for k, v in r.lm_err.items()),
     ]

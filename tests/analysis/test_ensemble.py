@@ -65,7 +65,7 @@ def test_kaplan_meier_by_hand():
     # runs: 1 (done), 2 (censored), 2 (done), 3 (done), 4 (censored)
     t = [1.0, 2.0, 2.0, 3.0, 4.0]
     c = [False, True, False, False, True]
-    times, surv, at_risk, events = kaplan_meier(t, c)
+    times, surv, at_risk, _events = kaplan_meier(t, c)
     np.testing.assert_array_equal(times, [1, 2, 3])
     np.testing.assert_array_equal(at_risk, [5, 4, 2])  # the run censored at 2 is still at risk at 2
     np.testing.assert_allclose(surv, [0.8, 0.6, 0.3], rtol=1e-14)
@@ -177,7 +177,7 @@ def test_exponential_fit_with_censoring():
 
 
 @pytest.mark.parametrize(
-    "runs, match",
+    ("runs", "match"),
     [
         (pd.DataFrame({"sigma": [0.1], "gamma_ms": [1.0]}), "'L'"),
         (pd.DataFrame({"L": [10], "sigma": [0.1], "phi": [1.0]}), "gamma_ms"),

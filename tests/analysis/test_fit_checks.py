@@ -45,7 +45,7 @@ def test_one_run_at_the_cap_among_twenty_dominates_the_mean_and_is_flagged():
     runs = pd.DataFrame({"L": 14, "sigma": 0.13, "gamma_ms": t, "censored": [False] * 19 + [True]})
     more = synthetic_runs(L=(7, 10), sigma=(0.1, 0.12), n_runs=20, seed=1)
     pts, clean, _ = load_points(pd.concat([runs, more], ignore_index=True))
-    keep, excluded = select_points(pts, clean)
+    _keep, excluded = select_points(pts, clean)
     assert [(e["sigma"], e["L"], e["reason"]) for e in excluded] == [(0.13, 14, "censored_dominated")]
     # the same rule from a point table alone (n_censored, n_completed, mean and km_tau = the cap)
     _, excluded2 = select_points(pts, None)
@@ -85,7 +85,7 @@ def test_a_fit_outside_the_paper_windows_is_a_stated_fallback_or_a_failure_namin
     r = fit_critical(pts, **FAST)
     assert r.X_max > 0.2 and r.fallback is not None and not r.reliable
     assert "measure at least" in r.fallback and any(w.startswith("fallback") for w in r.warnings)
-    with pytest.raises(ParameterError, match="strict: .*measure at least"):
+    with pytest.raises(ParameterError, match=r"strict: .*measure at least"):
         fit_critical(pts, strict=True, **FAST)
 
 

@@ -25,7 +25,7 @@ def synthetic_table(seed=0, runs=200, noise_phi=2e-3, noise_ratio=0.02, dim=3):
     for L in (4, 6, 8, 12, 16):
         for s in (0.0, 0.05, 0.1, 0.15):
             for _ in range(runs):
-                rows.append(
+                rows.append(  # noqa: PERF401
                     dict(
                         dim=dim,
                         L=L,
@@ -104,7 +104,7 @@ def test_jamming_fit_with_fixed_phi_J_is_the_log_log_line():
     phi = PHI_J - A * L ** (-1 / NU_J)
     fit = fit_jamming(L, phi, phi_J=PHI_J)
     assert fit.fixed_phi_J and fit.phi_J_err == 0.0
-    assert fit.nu_J == pytest.approx(NU_J, rel=1e-10) and fit.A == pytest.approx(A, rel=1e-10)
+    assert fit.nu_J == pytest.approx(NU_J, rel=1e-10) and pytest.approx(A, rel=1e-10) == fit.A
     free = fit_jamming(L, phi)  # noiseless: the free fit finds the same
     assert free.phi_J == pytest.approx(PHI_J, rel=1e-6) and free.nu_J == pytest.approx(NU_J, rel=1e-4)
 

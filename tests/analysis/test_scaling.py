@@ -71,7 +71,7 @@ def test_large_system_limit_and_plateau():
     # for L >> xi below Sigma_c, f- -> 2^beta A (crossover_g's u -> -inf limit); f-/(2^beta A) - 1 is about
     # (beta/4) (w/|u|)^2 = 0.1 % at x = 0.5, so 0.5 % is a safe tolerance
     A, _, n = plateau_amplitude(big, SC, NU, BN, x_cut=0.5)
-    assert n > 0 and A == pytest.approx(2**beta * 30.0, rel=5e-3)
+    assert n > 0 and pytest.approx(2**beta * 30.0, rel=5e-3) == A
     sig = np.array([0.05, 0.1, 0.12])
     lim = large_system_limit(sig, SC, beta, A)
     assert lim[2] == 0.0  # above Sigma_c, Y -> 0 as L/xi grows
@@ -284,7 +284,7 @@ def test_bad_input_raises_parameter_error_naming_the_problem(kind):
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    ("kwargs", "match"),
     [
         ({"X_max": (0.2, -0.1)}, "X_max"),
         ({"L_min": (0,)}, "L_min"),

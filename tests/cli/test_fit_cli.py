@@ -47,7 +47,7 @@ def test_fit_prints_json_and_writes_the_window_scan(points_csv, tmp_path, capsys
     rc = main(["fit", str(points_csv), "--out", str(out), "--json", "--x-max", "0.15", "0.2"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
-    assert KEYS <= set(res)
+    assert set(res) >= KEYS
     # the 2D truth is Sigma_c = 0.11, nu = 1.84, beta/nu = 0.57: the fit lands within its stated errors
     assert abs(res["sigma_c"] - 0.11) < 2 * res["sigma_c_err"]
     assert abs(res["nu"] - 1.84) < 2 * res["nu_err"]
@@ -70,7 +70,7 @@ def test_fit_of_runs_prints_a_summary_with_the_bootstrap(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "edit, match",
+    ("edit", "match"),
     [
         (lambda df: df.drop(columns="y_err"), "y_err"),
         (lambda df: df[df["L"] == 20], "two distinct L"),
@@ -115,7 +115,7 @@ def test_compare_gives_the_verdict_in_the_json(points_csv, capsys):
 
 
 @pytest.mark.parametrize(
-    "value, match",
+    ("value", "match"),
     [
         ("zeta=0.1,nu=1.8,beta_over_nu=0.5", "unknown parameter 'zeta'"),
         ("sigma_c=abc,nu=1.8,beta_over_nu=0.5", "sigma_c must be a number"),
@@ -162,7 +162,7 @@ def test_a_real_sweep_directory_is_read_by_the_command_not_the_analysis(tmp_path
     assert "finite-size scaling needs at least two distinct L (got only L = 5)" in err
     table = load_results(sweep)
     assert len(table) == 4 and set(table["status"]) <= {"ms", "strain_cap"}
-    with pytest.raises(ParameterError, match="grainshear.sweep.load_results"):
+    with pytest.raises(ParameterError, match=r"grainshear\.sweep\.load_results"):
         fit_critical(sweep)
     with pytest.raises(ParameterError, match="two distinct L"):
         fit_critical(table)
@@ -188,4 +188,4 @@ def test_fit_as_a_subprocess(points_csv, tmp_path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    assert KEYS <= set(json.loads(proc.stdout))
+    assert set(json.loads(proc.stdout)) >= KEYS
