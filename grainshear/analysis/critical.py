@@ -346,7 +346,7 @@ def fit_critical(
         raise ParameterError(
             f"no window has enough points to fit {N_PARAMS} parameters (each needs >= {MIN_POINTS} points): "
             + "; ".join(f"X_max={w.X_max:g}, L_min={w.L_min:g}: {w.status}" for w in fits)
-            + f". What would fix it: {_data_needed(d, sc_guess, max(X_list), float(Ls[0]))}"
+            + f". What would fix it: {_data_needed(d, sc_guess, max(X_list), float(min(L_scan)))}"
             + (f" ({len(excluded)} point(s) were left out by the selection rule)" if excluded else "")
         )
     few, one_sided, bound, unsettled, failed = [], [], [], [], []
@@ -418,7 +418,7 @@ def fit_critical(
             )
             fallback = (
                 f"{what}: the best values come from (X_max={prim.X_max:g}, L_min={prim.L_min:g}), which the "
-                f"paper would not use; {_data_needed(d, float(prim.fit.x[0]), hi, float(Ls[0]))}"
+                f"paper would not use; {_data_needed(d, float(prim.fit.x[0]), hi, float(prim.L_min))}"
             )
             warn.append("fallback: " + fallback)
             if strict:

@@ -88,6 +88,21 @@ def load_points(source, value: str | None = None) -> tuple[pd.DataFrame, pd.Data
                 "sigma, y, y_err, and a table of runs needs L, sigma, gamma_ms (or delta_ms) and censored"
             )
         pts = df
+        if {"n", "n_censored"} <= cols:
+            # a point table written by ensemble_stats: a point whose every run was censored has y = 0 and
+            # y_err = inf; drop it with the note a run table gets
+            y = pd.to_numeric(pts["y"], errors="coerce")
+            e = pd.to_numeric(pts["y_err"], errors="coerce")
+            dead = (pts["n_censored"] == pts["n"]) & (y == 0) & np.isinf(e)
+            if dead.any():
+                where = _list_points(
+                    pts.loc[dead, ["sigma", "L"]].itertuples(index=False), "(sigma={:g}, L={})"
+                )
+                notes.append(
+                    f"{int(dead.sum())} point(s) with every run censored dropped: {where}; raise the strain "
+                    "cap there"
+                )
+                pts = pts[~dead]
     else:
         runs, used = clean_runs(df, value)
         pts = ensemble_stats(runs.rename(columns={"value": used}), used)

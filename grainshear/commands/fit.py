@@ -78,7 +78,8 @@ def add_parser(subparsers) -> None:
         metavar="VALUES",
         default=None,
         help="critical values to test the data against, e.g. sigma_c=0.11,nu=1.84,beta_over_nu=0.57: chi2/n "
-        "and p-value with them held fixed (only g refitted), and whether they lie in the joint 95%% region",
+        "and p-value with them held fixed (only g refitted), and whether they lie in the joint 95%% region "
+        "(when the data cannot be fitted, the test at fixed values alone, JSON keys fit_error and compare)",
     )
     p.add_argument(
         "--omega",
@@ -255,20 +256,46 @@ def run(args) -> int:
         raise ParameterError(f"--bootstrap must be >= 0 (got {args.bootstrap})")
     values = None if args.compare is None else parse_compare(args.compare)
     omega = _omega(args.omega)
-    result = fit_critical(
-        read_source(args.source),
-        X_max=args.x_max,
-        L_min=args.l_min,
-        primary=None if args.primary is None else tuple(args.primary),
-        initial=None if args.initial is None else tuple(args.initial),
-        n_bootstrap=args.bootstrap,
-        grid=not args.no_grid,
-        seed=args.seed,
-        value=args.value,
-        select=not args.keep_all_points,
-        omega=omega,
-        strict=args.strict,
-    )
+    table = read_source(args.source)
+    try:
+        result = fit_critical(
+            table,
+            X_max=args.x_max,
+            L_min=args.l_min,
+            primary=None if args.primary is None else tuple(args.primary),
+            initial=None if args.initial is None else tuple(args.initial),
+            n_bootstrap=args.bootstrap,
+            grid=not args.no_grid,
+            seed=args.seed,
+            value=args.value,
+            select=not args.keep_all_points,
+            omega=omega,
+            strict=args.strict,
+        )
+    except ParameterError as exc:
+        if values is None or "no window has enough points" not in str(exc):
+            raise
+        # the data cannot be fitted, but the values can still be tested against them (no joint region)
+        verdict = consistency(
+            table,
+            values,
+            L_min=None if args.l_min is None else min(args.l_min),
+            value=args.value,
+            select=not args.keep_all_points,
+        )
+        if args.json:
+            print(json.dumps({"fit_error": str(exc), "compare": verdict.to_dict()}, indent=2))
+        else:
+            print(f"no fit: {exc}")
+            c = verdict
+            print(
+                f"compare     : {', '.join(f'{k}={v:g}' for k, v in c.values.items())}: chi2/n "
+                f"{c.chi2_per_dof:.3g} (n = {c.dof}, X_max = {c.X_max:g}, L_min = {c.L_min:g}), "
+                f"p = {c.p_value:.3g}; no joint region without a fit"
+            )
+            if out is not None:
+                print("nothing written (no fit)")
+        return 0
     verdict = None if values is None else consistency(result, values)
     if out is not None:
         write_outputs(result, out, verdict)

@@ -189,3 +189,32 @@ def test_fit_as_a_subprocess(points_csv, tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert set(json.loads(proc.stdout)) >= KEYS
+
+
+def test_compare_on_data_that_cannot_be_fitted_still_gives_the_verdict(tmp_path, capsys):
+    """Two sizes and five Sigma: too few points for the 7-parameter fit, enough to test fixed values."""
+    path = tmp_path / "few.csv"
+    sig = [0.1, 0.105, 0.11, 0.115, 0.12]
+    synthetic_points(seed=1, L=(10, 14), sigma=sig).drop(columns="y_true").to_csv(path, index=False)
+    assert main(["fit", str(path)]) == 2
+    capsys.readouterr()
+    rc = main(["fit", str(path), "--json", "--compare", "sigma_c=0.11,nu=1.84,beta_over_nu=0.57"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert "no window has enough points" in res["fit_error"]
+    assert res["compare"]["inside_joint_95"] is None and 0 <= res["compare"]["p_value"] <= 1
+
+
+def test_a_point_table_with_an_all_censored_point_is_fitted_without_it(tmp_path, capsys):
+    from grainshear.analysis import ensemble_stats
+
+    runs = synthetic_runs(seed=6, n_runs=40, strain_cap=10.0)
+    pts = ensemble_stats(runs)
+    # one point whose every run was censored: y = 0, y_err = inf, as ensemble_stats writes it
+    i = pts.index[-1]
+    pts.loc[i, ["n_censored", "n_completed", "y", "y_err"]] = [pts.loc[i, "n"], 0, 0.0, float("inf")]
+    path = tmp_path / "points.csv"
+    pts.to_csv(path, index=False)
+    assert main(["fit", str(path), "--json", "--no-grid", "--x-max", "0.2"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert any("every run censored dropped" in w for w in res["warnings"])
