@@ -97,7 +97,7 @@ def houdayer_hartmann(d: _Data, mask: np.ndarray, start, bounds) -> dict:
     )
     x = lo + np.clip(res.x, 0.0, 1.0) * width
     S, N = S_at(x)
-    errs = [None, None, None]
+    errs: list[float | None] = [None, None, None]
     if np.isfinite(S) and N > 0:
         # N S read as a chi^2: each error is where N S has risen by 1 (the other two held), both sides averaged
         target = N * S + 1.0

@@ -180,7 +180,7 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
     p = float(stats.chi2.sf(chi2, dof))
     thr = chi2_threshold(LEVELS["95"], 3)
     delta, inside = math.nan, None
-    if fit is not None:
+    if fit is not None and prim is not None:
         chi2_min = fit.chi2_per_dof * fit.dof
         s = max(1.0, fit.chi2_per_dof) if fit.dof > 0 else 1.0
         at = float(_profile(d, prim, sc, np.array([nu]), b)[0][0])
@@ -210,6 +210,10 @@ def joint_region(fit, pair=("sigma_c", "nu"), n: int = 25, span: float = 1.6) ->
     """
     if len(pair) != 2 or not set(pair) <= set(PARAMETERS) or pair[0] == pair[1]:
         raise ParameterError(f"pair must name two of {', '.join(PARAMETERS)} (got {pair!r})")
+    if fit.profile_ci is None:
+        raise ParameterError(
+            "the fit has no profile intervals (fit_critical(..., intervals=True) makes them)"
+        )
     d, prim = _kept(fit)
     best = np.array([fit.sigma_c, fit.nu, fit.beta_over_nu])
     axes = []

@@ -71,19 +71,19 @@ def _weighted_sd(values, errors) -> float:
 
 
 def _one_sided(d: _Data, w: _WindowFit) -> bool:
-    sig = d.sigma[w.mask]
-    return not (np.any(sig < w.fit.x[0]) and np.any(sig > w.fit.x[0]))
+    sig = d.sigma[w.sel]
+    return not (np.any(sig < w.lm.x[0]) and np.any(sig > w.lm.x[0]))
 
 
 def _clean(d: _Data, w: _WindowFit) -> bool:
     """A window fit one can quote: fitted, interior, settled and with points on both sides of its Sigma_c."""
-    return w.status == "ok" and not w.fit.at_bound and w.settled and not _one_sided(d, w)
+    return w.status == "ok" and not w.lm.at_bound and w.settled and not _one_sided(d, w)
 
 
 def _rank(d: _Data, w: _WindowFit) -> tuple:
     if w.status != "ok":
         return (1, 1, 1, 1, math.inf)
-    return (0, bool(w.fit.at_bound), _one_sided(d, w), not w.settled, w.fit.chi2 / max(w.fit.n - N_PARAMS, 1))
+    return (0, bool(w.lm.at_bound), _one_sided(d, w), not w.settled, w.lm.chi2 / max(w.lm.n - N_PARAMS, 1))
 
 
 def _fit_window_multi(d: _Data, X: float, Lm: float, starts, bnds, max_iter: int) -> _WindowFit:
@@ -91,16 +91,18 @@ def _fit_window_multi(d: _Data, X: float, Lm: float, starts, bnds, max_iter: int
 
     (A window that cycles or is one-sided is a property of the data about that Sigma_c, which another start
     rarely changes; a fit at a bound or a failed one often is the start's.)"""
-    best = None
+    best: _WindowFit | None = None
     for name, st in starts:
         w = _fit_window(d, X, Lm, st, bnds, max_iter)
         w.start = name
-        if w.status == "ok" and not w.fit.at_bound:
+        if w.status == "ok" and not w.lm.at_bound:
             if best is None or _rank(d, w) < _rank(d, best):
                 best = w
             return best
         if best is None or _rank(d, w) < _rank(d, best):
             best = w
+    if best is None:
+        raise ParameterError("no start values to fit from")
     return best
 
 
@@ -167,6 +169,7 @@ def fit_critical(
     omega=None,
     collapse_check: bool = True,
     strict: bool = False,
+    intervals: bool = True,
 ) -> FitResult:
     """Fit Sigma_c, nu and beta/nu to Y = <gamma_ms>^-1 as Appendix B does, with the paper's error and checks.
 
@@ -218,6 +221,9 @@ def fit_critical(
         (``correction``).
     collapse_check : bool, optional
         Minimise the Houdayer-Hartmann collapse quality in the primary window (``collapse_check``).
+    intervals : bool, optional
+        Compute the profile-chi^2 intervals (False: ``ci68``/``ci95`` come from the bootstrap alone, or are
+        None without one; for speed when only the best values are wanted).
     strict : bool, optional
         Raise instead of falling back to a window the paper would not use (outside 0.1 <= X_max <= 0.2, at a
         bound, unsettled or one-sided); the message names the data that would fix it.
@@ -277,7 +283,7 @@ def fit_critical(
     pts = pts_all[keep].reset_index(drop=True)
     warn = list(notes)
     if excluded:
-        by = {}
+        by: dict[str, list[str]] = {}
         for e in excluded:
             by.setdefault(e["reason"], []).append(f"(sigma={e['sigma']:g}, L={e['L']})")
         warn.append(
@@ -292,12 +298,11 @@ def fit_critical(
         )
     d = _Data.from_points(pts)
     bnds = _default_bounds(d, bounds)
+    init = None
     if initial is not None:
-        initial = np.asarray(initial, dtype=float)
-        if initial.shape != (3,) or not np.all(np.isfinite(initial)) or initial[1] <= 0 or initial[0] <= 0:
-            raise ParameterError(
-                f"initial must be (sigma_c > 0, nu > 0, beta_over_nu), finite (got {initial})"
-            )
+        init = np.asarray(initial, dtype=float)
+        if init.shape != (3,) or not np.all(np.isfinite(init)) or init[1] <= 0 or init[0] <= 0:
+            raise ParameterError(f"initial must be (sigma_c > 0, nu > 0, beta_over_nu), finite (got {init})")
     if n_bootstrap is None:
         n_bootstrap = 200 if runs is not None else 0
     Ls = np.unique(d.L)
@@ -315,8 +320,9 @@ def fit_critical(
             )
 
     # 1. start values: the given ones, else the crossing of the curves, the collapse, the box's centre
-    if initial is not None:
-        starts = [("initial", initial)]
+    starts: list[tuple[str, np.ndarray]]
+    if init is not None:
+        starts = [("initial", init)]
     else:
         starts = start_candidates(d, float(Ls[0]), bnds)
         # try each once on the widest paper window; the one with the best fit goes first everywhere
@@ -349,7 +355,11 @@ def fit_critical(
             + f". What would fix it: {_data_needed(d, sc_guess, max(X_list), float(min(L_scan)))}"
             + (f" ({len(excluded)} point(s) were left out by the selection rule)" if excluded else "")
         )
-    few, one_sided, bound, unsettled, failed = [], [], [], [], []
+    few: list[str] = []
+    one_sided: list[str] = []
+    bound: list[str] = []
+    unsettled: list[str] = []
+    failed: list[str] = []
     for w in fits:
         tag = f"(X_max={w.X_max:g}, L_min={w.L_min:g})"
         if w.status != "ok":
@@ -357,8 +367,8 @@ def fit_critical(
             continue
         if _one_sided(d, w):
             one_sided.append(tag)
-        if w.fit.at_bound:
-            bound.append(f"{tag} ({', '.join(w.fit.at_bound)})")
+        if w.lm.at_bound:
+            bound.append(f"{tag} ({', '.join(w.lm.at_bound)})")
         if not w.settled:
             unsettled.append(tag)
     if few:
@@ -399,12 +409,12 @@ def fit_critical(
         prim = cand[0]
     else:
         pool = clean_paper or clean or ok
-        good = [w for w in pool if w.fit.chi2 / (w.fit.n - N_PARAMS) <= GOOD_CHI2_PER_DOF]
+        good = [w for w in pool if w.lm.chi2 / (w.lm.n - N_PARAMS) <= GOOD_CHI2_PER_DOF]
         if good:
             prim = max(good, key=lambda w: (w.X_max, -w.L_min))
         else:
-            prim = min(pool, key=lambda w: w.fit.chi2 / (w.fit.n - N_PARAMS))
-            best = prim.fit.chi2 / (prim.fit.n - N_PARAMS)
+            prim = min(pool, key=lambda w: w.lm.chi2 / (w.lm.n - N_PARAMS))
+            best = prim.lm.chi2 / (prim.lm.n - N_PARAMS)
             warn.append(
                 f"no candidate window has chi2/n <= {GOOD_CHI2_PER_DOF:g} (best {best:.3g}): "
                 "the scaling form with a cubic g does not describe these data within their errors; "
@@ -418,7 +428,7 @@ def fit_critical(
             )
             fallback = (
                 f"{what}: the best values come from (X_max={prim.X_max:g}, L_min={prim.L_min:g}), which the "
-                f"paper would not use; {_data_needed(d, float(prim.fit.x[0]), hi, float(prim.L_min))}"
+                f"paper would not use; {_data_needed(d, float(prim.lm.x[0]), hi, float(prim.L_min))}"
             )
             warn.append("fallback: " + fallback)
             if strict:
@@ -427,26 +437,28 @@ def fit_critical(
     if len(scatter_pool) < 2:
         warn.append("only one window in the paper's range fitted: the error has no scatter part")
 
-    vals, lm_err = _values_errors(prim.fit)
-    per_w = [_values_errors(w.fit) for w in scatter_pool]
+    vals, lm_err = _values_errors(prim.lm)
+    per_w = [_values_errors(w.lm) for w in scatter_pool]
     scatter = {n: _weighted_sd([v[n] for v, _ in per_w], [e[n] for _, e in per_w]) for n in _NAMES}
     typical = {n: float(np.median([e[n] for _, e in per_w])) for n in _NAMES}
     err = {n: scatter[n] + typical[n] for n in _NAMES}
-    dof = prim.fit.n - N_PARAMS
-    chi2n = prim.fit.chi2 / dof
+    dof = prim.lm.n - N_PARAMS
+    chi2n = prim.lm.chi2 / dof
 
     # 4. intervals: the profile of chi^2 on the primary window's points, and the bootstrap over runs
-    best3 = prim.fit.x[:3]
-    prof, _ = profile_intervals(
-        d, prim.mask, best3, np.array([lm_err[n] for n in _CRIT]), prim.fit.chi2, dof, bnds
-    )
+    best3 = prim.lm.x[:3]
+    prof = None
+    if intervals:
+        prof, _ = profile_intervals(
+            d, prim.sel, best3, np.array([lm_err[n] for n in _CRIT]), prim.lm.chi2, dof, bnds
+        )
     boot_err, n_ok, n_failed, n_bound, boot_ci = None, 0, 0, 0, None
     if n_bootstrap and runs is None:
         warn.append("n_bootstrap ignored: the source held points, not runs, so there is nothing to resample")
         n_bootstrap = 0
     elif n_bootstrap:
         samples, n_failed, n_bound = bootstrap_refits(
-            runs, pts, prim.mask, prim.fit.x, bnds, int(n_bootstrap), seed
+            runs, pts, prim.sel, prim.lm.x, bnds, int(n_bootstrap), seed
         )
         good_rows = np.all(np.isfinite(samples), axis=1)
         n_ok = int(good_rows.sum())
@@ -458,10 +470,26 @@ def fit_critical(
                 f"bootstrap: {n_failed} of {n_bootstrap} refits failed (counted beyond both ends of the "
                 f"percentile intervals) and {n_bound} ended at a bound of the box (kept there)"
             )
-    ci68 = {n: _union(prof["68"][n], None if boot_ci is None else boot_ci["68"][n]) for n in _CRIT}
-    ci95 = {n: _union(prof["95"][n], None if boot_ci is None else boot_ci["95"][n]) for n in _CRIT}
-    method = "profile chi^2" + (" and bootstrap percentiles (their union)" if boot_ci is not None else "")
-    open_ends = [n for n in _CRIT if prof["95"][n].open_low or prof["95"][n].open_high or None in ci95[n]]
+
+    def pick(level: str, n: str):
+        a = None if prof is None else prof[level][n]
+        b = None if boot_ci is None else boot_ci[level][n]
+        if a is None:
+            return None if b is None else b.as_list()
+        return _union(a, b)
+
+    ci68 = {n: pick("68", n) for n in _CRIT}
+    ci95 = {n: pick("95", n) for n in _CRIT}
+    method = " and ".join(
+        m for m, src in (("profile chi^2", prof), ("bootstrap percentiles", boot_ci)) if src is not None
+    )
+    method = (method + (" (their union)" if prof is not None and boot_ci is not None else "")) or "none"
+    open_ends = [
+        n
+        for n in _CRIT
+        if (prof is not None and (prof["95"][n].open_low or prof["95"][n].open_high))
+        or (ci95[n] is not None and None in ci95[n])
+    ]
     if open_ends:
         warn.append(
             "the 95 % interval of " + ", ".join(open_ends) + " reaches the search box (or is unbounded): "
@@ -472,7 +500,7 @@ def fit_critical(
     grid_disagrees = False
     if grid:
         # the same points as the primary LM fit, so that both minimise the same chi^2 (see grid_search)
-        g_res = _grid_search(d, prim.mask, prim.X_max, prim.L_min, bnds, shape, refine=2, fixed=True)
+        g_res = _grid_search(d, prim.sel, prim.X_max, prim.L_min, bnds, shape, refine=2, fixed=True)
         if g_res.at_edge:
             warn.append(f"grid search: minimum on the edge of the box in {', '.join(g_res.at_edge)}")
         # a grid minimum lower by more than Delta chi^2 = 1 than LM's means LM stopped in a local minimum
@@ -501,8 +529,8 @@ def fit_critical(
 
     corr = None
     if omega is not None:
-        corr = fit_with_correction(d, prim.mask, prim.fit.x, omega, bnds)
-    cc = houdayer_hartmann(d, prim.mask, best3, bnds) if collapse_check else None
+        corr = fit_with_correction(d, prim.sel, prim.lm.x, omega, bnds)
+    cc = houdayer_hartmann(d, prim.sel, best3, bnds) if collapse_check else None
     if cc is not None:
         far = [
             n
@@ -527,7 +555,7 @@ def fit_critical(
     p["u"] = scaling_variable(p["sigma"], p["L"], sc, nu)
     p["X"] = np.abs(p["sigma"] - sc) / sc
     in_win = np.zeros(len(pts_all), dtype=bool)
-    in_win[np.flatnonzero(keep)] = prim.mask
+    in_win[np.flatnonzero(keep)] = prim.sel
     p["in_window"] = in_win
     reason = {(e["sigma"], e["L"]): e["reason"] for e in excluded}
     p["excluded"] = [reason.get((float(s_), int(L_)), "") for s_, L_ in zip(p["sigma"], p["L"])]
@@ -559,9 +587,9 @@ def fit_critical(
         beta_over_nu_err=err["beta_over_nu"],
         beta=float(vals["beta"]),
         beta_err=err["beta"],
-        coeffs=tuple(float(v) for v in prim.fit.x[3:]),
+        coeffs=tuple(float(v) for v in prim.lm.x[3:]),
         chi2_per_dof=float(chi2n),
-        n_points=int(prim.fit.n),
+        n_points=int(prim.lm.n),
         dof=int(dof),
         X_max=float(prim.X_max),
         L_min=float(prim.L_min),
@@ -569,7 +597,7 @@ def fit_critical(
         scatter=scatter,
         bootstrap_err=boot_err,
         n_bootstrap=int(n_ok),
-        covariance=prim.fit.cov,
+        covariance=prim.lm.cov,
         windows=windows,
         points=p,
         grid=g_res,
@@ -582,7 +610,7 @@ def fit_critical(
         n_bootstrap_total=int(n_bootstrap or 0),
         n_bootstrap_failed=int(n_failed),
         n_bootstrap_at_bound=int(n_bound),
-        at_bound=tuple(prim.fit.at_bound),
+        at_bound=tuple(prim.lm.at_bound),
         settled=bool(prim.settled),
         fallback=fallback,
         reliable=bool(reliable),

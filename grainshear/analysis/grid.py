@@ -149,7 +149,7 @@ def _grid_search(
     d: _Data, window, X_max: float, L_min: float, bounds, shape, refine: int, fixed: bool
 ) -> GridSearchResult:
     axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(bounds, shape)]
-    coarse, coefs = _grid(d, window, *axes)
+    coarse, coefs = _grid(d, window, axes[0], axes[1], axes[2])
     if not np.isfinite(coarse).any():
         raise ParameterError(
             f"grid search: no Sigma_c in {bounds[0]} leaves {MIN_POINTS} points in the window X < {X_max}, "
@@ -163,7 +163,7 @@ def _grid_search(
     for _ in range(refine):
         # zoom: 11 points per axis over +-1 step of the previous grid around its minimum
         sub = [np.linspace(max(lo, v - h), min(hi, v + h), 11) for (lo, hi), v, h in zip(bounds, best, steps)]
-        fine, fcoefs = _grid(d, window, *sub)
+        fine, fcoefs = _grid(d, window, sub[0], sub[1], sub[2])
         j = np.unravel_index(np.argmin(fine), fine.shape)
         if fine[j] <= best_chi:
             best, best_chi, best_coef = [ax[i] for ax, i in zip(sub, j)], float(fine[j]), fcoefs[j]

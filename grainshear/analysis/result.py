@@ -6,6 +6,7 @@ Every quantity is dimensionless (L in D).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -50,7 +51,8 @@ class FitResult:
     ci68, ci95 : dict
         Per critical parameter (sigma_c, nu, beta_over_nu): the reported interval [low, high] (None for an
         unbounded end) at 68.27 % and 95 %: the union of the profile-chi^2 interval and, when there was a
-        bootstrap, its percentile interval (``interval_method`` says which entered).
+        bootstrap, its percentile interval (``interval_method`` says which entered); None when neither was
+        computed (``intervals=False`` and no bootstrap).
     profile_ci, bootstrap_ci : dict
         ``{"68": {name: Interval}, "95": {...}}`` of each method (``bootstrap_ci`` None without a bootstrap).
     coeffs : tuple of 4 float
@@ -161,7 +163,7 @@ class FitResult:
 
     def to_dict(self) -> dict:
         """The result as plain JSON-ready Python (NaN and inf become None)."""
-        out = {
+        out: dict[str, Any] = {
             "sigma_c": self.sigma_c,
             "sigma_c_err": self.sigma_c_err,
             "nu": self.nu,

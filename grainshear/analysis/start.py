@@ -112,13 +112,13 @@ def collapse_start(d: _Data, L_min: float, bounds) -> tuple[np.ndarray, tuple]:
     everything = d.window(1.0, np.inf, L_min)
     start = np.array([np.mean(bounds[0]), np.mean(bounds[1]), np.mean(bounds[2])])
     edge: tuple = ()
-    chi, _ = _grid(d, everything, *axes, deg=5)
+    chi, _ = _grid(d, everything, axes[0], axes[1], axes[2], deg=5)
     if np.isfinite(chi).any():
         i = np.unravel_index(np.argmin(chi), chi.shape)
         start = np.array([ax[k] for ax, k in zip(axes, i)])
     near = d.window(start[0], 0.3, L_min)
     if near.sum() >= MIN_POINTS:
-        chi, _ = _grid(d, near, *axes, deg=3)
+        chi, _ = _grid(d, near, axes[0], axes[1], axes[2], deg=3)
         if np.isfinite(chi).any():
             i = np.unravel_index(np.argmin(chi), chi.shape)
             start = np.array([ax[k] for ax, k in zip(axes, i)])

@@ -197,7 +197,7 @@ def realistic_runs(
     per_L = dict(zip(np.asarray(L, dtype=float), counts))
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     bad = set(rng.choice(S.size, size=min(int(n_non_exponential), S.size), replace=False).tolist())
-    cols = {"L": [], "sigma": [], "gamma_ms": [], "censored": [], "shape": []}
+    cols: dict[str, list[np.ndarray]] = {"L": [], "sigma": [], "gamma_ms": [], "censored": [], "shape": []}
     for i, (s_, L_, y) in enumerate(zip(S, LL, Y)):
         n = int(per_L[float(L_)])
         k = shape if i in bad else 1.0

@@ -10,7 +10,7 @@ throughout (L in D).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -108,8 +108,8 @@ def _profile(
 class _LMFit:
     ok: bool
     message: str
-    x: np.ndarray | None = None  # sigma_c, nu, b, a0..a3 (a in powers of u)
-    cov: np.ndarray | None = None  # (7, 7), same order
+    x: np.ndarray = field(default_factory=lambda: np.empty(0))  # sigma_c, nu, b, a0..a3 (a in powers of u)
+    cov: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))  # (7, 7), same order
     chi2: float = np.nan
     n: int = 0
     at_bound: tuple = ()
@@ -121,7 +121,7 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
     n = sig.size
     sc0, nu0, b0 = (float(v) for v in start[:3])
     if a_start is None:
-        chi2, a = _profile(d, mask, sc0, np.array([nu0]), b0)
+        _, a = _profile(d, mask, sc0, np.array([nu0]), b0)
         a_start = a[0]
     # fixed scale of u for this fit, so that the cubic's coefficients are of similar size
     c = float(np.max(np.abs((sig - sc0) * np.exp(lnL / nu0)))) or 1.0
@@ -214,6 +214,22 @@ class _WindowFit:
     n_iter: int = 0
     start: str = ""
 
+    @property
+    def lm(self) -> _LMFit:
+        """The LM fit of a window whose status is "ok"."""
+        if self.fit is None or self.fit.x.size == 0:
+            raise ValueError(f"window (X_max={self.X_max:g}, L_min={self.L_min:g}) has no fit: {self.status}")
+        return self.fit
+
+    @property
+    def sel(self) -> np.ndarray:
+        """The points of a fitted window (bool mask)."""
+        if self.mask is None:
+            raise ValueError(
+                f"window (X_max={self.X_max:g}, L_min={self.L_min:g}) has no points: {self.status}"
+            )
+        return self.mask
+
     def row(self, d: _Data | None) -> dict:
         row = {
             "X_max": self.X_max,
@@ -229,10 +245,10 @@ class _WindowFit:
             row[name] = np.nan
             row[f"{name}_err"] = np.nan
         row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": "", "start": self.start})
-        if self.fit is not None and self.fit.ok:
+        if self.fit is not None and self.fit.ok and d is not None:
             f = self.fit
             sc = f.x[0]
-            sig = d.sigma[self.mask]
+            sig = d.sigma[self.sel]
             vals, errs = _values_errors(f)
             row.update(
                 {

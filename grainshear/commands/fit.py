@@ -185,7 +185,12 @@ def _fmt(v: float, e: float | None) -> str:
 
 
 def _ci(iv) -> str:
-    f = lambda v: "open" if v is None else f"{v:.4g}"  # noqa: E731
+    if iv is None:
+        return "none"
+
+    def f(v):
+        return "open" if v is None else f"{v:.4g}"
+
     return f"[{f(iv[0])}, {f(iv[1])}]"
 
 

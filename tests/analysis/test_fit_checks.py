@@ -179,3 +179,12 @@ def test_95_percent_intervals_cover_the_truth_on_realistic_synthetic_studies():
     for k in ("sigma_c", "beta_over_nu"):
         spread = np.subtract(*np.percentile(est[k], [97.5, 2.5]))
         assert np.mean(widths[k]) < 2.5 * spread, (k, np.mean(widths[k]), spread)
+
+
+def test_the_fast_path_keeps_the_values_and_says_it_has_no_intervals():
+    pts = synthetic_points(seed=6, n_runs=200)
+    full = fit_critical(pts, **FAST)
+    fast = fit_critical(pts, intervals=False, **FAST)
+    assert fast.sigma_c == full.sigma_c and fast.nu == full.nu
+    assert fast.ci95 == {"sigma_c": None, "nu": None, "beta_over_nu": None} and fast.interval_method == "none"
+    assert fast.to_dict()["sigma_c_ci95"] is None
