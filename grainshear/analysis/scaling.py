@@ -393,13 +393,3 @@ def constant_ltilde_data(table, sigma_c: float, nu: float, ltilde_inv) -> pd.Dat
                 }
             )
     return pd.DataFrame(rows, columns=["ltilde_inv", "sigma", "branch", "L", "y", "y_err"])
-
-
-def __getattr__(name: str):
-    # the fit's names lived here before the split; reproduce.py still imports DEFAULT_X_MAX from here
-    # (grainshear.analysis exports it: import it from there)
-    if name in ("DEFAULT_X_MAX", "N_PARAMS"):
-        from . import window_fit
-
-        return getattr(window_fit, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
