@@ -436,6 +436,13 @@ def fit_critical(
     corr = None
     if omega is not None:
         corr = fit_with_correction(d, prim.sel, prim.lm.x, omega, bnds)
+        if corr.get("at_bound"):
+            warn.append(
+                f"the fit with a correction to scaling ends at a bound in {', '.join(corr['at_bound'])}: these "
+                "data cannot separate the correction from beta/nu (fix omega, or add sizes)"
+            )
+        elif "error" in corr:
+            warn.append(f"correction to scaling: {corr['error']}")
     cc = houdayer_hartmann(d, prim.sel, best3, bnds) if collapse_check else None
     if cc is not None:
         far = [
