@@ -251,6 +251,23 @@ def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
         lambda: F.fig10_constant_ltilde(finite_points(), need_fit(), geometry=g).figure,
     )
 
+    def draw_regions():
+        from ..plots.confidence import fig_confidence_regions
+
+        section = paper.get(PAPER_SECTIONS[g], {})
+        point = {k: section[k]["value"] for k in ("sigma_c", "nu", "beta_over_nu") if k in section}
+        return fig_confidence_regions(need_fit(), point if len(point) == 3 else None, geometry=g)
+
+    add(
+        "regions",
+        "joint confidence regions, the paper's point marked",
+        (
+            f"Joint 68 % and 95 % regions of ({sym}_c, ν) and ({sym}_c, β/ν) from the profile of χ² on the "
+            "fitted window (the third value profiled out); star: the paper's values."
+        ),
+        draw_regions,
+    )
+
     # Figs. 5, 6: simple shear only
     if a.spec.geometry == "shear":
         ms = a.table[a.table["status"] == RunStatus.MS] if "status" in a.table else a.table

@@ -282,6 +282,7 @@ def analyse_table(
                 fit_error = f"{fit_error}; with X_max up to {EXTENDED_X_MAX[-1]:g}: {wide_error}"
         if fit_error:
             logger.warning("%s: critical fit failed: %s", geometry, fit_error)
+    verdict = _consistency(fit if fit is not None else runs, value, geometry) if points is not None else None
     micro = _micro(table, spec.dim) if spec.geometry == "shear" and not table.empty else {}
     errors = ()
     if "error" in table and counts["failed"]:
@@ -309,7 +310,28 @@ def analyse_table(
         errors=errors,
         negative=negative,
         fit_note=fit_note,
+        consistency=verdict,
     )
+
+
+def _consistency(fit_or_runs, value: str, geometry: str):
+    """The consistency of the data with the paper's (Sigma_c, nu, beta/nu) of ``geometry`` held fixed
+    (:func:`grainshear.analysis.consistency`), or None when the test cannot be made (said in the log)."""
+    from ..analysis import consistency
+    from ..analysis.result import FitResult
+    from .paper import PAPER_SECTIONS, paper_values
+
+    section = paper_values().get(PAPER_SECTIONS[geometry], {})
+    values = {k: section[k]["value"] for k in ("sigma_c", "nu", "beta_over_nu") if k in section}
+    if len(values) < 3:
+        return None
+    try:
+        if isinstance(fit_or_runs, FitResult):
+            return consistency(fit_or_runs, values)
+        return consistency(fit_or_runs, values, value=value)
+    except (ParameterError, ValueError, np.linalg.LinAlgError) as exc:
+        logger.warning("%s: no consistency test against the paper: %s", geometry, exc)
+        return None
 
 
 __all__ = [

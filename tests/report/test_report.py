@@ -9,6 +9,7 @@ import pytest
 from PIL import Image
 
 from grainshear.report import build_report
+from grainshear.report.comparison import format_value
 from grainshear.report.figures import pick_sigmas
 from grainshear.study import analyse_table, paper_values
 
@@ -121,7 +122,8 @@ def test_provenance_and_costs(report, analyses):
     # the fitted exponents are in the collapse captions
     f = analyses["shear3d"].fit
     cap = next(e.caption for e in report.figures if e.name == "fig2d")
-    assert f"{f.nu:.2f}"[:3] in cap and "ν" in cap
+    # (as the caption writes it: rounded to its error)
+    assert f"ν = {format_value(f.nu, f.nu_err)}" in cap
 
 
 def test_tables_written(report, analyses):
