@@ -16,6 +16,17 @@ plain preparation creeps near a saddle for 10^6-10^7 steps about once in a hundr
 
 Steps are deterministic; seconds are CPU seconds of the worker (``time.process_time``), honest on a loaded
 machine. Nothing is installed; runs use ``--workers`` processes.
+
+    python benchmarks/steps.py --preparations [--json benchmarks/steps.json] [--workers 2] [--quick]
+
+compares the Sigma = 0 preparations of simple shear instead (3D L = 5, 6, 8 and 2D L = 20): the spec's
+("spec": random sequential addition at phi0 0.3, damped dynamics), the fast preparation before the pushed
+placement ("fast_before": random sequential addition at phi0 0.45 in 2D and 0.3 in 3D, FIRE from a residual
+of 0.1) and the fast settings as they are ("fast", :func:`grainshear.params.fast_settings`). Per L: the
+median steps of each and their ratios, and the Sigma = 0 ensemble of "fast" against "fast_before" (phi_ms,
+z without rattlers, the fabric anisotropy Sigma_i_fabric): means +- SEM, the difference over its standard
+error, two-sample Kolmogorov-Smirnov and Anderson-Darling p-values. The result goes under the key
+"preparations" of the JSON file (the rest of an existing file is kept).
 """
 
 from __future__ import annotations
@@ -155,6 +166,136 @@ def summarise(rows: list[dict], L: int) -> dict:
     return s
 
 
+#: (dim, L, seeds of the spec's preparation, seeds of each fast preparation): the spec's is the slowest and
+#: serves only the step ratio; the ensembles compared are the two fast ones
+PREP_CASES = ((3, 5, 30, 30), (3, 6, 10, 80), (3, 8, 6, 50), (2, 20, 6, 50))
+PREP_QUICK = ((3, 4, 4, 6), (2, 8, 4, 6))
+ENSEMBLE_KEYS = ("phi_ms", "z_nr", "Sigma_i_fabric")
+
+
+def prep_variants(dim: int) -> dict:
+    """The three preparations compared, as parameter overrides of ShearParams."""
+    return {
+        "spec": {},
+        "fast_before": {"finish": "fire", "phi0": 0.45 if dim == 2 else 0.3},
+        "fast": fast_settings("shear", dim),
+    }
+
+
+def one_prep(args) -> dict:
+    dim, L, name, seed = args
+    p = ShearParams(dim=dim, L=L, **prep_variants(dim)[name])
+    t = time.process_time()
+    r = prepare_packing(p, seed)
+    cpu = time.process_time() - t
+    m = measure_packing(r.packing)
+    return {
+        "dim": dim,
+        "L": L,
+        "variant": name,
+        "seed": seed,
+        "steps": r.steps,
+        "converged": r.converged,
+        "cpu_s": round(cpu, 3),
+        **{k: m[k] for k in ("phi_ms", "z", *ENSEMBLE_KEYS)},
+    }
+
+
+def _two_sample(a, b) -> dict:
+    from scipy import stats
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    ma, mb = _mean_sem(a), _mean_sem(b)
+    se = float(np.hypot(ma["sem"], mb["sem"]))
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # AD's p-value is clipped to [0.001, 0.25] (it says so)
+            ad = stats.anderson_ksamp([a, b]).pvalue
+    return {
+        "fast": mb,
+        "fast_before": ma,
+        "change_over_se": (mb["mean"] - ma["mean"]) / se if se else None,
+        "ks_p": float(stats.ks_2samp(a, b).pvalue),
+        "ad_p": float(ad),
+    }
+
+
+def summarise_preps(rows: list[dict], dim: int, L: int) -> dict:
+    rows = [r for r in rows if r["dim"] == dim and r["L"] == L]
+    by = {v: [r for r in rows if r["variant"] == v] for v in prep_variants(dim)}
+    s = {"dim": dim, "L": L, "settings": prep_variants(dim)}
+    for v, rr in by.items():
+        s[v] = {
+            "n": len(rr),
+            "median_steps": statistics.median(r["steps"] for r in rr),
+            "max_steps": max(r["steps"] for r in rr),
+            "median_cpu_s": statistics.median(r["cpu_s"] for r in rr),
+            "all_converged": all(r["converged"] for r in rr),
+        }
+    spec = s["spec"]["median_steps"]
+    for v in ("fast_before", "fast"):
+        s[v]["median_steps_over_spec"] = s[v]["median_steps"] / spec
+    s["fast"]["median_steps_over_fast_before"] = s["fast"]["median_steps"] / s["fast_before"]["median_steps"]
+    s["ensemble"] = {
+        k: _two_sample([r[k] for r in by["fast_before"]], [r[k] for r in by["fast"]]) for k in ENSEMBLE_KEYS
+    }
+    return s
+
+
+def main_preparations(a) -> int:
+    cases = PREP_QUICK if a.quick else PREP_CASES
+    jobs = []
+    for dim, L, n_spec, n_fast in cases:
+        jobs += [(dim, L, "spec", s) for s in range(n_spec)]
+        jobs += [(dim, L, v, s) for v in ("fast_before", "fast") for s in range(n_fast)]
+    t0 = time.time()
+    rows = []
+    with ProcessPoolExecutor(a.workers) as ex:
+        for k, row in enumerate(ex.map(one_prep, jobs), 1):
+            rows.append(row)
+            if k % 20 == 0 or k == len(jobs):
+                print(
+                    f"  {k}/{len(jobs)} preparations, {time.time() - t0:.0f} s", file=sys.stderr, flush=True
+                )
+    summary = [summarise_preps(rows, dim, L) for dim, L, _, _ in cases]
+    cpu = sum(r["cpu_s"] for r in rows)
+    section = {
+        "version": __version__,
+        "workers": a.workers,
+        "wall_s": round(time.time() - t0, 1),
+        "cpu_core_minutes": round(cpu / 60, 2),
+        "summary": summary,
+        "runs": rows,
+    }
+    for s in summary:
+        f, b = s["fast"], s["fast_before"]
+        print(
+            f"{s['dim']}D L={s['L']}: median steps per preparation spec {s['spec']['median_steps']:.0f} "
+            f"({s['spec']['n']} seeds), fast_before {b['median_steps']:.0f} ({b['median_steps_over_spec']:.2f} of "
+            f"spec), fast {f['median_steps']:.0f} ({f['median_steps_over_spec']:.2f} of spec, "
+            f"{f['median_steps_over_fast_before']:.2f} of fast_before; {f['n']} seeds each)"
+        )
+        for k, e in s["ensemble"].items():
+            print(
+                f"  {k}: fast_before {e['fast_before']['mean']:.4f} +- {e['fast_before']['sem']:.4f}, fast "
+                f"{e['fast']['mean']:.4f} +- {e['fast']['sem']:.4f}; change/se {e['change_over_se']:+.2f}, "
+                f"KS p {e['ks_p']:.3f}, AD p {e['ad_p']:.3f}"
+            )
+    print(f"CPU: {section['cpu_core_minutes']:.1f} core-minutes")
+    if a.json:
+        data = {}
+        if os.path.isfile(a.json):
+            with open(a.json) as fh:
+                data = json.load(fh)
+        data["preparations"] = section
+        with open(a.json, "w") as fh:
+            json.dump(data, fh, indent=1)
+        print(f"wrote {a.json} (key 'preparations')")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", default=None, metavar="OUT.json")
@@ -163,7 +304,12 @@ def main(argv=None) -> int:
     ap.add_argument("--extra-prep-seeds", type=int, default=150)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--quick", action="store_true", help="L = 8, 6 seeds, no extra preparations")
+    ap.add_argument(
+        "--preparations", action="store_true", help="compare the Sigma = 0 preparations (see above)"
+    )
     a = ap.parse_args(argv)
+    if a.preparations:
+        return main_preparations(a)
     if a.quick:
         a.L, a.seeds, a.extra_prep_seeds = [8], 6, 0
     jobs = [(L, s, True) for L in a.L for s in range(a.seeds)]

@@ -19,7 +19,7 @@ import time
 
 from ..atomic import write_text
 from ..errors import ParameterError
-from ..params import GEOMETRIES, describe, fast_settings, params_class, params_from_dict
+from ..params import GEOMETRIES, PREPARATION_FIELDS, describe, fast_settings, params_class, params_from_dict
 
 #: the fields with flags of their own (above the generated ones)
 _OWN_FLAGS = ("dim", "L", "sigma")
@@ -87,8 +87,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--fast",
         action="store_true",
-        help="use the fast settings (FIRE finish; phi0 0.45 in 2D shear; see "
-        "grainshear.params.fast_settings); explicit model flags still win",
+        help="use the fast settings (FIRE finish; in simple shear the fast preparation: pushed placement "
+        "at phi0 0.6 in 2D, 0.45 in 3D; see grainshear.params.fast_settings); explicit model flags still win",
     )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -146,7 +146,8 @@ def _build_params(args, packing=None):
     if getattr(args, "fast", False):
         fast = fast_settings(d["geometry"], d.get("dim") or 2)
         if packing is not None:
-            fast.pop("phi0", None)  # the packing is prepared already
+            for name in PREPARATION_FIELDS:  # the packing is prepared already
+                fast.pop(name, None)
         d.update(fast)
     for key, val in vars(args).items():
         if key.startswith("param_") and val is not None:

@@ -13,7 +13,7 @@ import dataclasses
 
 from ..errors import ParameterError
 from ..model.laws import FLOORS, FORCE_LAWS
-from .base import DAMPING_MODES, FINISHES, GEOMETRIES, PLATE_CHECKS, ModelParams, describe, param
+from .base import DAMPING_MODES, FINISHES, GEOMETRIES, PLACEMENTS, PLATE_CHECKS, ModelParams, describe, param
 from .checks import check_choice, check_int, check_real
 from .riverbed import RiverbedParams
 from .shear import ShearParams
@@ -25,7 +25,9 @@ __all__ = [
     "FORCE_LAWS",
     "GEOMETRIES",
     "LATER_FIELDS",
+    "PLACEMENTS",
     "PLATE_CHECKS",
+    "PREPARATION_FIELDS",
     "ModelParams",
     "RiverbedParams",
     "ShearParams",
@@ -39,9 +41,17 @@ __all__ = [
     "params_from_dict",
 ]
 
+#: the fields of the fast settings that act only on the preparation (dropped when a prepared packing is given)
+PREPARATION_FIELDS = ("phi0", "placement", "fire_switch_prepare")
 #: fields added after the first release, with the defaults that leave a run as it was: ids of runs (sweep
 #: task and preparation ids) omit them at these values, so that existing sweeps resume unchanged
-LATER_FIELDS = {"finish": "damped", "fire_switch": 3e-3, "fire_verify": 0.1, "fire_switch_prepare": 0.1}
+LATER_FIELDS = {
+    "finish": "damped",
+    "fire_switch": 3e-3,
+    "fire_verify": 0.1,
+    "fire_switch_prepare": 0.1,
+    "placement": "rsa",
+}
 
 
 def params_class(geometry: str):
@@ -69,12 +79,16 @@ def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False
       each run's value as the damped dynamics gives it (measured: 100 runs of 2D L = 10 and 20 at Sigma =
       0.12, 32 at L = 10, Sigma = 0.06 and 0.17, 20 of 3D L = 6, 12 riverbed runs at L = 20: none changed
       by more than 3e-7 relative);
-    - ``phi0 = 0.45`` in 2D simple shear, a denser random start (less compression to do; random sequential
-      addition placed every one of 60 seeds at L = 3-10 and 15 at L = 20, where 0.5 failed at L = 6; phi_ms
-      and z without rattlers of the Sigma = 0 ensemble unchanged within errors). 3D keeps 0.3: random
-      sequential addition of the 3D mixture does not reach 0.35 reliably. The riverbed keeps 0.3: a bed
-      sedimented from a column at 0.45 is denser (bed packing fraction 0.7432 +- 0.0025 against
-      0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish leaves it as it was.
+    - simple shear, the fast preparation: ``placement = "pushed"`` (random centres pushed apart, O(N); see
+      :mod:`grainshear.model.placement`) at ``phi0 = 0.6`` in 2D and ``0.45`` in 3D (random sequential
+      addition, O(N^2), cannot place the 3D mixture above 0.3), and ``fire_switch_prepare = 1.0`` (FIRE
+      takes the compression over once the largest net force is below p D^(d-1)). The Sigma = 0 ensemble
+      (phi_ms, z without rattlers, fabric anisotropy) is unchanged within errors against the fast
+      preparation before it (random sequential addition at phi0 0.45 in 2D, 0.3 in 3D, FIRE from 0.1) at
+      3D L = 6, 8 and 2D L = 20, and the median steps per preparation fall to 0.1-0.2 of the spec's
+      (``benchmarks/steps.json``, "preparations"; README, "Fast preparation"). The riverbed keeps its
+      preparation: a bed sedimented from a column at 0.45 is denser (bed packing fraction 0.7432 +- 0.0025
+      against 0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish leaves it as it was.
 
     ``larger_dt`` adds ``dt_factor = 0.4``: four times fewer steps again, stable (a run at 0.9 still reaches
     MS, one at 1.0 does not), and in 2D at Sigma = 0.12 every gamma_ms agreed with dt_factor 0.1 to 3e-7.
@@ -86,14 +100,16 @@ def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False
     Examples
     --------
     >>> sorted(fast_settings("shear", 2).items())
-    [('finish', 'fire'), ('phi0', 0.45)]
+    [('finish', 'fire'), ('fire_switch_prepare', 1.0), ('phi0', 0.6), ('placement', 'pushed')]
+    >>> fast_settings("riverbed")
+    {'finish': 'fire'}
     >>> fast_settings("shear", 3, larger_dt=True)["dt_factor"]
     0.4
     """
     check_choice("geometry", geometry, GEOMETRIES)
     out = {"finish": "fire"}
-    if geometry == "shear" and dim == 2:
-        out["phi0"] = 0.45
+    if geometry == "shear":
+        out.update(placement="pushed", phi0=0.6 if dim == 2 else 0.45, fire_switch_prepare=1.0)
     if larger_dt:
         out["dt_factor"] = 0.4
     return out

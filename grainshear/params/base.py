@@ -27,6 +27,10 @@ PLATE_CHECKS = ("total", "per_particle")
 #: the exponential tail of the last relaxation to the FIRE minimiser and accepts its MS state only where it
 #: matches the tail's prediction (:mod:`grainshear.engine.fire`).
 FINISHES = ("damped", "fire")
+#: The random initial placement: "rsa", random sequential addition (the original; O(N^2), and the 3D mixture
+#: cannot be placed above phi0 ~ 0.3); "pushed", random centres pushed apart until no pair overlaps by more
+#: than 1/kappa of its contact distance (O(N), up to phi0 = 0.6; :mod:`grainshear.model.placement`).
+PLACEMENTS = ("rsa", "pushed")
 
 
 def param(default, help: str, unit: str = "", check=None, **kwargs):
@@ -98,6 +102,12 @@ class ModelParams:
     )
     fire_switch_prepare: float = param(
         0.1, "residual below which the preparation is handed to FIRE", "p D^(d-1)", Real(0.0, lo_open=True)
+    )
+    placement: str = param(
+        "rsa",
+        "initial placement: random sequential addition, or random centres pushed apart (O(N), dense)",
+        "",
+        Choice(PLACEMENTS),
     )
 
     def __post_init__(self):

@@ -9,7 +9,7 @@ from grainshear.engine.finish import FireFinish
 from grainshear.engine.integrate import Simulation
 from grainshear.model.geometry import get_geometry
 from grainshear.model.geometry.riverbed import RiverbedParams
-from grainshear.params import ShearParams, fast_settings
+from grainshear.params import PREPARATION_FIELDS, ShearParams, fast_settings
 from grainshear.protocols import prepare_packing, shear_to_ms
 
 SIGMA = 0.12
@@ -68,7 +68,9 @@ def test_gamma_ms_unchanged_on_50_seeds(fast_packings):
     the FIRE finish (the fast settings' driven stage), and at this Sigma also with larger_dt (dt_factor 0.4)."""
     base = ShearParams(dim=2, L=8, sigma=SIGMA)
     fire = base.replace(finish="fire")
-    assert fire == base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k != "phi0"})
+    assert fire == base.replace(
+        **{k: v for k, v in fast_settings("shear", 2).items() if k not in PREPARATION_FIELDS}
+    )
     both = fire.replace(dt_factor=fast_settings("shear", 2, larger_dt=True)["dt_factor"])
     values, steps = [], []
     for packing in fast_packings:
@@ -120,7 +122,7 @@ def test_fast_settings_in_3d_and_riverbed(params):
     """3D simple shear and the riverbed (gravity, fluid drag, no-slip flat floor): the FIRE finish gives the
     same value to 1e-4 in fewer steps."""
     fast = params.replace(
-        **{k: v for k, v in fast_settings(params.geometry, params.dim).items() if k != "phi0"}
+        **{k: v for k, v in fast_settings(params.geometry, params.dim).items() if k not in PREPARATION_FIELDS}
     )
     for seed in (1, 2, 3):
         packing = prepare_packing(params.replace(**fast_settings(params.geometry, params.dim)), seed).packing
@@ -131,25 +133,31 @@ def test_fast_settings_in_3d_and_riverbed(params):
         assert r1.steps < r0.steps
 
 
-def test_fast_preparation_keeps_the_sigma0_ensemble():
-    """phi_ms and z (rattlers removed) of the Sigma = 0 ensemble, plain against fast preparation, agree
-    within three standard errors (2D L = 6, 40 seeds); the fast one needs fewer steps."""
+@pytest.mark.parametrize(
+    ("dim", "L"), [(2, 6), pytest.param(3, 4, marks=pytest.mark.slow)], ids=["2d-L6", "3d-L4"]
+)
+def test_fast_preparation_keeps_the_sigma0_ensemble(dim, L):
+    """phi_ms, z (rattlers removed) and the fabric anisotropy of the Sigma = 0 ensemble, the spec's
+    preparation against the fast one (pushed placement, FIRE), agree within 3.3 standard errors of their
+    difference (40 seeds; the three quantities together fail by chance about once in 350); the fast one
+    needs at most a third of the steps."""
     from grainshear.measure import measure_packing
 
-    plain = ShearParams(dim=2, L=6)
-    fast = plain.replace(**fast_settings("shear", 2))
+    plain = ShearParams(dim=dim, L=L)
+    fast = plain.replace(**fast_settings("shear", dim))
+    assert fast.placement == "pushed"
     rows = {"plain": [], "fast": []}
     for seed in range(40):
         for name, p in (("plain", plain), ("fast", fast)):
             r = prepare_packing(p, seed)
             assert r.converged
             m = measure_packing(r.packing)
-            rows[name].append((m["phi_ms"], m["z_nr"], r.steps))
+            rows[name].append((m["phi_ms"], m["z_nr"], m["Sigma_i_fabric"], r.steps))
     a, b = np.asarray(rows["plain"]), np.asarray(rows["fast"])
-    for k in (0, 1):
+    for k in (0, 1, 2):
         se = np.hypot(a[:, k].std(ddof=1), b[:, k].std(ddof=1)) / np.sqrt(len(a))
-        assert abs(a[:, k].mean() - b[:, k].mean()) < 3 * se
-    assert np.median(b[:, 2]) < 0.5 * np.median(a[:, 2])
+        assert abs(a[:, k].mean() - b[:, k].mean()) < 3.3 * se, k
+    assert np.median(b[:, 3]) < np.median(a[:, 3]) / 3
 
 
 def test_fast_preparation_keeps_the_riverbed_bed():
@@ -179,7 +187,7 @@ def test_contacts_above_F_tol_are_the_same_after_either_finish(fast_packings):
     from grainshear.measure import measure_packing
 
     base = ShearParams(dim=2, L=8, sigma=SIGMA)
-    fast = base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k != "phi0"})
+    fast = base.replace(**{k: v for k, v in fast_settings("shear", 2).items() if k not in PREPARATION_FIELDS})
     for packing in fast_packings[:8]:
         a = measure_packing(shear_to_ms(packing, base).final, min_force=100 * base.F_tol)
         b = measure_packing(shear_to_ms(packing, fast).final, min_force=100 * base.F_tol)

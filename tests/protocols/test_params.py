@@ -73,9 +73,11 @@ def test_to_dict_round_trip():
 def test_fast_settings():
     from grainshear.params import fast_settings
 
-    assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.45}
+    prep = {"placement": "pushed", "fire_switch_prepare": 1.0}
+    assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep}
+    assert fast_settings("shear", 3) == {"finish": "fire", "phi0": 0.45, **prep}
     assert fast_settings("riverbed", 2, larger_dt=True) == {"finish": "fire", "dt_factor": 0.4}
-    assert "phi0" not in fast_settings("shear", 3) and "phi0" not in fast_settings("riverbed", 2)
+    assert "phi0" not in fast_settings("riverbed", 2)
     ShearParams(dim=3, L=4, **fast_settings("shear", 3))  # valid parameters
     with pytest.raises(ParameterError, match="geometry"):
         fast_settings("couette", 2)

@@ -61,18 +61,28 @@ def test_ids_unchanged(params, tid, pid):
     assert prep_id(p, 1001) == pid
 
 
+def test_placement_at_its_default_leaves_ids_alone():
+    """placement (a later field) is left out of ids at its default, so existing sweeps resume unchanged."""
+    p = params_from_dict(PINNED[0][0])
+    assert p.placement == "rsa" and task_id(p.to_dict(), 1001) == PINNED[0][1]
+    q = p.replace(placement="pushed")
+    assert task_id(q.to_dict(), 1001) != PINNED[0][1] and prep_id(q, 1001) != PINNED[0][2]
+
+
 def test_to_dict_keys_and_order_unchanged():
+    """The keys of the first release in their order; placement (added later) before geometry."""
     shear = params_from_dict({"geometry": "shear"}).to_dict()
     assert list(shear) == [
         "dim", "L", "sigma", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "strain_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
-        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "placement",
+        "geometry",
     ]  # fmt: skip
     river = params_from_dict({"geometry": "riverbed"}).to_dict()
     assert list(river) == [
         "L", "sigma", "H", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "delta_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
-        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "placement", "geometry",
     ]  # fmt: skip
     assert (river["L"], river["floor"], river["force_law"], river["diameter_ratio"]) == (
         40,

@@ -19,9 +19,9 @@ from ..packing import (
     grain_volume,
     lattice_layer,
     packing_height_for,
-    random_sequential_addition,
     seed_sequence,
 )
+from ..placement import place_grains
 from ..state import Packing
 from . import register
 from .shear_plate import drag_per_grain
@@ -44,7 +44,7 @@ class Riverbed:
         h = packing_height_for(float(grain_volume(diam, 2).sum()), L, 2, params.phi0)
         frozen = has_floor_particles(params.floor)
         y_lo = 0.5 if frozen else 0.0
-        pos = random_sequential_addition(diam, L, 2, y_lo, y_lo + h, rng)
+        pos = place_grains(params, diam, L, 2, y_lo, y_lo + h, rng)
         floor = lattice_layer(L, 2, 0.0) if frozen else np.zeros((0, 2))
         meta = {
             "geometry": "riverbed",

@@ -16,9 +16,9 @@ from ..packing import (
     grain_volume,
     lattice_layer,
     packing_height_for,
-    random_sequential_addition,
     seed_sequence,
 )
+from ..placement import place_grains
 from ..state import Packing
 
 
@@ -46,7 +46,7 @@ class ShearPlate:
         mass = diam**dim
         h = packing_height_for(float(grain_volume(diam, dim).sum()), L, dim, params.phi0)
         # grains between the floor particles' top (y = 1/2) and the plate particles' bottom
-        pos = random_sequential_addition(diam, L, dim, 0.5, 0.5 + h, rng)
+        pos = place_grains(params, diam, L, dim, 0.5, 0.5 + h, rng)
         plate_y = float(pos[:, 1].max() + 0.5 * diam.max()) + 0.5
         plate_offsets = lattice_layer(L, dim, 0.0)
         floor = lattice_layer(L, dim, 0.0) if has_floor_particles(params.floor) else np.zeros((0, dim))
