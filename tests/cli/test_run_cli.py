@@ -165,7 +165,14 @@ def test_run_records_frames_and_log(tmp_path, capsys):
 
 def test_run_fast(tmp_path, capsys):
     """--fast: the fast settings are the run's parameters; an explicit flag still wins."""
-    assert main(["run", "--L", "5", "--sigma", "0.12", "--fast", "--dt-factor", "0.3", "--json", "--quiet"]) == 0
+    assert (
+        main(["run", "--L", "5", "--sigma", "0.12", "--fast", "--dt-factor", "0.3", "--json", "--quiet"]) == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert d["status"] == "ms"
-    assert d["params"]["finish"] == "fire" and d["params"]["phi0"] == 0.45 and d["params"]["dt_factor"] == 0.3
+    assert (
+        d["params"]["finish"] == "fire"
+        and d["params"]["phi0"] == 0.6
+        and d["params"]["placement"] == "pushed"
+        and d["params"]["dt_factor"] == 0.3
+    )
