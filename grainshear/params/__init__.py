@@ -72,23 +72,29 @@ def params_from_dict(d: dict):
     return cls(**d)
 
 
-def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False) -> dict:
+def fast_settings(
+    geometry: str = "shear", dim: int = 2, larger_dt: bool = False, fast_preparation: bool | None = None
+) -> dict:
     """The fast settings of a geometry, as parameter overrides.
 
     - ``finish = "fire"``: FIRE relaxes the exponential tail of each stage. In the driven stage it leaves
       each run's value as the damped dynamics gives it (measured: 100 runs of 2D L = 10 and 20 at Sigma =
       0.12, 32 at L = 10, Sigma = 0.06 and 0.17, 20 of 3D L = 6, 12 riverbed runs at L = 20: none changed
       by more than 3e-7 relative);
-    - simple shear, the fast preparation: ``placement = "pushed"`` (random centres pushed apart, O(N); see
-      :mod:`grainshear.model.placement`) at ``phi0 = 0.6`` in 2D and ``0.45`` in 3D (random sequential
-      addition, O(N^2), cannot place the 3D mixture above 0.3), and ``fire_switch_prepare = 1.0`` (FIRE
-      takes the compression over once the largest net force is below p D^(d-1)). The Sigma = 0 ensemble
-      (phi_ms, z without rattlers, fabric anisotropy) is unchanged within errors against the fast
-      preparation before it (random sequential addition at phi0 0.45 in 2D, 0.3 in 3D, FIRE from 0.1) at
-      3D L = 6, 8 and 2D L = 20, and the median steps per preparation fall to 0.1-0.2 of the spec's
-      (``benchmarks/steps.json``, "preparations"; README, "Fast preparation"). The riverbed keeps its
-      preparation: a bed sedimented from a column at 0.45 is denser (bed packing fraction 0.7432 +- 0.0025
-      against 0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish leaves it as it was.
+    - the fast preparation (``fast_preparation``; by default in 2D simple shear only):
+      ``placement = "pushed"`` (random centres pushed apart, O(N); see :mod:`grainshear.model.placement`)
+      at ``phi0 = 0.6`` in 2D and ``0.45`` in 3D (random sequential addition, O(N^2), cannot place the 3D
+      mixture above 0.3), and ``fire_switch_prepare = 1.0`` (FIRE takes the compression over once the
+      largest net force is below p D^(d-1)). Median steps per preparation: 0.11 of the spec's at 2D L = 20,
+      0.15-0.17 at 3D L = 5-8 (``benchmarks/steps.json``, "preparations"). At 2D L = 20 the Sigma = 0
+      ensemble (phi_ms, z without rattlers, fabric anisotropy) is unchanged within errors against the fast
+      preparation before it (random sequential addition at phi0 0.45, FIRE from a residual of 0.1); in 3D it
+      is not quite: z without rattlers rises by 0.025 +- 0.009 at L = 6 and 0.021 +- 0.007 at L = 8 (and
+      phi_ms falls by 0.0011 +- 0.0005 at L = 8), so 3D keeps the preparation before it (phi0 0.3, random
+      sequential addition) unless ``fast_preparation=True``. 2D simple shear without it keeps phi0 = 0.45.
+      The riverbed keeps its preparation: a bed sedimented from a column at 0.45 is denser (bed packing
+      fraction 0.7432 +- 0.0025 against 0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish
+      leaves it as it was.
 
     ``larger_dt`` adds ``dt_factor = 0.4``: four times fewer steps again, stable (a run at 0.9 still reaches
     MS, one at 1.0 does not), and in 2D at Sigma = 0.12 every gamma_ms agreed with dt_factor 0.1 to 3e-7.
@@ -101,6 +107,10 @@ def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False
     --------
     >>> sorted(fast_settings("shear", 2).items())
     [('finish', 'fire'), ('fire_switch_prepare', 1.0), ('phi0', 0.6), ('placement', 'pushed')]
+    >>> fast_settings("shear", 3)
+    {'finish': 'fire'}
+    >>> fast_settings("shear", 3, fast_preparation=True)["placement"]
+    'pushed'
     >>> fast_settings("riverbed")
     {'finish': 'fire'}
     >>> fast_settings("shear", 3, larger_dt=True)["dt_factor"]
@@ -108,8 +118,12 @@ def fast_settings(geometry: str = "shear", dim: int = 2, larger_dt: bool = False
     """
     check_choice("geometry", geometry, GEOMETRIES)
     out = {"finish": "fire"}
-    if geometry == "shear":
+    if fast_preparation is None:
+        fast_preparation = geometry == "shear" and dim == 2
+    if geometry == "shear" and fast_preparation:
         out.update(placement="pushed", phi0=0.6 if dim == 2 else 0.45, fire_switch_prepare=1.0)
+    elif geometry == "shear" and dim == 2:
+        out["phi0"] = 0.45
     if larger_dt:
         out["dt_factor"] = 0.4
     return out

@@ -144,7 +144,7 @@ def test_fast_preparation_keeps_the_sigma0_ensemble(dim, L):
     from grainshear.measure import measure_packing
 
     plain = ShearParams(dim=dim, L=L)
-    fast = plain.replace(**fast_settings("shear", dim))
+    fast = plain.replace(**fast_settings("shear", dim, fast_preparation=True))
     assert fast.placement == "pushed"
     rows = {"plain": [], "fast": []}
     for seed in range(40):

@@ -75,7 +75,9 @@ def test_fast_settings():
 
     prep = {"placement": "pushed", "fire_switch_prepare": 1.0}
     assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep}
-    assert fast_settings("shear", 3) == {"finish": "fire", "phi0": 0.45, **prep}
+    assert fast_settings("shear", 3) == {"finish": "fire"}  # the 3D fast preparation shifts z_nr a little
+    assert fast_settings("shear", 3, fast_preparation=True) == {"finish": "fire", "phi0": 0.45, **prep}
+    assert fast_settings("shear", 2, fast_preparation=False) == {"finish": "fire", "phi0": 0.45}
     assert fast_settings("riverbed", 2, larger_dt=True) == {"finish": "fire", "dt_factor": 0.4}
     assert "phi0" not in fast_settings("riverbed", 2)
     ShearParams(dim=3, L=4, **fast_settings("shear", 3))  # valid parameters
