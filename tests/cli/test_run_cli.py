@@ -171,4 +171,9 @@ def test_run_fast(tmp_path, capsys):
     )
     d = json.loads(capsys.readouterr().out)
     assert d["status"] == "ms"
-    assert d["params"]["finish"] == "fire" and d["params"]["phi0"] == 0.45 and d["params"]["dt_factor"] == 0.3
+    assert (
+        d["params"]["finish"] == "fire"
+        and d["params"]["phi0"] == 0.6
+        and d["params"]["placement"] == "pushed"
+        and d["params"]["dt_factor"] == 0.3
+    )
