@@ -4,6 +4,11 @@ grainshear run --dim 2 --L 10 --sigma 0.12 --seed 3 --out runs/x --json
 grainshear run --from runs/x/initial.npz --sigma 0.15 --out runs/y
 grainshear run --geometry riverbed --L 40 --sigma 0.35 --seed 2 --out runs/r --json
 grainshear run --dim 3 --L 4 --seed 1 --prepare-only --out runs/p
+grainshear run --L 10 --protocol incremental --sigma-step 0.01 --sigma 0.2 --out runs/i --json
+
+--protocol incremental raises Sigma in steps of --sigma-step up to --sigma on one packing, each step run to
+MS, until a step flows to its cap (grainshear.protocols.incremental); --json then lists the steps under
+"increments", final.npz is the last step's end state and OUT/steps/step_K.npz each step's.
 
 --sigma has no default: a driven run (with or without --from) needs it; --prepare-only does not (the
 preparation is at Sigma = 0 whatever --sigma says).
@@ -132,7 +137,7 @@ def _build_params(args, packing=None):
         d["geometry"] = packing.meta.get("geometry", args.geometry)
         d["dim"], d["L"] = packing.dim, int(round(packing.L))
         for k, v in (packing.meta.get("params") or {}).items():
-            if k not in ("geometry", "sigma", "dim", "L"):
+            if k not in ("geometry", "sigma", "dim", "L", "protocol", "sigma_step"):  # the protocol: as asked
                 d[k] = v
         if args.dim is not None and args.dim != d["dim"] or args.L is not None and args.L != d["L"]:
             raise ParameterError(f"--dim/--L contradict the packing (dim={d['dim']}, L={d['L']})")
@@ -205,6 +210,12 @@ def run(args) -> int:
         raise ParameterError("--frames-every-steps/--frames-every-strain need --out (the run directory)")
     if recording and args.prepare_only:
         raise ParameterError("frames are recorded in the driven stage: drop --prepare-only")
+    incremental = params.protocol == "incremental"
+    if incremental and (recording or args.log is not None):
+        raise ParameterError(
+            "--frames-every-steps/--frames-every-strain/--log record a single-step run; "
+            "drop them, or use --protocol single"
+        )
     progress = None if args.quiet or not sys.stderr.isatty() else _ProgressLine(sys.stderr)
 
     prep = None
@@ -220,7 +231,14 @@ def run(args) -> int:
             phi_0=prep.phi,
         )
     result = None
-    if not args.prepare_only and (prep is None or prep.converged):
+    if not args.prepare_only and (prep is None or prep.converged) and incremental:
+        from ..protocols.incremental import incremental_to_ms
+
+        result = incremental_to_ms(packing, params, seed=args.seed, progress=progress)
+        if prep is not None:
+            result = dataclasses.replace(result, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds)
+        out.update(result.to_dict())
+    elif not args.prepare_only and (prep is None or prep.converged):
         if recording or args.log is not None:
             from ..io.record import record_run
 
@@ -246,9 +264,19 @@ def run(args) -> int:
         packing.to_npz(os.path.join(args.out, "initial.npz"))
         if result is not None:
             result.final.to_npz(os.path.join(args.out, "final.npz"))
+        for step in getattr(result, "increments", ()):
+            os.makedirs(os.path.join(args.out, "steps"), exist_ok=True)
+            step.final.to_npz(os.path.join(args.out, "steps", f"step_{step.k:04d}.npz"))
         write_text(os.path.join(args.out, "result.json"), json.dumps(out, indent=1, default=float))
     if args.json:
         print(json.dumps(out, default=float))
+    elif result is not None and incremental:
+        flow = f"flowed at Sigma = {result.sigma_flow:g}" if result.censored else "no step flowed"
+        print(
+            f"{result.observable} = {result.value:.10g} at Sigma = {result.sigma_reached:g} ({result.status}, "
+            f"{len(result.increments)} steps of {result.sigma_step:g}, {flow}; {result.steps} steps, "
+            f"{result.wall_seconds:.2f} s)"
+        )
     elif result is not None:
         print(
             f"{result.observable} = {result.value:.10g}  ({result.status}, {result.steps} steps, "

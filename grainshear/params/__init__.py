@@ -13,7 +13,7 @@ import dataclasses
 
 from ..errors import ParameterError
 from ..model.laws import FLOORS, FORCE_LAWS
-from .base import DAMPING_MODES, FINISHES, GEOMETRIES, PLATE_CHECKS, ModelParams, describe, param
+from .base import DAMPING_MODES, FINISHES, GEOMETRIES, PLATE_CHECKS, PROTOCOLS, ModelParams, describe, param
 from .checks import check_choice, check_int, check_real
 from .riverbed import RiverbedParams
 from .shear import ShearParams
@@ -26,6 +26,7 @@ __all__ = [
     "GEOMETRIES",
     "LATER_FIELDS",
     "PLATE_CHECKS",
+    "PROTOCOLS",
     "ModelParams",
     "RiverbedParams",
     "ShearParams",
@@ -41,7 +42,14 @@ __all__ = [
 
 #: fields added after the first release, with the defaults that leave a run as it was: ids of runs (sweep
 #: task and preparation ids) omit them at these values, so that existing sweeps resume unchanged
-LATER_FIELDS = {"finish": "damped", "fire_switch": 3e-3, "fire_verify": 0.1, "fire_switch_prepare": 0.1}
+LATER_FIELDS = {
+    "finish": "damped",
+    "fire_switch": 3e-3,
+    "fire_verify": 0.1,
+    "fire_switch_prepare": 0.1,
+    "protocol": "single",
+    "sigma_step": None,
+}
 
 
 def params_class(geometry: str):

@@ -13,7 +13,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..errors import PhysicsWarning
+from ..errors import ParameterError, PhysicsWarning
 from ..model.laws import FLOORS, FORCE_LAWS
 from .checks import Choice, Int, Real
 
@@ -27,6 +27,10 @@ PLATE_CHECKS = ("total", "per_particle")
 #: the exponential tail of the last relaxation to the FIRE minimiser and accepts its MS state only where it
 #: matches the tail's prediction (:mod:`grainshear.engine.fire`).
 FINISHES = ("damped", "fire")
+#: How Sigma is applied to the Sigma = 0 packing: at once ("single", the paper's protocol) or raised in steps
+#: of ``sigma_step`` up to ``sigma``, each step run to MS on the previous step's packing ("incremental",
+#: the paper's "Sigma increased incrementally in small steps"; :mod:`grainshear.protocols.incremental`).
+PROTOCOLS = ("single", "incremental")
 
 
 def param(default, help: str, unit: str = "", check=None, **kwargs):
@@ -99,11 +103,36 @@ class ModelParams:
     fire_switch_prepare: float = param(
         0.1, "residual below which the preparation is handed to FIRE", "p D^(d-1)", Real(0.0, lo_open=True)
     )
+    protocol: str = param(
+        "single", "Sigma applied at once (single) or raised in steps of sigma_step (incremental)", "",
+        Choice(PROTOCOLS),
+    )  # fmt: skip
+    sigma_step: float | None = param(
+        None, "the step of Sigma in the incremental protocol (sigma is the largest Sigma)", "",
+        Real(0.0, 10.0, lo_open=True, allow_none=True),
+    )  # fmt: skip
 
     def __post_init__(self):
         for f in self.checked_fields():
             object.__setattr__(self, f.name, f.metadata["check"](f.name, getattr(self, f.name)))
+        self._check_protocol()
         self._warn_regime()
+
+    def _check_protocol(self):
+        if self.protocol == "single":
+            if self.sigma_step is not None:
+                raise ParameterError(
+                    f"sigma_step applies only with protocol = 'incremental' (got sigma_step = "
+                    f"{self.sigma_step!r} with protocol = 'single')"
+                )
+            return
+        if self.sigma_step is None:
+            raise ParameterError("sigma_step must be given (a real number > 0) with protocol = 'incremental'")
+        if self.sigma < self.sigma_step * (1 - 1e-9):
+            raise ParameterError(
+                f"sigma must be >= sigma_step = {self.sigma_step:g} with protocol = 'incremental' (sigma is "
+                f"the largest Sigma the run goes to; got {self.sigma!r})"
+            )
 
     @classmethod
     def checked_fields(cls) -> list:

@@ -39,7 +39,8 @@ class RiverbedParams(ModelParams):
     FIELD_ORDER = (
         "L", "sigma", "H", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "delta_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
-        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "protocol",
+        "sigma_step", "geometry",
     )  # fmt: skip
 
     # the shared fields whose default or range differ here (they keep their place and their help)

@@ -53,7 +53,8 @@ class ShearParams(ModelParams):
     FIELD_ORDER = (
         "dim", "L", "sigma", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "strain_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
-        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "protocol",
+        "sigma_step", "geometry",
     )  # fmt: skip
 
     dim: int = param(2, "dimension", "", Int(2, 3))

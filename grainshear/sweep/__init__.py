@@ -8,7 +8,15 @@ read the run table with :func:`load_results`. See :mod:`grainshear.sweep.spec` f
 from .cluster import local_cluster
 from .lock import SweepLockedError
 from .progress import ProgressBar, SweepProgress
-from .results import load_preps, load_results, load_sessions, point_summary, prep_summary, running_sweep
+from .results import (
+    load_increments,
+    load_preps,
+    load_results,
+    load_sessions,
+    point_summary,
+    prep_summary,
+    running_sweep,
+)
 from .runner import SweepSummary, run_sweep
 from .spec import Statepoint, SweepSpec, prep_id, task_id
 from .store import StoreError
@@ -21,6 +29,7 @@ __all__ = [
     "SweepProgress",
     "SweepSpec",
     "SweepSummary",
+    "load_increments",
     "load_preps",
     "load_results",
     "load_sessions",

@@ -4,6 +4,8 @@
     DIR/lock                      the lock file of the running sweep (see :mod:`.lock`)
     DIR/packings/prep/<id>.npz    the Sigma = 0 packing of each preparation, named by prep_id
     DIR/packings/final/<id>.npz   final packings, named by task_id (only with ``keep_packings = true``)
+    DIR/packings/steps/<id>/<k>.npz  the end state of step k of an incremental path: every step's with
+                                  ``keep_packings``, else only the latest one while the path runs (to resume)
 
 Packings are written to a temporary name and moved into place (``Packing.to_npz``), and a row naming a file
 is committed only after the file is in place; a file with no row is an orphan that the next sweep overwrites.
@@ -18,6 +20,7 @@ DB_NAME = "sweep.sqlite"
 LOCK_NAME = "lock"
 PREP_DIR = os.path.join("packings", "prep")
 FINAL_DIR = os.path.join("packings", "final")
+STEP_DIR = os.path.join("packings", "steps")
 #: the suffix ``Packing.to_npz`` wrote before its rename up to version 0.1 (``name.npz.tmp.npz``)
 TMP_SUFFIX = ".tmp.npz"
 #: the temporary names of :func:`grainshear.atomic.atomic_path` for a ``.npz`` (``.name.tmp<pid>.npz``)
@@ -42,6 +45,11 @@ def final_file(task_id: str) -> str:
     return os.path.join(FINAL_DIR, f"{task_id}.npz")
 
 
+def step_file(task_id: str, k: int) -> str:
+    """Path of the end state of step ``k`` of an incremental path, relative to the results directory."""
+    return os.path.join(STEP_DIR, task_id, f"{int(k):04d}.npz")
+
+
 def make_dirs(out) -> None:
     for sub in (PREP_DIR, FINAL_DIR):
         os.makedirs(os.path.join(os.fspath(out), sub), exist_ok=True)
@@ -50,7 +58,9 @@ def make_dirs(out) -> None:
 def remove_partial_files(out) -> list:
     """Delete the temporary files of interrupted packing writes; returns the paths removed."""
     removed = []
-    for sub in (PREP_DIR, FINAL_DIR):
+    step_root = os.path.join(os.fspath(out), STEP_DIR)
+    step_dirs = sorted(os.listdir(step_root)) if os.path.isdir(step_root) else []
+    for sub in (PREP_DIR, FINAL_DIR, *(os.path.join(STEP_DIR, d) for d in step_dirs)):
         d = os.path.join(os.fspath(out), sub)
         if not os.path.isdir(d):
             continue

@@ -139,6 +139,69 @@ def _typed(df: pd.DataFrame) -> pd.DataFrame:
     return df.reset_index(drop=True)
 
 
+_STEP_SQL = """
+SELECT t.task_id, t.geometry, t.dim, t.L, t.seed, t.sigma AS sigma_path, t.prep_id, t.params,
+       i.k, i.sigma, i.status, i.observable, i.delta_value, i.value, i.steps, i.wall_seconds, i.task_seconds,
+       i.phi_ms, i.plate_final, i.measure, i.packing_file, i.worker, i.version, i.session, i.finished_at
+FROM increments i JOIN tasks t ON t.task_id = i.task_id
+ORDER BY t.geometry, t.dim, t.L, t.seed, t.task_id, i.k
+"""
+
+
+def load_increments(out, params: bool = False) -> pd.DataFrame:
+    """The step table of a sweep's incremental paths: one row per (path, Sigma step) run.
+
+    Parameters
+    ----------
+    out : str or path-like, a sweep's results directory (one without incremental paths, or a store made
+        before the ``increments`` table existed, gives an empty table).
+    params : bool, add a ``param_<name>`` column for every model parameter of the path.
+
+    Returns
+    -------
+    pandas.DataFrame with columns task_id (the path's run id), geometry, dim, L, seed, k (step index, from 1),
+    sigma (the step's Sigma, dimensionless), sigma_path (the path's largest Sigma), sigma_step, then
+    ``delta_gamma_ms`` (the step's strain increment, dimensionless; riverbed ``delta_delta_ms``, in D) and
+    ``gamma_ms`` (the cumulative strain from the Sigma = 0 packing; riverbed ``delta_ms``), status (ms,
+    strain_cap, step_cap or failed: a path ends at its first censored or failed step), censored, steps,
+    wall_seconds, task_seconds, phi_ms, plate_final_*, the step end state's microstructure, packing_file
+    (with ``keep_packings``), prep_id, worker, version, session, finished_at.
+    """
+    with _open(out) as store:
+        rows = store.query(_STEP_SQL) if store.has_table("increments") else []
+    records = []
+    for r in rows:
+        observable = r["observable"] or OBSERVABLES.get(r["geometry"], "value")
+        pr = from_json(r["params"])
+        status = RunStatus(r["status"])
+        rec = {k: r[k] for k in ("task_id", "geometry", "dim", "L", "seed", "k", "sigma", "sigma_path")}
+        rec["sigma_step"] = pr.get("sigma_step")
+        rec[f"delta_{observable}"] = np.nan if r["delta_value"] is None else float(r["delta_value"])
+        rec[observable] = np.nan if r["value"] is None else float(r["value"])
+        rec["status"] = status.value
+        rec["censored"] = status.censored if status.has_value else None
+        for k in ("steps", "wall_seconds", "task_seconds", "phi_ms", "observable"):
+            rec[k] = r[k]
+        for axis, v in zip("xyz", from_json(r["plate_final"]) or []):
+            rec[f"plate_final_{axis}"] = v
+        for k, v in (from_json(r["measure"]) or {}).items():
+            rec.setdefault(k, v)
+        for k in ("packing_file", "prep_id", "worker", "version", "session", "finished_at"):
+            rec[k] = r[k]
+        if params:
+            for k, v in pr.items():
+                if k not in ("geometry", "dim", "L", "sigma"):
+                    rec[f"param_{k}"] = v
+        records.append(rec)
+    df = pd.DataFrame.from_records(records)
+    if df.empty:
+        df = pd.DataFrame(columns=["task_id", "geometry", "dim", "L", "seed", "k", "sigma", "status"])
+    df = _typed(df)
+    if "k" in df:
+        df["k"] = df["k"].astype("Int64")
+    return df
+
+
 def load_preps(out) -> pd.DataFrame:
     """One row per Sigma = 0 preparation: prep_id, geometry, dim, L, seed, status ("ms", "prepare_cap" or
     "failed", values of :class:`~grainshear.status.RunStatus`), converged, steps, wall_seconds, task_seconds, phi, error, packing_file, worker, version,

@@ -5,6 +5,10 @@ files (moved into place) and then commits the rows, one transaction per batch. A
 holds, reuses stored preparations, and runs only the rest. A worker that dies mid-task has its tasks
 rescheduled by Dask; a task Dask gives up on (``KilledWorker``) is submitted again up to ``retries`` times,
 then recorded as failed.
+
+An incremental path (``protocol = "incremental"``) is run one step per task: the client commits each step's
+row (and its end state, the next step's start) as it arrives and then submits the next step, so a killed
+sweep loses no finished step and its re-run continues each path from its last stored step.
 """
 
 from __future__ import annotations
@@ -25,8 +29,8 @@ from .cluster import connected
 from .lock import DirLock
 from .progress import SweepProgress
 from .spec import SweepSpec
-from .store import Store, to_json
-from .tasks import prepare_task, run_task, stored_prep
+from .store import Store, from_json, to_json
+from .tasks import prepare_task, run_task, step_task, stored_prep
 
 logger = logging.getLogger(__name__)
 
@@ -248,6 +252,7 @@ class _Sweep:
         for p in self.todo:
             self.first.setdefault(p.prep_id, p)
             self.runs_of[p.prep_id].append(p)
+        self.paths = self._path_states()
         rows = self.store.preps()
         for pid in self.first:
             payload = self._stored_payload(rows.get(pid))
@@ -298,22 +303,103 @@ class _Sweep:
         self.prep_future[pid] = f
         self.ac.add(f)
 
+    def _path_states(self) -> dict:
+        """{task_id: _Path} of the incremental paths to run, each resumed after its last stored MS step."""
+        from ..protocols.incremental import sigma_steps
+
+        paths = {p.task_id: p for p in self.todo if p.params.get("protocol") == "incremental"}
+        stored = self.store.increments(paths) if paths else {}
+        out = {}
+        for tid, p in paths.items():
+            state = _Path(sigma_steps(p.params["sigma"], p.params["sigma_step"]))
+            done = []
+            for r in stored.get(tid, []):
+                if r["k"] != len(done) + 1 or r["status"] != RunStatus.MS or len(done) + 1 >= len(state.grid):
+                    break
+                done.append(r)
+            if done:
+                from ..model.state import Packing
+
+                try:
+                    state.packing = Packing.from_npz(os.path.join(self.out, layout.step_file(tid, len(done))))
+                    state.done = done
+                except (OSError, ValueError, KeyError, TypeError) as exc:
+                    logger.warning(
+                        "path %s: stored step %d unreadable (%s); from step 1", tid, len(done), exc
+                    )
+            out[tid] = state
+        return out
+
     def _submit_run(self, p) -> None:
-        f = self.client.submit(
-            run_task,
-            self.prep_future[p.prep_id],
-            p.params,
-            p.seed,
-            p.task_id,
-            self.keep,
-            key=self._key("run", p.task_id),
-            pure=False,
-        )
+        if p.task_id in self.paths:
+            f = self._submit_step(p)
+        else:
+            f = self.client.submit(
+                run_task,
+                self.prep_future[p.prep_id],
+                p.params,
+                p.seed,
+                p.task_id,
+                self.keep,
+                key=self._key("run", p.task_id),
+                pure=False,
+            )
         self.kind[f.key] = ("run", p.task_id)
         self.current[p.task_id] = f
         self.attempts[p.task_id] += 1
         self.n_submitted += 1
         self.ac.add(f)
+
+    def _submit_step(self, p):
+        """Submit the next step of the path ``p`` (after its last finished step) and return its future."""
+        state = self.paths[p.task_id]
+        k = len(state.done) + 1
+        f = self.client.submit(
+            step_task,
+            self.prep_future[p.prep_id],
+            state.packing,
+            p.params,
+            p.seed,
+            p.task_id,
+            k,
+            state.grid[k - 1],
+            key=self._key(f"step{k}", p.task_id),
+            pure=False,
+        )
+        return f
+
+    def _step_done(self, p, value, steps, runs, after) -> None:
+        """Take in a finished step of path ``p``: its row to ``steps``, then either the next step (to
+        ``after``, submitted once the rows are committed) or the path's run row to ``runs``."""
+        state = self.paths[p.task_id]
+        if value["run"] is not None:  # no step: the preparation failed or never reached MS
+            runs.append(self._run_row(p, {"row": value["run"], "final": None}))
+            return
+        row = dict(value["row"])
+        k, final = value["k"], value["final"]
+        if final is not None:
+            rel = layout.step_file(p.task_id, k)
+            os.makedirs(os.path.dirname(os.path.join(self.out, rel)), exist_ok=True)
+            final.to_npz(os.path.join(self.out, rel))  # atomic; the row naming it is committed after
+            if self.keep:
+                row["packing_file"] = rel
+        old = layout.step_file(p.task_id, k - 1) if k > 1 and not self.keep else None
+        for name in ("plate_final", "measure"):
+            row[name] = to_json(row.get(name))
+        row.update(task_id=p.task_id, k=k, sigma=state.grid[k - 1], session=self.session)
+        steps.append(row)
+        status = RunStatus(row["status"])
+        if status is RunStatus.MS and k < len(state.grid):
+            state.done.append(row)
+            state.packing = final
+            after.append((p, old))
+            return
+        runs.append(
+            self._run_row(
+                p, {"row": _path_row(state.done, row, value), "final": final if self.keep else None}
+            )
+        )
+        after.append((None, None if self.keep else os.path.join(self.out, layout.STEP_DIR, p.task_id)))
 
     # ----------------------------------------------------------------- the loop
     def _loop(self) -> None:
@@ -345,7 +431,7 @@ class _Sweep:
         bad = [f for f in live if f.status != "finished"] + self.deferred
         bad += [f for f, v in zip(ok, values) if v is None]
         self.deferred = []
-        preps, runs = [], []
+        preps, runs, steps, after = [], [], [], []
         # preparations first, so that a run's preparation is stored no later than the run
         for f, value in sorted(zip(ok, values), key=lambda fv: self.kind[fv[0].key][0] != "prep"):
             if value is None:
@@ -355,12 +441,23 @@ class _Sweep:
                 if self.prep_future.get(ident) is f and ident not in self.stored:
                     preps.append(self._prep_row(ident, value))
             elif self.current.get(ident) is f:
-                runs.append(self._run_row(self.point[ident], value))
+                if ident in self.paths:
+                    self._step_done(self.point[ident], value, steps, runs, after)
+                else:
+                    runs.append(self._run_row(self.point[ident], value))
         for f in bad:
             if f.key in self.kind:
                 self._on_error(f, preps, runs)
-        if preps or runs:
-            self.store.record(preps=preps, results=runs)
+        if preps or runs or steps:
+            self.store.record(preps=preps, results=runs, increments=steps)
+        for p, stale in after:  # the rows are committed: drop files no longer needed, go on with the paths
+            if stale is not None:
+                _remove(os.path.join(self.out, stale) if p is not None else stale)
+            if p is not None:
+                f = self._submit_step(p)
+                self.kind[f.key] = ("run", p.task_id)
+                self.current[p.task_id] = f
+                self.ac.add(f)
         for row in runs:
             self._finished(row)
 
@@ -508,6 +605,53 @@ class _Sweep:
                 prepare_cap=self.prepare_cap,
             )
         )
+
+
+class _Path:
+    """The client's state of one incremental path: its Sigma steps, the MS steps done, the last end state."""
+
+    def __init__(self, grid):
+        self.grid = list(grid)
+        self.done = []  # the committed rows of its MS steps, in order
+        self.packing = None  # the end state of the last one (None: start from the preparation)
+
+
+def _path_row(done, last, value) -> dict:
+    """The run row of a path that ended at step row ``last`` (after the MS steps ``done``)."""
+    status = RunStatus(last["status"])
+    rows = [*done, last]
+    row = {
+        "status": status,
+        "observable": last.get("observable"),
+        "value": last.get("value"),
+        "censored": status.censored if status is not RunStatus.FAILED else None,
+        "converged": status is RunStatus.MS,
+        "steps": sum(r.get("steps") or 0 for r in rows),
+        "wall_seconds": sum(r.get("wall_seconds") or 0.0 for r in rows),
+        "task_seconds": sum(r.get("task_seconds") or 0.0 for r in rows),
+        "prepare_steps": value.get("prepare_steps"),
+        "prepare_seconds": value.get("prepare_seconds"),
+        "phi_ms": last.get("phi_ms"),
+        "plate_initial": value.get("plate_initial"),
+        "plate_final": from_json(last["plate_final"]) if isinstance(last.get("plate_final"), str) else None,
+        "measure": from_json(last["measure"]) if isinstance(last.get("measure"), str) else None,
+        "error": last.get("error"),
+        "traceback": last.get("traceback"),
+        "worker": last.get("worker"),
+        "version": last.get("version"),
+        "finished_at": last.get("finished_at"),
+    }
+    return row
+
+
+def _remove(path) -> None:
+    """Delete a file or a directory tree if it is there."""
+    import shutil
+
+    if os.path.isdir(path):
+        shutil.rmtree(path, ignore_errors=True)
+    elif os.path.exists(path):
+        os.remove(path)
 
 
 def _future_error(f) -> tuple:

@@ -16,6 +16,11 @@ A study file::
 
     [params]                  # optional: any other model parameter of the geometry (caps included)
     strain_cap = 10.0
+
+With ``protocol = "incremental"`` and ``sigma_step`` in ``[params]``, each (L, seed) is one path: Sigma raised
+in steps of sigma_step up to the largest ``sigma`` on one packing (:mod:`grainshear.protocols.incremental`),
+one run named at that Sigma, with a row per step in the store's ``increments`` table; the study's ``sigma``
+values are the Sigma at which each path is read (each must be k sigma_step, k = 1, 2, ...).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from dataclasses import dataclass, field
 
 from ..errors import ParameterError, SweepSpecError
 from ..params import GEOMETRIES, LATER_FIELDS, params_from_dict
+from ..protocols.incremental import on_grid
 
 #: top-level keys of a study file
 STUDY_KEYS = (
@@ -51,7 +57,17 @@ POINT_KEYS = ("geometry", "dim", "L", "sigma")
 #: parameters that act only in the driven stage: the Sigma = 0 preparation does not depend on them, so runs
 #: that differ only in these share one preparation. (``H`` enters only through v0/H, and v0 = 0 at Sigma = 0;
 #: the preparation's FIRE hand-over has its own ``fire_switch_prepare``.)
-DRIVE_ONLY = ("sigma", "strain_cap", "delta_cap", "max_steps_shear", "H", "fire_switch", "fire_verify")
+DRIVE_ONLY = (
+    "sigma",
+    "strain_cap",
+    "delta_cap",
+    "max_steps_shear",
+    "H",
+    "fire_switch",
+    "fire_verify",
+    "protocol",
+    "sigma_step",
+)
 #: hex digits kept of the sha1 (64 bits: no collision expected below ~10^9 runs)
 ID_LENGTH = 16
 
@@ -293,8 +309,18 @@ class SweepSpec:
         return range(self.base_seed, self.base_seed + self.runs)
 
     @property
+    def incremental(self) -> bool:
+        """True for a study of the incremental protocol (``protocol = "incremental"`` in ``[params]``)."""
+        return self.params.get("protocol", "single") == "incremental"
+
+    @property
+    def path_sigma(self) -> float:
+        """The largest Sigma of the study: where each incremental path ends (S)."""
+        return max(self.sigma)
+
+    @property
     def n_runs(self) -> int:
-        return len(self.L) * len(self.sigma) * self.runs
+        return len(self.L) * (1 if self.incremental else len(self.sigma)) * self.runs
 
     def build_params(self, L: int, sigma: float):
         """The params object (ShearParams or RiverbedParams) of one (L, Sigma) point.
@@ -323,10 +349,22 @@ class SweepSpec:
         """Every run of the study, as :class:`Statepoint`: seeds outermost (so that early results cover every
         point), then L from large to small (long runs first), then Sigma ascending."""
         points = []
-        built = {(L, s): self.build_params(L, s) for L in self.L for s in self.sigma}
+        sigmas = sorted(self.sigma)
+        if self.incremental:  # one path per (L, seed), named at its largest Sigma
+            sigmas = [self.path_sigma]
+            step = self.params.get("sigma_step")
+            off = on_grid(self.sigma, step) if isinstance(step, (int, float)) and step > 0 else []
+            if off:
+                _fail(
+                    self.source,
+                    "sigma",
+                    f"with protocol = 'incremental' every sigma must be k sigma_step = k {step:g} "
+                    f"(k = 1, 2, ...); not {', '.join(f'{v:g}' for v in off)}",
+                )
+        built = {(L, s): self.build_params(L, s) for L in self.L for s in sigmas}
         for seed in self.seeds:
             for L in sorted(self.L, reverse=True):
-                for s in sorted(self.sigma):
+                for s in sigmas:
                     p = built[(L, s)]
                     points.append(
                         Statepoint(
@@ -346,10 +384,11 @@ class SweepSpec:
     @property
     def study_hash(self) -> str:
         """Hash of the study's content (the statepoints it names and keep_packings)."""
-        return _digest(
-            {
-                "kind": "study",
-                "tasks": sorted(sp.task_id for sp in self.statepoints()),
-                "keep_packings": self.keep_packings,
-            }
-        )
+        content = {
+            "kind": "study",
+            "tasks": sorted(sp.task_id for sp in self.statepoints()),
+            "keep_packings": self.keep_packings,
+        }
+        if self.incremental:  # the Sigma at which the paths are read are part of such a study
+            content["sigma"] = sorted(self.sigma)
+        return _digest(content)

@@ -2,7 +2,8 @@
 
 Tables: ``tasks`` (every run a study named: its statepoint and how often it was submitted), ``results`` (one
 row per finished run, ms / censored / failed), ``preps`` (one row per Sigma = 0 preparation), ``sessions``
-(one row per ``sweep`` invocation) and ``studies`` (the TOML text of every study run into the directory).
+(one row per ``sweep`` invocation), ``studies`` (the TOML text of every study run into the directory) and
+``increments`` (one row per Sigma step of an incremental path, committed as each step ends).
 A task is done when it has a row in ``results``. Every write is one transaction, so a killed sweep leaves
 whole rows or none. Values are plain SQL types and JSON text: nothing is ever unpickled.
 """
@@ -45,6 +46,11 @@ CREATE TABLE IF NOT EXISTS results (
     measure TEXT, error TEXT, traceback TEXT, packing_file TEXT, worker TEXT, version TEXT,
     session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL);
 CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
+CREATE TABLE IF NOT EXISTS increments (
+    task_id TEXT NOT NULL REFERENCES tasks(task_id), k INTEGER NOT NULL, sigma REAL NOT NULL,
+    status TEXT NOT NULL, observable TEXT, delta_value REAL, value REAL, steps INTEGER, wall_seconds REAL,
+    task_seconds REAL, phi_ms REAL, plate_final TEXT, measure TEXT, packing_file TEXT, worker TEXT,
+    version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL, PRIMARY KEY (task_id, k));
 """
 
 RESULT_COLUMNS = (
@@ -89,6 +95,29 @@ PREP_COLUMNS = (
     "measure",
     "error",
     "traceback",
+    "packing_file",
+    "worker",
+    "version",
+    "session",
+    "finished_at",
+)
+#: one row per (incremental path, Sigma step): added after schema version 1 was released, created by
+#: ``CREATE TABLE IF NOT EXISTS`` when an older store is opened for writing (an additive change: older stores
+#: open and resume unchanged, and readers of older stores find no such table)
+INCREMENT_COLUMNS = (
+    "task_id",
+    "k",
+    "sigma",
+    "status",
+    "observable",
+    "delta_value",
+    "value",
+    "steps",
+    "wall_seconds",
+    "task_seconds",
+    "phi_ms",
+    "plate_final",
+    "measure",
     "packing_file",
     "worker",
     "version",
@@ -275,7 +304,7 @@ class Store:
         return {r[0]: dict(zip(PREP_COLUMNS, r)) for r in cur.fetchall()}
 
     def count(self, table: str) -> int:
-        if table not in ("tasks", "results", "preps", "sessions", "studies"):
+        if table not in ("tasks", "results", "preps", "sessions", "studies", "increments"):
             raise ValueError(f"no table {table!r}")
         return int(self.conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
 
@@ -293,17 +322,37 @@ class Store:
                 "UPDATE tasks SET attempts = attempts + 1 WHERE task_id = ?", [(t,) for t in task_ids]
             )
 
-    def record(self, preps=(), results=()) -> None:
-        """Write preparation and result rows in one transaction (an upsert: a row replaces an older one of the
-        same id, which happens only when a failed run is run again)."""
+    def has_table(self, name: str) -> bool:
+        """True when the store holds table ``name`` (``increments`` is absent from older read-only stores)."""
+        q = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?"
+        return self.conn.execute(q, (name,)).fetchone() is not None
+
+    def increments(self, task_ids=None) -> dict:
+        """{task_id: [row dict, ...] in step order} of the stored steps of incremental paths."""
+        if not self.has_table("increments"):
+            return {}
+        rows = self.query(f"SELECT {', '.join(INCREMENT_COLUMNS)} FROM increments ORDER BY task_id, k")
+        out = {}
+        wanted = None if task_ids is None else set(task_ids)
+        for r in rows:
+            if wanted is None or r["task_id"] in wanted:
+                out.setdefault(r["task_id"], []).append(r)
+        return out
+
+    def record(self, preps=(), results=(), increments=()) -> None:
+        """Write preparation, step and result rows in one transaction (an upsert: a row replaces an older one
+        of the same id, which happens only when a failed run is run again)."""
         with self.transaction():
             if preps:
                 self._upsert("preps", PREP_COLUMNS, "prep_id", preps)
+            if increments:
+                self._upsert("increments", INCREMENT_COLUMNS, "task_id, k", increments)
             if results:
                 self._upsert("results", RESULT_COLUMNS, "task_id", results)
 
     def _upsert(self, table, columns, key, rows) -> None:
-        sets = ", ".join(f"{c} = excluded.{c}" for c in columns if c != key)
+        keys = {k.strip() for k in key.split(",")}
+        sets = ", ".join(f"{c} = excluded.{c}" for c in columns if c not in keys)
         sql = (
             f"INSERT INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))}) "
             f"ON CONFLICT({key}) DO UPDATE SET {sets}"

@@ -188,3 +188,70 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
         task_seconds=time.perf_counter() - t0,
     )
     return {"task_id": task_id, "row": row, "final": final}
+
+
+def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, sigma_k: float) -> dict:
+    """Step ``k`` of an incremental path on a worker: raise Sigma to ``sigma_k`` on ``prev`` and run to MS.
+
+    Parameters
+    ----------
+    prep : the path's preparation (a :func:`prepare_task` result): its Sigma = 0 packing starts step 1 and is
+        the reference of the cumulative value.
+    prev : Packing or None, the end state of step k - 1 (None for k = 1: the preparation's packing).
+    params : dict, the path's parameters (``protocol = "incremental"``); k : int >= 1; sigma_k : its Sigma.
+
+    Returns
+    -------
+    dict with ``task_id``, ``k``, ``final`` (the step's end Packing, None when it raised or there was no
+    packing), ``row`` (the step's row: status, observable, delta_value, value (cumulative), steps,
+    wall_seconds, phi_ms, plate_final, measure, error, traceback, worker, version, task_seconds) and ``run``:
+    None, or the path's run row (as :func:`run_task` gives it) when the preparation did not reach MS;
+    prepare_steps, prepare_seconds and plate_initial of the preparation.
+    """
+    t0 = time.perf_counter()
+    if prep["row"]["status"] != RunStatus.MS:  # failed or prepare_cap: the path is one run row, no step
+        out = run_task(prep, params, seed, task_id, False)
+        return {"task_id": task_id, "k": int(k), "row": None, "final": None, "run": out["row"]}
+    final = None
+    row = {"error": None, "traceback": None, "measure": None}
+    try:
+        from ..model.geometry import get_geometry
+        from ..protocols.incremental import shear_step
+
+        pr = _build_params(params)
+        row["observable"] = get_geometry(pr.geometry).observable
+        initial = prep["packing"]
+        step, _ = shear_step(
+            initial if prev is None else prev, initial, pr, int(k), float(sigma_k), seed=seed
+        )
+        final = step.final
+        row.update(
+            status=step.status,
+            delta_value=step.delta_value,
+            value=step.value,
+            steps=step.steps,
+            wall_seconds=step.wall_seconds,
+            phi_ms=step.phi_ms,
+            plate_final=[float(v) for v in final.plate_pos] if final.plate_offsets.shape[0] else [],
+            measure=measure_columns(final),
+        )
+    except Exception as exc:  # noqa: BLE001 - a step that raises ends its path as failed; the sweep goes on
+        message, tb = _error(exc)
+        row.update(status=RunStatus.FAILED, error=message, traceback=tb)
+    row.update(
+        worker=_worker_address(),
+        version=__version__,
+        finished_at=time.time(),
+        task_seconds=time.perf_counter() - t0,
+    )
+    packing = prep["packing"]
+    return {
+        "task_id": task_id,
+        "k": int(k),
+        "row": row,
+        "final": final,
+        "run": None,
+        "prepare_steps": prep["row"].get("steps"),
+        "prepare_seconds": prep["row"].get("wall_seconds"),
+        "plate_initial": [float(v) for v in packing.plate_pos] if packing.plate_offsets.shape[0] else [],
+    }

@@ -1,0 +1,109 @@
+"""The incremental protocol against the single-step one: per-step tables and core-seconds per (L, packing).
+
+python benchmarks/incremental_study.py OUT [--L 14 10 7] [--seeds 30] [--cost-seeds 4] [--deadline UNIX]
+
+For each (L, seed): prepare the Sigma = 0 packing (fast settings of 2D simple shear: FIRE finish, phi0 0.45;
+strain cap 3), run the incremental path Sigma = 0.01, 0.02, ..., 0.21, and write one row per step to
+OUT/increments.csv (the columns of grainshear.sweep.load_increments) with the process time of the path. For
+the first ``--cost-seeds`` seeds it also runs the single-step protocol at every Sigma of the same grid from
+the same packing (OUT/single.csv): the cost of both protocols per (L, packing) on one Sigma grid. Rows are
+appended as each task ends, so a partial run keeps what it did. Units: D = m = p = 1.
+"""
+
+import argparse
+import csv
+import os
+import time
+from multiprocessing import Pool
+
+SIGMA_STEP, SIGMA_MAX, STRAIN_CAP = 0.01, 0.21, 3.0
+
+
+def _params(L, **extra):
+    from grainshear.params import fast_settings, params_from_dict
+
+    d = {"geometry": "shear", "dim": 2, "L": L, "strain_cap": STRAIN_CAP, **fast_settings("shear", 2)}
+    return params_from_dict({**d, **extra})
+
+
+def task(job):
+    kind, L, seed = job
+    from grainshear.protocols import prepare_packing, shear_to_ms
+    from grainshear.protocols.incremental import incremental_to_ms, sigma_steps
+
+    p = _params(L, sigma=SIGMA_MAX, protocol="incremental", sigma_step=SIGMA_STEP)
+    t = time.process_time()
+    prep = prepare_packing(p, seed)
+    t_prep = time.process_time() - t
+    rows = []
+    if kind == "incremental":
+        t = time.process_time()
+        r = incremental_to_ms(prep.packing, p, seed=seed)
+        t_path = time.process_time() - t
+        for s in r.increments:
+            rows.append(
+                dict(
+                    L=L,
+                    seed=seed,
+                    k=s.k,
+                    sigma=s.sigma,
+                    delta_gamma_ms=s.delta_value,
+                    gamma_ms=s.value,
+                    status=str(s.status),
+                    steps=s.steps,
+                    wall_seconds=s.wall_seconds,
+                    phi_ms=s.phi_ms,
+                    prepare_cpu_seconds=t_prep,
+                    path_cpu_seconds=t_path,
+                )
+            )
+    else:
+        for s in sigma_steps(SIGMA_MAX, SIGMA_STEP):
+            t = time.process_time()
+            r = shear_to_ms(prep.packing, _params(L, sigma=s), seed=seed)
+            rows.append(
+                dict(
+                    L=L,
+                    seed=seed,
+                    sigma=s,
+                    gamma_ms=r.value,
+                    status=str(r.status),
+                    steps=r.steps,
+                    cpu_seconds=time.process_time() - t,
+                    prepare_cpu_seconds=t_prep,
+                )
+            )
+    return kind, rows
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out")
+    ap.add_argument("--L", type=int, nargs="+", default=[14, 10, 7])
+    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--cost-seeds", type=int, default=4)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--deadline", type=float, default=None, help="Unix time after which no task starts")
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    jobs = [("incremental", L, s) for s in range(a.seeds) for L in a.L]
+    cost = [("single", L, s) for s in range(a.cost_seeds) for L in a.L]
+    jobs = jobs[: len(a.L) * a.cost_seeds] + cost + jobs[len(a.L) * a.cost_seeds :]
+    writers = {}
+    with Pool(a.workers) as pool:
+        for kind, rows in pool.imap_unordered(task, jobs):
+            path = os.path.join(a.out, f"{'increments' if kind == 'incremental' else 'single'}.csv")
+            new = not os.path.exists(path)
+            with open(path, "a", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                if new:
+                    w.writeheader()
+                w.writerows(rows)
+            print(kind, rows[0]["L"], rows[0]["seed"], flush=True)
+            if a.deadline and time.time() > a.deadline:
+                pool.terminate()
+                break
+
+
+if __name__ == "__main__":
+    main()
