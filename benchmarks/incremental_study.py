@@ -3,8 +3,8 @@
 python benchmarks/incremental_study.py OUT [--L 14 10 7] [--seeds 30] [--cost-seeds 4] [--deadline UNIX]
 
 For each (L, seed): prepare the Sigma = 0 packing (fast settings of 2D simple shear: FIRE finish, phi0 0.45;
-strain cap 3), run the incremental path Sigma = 0.01, 0.02, ..., 0.21, and write one row per step to
-OUT/increments.csv (the columns of grainshear.sweep.load_increments) with the process time of the path. For
+strain cap 3), run the incremental path Sigma = 0.01, 0.02, ..., 0.40 until a step flows, and write one row
+per step to OUT/increments.csv (the columns of grainshear.sweep.load_increments) with its process time. For
 the first ``--cost-seeds`` seeds it also runs the single-step protocol at every Sigma of the same grid from
 the same packing (OUT/single.csv): the cost of both protocols per (L, packing) on one Sigma grid. Rows are
 appended as each task ends, so a partial run keeps what it did. Units: D = m = p = 1.
@@ -16,7 +16,10 @@ import os
 import time
 from multiprocessing import Pool
 
-SIGMA_STEP, SIGMA_MAX, STRAIN_CAP = 0.01, 0.21, 3.0
+SIGMA_STEP, STRAIN_CAP = 0.01, 3.0
+#: the incremental paths go on to 0.40 (small systems flow well above the single-step Sigma_c); the cost is
+#: compared on the single-step grid, 0.01-0.21 (the per-step CPU seconds are in the table)
+SIGMA_MAX, SIGMA_MAX_SINGLE = 0.40, 0.21
 
 
 def _params(L, **extra):
@@ -29,7 +32,7 @@ def _params(L, **extra):
 def task(job):
     kind, L, seed = job
     from grainshear.protocols import prepare_packing, shear_to_ms
-    from grainshear.protocols.incremental import incremental_to_ms, sigma_steps
+    from grainshear.protocols.incremental import shear_step, sigma_steps
 
     p = _params(L, sigma=SIGMA_MAX, protocol="incremental", sigma_step=SIGMA_STEP)
     t = time.process_time()
@@ -37,28 +40,20 @@ def task(job):
     t_prep = time.process_time() - t
     rows = []
     if kind == "incremental":
-        t = time.process_time()
-        r = incremental_to_ms(prep.packing, p, seed=seed)
-        t_path = time.process_time() - t
-        for s in r.increments:
+        current = prep.packing
+        for k, sig in enumerate(sigma_steps(SIGMA_MAX, SIGMA_STEP), start=1):
+            t = time.process_time()
+            s, _ = shear_step(current, prep.packing, p, k, sig, seed=seed)
             rows.append(
-                dict(
-                    L=L,
-                    seed=seed,
-                    k=s.k,
-                    sigma=s.sigma,
-                    delta_gamma_ms=s.delta_value,
-                    gamma_ms=s.value,
-                    status=str(s.status),
-                    steps=s.steps,
-                    wall_seconds=s.wall_seconds,
-                    phi_ms=s.phi_ms,
-                    prepare_cpu_seconds=t_prep,
-                    path_cpu_seconds=t_path,
-                )
-            )
+                dict(L=L, seed=seed, k=s.k, sigma=s.sigma, sigma_step=SIGMA_STEP, delta_gamma_ms=s.delta_value,
+                     gamma_ms=s.value, status=str(s.status), steps=s.steps, cpu_seconds=time.process_time() - t,
+                     phi_ms=s.phi_ms, prepare_cpu_seconds=t_prep)
+            )  # fmt: skip
+            current = s.final
+            if s.status != "ms":
+                break
     else:
-        for s in sigma_steps(SIGMA_MAX, SIGMA_STEP):
+        for s in sigma_steps(SIGMA_MAX_SINGLE, SIGMA_STEP):
             t = time.process_time()
             r = shear_to_ms(prep.packing, _params(L, sigma=s), seed=seed)
             rows.append(
@@ -88,8 +83,8 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     jobs = [("incremental", L, s) for s in range(a.seeds) for L in a.L]
     cost = [("single", L, s) for s in range(a.cost_seeds) for L in a.L]
-    jobs = jobs[: len(a.L) * a.cost_seeds] + cost + jobs[len(a.L) * a.cost_seeds :]
-    writers = {}
+    cut = len(a.L) * 2 * a.cost_seeds
+    jobs = jobs[:cut] + cost + jobs[cut:]
     with Pool(a.workers) as pool:
         for kind, rows in pool.imap_unordered(task, jobs):
             path = os.path.join(a.out, f"{'increments' if kind == 'incremental' else 'single'}.csv")

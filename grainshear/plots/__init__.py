@@ -1,6 +1,6 @@
 """Figures of the paper drawn from tables: the critical scaling of <gamma_ms>^-1 (:mod:`.figures`: Figs. 2-4,
 7-10) and the microstructure of MS packings (:mod:`.microstructure`: Figs. 5, 6), in one style
-(:mod:`.style`). Every function draws on an Agg canvas without pyplot and returns its Axes or Figure.
+(:mod:`.style`); the incremental protocol's per-step and cumulative strains (:mod:`.incremental`). Every function draws on an Agg canvas without pyplot and returns its Axes or Figure.
 """
 
 from .figures import (
@@ -14,6 +14,7 @@ from .figures import (
     fig10_constant_ltilde,
     fig_y_vs_sigma,
 )
+from .incremental import fig_incremental
 from .microstructure import figure5, figure6
 from .style import figure_style, new_axes, new_figure, save
 
@@ -26,6 +27,7 @@ __all__ = [
     "fig7_single_branch",
     "fig8_window_scan",
     "fig10_constant_ltilde",
+    "fig_incremental",
     "fig_y_vs_sigma",
     "figure5",
     "figure6",

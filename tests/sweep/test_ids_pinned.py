@@ -59,6 +59,15 @@ def test_ids_unchanged(params, tid, pid):
     p = params_from_dict(params)
     assert task_id(p.to_dict(), 1001) == tid
     assert prep_id(p, 1001) == pid
+    # the protocol fields (issue 16) at their defaults leave the ids as they were
+    assert task_id(params_from_dict({**params, "protocol": "single"}).to_dict(), 1001) == tid
+
+
+@pytest.mark.parametrize(("params", "tid", "pid"), PINNED)
+def test_an_incremental_path_has_its_own_id_and_shares_the_preparation(params, tid, pid):
+    p = params_from_dict({**params, "sigma": 0.2, "protocol": "incremental", "sigma_step": 0.05})
+    assert task_id(p.to_dict(), 1001) != tid
+    assert prep_id(p, 1001) == pid
 
 
 def test_to_dict_keys_and_order_unchanged():
@@ -66,13 +75,15 @@ def test_to_dict_keys_and_order_unchanged():
     assert list(shear) == [
         "dim", "L", "sigma", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "strain_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
-        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+        "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "protocol",
+        "sigma_step", "geometry",
     ]  # fmt: skip
     river = params_from_dict({"geometry": "riverbed"}).to_dict()
     assert list(river) == [
         "L", "sigma", "H", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "delta_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
-        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "geometry",
+        "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "protocol", "sigma_step",
+        "geometry",
     ]  # fmt: skip
     assert (river["L"], river["floor"], river["force_law"], river["diameter_ratio"]) == (
         40,
