@@ -32,14 +32,14 @@ def _params(geometry, dim, L, sigma, **kw):
     return params_from_dict(d)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def prepared(geometry, dim, L, seed):
     prep = prepare_packing(_params(geometry, dim, L, 0.0), seed)
     assert prep.converged
     return prep.packing
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def path(geometry, dim, L, S, step, seed):
     p = _params(geometry, dim, L, S, protocol="incremental", sigma_step=step)
     return p, incremental_to_ms(prepared(geometry, dim, L, seed), p, seed=seed)
@@ -93,7 +93,7 @@ def test_one_step_is_the_single_step_run_bit_for_bit(geometry, dim, L, sigma, se
 
 @pytest.mark.parametrize("case", PATHS, ids=[f"{c[0]}{c[1]}d-L{c[2]}" for c in PATHS])
 def test_every_step_ends_ms_at_its_own_sigma(case):
-    geometry, dim, L, S, step, seed = case
+    geometry, dim, L, S, step, _seed = case
     params, res = path(*case)
     geom = get_geometry(geometry)
     grid = sigma_steps(S, step)

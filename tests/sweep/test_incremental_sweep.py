@@ -2,6 +2,7 @@
 bit to a direct path; the single-step ids unchanged; an older store (no increments table) opens and resumes
 unchanged; a SIGKILLed sweep loses no finished step and its re-run continues each path where it stopped."""
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -117,10 +118,8 @@ def test_sigkill_mid_path_loses_no_finished_step(tmp_path, write_study):
         os.kill(proc.pid, signal.SIGKILL)
         assert proc.wait(timeout=30) == -signal.SIGKILL
     finally:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
     before = load_increments(out).set_index(["task_id", "k"])
     n_paths_done = len(load_results(out))
     assert n_paths_done < 2, "the sweep was not killed mid-path"
