@@ -81,10 +81,18 @@ def main():
     ap.add_argument("--deadline", type=float, default=None, help="Unix time after which no task starts")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
+    done = set()
+    inc_csv, single_csv = os.path.join(a.out, "increments.csv"), os.path.join(a.out, "single.csv")
+    for kind, path in (("incremental", inc_csv), ("single", single_csv)):
+        if os.path.exists(path):  # a re-run goes on where an earlier one stopped
+            with open(path) as fh:
+                done |= {(kind, int(r["L"]), int(r["seed"])) for r in csv.DictReader(fh)}
     jobs = [("incremental", L, s) for s in range(a.seeds) for L in a.L]
-    cost = [("single", L, s) for s in range(a.cost_seeds) for L in a.L]
-    cut = len(a.L) * 2 * a.cost_seeds
-    jobs = jobs[:cut] + cost + jobs[cut:]
+    cost = [("single", L, s) for s in range(a.cost_seeds) for L in sorted(a.L)]
+    jobs = [j for j in jobs if j not in done]
+    cost = [j for j in cost if j not in done]
+    for i, j in enumerate(cost):  # one single-step packing after every few paths
+        jobs.insert(min(3 * i, len(jobs)), j)
     with Pool(a.workers) as pool:
         for kind, rows in pool.imap_unordered(task, jobs):
             path = os.path.join(a.out, f"{'increments' if kind == 'incremental' else 'single'}.csv")

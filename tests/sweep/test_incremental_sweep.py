@@ -149,3 +149,8 @@ def test_sigkill_mid_path_loses_no_finished_step(tmp_path, write_study):
         assert list(g.gamma_ms) == [s.value for s in direct.increments]
         assert list(g.sigma) == sigma_steps(0.2, 0.02)[: len(g)]
     assert not any((out / "packings" / "steps").iterdir())  # the resume files of finished paths are gone
+
+
+def test_the_shipped_example_study_reads():
+    spec = SweepSpec.from_toml(os.path.join(ROOT, "examples", "incremental-2d.toml"))
+    assert spec.incremental and spec.n_runs == 8 and {p.sigma for p in spec.statepoints()} == {0.3}
