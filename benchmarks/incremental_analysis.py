@@ -25,13 +25,16 @@ from grainshear.analysis.incremental import fit_onsets, flow_onsets, onset_stats
 from grainshear.plots import fig_incremental, save
 
 SINGLE_GRID_MAX = 0.21
+#: windows of the fits: three sizes (7, 10, 14) on a 0.01 grid leave too few points in the paper's windows
+#: (X_max <= 0.3 needs >= 14 points), so every fit here scans the wider ones the small-fast report used
+FIT_KW = {"X_max": (0.3, 0.5, 1.0)}
 
 
 def _fit_row(name, source, **kw):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            f = fit_critical(source, **kw)
+            f = fit_critical(source, **FIT_KW, **kw)
     except Exception as exc:  # a fit that cannot be made is a row that says why
         return {"observable": name, "note": f"no fit: {exc}"}
     boot = f.bootstrap_err or {}
@@ -70,7 +73,7 @@ def main():
     # paths still running at the deadline are not in the table; a path is whole when it flowed or reached 0.40
     Ls = sorted(steps.L.unique())
     shutil.copy(os.path.join(a.study, "increments.csv"), os.path.join(a.dest, "increments.csv"))
-    single_runs = pd.read_csv(os.path.join(a.study, "single.csv"))
+    single_runs = pd.read_csv(os.path.join(a.study, "single.csv")).drop_duplicates(["L", "seed", "sigma"])
     single_runs.to_csv(os.path.join(a.dest, "single_cost.csv"), index=False)
 
     grid = sorted(steps.sigma.unique())
@@ -116,7 +119,7 @@ def main():
         per_single = sr.groupby("seed").agg(
             prep=("prepare_cpu_seconds", "first"), runs=("cpu_seconds", "sum")
         )
-        both = per_path.join(per_single, rsuffix="_single", how="inner")
+        both = per_path.join(per_single.rename(columns={"prep": "prep_single"}), how="inner")
         cost.append({
             "L": L,
             "n_paths": len(per_path),

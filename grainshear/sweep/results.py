@@ -70,6 +70,10 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     True for strain_cap and step_cap, False for ms and prepare_cap) and is missing (<NA>) for failed and
     pending runs.
 
+    An incremental path (``param_protocol == "incremental"``) is one row at its largest Sigma: its status and
+    value are those of its last step (the cumulative strain; censored when the path flowed); its steps are
+    the rows of :func:`load_increments`.
+
     Examples
     --------
     >>> df = load_results("runs/tiny-2d")                               # doctest: +SKIP
