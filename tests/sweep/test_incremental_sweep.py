@@ -154,3 +154,17 @@ def test_sigkill_mid_path_loses_no_finished_step(tmp_path, write_study):
 def test_the_shipped_example_study_reads():
     spec = SweepSpec.from_toml(os.path.join(ROOT, "examples", "incremental-2d.toml"))
     assert spec.incremental and spec.n_runs == 8 and {p.sigma for p in spec.statepoints()} == {0.3}
+
+
+def test_riverbed_paths_in_a_sweep(tmp_path, write_study, cluster):
+    text = 'geometry = "riverbed"\nL = [5]\nsigma = [0.1, 0.2]\nruns = 1\n[params]\nprotocol = "incremental"\nsigma_step = 0.1\n'
+    out = tmp_path / "out"
+    run_sweep(write_study(text=text), out, scheduler=cluster.scheduler_address)
+    steps = load_increments(out)
+    p = params_from_dict(
+        {"geometry": "riverbed", "L": 5, "sigma": 0.2, "protocol": "incremental", "sigma_step": 0.1}
+    )
+    direct = incremental_to_ms(prepare_packing(p, 0).packing, p, seed=0)
+    assert list(steps.delta_delta_ms) == [s.delta_value for s in direct.increments]
+    assert list(steps.delta_ms) == [s.value for s in direct.increments]
+    assert load_results(out).delta_ms.iloc[0] == direct.value
