@@ -10,7 +10,7 @@ throughout (L in D).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -55,7 +55,7 @@ class _Data:
 
     def window(self, sigma_c: float, X_max: float, L_min: float) -> np.ndarray:
         """Points with X = |Sigma - Sigma_c|/Sigma_c < X_max and L >= L_min."""
-        return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (self.L >= L_min)
+        return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (L_min <= self.L)
 
 
 def _profile(
@@ -108,8 +108,8 @@ def _profile(
 class _LMFit:
     ok: bool
     message: str
-    x: np.ndarray | None = None  # sigma_c, nu, b, a0..a3 (a in powers of u)
-    cov: np.ndarray | None = None  # (7, 7), same order
+    x: np.ndarray = field(default_factory=lambda: np.empty(0))  # sigma_c, nu, b, a0..a3 (a in powers of u)
+    cov: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))  # (7, 7), same order
     chi2: float = np.nan
     n: int = 0
     at_bound: tuple = ()
@@ -121,7 +121,7 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
     n = sig.size
     sc0, nu0, b0 = (float(v) for v in start[:3])
     if a_start is None:
-        chi2, a = _profile(d, mask, sc0, np.array([nu0]), b0)
+        _, a = _profile(d, mask, sc0, np.array([nu0]), b0)
         a_start = a[0]
     # fixed scale of u for this fit, so that the cubic's coefficients are of similar size
     c = float(np.max(np.abs((sig - sc0) * np.exp(lnL / nu0)))) or 1.0
@@ -212,6 +212,23 @@ class _WindowFit:
     mask: np.ndarray | None = None
     settled: bool = False
     n_iter: int = 0
+    start: str = ""
+
+    @property
+    def lm(self) -> _LMFit:
+        """The LM fit of a window whose status is "ok"."""
+        if self.fit is None or self.fit.x.size == 0:
+            raise ValueError(f"window (X_max={self.X_max:g}, L_min={self.L_min:g}) has no fit: {self.status}")
+        return self.fit
+
+    @property
+    def sel(self) -> np.ndarray:
+        """The points of a fitted window (bool mask)."""
+        if self.mask is None:
+            raise ValueError(
+                f"window (X_max={self.X_max:g}, L_min={self.L_min:g}) has no points: {self.status}"
+            )
+        return self.mask
 
     def row(self, d: _Data | None) -> dict:
         row = {
@@ -227,11 +244,11 @@ class _WindowFit:
         for name in _NAMES:
             row[name] = np.nan
             row[f"{name}_err"] = np.nan
-        row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": ""})
-        if self.fit is not None and self.fit.ok:
+        row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": "", "start": self.start})
+        if self.fit is not None and self.fit.ok and d is not None:
             f = self.fit
             sc = f.x[0]
-            sig = d.sigma[self.mask]
+            sig = d.sigma[self.sel]
             vals, errs = _values_errors(f)
             row.update(
                 {
@@ -286,7 +303,7 @@ def _fit_window(
         if new.tobytes() in seen:
             # the window cycles between point sets: keep the best fit of the cycle, and say it did not settle
             cyc = history[seen.index(new.tobytes()) :]
-            k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
+            _k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
             return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
         mask, start, a_start = new, fit.x[:3], fit.x[3:]
     _, best, m = history[-1]

@@ -25,6 +25,12 @@ KEYS = {
     "chi2_per_dof",
     "n_points",
     "windows",
+    "sigma_c_ci95",
+    "nu_ci95",
+    "beta_over_nu_ci95",
+    "points_excluded",
+    "lmin_drift",
+    "collapse_check",
 }
 REPO = Path(__file__).resolve().parents[2]
 
@@ -41,7 +47,7 @@ def test_fit_prints_json_and_writes_the_window_scan(points_csv, tmp_path, capsys
     rc = main(["fit", str(points_csv), "--out", str(out), "--json", "--x-max", "0.15", "0.2"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
-    assert KEYS <= set(res)
+    assert set(res) >= KEYS
     # the 2D truth is Sigma_c = 0.11, nu = 1.84, beta/nu = 0.57: the fit lands within its stated errors
     assert abs(res["sigma_c"] - 0.11) < 2 * res["sigma_c_err"]
     assert abs(res["nu"] - 1.84) < 2 * res["nu_err"]
@@ -64,7 +70,7 @@ def test_fit_of_runs_prints_a_summary_with_the_bootstrap(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "edit, match",
+    ("edit", "match"),
     [
         (lambda df: df.drop(columns="y_err"), "y_err"),
         (lambda df: df[df["L"] == 20], "two distinct L"),
@@ -94,6 +100,43 @@ def test_an_existing_out_dir_is_left_untouched_on_bad_input(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(not_a_dir)]) == 2
 
 
+def test_compare_gives_the_verdict_in_the_json(points_csv, capsys):
+    rc = main(
+        ["fit", str(points_csv), "--json", "--no-grid", "--compare", "sigma_c=0.11,nu=1.84,beta_over_nu=0.57"]
+    )
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    cmp = res["compare"]
+    assert set(cmp) >= {"chi2_per_dof", "p_value", "inside_joint_95"}
+    # the points were drawn at these values
+    assert cmp["p_value"] > 0.01 and cmp["inside_joint_95"] is True
+    lo, hi = res["sigma_c_ci95"]
+    assert lo < res["sigma_c"] < hi
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ("zeta=0.1,nu=1.8,beta_over_nu=0.5", "unknown parameter 'zeta'"),
+        ("sigma_c=abc,nu=1.8,beta_over_nu=0.5", "sigma_c must be a number"),
+        ("sigma_c=0.11,nu=1.8", "missing beta_over_nu"),
+        ("sigma_c,nu=1.8,beta_over_nu=0.5", "not NAME=VALUE"),
+        ("sigma_c=0.11,nu=-1,beta_over_nu=0.5", "nu must be > 0"),
+    ],
+)
+def test_bad_compare_exits_2_naming_it(points_csv, tmp_path, capsys, value, match):
+    out = tmp_path / "out"
+    assert main(["fit", str(points_csv), "--compare", value, "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert match in captured.err and captured.out == ""
+    assert not out.exists()
+
+
+def test_bad_omega_exits_2(points_csv, capsys):
+    assert main(["fit", str(points_csv), "--omega", "soon"]) == 2
+    assert "--omega" in capsys.readouterr().err
+
+
 STUDY = """name = "fit-cli"
 geometry = "shear"
 dim = 2
@@ -119,7 +162,7 @@ def test_a_real_sweep_directory_is_read_by_the_command_not_the_analysis(tmp_path
     assert "finite-size scaling needs at least two distinct L (got only L = 5)" in err
     table = load_results(sweep)
     assert len(table) == 4 and set(table["status"]) <= {"ms", "strain_cap"}
-    with pytest.raises(ParameterError, match="grainshear.sweep.load_results"):
+    with pytest.raises(ParameterError, match=r"grainshear\.sweep\.load_results"):
         fit_critical(sweep)
     with pytest.raises(ParameterError, match="two distinct L"):
         fit_critical(table)
@@ -145,4 +188,33 @@ def test_fit_as_a_subprocess(points_csv, tmp_path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    assert KEYS <= set(json.loads(proc.stdout))
+    assert set(json.loads(proc.stdout)) >= KEYS
+
+
+def test_compare_on_data_that_cannot_be_fitted_still_gives_the_verdict(tmp_path, capsys):
+    """Two sizes and five Sigma: too few points for the 7-parameter fit, enough to test fixed values."""
+    path = tmp_path / "few.csv"
+    sig = [0.1, 0.105, 0.11, 0.115, 0.12]
+    synthetic_points(seed=1, L=(10, 14), sigma=sig).drop(columns="y_true").to_csv(path, index=False)
+    assert main(["fit", str(path)]) == 2
+    capsys.readouterr()
+    rc = main(["fit", str(path), "--json", "--compare", "sigma_c=0.11,nu=1.84,beta_over_nu=0.57"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert "no window has enough points" in res["fit_error"]
+    assert res["compare"]["inside_joint_95"] is None and 0 <= res["compare"]["p_value"] <= 1
+
+
+def test_a_point_table_with_an_all_censored_point_is_fitted_without_it(tmp_path, capsys):
+    from grainshear.analysis import ensemble_stats
+
+    runs = synthetic_runs(seed=6, n_runs=40, strain_cap=10.0)
+    pts = ensemble_stats(runs)
+    # one point whose every run was censored: y = 0, y_err = inf, as ensemble_stats writes it
+    i = pts.index[-1]
+    pts.loc[i, ["n_censored", "n_completed", "y", "y_err"]] = [pts.loc[i, "n"], 0, 0.0, float("inf")]
+    path = tmp_path / "points.csv"
+    pts.to_csv(path, index=False)
+    assert main(["fit", str(path), "--json", "--no-grid", "--x-max", "0.2"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert any("every run censored dropped" in w for w in res["warnings"])
