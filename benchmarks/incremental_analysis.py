@@ -78,8 +78,16 @@ def main():
 
     grid = sorted(steps.sigma.unique())
     obs = path_observations(steps, sigma=grid)
-    cum = ensemble_stats(obs.drop(columns="delta_gamma_ms"), value="gamma_ms")
-    per = ensemble_stats(obs.drop(columns="gamma_ms"), value="delta_gamma_ms")
+    # a step can end with the plate a little behind where it started (the packing rearranged and the plate
+    # slid back against tau): as the study's analysis does (grainshear.study.analysis_input.value_runs),
+    # such values are left out of the exponential statistics, and counted
+    neg = {v: obs[obs[v] < 0] for v in ("gamma_ms", "delta_gamma_ms")}
+    for v, t in neg.items():
+        print(f"{len(t)} negative {v} left out: {t[['L', 'seed', 'sigma', v]].to_dict('records')}")
+    obs_cum = obs[obs.gamma_ms >= 0].drop(columns="delta_gamma_ms")
+    obs_step = obs[obs.delta_gamma_ms >= 0].drop(columns="gamma_ms")
+    cum = ensemble_stats(obs_cum, value="gamma_ms")
+    per = ensemble_stats(obs_step, value="delta_gamma_ms")
     cum.to_csv(os.path.join(a.dest, "points_cumulative.csv"), index=False)
     per.to_csv(os.path.join(a.dest, "points_step.csv"), index=False)
     on = flow_onsets(steps)
@@ -91,13 +99,13 @@ def main():
     single = single[single.L.isin(Ls) & (single.sigma <= SINGLE_GRID_MAX + 1e-9)]
     lo = float(single.sigma.min())
     rows = [_fit_row("single-step <gamma_ms> (small-fast, 20 runs/point)", single)]
-    same = obs[(obs.sigma >= lo - 1e-9) & (obs.sigma <= SINGLE_GRID_MAX + 1e-9)]
-    rows.append(_fit_row(f"incremental cumulative <gamma>, Sigma {lo:g}-{SINGLE_GRID_MAX:g}",
-                         same.drop(columns="delta_gamma_ms"), value="gamma_ms", n_bootstrap=a.n_bootstrap))  # fmt: skip
-    rows.append(_fit_row("incremental cumulative <gamma>, Sigma 0.01-0.40", obs.drop(columns="delta_gamma_ms"),
+    same = obs_cum[(obs_cum.sigma >= lo - 1e-9) & (obs_cum.sigma <= SINGLE_GRID_MAX + 1e-9)]
+    rows.append(_fit_row(f"incremental cumulative <gamma>, Sigma {lo:g}-{SINGLE_GRID_MAX:g}", same,
                          value="gamma_ms", n_bootstrap=a.n_bootstrap))  # fmt: skip
-    rows.append(_fit_row("incremental per-step <Delta gamma_ms>, Sigma 0.01-0.40",
-                         obs.drop(columns="gamma_ms"), value="delta_gamma_ms", n_bootstrap=a.n_bootstrap))  # fmt: skip
+    rows.append(_fit_row("incremental cumulative <gamma>, Sigma 0.01-0.40", obs_cum, value="gamma_ms",
+                         n_bootstrap=a.n_bootstrap))  # fmt: skip
+    rows.append(_fit_row("incremental per-step <Delta gamma_ms>, Sigma 0.01-0.40", obs_step,
+                         value="delta_gamma_ms", n_bootstrap=a.n_bootstrap))  # fmt: skip
     try:
         fo = fit_onsets(ost)
         rows.append({"observable": "incremental flow onset Sigma_f: mean and width per L", **{
@@ -106,6 +114,20 @@ def main():
     except Exception as exc:  # the onset fit needs 3 sizes with a mean and a width
         rows.append({"observable": "incremental flow onset Sigma_f", "note": f"no fit: {exc}"})
     pd.DataFrame(rows).to_csv(os.path.join(a.dest, "fits.csv"), index=False)
+
+    # the cumulative strain against the single-step gamma_ms at the same (Sigma, L), and the fraction of
+    # packings flowing there (single step: censored runs; incremental: paths that flowed at or below Sigma)
+    cmp = cum.merge(single, on=["sigma", "L"], suffixes=("_incr", "_single"))
+    cmp["ratio"] = cmp.mean_incr / cmp.mean_single
+    cmp["ratio_err"] = cmp.ratio * np.hypot(
+        cmp.mean_err_incr / cmp.mean_incr, cmp.mean_err_single / cmp.mean_single
+    )
+    cmp["flowed_incr"] = cmp.n_censored_incr / cmp.n_incr
+    cmp["flowed_single"] = cmp.n_censored_single / cmp.n_single
+    keep = ["sigma", "L", "n_incr", "mean_incr", "mean_err_incr", "n_single", "mean_single", "mean_err_single",
+            "ratio", "ratio_err", "flowed_incr", "flowed_single"]  # fmt: skip
+    cmp[keep].to_csv(os.path.join(a.dest, "compare_single.csv"), index=False)
+    print(cmp[keep].round(4).to_string())
 
     # cost per (L, packing) on the grid 0.01-0.21: one preparation either way
     cost = []
