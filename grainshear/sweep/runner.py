@@ -313,7 +313,7 @@ class _Sweep:
         out = {}
         for tid, p in paths.items():
             state = _Path(sigma_steps(p.params["sigma"], p.params["sigma_step"]))
-            done = []
+            done: list[dict] = []
             for r in stored.get(tid, []):
                 if r["k"] != len(done) + 1 or r["status"] != RunStatus.MS or len(done) + 1 >= len(state.grid):
                     break
@@ -432,7 +432,10 @@ class _Sweep:
         bad = [f for f in live if f.status != "finished"] + self.deferred
         bad += [f for f, v in zip(ok, values) if v is None]
         self.deferred = []
-        preps, runs, steps, after = [], [], [], []
+        preps: list[dict] = []
+        runs: list[dict] = []
+        steps: list[dict] = []
+        after: list[tuple] = []
         # preparations first, so that a run's preparation is stored no later than the run
         for f, value in sorted(zip(ok, values), key=lambda fv: self.kind[fv[0].key][0] != "prep"):
             if value is None:

@@ -333,7 +333,7 @@ class Store:
         if not self.has_table("increments"):
             return {}
         rows = self.query(f"SELECT {', '.join(INCREMENT_COLUMNS)} FROM increments ORDER BY task_id, k")
-        out = {}
+        out: dict[str, list[dict]] = {}
         wanted = None if task_ids is None else set(task_ids)
         for r in rows:
             if wanted is None or r["task_id"] in wanted:

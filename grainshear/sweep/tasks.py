@@ -214,7 +214,7 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
         out = run_task(prep, params, seed, task_id, False)
         return {"task_id": task_id, "k": int(k), "row": None, "final": None, "run": out["row"]}
     final = None
-    row = {"error": None, "traceback": None, "measure": None}
+    row: dict[str, Any] = {"error": None, "traceback": None, "measure": None}
     try:
         from ..model.geometry import get_geometry
         from ..protocols.incremental import shear_step
