@@ -13,7 +13,17 @@ import dataclasses
 
 from ..errors import ParameterError
 from ..model.laws import FLOORS, FORCE_LAWS
-from .base import DAMPING_MODES, FINISHES, GEOMETRIES, PLACEMENTS, PLATE_CHECKS, ModelParams, describe, param
+from .base import (
+    DAMPING_MODES,
+    FINISHES,
+    GEOMETRIES,
+    PLACEMENTS,
+    PLATE_CHECKS,
+    PROTOCOLS,
+    ModelParams,
+    describe,
+    param,
+)
 from .checks import check_choice, check_int, check_real
 from .riverbed import RiverbedParams
 from .shear import ShearParams
@@ -28,6 +38,7 @@ __all__ = [
     "PLACEMENTS",
     "PLATE_CHECKS",
     "PREPARATION_FIELDS",
+    "PROTOCOLS",
     "ModelParams",
     "RiverbedParams",
     "ShearParams",
@@ -51,6 +62,8 @@ LATER_FIELDS = {
     "fire_verify": 0.1,
     "fire_switch_prepare": 0.1,
     "placement": "rsa",
+    "protocol": "single",
+    "sigma_step": None,
 }
 
 

@@ -13,7 +13,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..errors import PhysicsWarning
+from ..errors import ParameterError, PhysicsWarning
 from ..model.laws import FLOORS, FORCE_LAWS
 from .checks import Choice, Int, Real
 
@@ -31,6 +31,10 @@ FINISHES = ("damped", "fire")
 #: cannot be placed above phi0 ~ 0.3); "pushed", random centres pushed apart until no pair overlaps by more
 #: than 1/kappa of its contact distance (O(N), up to phi0 = 0.6; :mod:`grainshear.model.placement`).
 PLACEMENTS = ("rsa", "pushed")
+#: How Sigma is applied to the Sigma = 0 packing: at once ("single", the paper's protocol) or raised in steps
+#: of ``sigma_step`` up to ``sigma``, each step run to MS on the previous step's packing ("incremental",
+#: the paper's "Sigma increased incrementally in small steps"; :mod:`grainshear.protocols.incremental`).
+PROTOCOLS = ("single", "incremental")
 
 
 def param(default, help: str, unit: str = "", check=None, **kwargs):  # noqa: A002 - argparse's name
@@ -109,11 +113,36 @@ class ModelParams:
         "",
         Choice(PLACEMENTS),
     )
+    protocol: str = param(
+        "single", "Sigma applied at once (single) or raised in steps of sigma_step (incremental)", "",
+        Choice(PROTOCOLS),
+    )  # fmt: skip
+    sigma_step: float | None = param(
+        None, "the step of Sigma in the incremental protocol (sigma is the largest Sigma)", "",
+        Real(0.0, 10.0, lo_open=True, allow_none=True),
+    )  # fmt: skip
 
     def __post_init__(self):
         for f in self.checked_fields():
             object.__setattr__(self, f.name, f.metadata["check"](f.name, getattr(self, f.name)))
+        self._check_protocol()
         self._warn_regime()
+
+    def _check_protocol(self):
+        if self.protocol == "single":
+            if self.sigma_step is not None:
+                raise ParameterError(
+                    f"sigma_step applies only with protocol = 'incremental' (got sigma_step = "
+                    f"{self.sigma_step!r} with protocol = 'single')"
+                )
+            return
+        if self.sigma_step is None:
+            raise ParameterError("sigma_step must be given (a real number > 0) with protocol = 'incremental'")
+        if self.sigma < self.sigma_step * (1 - 1e-9):
+            raise ParameterError(
+                f"sigma must be >= sigma_step = {self.sigma_step:g} with protocol = 'incremental' (sigma is "
+                f"the largest Sigma the run goes to; got {self.sigma!r})"
+            )
 
     @classmethod
     def checked_fields(cls) -> list:

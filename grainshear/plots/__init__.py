@@ -1,7 +1,8 @@
 """Figures of the paper drawn from tables: the critical scaling of <gamma_ms>^-1 (:mod:`.figures`: Figs. 2-4,
-7-10) and the microstructure of MS packings (:mod:`.microstructure`: Figs. 5, 6), the joint confidence regions of the critical values
-(:mod:`.confidence`), in one style
-(:mod:`.style`). Every function draws on an Agg canvas without pyplot and returns its Axes or Figure.
+7-10), the microstructure of MS packings (:mod:`.microstructure`: Figs. 5, 6), the joint confidence regions
+of the critical values (:mod:`.confidence`) and the incremental protocol's per-step and cumulative strains
+(:mod:`.incremental`), in one style (:mod:`.style`). Every function draws on an Agg canvas without pyplot
+and returns its Axes or Figure.
 """
 
 from .confidence import fig_confidence_regions
@@ -16,6 +17,7 @@ from .figures import (
     fig10_constant_ltilde,
     fig_y_vs_sigma,
 )
+from .incremental import fig_incremental
 from .microstructure import figure5, figure6
 from .style import figure_style, new_axes, new_figure, save
 
@@ -29,6 +31,7 @@ __all__ = [
     "fig8_window_scan",
     "fig10_constant_ltilde",
     "fig_confidence_regions",
+    "fig_incremental",
     "fig_y_vs_sigma",
     "figure5",
     "figure6",
