@@ -101,8 +101,13 @@ def test_first_screen_has_each_geometry_beside_the_paper(plain, analyses):
     assert first.count("What more data would buy: not computed") == 2
     assert md_first.count("What more data would buy: not computed") == 2
     assert "More data: twice the runs at L = 14 halve sd(ν)" in first and "halve sd(ν)" in md_first
-    # intervals and the consistency test are not in this analysis: said plainly, never left blank
-    assert first.count("not computed") >= 9 and "Joint test against the paper" in first
+    # what this analysis lacks is said plainly, never left blank; the consistency test against the paper is
+    # computed by the analysis for each geometry (or said not computed where the data cannot take it)
+    assert first.count("not computed") >= 9
+    verdicts = first.lower().count("consistent with the paper") + first.count(
+        "against the paper's (Σ_c, ν, β/ν): not"
+    )
+    assert verdicts >= 3
 
 
 def test_intervals_points_excluded_and_consistency_when_present(analyses, tmp_path):
