@@ -1,0 +1,302 @@
+"""The scaling function a planner draws synthetic studies from: critical values and the shape of g.
+
+Y(Sigma, L) = <value>^-1 = L^(-beta/nu) g(u), u = (Sigma - Sigma_c) L^(1/nu), with g the single-branch
+:func:`~grainshear.analysis.crossover_g`, g = A (sqrt(u^2 + w^2) - u)^beta. Every quantity is dimensionless
+(Sigma = tau/p, or Sigma' in the riverbed; Y in 1/strain, or 1/D for the riverbed's delta_ms); L is in D.
+
+Two sources:
+
+- :func:`paper_truth`: the paper's (Sigma_c, nu, beta/nu) of the geometry (``data/paper-values.toml``) and
+  (A, w) *calibrated*: fitted by :func:`calibrate_crossover_g` to the committed small-study points with the
+  paper's exponents held fixed (``data/planner-g.toml``, made by :func:`calibration_from_points`). The
+  library's default g (A = 30, w = 0.1) is a shape for testing fits, not the data: the small study's 2D means
+  need A ~ 550, i.e. strains 20 times smaller, which changes both the censoring and the cost of a study.
+- :func:`pilot_truth`: the critical values fitted to a pilot study's runs by
+  :func:`~grainshear.analysis.fit_critical` and (A, w) calibrated on the same points.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import optimize
+
+from ...errors import ParameterError
+
+__all__ = [
+    "GEOMETRY_KEYS",
+    "PAPER_SECTIONS",
+    "ScalingTruth",
+    "calibrate_crossover_g",
+    "calibration_from_points",
+    "geometry_key",
+    "paper_errors",
+    "paper_truth",
+    "pilot_truth",
+    "primary_at_bound",
+]
+
+#: (geometry, dim) -> the short name used by the shipped studies and reports
+GEOMETRY_KEYS = {("shear", 3): "shear3d", ("shear", 2): "shear2d", ("riverbed", 2): "riverbed"}
+#: short name -> section of paper-values.toml
+PAPER_SECTIONS = {"shear3d": "simple_shear_3d", "shear2d": "simple_shear_2d", "riverbed": "riverbed_2d"}
+#: the three critical parameters a study measures, in this order everywhere in the planner
+PARAMS = ("sigma_c", "nu", "beta_over_nu")
+#: the calibration's choices: smallest L per geometry (2D L = 5 sits 3-4x below L = 7 at every Sigma <= 0.12
+#: and is left out, issue 13), the X = |Sigma - Sigma_c|/Sigma_c range, and censored points left out
+CALIBRATION_L_MIN = {"shear2d": 7, "shear3d": 3, "riverbed": 5}
+CALIBRATION_X_MAX = 0.5
+
+_DATA = Path(__file__).resolve().parents[2] / "data"
+
+
+def geometry_key(geometry: str, dim: int) -> str:
+    """``"shear2d"``, ``"shear3d"`` or ``"riverbed"`` for (geometry, dim); ParameterError otherwise."""
+    try:
+        return GEOMETRY_KEYS[(geometry, int(dim))]
+    except (KeyError, TypeError, ValueError):
+        raise ParameterError(
+            f"geometry/dim must be one of {', '.join(f'{g} {d}D' for g, d in GEOMETRY_KEYS)} "
+            f"(got {geometry!r}, dim={dim!r})"
+        ) from None
+
+
+@dataclass(frozen=True)
+class ScalingTruth:
+    """The scaling form synthetic studies are drawn from.
+
+    Attributes
+    ----------
+    sigma_c, nu, beta_over_nu : float, dimensionless
+        Critical stress ratio, correlation-length exponent, and beta/nu.
+    amplitude, width : float, dimensionless
+        A and w of g(u) = A (sqrt(u^2 + w^2) - u)^beta (:func:`~grainshear.analysis.crossover_g`).
+    source : str
+        Where the values come from, in words.
+    """
+
+    sigma_c: float
+    nu: float
+    beta_over_nu: float
+    amplitude: float
+    width: float
+    source: str = ""
+
+    def __post_init__(self):
+        for name in ("sigma_c", "nu", "beta_over_nu", "amplitude", "width"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ParameterError(f"{name} must be a finite number (got {v!r})")
+        for name in ("sigma_c", "nu", "amplitude", "width"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"{name} must be > 0 (got {getattr(self, name)!r})")
+
+    @property
+    def values(self) -> dict:
+        """{sigma_c, nu, beta_over_nu}: the truth a fit of a synthetic study is compared with."""
+        return {k: float(getattr(self, k)) for k in PARAMS}
+
+    def y(self, sigma, L) -> np.ndarray:
+        """Y = <value>^-1 at (sigma, L) (broadcast), dimensionless (1/D for the riverbed)."""
+        from .. import synthetic_y
+
+        return synthetic_y(
+            sigma, L, self.sigma_c, self.nu, self.beta_over_nu, amplitude=self.amplitude, width=self.width
+        )
+
+    def mean(self, sigma, L) -> np.ndarray:
+        """The mean value of a run, 1/Y (gamma_ms, dimensionless; riverbed delta_ms in D)."""
+        return 1.0 / self.y(sigma, L)
+
+    def to_dict(self) -> dict:
+        return {**self.values, "amplitude": self.amplitude, "width": self.width, "source": self.source}
+
+
+def calibrate_crossover_g(
+    points: pd.DataFrame,
+    sigma_c: float,
+    nu: float,
+    beta_over_nu: float,
+    *,
+    L_min: float | None = None,
+    X_max: float = CALIBRATION_X_MAX,
+    uncensored_only: bool = True,
+) -> tuple[float, float, float, int]:
+    """A and w of :func:`~grainshear.analysis.crossover_g` that fit measured points, exponents held fixed.
+
+    Parameters
+    ----------
+    points : pandas.DataFrame
+        Columns L, sigma, y, y_err (Y = <value>^-1 and its error, as
+        :func:`~grainshear.analysis.ensemble_stats` gives them), optionally censored_fraction.
+    sigma_c, nu, beta_over_nu : float, dimensionless
+        The critical values held fixed.
+    L_min : float, optional, in D
+        Smallest L used (default: every L).
+    X_max : float, optional
+        Points with |Sigma - Sigma_c|/Sigma_c <= X_max are used (default 0.5).
+    uncensored_only : bool, optional
+        Leave out points with any censored run (their Y rests on the exponential MLE).
+
+    Returns
+    -------
+    amplitude, width, chi2_per_dof, n_points
+        Weighted least squares on ln Y with errors e_Y/Y; chi2_per_dof with n_points - 2 degrees of freedom.
+
+    Raises
+    ------
+    ParameterError
+        Fewer than 3 usable points, or a missing column.
+    """
+    need = {"L", "sigma", "y", "y_err"}
+    if not need <= set(points.columns):
+        raise ParameterError(f"points need columns {sorted(need)} (got {sorted(points.columns)})")
+    p = points[np.isfinite(points["y"]) & (points["y"] > 0) & (points["y_err"] > 0)]
+    if L_min is not None:
+        p = p[p["L"] >= L_min]
+    if uncensored_only and "censored_fraction" in p.columns:
+        p = p[p["censored_fraction"] <= 0]
+    p = p[np.abs(p["sigma"] - sigma_c) / sigma_c <= X_max]
+    if len(p) < 3:
+        raise ParameterError(
+            f"calibrating g needs >= 3 points with L >= {L_min}, X <= {X_max:g} and no censored run "
+            f"(got {len(p)})"
+        )
+    S, L = p["sigma"].to_numpy(float), p["L"].to_numpy(float)
+    lny, s = np.log(p["y"].to_numpy(float)), (p["y_err"] / p["y"]).to_numpy(float)
+    u = (S - sigma_c) * L ** (1.0 / nu)
+    beta = beta_over_nu * nu
+
+    def resid(x):
+        lnA, lnw = x
+        w = math.exp(lnw)
+        return (lny - (-beta_over_nu * np.log(L) + lnA + beta * np.log(np.sqrt(u**2 + w**2) - u))) / s
+
+    best = None
+    for w0 in (0.03, 0.1, 0.3, 1.0):
+        # for a given w, ln A enters linearly: start from its weighted mean
+        r0 = resid([0.0, math.log(w0)])
+        lnA0 = float(np.sum(r0 / s) / np.sum(1 / s**2))
+        r = optimize.least_squares(resid, [lnA0, math.log(w0)], method="lm")
+        if best is None or r.cost < best.cost:
+            best = r
+    A, w = (float(math.exp(v)) for v in best.x)
+    dof = max(len(p) - 2, 1)
+    return A, w, float(2 * best.cost / dof), len(p)
+
+
+def primary_at_bound(fit) -> str:
+    """The parameters at a bound of the search box in a FitResult's primary window ("" when none)."""
+    w = fit.windows
+    if "at_bound" not in w.columns:
+        return ""
+    row = w[np.isclose(w["X_max"], fit.X_max) & np.isclose(w["L_min"], fit.L_min)]
+    if row.empty:
+        return ""
+    v = row["at_bound"].iloc[0]
+    return v if isinstance(v, str) else ""
+
+
+def paper_errors(geometry: str, dim: int) -> dict:
+    """The paper's quoted uncertainty of (sigma_c, nu, beta_over_nu) for the geometry (paper-values.toml)."""
+    sec = _paper_section(geometry, dim)
+    return {k: float(sec[k]["err"]) for k in PARAMS}
+
+
+def _paper_section(geometry: str, dim: int) -> dict:
+    key = geometry_key(geometry, dim)
+    with open(_DATA / "paper-values.toml", "rb") as fh:
+        return tomllib.load(fh)[PAPER_SECTIONS[key]]
+
+
+def paper_truth(geometry: str, dim: int) -> ScalingTruth:
+    """The paper's critical values of the geometry with the calibrated g (``data/planner-g.toml``)."""
+    key = geometry_key(geometry, dim)
+    sec = _paper_section(geometry, dim)
+    with open(_DATA / "planner-g.toml", "rb") as fh:
+        cal = tomllib.load(fh)[key]
+    return ScalingTruth(
+        sigma_c=float(sec["sigma_c"]["value"]),
+        nu=float(sec["nu"]["value"]),
+        beta_over_nu=float(sec["beta_over_nu"]["value"]),
+        amplitude=float(cal["amplitude"]),
+        width=float(cal["width"]),
+        source=(
+            f"the paper's values ({PAPER_SECTIONS[key]} of paper-values.toml) with g calibrated on "
+            f"{cal['n_points']} points of {cal['source']} (A = {cal['amplitude']:.4g}, w = {cal['width']:.3g}, "
+            f"chi2/n = {cal['chi2_per_dof']:.2f})"
+        ),
+    )
+
+
+def calibration_from_points(points: pd.DataFrame, geometry: str, dim: int) -> dict:
+    """The ``planner-g.toml`` entry of a geometry: :func:`calibrate_crossover_g` on ``points`` at the paper's
+    exponents, with the shipped choices (L >= :data:`CALIBRATION_L_MIN`, X <= 0.5, uncensored points)."""
+    key = geometry_key(geometry, dim)
+    sec = _paper_section(geometry, dim)
+    A, w, chi2n, n = calibrate_crossover_g(
+        points,
+        float(sec["sigma_c"]["value"]),
+        float(sec["nu"]["value"]),
+        float(sec["beta_over_nu"]["value"]),
+        L_min=CALIBRATION_L_MIN[key],
+    )
+    return {"amplitude": A, "width": w, "chi2_per_dof": chi2n, "n_points": n}
+
+
+def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTruth, list[str]]:
+    """The scaling form of a pilot study: critical values by ``fit_critical`` on its runs, g calibrated.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        The pilot's run table (:func:`grainshear.sweep.load_results`), of this geometry.
+    geometry, dim
+        The geometry planned.
+
+    Returns
+    -------
+    truth, notes
+        ``notes`` says what was done; when the pilot cannot be fitted (too few points, a fit at a bound of the
+        search box) the paper's values are used instead and the notes say why.
+    """
+    from .. import ensemble_stats, fit_critical
+
+    notes = []
+    try:
+        fit = fit_critical(runs, grid=False, n_bootstrap=0)
+    except ParameterError as exc:
+        notes.append(f"the pilot could not be fitted ({exc}); the paper's values are used instead")
+        return paper_truth(geometry, dim), notes
+    bound = primary_at_bound(fit)
+    if bound:
+        notes.append(
+            f"the pilot's fit ended at a bound of the search box ({bound}); the paper's values are used instead"
+        )
+        return paper_truth(geometry, dim), notes
+    pts = ensemble_stats(runs)
+    try:
+        A, w, chi2n, n = calibrate_crossover_g(pts, fit.sigma_c, fit.nu, fit.beta_over_nu)
+    except ParameterError as exc:
+        notes.append(f"g could not be calibrated on the pilot ({exc}); the paper's values are used instead")
+        return paper_truth(geometry, dim), notes
+    notes.append(
+        f"truth from the pilot: fit_critical gives Sigma_c = {fit.sigma_c:.4g} +- {fit.sigma_c_err:.2g}, "
+        f"nu = {fit.nu:.3g} +- {fit.nu_err:.2g}, beta/nu = {fit.beta_over_nu:.3g} +- {fit.beta_over_nu_err:.2g} "
+        f"(window X_max = {fit.X_max:g}, L_min = {fit.L_min:g}); g calibrated on {n} uncensored points "
+        f"(A = {A:.4g}, w = {w:.3g}, chi2/n = {chi2n:.2f})"
+    )
+    truth = ScalingTruth(
+        sigma_c=float(fit.sigma_c),
+        nu=float(fit.nu),
+        beta_over_nu=float(fit.beta_over_nu),
+        amplitude=A,
+        width=w,
+        source="the pilot study's fit (fit_critical) with g calibrated on its points",
+    )
+    return truth, notes
