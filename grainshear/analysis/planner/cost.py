@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import nnls
 
 from ...errors import ParameterError
 
@@ -87,8 +88,9 @@ class MeasuredRunCost(RunCost):
     """Per-run costs measured in a pilot study's store (:func:`grainshear.sweep.load_results`).
 
     Per L of the pilot: driven-stage steps = a_L + b_L |value| (non-negative least squares over the runs that
-    have a value, censored ones at their cap included), seconds per step from the runs' ``wall_seconds`` and
-    ``steps``, and seconds per preparation from ``prepare_seconds`` (one per ``prep_id``). Other L: power laws
+    have a value, censored ones at their cap included), seconds per step the median of the runs'
+    ``wall_seconds / steps``, and seconds per preparation the median ``prepare_seconds`` (one per
+    ``prep_id``): medians, because a worker's first run also compiles the numba kernels. Other L: power laws
     in L fitted over the pilot's sizes (a single size: steps ~ L^2, seconds per step ~ L^dim, assumed and
     said in ``notes``). The dependence of b_L on Sigma is averaged over.
     """
@@ -109,11 +111,10 @@ class MeasuredRunCost(RunCost):
         for L, grp in r.groupby("L"):
             v = np.abs(grp[value].to_numpy(float))
             steps = grp["steps"].to_numpy(float)
-            from scipy.optimize import nnls
-
             A = np.column_stack([np.ones_like(v), v])
             (a, b), _ = nnls(A, steps) if np.unique(v).size >= 2 else ((steps.mean(), 0.0), None)
-            sec_per_step = grp["wall_seconds"].sum() / steps.sum()
+            # medians: a worker's first run also compiles the numba kernels (minutes on a loaded machine)
+            sec_per_step = float(np.median(grp["wall_seconds"].to_numpy(float) / steps))
             prep = grp.drop_duplicates("prep_id") if "prep_id" in grp.columns else grp
             ps = pd.to_numeric(prep["prepare_seconds"], errors="coerce")
             rows.append(
@@ -122,7 +123,7 @@ class MeasuredRunCost(RunCost):
                     "a": float(a),
                     "b": float(b),
                     "sec_per_step": float(sec_per_step),
-                    "prepare_seconds": float(ps[ps > 0].mean()) if (ps > 0).any() else math.nan,
+                    "prepare_seconds": float(ps[ps > 0].median()) if (ps > 0).any() else math.nan,
                     "n": len(grp),
                 }
             )

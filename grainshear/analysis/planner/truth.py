@@ -271,7 +271,8 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
     try:
         fit = fit_critical(runs, grid=False, n_bootstrap=0)
     except ParameterError as exc:
-        notes.append(f"the pilot could not be fitted ({exc}); the paper's values are used instead")
+        reason = str(exc).split(": ")[0]
+        notes.append(f"the pilot could not be fitted ({reason}); the paper's values are used instead")
         return paper_truth(geometry, dim), notes
     bound = primary_at_bound(fit)
     if bound:
