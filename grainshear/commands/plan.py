@@ -36,6 +36,13 @@ def add_parser(subparsers) -> None:
         help="half-widths of the bands to reach, e.g. sigma_c=0.01,nu=0.3,beta_over_nu=0.06",
     )
     p.add_argument(
+        "--budget",
+        type=float,
+        metavar="CORE_HOURS",
+        help="instead of --target: the most informative design of the family within this many core-hours "
+        "(judged against the paper's quoted errors)",
+    )
+    p.add_argument(
         "--from",
         dest="pilot",
         metavar="DIR",
@@ -60,7 +67,9 @@ def add_parser(subparsers) -> None:
         "--workers", type=int, default=1, metavar="N", help="processes fitting the draws (default 1)"
     )
     p.add_argument(
-        "--write-study", metavar="PATH", help="with --target: write the proposed design as a study file"
+        "--write-study",
+        metavar="PATH",
+        help="with --target or --budget: write the proposed design as a study file",
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.set_defaults(func=run)
@@ -78,9 +87,14 @@ def _check_args(args):
         raise ParameterError(f"--level must be in (0, 1) (got {args.level:g})")
     if args.workers < 1:
         raise ParameterError(f"--workers must be an integer >= 1 (got {args.workers})")
+    if args.budget is not None:
+        if target is not None:
+            raise ParameterError("give --target or --budget, not both")
+        if not (math.isfinite(args.budget) and args.budget > 0):
+            raise ParameterError(f"--budget must be a number of core-hours > 0 (got {args.budget:g})")
     if args.write_study is not None:
-        if target is None:
-            raise ParameterError("--write-study needs --target (it writes the proposed design)")
+        if target is None and args.budget is None:
+            raise ParameterError("--write-study needs --target or --budget (it writes the proposed design)")
         parent = os.path.dirname(os.path.abspath(args.write_study))
         if os.path.isdir(args.write_study):
             raise ParameterError(f"--write-study: {args.write_study} is a directory")
@@ -168,6 +182,8 @@ def _text(plan) -> str:
             (
                 f"proposed design (the cheapest of {len(plan.searched)} tried that meets the target with "
                 f"P >= {plan.level:g}):"
+                if plan.target is not None
+                else f"proposed design (the most informative of {len(plan.searched)} tried within the budget):"
             ),
             f"  L = {list(pd_.L)}, runs per point {dict(pd_.runs_per_L)}, {pd_.n_runs} runs",
             f"  Sigma = {list(pd_.sigma)}",
@@ -193,17 +209,23 @@ def run(args) -> int:
         seed=args.seed,
         level=args.level,
         workers=args.workers,
+        budget=args.budget,
     )
     if args.write_study is not None and plan.proposal is not None:
         from ..atomic import write_text
 
         p = plan.proposal
         pred = ", ".join(f"sd({k}) = {p.predicted[k]['sd']:.2g}" for k in ("sigma_c", "nu", "beta_over_nu"))
+        how = f"--target {args.target}" if args.target is not None else f"--budget {args.budget:g}"
+        met = (
+            f"; every targeted parameter within its band with P = {p.predicted['p_all_within']:.2f}"
+            if "p_all_within" in p.predicted
+            else ""
+        )
         header = (
-            f"Proposed by `grainshear plan {os.path.basename(args.study)} --target {args.target}` "
+            f"Proposed by `grainshear plan {os.path.basename(args.study)} {how}` "
             f"(seed {args.seed}, {p.draws.n} draws).\n"
-            f"Predicted: {pred}; every targeted parameter within its band with P = "
-            f"{p.predicted['p_all_within']:.2f}; {_fmt(p.core_hours)} core-hours ({p.cost_source}).\n"
+            f"Predicted: {pred}{met}; {_fmt(p.core_hours)} core-hours ({p.cost_source}).\n"
             f"Truth: {p.truth.source}."
         )
         write_text(args.write_study, p.design.to_toml(header))

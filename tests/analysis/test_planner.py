@@ -197,7 +197,7 @@ def test_runs_per_L_tables_round_trip(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "runs, match",
+    ("runs", "match"),
     [
         ({"7": 40, "11": 3}, r"runs\.11: L = 11 is not in"),
         ({"7": 40}, r"runs: no runs given for L = \[10\]"),
@@ -211,7 +211,7 @@ def test_bad_runs_tables_are_refused_naming_the_key(runs, match):
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    ("kwargs", "match"),
     [
         ({"target": {"zeta": 1.0}}, "unknown parameter 'zeta'"),
         ({"target": {"nu": 0.0}}, "nu must be a finite number > 0"),
@@ -224,3 +224,24 @@ def test_bad_runs_tables_are_refused_naming_the_key(runs, match):
 def test_bad_api_input_raises_naming_it(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         plan_study(DESIGNS["shear2d"](), **kwargs)
+
+
+def test_a_budget_buys_the_design_closest_to_the_reference_precision():
+    base = design("shear", 2, (7, 10, 14, 20), 20, 2.0, 0.11)
+    family = {
+        "grids": ((9, 0.2, 0.2),),
+        "a": (0.0, 1.0),
+        "search_draws": 6,
+        "L_sets": [(7, 10, 14), (10, 14, 20)],
+    }
+    plan = plan_study(base, budget=0.5, draws=8, seed=2, cost=PowerLawCost(), family=family)
+    p = plan.proposal
+    # it spends the budget (to the rounding of the runs), no more
+    assert 0.9 * 0.5 < p.core_hours <= 0.5 * (1 + 1e-9)
+    tried = plan.searched
+    assert len(tried) == 3  # two sets of L, then the other exponent on the better one
+    best = tried.loc[tried["score"].idxmin()]
+    assert list(p.design.L) == best["L"] and list(p.design.runs) == best["runs"]
+    assert "runs per point" in p.design.description and str(p.design.n_runs) in p.design.description
+    with pytest.raises(ParameterError, match="target or a budget"):
+        plan_study(base, budget=1.0, target={"nu": 0.3}, cost=PowerLawCost())

@@ -43,7 +43,7 @@ def pilot(tmp_path_factory):
 
 
 @pytest.mark.parametrize(
-    "args, match",
+    ("args", "match"),
     [
         (["--target", "zeta=0.1"], "unknown parameter 'zeta'"),
         (["--target", "nu=abc"], "nu must be a number > 0"),
@@ -55,7 +55,7 @@ def pilot(tmp_path_factory):
         (["--workers", "0"], "--workers must be"),
         (["--from", "{tmp}/nowhere"], "--from: .*nowhere is not a directory"),
         (["--from", "{tmp}"], "--from: .* is not a sweep results directory"),
-        (["--write-study", "{tmp}/new.toml"], "--write-study needs --target"),
+        (["--write-study", "{tmp}/new.toml"], "--write-study needs --target or --budget"),
         (["--target", "nu=0.3", "--write-study", "{tmp}/no/such/dir/new.toml"], "does not exist"),
     ],
 )
@@ -71,7 +71,7 @@ def test_bad_input_exits_2_naming_it_and_writes_nothing(study, tmp_path, capsys,
 
 
 @pytest.mark.parametrize(
-    "text, match",
+    ("text", "match"),
     [
         ("# just a comment\nnot toml at all [", "not a study file"),
         ("title = 'a TOML file, not a study'\n", "unknown key"),

@@ -134,7 +134,7 @@ class MeasuredRunCost(RunCost):
         self._sps = _power_law(Ls, self.per_L["sec_per_step"], float(self.dim))
         self._prep = _power_law(Ls, self.per_L["prepare_seconds"], ASSUMED_EXPONENT + self.dim)
         notes = []
-        for what, (c, p, fitted) in (
+        for what, (_c, p, fitted) in (
             ("steps per unit value", self._b),
             ("seconds per step", self._sps),
             ("seconds per preparation", self._prep),

@@ -21,7 +21,7 @@ from ...errors import ParameterError
 from .cost import MeasuredRunCost, RunCost, cost_table, effective_caps, engine_run_cost
 from .design import Design, design_from_dict, load_design
 from .simulate import DrawSet, simulate
-from .truth import PARAMS, ScalingTruth, paper_truth, pilot_truth
+from .truth import PARAMS, ScalingTruth, paper_errors, paper_truth, pilot_truth
 
 __all__ = ["DEFAULT_DRAWS", "DEFAULT_LEVEL", "Plan", "check_target", "parse_target", "plan_study"]
 
@@ -164,7 +164,9 @@ class Plan:
                 **p.design.to_dict(),
                 "core_hours": p.core_hours,
                 "predicted": p.predicted,
-                "meets_target": bool(p.predicted.get("p_all_within", 0.0) >= self.level),
+                "meets_target": (
+                    bool(p.predicted["p_all_within"] >= self.level) if "p_all_within" in p.predicted else None
+                ),
                 "cost_table": None if p.cost_table is None else p.cost_table.to_dict("records"),
                 "notes": list(p.notes),
             }
@@ -224,7 +226,7 @@ def _cost_source(design: Design, pilot_runs, cost) -> tuple[RunCost | None, list
     if pilot_runs is not None:
         c = MeasuredRunCost(pilot_runs, design.observable, design.dim)
         lo, hi = c.L_range
-        out = [L for L in design.L if L < lo or L > hi]
+        out = [L for L in design.L if lo > L or hi < L]
         if out:
             notes.append(f"costs at L = {out} are extrapolated from the pilot's L = {lo}-{hi}")
         for col, mine in (("param_finish", design.finish), ("param_dt_factor", design.dt_factor)):
@@ -304,6 +306,8 @@ def plan_study(
     cost: RunCost | None = None,
     truth: ScalingTruth | None = None,
     family: dict | None = None,
+    budget: float | None = None,
+    reference: dict | None = None,
 ) -> Plan:
     """Predict a study's precision and cost; with ``target``, propose the cheapest design that meets it.
 
@@ -331,6 +335,12 @@ def plan_study(
         The scaling form to draw from instead of the pilot's or the paper's.
     family : dict, optional
         Restricts the design search (see :func:`.search.propose`).
+    budget : float, optional, core-hours
+        Instead of a target: propose the most informative design of the family that costs at most this
+        (:func:`.search.for_budget`), judged against ``reference``.
+    reference : dict, optional
+        The precision a budgeted design is judged against (default: the paper's quoted errors of the
+        geometry, ``paper-values.toml``).
 
     Returns
     -------
@@ -342,6 +352,13 @@ def plan_study(
         Bad input, named.
     """
     target = check_target(target)
+    if budget is not None:
+        if target is not None:
+            raise ParameterError("give a target or a budget, not both")
+        if isinstance(budget, bool) or not (
+            isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0
+        ):
+            raise ParameterError(f"budget must be a number of core-hours > 0 (got {budget!r})")
     if not (isinstance(draws, (int, np.integer)) and not isinstance(draws, bool) and draws >= 2):
         raise ParameterError(f"draws must be an integer >= 2 (got {draws!r})")
     if not (0.0 < float(level) < 1.0):
@@ -359,14 +376,21 @@ def plan_study(
     cost, n = _cost_source(design, runs, cost)
     notes += n
     plan = _evaluate(design, truth, cost, int(draws), int(seed), workers, target, float(level), notes)
-    if target is None:
+    if target is None and budget is None:
         return plan
     if cost is None:
         raise ParameterError(
-            "--target needs costs to compare designs: give a pilot study (--from DIR) or install a grainshear "
-            "with the engine's cost model (grainshear.engine.cost)"
+            f"--{'target' if target is not None else 'budget'} needs costs to compare designs: give a pilot "
+            "study (--from DIR) or install a grainshear with the engine's cost model (grainshear.engine.cost)"
         )
-    from .search import propose
+    from .search import for_budget, propose
+
+    if budget is not None:
+        ref = check_target(reference) if reference is not None else paper_errors(design.geometry, design.dim)
+        proposal, searched = for_budget(
+            design, truth, cost, float(budget), ref, int(draws), int(seed), workers, family, _evaluate
+        )
+        return Plan(**{**plan.__dict__, "proposal": proposal, "searched": searched})
 
     proposal, searched = propose(
         design, truth, cost, target, float(level), int(draws), int(seed), workers, family, _evaluate

@@ -54,12 +54,14 @@ SATURATED = 0.85
 MAX_CHECKS = 3
 
 
-def _L_sets(L) -> list:
+def _L_sets(L, every_end: bool = False) -> list:
+    """Contiguous runs of the sizes L with >= 3 sizes: starting at the first or second size, ending at the
+    last or the one before (``every_end``: at any size)."""
     L = tuple(sorted(L))
     n = len(L)
     out = []
     for i in (0, 1):
-        for j in (n, n - 1):
+        for j in range(n, 2, -1) if every_end else (n, n - 1):
             s = L[i:j]
             if len(s) >= 3 and s not in out:
                 out.append(s)
@@ -69,7 +71,7 @@ def _L_sets(L) -> list:
 def runs_for(L, n0: float, a: float, runs_min: int) -> tuple:
     """n(L) = n0 (L/L_min)^(-a), rounded, at least ``runs_min``."""
     L0 = min(L)
-    return tuple(max(int(runs_min), round(n0 * (l / L0) ** (-a))) for l in L)
+    return tuple(max(int(runs_min), round(n0 * (size / L0) ** (-a))) for size in L)
 
 
 def sigma_grid(sigma_c: float, k: int, x_below: float, x_above: float) -> tuple:
@@ -93,15 +95,16 @@ def raise_step_cap(design, cost):
     return design.with_(params={**design.params, "max_steps_shear": value})
 
 
-def build_design(base, L, sigma, runs, name_suffix: str = "proposed"):
-    """A design of ``base``'s geometry and parameters with these L, Sigma and runs per L."""
-    return base.with_(
-        L=tuple(L),
-        sigma=tuple(sigma),
-        runs=tuple(runs),
-        name=f"{base.name}-{name_suffix}" if base.name else name_suffix,
-        description="",
+def build_design(base, L, sigma, runs):
+    """A design of ``base``'s geometry, name and parameters with these L, Sigma and runs per L (and a
+    description that states its runs)."""
+    d = base.with_(L=tuple(L), sigma=tuple(sigma), runs=tuple(runs), description="")
+    per_L = ", ".join(f"{n} at L = {size}" for size, n in zip(d.L, d.runs))
+    desc = (
+        f"{d.key}, L = {min(d.L)}-{max(d.L)}, {len(d.sigma)} Sigma in {min(d.sigma):g}-{max(d.sigma):g}, "
+        f"runs per point {per_L}: {d.n_runs} runs"
     )
+    return d.with_(description=desc)
 
 
 def _needed_scale(ds, target, level) -> float:
@@ -236,16 +239,122 @@ def propose(base, truth, cost, target, level, draws, seed, workers, family, eval
             break
         k = _needed_scale(plan.draws, target, level)
         if not math.isfinite(k) or attempt == MAX_CHECKS - 1:
-            notes = notes + [f"check {attempt + 1}: P = {p:.2f} < {level:g} on {plan.draws.n} fresh draws"]
+            notes = [*notes, f"check {attempt + 1}: P = {p:.2f} < {level:g} on {plan.draws.n} fresh draws"]
             break
         n0 *= min(max(k, 1.25), MAX_STEP)
-        notes = notes + [
-            f"check {attempt + 1}: P = {p:.2f} < {level:g} on {plan.draws.n} fresh draws; runs raised"
+        notes = [
+            *notes,
+            f"check {attempt + 1}: P = {p:.2f} < {level:g} on {plan.draws.n} fresh draws; runs raised",
         ]
     met = plan.predicted["p_all_within"] >= level - math.sqrt(max(level * (1 - level), 1e-4) / plan.draws.n)
-    final_notes = list(plan.notes) + [
+    checked = (
         f"checked on {plan.draws.n} fresh draws: every targeted parameter within its band in "
         f"{100 * plan.predicted['p_all_within']:.0f} % of them (level {100 * level:.0f} %)"
-        + ("" if met else "; THE TARGET IS NOT MET at this level: more runs did not get there")
-    ]
+    )
+    if not met:
+        checked += "; THE TARGET IS NOT MET at this level: more runs did not get there"
+    final_notes = [*plan.notes, checked]
     return type(plan)(**{**plan.__dict__, "notes": tuple(final_notes)}), searched
+
+
+def _n0_for_budget(table, Ls, a, runs_min, budget) -> float:
+    """The n0 whose design costs ``budget`` core-hours (cost is linear in the runs between the clamps)."""
+    lo, hi = 1.0, 1e7
+    if _hours(table, dict(zip(Ls, runs_for(Ls, lo, a, runs_min)))) > budget:
+        return math.nan
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (
+            (mid, hi) if _hours(table, dict(zip(Ls, runs_for(Ls, mid, a, runs_min)))) <= budget else (lo, mid)
+        )
+    return lo
+
+
+def score(predicted: dict, reference: dict) -> float:
+    """How far a design is from the reference precision: the largest sd68/reference over the parameters,
+    divided by the fraction of draws that gave a fit (smaller is better; 1 = the reference reached)."""
+    worst = max(predicted[k]["sd68"] / reference[k] for k in reference)
+    return worst / max(predicted["p_fitted"], 1e-3) if math.isfinite(worst) else math.inf
+
+
+def for_budget(base, truth, cost, budget, reference, draws, seed, workers, family, evaluate):
+    """The most informative design of the family that costs at most ``budget`` core-hours.
+
+    Every shape of the family (as in :func:`propose`, but the sets of L may end at any size) is built with
+    the n0 that spends the budget and simulated once; the shape whose worst parameter is closest to the
+    ``reference`` precision (the smallest :func:`score`) is then simulated on ``draws`` fresh draws. Search
+    by coordinates: the set of L first (runs falling as L^-1, the first grid), then the exponent, then the
+    grid. Returns (Plan, DataFrame of the shapes tried).
+    """
+    from .cost import cost_table, effective_caps
+
+    if not (isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0):
+        raise ParameterError(f"budget must be a number of core-hours > 0 (got {budget!r})")
+    fam = dict(DEFAULT_FAMILY)
+    if family:
+        unknown = set(family) - set(fam)
+        if unknown:
+            raise ParameterError(f"family: unknown key(s) {sorted(unknown)} (allowed: {sorted(fam)})")
+        fam.update(family)
+    n_search = int(fam["search_draws"] or max(8, draws // 4))
+    runs_min = int(fam["runs_min"])
+    L_sets = [tuple(sorted(s)) for s in (fam["L_sets"] or _L_sets(base.L, every_end=True))]
+    grids = [tuple(g) for g in fam["grids"]]
+    exps = [float(a) for a in fam["a"]]
+    rows, cache = [], {}
+    counter = iter(range(10**6))
+
+    def try_shape(Ls, grid, a):
+        key = (Ls, grid, a)
+        if key in cache:
+            return cache[key]
+        sig = sigma_grid(truth.sigma_c, *grid)
+        d = raise_step_cap(build_design(base, Ls, sig, runs_for(Ls, fam["n0_ref"], a, runs_min)), cost)
+        n0 = _n0_for_budget(cost_table(d, truth, cost, effective_caps(d, cost)), Ls, a, runs_min, budget)
+        rec = {"L": list(Ls), "grid": f"{grid[0]} Sigma over X in [-{grid[1]:g}, {grid[2]:g}]", "a": a}
+        if not math.isfinite(n0):
+            rec.update({"n0": n0, "runs": None, "core_hours": math.inf, "score": math.inf})
+            rows.append(rec)
+            cache[key] = (rec, key, None)
+            return cache[key]
+        d = raise_step_cap(build_design(base, Ls, sig, runs_for(Ls, n0, a, runs_min)), cost)
+        ref = evaluate(d, truth, cost, n_search, seed + 1000 * next(counter), workers, None, 0.5, [])
+        rec.update(
+            {
+                "n0": n0,
+                "runs": list(d.runs),
+                "core_hours": ref.core_hours,
+                "score": score(ref.predicted, reference),
+                **{f"sd68_{k}": ref.predicted[k]["sd68"] for k in reference},
+                "p_fitted": ref.predicted["p_fitted"],
+            }
+        )
+        rows.append(rec)
+        cache[key] = (rec, key, d)
+        return cache[key]
+
+    # coordinates: the set of L (runs falling as L^-1 on the first grid), then the exponent, then the grid
+    a0 = 1.0 if 1.0 in exps else exps[0]
+    best = min((try_shape(Ls, grids[0], a0) for Ls in L_sets), key=lambda r: r[0]["score"])
+    for a in exps:
+        cand = try_shape(best[1][0], grids[0], a)
+        if cand[0]["score"] < best[0]["score"]:
+            best = cand
+    for g in grids[1:]:
+        cand = try_shape(best[1][0], g, best[1][2])
+        if cand[0]["score"] < best[0]["score"]:
+            best = cand
+    searched = pd.DataFrame(rows)
+    rec, (Ls, grid, a), d = best
+    if d is None:
+        raise ParameterError(
+            f"no design of the family fits in {budget:g} core-hours with {runs_min} runs per point"
+        )
+    chosen = (
+        f"searched {len(rows)} designs within {budget:g} core-hours ({n_search} draws each); chosen: L = "
+        f"{list(Ls)}, {grid[0]} Sigma over X in [-{grid[1]:g}, {grid[2]:g}] about Sigma_c = {truth.sigma_c:g}, "
+        f"runs falling as L^-{a:g} (the smallest worst sd68/reference, {rec['score']:.2g} in the search)"
+    )
+    notes = [chosen]
+    plan = evaluate(d, truth, cost, draws, seed + 7919, workers, None, 0.5, notes)
+    return plan, searched
