@@ -245,3 +245,17 @@ def test_a_budget_buys_the_design_closest_to_the_reference_precision():
     assert "runs per point" in p.design.description and str(p.design.n_runs) in p.design.description
     with pytest.raises(ParameterError, match="target or a budget"):
         plan_study(base, budget=1.0, target={"nu": 0.3}, cost=PowerLawCost())
+
+
+def test_every_shipped_study_is_a_design_that_states_its_runs():
+    folder = os.path.join(ROOT, "grainshear", "data", "studies")
+    names = sorted(f for f in os.listdir(folder) if f.endswith(".toml"))
+    assert {"shear2d-medium.toml", "shear3d-medium.toml", "riverbed-medium.toml"} <= set(names)
+    for f in names:
+        d = load_design(os.path.join(folder, f))
+        assert d.name == f[:-5], f
+        assert str(d.n_runs) in d.description, f
+        if "medium" in f or "precision" in f:
+            # the planner's designs: runs per point fall with L, and 2D shear has no L = 5
+            assert list(d.runs) == sorted(d.runs, reverse=True), f
+            assert not (d.key == "shear2d" and 5 in d.L), f

@@ -156,7 +156,10 @@ class Design:
             tables["params"] = params
         if tables:
             text += "\n" + tomli_w.dumps(tables)
-        return text
+        compact = _inline_arrays(text)
+        if tomllib.loads(compact) != tomllib.loads(text):  # pragma: no cover - a guard on the regex
+            return text
+        return compact
 
     def to_dict(self) -> dict:
         """JSON-ready summary: L, sigma, runs per L, caps, run and preparation counts."""
@@ -249,6 +252,26 @@ def load_design(path) -> Design:
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SweepSpecError(f"{path}: not a study file (not valid TOML: {exc})") from exc
     return design_from_dict(data, source=path)
+
+
+def _inline_arrays(text: str, width: int = 110) -> str:
+    """tomli-w's one-item-a-line number arrays written on as few lines as fit ``width``."""
+    import re
+
+    def join(m):
+        key, body = m.group(1), m.group(2)
+        items = [v.strip().rstrip(",") for v in body.strip().splitlines() if v.strip()]
+        lines, line = [], f"{key} = ["
+        for i, v in enumerate(items):
+            piece = v + ("," if i < len(items) - 1 else "]")
+            if len(line) + len(piece) + 1 > width and line.strip() != f"{key} = [":
+                lines.append(line.rstrip())
+                line = " " * (len(key) + 4)
+            line += piece + " "
+        lines.append(line.rstrip())
+        return "\n".join(lines) + "\n"
+
+    return re.sub(r"^(\w+) = \[\n((?:    [-+0-9.eE]+,\n)+)\]\n", join, text, flags=re.MULTILINE)
 
 
 def round_sigma(values, digits: int = 4) -> tuple:

@@ -170,9 +170,9 @@ def propose(base, truth, cost, target, level, draws, seed, workers, family, eval
                 return n0 * min(1.0, max(k, lo)), ref, sims, "met"
             if prev is not None and np.all(_sd_vector(ref) > SATURATED * _sd_vector(prev[1])):
                 return math.inf, ref, sims, "the spread stopped shrinking with more runs"
-            if not math.isfinite(k):
-                return math.inf, ref, sims, "the fits' bias exceeds the band"
             prev = (n0, ref)
+            # k is inf when the median's offset alone misses the band: with few runs that offset is the
+            # fits' small-sample bias (fits at the box edges), which more runs remove, so step up anyway
             n0 *= min(max(k, MIN_STEP), MAX_STEP)
             if n0 > MAX_N0:
                 break
