@@ -75,7 +75,7 @@ def load():
     try:
         lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         lmp.close()
-    except Exception as exc:  # liblammps.so present but not loadable (libmpi.so.12 missing, ...)
+    except Exception as exc:  # noqa: BLE001 - liblammps.so present but not loadable (libmpi.so.12 missing, ...)
         _REASON = (
             f"liblammps could not start ({exc}); the PyPI wheel needs libmpi.so.12, which "
             f"`pip install mpich` provides under {libdir}"
@@ -127,8 +127,7 @@ def _write_table(path: str, key: str, K: float, D: float, n: int) -> None:
     fplo, fphi = -K * D / lo**2, -K * D / hi**2  # dF/dr at the ends
     with open(path, "a") as fh:
         fh.write(f"\n{key}\nN {n} RSQ {lo:.17g} {hi:.17g} FPRIME {fplo:.17g} {fphi:.17g}\n\n")
-        for i in range(n):
-            fh.write(f"{i + 1} {r[i]:.17g} {e[i]:.17g} {f[i]:.17g}\n")
+        fh.writelines(f"{i + 1} {r[i]:.17g} {e[i]:.17g} {f[i]:.17g}\n" for i in range(n))
 
 
 class LammpsShear:
@@ -401,7 +400,7 @@ def lammps_case(packing, config, steps: int, warmup: int, repeats: int = 9) -> d
             "ns_per_grain_step": best / (steps * packing.N) * 1e9,
             "steps": steps,
             "seconds": wall,
-            "timer": "time.thread_time() around `run N pre no post no`, best of %d" % repeats,
+            "timer": f"time.thread_time() around `run N pre no post no`, best of {repeats}",
         }
     finally:
         lm.close()

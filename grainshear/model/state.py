@@ -49,7 +49,8 @@ class Packing:
     plate_offsets: np.ndarray
     floor_pos: np.ndarray
     meta: dict = field(default_factory=dict)
-    image: np.ndarray | None = None
+    #: periodic images of each grain; None (the default) means zeros, filled in by __post_init__
+    image: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):
         for name in ARRAY_FIELDS:
@@ -81,7 +82,7 @@ class Packing:
     def unwrapped_pos(self) -> np.ndarray:
         return self.pos + self.image * self.box[None, :]
 
-    def copy(self) -> "Packing":
+    def copy(self) -> Packing:
         return Packing(
             **{k: getattr(self, k).copy() for k in ARRAY_FIELDS},
             meta=json.loads(json.dumps(self.meta)),
@@ -100,15 +101,15 @@ class Packing:
             )
 
     @classmethod
-    def from_npz(cls, path) -> "Packing":
+    def from_npz(cls, path) -> Packing:
         """Read a packing written by :meth:`to_npz` (or by the LAMMPS cross-check); no pickles are loaded."""
         with np.load(os.fspath(path), allow_pickle=False) as f:
             arrays = {k: f[k] for k in ARRAY_FIELDS}
             meta = json.loads(str(f["meta"])) if "meta" in f.files else {}
-            image = f["image"] if "image" in f.files else None
+            image = f["image"] if "image" in f.files else np.zeros(arrays["pos"].shape, dtype=np.int64)
         return cls(**arrays, meta=meta, image=image)
 
-    def equals(self, other: "Packing") -> bool:
+    def equals(self, other: Packing) -> bool:
         """Bitwise equality of every array and of meta."""
         return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ARRAY_FIELDS) and (
             np.array_equal(self.image, other.image) and self.meta == other.meta
