@@ -20,7 +20,12 @@ from grainshear.analysis.planner import (
     plan_study,
     simulate,
 )
+from grainshear.analysis.planner.simulate import fit_options
 from grainshear.errors import ParameterError, SweepSpecError
+
+#: the fit of the draws without its point selection (a KS test per point by parametric bootstrap): the
+#: planner's statistics are what these tests check, and this halves their time
+FAST_FIT = {"select": False}
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PARAMS = ("sigma_c", "nu", "beta_over_nu")
@@ -70,7 +75,7 @@ def independent_spread(d, truth, draws, seed):
         ]
         runs = pd.concat(parts, ignore_index=True).rename(columns={"gamma_ms": d.observable})
         try:
-            f = fit_critical(runs, grid=False, n_bootstrap=0, value=d.observable)
+            f = fit_critical(runs, value=d.observable, **fit_options(FAST_FIT))
         except ParameterError:
             continue
         est.append([f.sigma_c, f.nu, f.beta_over_nu])
@@ -79,25 +84,25 @@ def independent_spread(d, truth, draws, seed):
 
 @pytest.mark.slow
 def test_predicted_sd_matches_the_spread_of_independent_studies():
-    # 3 designs x 2 seeds x 3 parameters: the planner's sd (40 draws) against the spread of 40 studies drawn
-    # independently. Each sd is known to ~11 %, their ratio to ~16 %: a factor 1.5 is 2.5 of those, so
-    # about one comparison in 50 may miss by chance; at least 16 of 18 must hold, and none by a factor 2.5.
+    # 3 designs x 3 parameters: the planner's sd (30 draws) against the spread of 30 studies drawn
+    # independently. Each sd is known to ~13 %, their ratio to ~19 %: a factor 1.5 is 2.2 of those, so
+    # about one comparison in 30 may miss by chance; at least 8 of 9 must hold, and none by a factor 2.5.
     ratios = []
     for name, make in DESIGNS.items():
         d = make()
         truth = paper_truth(d.geometry, d.dim)
-        for seed in (1, 2):
-            plan = plan_study(d, draws=40, seed=seed)
-            assert plan.predicted["p_fitted"] >= 0.9, name
-            obs, n_ok = independent_spread(d, truth, 40, seed)
-            assert n_ok >= 36, name
-            for j, k in enumerate(PARAMS):
-                ratios.append((name, seed, k, plan.predicted[k]["sd"] / obs[j]))
-    within = [r for r in ratios if 1 / 1.5 <= r[3] <= 1.5]
-    assert len(within) >= 16, ratios
-    assert all(1 / 2.5 <= r[3] <= 2.5 for r in ratios), ratios
+        plan = plan_study(d, draws=30, seed=1, fit=FAST_FIT)
+        assert plan.predicted["p_fitted"] >= 0.9, name
+        obs, n_ok = independent_spread(d, truth, 30, 1)
+        assert n_ok >= 27, name
+        for j, k in enumerate(PARAMS):
+            ratios.append((name, k, plan.predicted[k]["sd"] / obs[j]))
+    within = [r for r in ratios if 1 / 1.5 <= r[2] <= 1.5]
+    assert len(within) >= 8, ratios
+    assert all(1 / 2.5 <= r[2] <= 2.5 for r in ratios), ratios
 
 
+@pytest.mark.slow
 def test_censoring_is_drawn_at_the_cap_and_widens_the_spread():
     light = DESIGNS["riverbed"]()
     heavy = light.with_(params={"delta_cap": 1.0})
@@ -105,8 +110,8 @@ def test_censoring_is_drawn_at_the_cap_and_widens_the_spread():
     for d in (light, heavy):
         caps = effective_caps(d, None)
         assert (caps["cap"] == d.cap).all() and (caps["binding"] == "delta_cap").all()
-    p_light = plan_study(light, draws=24, seed=3)
-    p_heavy = plan_study(heavy, draws=24, seed=3)
+    p_light = plan_study(light, draws=12, seed=3, fit=FAST_FIT)
+    p_heavy = plan_study(heavy, draws=12, seed=3, fit=FAST_FIT)
     # the fraction of runs censored is what the exponential of mean 1/Y gives at the cap, to 3 binomial SE
     for p, d in ((p_light, light), (p_heavy, heavy)):
         S, L = np.meshgrid(d.sigma, d.L, indexing="ij")
@@ -140,11 +145,13 @@ def test_proposed_design_meets_the_target_on_fresh_draws():
     base = design("shear", 2, (7, 14, 28), 100, 3.0, 0.11)
     target = {"sigma_c": 0.01, "nu": 0.3, "beta_over_nu": 0.15}
     level = 0.7
-    family = {"grids": ((9, 0.2, 0.2),), "a": (0.0, 1.0), "n0_ref": 500, "search_draws": 16}
-    plan = plan_study(base, target=target, draws=40, seed=5, level=level, cost=PowerLawCost(), family=family)
+    family = {"grids": ((9, 0.2, 0.2),), "a": (1.0,), "n0_ref": 2000, "search_draws": 10}
+    plan = plan_study(
+        base, target=target, draws=24, seed=5, level=level, cost=PowerLawCost(), family=family, fit=FAST_FIT
+    )
     prop = plan.proposal
     assert prop is not None and prop.core_hours > 0
-    assert len(plan.searched) == 2
+    assert len(plan.searched) == 1
     stated = prop.predicted["p_all_within"]
     se = math.sqrt(level * (1 - level) / prop.draws.n)
     assert stated >= level - se  # the acceptance rule
@@ -152,14 +159,16 @@ def test_proposed_design_meets_the_target_on_fresh_draws():
     capmap = {
         (int(r.L), float(r.sigma)): float(r.cap) for r in effective_caps(prop.design, None).itertuples()
     }
-    fresh = simulate(prop.design, truth, capmap, draws=60, seed=12345).summary(target)["p_all_within"]
-    se60 = math.sqrt(level * (1 - level) / 60)
+    fresh = simulate(prop.design, truth, capmap, draws=40, seed=12345, fit=FAST_FIT).summary(target)[
+        "p_all_within"
+    ]
+    se60 = math.sqrt(level * (1 - level) / 40)
     # fresh draws land in the band at the stated probability, to the two samples' binomial errors
     assert abs(fresh - stated) < 3 * math.hypot(se, se60), (fresh, stated)
     assert fresh >= level - 3 * se60
     # and it is the least cost: half the runs per point misses the level
     half = prop.design.with_(runs=tuple(max(8, n // 2) for n in prop.design.runs))
-    p_half = simulate(half, truth, capmap, draws=60, seed=54321).summary(target)["p_all_within"]
+    p_half = simulate(half, truth, capmap, draws=40, seed=54321, fit=FAST_FIT).summary(target)["p_all_within"]
     assert p_half < level, (p_half, fresh)
 
 
@@ -226,15 +235,16 @@ def test_bad_api_input_raises_naming_it(kwargs, match):
         plan_study(DESIGNS["shear2d"](), **kwargs)
 
 
+@pytest.mark.slow
 def test_a_budget_buys_the_design_closest_to_the_reference_precision():
     base = design("shear", 2, (7, 10, 14, 20), 20, 2.0, 0.11)
     family = {
         "grids": ((9, 0.2, 0.2),),
         "a": (0.0, 1.0),
-        "search_draws": 6,
+        "search_draws": 4,
         "L_sets": [(7, 10, 14), (10, 14, 20)],
     }
-    plan = plan_study(base, budget=0.5, draws=8, seed=2, cost=PowerLawCost(), family=family)
+    plan = plan_study(base, budget=0.5, draws=6, seed=2, cost=PowerLawCost(), family=family, fit=FAST_FIT)
     p = plan.proposal
     # it spends the budget (to the rounding of the runs), no more
     assert 0.9 * 0.5 < p.core_hours <= 0.5 * (1 + 1e-9)

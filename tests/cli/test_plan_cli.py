@@ -56,6 +56,8 @@ def pilot(tmp_path_factory):
         (["--from", "{tmp}/nowhere"], "--from: .*nowhere is not a directory"),
         (["--from", "{tmp}"], "--from: .* is not a sweep results directory"),
         (["--write-study", "{tmp}/new.toml"], "--write-study needs --target or --budget"),
+        (["--budget", "-1"], "--budget must be a number of core-hours > 0"),
+        (["--budget", "1", "--target", "nu=0.3"], "give --target or --budget, not both"),
         (["--target", "nu=0.3", "--write-study", "{tmp}/no/such/dir/new.toml"], "does not exist"),
     ],
 )

@@ -25,8 +25,8 @@ from .truth import PARAMS, ScalingTruth, paper_errors, paper_truth, pilot_truth
 
 __all__ = ["DEFAULT_DRAWS", "DEFAULT_LEVEL", "Plan", "check_target", "parse_target", "plan_study"]
 
-#: synthetic studies per prediction: the sd of a parameter is then known to about 7 % (1/sqrt(2 n))
-DEFAULT_DRAWS = 100
+#: synthetic studies per prediction: the sd of a parameter is then known to about 11 % (1/sqrt(2 n))
+DEFAULT_DRAWS = 40
 #: the probability with which a proposed design must land every parameter within its target band
 DEFAULT_LEVEL = 0.8
 
@@ -247,7 +247,7 @@ def _cost_source(design: Design, pilot_runs, cost) -> tuple[RunCost | None, list
     return c, notes
 
 
-def _evaluate(design, truth, cost, draws, seed, workers, target, level, notes) -> Plan:
+def _evaluate(design, truth, cost, draws, seed, workers, target, level, notes, fit=None) -> Plan:
     caps = effective_caps(design, cost)
     notes = list(notes)
     binds = caps[caps["binding"] == "max_steps_shear"]
@@ -259,7 +259,7 @@ def _evaluate(design, truth, cost, draws, seed, workers, target, level, notes) -
             f"{design.observable} ~ {worst['cap']:.3g} (L = {int(worst['L'])}); raise max_steps_shear"
         )
     capmap = {(int(r.L), float(r.sigma)): float(r.cap) for r in caps.itertuples()}
-    ds = simulate(design, truth, capmap, draws, seed=seed, workers=workers)
+    ds = simulate(design, truth, capmap, draws, seed=seed, workers=workers, fit=fit)
     predicted = ds.summary(target)
     if ds.n_failed:
         notes.append(
@@ -308,6 +308,7 @@ def plan_study(
     family: dict | None = None,
     budget: float | None = None,
     reference: dict | None = None,
+    fit: dict | None = None,
 ) -> Plan:
     """Predict a study's precision and cost; with ``target``, propose the cheapest design that meets it.
 
@@ -322,7 +323,7 @@ def plan_study(
         A pilot study's run table (:func:`grainshear.sweep.load_results`): its fit gives the truth and its
         store the per-run costs.
     draws : int, optional
-        Synthetic studies per prediction (default 100; each is one ``fit_critical``, ~0.5-1 s).
+        Synthetic studies per prediction (default 40; each is one ``fit_critical``, 1-4 s).
     seed : int, optional
         Seed of the draws (the prediction is reproducible for a seed).
     level : float, optional
@@ -341,6 +342,8 @@ def plan_study(
     reference : dict, optional
         The precision a budgeted design is judged against (default: the paper's quoted errors of the
         geometry, ``paper-values.toml``).
+    fit : dict, optional
+        Options of fit_critical for the draws, added to :data:`.simulate.FIT_OPTIONS`.
 
     Returns
     -------
@@ -375,7 +378,10 @@ def plan_study(
     notes.insert(0, f"truth: {truth.source}")
     cost, n = _cost_source(design, runs, cost)
     notes += n
-    plan = _evaluate(design, truth, cost, int(draws), int(seed), workers, target, float(level), notes)
+    import functools
+
+    evaluate = functools.partial(_evaluate, fit=fit)
+    plan = evaluate(design, truth, cost, int(draws), int(seed), workers, target, float(level), notes)
     if target is None and budget is None:
         return plan
     if cost is None:
@@ -388,11 +394,11 @@ def plan_study(
     if budget is not None:
         ref = check_target(reference) if reference is not None else paper_errors(design.geometry, design.dim)
         proposal, searched = for_budget(
-            design, truth, cost, float(budget), ref, int(draws), int(seed), workers, family, _evaluate
+            design, truth, cost, float(budget), ref, int(draws), int(seed), workers, family, evaluate
         )
         return Plan(**{**plan.__dict__, "proposal": proposal, "searched": searched})
 
     proposal, searched = propose(
-        design, truth, cost, target, float(level), int(draws), int(seed), workers, family, _evaluate
+        design, truth, cost, target, float(level), int(draws), int(seed), workers, family, evaluate
     )
     return Plan(**{**plan.__dict__, "proposal": proposal, "searched": searched})

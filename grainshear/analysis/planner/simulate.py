@@ -3,8 +3,9 @@
 Each draw is a run table of the design: at every (L, Sigma) the design's runs for that L, each value
 exponential with mean 1/Y(Sigma, L) (the ensemble statistics the analysis assumes), censored at the point's
 cap (the value cap, or the value reached at ``max_steps_shear`` when that binds first), and fitted by
-:func:`~grainshear.analysis.fit_critical` with its default windows (bootstrap and grid search off: they
-change the errors it quotes, not its best values). Values are dimensionless (riverbed delta_ms in D).
+:func:`~grainshear.analysis.fit_critical` with its default windows (bootstrap, grid search, profile
+intervals and collapse cross-check off: they change the errors and checks it quotes, not its best values;
+its selection of points stays on). Values are dimensionless (riverbed delta_ms in D).
 """
 
 from __future__ import annotations
@@ -52,12 +53,28 @@ def draw_runs(design, truth, capmap: dict, rng: np.random.Generator) -> pd.DataF
     )
 
 
-def fit_draw(runs: pd.DataFrame, value: str) -> tuple[np.ndarray, str, str]:
+#: fit_critical's options for the draws: the bootstrap, the grid search, the profile intervals and the
+#: collapse cross-check change the errors and checks it reports, not its best values, and cost most of its time
+FIT_OPTIONS = {"grid": False, "n_bootstrap": 0, "intervals": False, "collapse_check": False}
+
+
+def fit_options(extra: dict | None = None) -> dict:
+    """:data:`FIT_OPTIONS` (with ``extra``), restricted to the options this fit_critical takes."""
+    import inspect
+
+    from .. import fit_critical
+
+    names = set(inspect.signature(fit_critical).parameters)
+    opts = {**FIT_OPTIONS, **(extra or {})}
+    return {k: v for k, v in opts.items() if k in names}
+
+
+def fit_draw(runs: pd.DataFrame, value: str, options: dict | None = None) -> tuple[np.ndarray, str, str]:
     """(sigma_c, nu, beta_over_nu), status ("ok", "bound" or "failed") and the reason of a failure."""
     from .. import fit_critical
 
     try:
-        fit = fit_critical(runs, grid=False, n_bootstrap=0, value=value)
+        fit = fit_critical(runs, value=value, **(options if options is not None else fit_options()))
     except (ParameterError, np.linalg.LinAlgError, FloatingPointError) as exc:
         return np.full(3, np.nan), "failed", str(exc).split(":")[0][:120]
     est = np.array([fit.sigma_c, fit.nu, fit.beta_over_nu], dtype=float)
@@ -67,10 +84,10 @@ def fit_draw(runs: pd.DataFrame, value: str) -> tuple[np.ndarray, str, str]:
 
 
 def _one(args):
-    design, truth, capmap, seq = args
+    design, truth, capmap, seq, options = args
     rng = np.random.default_rng(seq)
     runs = draw_runs(design, truth, capmap, rng)
-    est, status, reason = fit_draw(runs, design.observable)
+    est, status, reason = fit_draw(runs, design.observable, options)
     return est, status, reason, float(runs["censored"].mean())
 
 
@@ -148,13 +165,17 @@ class DrawSet:
         return out
 
 
-def simulate(design, truth, capmap: dict, draws: int, seed: int = 0, workers: int = 1) -> DrawSet:
+def simulate(
+    design, truth, capmap: dict, draws: int, seed: int = 0, workers: int = 1, fit: dict | None = None
+) -> DrawSet:
     """Fit ``draws`` synthetic studies of ``design`` (independent streams of ``seed``; the same numbers for
-    any ``workers``). ``workers`` > 1 fits them in that many processes."""
+    any ``workers``). ``workers`` > 1 fits them in that many processes; ``fit`` adds options of
+    fit_critical to :data:`FIT_OPTIONS`."""
     if int(draws) < 2:
         raise ParameterError(f"draws must be >= 2 (got {draws})")
     seqs = np.random.SeedSequence(int(seed)).spawn(int(draws))
-    tasks = [(design, truth, capmap, s) for s in seqs]
+    options = fit_options(fit)
+    tasks = [(design, truth, capmap, s, options) for s in seqs]
     workers = max(1, min(int(workers), os.cpu_count() or 1, len(tasks)))
     if workers == 1:
         res = [_one(t) for t in tasks]
