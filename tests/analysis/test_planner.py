@@ -79,14 +79,19 @@ def independent_spread(d, truth, draws, seed):
         except ParameterError:
             continue
         est.append([f.sigma_c, f.nu, f.beta_over_nu])
-    return np.std(np.array(est), axis=0, ddof=1), len(est)
+    est = np.array(est)
+    # the outlier-proof spread, as the planner's sd68: half the 16-84 % range
+    return 0.5 * (np.percentile(est, 84.135, axis=0) - np.percentile(est, 15.865, axis=0)), len(est)
 
 
 @pytest.mark.slow
 def test_predicted_sd_matches_the_spread_of_independent_studies():
-    # 3 designs x 3 parameters: the planner's sd (30 draws) against the spread of 30 studies drawn
-    # independently. Each sd is known to ~13 %, their ratio to ~19 %: a factor 1.5 is 2.2 of those, so
-    # about one comparison in 30 may miss by chance; at least 8 of 9 must hold, and none by a factor 2.5.
+    # 3 designs x 3 parameters: the planner's spread (sd68 over 30 draws) against the spread of 30 studies
+    # drawn independently. sd68, not the plain sd: a few fits far out (at the box edges) set a 30-draw sd.
+    # Each sd68 is known to ~20 %, their ratio to ~28 %: a factor 1.5 is 1.4 of those, so ~15 % of the
+    # comparisons may miss by chance. Coverage: at least 6 of 9 within 1.5 (4 misses or more: 3 %), none
+    # beyond 2.5, and no common offset: the geometric mean of the ratios (known to ~10 %) within 0.75-1.33,
+    # which a planner that dropped the censoring or the runs per L would leave.
     ratios = []
     for name, make in DESIGNS.items():
         d = make()
@@ -96,10 +101,12 @@ def test_predicted_sd_matches_the_spread_of_independent_studies():
         obs, n_ok = independent_spread(d, truth, 30, 1)
         assert n_ok >= 27, name
         for j, k in enumerate(PARAMS):
-            ratios.append((name, k, plan.predicted[k]["sd"] / obs[j]))
+            ratios.append((name, k, plan.predicted[k]["sd68"] / obs[j]))
     within = [r for r in ratios if 1 / 1.5 <= r[2] <= 1.5]
-    assert len(within) >= 8, ratios
+    assert len(within) >= 6, ratios
     assert all(1 / 2.5 <= r[2] <= 2.5 for r in ratios), ratios
+    gm = math.exp(np.mean([math.log(r[2]) for r in ratios]))
+    assert 0.75 <= gm <= 1.33, (gm, ratios)
 
 
 @pytest.mark.slow
