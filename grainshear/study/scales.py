@@ -16,11 +16,11 @@ import tomli_w
 from ..errors import ParameterError
 
 #: the scales of the shipped studies
-SCALES = ("smoke", "small", "paper")
+SCALES = ("smoke", "small", "medium", "paper")
 #: the geometries, in the paper's order (Fig. 2: 3D shear, Fig. 3: 2D shear, Fig. 4: riverbed)
 GEOMETRIES = ("shear3d", "shear2d", "riverbed")
 #: bootstrap resamplings of the critical fit at each scale (fewer at the smoke scale, to keep it quick)
-BOOTSTRAP = {"smoke": 40, "small": 200, "paper": 200}
+BOOTSTRAP = {"smoke": 40, "small": 200, "medium": 200, "paper": 200}
 
 
 def data_dir():

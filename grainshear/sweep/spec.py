@@ -190,7 +190,9 @@ class SweepSpec:
     Attributes
     ----------
     geometry : str; dim : int; L : tuple of int (in D); sigma : tuple of float (dimensionless);
-    runs : int, runs per (L, Sigma); base_seed : int; keep_packings : bool;
+    runs : int, runs per (L, Sigma) (the largest, where they vary with L); runs_per_L : tuple of (L, runs)
+        pairs, empty when every L has ``runs`` (a study file's ``[runs]`` table, e.g. ``7 = 900``, ``14 = 450``:
+        the seeds of L are base_seed, ..., base_seed + runs_L - 1); base_seed : int; keep_packings : bool;
     params : dict, the other model parameters; name : str; source : str, the file (or "") it came from;
     text : str, the TOML text it was read from ("" when built from a dict).
     """
@@ -202,6 +204,7 @@ class SweepSpec:
     runs: int
     base_seed: int = 0
     keep_packings: bool = False
+    runs_per_L: tuple = ()
     params: dict = field(default_factory=dict, compare=False)
     name: str = ""
     description: str = ""
@@ -269,8 +272,26 @@ class SweepSpec:
             if dup:
                 _fail(source, key, f"has repeated values {dup}")
         runs = data["runs"]
-        if not _is_int(runs) or runs < 1:
-            _fail(source, "runs", f"must be an integer >= 1 (got {runs!r})")
+        per_L: dict[int, int] = {}
+        if isinstance(runs, dict):  # runs per L: a table keyed by the study's L values
+            for key, n in runs.items():
+                try:
+                    L_key = int(key)
+                except (TypeError, ValueError):
+                    _fail(source, f"runs.{key}", "must be keyed by an L of the study (an integer)")
+                if L_key not in Ls:
+                    _fail(source, f"runs.{key}", f"is not an L of the study (L = {list(Ls)})")
+                if not _is_int(n) or n < 1:
+                    _fail(source, f"runs.{key}", f"must be an integer >= 1 (got {n!r})")
+                per_L[L_key] = int(n)
+            missing = [L_ for L_ in Ls if L_ not in per_L]
+            if missing:
+                _fail(
+                    source, "runs", f"gives no runs for L = {missing} (every L of the study needs a number)"
+                )
+            runs = max(per_L.values())
+        elif not _is_int(runs) or runs < 1:
+            _fail(source, "runs", f"must be an integer >= 1, or a table of runs per L (got {runs!r})")
         base_seed = data.get("base_seed", 0)
         if not _is_int(base_seed) or base_seed < 0:
             _fail(source, "base_seed", f"must be an integer >= 0 (got {base_seed!r})")
@@ -293,6 +314,7 @@ class SweepSpec:
             runs=int(runs),
             base_seed=int(base_seed),
             keep_packings=keep,
+            runs_per_L=tuple(sorted(per_L.items())) if len(set(per_L.values())) > 1 else (),
             params=dict(params),
             name=name,
             description=description,
@@ -305,8 +327,12 @@ class SweepSpec:
     # ----------------------------------------------------------------- expansion
     @property
     def seeds(self) -> range:
-        """The seeds of the study: base_seed, ..., base_seed + runs - 1."""
+        """The seeds of the study: base_seed, ..., base_seed + runs - 1 (of the L with the most runs)."""
         return range(self.base_seed, self.base_seed + self.runs)
+
+    def runs_of(self, L: int) -> int:
+        """Runs per (L, Sigma) point at this L."""
+        return dict(self.runs_per_L).get(int(L), self.runs)
 
     @property
     def incremental(self) -> bool:
@@ -320,7 +346,7 @@ class SweepSpec:
 
     @property
     def n_runs(self) -> int:
-        return len(self.L) * (1 if self.incremental else len(self.sigma)) * self.runs
+        return (1 if self.incremental else len(self.sigma)) * sum(self.runs_of(L) for L in self.L)
 
     def build_params(self, L: int, sigma: float):
         """The params object (ShearParams or RiverbedParams) of one (L, Sigma) point.
@@ -364,6 +390,8 @@ class SweepSpec:
         built = {(L, s): self.build_params(L, s) for L in self.L for s in sigmas}
         for seed in self.seeds:
             for L in sorted(self.L, reverse=True):
+                if seed >= self.base_seed + self.runs_of(L):
+                    continue
                 for s in sigmas:
                     p = built[(L, s)]
                     points.append(

@@ -12,6 +12,7 @@ from PIL import Image
 
 from grainshear.cli import main
 from grainshear.study import GEOMETRIES, paper_values
+from grainshear.study.scales import SCALES
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -85,7 +86,7 @@ def test_show_studies(capsys):
 def test_show_every_study_and_scale_required(tmp_path, capsys):
     assert main(["reproduce", "--show-studies"]) == 0
     paths = capsys.readouterr().out.split()
-    assert len(paths) == 9 and all(os.path.isfile(p) for p in paths)
+    assert len(paths) == 3 * len(SCALES) and all(os.path.isfile(p) for p in paths)
     assert main(["reproduce", "--out", str(tmp_path / "o")]) == 2
     assert "--scale is required" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()

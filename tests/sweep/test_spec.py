@@ -1,6 +1,8 @@
 """Study files: expansion into statepoints, content-hash ids, shared preparations, and one test per bad-input
 rule (each names the key and the reason)."""
 
+import re
+
 import pytest
 
 from grainshear.errors import SweepSpecError
@@ -125,3 +127,29 @@ def test_bad_study_names_key_and_reason(tmp_path, text, key, reason):
 def test_missing_file(tmp_path):
     with pytest.raises(SweepSpecError, match="cannot read"):
         SweepSpec.from_toml(tmp_path / "nope.toml")
+
+
+def test_runs_per_L_table_gives_each_L_its_own_seeds():
+    spec = SweepSpec.from_dict({"L": [5, 7], "sigma": [0.1, 0.2], "runs": {"5": 3, "7": 2}, "base_seed": 4})
+    seeds = {L: sorted({sp.seed for sp in spec.statepoints() if sp.L == L}) for L in (5, 7)}
+    assert seeds == {5: [4, 5, 6], 7: [4, 5]}
+    assert spec.n_runs == len(spec.statepoints()) == 2 * (3 + 2)
+    assert spec.runs_of(5) == 3 and spec.runs_of(7) == 2
+    # the same numbers for every L is the plain form: the same runs, the same study
+    same = SweepSpec.from_dict({"L": [5, 7], "sigma": [0.1], "runs": {"5": 2, "7": 2}})
+    plain = SweepSpec.from_dict({"L": [5, 7], "sigma": [0.1], "runs": 2})
+    assert same.study_hash == plain.study_hash and same.runs_per_L == ()
+
+
+@pytest.mark.parametrize(
+    ("runs", "message"),
+    [
+        ({"5": 3}, "no runs for L = [7]"),
+        ({"5": 3, "7": 2, "9": 1}, "runs.9: is not an L of the study"),
+        ({"5": 3, "7": 0}, "runs.7: must be an integer >= 1"),
+        ({"5": 3, "x": 2}, "runs.x: must be keyed by an L"),
+    ],
+)
+def test_runs_per_L_table_bad_input_names_the_key(runs, message):
+    with pytest.raises(SweepSpecError, match=re.escape(message)):
+        SweepSpec.from_dict({"L": [5, 7], "sigma": [0.1], "runs": runs})
