@@ -38,9 +38,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
-from grainshear import __version__
-from grainshear.engine.cost import CostModel, _key, n_grains, prepare_kind, study_core_hours
-from grainshear.params import fast_settings
+from grainshear import __version__  # noqa: E402 - after the sys.path line above
+from grainshear.engine.cost import CostModel, _key, n_grains, prepare_kind, study_core_hours  # noqa: E402
+from grainshear.params import fast_settings  # noqa: E402
 
 #: the calibration studies: (name, study dict); seeds from 500 up, apart from the usual 0-based studies
 CALIBRATION = {

@@ -35,7 +35,7 @@ def _fit_row(name, source, **kw):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             f = fit_critical(source, **FIT_KW, **kw)
-    except Exception as exc:  # a fit that cannot be made is a row that says why
+    except Exception as exc:  # noqa: BLE001 - a fit that cannot be made is a row that says why
         return {"observable": name, "note": f"no fit: {exc}"}
     boot = f.bootstrap_err or {}
     return {
@@ -111,7 +111,7 @@ def main():
         rows.append({"observable": "incremental flow onset Sigma_f: mean and width per L", **{
             k: fo[k] for k in ("sigma_c", "sigma_c_err", "nu", "nu_err")}, "chi2_per_dof": fo["chi2"] / max(fo["dof"], 1),
             "n_points": 2 * fo["n_L"], "note": f"chi2 = {fo['chi2']:.2f} on {fo['dof']} dof; a = {fo['a']:.3g}, b = {fo['b']:.3g}"})  # fmt: skip
-    except Exception as exc:  # the onset fit needs 3 sizes with a mean and a width
+    except Exception as exc:  # noqa: BLE001 - the onset fit needs 3 sizes with a mean and a width
         rows.append({"observable": "incremental flow onset Sigma_f", "note": f"no fit: {exc}"})
     pd.DataFrame(rows).to_csv(os.path.join(a.dest, "fits.csv"), index=False)
 

@@ -25,7 +25,7 @@ def synthetic_table(seed=0, runs=200, noise_phi=2e-3, noise_ratio=0.02, dim=3):
     for L in (4, 6, 8, 12, 16):
         for s in (0.0, 0.05, 0.1, 0.15):
             for _ in range(runs):
-                rows.append(  # noqa: PERF401
+                rows.append(
                     dict(
                         dim=dim,
                         L=L,
