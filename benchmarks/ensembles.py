@@ -8,7 +8,7 @@ The points (issue "The cheapest faithful ensembles"):
 - 2D simple shear, L = 10, 14, 20, Sigma = 0.08, 0.11, 0.13;
 - 3D simple shear, L = 4, 6, Sigma = 0.08, 0.11;
 - the riverbed, L = 20, 40, Sigma' = 0.40, 0.44 (around its onset at these L).
-Every run uses the fast settings of its geometry (:func:`grainshear.params.fast_settings`: the FIRE finish,
+Every run uses the fast settings as they were when the validation started (``FAST``, pinned: the FIRE finish,
 phi0 0.45 in 2D shear), strain cap 3 (riverbed: delta cap 50) and a step cap far above it, so that the same
 strain censors a run at every dt. Each (geometry, dt) is one sweep in ``OUT/<geometry>-dt<dt>``: resumable, and
 filled in rounds of 50, 100, 200 runs per point so that a stopped validation has balanced partial ensembles.
@@ -39,9 +39,16 @@ from scipy import stats
 
 from grainshear import __version__
 from grainshear.analysis.ensemble import censored_mean, km_restricted_mean
-from grainshear.params import fast_settings
 from grainshear.sweep import SweepSpec, load_results, run_sweep
 
+#: the fast settings the validation runs with, pinned (they name the runs: a later ``fast_settings`` must
+#: not change the ids of a validation that is resumed): the FIRE finish, and random sequential addition at
+#: phi0 0.45 in 2D simple shear (0.3, the default, elsewhere)
+FAST = {
+    ("shear", 2): {"finish": "fire", "phi0": 0.45},
+    ("shear", 3): {"finish": "fire"},
+    ("riverbed", 2): {"finish": "fire"},
+}
 DT_REFERENCE = 0.1
 DT_LARGER = (0.4, 0.6)
 ROUNDS = (50, 100, 200)
@@ -78,7 +85,7 @@ CASES = {
 def study(case: str, dt: float, runs: int) -> SweepSpec:
     c = CASES[case]
     params = {
-        **fast_settings(c["geometry"], c["dim"]),
+        **FAST[c["geometry"], c["dim"]],
         **c["cap"],
         "dt_factor": dt,
         "max_steps_prepare": 2_000_000_000,
@@ -249,8 +256,11 @@ def analyse(out: str, cases, dts) -> dict:
             n_tests = len(pvals)
             min_p = min(pvals) if pvals else None
             ok = bool(pvals) and min_p * n_tests > ALPHA
-            cost_ref = float(ref.steps.sum() + ref.drop_duplicates("prep_id").prepare_steps.sum())
-            cost_alt = float(alt.steps.sum() + alt.drop_duplicates("prep_id").prepare_steps.sum())
+            # the cost over the seeds both hold (a sweep may be further on at one dt)
+            both = sorted(set(ref.seed) & set(alt.seed))
+            r_, a_ = ref[ref.seed.isin(both)], alt[alt.seed.isin(both)]
+            cost_ref = float(r_.steps.sum() + r_.drop_duplicates("prep_id").prepare_steps.sum())
+            cost_alt = float(a_.steps.sum() + a_.drop_duplicates("prep_id").prepare_steps.sum())
             entry["dt"][str(dt)] = {
                 "points": points,
                 "sigma0": preps,
