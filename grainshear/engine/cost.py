@@ -26,6 +26,8 @@ import math
 import os
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..errors import ParameterError
 
 #: the package data file of the model
@@ -98,14 +100,15 @@ class CostModel:
                     censored: bool = False, dt_factor: float = 0.1, finish: str = "fire") -> float:  # fmt: skip
         """Steps of a driven stage: to reach ``strain`` (dimensionless; riverbed: displacement in D), then the
         final relaxation of ``finish`` ("fire" or "damped"; none for a censored run, cut off while moving)."""
-        if not strain >= 0:
+        s = np.asarray(strain, dtype=float)  # a number, or an array of strains (one per run)
+        if not np.all(s >= 0):
             raise ParameterError(f"strain must be >= 0 (got {strain!r})")
         d = self._get("drive", geometry, dim)
-        steps = self.drive_rate(geometry, dim, L, sigma, censored=censored, dt_factor=dt_factor) * strain
+        steps = self.drive_rate(geometry, dim, L, sigma, censored=censored, dt_factor=dt_factor) * s
         if not censored:
             relax = d["relax"].get(finish) or d["relax"].get("damped") or d["relax"]["fire"]
-            steps += _power(relax, L) * self.dt_scale(dt_factor)
-        return steps
+            steps = steps + _power(relax, L) * self.dt_scale(dt_factor)
+        return float(steps) if steps.ndim == 0 else steps
 
     def ns_per_grain_step(self, geometry: str, dim: int, N: int | None = None) -> float:
         """Nanoseconds per grain and step (``benchmarks/engine.json``): at N grains, interpolated in log N
@@ -127,7 +130,8 @@ class CostModel:
     def core_seconds(self, steps: float, geometry: str, dim: int, L: int) -> float:
         """CPU seconds of ``steps`` engine steps of one system (the engine alone, no task overhead)."""
         N = n_grains(geometry, dim, L)
-        return float(steps) * N * self.ns_per_grain_step(geometry, dim, N) * 1e-9
+        out = np.asarray(steps, dtype=float) * N * self.ns_per_grain_step(geometry, dim, N) * 1e-9
+        return float(out) if out.ndim == 0 else out
 
     def overhead_seconds(self, what: str) -> float:
         """Fixed CPU seconds beyond the engine's steps: per task ("run", "prepare": measurement, I/O, Dask)
