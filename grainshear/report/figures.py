@@ -251,6 +251,33 @@ def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
         lambda: F.fig10_constant_ltilde(finite_points(), need_fit(), geometry=g).figure,
     )
 
+    if getattr(a, "increments", None) is not None and len(a.increments):
+
+        def draw_incremental():
+            from ..analysis import ensemble_stats
+            from ..analysis.incremental import path_observations
+            from ..plots.incremental import fig_incremental
+
+            v = a.value
+            paths = path_observations(a.increments, sigma=a.spec.sigma, value=v)
+            cumulative = ensemble_stats(paths.drop(columns=f"delta_{v}"), value=v)
+            increments = ensemble_stats(paths.drop(columns=v), value=f"delta_{v}")
+            symbol = r"\delta_{\rm ms}" if g == "riverbed" else r"\gamma_{\rm ms}"
+            return fig_incremental(
+                increments, cumulative, None, obs=symbol, sigma_step=a.spec.params.get("sigma_step")
+            )
+
+        add(
+            "incremental",
+            f"the incremental protocol: per-step and cumulative ⟨{obs}⟩",
+            (
+                f"{sym} raised in steps of {a.spec.params.get('sigma_step')} on each packing, each step run to "
+                f"MS: (a) the per-step increment ⟨Δ{obs}⟩ against {sym} per L; (b) the cumulative ⟨{obs}⟩ "
+                f"from the {sym} = 0 packing. A path that flowed stays in as a censored observation."
+            ),
+            draw_incremental,
+        )
+
     def draw_regions():
         from ..plots.confidence import fig_confidence_regions
 

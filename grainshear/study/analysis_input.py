@@ -85,6 +85,7 @@ class StudyAnalysis:
     fit_note: str | None = None
     sessions: pd.DataFrame = field(default=None, repr=False)
     consistency: object = field(default=None, repr=False)
+    increments: object = field(default=None, repr=False)
 
     @property
     def complete(self) -> bool:

@@ -98,7 +98,12 @@ def analyse_study(spec, sweep_dir, geometry: str, *, n_bootstrap: int = 200, see
         prep_core_seconds=prep_s,
         sweep_wall_seconds=wall,
     )
-    return dataclasses.replace(a, sessions=sweep_sessions(sweep_dir))
+    increments = None
+    if spec.incremental:  # the incremental protocol: one row per (path, Sigma step)
+        from ..sweep import load_increments
+
+        increments = load_increments(sweep_dir)
+    return dataclasses.replace(a, sessions=sweep_sessions(sweep_dir), increments=increments)
 
 
 __all__ = ["analyse_study", "study_table", "sweep_sessions"]

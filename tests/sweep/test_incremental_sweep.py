@@ -168,3 +168,18 @@ def test_riverbed_paths_in_a_sweep(tmp_path, write_study, cluster):
     assert list(steps.delta_delta_ms) == [s.delta_value for s in direct.increments]
     assert list(steps.delta_ms) == [s.value for s in direct.increments]
     assert load_results(out).delta_ms.iloc[0] == direct.value
+
+
+def test_report_draws_the_incremental_figure(tmp_path, write_study, cluster):
+    from grainshear.report.figures import figure_plan
+    from grainshear.study import analyse_study, paper_values
+
+    out = tmp_path / "out"
+    study = write_study(L=(5,), sigma=(0.04, 0.08, 0.12), runs=3, params=INCR)
+    run_sweep(study, out, scheduler=cluster.scheduler_address)
+    spec = SweepSpec.from_toml(study)
+    a = analyse_study(spec, out, "shear2d", n_bootstrap=0)
+    assert a.increments is not None and len(a.increments) >= 3
+    plan = {name: draw for name, _ref, _title, _cap, draw in figure_plan(a, paper_values())}
+    fig = plan["extra_shear2d_incremental"]()
+    assert len(fig.axes) == 2 and all(ax.lines or ax.collections for ax in fig.axes)
