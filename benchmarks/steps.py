@@ -6,8 +6,9 @@ fast settings, run by run on the same packings.
 
 For each L (2D, Sigma = 0.12) and seed:
 - the Sigma = 0 packing is prepared three times: plainly (the spec: phi0 = 0.3, damped dynamics, dt_factor
-  0.1), with :func:`grainshear.params.fast_settings` (phi0 = 0.45, FIRE finish) and with them and
-  ``larger_dt`` (dt_factor 0.4 as well); the steps, phi_ms, z and z without rattlers of each are recorded;
+  0.1), with :func:`grainshear.params.fast_settings` without ``larger_dt`` (the pushed placement at phi0
+  0.6, FIRE) and with them and ``larger_dt`` (dt_factor 0.4 as well: the default fast settings of 2D); the
+  steps, phi_ms, z and z without rattlers of each are recorded;
 - the plain packing is sheared three times: plain ("damped"), with the fast settings' driven stage, the
   FIRE finish ("fire"), and with the FIRE finish and dt_factor 0.4 ("fire_dt04"); gamma_ms, steps and the
   CPU seconds of each, and the relative change of gamma_ms against plain.
@@ -67,7 +68,7 @@ def _prep(params, seed):
 def one_seed(args) -> dict:
     L, seed, drive = args
     plain = ShearParams(dim=2, L=L, sigma=SIGMA)
-    fast = fast_settings("shear", 2)
+    fast = fast_settings("shear", 2, larger_dt=False)
     out = {"L": L, "seed": seed}
     if drive:
         prep, out["prepare_plain"] = _prep(plain, seed)
@@ -327,8 +328,9 @@ def main(argv=None) -> int:
         "dim": 2,
         "workers": a.workers,
         "wall_s": round(time.time() - t0, 1),
-        "fast_settings": fast_settings("shear", 2),
+        "fast_settings": fast_settings("shear", 2, larger_dt=False),
         "fast_settings_larger_dt": fast_settings("shear", 2, larger_dt=True),
+        "fast_settings_default": fast_settings("shear", 2),
         "summary": [summarise(rows, L) for L in a.L],
         "runs": rows,
     }
@@ -354,7 +356,8 @@ def main(argv=None) -> int:
         sm = s["sample_median_steps"]
         print(
             f"  whole sample (preparation + drive), median steps: plain {sm['plain']:.0f}, fast {sm['fast']:.0f}, "
-            f"fast with larger_dt {sm['fast_larger_dt']:.0f}"
+            f"fast with larger_dt {sm['fast_larger_dt']:.0f} ({sm['fast_larger_dt'] / sm['plain']:.3f} of plain; "
+            f"the default fast settings)"
         )
     if a.json:
         with open(a.json, "w") as fh:

@@ -65,8 +65,9 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--fast",
         action="store_true",
-        help="add the fast settings to every study (FIRE finish; phi0 0.45 in 2D shear): "
-        "the same gamma_ms run by run, about half the steps; use a DIR of its own",
+        help="add the fast settings to every study (see grainshear.params.fast_settings: FIRE finish; "
+        "dt_factor 0.4 in 2D shear and the riverbed, validated as ensembles; the fast preparation in 2D "
+        "shear): 3-7 times fewer steps; use a DIR of its own",
     )
     p.add_argument(
         "--report-only",

@@ -85,8 +85,12 @@ def params_from_dict(d: dict):
     return cls(**d)
 
 
+#: the time step of the fast settings, in units of sqrt(m / K')
+LARGER_DT_FACTOR = 0.4
+
+
 def fast_settings(
-    geometry: str = "shear", dim: int = 2, larger_dt: bool = False, fast_preparation: bool | None = None
+    geometry: str = "shear", dim: int = 2, larger_dt: bool | None = None, fast_preparation: bool | None = None
 ) -> dict:
     """The fast settings of a geometry, as parameter overrides.
 
@@ -109,23 +113,29 @@ def fast_settings(
       fraction 0.7432 +- 0.0025 against 0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish
       leaves it as it was.
 
-    ``larger_dt`` adds ``dt_factor = 0.4``: four times fewer steps again, stable (a run at 0.9 still reaches
-    MS, one at 1.0 does not), and in 2D at Sigma = 0.12 every gamma_ms agreed with dt_factor 0.1 to 3e-7.
-    But a run whose path passes close to a branch point goes elsewhere: 1 of 16 at 2D L = 10, Sigma = 0.17,
-    3 of 20 in 3D L = 6 (2 of which also change, by 1.7 and 6.5 %, when dt is halved instead: the spec's
-    dt is not converged for them either), and most flowing riverbed runs (which are chaotic: halving dt changes 9 of
-    12 at L = 20, Sigma' = 0.45). So it is for ensembles, and is not part of the default fast settings.
+    - the larger time step (``larger_dt``; by default in 2D simple shear and the riverbed): ``dt_factor =
+      0.4``, about 3.7 times fewer steps (steps go as dt_factor^-0.92, ``grainshear/data/cost_model.json``),
+      stable (a run at 0.9 still reaches MS, one at 1.0 does not). Run by run it is not the spec's dynamics:
+      a path that passes close to a branch point goes elsewhere (1 of 16 at 2D L = 10, Sigma = 0.17; 3 of 20
+      in 3D L = 6, 2 of which also change when dt is halved instead; most flowing riverbed runs, which are
+      chaotic). As ensembles it is validated where it is on (``benchmarks/ensembles.py``, each dt with its
+      own preparations, 50 runs a point, ``docs/results/ensembles/``): 2D L = 10, 14, 20 at Sigma = 0.08,
+      0.11, 0.13 and the riverbed at L = 20, 40, Sigma' = 0.40, 0.44 agree with dt_factor 0.1 (no KS, AD,
+      Fisher or combined-pull test rejects at 1 % after Bonferroni; 2D combined pull +0.43, riverbed +0.79;
+      the Sigma = 0 phi_ms and z agree). In 3D it is off: at L = 6 the means at dt_factor 0.4 lie 38-47 %
+      above (pulls +2.0 and +2.4, combined +2.14), not rejected but not a pass either (see the README).
+      dt_factor 0.6 is not used: at 2D L = 20, Sigma = 0.11 its mean is 1.9 times the spec's (pull +3.1).
 
     Examples
     --------
     >>> sorted(fast_settings("shear", 2).items())
-    [('finish', 'fire'), ('fire_switch_prepare', 1.0), ('phi0', 0.6), ('placement', 'pushed')]
+    [('dt_factor', 0.4), ('finish', 'fire'), ('fire_switch_prepare', 1.0), ('phi0', 0.6), ('placement', 'pushed')]
     >>> fast_settings("shear", 3)
     {'finish': 'fire'}
     >>> fast_settings("shear", 3, fast_preparation=True)["placement"]
     'pushed'
     >>> fast_settings("riverbed")
-    {'finish': 'fire'}
+    {'finish': 'fire', 'dt_factor': 0.4}
     >>> fast_settings("shear", 3, larger_dt=True)["dt_factor"]
     0.4
     """
@@ -137,6 +147,8 @@ def fast_settings(
         out.update(placement="pushed", phi0=0.6 if dim == 2 else 0.45, fire_switch_prepare=1.0)
     elif geometry == "shear" and dim == 2:
         out["phi0"] = 0.45
+    if larger_dt is None:
+        larger_dt = not (geometry == "shear" and dim == 3)
     if larger_dt:
-        out["dt_factor"] = 0.4
+        out["dt_factor"] = LARGER_DT_FACTOR
     return out

@@ -74,11 +74,14 @@ def test_fast_settings():
     from grainshear.params import fast_settings
 
     prep = {"placement": "pushed", "fire_switch_prepare": 1.0}
-    assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep}
+    dt = {"dt_factor": 0.4}  # validated as ensembles in 2D and the riverbed, not in 3D
+    assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep, **dt}
     assert fast_settings("shear", 3) == {"finish": "fire"}  # the 3D fast preparation shifts z_nr a little
     assert fast_settings("shear", 3, fast_preparation=True) == {"finish": "fire", "phi0": 0.45, **prep}
-    assert fast_settings("shear", 2, fast_preparation=False) == {"finish": "fire", "phi0": 0.45}
-    assert fast_settings("riverbed", 2, larger_dt=True) == {"finish": "fire", "dt_factor": 0.4}
+    assert fast_settings("shear", 3, larger_dt=True) == {"finish": "fire", **dt}
+    assert fast_settings("shear", 2, fast_preparation=False) == {"finish": "fire", "phi0": 0.45, **dt}
+    assert fast_settings("shear", 2, larger_dt=False) == {"finish": "fire", "phi0": 0.6, **prep}
+    assert fast_settings("riverbed", 2) == {"finish": "fire", **dt}
     assert "phi0" not in fast_settings("riverbed", 2)
     ShearParams(dim=3, L=4, **fast_settings("shear", 3))  # valid parameters
     with pytest.raises(ParameterError, match="geometry"):
