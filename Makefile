@@ -43,9 +43,10 @@ format: $(DEPS)
 test-fast: $(DEPS)
 	$(PYTHON) -m pytest -q -m "not slow"
 
-## test: the whole test suite, slow tier and docstring examples included
+## test: the whole test suite, slow tier and docstring examples included, a file per worker process (up to 4,
+## one per core: pytest-xdist), the 25 slowest tests listed at the end
 test: $(DEPS)
-	$(PYTHON) -m pytest -q
+	$(PYTHON) -m pytest -q -n auto --maxprocesses 4 --dist loadfile --durations 25
 
 ## bench: engine speed (writes benchmarks/engine.json)
 bench: $(DEPS)

@@ -66,7 +66,7 @@ def add_parser(sub) -> None:
         "--fast",
         action="store_true",
         help="add the fast settings to every study (see grainshear.params.fast_settings: FIRE finish; "
-        "dt_factor 0.4 in 2D shear and the riverbed, validated as ensembles; the fast preparation in 2D "
+        "dt_factor 0.4, validated as ensembles; the fast preparation in 2D "
         "shear): 3-7 times fewer steps; use a DIR of its own",
     )
     p.add_argument(

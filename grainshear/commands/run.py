@@ -92,7 +92,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--fast",
         action="store_true",
-        help="use the fast settings (FIRE finish; dt_factor 0.4 in 2D shear and the riverbed; in 2D simple "
+        help="use the fast settings (FIRE finish; dt_factor 0.4; in 2D simple "
         "shear the fast preparation: pushed placement at phi0 0.6; see grainshear.params.fast_settings); "
         "explicit model flags still win",
     )

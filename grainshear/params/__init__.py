@@ -90,7 +90,7 @@ LARGER_DT_FACTOR = 0.4
 
 
 def fast_settings(
-    geometry: str = "shear", dim: int = 2, larger_dt: bool | None = None, fast_preparation: bool | None = None
+    geometry: str = "shear", dim: int = 2, larger_dt: bool = True, fast_preparation: bool | None = None
 ) -> dict:
     """The fast settings of a geometry, as parameter overrides.
 
@@ -113,31 +113,32 @@ def fast_settings(
       fraction 0.7432 +- 0.0025 against 0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish
       leaves it as it was.
 
-    - the larger time step (``larger_dt``; by default in 2D simple shear and the riverbed): ``dt_factor =
-      0.4``, about 3.7 times fewer steps (steps go as dt_factor^-0.92, ``grainshear/data/cost_model.json``),
-      stable (a run at 0.9 still reaches MS, one at 1.0 does not). Run by run it is not the spec's dynamics:
-      a path that passes close to a branch point goes elsewhere (1 of 16 at 2D L = 10, Sigma = 0.17; 3 of 20
-      in 3D L = 6, 2 of which also change when dt is halved instead; most flowing riverbed runs, which are
-      chaotic). As ensembles it is validated where it is on (``benchmarks/ensembles.py``, each dt with its
-      own preparations, 50 runs a point, ``docs/results/ensembles/``): 2D L = 10, 14, 20 at Sigma = 0.08,
-      0.11, 0.13 and the riverbed at L = 20, 40, Sigma' = 0.40, 0.44 agree with dt_factor 0.1 (no KS, AD,
-      Fisher or combined-pull test rejects at 1 % after Bonferroni; 2D combined pull +0.43, riverbed +0.79;
-      the Sigma = 0 phi_ms and z agree). In 3D it is off: at L = 6 the means at dt_factor 0.4 lie 38-47 %
-      above (pulls +2.0 and +2.4, combined +2.14), not rejected but not a pass either (see the README).
-      dt_factor 0.6 is not used: at 2D L = 20, Sigma = 0.11 its mean is 1.9 times the spec's (pull +3.1).
+    - the larger time step (``larger_dt``, on by default): ``dt_factor = 0.4``, about 3.7 times fewer steps
+      (steps go as dt_factor^-0.92, ``grainshear/data/cost_model.json``), stable (a run at 0.9 still reaches
+      MS, one at 1.0 does not). Run by run it is not the spec's dynamics: a path that passes close to a
+      branch point goes elsewhere (1 of 16 at 2D L = 10, Sigma = 0.17; 3 of 20 in 3D L = 6, 2 of which also
+      change when dt is halved instead; most flowing riverbed runs, which are chaotic). As ensembles it is
+      validated (``benchmarks/ensembles.py``, each dt with its own preparations, ``docs/results/ensembles/``):
+      no KS, Anderson-Darling, Fisher or combined-pull test rejects dt_factor 0.4 against 0.1 at 1 % after
+      Bonferroni, nor do the Sigma = 0 phi_ms and z: 3D L = 4, 6 at Sigma = 0.08, 0.11 with 200 runs a point
+      (combined pull +0.59; at 50 runs it was +2.14, a fluctuation that 200 runs removed), 2D L = 10, 14, 20
+      at Sigma = 0.08, 0.11, 0.13 (+0.43) and the riverbed at L = 20, 40, Sigma' = 0.40, 0.44 (+0.79) with 50
+      runs a point so far. dt_factor 0.6 is not used: at 2D L = 20, Sigma = 0.11 its mean is 1.9 times the
+      spec's (pull +3.1, not rejected after the correction, but no margin is left). Pass
+      ``larger_dt=False`` to compare runs one by one with the spec's dynamics.
 
     Examples
     --------
     >>> sorted(fast_settings("shear", 2).items())
     [('dt_factor', 0.4), ('finish', 'fire'), ('fire_switch_prepare', 1.0), ('phi0', 0.6), ('placement', 'pushed')]
     >>> fast_settings("shear", 3)
-    {'finish': 'fire'}
+    {'finish': 'fire', 'dt_factor': 0.4}
     >>> fast_settings("shear", 3, fast_preparation=True)["placement"]
     'pushed'
     >>> fast_settings("riverbed")
     {'finish': 'fire', 'dt_factor': 0.4}
-    >>> fast_settings("shear", 3, larger_dt=True)["dt_factor"]
-    0.4
+    >>> fast_settings("shear", 3, larger_dt=False)
+    {'finish': 'fire'}
     """
     check_choice("geometry", geometry, GEOMETRIES)
     out: dict[str, str | float] = {"finish": "fire"}
@@ -147,8 +148,6 @@ def fast_settings(
         out.update(placement="pushed", phi0=0.6 if dim == 2 else 0.45, fire_switch_prepare=1.0)
     elif geometry == "shear" and dim == 2:
         out["phi0"] = 0.45
-    if larger_dt is None:
-        larger_dt = not (geometry == "shear" and dim == 3)
     if larger_dt:
         out["dt_factor"] = LARGER_DT_FACTOR
     return out

@@ -74,11 +74,11 @@ def test_fast_settings():
     from grainshear.params import fast_settings
 
     prep = {"placement": "pushed", "fire_switch_prepare": 1.0}
-    dt = {"dt_factor": 0.4}  # validated as ensembles in 2D and the riverbed, not in 3D
+    dt = {"dt_factor": 0.4}  # validated as ensembles (benchmarks/ensembles.py)
     assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep, **dt}
-    assert fast_settings("shear", 3) == {"finish": "fire"}  # the 3D fast preparation shifts z_nr a little
-    assert fast_settings("shear", 3, fast_preparation=True) == {"finish": "fire", "phi0": 0.45, **prep}
-    assert fast_settings("shear", 3, larger_dt=True) == {"finish": "fire", **dt}
+    assert fast_settings("shear", 3) == {"finish": "fire", **dt}  # the 3D fast preparation shifts z_nr a little
+    assert fast_settings("shear", 3, fast_preparation=True) == {"finish": "fire", "phi0": 0.45, **prep, **dt}
+    assert fast_settings("shear", 3, larger_dt=False) == {"finish": "fire"}
     assert fast_settings("shear", 2, fast_preparation=False) == {"finish": "fire", "phi0": 0.45, **dt}
     assert fast_settings("shear", 2, larger_dt=False) == {"finish": "fire", "phi0": 0.6, **prep}
     assert fast_settings("riverbed", 2) == {"finish": "fire", **dt}
