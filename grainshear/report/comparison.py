@@ -70,6 +70,13 @@ class ComparisonRow:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def not_measured(cls, section: str, key: str, geometry: str, quantity: str, paper, paper_err, why: str):
+        """A published number that this study gives no value for, and ``why``."""
+        return cls(
+            section, key, geometry, quantity, paper, paper_err, None, None, math.nan, NOT_MEASURED, why
+        )
+
 
 def _leaves(section: dict):
     for key, v in section.items():
@@ -233,18 +240,8 @@ def _fit_quality_rows(key: str, v, analyses: dict) -> list[ComparisonRow]:
         for g, a in analyses.items():
             if a.fit is None:
                 rows.append(
-                    ComparisonRow(
-                        "fit_quality",
-                        key,
-                        g,
-                        DESCRIPTIONS[key],
-                        paper,
-                        perr,
-                        None,
-                        None,
-                        math.nan,
-                        NOT_MEASURED,
-                        f"no fit: {a.fit_error}",
+                    ComparisonRow.not_measured(
+                        "fit_quality", key, g, DESCRIPTIONS[key], paper, perr, f"no fit: {a.fit_error}"
                     )
                 )
                 continue
@@ -273,35 +270,19 @@ def _fit_quality_rows(key: str, v, analyses: dict) -> list[ComparisonRow]:
         if a is None or a.fit is None:
             why = "3D shear not run in this study" if a is None else f"no fit: {a.fit_error}"
             return [
-                ComparisonRow(
-                    "fit_quality",
-                    key,
-                    "shear3d",
-                    DESCRIPTIONS[key],
-                    paper,
-                    perr,
-                    None,
-                    None,
-                    math.nan,
-                    NOT_MEASURED,
-                    why,
-                )
+                ComparisonRow.not_measured("fit_quality", key, "shear3d", DESCRIPTIONS[key], paper, perr, why)
             ]
         w = a.fit.windows
         w = w[(w["status"] == "ok") & (w["X_max"] >= 0.1 - 1e-12) & (w["X_max"] <= 0.2 + 1e-12)]
         if w.empty:
             return [
-                ComparisonRow(
+                ComparisonRow.not_measured(
                     "fit_quality",
                     key,
                     "shear3d",
                     DESCRIPTIONS[key],
                     paper,
                     perr,
-                    None,
-                    None,
-                    math.nan,
-                    NOT_MEASURED,
                     "no window with 0.1 ≤ X_max ≤ 0.2 could be fitted (too few points in it)",
                 )
             ]
@@ -325,17 +306,13 @@ def _fit_quality_rows(key: str, v, analyses: dict) -> list[ComparisonRow]:
             )
         ]
     return [
-        ComparisonRow(
+        ComparisonRow.not_measured(
             "fit_quality",
             key,
             "",
             DESCRIPTIONS.get(key, key),
             paper,
             perr,
-            None,
-            None,
-            math.nan,
-            NOT_MEASURED,
             "no counterpart computed by grainshear",
         )
     ]
@@ -357,18 +334,8 @@ def comparison_rows(paper: dict, analyses: dict) -> list[ComparisonRow]:
     for section, body in paper.items():
         if not isinstance(body, dict):
             rows.append(
-                ComparisonRow(
-                    section,
-                    "",
-                    "",
-                    section,
-                    body,
-                    None,
-                    None,
-                    None,
-                    math.nan,
-                    NOT_MEASURED,
-                    "no counterpart computed by grainshear",
+                ComparisonRow.not_measured(
+                    section, "", "", section, body, None, "no counterpart computed by grainshear"
                 )
             )
             continue

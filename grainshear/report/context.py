@@ -33,6 +33,11 @@ SCALE_NOTES = {
         "smaller and the ensembles much smaller than the paper's (200 runs per point), so expect larger "
         "uncertainties and finite-size bias; disagreements with the paper are reported as measured."
     ),
+    "medium": (
+        "Medium scale: designs the study planner (grainshear plan) chose for a few core-hours with the fast "
+        "settings: a Sigma grid close around the paper's critical point and runs per point falling with L, "
+        "so the sizes stay smaller than the paper's; each headline says what its fit can and cannot tell."
+    ),
     "paper": "Paper scale: the paper's design (its L ranges, Sigma values and 200 runs per point).",
 }
 

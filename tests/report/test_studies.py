@@ -27,6 +27,15 @@ KIND = {"shear3d": ("shear", 3), "shear2d": ("shear", 2), "riverbed": ("riverbed
 
 
 @pytest.mark.parametrize("scale", SCALES)
+def test_every_scale_has_a_report_note(scale):
+    """The report opens with a note on its scale: every scale reproduce takes has one (a medium study once
+    ran its sweeps to the end and then failed to write its report for want of it)."""
+    from grainshear.report.context import SCALE_NOTES
+
+    assert scale in SCALE_NOTES and len(SCALE_NOTES[scale]) > 40
+
+
+@pytest.mark.parametrize("scale", SCALES)
 @pytest.mark.parametrize("geometry", GEOMETRIES)
 def test_every_study_ships_and_loads(scale, geometry):
     path = study_path(scale, geometry)

@@ -1,6 +1,9 @@
 """Factories for the sweep tests: study files, a shared LocalCluster, and the sweep command as a process."""
 
+import contextlib
 import os
+import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -76,3 +79,26 @@ def popen_sweep(*args, **kw):
         start_new_session=True,
         **kw,
     )
+
+
+def count_rows(out, table: str = "results") -> int:
+    """Committed rows of ``table`` in ``out``'s store, read as another process would (0 before the store or its
+    schema exists)."""
+    from grainshear.sweep.layout import db_path
+
+    if not os.path.exists(db_path(out)):
+        return 0
+    try:
+        conn = sqlite3.connect(f"file:{db_path(out)}?mode=ro", uri=True, timeout=5)
+        try:
+            return conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.OperationalError:  # the schema is being created
+        return 0
+
+
+def kill_group(proc):
+    """SIGKILL what is left of the process group a test started (orphaned worker processes)."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)

@@ -1,7 +1,6 @@
 """Faults with real processes and real signals: the sweep process SIGKILLed mid-run and re-run, a worker
 process SIGKILLed mid-task, a second sweep on a directory in use, SIGTERM."""
 
-import contextlib
 import os
 import signal
 import sqlite3
@@ -15,30 +14,14 @@ from grainshear.model.state import Packing
 from grainshear.sweep import load_preps, load_results, load_sessions, running_sweep
 from grainshear.sweep.layout import db_path
 
-from .conftest import ROOT, popen_sweep, sweep_command, wait_for
+from .conftest import ROOT, count_rows, kill_group, popen_sweep, sweep_command, wait_for
 
 #: real sweeps killed and resumed as processes (a minute or more): the slow tier
 pytestmark = pytest.mark.slow
 
 
 def n_results(out):
-    """Committed result rows, read as another process would (0 before the store exists)."""
-    if not os.path.exists(db_path(out)):
-        return 0
-    try:
-        conn = sqlite3.connect(f"file:{db_path(out)}?mode=ro", uri=True, timeout=5)
-        try:
-            return conn.execute("SELECT COUNT(*) FROM results").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.OperationalError:  # the schema is being created
-        return 0
-
-
-def kill_group(proc):
-    """SIGKILL what is left of the process group the test started (orphaned worker processes)."""
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGKILL)
+    return count_rows(out, "results")
 
 
 def test_sigkill_then_rerun_runs_only_the_missing(tmp_path, write_study):

@@ -2,7 +2,6 @@
 bit to a direct path; the single-step ids unchanged; an older store (no increments table) opens and resumes
 unchanged; a SIGKILLed sweep loses no finished step and its re-run continues each path where it stopped."""
 
-import contextlib
 import os
 import signal
 import sqlite3
@@ -17,7 +16,7 @@ from grainshear.protocols.incremental import incremental_to_ms, sigma_steps
 from grainshear.sweep import SweepSpec, load_increments, load_results, load_sessions, run_sweep
 from grainshear.sweep.layout import db_path
 
-from .conftest import ROOT, popen_sweep, sweep_command, wait_for
+from .conftest import ROOT, count_rows, kill_group, popen_sweep, sweep_command, wait_for
 
 INCR = {"protocol": "incremental", "sigma_step": 0.04}
 
@@ -93,19 +92,6 @@ def test_an_older_store_opens_and_resumes_unchanged(tmp_path, write_study, clust
     conn.close()
 
 
-def n_steps(out):
-    if not os.path.exists(db_path(out)):
-        return 0
-    try:
-        conn = sqlite3.connect(f"file:{db_path(out)}?mode=ro", uri=True, timeout=5)
-        try:
-            return conn.execute("SELECT COUNT(*) FROM increments").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.OperationalError:  # the schema is being created
-        return 0
-
-
 @pytest.mark.slow
 def test_sigkill_mid_path_loses_no_finished_step(tmp_path, write_study):
     params = {"protocol": "incremental", "sigma_step": 0.02, "strain_cap": 1.0}
@@ -114,12 +100,15 @@ def test_sigkill_mid_path_loses_no_finished_step(tmp_path, write_study):
     out = tmp_path / "out"
     proc = popen_sweep(study, "--out", out, "--workers", "1", "--quiet")
     try:
-        wait_for(lambda: n_steps(out) >= 4 or proc.poll() is not None, timeout=300, what="4 committed steps")
+        wait_for(
+            lambda: count_rows(out, "increments") >= 4 or proc.poll() is not None,
+            timeout=300,
+            what="4 committed steps",
+        )
         os.kill(proc.pid, signal.SIGKILL)
         assert proc.wait(timeout=30) == -signal.SIGKILL
     finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
+        kill_group(proc)
     before = load_increments(out).set_index(["task_id", "k"])
     n_paths_done = len(load_results(out))
     assert n_paths_done < 2, "the sweep was not killed mid-path"
