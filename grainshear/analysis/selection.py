@@ -4,10 +4,17 @@ Y = 1/<gamma_ms> of a point is the sample mean of its runs, or, with censored ru
 maximum-likelihood mean sum(values)/completed (:func:`~grainshear.analysis.censored_mean`). Two things make
 that number untrustworthy, and each is tested per point:
 
-- ``non_exponential``: the runs reject the exponential form P(gamma_ms) ~ exp(-gamma_ms/<gamma_ms>) of
-  Sec. III A (the parametric-bootstrap Kolmogorov-Smirnov test of
-  :func:`~grainshear.analysis.exponential_fit`, p below ``ks_alpha``); the MLE then extrapolates a model the
-  data do not follow. Needs the runs.
+- ``non_exponential``: the point's mean leans on the exponential model, and its runs reject that model.
+  The exponential form P(gamma_ms) ~ exp(-gamma_ms/<gamma_ms>) of Sec. III A enters the mean only through
+  its censored runs: the MLE sum(values)/completed is n/completed times the model-free Kaplan-Meier mean
+  of min(gamma_ms, cap) (both sum(values)/..., so they differ by (n - completed)/completed of the mean).
+  A point is tested only when that difference exceeds the mean's standard error; it is left out when the
+  parametric-bootstrap Kolmogorov-Smirnov test of :func:`~grainshear.analysis.exponential_fit` then gives
+  p below ``ks_alpha``. A point without censored runs has the sample mean and its standard error, which
+  need no model of P(gamma_ms), and is never left out for its shape. (Measured: with 450-900 runs per
+  point, every point of the medium 2D study rejects the exponential, over-dispersed at L = 7 and
+  under-dispersed at L = 14, coefficient of variation 1.07-1.31 and 0.70-0.83; a rule testing every point
+  left one point of 27 to fit.) Needs the runs.
 - ``censored_dominated``: the censored runs carry more than ``censored_share`` of the total strain
   sum(values) (the strain at which they were cut off), so that the mean is mostly the model's extrapolation
   beyond the cap: one run at gamma = 3 among 20 can triple the estimate. From runs, or from a point table
@@ -41,8 +48,9 @@ def selection_rule(ks_alpha: float | None, censored_share: float | None) -> str:
     parts = []
     if ks_alpha is not None:
         parts.append(
-            f"a point whose runs reject the exponential P(gamma_ms) (KS test with the mean re-fitted, "
-            f"parametric bootstrap, p < {ks_alpha:g}) is left out"
+            f"a point whose mean leans on the exponential P(gamma_ms) (its censored runs move the MLE from the "
+            f"Kaplan-Meier mean by more than its error) and whose runs reject it (KS test with the mean "
+            f"re-fitted, parametric bootstrap, p < {ks_alpha:g}) is left out"
         )
     if censored_share is not None:
         parts.append(
@@ -50,6 +58,19 @@ def selection_rule(ks_alpha: float | None, censored_share: float | None) -> str:
             "exponential-MLE mean is then mostly extrapolation beyond the cap) is left out"
         )
     return "; ".join(parts) if parts else "every point is used"
+
+
+def _leans_on_the_model(t: np.ndarray, c: np.ndarray) -> bool:
+    """Whether the exponential MLE of these runs differs from their Kaplan-Meier mean by more than its error.
+
+    Both are sum(t) over a count: the MLE over the completed runs d, the Kaplan-Meier mean of min(t, cap)
+    (censored at the cap, the largest value) over all n, so they differ by sum(t) (n - d) / (n d); the MLE's
+    standard error is its value over sqrt(d).
+    """
+    n, d = t.size, int(np.count_nonzero(~c))
+    if d < 2 or n < 5 or d == n:
+        return False
+    return (n - d) / n > 1.0 / np.sqrt(d)
 
 
 def _check(ks_alpha, censored_share) -> None:
@@ -115,7 +136,7 @@ def select_points(
                 share = 0.0
         if censored_share is not None and np.isfinite(share) and share > censored_share:
             reason, detail = "censored_dominated", f"censored runs carry {share:.0%} of the total strain"
-        elif ks_alpha is not None and grp is not None and np.count_nonzero(~c) >= 2 and t.size >= 5:
+        elif ks_alpha is not None and grp is not None and _leans_on_the_model(t, c):
             fit = exponential_fit(t, c, bins=10, n_mc=KS_N_MC, seed=seed + j)
             if fit.ks_pvalue < ks_alpha:
                 reason = "non_exponential"

@@ -50,7 +50,7 @@ class ComparisonRow:
     quantity : what it is; paper, paper_err : the published value and stated uncertainty (None when not
     stated; a design entry may be a list); ours, ours_err : ours (None when not measured);
     n_sigma : |ours - paper| / sqrt(paper_err^2 + ours_err^2) (nan when there is no uncertainty);
-    verdict : "agrees" (n_sigma <= 1: within the combined errors), "uninformative" (n_sigma <= 1 only because
+    verdict : "agrees" (n_sigma <= 2: within twice the combined error), "uninformative" (n_sigma <= 2 only because
     our uncertainty exceeds our value), "disagrees", "design" (a choice of the study, not a result), "not
     measured" or "no uncertainty"; note : how ours was obtained, or why not.
     """
@@ -99,6 +99,11 @@ def _num(v) -> float | None:
     return None
 
 
+#: the largest |ours - paper| / combined error called agreement: two standard deviations, where 95 % of
+#: differences fall when both errors are right (at one, a third of true agreements would read "disagrees")
+AGREE_N_SIGMA = 2.0
+
+
 def _verdict(paper, paper_err, ours, ours_err) -> tuple[float, str]:
     p, o = _num(paper), _num(ours)
     if p is None or o is None or not math.isfinite(o):
@@ -109,7 +114,7 @@ def _verdict(paper, paper_err, ours, ours_err) -> tuple[float, str]:
     if var <= 0:
         return math.nan, NO_ERRORS
     n = abs(o - p) / math.sqrt(var)
-    if n > 1.0:
+    if n > AGREE_N_SIGMA:
         return n, DISAGREES
     if ours_err is not None and math.isfinite(ours_err) and ours_err >= abs(o) > 0:
         return n, UNINFORMATIVE

@@ -174,7 +174,7 @@ def verdict_sentences(ctx) -> list[str]:
     out = [
         (
             f"{len(agree)} of the {n_cmp} published numbers that could be compared agree with this study "
-            "within the combined errors (|Δ| ≤ sqrt(σ_paper² + σ_ours²)) and with an uncertainty smaller "
+            "within twice the combined error (|Δ| ≤ 2 sqrt(σ_paper² + σ_ours²)) and with an uncertainty smaller "
             f"than the value; {len(unin)} lie within the errors only because this study's uncertainty is "
             f"larger than its value (uninformative); {len(dis)} disagree."
         )

@@ -39,6 +39,15 @@ def format_interval(ci) -> str:
     return f"[{lo:.3g}, {hi:.3g}]"
 
 
+def fit_interval(fit, name: str, level: str = "95"):
+    """The fit's reported ``level`` % interval of ``name``: from a FitResult's ``ci95``/``ci68`` dict, or a
+    fit dict's ``<name>_ci95`` key; None when not computed."""
+    ci = _get(fit, f"ci{level}")
+    if isinstance(ci, dict) and ci.get(name) is not None:
+        return ci[name]
+    return _get(fit, f"{name}_ci{level}")
+
+
 def _get(obj, name, default=None):
     """``obj.name`` or ``obj[name]`` (a result may be an object or a dict), else ``default``."""
     if isinstance(obj, dict):
@@ -100,7 +109,7 @@ def _numbers(a, comparison) -> list[dict]:
             {
                 "symbol": sym_rb if a.geometry == "riverbed" else sym,
                 "ours": ours,
-                "ci95": format_interval(getattr(f, f"{name}_ci95", None)) if f is not None else "—",
+                "ci95": format_interval(fit_interval(f, name)) if f is not None else "—",
                 "paper": format_value(r["paper"], r["paper_err"]) if r is not None else "—",
                 "n_sigma": f"{n_sigma:.1f}" if _finite(n_sigma) else "—",
                 "verdict": r["verdict"] if r is not None else "not measured",

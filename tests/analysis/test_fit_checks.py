@@ -22,19 +22,63 @@ TRUTH = {"sigma_c": SC, "nu": NU, "beta_over_nu": BN}
 FAST = {"grid": False, "collapse_check": False}
 
 
-def test_non_exponential_and_censoring_dominated_points_are_left_out_and_listed():
+def _point(rng, sigma, L, n, shape, cap_quantile):
+    """n runs of mean 0.05, Gamma(shape) (shape 1: exponential), censored at a cap at that quantile (None: no
+    cap)."""
+    g = rng.gamma(shape, 0.05 / shape, size=n)
+    c = np.zeros(n, dtype=bool)
+    if cap_quantile is not None:
+        cap = float(np.quantile(rng.gamma(shape, 0.05 / shape, size=20_000), cap_quantile))
+        c = g >= cap
+        g = np.where(c, cap, g)
+    return pd.DataFrame({"L": L, "sigma": sigma, "gamma_ms": g, "censored": c})
+
+
+def test_only_a_mean_that_leans_on_the_exponential_is_tested_for_its_shape():
+    """20 draws of four kinds of point, 300 runs each: over-dispersed (Gamma shape 0.35, SD/mean 1.7) or
+    exponential, uncensored or censored at the 88th percentile of their own law (12 % censored, enough to
+    move the exponential MLE from the Kaplan-Meier mean by more than its error). An uncensored point's mean
+    is the sample mean, model-free: never left out for its shape. A censored over-dispersed point is left
+    out in every draw; a censored exponential one at about the test's 1 % (at most 2 of 20 here: binomial
+    P = 0.017)."""
+    flagged = {"over_free": 0, "exp_free": 0, "over_cens": 0, "exp_cens": 0}
+    kinds = {
+        "over_free": (0.35, None),
+        "exp_free": (1.0, None),
+        "over_cens": (0.35, 0.88),
+        "exp_cens": (1.0, 0.88),
+    }
+    for draw in range(20):
+        rng = np.random.default_rng(draw)
+        runs = pd.concat(
+            [
+                _point(rng, 0.1 + 0.01 * k, 10 + 4 * (k % 2), 300, *kinds[name])
+                for k, name in enumerate(kinds)
+            ],
+            ignore_index=True,
+        )
+        pts, clean, _ = load_points(runs)
+        keep, excluded = select_points(pts, clean, censored_share=None, seed=draw)
+        for e in excluded:
+            assert e["reason"] == "non_exponential"
+            flagged[list(kinds)[round((e["sigma"] - 0.1) / 0.01)]] += 1
+        assert keep.sum() == len(pts) - len(excluded)
+    assert flagged["over_free"] == 0 and flagged["exp_free"] == 0
+    assert flagged["over_cens"] == 20
+    assert flagged["exp_cens"] <= 2
+
+
+def test_censoring_dominated_points_are_left_out_and_listed():
     runs = realistic_runs(seed=1, n_runs=200, n_non_exponential=4, shape=0.35, correction_b=0.0)
     pts, clean, _ = load_points(runs)
     keep, excluded = select_points(pts, clean)
-    bad = runs[runs["shape"] < 1][["sigma", "L"]].drop_duplicates()
-    flagged = {(e["sigma"], e["L"]) for e in excluded if e["reason"] == "non_exponential"}
-    # SD/mean = 1.7 at 200 runs: every over-dispersed point is caught, and few exponential ones (alpha = 1 %)
-    assert {(float(s), int(L)) for s, L in bad.itertuples(index=False)} <= flagged
-    assert len(flagged) <= len(bad) + 3
     dominated = [e for e in excluded if e["reason"] == "censored_dominated"]
     for e in dominated:
         grp = clean[(clean["sigma"] == e["sigma"]) & (clean["L"] == e["L"])]
         assert grp.loc[grp["censored"], "value"].sum() > 0.5 * grp["value"].sum()
+    for e in excluded:  # a point left out for its shape has censored runs: its mean leans on the model
+        grp = clean[(clean["sigma"] == e["sigma"]) & (clean["L"] == e["L"])]
+        assert grp["censored"].any()
     assert keep.sum() == len(pts) - len(excluded)
 
 

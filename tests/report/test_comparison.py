@@ -144,6 +144,8 @@ def test_unknown_published_number_gets_a_row(analyses):
     ("args", "verdict"),
     [
         ((1.0, 0.1, 1.05, 0.1), AGREES),
+        ((1.0, 0.1, 1.25, 0.1), AGREES),  # 1.8 combined standard deviations: within two
+        ((1.0, 0.1, 1.3, 0.1), DISAGREES),  # 2.1
         ((1.0, 0.1, 2.0, 0.1), DISAGREES),
         ((1.0, 0.1, 0.5, 0.9), UNINFORMATIVE),  # within the errors only because ours is larger than its value
         ((1.0, None, 1.0, None), NO_ERRORS),
