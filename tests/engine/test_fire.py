@@ -126,7 +126,11 @@ def test_fast_settings_in_3d_and_riverbed(params):
     """3D simple shear and the riverbed (gravity, fluid drag, no-slip flat floor): the FIRE finish gives the
     same value to 1e-4 in fewer steps."""
     fast = params.replace(
-        **{k: v for k, v in fast_settings(params.geometry, params.dim, larger_dt=False).items() if k not in PREPARATION_FIELDS}
+        **{
+            k: v
+            for k, v in fast_settings(params.geometry, params.dim, larger_dt=False).items()
+            if k not in PREPARATION_FIELDS
+        }
     )
     for seed in (1, 2, 3):
         packing = prepare_packing(params.replace(**fast_settings(params.geometry, params.dim)), seed).packing
@@ -191,7 +195,9 @@ def test_contacts_above_F_tol_are_the_same_after_either_finish(fast_packings):
     from grainshear.measure import measure_packing
 
     base = ShearParams(dim=2, L=8, sigma=SIGMA)
-    fast = base.replace(**{k: v for k, v in fast_settings("shear", 2, larger_dt=False).items() if k not in PREPARATION_FIELDS})
+    fast = base.replace(
+        **{k: v for k, v in fast_settings("shear", 2, larger_dt=False).items() if k not in PREPARATION_FIELDS}
+    )
     for packing in fast_packings[:8]:
         a = measure_packing(shear_to_ms(packing, base).final, min_force=100 * base.F_tol)
         b = measure_packing(shear_to_ms(packing, fast).final, min_force=100 * base.F_tol)

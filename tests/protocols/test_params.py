@@ -76,7 +76,8 @@ def test_fast_settings():
     prep = {"placement": "pushed", "fire_switch_prepare": 1.0}
     dt = {"dt_factor": 0.4}  # validated as ensembles (benchmarks/ensembles.py)
     assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep, **dt}
-    assert fast_settings("shear", 3) == {"finish": "fire", **dt}  # the 3D fast preparation shifts z_nr a little
+    # in 3D the fast preparation is opt-in: it shifts z_nr a little
+    assert fast_settings("shear", 3) == {"finish": "fire", **dt}
     assert fast_settings("shear", 3, fast_preparation=True) == {"finish": "fire", "phi0": 0.45, **prep, **dt}
     assert fast_settings("shear", 3, larger_dt=False) == {"finish": "fire"}
     assert fast_settings("shear", 2, fast_preparation=False) == {"finish": "fire", "phi0": 0.45, **dt}
