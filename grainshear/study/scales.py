@@ -96,7 +96,7 @@ def fast_study_text(text: str) -> str:
     --------
     >>> t = fast_study_text('name = "x"\\ngeometry = "shear"\\ndim = 2\\n[params]\\nstrain_cap = 2.0\\n')
     >>> tomllib.loads(t)["params"]
-    {'strain_cap': 2.0, 'finish': 'fire', 'placement': 'pushed', 'phi0': 0.6, 'fire_switch_prepare': 1.0}
+    {'strain_cap': 2.0, 'finish': 'fire', 'placement': 'pushed', 'phi0': 0.6, 'fire_switch_prepare': 1.0, 'dt_factor': 0.4}
     """
     from ..params import fast_settings
 

@@ -101,9 +101,17 @@ def test_first_screen_has_each_geometry_beside_the_paper(plain, analyses):
     assert first.count("What more data would buy: not computed") == 2
     assert md_first.count("What more data would buy: not computed") == 2
     assert "More data: twice the runs at L = 14 halve sd(ν)" in first and "halve sd(ν)" in md_first
-    # what this analysis lacks is said plainly, never left blank; the consistency test against the paper is
-    # computed by the analysis for each geometry (or said not computed where the data cannot take it)
-    assert first.count("not computed") >= 9
+    # the fits are real FitResults: their 95 % intervals are on the first screen, on both pages
+    from grainshear.report.headline import fit_interval, format_interval
+
+    for a in analyses.values():
+        for name in ("sigma_c", "nu", "beta_over_nu"):
+            shown = format_interval(fit_interval(a.fit, name))
+            assert shown in first and shown in md_first
+    # what this analysis lacks is said plainly, never left blank (the planner's line of two geometries); the
+    # consistency test against the paper is computed for each geometry (or said not computed where the data
+    # cannot take it)
+    assert first.count("not computed") >= 2
     verdicts = first.lower().count("consistent with the paper") + first.count(
         "against the paper's (Σ_c, ν, β/ν): not"
     )

@@ -117,7 +117,9 @@ def test_worker_killed_mid_task_is_retried_elsewhere(tmp_path, write_study):
 
 
 def test_second_sweep_on_the_same_dir_refuses(tmp_path, write_study):
-    study = write_study(L=(10,), sigma=(0.1, 0.15), runs=4)
+    # long enough that the first sweep still runs while two more processes start and read, on a machine
+    # running other tests beside it: 8 runs at L = 20 on one worker, a minute or more (it is stopped below)
+    study = write_study(L=(20,), sigma=(0.1, 0.15), runs=4)
     out = tmp_path / "out"
     first = popen_sweep(study, "--out", out, "--workers", "1", "--quiet")
     try:
