@@ -93,7 +93,7 @@ def core_hours(sweep_dir: str, runs) -> float:
 
 def reference_fit(ref_dir: str) -> dict:
     table = load_results(ref_dir)
-    table = table[table.status != "failed"]
+    table = table[(table.status != "failed") & (table.delta_ms >= 0)]
     fit = fit_critical(table, n_bootstrap=200, seed=0)
     return {
         "sigma_c": float(fit.sigma_c),
@@ -212,20 +212,33 @@ def dynamic_entries(out: str, ref: dict) -> list[dict]:
     entries = []
     for name, df in frames.items():
         pts, on = points_and_onsets(df)
-        Lmax = max(
-            L for L in on if on[L]["onset"] is not None and spec_on.get(L, {}).get("onset") is not None
-        )
-        ratio = on[Lmax]["onset"] / spec_on[Lmax]["onset"]
+        common = [L for L in on if on[L]["onset"] is not None and spec_on.get(L, {}).get("onset") is not None]
+        if common:
+            Lmax = max(common)
+            ratio = on[Lmax]["onset"] / spec_on[Lmax]["onset"]
+            sigma_c, method = (
+                ref["sigma_c"] * ratio,
+                (f"onset ratio at L = {Lmax} ({ratio:.3f}) x the reference fit's Sigma'_c"),
+            )
+        else:
+            low = min(DESIGN["sigma"])
+            below = all(f["flowing_fraction"] >= 0.5 for f in pts if f["sigma"] == low)
+            sigma_c = None
+            method = (
+                f"no onset in the grid: half or more of the runs flow at Sigma' = {low} at every L"
+                if below
+                else "no onset in the grid"
+            )
         entries.append(
             {
                 "name": name if name != "spec" else "spec_same_design",
                 "kind": "dynamic" if name != "spec" else "reference",
                 "params": DYNAMIC[name],
-                "sigma_c": ref["sigma_c"] * ratio,
+                "sigma_c": sigma_c,
                 "sigma_c_ci95": None,
                 "nu": None,
                 "beta_over_nu": None,
-                "method": f"onset ratio at L = {Lmax} ({ratio:.3f}) x the reference fit's Sigma'_c",
+                "method": method,
                 "onset": on,
                 "onset_ratio_to_spec": {
                     int(L): (on[L]["onset"] / spec_on[L]["onset"])
@@ -288,7 +301,8 @@ def main(argv=None) -> int:
             else f" [{ci[0] if ci[0] is None else round(ci[0], 3)}, {ci[1] if ci[1] is None else round(ci[1], 3)}]"
         )
         nu = "" if e.get("nu") is None else f", nu {e['nu']:.2f}, beta'/nu {e['beta_over_nu']:.2f}"
-        print(f"{e['name']:36s} Sigma'_c {e['sigma_c']:.3f}{ci_s}{nu}  ({e['method']}; {e['runs']} runs)")
+        sc = "n/a" if e.get("sigma_c") is None else f"{e['sigma_c']:.3f}"
+        print(f"{e['name']:36s} Sigma'_c {sc}{ci_s}{nu}  ({e['method']}; {e['runs']} runs)")
         for L, o in (e.get("onset") or {}).items():
             print(f"    L = {L}: onset {o['onset']}, 68 % {o['ci68']}")
     if a.json:
