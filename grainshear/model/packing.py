@@ -31,6 +31,7 @@ def random_sequential_addition(
     y_hi: float,
     rng: np.random.Generator,
     max_tries: int = 2000,
+    restarts: int = 10,
 ) -> np.ndarray:
     """Place grains uniformly at random without overlap (random sequential addition).
 
@@ -38,8 +39,24 @@ def random_sequential_addition(
     placed first (the order does not bias the uniform measure of the accepted configurations enough to
     matter at the dilute fractions used, and it avoids failures at the end). Returns (N, dim) float64.
 
-    Raises ParameterError when a grain cannot be placed in ``max_tries`` attempts (the region is too dense).
+    A grain that finds no free place in ``max_tries`` attempts (the earlier grains happen to block it: about
+    1 seed in 40 of 3D L = 3 at phi0 0.3) starts the whole addition again, drawing on from the same ``rng``,
+    up to ``restarts`` times; a placement that succeeds the first time is unchanged by this.
+
+    Raises ParameterError when every restart fails (the region is too dense).
     """
+    for _ in range(restarts):
+        pos = _sequential_addition(diam, L, dim, y_lo, y_hi, rng, max_tries)
+        if pos is not None:
+            return pos
+    raise ParameterError(
+        f"could not place the {len(diam)} grains without overlap in {restarts} attempts of random sequential "
+        "addition; lower phi0 (the initial packing fraction)"
+    )
+
+
+def _sequential_addition(diam, L, dim, y_lo, y_hi, rng, max_tries) -> np.ndarray | None:
+    """One pass of random sequential addition; None when a grain found no place."""
     N = len(diam)
     pos = np.zeros((N, dim))
     order = np.argsort(-diam, kind="stable")
@@ -60,9 +77,7 @@ def random_sequential_addition(
                     continue
             break
         else:
-            raise ParameterError(
-                f"could not place grain {idx} without overlap; lower phi0 (the initial packing fraction)"
-            )
+            return None
         pos[idx] = c
         placed = np.vstack([placed, c[None, :]])
         placed_d = np.append(placed_d, diam[idx])
