@@ -161,9 +161,7 @@ def _onset(sig, frac):
     for k in range(1, len(sig)):
         if frac[k - 1] < 0.5 <= frac[k]:
             return sig[k - 1] + (0.5 - frac[k - 1]) * (sig[k] - sig[k - 1]) / (frac[k] - frac[k - 1])
-    if frac[0] >= 0.5:
-        return None  # below the grid
-    return None  # above the grid
+    return None  # the crossing lies below or above the grid
 
 
 def points_and_onsets(df, n_boot: int = 400, seed: int = 0) -> tuple[list, dict]:

@@ -129,6 +129,26 @@ def _hours(table, runs_per_L) -> float:
     return float((per["runs"] * per["core_seconds_per_run"]).sum() / 3600.0)
 
 
+def _family(family, draws: int, L, every_end: bool = False):
+    """The search family (DEFAULT_FAMILY updated by ``family``, unknown keys refused) and its parts:
+    (family, search draws, runs_min, the sets of L, the grids, the exponents)."""
+    fam = dict(DEFAULT_FAMILY)
+    if family:
+        unknown = set(family) - set(fam)
+        if unknown:
+            raise ParameterError(f"family: unknown key(s) {sorted(unknown)} (allowed: {sorted(fam)})")
+        fam.update(family)
+    L_sets = [tuple(sorted(s)) for s in (fam["L_sets"] or _L_sets(L, every_end=every_end))]
+    return (
+        fam,
+        int(fam["search_draws"] or max(8, draws // 4)),
+        int(fam["runs_min"]),
+        L_sets,
+        [tuple(g) for g in fam["grids"]],
+        [float(a) for a in fam["a"]],
+    )
+
+
 def _sd_vector(plan) -> np.ndarray:
     return np.array([plan.predicted[k]["sd"] for k in ("sigma_c", "nu", "beta_over_nu")])
 
@@ -136,17 +156,7 @@ def _sd_vector(plan) -> np.ndarray:
 def propose(base, truth, cost, target, level, draws, seed, workers, family, evaluate):
     """The cheapest design of the family meeting ``target`` with probability ``level`` (see the module
     docstring). Returns (Plan of the proposal, DataFrame of the shapes tried)."""
-    fam = dict(DEFAULT_FAMILY)
-    if family:
-        unknown = set(family) - set(fam)
-        if unknown:
-            raise ParameterError(f"family: unknown key(s) {sorted(unknown)} (allowed: {sorted(fam)})")
-        fam.update(family)
-    n_search = int(fam["search_draws"] or max(8, draws // 4))
-    runs_min = int(fam["runs_min"])
-    L_sets = [tuple(sorted(s)) for s in (fam["L_sets"] or _L_sets(base.L))]
-    grids = [tuple(g) for g in fam["grids"]]
-    exps = [float(a) for a in fam["a"]]
+    fam, n_search, runs_min, L_sets, grids, exps = _family(family, draws, base.L)
     rows, cache = [], {}
     counter = iter(range(10**6))
 
@@ -290,17 +300,7 @@ def for_budget(base, truth, cost, budget, reference, draws, seed, workers, famil
 
     if not (isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0):
         raise ParameterError(f"budget must be a number of core-hours > 0 (got {budget!r})")
-    fam = dict(DEFAULT_FAMILY)
-    if family:
-        unknown = set(family) - set(fam)
-        if unknown:
-            raise ParameterError(f"family: unknown key(s) {sorted(unknown)} (allowed: {sorted(fam)})")
-        fam.update(family)
-    n_search = int(fam["search_draws"] or max(8, draws // 4))
-    runs_min = int(fam["runs_min"])
-    L_sets = [tuple(sorted(s)) for s in (fam["L_sets"] or _L_sets(base.L, every_end=True))]
-    grids = [tuple(g) for g in fam["grids"]]
-    exps = [float(a) for a in fam["a"]]
+    fam, n_search, runs_min, L_sets, grids, exps = _family(family, draws, base.L, every_end=True)
     rows, cache = [], {}
     counter = iter(range(10**6))
 
