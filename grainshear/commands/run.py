@@ -12,6 +12,15 @@ MS, until a step flows to its cap (grainshear.protocols.incremental); --json the
 
 --sigma has no default: a driven run (with or without --from) needs it; --prepare-only does not (the
 preparation is at Sigma = 0 whatever --sigma says).
+
+grainshear run --L 40 --sigma 0.12 --seed 3 --out runs/long --checkpoint-every 60
+grainshear run --resume runs/long
+
+--checkpoint-every S saves the state of the running stage (preparation, then driven run) every S seconds
+into OUT (checkpoint-prepare.npz, checkpoint-shear.npz; OUT/initial.npz as soon as the preparation ends);
+--resume OUT continues a run that was killed from its last checkpoint, with the settings it was started
+with, and ends with the same gamma_ms, steps and bits as an uninterrupted run. The checkpoints are deleted
+when the run finishes.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
 from ..atomic import write_text
 from ..errors import ParameterError
@@ -89,6 +99,20 @@ def add_parser(sub) -> None:
         help="shear this Sigma = 0 packing instead of preparing one",
     )
     p.add_argument("--prepare-only", action="store_true", help="stop after the preparation")
+    p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=None,
+        metavar="S",
+        help="save the running stage's state every S seconds (> 0) into --out, to --resume after a kill",
+    )
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="DIR",
+        help="continue the run started in DIR with --checkpoint-every from its last checkpoint (no other "
+        "flags but --json and --quiet)",
+    )
     p.add_argument(
         "--fast",
         action="store_true",
@@ -190,11 +214,84 @@ class _ProgressLine:
             self.stream.write("\n")
 
 
+#: the file of a checkpointed run's settings, read by --resume
+RUN_FILE = "checkpoint-run.json"
+#: the flags --resume takes from the run's own settings (any of them given with --resume is refused)
+_RESUME_ALONE = ("from_packing", "prepare_only", "checkpoint_every", "fast", "dim", "L", "sigma", "log")
+
+
+def _checkpointed(args, params, packing):
+    """Check the flags of a checkpointed run; write OUT/checkpoint-run.json (the settings --resume reads)."""
+    if args.checkpoint_every is None:
+        return
+    if not args.checkpoint_every > 0:
+        raise ParameterError(
+            f"--checkpoint-every must be a number of seconds > 0 (got {args.checkpoint_every})"
+        )
+    if args.out is None:
+        raise ParameterError("--checkpoint-every needs --out (the directory of the checkpoints)")
+    if (
+        params.protocol == "incremental"
+        or args.log is not None
+        or args.frames_every_steps is not None
+        or (args.frames_every_strain is not None)
+    ):
+        raise ParameterError(
+            "--checkpoint-every checkpoints a single run without frames or log: drop --protocol incremental, "
+            "--frames-every-steps, --frames-every-strain and --log"
+        )
+    os.makedirs(args.out, exist_ok=True)
+    settings = {
+        "params": params.to_dict(),
+        "seed": args.seed,
+        "from": os.path.abspath(args.from_packing) if packing is not None else None,
+        "prepare_only": bool(args.prepare_only),
+        "checkpoint_every": float(args.checkpoint_every),
+    }
+    write_text(os.path.join(args.out, RUN_FILE), json.dumps(settings, indent=1))
+
+
+def _resume_args(args):
+    """The arguments of the run to resume in ``args.resume`` (its settings file), or ParameterError."""
+    given = [f"--{k.replace('_', '-')}" for k in _RESUME_ALONE if getattr(args, k, None) not in (None, False)]
+    given += [
+        f"--{k[6:].replace('_', '-')}"
+        for k, v in vars(args).items()
+        if k.startswith("param_") and v is not None
+    ]
+    if args.out is not None and os.path.abspath(args.out) != os.path.abspath(args.resume):
+        given.append("--out")
+    if given:
+        raise ParameterError(f"--resume takes the run's own settings: drop {', '.join(sorted(given))}")
+    path = os.path.join(args.resume, RUN_FILE)
+    if not os.path.isfile(path):
+        raise ParameterError(
+            f"--resume: {args.resume!r} holds no run to resume (no {RUN_FILE}: it was not started with "
+            "--checkpoint-every, or it has finished)"
+        )
+    try:
+        settings = json.loads(Path(path).read_text())
+        params = params_from_dict(settings["params"])
+    except Exception as exc:  # a damaged settings file is bad input
+        raise ParameterError(f"--resume: cannot read {path} ({exc})") from exc
+    return settings, params
+
+
 def run(args) -> int:
     from ..model.state import Packing
     from ..protocols import prepare_packing, shear_to_ms
+    from ..protocols.checkpoint import Checkpoint
 
     packing = None
+    resume = getattr(args, "resume", None)
+    if resume is not None:
+        settings, params = _resume_args(args)
+        args.out, args.seed = resume, settings["seed"]
+        args.prepare_only, args.checkpoint_every = settings["prepare_only"], settings["checkpoint_every"]
+        args.from_packing, args.sigma = settings["from"], settings["params"].get("sigma")
+        done_prep = os.path.join(resume, "prepare.json")
+        if args.from_packing is None and os.path.isfile(done_prep):  # the preparation had ended
+            args.from_packing = os.path.join(resume, "initial.npz")
     if args.from_packing is not None:
         if not os.path.isfile(args.from_packing):
             raise ParameterError(f"--from: no such packing file {args.from_packing!r}")
@@ -202,7 +299,10 @@ def run(args) -> int:
             packing = Packing.from_npz(args.from_packing)
         except Exception as exc:  # any unreadable file is bad input
             raise ParameterError(f"--from: cannot read {args.from_packing!r} as a packing ({exc})") from exc
-    params = _build_params(args, packing)
+    if resume is None:
+        params = _build_params(args, packing)
+    elif packing is not None:  # drive the packing with the run's own parameters
+        params = params_from_dict(settings["params"])
     if args.seed < 0:
         raise ParameterError(f"seed must be a non-negative integer (got {args.seed})")
     if args.sigma is None and not args.prepare_only:
@@ -223,20 +323,33 @@ def run(args) -> int:
             "--frames-every-steps/--frames-every-strain/--log record a single-step run; "
             "drop them, or use --protocol single"
         )
+    if resume is None:
+        _checkpointed(args, params, packing)
     progress = None if args.quiet or not sys.stderr.isatty() else _ProgressLine(sys.stderr)
+    every = args.checkpoint_every
+
+    def checkpoint(stage):
+        return None if every is None else Checkpoint(os.path.join(args.out, f"checkpoint-{stage}.npz"), every)
 
     prep = None
+    prep_info = {}
     if packing is None:
-        prep = prepare_packing(params, args.seed, progress)
+        prep = prepare_packing(params, args.seed, progress, checkpoint=checkpoint("prepare"))
         packing = prep.packing
-    out = {"params": params.to_dict(), "seed": args.seed}
-    if prep is not None:
-        out.update(
+        prep_info = dict(
             prepare_converged=prep.converged,
             prepare_steps=prep.steps,
             prepare_seconds=prep.wall_seconds,
             phi_0=prep.phi,
+            prepare_resumed_from=prep.resumed_from,
         )
+        if every is not None:  # the preparation is safe: a resumed run starts from it
+            packing.to_npz(os.path.join(args.out, "initial.npz"))
+            write_text(os.path.join(args.out, "prepare.json"), json.dumps(prep_info, indent=1))
+            checkpoint("prepare").clear()
+    elif resume is not None and os.path.isfile(os.path.join(resume, "prepare.json")):
+        prep_info = json.loads(Path(resume, "prepare.json").read_text())
+    out = {"params": params.to_dict(), "seed": args.seed, **prep_info}
     result = None
     if not args.prepare_only and (prep is None or prep.converged) and incremental:
         from ..protocols.incremental import incremental_to_ms
@@ -262,9 +375,13 @@ def run(args) -> int:
                 seed=args.seed,
             )
         else:
-            result = shear_to_ms(packing, params, seed=args.seed, progress=progress)
-        if prep is not None:
-            result = dataclasses.replace(result, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds)
+            result = shear_to_ms(
+                packing, params, seed=args.seed, progress=progress, checkpoint=checkpoint("shear")
+            )
+        if prep_info:
+            result = dataclasses.replace(
+                result, prepare_steps=prep_info["prepare_steps"], prepare_seconds=prep_info["prepare_seconds"]
+            )
         out.update(result.to_dict())
     if args.out is not None:
         os.makedirs(args.out, exist_ok=True)
@@ -275,6 +392,11 @@ def run(args) -> int:
             os.makedirs(os.path.join(args.out, "steps"), exist_ok=True)
             step.final.to_npz(os.path.join(args.out, "steps", f"step_{step.k:04d}.npz"))
         write_text(os.path.join(args.out, "result.json"), json.dumps(out, indent=1, default=float))
+        if every is not None:  # the run is finished and stored: its checkpoints go
+            for name in ("checkpoint-shear.npz", "checkpoint-prepare.npz", "prepare.json", RUN_FILE):
+                path = os.path.join(args.out, name)
+                if os.path.exists(path):
+                    os.remove(path)
     if args.json:
         print(json.dumps(out, default=float))
     elif result is not None and incremental:
@@ -290,7 +412,10 @@ def run(args) -> int:
             f"{result.wall_seconds:.2f} s; phi_ms = {result.phi_ms:.4f})"
         )
     else:
-        print(f"prepared: converged={prep.converged}, {prep.steps} steps, phi = {prep.phi:.4f}")
-    if prep is not None and not prep.converged:
+        print(
+            f"prepared: converged={prep_info['prepare_converged']}, {prep_info['prepare_steps']} steps, "
+            f"phi = {prep_info['phi_0']:.4f}"
+        )
+    if prep_info and not prep_info["prepare_converged"]:
         return 1
     return 0

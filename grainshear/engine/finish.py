@@ -14,6 +14,22 @@ from ..errors import SimulationError
 from . import fire as fk
 from .integrate import ERROR_TEXT
 
+#: the arrays that are the whole mutable state of a :class:`FireFinish` (its bookkeeping and saved states)
+STATE_ARRAYS = (
+    "state",
+    "xs",
+    "vs",
+    "Fs",
+    "consts_s",
+    "image_s",
+    "touch_s",
+    "perm_s",
+    "plate_s",
+    "plate_shift_s",
+    "pred",
+    "pred_plate",
+)
+
 
 class FireFinish:
     """Damped dynamics with a verified FIRE finish for ``sim`` (units of the simulation: D = m = p = 1).
@@ -136,6 +152,20 @@ class FireFinish:
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], s.step)
         return int(status)
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """The finish's mutable state, ``{name: array}`` (:data:`STATE_ARRAYS`), as copies."""
+        return {name: np.array(getattr(self, name), copy=True) for name in STATE_ARRAYS}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state of :meth:`get_state`; ValueError when an array is missing or does not fit."""
+        for name in STATE_ARRAYS:
+            old = getattr(self, name)
+            new = np.asarray(state[name]) if name in state else None
+            if new is None or new.dtype != old.dtype or new.shape != old.shape:
+                raise ValueError(f"FIRE state array {name!r} is missing or does not fit")
+        for name in STATE_ARRAYS:
+            setattr(self, name, np.array(state[name], copy=True))
 
     @property
     def stats(self) -> dict:

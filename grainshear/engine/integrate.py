@@ -16,7 +16,38 @@ from ..model.state import Packing
 from . import kernels as kn
 from .config import EngineConfig
 
-__all__ = ["EngineConfig", "Simulation", "ERROR_TEXT"]
+__all__ = ["EngineConfig", "Simulation", "ERROR_TEXT", "STATE_ARRAYS"]
+
+#: the arrays that, with ``step``, are the whole mutable state of a :class:`Simulation` between two calls of
+#: ``run`` (positions and velocities in the engine's cell order, the permutation, the Verlet list and its
+#: reference positions, the plate, the counters): what a checkpoint saves to continue bit for bit
+STATE_ARRAYS = (
+    "x",
+    "v",
+    "F",
+    "diam",
+    "mass",
+    "inv_m",
+    "B_i",
+    "bm",
+    "kc",
+    "image",
+    "touch",
+    "perm",
+    "wall_F",
+    "plate_pos",
+    "plate_vel",
+    "plate_off",
+    "plate_shift",
+    "x_ref",
+    "plate_ref",
+    "nb_start",
+    "nb_j",
+    "nb_img",
+    "counters",
+)
+#: the arrays whose length may differ from a fresh Simulation's (the Verlet list grows as needed)
+_GROWING = ("nb_j", "nb_img")
 
 ERROR_TEXT = {
     kn.ERR_NONFINITE: "a force or velocity became NaN or infinite; try a smaller dt_factor",
@@ -41,6 +72,8 @@ class Simulation:
         self.meta = dict(packing.meta)
         #: wall-clock seconds of the protocol stage that last drove it (set by that stage)
         self.wall_seconds = 0.0
+        #: the step a checkpoint restored this simulation to (None: it was not resumed)
+        self.resumed_from: int | None = None
         self.N = N = packing.N
         self.dim = dim = packing.dim
         self.L = float(packing.box[0])
@@ -229,6 +262,31 @@ class Simulation:
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], self.step)
         return int(status)
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> dict[str, np.ndarray]:
+        """The whole mutable state, ``{name: array}`` (:data:`STATE_ARRAYS` and ``step``), as copies."""
+        out = {name: np.array(getattr(self, name), copy=True) for name in STATE_ARRAYS}
+        out["step"] = np.array(self.step, dtype=np.int64)
+        return out
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state of :meth:`get_state` (of a Simulation of the same packing and configuration).
+
+        Raises ValueError when an array is missing or its dtype or shape does not match this Simulation's.
+        """
+        for name in STATE_ARRAYS:
+            if name not in state:
+                raise ValueError(f"state lacks {name!r}")
+            old, new = getattr(self, name), np.asarray(state[name])
+            same = new.shape == old.shape or (name in _GROWING and new.shape[1:] == old.shape[1:])
+            if new.dtype != old.dtype or not same:
+                raise ValueError(
+                    f"state array {name!r} is {new.dtype}{new.shape}, this simulation's {old.dtype}{old.shape}"
+                )
+        for name in STATE_ARRAYS:
+            setattr(self, name, np.array(state[name], copy=True))
+        self.step = int(np.asarray(state["step"]))
 
     # ------------------------------------------------------------------ observables
     def original_order(self, a: np.ndarray) -> np.ndarray:

@@ -34,6 +34,7 @@ class PrepareResult:
 
     converged : bool, False when the step cap was hit (the packing is then not MS).
     steps : int; wall_seconds : float; phi : float, packing fraction (dimensionless).
+    resumed_from : int or None, the step a checkpoint restored the preparation to (None: not resumed).
     """
 
     packing: Packing = field(repr=False)
@@ -41,6 +42,7 @@ class PrepareResult:
     steps: int
     wall_seconds: float
     phi: float
+    resumed_from: int | None = None
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,7 @@ class RunResult:
     params : dict, every model parameter.
     initial, final : Packing, the two states (save with ``to_npz``).
     extras : dict, geometry-specific scalars of the final packing (plate_height; riverbed: bed_height, in D).
+    resumed_from : int or None, the step a checkpoint restored the driven stage to (None: not resumed).
     """
 
     geometry: str
@@ -88,6 +91,7 @@ class RunResult:
     initial: Packing = field(repr=False)
     final: Packing = field(repr=False)
     extras: dict = field(default_factory=dict)
+    resumed_from: int | None = None
 
     @property
     def gamma_ms(self):

@@ -14,6 +14,7 @@ from ..errors import ParameterError
 from ..model.geometry import get_geometry
 from ..model.state import Packing
 from ..status import RunStatus
+from .checkpoint import identity
 from .prepare import prepare_packing
 from .results import RunResult
 from .stages import drain, finisher_for, iter_stage
@@ -39,8 +40,12 @@ def iter_shear(
     block_steps: int | None = None,
     prepare_steps: int = 0,
     prepare_seconds: float = 0.0,
+    checkpoint=None,
 ):
-    """Generator form of :func:`shear_to_ms`: yields Progress per block, returns a RunResult."""
+    """Generator form of :func:`shear_to_ms`: yields Progress per block, returns a RunResult.
+
+    ``checkpoint``: a :class:`~.checkpoint.Checkpoint`, or None (see :func:`.stages.iter_stage`).
+    """
     _check_compatible(packing, params)
     geom = get_geometry(params.geometry)
     sim = Simulation(packing, geom.engine_config(params, packing, driven=True))
@@ -57,6 +62,8 @@ def iter_shear(
         value_cap=value_cap,
         block_steps=block_steps,
         finisher=finisher,
+        checkpoint=checkpoint,
+        ident=identity("shear", params.to_dict(), seed, packing) if checkpoint else "",
     )
     meta = dict(packing.meta)
     meta.update(sigma=params.sigma, stage="driven", status=status, steps=sim.step, params=params.to_dict())
@@ -84,10 +91,13 @@ def iter_shear(
         initial=packing,
         final=final,
         extras={**geom.extras(final), **(finisher.stats if finisher else {})},
+        resumed_from=sim.resumed_from,
     )
 
 
-def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None) -> RunResult:
+def shear_to_ms(
+    packing: Packing, params, seed: int | None = None, progress=None, checkpoint=None
+) -> RunResult:
     """Drive an MS packing at ``params.sigma`` until the next MS packing or a cap.
 
     Parameters
@@ -98,13 +108,15 @@ def shear_to_ms(packing: Packing, params, seed: int | None = None, progress=None
         delta_ms in D) and ``max_steps_shear`` are the caps.
     seed : int or None, recorded in the result (default: the packing's meta).
     progress : callable(Progress) or None.
+    checkpoint : :class:`~grainshear.protocols.checkpoint.Checkpoint` or None: save the driven stage's state
+        as it asks, and continue from a saved state of this run if its file holds one.
 
     Returns
     -------
     RunResult with ``gamma_ms`` (or ``delta_ms``), ``censored``, ``steps``, ``wall_seconds``, the plate's initial
     and final positions, ``phi_ms`` and both packings.
     """
-    return drain(iter_shear(packing, params, seed=seed), progress)
+    return drain(iter_shear(packing, params, seed=seed, checkpoint=checkpoint), progress)
 
 
 def run_once(params, seed: int, progress=None) -> RunResult:

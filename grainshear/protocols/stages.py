@@ -46,6 +46,8 @@ def iter_stage(
     block_steps: int | None = None,
     value_cap: float | None = None,
     finisher=None,
+    checkpoint=None,
+    ident: str = "",
 ):
     """Advance ``sim`` until MS, a cap or ``max_steps``; yield Progress per block; return the final status.
 
@@ -55,17 +57,32 @@ def iter_stage(
     ``strain_cap`` is applied inside the kernel (plate geometries); ``value_cap`` is checked between blocks
     on ``geometry.progress_value`` (geometries without a plate). Returns (via StopIteration.value) one of
     RunStatus.MS, STRAIN_CAP or STEP_CAP.
+
+    ``checkpoint`` (a :class:`~.checkpoint.Checkpoint`, or None) is read first: a saved state of this stage
+    of the run ``ident`` (see :func:`.checkpoint.identity`) restores ``sim`` and ``finisher``, and the stage
+    goes on from its step (``sim.resumed_from``); then it saves between blocks as it asks, and raises
+    :class:`~.checkpoint.HandBack` near its deadline.
     """
     b = block_size(sim.N, sim.config.n_check, block_steps)
     x0, y0 = float(initial.plate_pos[0]), float(initial.plate_pos[1]) if initial.plate_pos.size > 1 else 1.0
     start = sim.step
+    elapsed0 = 0.0
+    if checkpoint is not None:
+        saved = checkpoint.load(stage, ident)
+        if saved is not None:
+            sim.set_state(saved.sim)
+            if finisher is not None:
+                finisher.set_state(saved.fire)
+            sim.resumed_from, elapsed0 = sim.step, saved.elapsed
+        checkpoint.start(sim.step)
     t0 = time.perf_counter()
     status = RunStatus.STEP_CAP
     while sim.step - start < max_steps:
         n = min(b, max_steps - (sim.step - start))
         t = time.perf_counter()
         code = (finisher or sim).run(n, x0, y0, strain_cap)
-        rate = n / max(time.perf_counter() - t, 1e-9)
+        block_seconds = time.perf_counter() - t
+        rate = n / max(block_seconds, 1e-9)
         value = geometry.progress_value(initial, sim)
         if code == kn.MS_REACHED:
             status = RunStatus.MS
@@ -77,7 +94,11 @@ def iter_stage(
         )
         if done:
             break
-    sim.wall_seconds = time.perf_counter() - t0
+        if checkpoint is not None:
+            checkpoint.after_block(
+                stage, ident, sim, finisher, elapsed0 + time.perf_counter() - t0, block_seconds
+            )
+    sim.wall_seconds = elapsed0 + time.perf_counter() - t0
     return status
 
 
