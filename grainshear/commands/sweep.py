@@ -53,6 +53,23 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
     p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=None,
+        metavar="S",
+        help="each running preparation or run saves its state every S seconds (> 0) under DIR/checkpoints "
+        "(on a cluster: a file system the workers share); a task started again after its worker died "
+        "continues from it, bit for bit. Default: no checkpoints",
+    )
+    p.add_argument(
+        "--handback-margin",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="with --checkpoint-every: a task saves and is handed back S seconds (>= 0) before its worker's "
+        "deadline (its Dask --lifetime, or GRAINSHEAR_DEADLINE in seconds since the epoch); default 30",
+    )
+    p.add_argument(
         "--dashboard",
         action="store_true",
         help="serve the embedded cluster's dashboard on http://127.0.0.1:8787",
@@ -73,6 +90,14 @@ def run(args) -> int:
         raise SweepSpecError(f"--workers must be an integer >= 1 (got {args.workers})")
     if args.retries < 0:
         raise SweepSpecError(f"--retries must be an integer >= 0 (got {args.retries})")
+    if args.checkpoint_every is not None and not args.checkpoint_every > 0:
+        raise SweepSpecError(
+            f"--checkpoint-every must be a number of seconds > 0 (got {args.checkpoint_every})"
+        )
+    if not args.handback_margin >= 0:
+        raise SweepSpecError(
+            f"--handback-margin must be a number of seconds >= 0 (got {args.handback_margin})"
+        )
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise SweepSpecError(f"--out {args.out!r} exists and is not a directory")
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None
@@ -87,6 +112,8 @@ def run(args) -> int:
             retry_failed=args.retry_failed,
             dashboard=args.dashboard,
             progress=progress,
+            checkpoint_every=args.checkpoint_every,
+            handback_margin=args.handback_margin,
         )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear sweep: {exc}", file=sys.stderr)

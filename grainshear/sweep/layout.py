@@ -6,6 +6,8 @@
     DIR/packings/final/<id>.npz   final packings, named by task_id (only with ``keep_packings = true``)
     DIR/packings/steps/<id>/<k>.npz  the end state of step k of an incremental path: every step's with
                                   ``keep_packings``, else only the latest one while the path runs (to resume)
+    DIR/checkpoints/<kind>-<id>.npz  with checkpoints on: the saved state of a running preparation ("prep-") or
+                                  driven run ("run-"), written by the worker, deleted once its row is stored
 
 Packings are written to a temporary name and moved into place (``Packing.to_npz``), and a row naming a file
 is committed only after the file is in place; a file with no row is an orphan that the next sweep overwrites.
@@ -21,6 +23,7 @@ LOCK_NAME = "lock"
 PREP_DIR = os.path.join("packings", "prep")
 FINAL_DIR = os.path.join("packings", "final")
 STEP_DIR = os.path.join("packings", "steps")
+CHECKPOINT_DIR = "checkpoints"
 #: the suffix ``Packing.to_npz`` wrote before its rename up to version 0.1 (``name.npz.tmp.npz``)
 TMP_SUFFIX = ".tmp.npz"
 #: the temporary names of :func:`grainshear.atomic.atomic_path` for a ``.npz`` (``.name.tmp<pid>.npz``)
@@ -50,6 +53,11 @@ def step_file(task_id: str, k: int) -> str:
     return os.path.join(STEP_DIR, task_id, f"{int(k):04d}.npz")
 
 
+def checkpoint_file(out, kind: str, ident: str) -> str:
+    """Absolute path of the checkpoint of a preparation (``kind`` "prep") or a run ("run")."""
+    return os.path.join(os.path.abspath(os.fspath(out)), CHECKPOINT_DIR, f"{kind}-{ident}.npz")
+
+
 def make_dirs(out) -> None:
     for sub in (PREP_DIR, FINAL_DIR):
         os.makedirs(os.path.join(os.fspath(out), sub), exist_ok=True)
@@ -60,7 +68,7 @@ def remove_partial_files(out) -> list:
     removed = []
     step_root = os.path.join(os.fspath(out), STEP_DIR)
     step_dirs = sorted(os.listdir(step_root)) if os.path.isdir(step_root) else []
-    for sub in (PREP_DIR, FINAL_DIR, *(os.path.join(STEP_DIR, d) for d in step_dirs)):
+    for sub in (PREP_DIR, FINAL_DIR, CHECKPOINT_DIR, *(os.path.join(STEP_DIR, d) for d in step_dirs)):
         d = os.path.join(os.fspath(out), sub)
         if not os.path.isdir(d):
             continue

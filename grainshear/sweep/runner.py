@@ -78,6 +78,8 @@ def run_sweep(
     dashboard: bool = False,
     progress=None,
     poll_interval: float = 0.02,
+    checkpoint_every: float | None = None,
+    handback_margin: float = 30.0,
 ) -> SweepSummary:
     """Run every run of ``spec`` that ``out`` does not hold yet; store each result as it arrives.
 
@@ -93,6 +95,13 @@ def run_sweep(
     dashboard : bool, serve the embedded cluster's dashboard on 127.0.0.1:8787.
     progress : callable(SweepProgress) or None, called after each batch of results and about once a second.
     poll_interval : float, seconds between looks for finished tasks.
+    checkpoint_every : float > 0 or None, seconds of a running preparation or run between its checkpoints
+        (:mod:`grainshear.protocols.checkpoint`), written by the workers under ``out/checkpoints`` (on a
+        cluster ``out`` must then be on a file system the workers share); a task started again after its
+        worker died continues from its checkpoint, bit for bit. None: no checkpoints.
+    handback_margin : float >= 0, with checkpoints: seconds before a worker's deadline (its Dask
+        ``lifetime``, or ``GRAINSHEAR_DEADLINE``) at which a task saves and is handed back, to be continued
+        on another worker (the worker then closes gracefully).
 
     Returns
     -------
@@ -109,8 +118,21 @@ def run_sweep(
         raise ValueError(f"workers must be an integer >= 1 (got {workers!r})")
     if int(retries) < 0:
         raise ValueError(f"retries must be an integer >= 0 (got {retries!r})")
+    if checkpoint_every is not None and not float(checkpoint_every) > 0:
+        raise ValueError(
+            f"checkpoint_every must be a number of seconds > 0, or None (got {checkpoint_every!r})"
+        )
+    if not float(handback_margin) >= 0:
+        raise ValueError(f"handback_margin must be a number of seconds >= 0 (got {handback_margin!r})")
     points = spec.statepoints()
     out = os.fspath(out)
+    ckpt = None
+    if checkpoint_every is not None:
+        ckpt = {
+            "out": os.path.abspath(out),
+            "every": float(checkpoint_every),
+            "margin": float(handback_margin),
+        }
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     with DirLock(layout.lock_path(out)):
@@ -143,6 +165,7 @@ def run_sweep(
                 retry_failed,
                 progress,
                 poll_interval,
+                ckpt,
             )
             store.update_session(session, n_skipped=len(points) - len(todo))
             address = ""
@@ -154,6 +177,8 @@ def run_sweep(
                         session, scheduler=address, n_threads=sum(client.nthreads().values())
                     )
                     run.execute(client)
+            if ckpt is not None:
+                _remove_finished_checkpoints(out, store)
             run.report(finished=True)
             store.update_session(
                 session,
@@ -207,8 +232,11 @@ class _Sweep:
         retry_failed,
         progress,
         poll_interval,
+        ckpt=None,
     ):
         self.store, self.out, self.session = store, out, session
+        self.ckpt = ckpt
+        self.handed_back = 0
         self.keep = spec.keep_packings
         self.todo = todo
         self.retries, self.retry_failed = int(retries), retry_failed
@@ -297,7 +325,7 @@ class _Sweep:
         else:
             p = self.first[pid]
             f = self.client.submit(
-                prepare_task, p.prep_params, p.seed, pid, key=self._key("prep", pid), pure=False
+                prepare_task, p.prep_params, p.seed, pid, self.ckpt, key=self._key("prep", pid), pure=False
             )
             self.preps_run += 1
         self.kind[f.key] = ("prep", pid)
@@ -342,6 +370,7 @@ class _Sweep:
                 p.seed,
                 p.task_id,
                 self.keep,
+                self.ckpt,
                 key=self._key("run", p.task_id),
                 pure=False,
             )
@@ -436,12 +465,15 @@ class _Sweep:
         runs: list[dict] = []
         steps: list[dict] = []
         after: list[tuple] = []
+        events: list[dict] = []
         # preparations first, so that a run's preparation is stored no later than the run
         for f, value in sorted(zip(ok, values), key=lambda fv: self.kind[fv[0].key][0] != "prep"):
             if value is None:
                 continue
             kind, ident = self.kind.pop(f.key)
-            if kind == "prep":
+            if value.get("handed_back"):
+                self._handed_back(f, kind, ident, value["handed_back"], events)
+            elif kind == "prep":
                 if self.prep_future.get(ident) is f and ident not in self.stored:
                     preps.append(self._prep_row(ident, value))
             elif self.current.get(ident) is f:
@@ -452,8 +484,14 @@ class _Sweep:
         for f in bad:
             if f.key in self.kind:
                 self._on_error(f, preps, runs)
-        if preps or runs or steps:
-            self.store.record(preps=preps, results=runs, increments=steps)
+        events += self._resumed_events(preps, runs)
+        if preps or runs or steps or events:
+            self.store.record(preps=preps, results=runs, increments=steps, events=events)
+        if self.ckpt is not None:  # the rows are safe: their checkpoints are not needed any more
+            for row in preps:
+                _remove(layout.checkpoint_file(self.out, "prep", row["prep_id"]))
+            for row in runs:
+                _remove(layout.checkpoint_file(self.out, "run", row["task_id"]))
         for p, stale in after:  # the rows are committed: drop files no longer needed, go on with the paths
             if stale is not None:
                 _remove(os.path.join(self.out, stale) if p is not None else stale)
@@ -464,6 +502,67 @@ class _Sweep:
                 self.ac.add(f)
         for row in runs:
             self._finished(row)
+
+    def _handed_back(self, f, kind, ident, info, events) -> None:
+        """A task saved its checkpoint near its worker's deadline: submit it again (not an attempt lost).
+
+        A run handed back because its preparation was (Dask computed a lost preparation again, and that was
+        handed back) gets its preparation submitted again too: read back from the store when it is there.
+        """
+        if kind == "run" and info.get("stage") == "prepare":
+            if self.current.get(ident) is not f:
+                return
+            kind, ident = "prep", self.point[ident].prep_id
+            if ident not in self.stored:
+                payload = self._stored_payload(self.store.preps().get(ident))
+                if payload is not None:
+                    self.stored[ident] = payload
+        elif kind == "prep" and self.prep_future.get(ident) is not f:
+            return
+        if kind == "prep":
+            self._submit_prep(ident)
+            pending = list(self.runs_of[ident])
+            self.store.mark_submitted([p.task_id for p in pending])
+            for p in pending:
+                self._submit_run(p)
+        else:
+            if self.current.get(ident) is not f:  # superseded (its preparation was handed back)
+                return
+            self.store.mark_submitted([ident])
+            self._submit_run(self.point[ident])
+        self.handed_back += 1
+        events.append(
+            {
+                "id": ident,
+                "kind": kind,
+                "event": "handed_back",
+                "stage": info.get("stage"),
+                "step": info.get("step"),
+                "worker": info.get("worker"),
+                "session": self.session,
+                "at": time.time(),
+            }
+        )
+
+    def _resumed_events(self, preps, runs) -> list:
+        """A ``resumed`` checkpoint event for each finished row that continued from a checkpoint."""
+        out = []
+        for kind, rows, key in (("prep", preps, "prep_id"), ("run", runs, "task_id")):
+            for row in rows:
+                if row.get("resumed_from") is not None:
+                    out.append(
+                        {
+                            "id": row[key],
+                            "kind": kind,
+                            "event": "resumed",
+                            "stage": "prepare" if kind == "prep" else "shear",
+                            "step": int(row["resumed_from"]),
+                            "worker": row.get("worker"),
+                            "session": self.session,
+                            "at": time.time(),
+                        }
+                    )
+        return out
 
     def _prep_row(self, pid, value) -> dict:
         row = dict(value["row"])
@@ -646,6 +745,19 @@ def _path_row(done, last, value) -> dict:
         "finished_at": last.get("finished_at"),
     }
     return row
+
+
+def _remove_finished_checkpoints(out, store) -> None:
+    """Delete the checkpoints of preparations and runs whose rows are stored (Dask may have run a finished
+    preparation again, for a run whose worker died, and left its checkpoint)."""
+    folder = os.path.join(out, layout.CHECKPOINT_DIR)
+    if not os.path.isdir(folder):
+        return
+    done = {"prep": set(store.preps()), "run": set(store.finished())}
+    for name in os.listdir(folder):
+        kind, _, rest = name.partition("-")
+        if kind in done and rest.removesuffix(".npz") in done[kind]:
+            _remove(os.path.join(folder, name))
 
 
 def _remove(path) -> None:

@@ -52,6 +52,9 @@ CREATE TABLE IF NOT EXISTS increments (
     status TEXT NOT NULL, observable TEXT, delta_value REAL, value REAL, steps INTEGER, wall_seconds REAL,
     task_seconds REAL, phi_ms REAL, plate_final TEXT, measure TEXT, packing_file TEXT, worker TEXT,
     version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL, PRIMARY KEY (task_id, k));
+CREATE TABLE IF NOT EXISTS checkpoints (
+    id TEXT NOT NULL, kind TEXT NOT NULL, event TEXT NOT NULL, stage TEXT, step INTEGER, worker TEXT,
+    session INTEGER NOT NULL, at REAL NOT NULL);
 """
 
 RESULT_COLUMNS = (
@@ -125,6 +128,10 @@ INCREMENT_COLUMNS = (
     "session",
     "finished_at",
 )
+#: one row per checkpoint event of a sweep with checkpoints: a task ``handed_back`` near its worker's deadline,
+#: or a finished task ``resumed`` from a checkpoint (``step``: the step it was saved at / resumed from); ``kind``
+#: is "prep" (``id`` a prep_id) or "run" (a task_id). Additive, like ``increments``.
+CHECKPOINT_COLUMNS = ("id", "kind", "event", "stage", "step", "worker", "session", "at")
 #: statuses of a finished run; FAILED is the only one ``--retry-failed`` runs again
 RUN_STATUSES = STORED_STATUSES
 
@@ -305,7 +312,7 @@ class Store:
         return {r[0]: dict(zip(PREP_COLUMNS, r)) for r in cur.fetchall()}
 
     def count(self, table: str) -> int:
-        if table not in ("tasks", "results", "preps", "sessions", "studies", "increments"):
+        if table not in ("tasks", "results", "preps", "sessions", "studies", "increments", "checkpoints"):
             raise ValueError(f"no table {table!r}")
         return int(self.conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
 
@@ -340,10 +347,16 @@ class Store:
                 out.setdefault(r["task_id"], []).append(r)
         return out
 
-    def record(self, preps=(), results=(), increments=()) -> None:
+    def record(self, preps=(), results=(), increments=(), events=()) -> None:
         """Write preparation, step and result rows in one transaction (an upsert: a row replaces an older one
-        of the same id, which happens only when a failed run is run again)."""
+        of the same id, which happens only when a failed run is run again), and checkpoint events."""
         with self.transaction():
+            if events:
+                self.conn.executemany(
+                    f"INSERT INTO checkpoints ({', '.join(CHECKPOINT_COLUMNS)}) VALUES "
+                    f"({', '.join('?' * len(CHECKPOINT_COLUMNS))})",
+                    [tuple(e.get(c) for c in CHECKPOINT_COLUMNS) for e in events],
+                )
             if preps:
                 self._upsert("preps", PREP_COLUMNS, "prep_id", preps)
             if increments:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import logging
+import os
 import time
 import traceback
 import warnings
@@ -19,6 +20,7 @@ from typing import Any
 from .._version import __version__
 from ..errors import PhysicsWarning
 from ..status import RunStatus
+from . import layout
 
 logger = logging.getLogger(__name__)
 
@@ -66,8 +68,75 @@ def _error(exc: BaseException) -> tuple:
     return f"{type(exc).__name__}: {exc}", traceback.format_exc()
 
 
-def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
+def worker_deadline() -> float | None:
+    """When this worker will be gone (seconds since the epoch), or None when nothing says.
+
+    ``GRAINSHEAR_DEADLINE`` (seconds since the epoch, e.g. set by a job script from its walltime) wins;
+    otherwise a Dask worker started with a ``lifetime`` (dask-jobqueue's ``--lifetime``) ends that long after
+    its process started (the process's start is a little before the worker's, so this errs early).
+    """
+    text = os.environ.get("GRAINSHEAR_DEADLINE")
+    if text:
+        try:
+            return float(text)
+        except ValueError:
+            logger.warning("GRAINSHEAR_DEADLINE=%r is not a number of seconds since the epoch; ignored", text)
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):  # not inside a Dask worker
+        return None
+    lifetime = getattr(worker, "lifetime", None)
+    if not lifetime:
+        return None
+    import psutil  # type: ignore[import-untyped]  # a dependency of distributed
+
+    return psutil.Process().create_time() + float(lifetime)
+
+
+def checkpoint_for(ckpt: dict | None, kind: str, ident: str):
+    """The :class:`~grainshear.protocols.checkpoint.Checkpoint` of a preparation (``kind`` "prep") or run
+    ("run") under the sweep's settings ``ckpt`` ({"out", "every", "margin"}), or None when they are off."""
+    if not ckpt:
+        return None
+    from ..protocols.checkpoint import Checkpoint
+
+    return Checkpoint(
+        layout.checkpoint_file(ckpt["out"], kind, ident),
+        every_seconds=ckpt["every"],
+        deadline=worker_deadline(),
+        margin=ckpt.get("margin", 30.0),
+    )
+
+
+def _retire_worker() -> None:
+    """Ask this Dask worker to close gracefully (its walltime is nearly over): it takes no new task."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):
+        return
+    worker.loop.add_callback(worker.close_gracefully, reason="grainshear-walltime")
+
+
+def _handed_back(kind_key: str, ident: str, exc) -> dict:
+    _retire_worker()
+    return {
+        kind_key: ident,
+        "handed_back": {"stage": exc.stage, "step": exc.step, "worker": _worker_address()},
+        "row": None,
+        "packing": None,
+        "final": None,
+    }
+
+
+def prepare_task(prep_params: dict, seed: int, prep_id: str, ckpt: dict | None = None) -> dict:
     """Prepare the Sigma = 0 MS packing of (``prep_params``, ``seed``) on a worker.
+
+    With ``ckpt`` (the sweep's checkpoint settings) the preparation saves its state as they ask and continues
+    from a saved one; near the worker's deadline it saves and returns ``handed_back`` (no row, no packing).
 
     Returns
     -------
@@ -78,10 +147,14 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
     """
     t0 = time.perf_counter()
     packing = None
+    from ..protocols.checkpoint import HandBack
+
     try:
         from ..protocols import prepare_packing
 
-        res = prepare_packing(_build_params(prep_params), seed)
+        res = prepare_packing(
+            _build_params(prep_params), seed, checkpoint=checkpoint_for(ckpt, "prep", prep_id)
+        )
         packing = res.packing
         row: dict[str, Any] = {
             "status": RunStatus.MS if res.converged else RunStatus.PREPARE_CAP,
@@ -92,7 +165,10 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str) -> dict:
             "measure": measure_columns(packing),
             "error": None,
             "traceback": None,
+            "resumed_from": res.resumed_from,
         }
+    except HandBack as exc:
+        return _handed_back("prep_id", prep_id, exc)
     except Exception as exc:  # noqa: BLE001 - recorded as failed, with its traceback
         message, tb = _error(exc)
         row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
@@ -109,8 +185,14 @@ def stored_prep(payload: dict) -> dict:
     return payload
 
 
-def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bool) -> dict:
+def run_task(
+    prep: dict, params: dict, seed: int, task_id: str, keep_packing: bool, ckpt: dict | None = None
+) -> dict:
     """Drive the prepared packing ``prep`` (a :func:`prepare_task` result) at ``params`` on a worker.
+
+    With ``ckpt`` (the sweep's checkpoint settings) the driven stage saves its state as they ask and continues
+    from a saved one; near the worker's deadline it saves and returns ``handed_back`` (``row`` None), as it
+    does at once when ``prep`` was handed back.
 
     Returns
     -------
@@ -119,6 +201,10 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
     steps, wall_seconds, prepare_steps, prepare_seconds, phi_ms, plate_initial, plate_final, measure, error,
     traceback, worker, version, started_at, finished_at, task_seconds.
     """
+    from ..protocols.checkpoint import HandBack
+
+    if prep.get("handed_back"):
+        return {"task_id": task_id, "handed_back": prep["handed_back"], "row": None, "final": None}
     t0 = time.perf_counter()
     started = time.time()
     final = None
@@ -162,7 +248,7 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
         else:
             from ..protocols import shear_to_ms
 
-            res = shear_to_ms(prep["packing"], pr, seed=seed)
+            res = shear_to_ms(prep["packing"], pr, seed=seed, checkpoint=checkpoint_for(ckpt, "run", task_id))
             row.update(
                 status=res.status,
                 observable=res.observable,
@@ -175,9 +261,12 @@ def run_task(prep: dict, params: dict, seed: int, task_id: str, keep_packing: bo
                 plate_initial=[float(v) for v in res.plate_initial],
                 plate_final=[float(v) for v in res.plate_final],
                 measure=measure_columns(res.final),
+                resumed_from=res.resumed_from,
             )
             if keep_packing:
                 final = res.final
+    except HandBack as exc:
+        return _handed_back("task_id", task_id, exc)
     except Exception as exc:  # noqa: BLE001 - a run that raises is recorded as failed; the sweep goes on
         message, tb = _error(exc)
         row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
@@ -210,6 +299,14 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
     prepare_steps, prepare_seconds and plate_initial of the preparation.
     """
     t0 = time.perf_counter()
+    if prep.get("handed_back"):  # the preparation was handed back: so is this step
+        return {
+            "task_id": task_id,
+            "k": int(k),
+            "handed_back": prep["handed_back"],
+            "row": None,
+            "final": None,
+        }
     if prep["row"]["status"] != RunStatus.MS:  # failed or prepare_cap: the path is one run row, no step
         out = run_task(prep, params, seed, task_id, False)
         return {"task_id": task_id, "k": int(k), "row": None, "final": None, "run": out["row"]}

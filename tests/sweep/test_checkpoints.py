@@ -1,0 +1,116 @@
+"""Checkpoints in a sweep: a worker killed with SIGKILL mid-run, and workers whose Dask lifetime ends mid-run,
+lose no run and redo no run; each continues from its checkpoint and ends bit for bit as an uninterrupted run."""
+
+import os
+import signal
+import sqlite3
+import time
+
+import pytest
+
+from grainshear.params import fast_settings, params_from_dict
+from grainshear.protocols import run_once
+from grainshear.protocols.checkpoint import read_meta
+from grainshear.sweep import SweepSpec, load_results, run_sweep
+from grainshear.sweep.layout import CHECKPOINT_DIR, db_path
+
+from .conftest import kill_group, popen_sweep, wait_for
+
+#: real worker processes killed or retired mid-run: the slow tier
+pytestmark = pytest.mark.slow
+
+#: studies whose runs flow to their cap after ~1-2 s of steps, by geometry
+CASES = {
+    "2d": ({"geometry": "shear", "dim": 2}, 8, 0.3, {"strain_cap": 10.0}),
+    "3d": ({"geometry": "shear", "dim": 3}, 4, 0.5, {"strain_cap": 30.0, **fast_settings("shear", 3)}),
+    "riverbed": ({"geometry": "riverbed"}, 20, 0.8, {"delta_cap": 200.0}),
+}
+
+
+def _events(out) -> list:
+    conn = sqlite3.connect(db_path(out))
+    try:
+        return conn.execute("SELECT id, kind, event, stage, step FROM checkpoints").fetchall()
+    finally:
+        conn.close()
+
+
+#: a run that flows: ~9 s of steps (more under load), longer than a worker's life in the lifetime test: it must be
+#: handed back
+LONG = ({"geometry": "shear", "dim": 2}, 8, 0.5, {"strain_cap": 120.0})
+
+
+def _check_against_uninterrupted(out, case) -> None:
+    head, L, sigma, params = CASES[case] if isinstance(case, str) else case
+    df = load_results(out)
+    assert df.task_id.is_unique and len(df) == len(set(df.seed))
+    for _, row in df.iterrows():
+        ref = run_once(params_from_dict({**head, "L": L, "sigma": sigma, **params}), int(row.seed))
+        assert row.status == str(ref.status) and row[ref.observable] == ref.value and row.steps == ref.steps
+        assert row.prepare_steps == ref.prepare_steps
+    # every row stored: no checkpoint left behind
+    assert os.listdir(os.path.join(out, CHECKPOINT_DIR)) == []
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_worker_killed_mid_run_resumes_from_its_checkpoint(case, tmp_path, write_study):
+    head, L, sigma, params = CASES[case]
+    study = write_study(L=(L,), sigma=(sigma,), runs=2, params=params, **head)
+    out = tmp_path / "out"
+    proc = popen_sweep(study, "--out", out, "--workers", "1", "--checkpoint-every", "0.05", "--quiet")
+    ckdir = out / CHECKPOINT_DIR
+
+    def running():
+        for name in os.listdir(ckdir) if ckdir.is_dir() else []:
+            meta = read_meta(ckdir / name) if name.startswith("run-") else None
+            if meta is not None and meta["step"] > 0:
+                return name[4:-4], meta
+        return None
+
+    try:
+        task_id, meta = wait_for(running, timeout=180, interval=0.005, what="a run's checkpoint")
+        os.kill(meta["pid"], signal.SIGKILL)  # the worker process (its nanny starts another)
+        _stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode == 0, stderr
+    finally:
+        kill_group(proc)
+    _check_against_uninterrupted(out, case)
+    resumed = [e for e in _events(out) if e[0] == task_id and e[2] == "resumed"]
+    # the killed run continued from a checkpoint at or after the one seen before the kill
+    assert len(resumed) == 1 and resumed[0][4] >= meta["step"] > 0
+
+
+def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study):
+    from distributed import Client, LocalCluster
+
+    head, L, sigma, params = LONG
+    spec = SweepSpec.from_toml(write_study(L=(L,), sigma=(sigma,), runs=1, params=params, **head))
+    out = tmp_path / "out"
+    # workers live 7-9 s (then a new one starts), as on a batch system where jobs start at different times;
+    # less their start-up and the 2 s margin, shorter than the run's steps
+    cluster = LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        lifetime="8s",
+        lifetime_stagger="1s",
+        lifetime_restart=True,
+    )
+    client = Client(cluster)
+    t0 = time.monotonic()
+    try:
+        summary = run_sweep(spec, out, scheduler=client, checkpoint_every=0.5, handback_margin=2.0)
+    finally:
+        client.close()
+        cluster.close()
+    assert summary.done == 1 and summary.failed == 0
+    _check_against_uninterrupted(out, LONG)
+    events = _events(out)
+    handed = [e for e in events if e[2] == "handed_back"]
+    assert handed, f"no task was handed back in {time.monotonic() - t0:.0f} s: {events}"
+    for ident, kind, _, _stage, step in handed:
+        later = [e for e in events if e[0] == ident and e[2] == "resumed"]
+        # continued from where it was handed back (or later, after another hand-back), never from the start
+        assert later and later[-1][4] >= step, (ident, kind, events)
