@@ -3,6 +3,12 @@
     grainshear sweep examples/tiny-2d.toml --out runs/tiny-2d              # one worker per core
     grainshear sweep study.toml --out runs/big --workers 8
     grainshear sweep study.toml --out runs/big --scheduler tcp://10.0.0.1:8786   # e.g. from dask-jobqueue
+    grainshear sweep study.toml --out runs/big --slurm --slurm-jobs 20 --slurm-option walltime=02:00:00
+    grainshear sweep study.toml --out runs/big --slurm --slurm-option partition=short --slurm-option memory=4GiB
+
+With --slurm, the sweep submits N Slurm jobs (dask-jobqueue), each one single-threaded worker, and keeps N
+submitted while it runs (a job that ends is replaced); the options are those of
+grainshear.sweep.slurm.slurm_cluster. Each worker leaves a little before its walltime (--lifetime).
 
 Re-running on the same --out skips the runs already there; adding Sigma values or seeds to the study and
 re-running runs only the new ones. Exit status: 0 all runs finished (ms or censored), 1 some runs failed or
@@ -44,6 +50,27 @@ def add_parser(sub) -> None:
         metavar="ADDRESS",
         help="use a running Dask scheduler instead, e.g. tcp://host:8786",
     )
+    where.add_argument(
+        "--slurm",
+        action="store_true",
+        help="run the workers as Slurm jobs (needs dask-jobqueue: pip install 'grainshear[slurm]')",
+    )
+    p.add_argument(
+        "--slurm-jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --slurm: the worker jobs to keep submitted, one single-threaded worker each (default 1)",
+    )
+    p.add_argument(
+        "--slurm-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --slurm, repeatable: a job setting, KEY one of "
+        "cores, memory, walltime, queue (or partition), account, job_extra_directives (repeatable), "
+        "interface, log_directory, local_directory, python, lifetime_margin",
+    )
     p.add_argument(
         "--retries",
         type=int,
@@ -55,7 +82,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--dashboard",
         action="store_true",
-        help="serve the embedded cluster's dashboard on http://127.0.0.1:8787",
+        help="serve the scheduler's dashboard (embedded cluster or --slurm) on http://127.0.0.1:8787",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -75,14 +102,33 @@ def run(args) -> int:
         raise SweepSpecError(f"--retries must be an integer >= 0 (got {args.retries})")
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise SweepSpecError(f"--out {args.out!r} exists and is not a directory")
+    if not args.slurm and (args.slurm_jobs is not None or args.slurm_option):
+        raise SweepSpecError("--slurm-jobs and --slurm-option go with --slurm")
+    if args.slurm:
+        from ..sweep.slurm import parse_options
+
+        slurm_options = parse_options(args.slurm_option)  # checked again, with the jobs, by slurm_cluster
+        slurm_jobs = 1 if args.slurm_jobs is None else args.slurm_jobs
+        if slurm_jobs < 1:
+            raise SweepSpecError(f"--slurm-jobs must be an integer >= 1 (got {slurm_jobs})")
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None
+    cluster = client = None
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
     try:
+        scheduler = args.scheduler
+        if args.slurm:
+            from distributed import Client
+
+            from ..sweep.slurm import slurm_cluster
+
+            # sbatch --test-only checks the job here; a refusal is bad input (exit 2, nothing written)
+            cluster = slurm_cluster(jobs=slurm_jobs, dashboard=args.dashboard, **slurm_options)
+            client = scheduler = Client(cluster)
         summary = run_sweep(
             spec,
             args.out,
             workers=args.workers,
-            scheduler=args.scheduler,
+            scheduler=scheduler,
             retries=args.retries,
             retry_failed=args.retry_failed,
             dashboard=args.dashboard,
@@ -99,6 +145,10 @@ def run(args) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()  # cancels the worker jobs
     print(
         f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
         f"{summary.done} done ({summary.censored} censored"
