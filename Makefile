@@ -12,7 +12,7 @@ DEPS :=
 endif
 SOURCES := grainshear tests benchmarks
 
-.PHONY: demo lint typecheck format test test-fast bench clean
+.PHONY: demo lint typecheck format test test-fast test-slurm bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PY) -m venv $(VENV)
@@ -47,6 +47,11 @@ test-fast: $(DEPS)
 ## one per core: pytest-xdist), the 25 slowest tests listed at the end
 test: $(DEPS)
 	$(PYTHON) -m pytest -q -n auto --maxprocesses 4 --dist loadfile --durations 25
+
+## test-slurm: the Slurm tests alone, on a one-node Slurm that tests/slurm/start-slurm.sh starts (as root; Debian:
+## apt-get install slurm-wlm munge); they skip, saying why, without it; about a minute
+test-slurm: $(DEPS)
+	$(PYTHON) -m pytest -q -rs -s tests/sweep/test_slurm.py
 
 ## bench: engine speed (writes benchmarks/engine.json)
 bench: $(DEPS)

@@ -1,16 +1,23 @@
-"""``grainshear sweep --slurm``: bad input exits 2 with nothing written (no Slurm needed)."""
+"""``grainshear sweep --slurm``: bad input exits 2 with nothing written (no Slurm needed); and, on a real
+one-node Slurm started by tests/slurm/start-slurm.sh, a sweep whose worker job is cancelled with scancel
+mid-run completes with every run stored once, the cancelled job replaced by a new submission."""
 
 import os
+import re
+import shutil
 import subprocess
 import sys
+import time
 
 import pytest
 
 from grainshear.cli import main
-from grainshear.sweep.slurm import OPTIONS, parse_walltime, worker_lifetime
+from grainshear.sweep import SweepSpec, load_results
+from grainshear.sweep.slurm import JOB_NAME, OPTIONS, parse_walltime, worker_lifetime
 
-from .conftest import ROOT
+from .conftest import ROOT, count_rows, kill_group, sweep_command, wait_for
 
+START_SLURM = os.path.join(ROOT, "tests", "slurm", "start-slurm.sh")
 STUDY = "L = [5]\nsigma = [0.1]\nruns = 2\n"
 
 
@@ -113,3 +120,160 @@ def test_walltime_and_lifetime():
     lifetime, stagger = worker_lifetime(parse_walltime("01:00:00"))
     assert (lifetime, stagger) == (3300, 150)  # leaves 2.5 to 7.5 minutes before the walltime
     assert lifetime + stagger < 3600
+
+
+# --- a real Slurm -------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def slurm_env():
+    """The environment of a command that talks to the one-node Slurm of tests/slurm/start-slurm.sh (started
+    here if it is not running; stopped at the end if it was started here); skips, saying why, without it."""
+    for cmd in ("sbatch", "squeue", "scancel", "slurmctld", "slurmd", "munged"):
+        if shutil.which(cmd) is None:
+            pytest.skip(f"{cmd} not found: Slurm is not installed (Debian: apt-get install slurm-wlm munge)")
+    pytest.importorskip("dask_jobqueue", reason="dask-jobqueue is not installed (pip install -e '.[test]')")
+    r = subprocess.run(["bash", START_SLURM], capture_output=True, text=True, timeout=120)
+    if r.returncode != 0:
+        pytest.skip(
+            f"tests/slurm/start-slurm.sh could not start Slurm (exit {r.returncode}): {r.stderr.strip()}"
+        )
+    conf = r.stdout.strip().splitlines()[-1].partition("=")[2]
+    yield {**os.environ, "SLURM_CONF": conf, "PYTHONPATH": ROOT}
+    if r.stdout.startswith("started"):
+        subprocess.run(["bash", START_SLURM, "stop"], capture_output=True, timeout=60)
+
+
+def squeue(env) -> dict:
+    """{job id: state} of the grainshear worker jobs in the queue."""
+    r = subprocess.run(
+        ["squeue", "-h", "-n", JOB_NAME, "-o", "%i %T"], env=env, capture_output=True, text=True, timeout=30
+    )
+    assert r.returncode == 0, r.stderr
+    return dict(line.split() for line in r.stdout.splitlines())
+
+
+@pytest.mark.slow
+def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env):
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "grainshear.cli",
+            "sweep",
+            str(study),
+            "--out",
+            str(tmp_path / "out"),
+            "--slurm",
+            "--slurm-option",
+            "partition=nosuchpartition",
+        ],
+        cwd=ROOT,
+        env=slurm_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "Slurm refuses the worker job" in r.stderr and "invalid partition" in r.stderr.lower()
+    assert not (tmp_path / "out").exists()
+    assert squeue(slurm_env) == {}
+
+
+@pytest.mark.slow
+def test_scancel_of_a_worker_job_mid_sweep(tmp_path, slurm_env):
+    # 40 runs of 2D L = 10 at Sigma below the yield stress (a second or two each, none flowing to the strain
+    # cap), from 10 preparations: about 30 s on two single-threaded worker jobs
+    study = tmp_path / "study.toml"
+    study.write_text("L = [10]\nsigma = [0.05, 0.08, 0.11, 0.14]\nruns = 10\nbase_seed = 3\n")
+    total = len(SweepSpec.from_toml(study).statepoints())
+    out, logs = tmp_path / "out", tmp_path / "logs"
+    # a lost worker's job is dropped (and replaced) after distributed.deploy.lost-worker-timeout (15 s by
+    # default); 2 s here, so that the replacement comes well before the sweep ends; the workers log at INFO
+    # (their address, their registration) into the jobs' stderr
+    env = {
+        **slurm_env,
+        "DASK_DISTRIBUTED__DEPLOY__LOST_WORKER_TIMEOUT": "2s",
+        "DASK_LOGGING__DISTRIBUTED": "info",
+    }
+    assert squeue(env) == {}, "grainshear worker jobs left in the queue by someone else"
+    t0 = time.monotonic()
+    args = ["--out", out, "--quiet", "--slurm", "--slurm-jobs", "2"]
+    for option in ("walltime=00:10:00", f"log_directory={logs}", "interface=lo"):
+        args += ["--slurm-option", option]
+    # the sweep's output into files (at INFO, Dask's log could fill a pipe)
+    with open(tmp_path / "stdout", "w") as stdout_file, open(tmp_path / "stderr", "w") as stderr_file:
+        proc = subprocess.Popen(
+            sweep_command(study, *args),
+            cwd=ROOT,
+            env=env,
+            stdout=stdout_file,
+            stderr=stderr_file,
+            start_new_session=True,  # its own process group, for kill_group
+        )
+
+    def under_way():
+        """The two worker jobs running and some runs stored (or the sweep ended)."""
+        if proc.poll() is not None:
+            return True
+        jobs = squeue(env)
+        return list(jobs.values()) == ["RUNNING"] * 2 and count_rows(out) >= 4 and jobs
+
+    try:
+        jobs = wait_for(under_way, timeout=120, interval=0.2, what="2 running jobs, 4 stored runs")
+        assert proc.poll() is None, (tmp_path / "stderr").read_text()
+        first = set(jobs)
+        stored_before = count_rows(out)
+        victim = min(first, key=int)
+        subprocess.run(["scancel", victim], env=env, check=True, timeout=30)
+        t_cancel = time.monotonic()
+        # a new job is submitted in its place while the sweep runs
+        replacement = wait_for(
+            lambda: (set(squeue(env)) - first) or proc.poll() is not None,
+            timeout=120,
+            interval=0.2,
+            what="a replacement worker job",
+        )
+        t_replaced = time.monotonic()
+        running_after = sorted(squeue(env))
+        proc.wait(timeout=240)
+        t_end = time.monotonic()
+    finally:
+        kill_group(proc)
+    stdout, stderr = (tmp_path / "stdout").read_text(), (tmp_path / "stderr").read_text()
+    assert proc.returncode == 0, stderr
+    assert replacement is not True and len(replacement) == 1, (
+        f"no replacement job before the sweep ended: {stdout}"
+    )
+    (new_job,) = replacement
+    assert int(new_job) > max(map(int, first))
+    assert stored_before < total, "the sweep had finished before the scancel"
+    # every run stored exactly once, none failed; none missing
+    df = load_results(out)
+    spec_ids = {p.task_id for p in SweepSpec.from_toml(study).statepoints()}
+    assert len(df) == total == count_rows(out, "tasks")
+    assert df.task_id.is_unique and set(df.task_id) == spec_ids
+    assert "failed" not in set(df.status), df[df.status == "failed"].error.tolist()
+    assert f"{total} done" in stdout and "0 failed" in stdout
+    # the replacement job's worker joined the scheduler; its runs are in the table
+    logs_of = {job: (logs / f"{JOB_NAME}-{job}.err").read_text() for job in (*first, new_job)}
+    address = {
+        job: re.search(r"Start worker at:\s+(tcp://\S+)", log).group(1) for job, log in logs_of.items()
+    }
+    runs_by = {job: int((df.worker == address[job]).sum()) for job in sorted(address, key=int)}
+    assert "Registered to" in logs_of[new_job]
+    assert runs_by[new_job] >= 1, f"the replacement worker stored no run: {runs_by}"
+    assert sum(runs_by.values()) == total
+    # the cancelled job was cancelled by Slurm (SIGTERM to its worker); the sweep cancelled the others at its end
+    assert f"JOB {victim} ON" in logs_of[victim] and "CANCELLED" in logs_of[victim]
+    wait_for(lambda: squeue(env) == {}, timeout=60, interval=0.5, what="the worker jobs to leave the queue")
+    submissions = {int(k): int(v) for k, v in df.attempts.value_counts().items()}
+    print(
+        f"\nSlurm jobs {sorted(first, key=int)}; scancel {victim} after {stored_before} of {total} runs; "
+        f"replacement job {new_job} (queue then: {running_after}); runs stored by each job's worker: "
+        f"{runs_by}; {len(df)} runs stored once each, submissions per run {submissions}; "
+        f"scancel at {t_cancel - t0:.0f} s, replacement in the queue at {t_replaced - t0:.0f} s, "
+        f"the sweep's end at {t_end - t0:.0f} s"
+    )
