@@ -7,9 +7,9 @@ a job that ends (cancelled with ``scancel``, preempted, killed at its walltime, 
 replaced by a new submission, and the tasks it held run again elsewhere.
 
 Lifetime and walltime: each worker is started with ``--lifetime`` (walltime minus a margin, default the
-smaller of 5 minutes and a fifth of the walltime) and ``--lifetime-stagger`` (half the margin), so that it
-leaves the scheduler cleanly before Slurm kills its job; a run still executing then is run again on another
-worker. Choose a walltime several times longer than one run, and a margin longer than one run.
+smaller of 5 minutes and a fifth of the walltime) and ``--lifetime-stagger`` (half the margin, or half the
+lifetime if that is shorter), so that it leaves the scheduler cleanly before Slurm kills its job; its job is
+then cancelled and replaced, and a run still executing on it is run again on another worker. Choose a walltime several times longer than one run, and a margin longer than one run.
 
 From a notebook::
 
@@ -109,11 +109,13 @@ def worker_lifetime(walltime_s: int, margin_s: int | None = None) -> tuple[int, 
 
     Returns
     -------
-    (lifetime, stagger) : ints, s; the worker leaves between ``walltime - 1.5 margin`` and
-        ``walltime - 0.5 margin`` (Dask draws the stagger uniformly in ``[-stagger, stagger]``).
+    (lifetime, stagger) : ints, s: ``walltime - margin`` and half the smaller of the margin and that lifetime.
+        Dask draws each worker's time uniformly in ``lifetime +- stagger``, so the worker leaves after at
+        least half its lifetime and at least half the margin before the walltime (between 1.5 and 0.5
+        margins before it, with the default margin).
 
-    >>> worker_lifetime(3600), worker_lifetime(600), worker_lifetime(3600, 600)
-    ((3300, 150), (480, 60), (3000, 300))
+    >>> worker_lifetime(3600), worker_lifetime(600), worker_lifetime(3600, 600), worker_lifetime(60, 45)
+    ((3300, 150), (480, 60), (3000, 300), (15, 7))
     """
     if margin_s is None:
         margin_s = min(MAX_DEFAULT_MARGIN, walltime_s // 5)
@@ -122,7 +124,8 @@ def worker_lifetime(walltime_s: int, margin_s: int | None = None) -> tuple[int, 
             f"lifetime_margin must be longer than zero and shorter than the walltime ({walltime_s} s); "
             f"got {margin_s} s"
         )
-    return walltime_s - margin_s, margin_s // 2
+    lifetime = walltime_s - margin_s
+    return lifetime, min(margin_s, lifetime) // 2
 
 
 def _allowed() -> str:
