@@ -1,6 +1,7 @@
 """``grainshear sweep --slurm``: bad input exits 2 with nothing written (no Slurm needed); and, on a real
 one-node Slurm started by tests/slurm/start-slurm.sh, a sweep whose worker job is cancelled with scancel
-mid-run completes with every run stored once, the cancelled job replaced by a new submission."""
+mid-run completes with every run stored once, the cancelled job replaced by a new submission; a worker leaves
+at its lifetime, before the walltime, and its job is replaced."""
 
 import os
 import re
@@ -13,7 +14,7 @@ import pytest
 
 from grainshear.cli import main
 from grainshear.sweep import SweepSpec, load_results
-from grainshear.sweep.slurm import JOB_NAME, OPTIONS, parse_walltime, worker_lifetime
+from grainshear.sweep.slurm import JOB_NAME, OPTIONS, parse_walltime, slurm_cluster, worker_lifetime
 
 from .conftest import ROOT, count_rows, kill_group, sweep_command, wait_for
 
@@ -276,4 +277,43 @@ def test_scancel_of_a_worker_job_mid_sweep(tmp_path, slurm_env):
         f"{runs_by}; {len(df)} runs stored once each, submissions per run {submissions}; "
         f"scancel at {t_cancel - t0:.0f} s, replacement in the queue at {t_replaced - t0:.0f} s, "
         f"the sweep's end at {t_end - t0:.0f} s"
+    )
+
+
+@pytest.mark.slow
+def test_a_worker_leaves_at_its_lifetime_and_its_job_is_replaced(tmp_path, slurm_env, monkeypatch):
+    import dask
+
+    for key in ("SLURM_CONF", "PYTHONPATH"):
+        monkeypatch.setenv(key, slurm_env[key])
+    monkeypatch.setenv("DASK_LOGGING__DISTRIBUTED", "info")  # the job's worker logs why it closes
+    logs = tmp_path / "logs"
+    assert squeue(slurm_env) == {}, "grainshear worker jobs left in the queue by someone else"
+    # walltime 1 minute, margin 45 s: the worker leaves 15 +- 7 s after it starts, its job 35 s or more
+    # before Slurm's time limit
+    with dask.config.set({"distributed.deploy.lost-worker-timeout": "2s"}):
+        cluster = slurm_cluster(
+            jobs=1, walltime="1", lifetime_margin="0:45", log_directory=str(logs), interface="lo"
+        )
+        try:
+            t0 = time.monotonic()
+            (job,) = wait_for(lambda: squeue(slurm_env), timeout=60, interval=0.2, what="the worker job")
+            (new_job,) = wait_for(
+                lambda: set(squeue(slurm_env)) - {job}, timeout=60, interval=0.2, what="a replacement job"
+            )
+            wait_for(
+                lambda: job not in squeue(slurm_env), timeout=30, interval=0.2, what="the first job's end"
+            )
+            t_gone = time.monotonic() - t0
+        finally:
+            cluster.close()
+    log = (logs / f"{JOB_NAME}-{job}.err").read_text()
+    assert "Reason: worker-lifetime-reached" in log
+    # its job ended long before the walltime (cancelled by dask-jobqueue once the worker had left), not by
+    # Slurm's time limit
+    assert "DUE TO TIME LIMIT" not in log
+    assert t_gone < 50 and int(new_job) > int(job)
+    wait_for(lambda: squeue(slurm_env) == {}, timeout=60, interval=0.5, what="the jobs to leave the queue")
+    print(
+        f"\njob {job} left at its lifetime; gone from the queue {t_gone:.0f} s after submission; replaced by {new_job}"
     )
