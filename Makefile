@@ -49,7 +49,7 @@ test: $(DEPS)
 	$(PYTHON) -m pytest -q -n auto --maxprocesses 4 --dist loadfile --durations 25
 
 ## test-slurm: the Slurm tests alone, on a one-node Slurm that tests/slurm/start-slurm.sh starts (as root; Debian:
-## apt-get install slurm-wlm munge); they skip, saying why, without it; about 75 s
+## apt-get install slurm-wlm munge); they skip, saying why, without it; about 90 s
 test-slurm: $(DEPS)
 	$(PYTHON) -m pytest -q -rs -s tests/sweep/test_slurm.py
 

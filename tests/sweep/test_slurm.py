@@ -1,11 +1,12 @@
 """``grainshear sweep --slurm``: bad input exits 2 with nothing written (no Slurm needed); and, on a real
 one-node Slurm started by tests/slurm/start-slurm.sh, a sweep whose worker job is cancelled with scancel
-mid-run completes with every run stored once, the cancelled job replaced by a new submission; a worker leaves
-at its lifetime, before the walltime, and its job is replaced."""
+mid-run completes with every run stored once, the cancelled job replaced by a new submission; SIGTERM to the
+sweep cancels its jobs; a worker leaves at its lifetime, before the walltime, and its job is replaced."""
 
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -278,6 +279,44 @@ def test_scancel_of_a_worker_job_mid_sweep(tmp_path, slurm_env):
         f"scancel at {t_cancel - t0:.0f} s, replacement in the queue at {t_replaced - t0:.0f} s, "
         f"the sweep's end at {t_end - t0:.0f} s"
     )
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_sweep_and_cancels_its_jobs(tmp_path, slurm_env):
+    study = tmp_path / "study.toml"
+    study.write_text("L = [10]\nsigma = [0.05, 0.08, 0.11, 0.14]\nruns = 10\nbase_seed = 4\n")
+    out = tmp_path / "out"
+    assert squeue(slurm_env) == {}, "grainshear worker jobs left in the queue by someone else"
+    args = ["--out", out, "--quiet", "--slurm", "--slurm-jobs", "2"]
+    for option in (f"log_directory={tmp_path / 'logs'}", "interface=lo"):
+        args += ["--slurm-option", option]
+    with open(tmp_path / "stderr", "w") as stderr_file:
+        proc = subprocess.Popen(
+            sweep_command(study, *args),
+            cwd=ROOT,
+            env=slurm_env,
+            stdout=subprocess.DEVNULL,
+            stderr=stderr_file,
+            start_new_session=True,
+        )
+
+    def under_way():
+        """The two worker jobs in the queue and a run stored (or the sweep ended)."""
+        if proc.poll() is not None:
+            return True
+        jobs = squeue(slurm_env)
+        return len(jobs) == 2 and count_rows(out) >= 1 and jobs
+
+    try:
+        jobs = wait_for(under_way, timeout=120, interval=0.2, what="2 worker jobs and a stored run")
+        assert proc.poll() is None, (tmp_path / "stderr").read_text()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 130, (tmp_path / "stderr").read_text()
+    finally:
+        kill_group(proc)
+    assert "interrupted; the finished runs are in" in (tmp_path / "stderr").read_text()
+    assert 1 <= count_rows(out) < 40
+    assert not set(jobs) & set(squeue(slurm_env)), "the sweep left its worker jobs in the queue"
 
 
 @pytest.mark.slow
