@@ -202,7 +202,8 @@ def test_scancel_of_a_worker_job_mid_sweep(tmp_path, slurm_env):
     }
     assert squeue(env) == {}, "grainshear worker jobs left in the queue by someone else"
     t0 = time.monotonic()
-    args = ["--out", out, "--quiet", "--slurm", "--slurm-jobs", "2"]
+    # with checkpoints, written by the jobs' workers into the results directory (one file system here)
+    args = ["--out", out, "--quiet", "--slurm", "--slurm-jobs", "2", "--checkpoint-every", "0.5"]
     for option in ("walltime=00:10:00", f"log_directory={logs}", "interface=lo"):
         args += ["--slurm-option", option]
     # the sweep's output into files (at INFO, Dask's log could fill a pipe)
@@ -259,6 +260,7 @@ def test_scancel_of_a_worker_job_mid_sweep(tmp_path, slurm_env):
     assert df.task_id.is_unique and set(df.task_id) == spec_ids
     assert "failed" not in set(df.status), df[df.status == "failed"].error.tolist()
     assert f"{total} done" in stdout and "0 failed" in stdout
+    assert os.listdir(out / "checkpoints") == []  # every run stored: no checkpoint left
     # the replacement job's worker joined the scheduler; its runs are in the table
     logs_of = {job: (logs / f"{JOB_NAME}-{job}.err").read_text() for job in (*first, new_job)}
     address = {
