@@ -89,6 +89,16 @@ def add_parser(sub) -> None:
         "continues from it, bit for bit. Default: no checkpoints",
     )
     p.add_argument(
+        "--bundle-seconds",
+        type=float,
+        default=None,
+        metavar="S",
+        help="hand out the preparations predicted (the engine's cost model) to take, with their runs, less "
+        "than S core-seconds (> 0) in bundles of about S seconds, one task each, instead of a task per "
+        "preparation and per run (e.g. 30: a study of 10^5 short runs becomes ~10^3 tasks); rows are "
+        "stored per run as without. Default: no bundles",
+    )
+    p.add_argument(
         "--handback-margin",
         type=float,
         default=30.0,
@@ -121,6 +131,8 @@ def run(args) -> int:
         raise SweepSpecError(
             f"--checkpoint-every must be a number of seconds > 0 (got {args.checkpoint_every})"
         )
+    if args.bundle_seconds is not None and not args.bundle_seconds > 0:
+        raise SweepSpecError(f"--bundle-seconds must be a number of seconds > 0 (got {args.bundle_seconds})")
     if not args.handback_margin >= 0:
         raise SweepSpecError(
             f"--handback-margin must be a number of seconds >= 0 (got {args.handback_margin})"
@@ -160,6 +172,7 @@ def run(args) -> int:
             progress=progress,
             checkpoint_every=args.checkpoint_every,
             handback_margin=args.handback_margin,
+            bundle_seconds=args.bundle_seconds,
         )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear sweep: {exc}", file=sys.stderr)
@@ -181,6 +194,8 @@ def run(args) -> int:
         f"{summary.done} done ({summary.censored} censored"
         f"{f', {summary.prepare_cap} prepare_cap' if summary.prepare_cap else ''}), {summary.failed} failed; "
         f"{summary.preps_run} preparations computed, {summary.preps_reused} reused; "
+        f"{f'{summary.bundles} bundles; ' if summary.bundles else ''}"
+        f"{f'{summary.handed_back} handed back; ' if summary.handed_back else ''}"
         f"{summary.wall_seconds:.1f} s"
     )
     if summary.failed:

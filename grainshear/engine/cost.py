@@ -182,6 +182,33 @@ def _cap(params) -> float:
     return float(params.delta_cap if params.geometry == "riverbed" else params.strain_cap)
 
 
+def task_seconds(spec, values=None, model: CostModel | None = None, points=None) -> tuple[dict, dict]:
+    """Predicted core-seconds of each task of a study: ({prep_id: s}, {task_id: s}), overheads included.
+
+    ``spec``, ``values`` and ``model`` as :func:`study_core_hours`; ``points``: the statepoints to price
+    (default: all of the study's).
+    """
+    model = model or load_cost_model()
+    lookup = _values_lookup(values)
+    points = spec.statepoints() if points is None else points
+    built: dict = {}
+    preps: dict = {}
+    runs: dict = {}
+    for sp in points:
+        p = built.get((sp.L, sp.sigma))
+        if p is None:
+            p = built[(sp.L, sp.sigma)] = spec.build_params(sp.L, sp.sigma)
+        g, dim, L = p.geometry, p.dim, p.L
+        if sp.prep_id not in preps:
+            st = model.prepare_steps(g, dim, L, dt_factor=p.dt_factor, kind=prepare_kind(p))
+            preps[sp.prep_id] = (st, model.core_seconds(st, g, dim, L) + model.overhead_seconds("prepare"), L)
+        strain, censored = _strain_of(model, p, sp, lookup)
+        st = model.drive_steps(g, dim, L, p.sigma, strain, censored=censored, dt_factor=p.dt_factor,
+                               finish=p.finish)  # fmt: skip
+        runs[sp.task_id] = (st, model.core_seconds(st, g, dim, L) + model.overhead_seconds("run"), L)
+    return preps, runs
+
+
 def study_core_hours(spec, values=None, model: CostModel | None = None) -> dict:
     """Predicted core-hours of a :class:`~grainshear.sweep.SweepSpec`, preparations included.
 
@@ -203,43 +230,24 @@ def study_core_hours(spec, values=None, model: CostModel | None = None) -> dict:
     preparations, steps_prepare, steps_drive, guessed (True without values) and per_L: {L: core_hours}.
     """
     model = model or load_cost_model()
-    lookup = _values_lookup(values)
-    points = spec.statepoints()
-    built = {(sp.L, sp.sigma): spec.build_params(sp.L, sp.sigma) for sp in points}
-    preps, steps_prep, steps_drive = {}, 0.0, 0.0
-    s_prep = s_drive = 0.0
+    preps, runs = task_seconds(spec, values, model)
     per_L: dict = {}
-    for sp in points:
-        p = built[(sp.L, sp.sigma)]
-        g, dim, L = p.geometry, p.dim, p.L
-        if sp.prep_id not in preps:
-            st = model.prepare_steps(g, dim, L, dt_factor=p.dt_factor, kind=prepare_kind(p))
-            preps[sp.prep_id] = st
-            sec = model.core_seconds(st, g, dim, L) + model.overhead_seconds("prepare")
-            steps_prep += st
-            s_prep += sec
-            per_L[L] = per_L.get(L, 0.0) + sec
-        strain, censored = _strain_of(model, p, sp, lookup)
-        st = model.drive_steps(g, dim, L, p.sigma, strain, censored=censored, dt_factor=p.dt_factor,
-                               finish=p.finish)  # fmt: skip
-        sec = model.core_seconds(st, g, dim, L) + model.overhead_seconds("run")
-        steps_drive += st
-        s_drive += sec
+    for _st, sec, L in (*preps.values(), *runs.values()):
         per_L[L] = per_L.get(L, 0.0) + sec
+    s_prep = sum(v[1] for v in preps.values())
+    s_drive = sum(v[1] for v in runs.values())
     sweep = model.overhead_seconds("sweep")  # one start of the cluster
-    over = (
-        len(preps) * model.overhead_seconds("prepare") + len(points) * model.overhead_seconds("run") + sweep
-    )
+    over = len(preps) * model.overhead_seconds("prepare") + len(runs) * model.overhead_seconds("run") + sweep
     return {
         "core_hours": (s_prep + s_drive + sweep) / 3600.0,
         "prepare_core_hours": s_prep / 3600.0,
         "drive_core_hours": s_drive / 3600.0,
         "overhead_core_hours": over / 3600.0,
-        "runs": len(points),
+        "runs": len(runs),
         "preparations": len(preps),
-        "steps_prepare": steps_prep,
-        "steps_drive": steps_drive,
-        "guessed": lookup is None,
+        "steps_prepare": sum(v[0] for v in preps.values()),
+        "steps_drive": sum(v[0] for v in runs.values()),
+        "guessed": values is None,
         "per_L": {L: v / 3600.0 for L, v in sorted(per_L.items())},
     }
 

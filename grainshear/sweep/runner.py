@@ -50,6 +50,8 @@ class SweepSummary:
     study after this sweep (:mod:`grainshear.status`).
     preps_run : preparations computed by this sweep; preps_reused : stored ones its runs started from.
     wall_seconds : float; scheduler : str, the scheduler's address (empty when nothing had to run).
+    bundles : tasks that each ran several preparations and their runs (``bundle_seconds``); handed_back : tasks
+    handed back near their worker's deadline and submitted again (with checkpoints).
     """
 
     out: str
@@ -65,6 +67,8 @@ class SweepSummary:
     preps_reused: int
     wall_seconds: float
     scheduler: str
+    bundles: int = 0
+    handed_back: int = 0
 
 
 def run_sweep(
@@ -80,6 +84,7 @@ def run_sweep(
     poll_interval: float = 0.02,
     checkpoint_every: float | None = None,
     handback_margin: float = 30.0,
+    bundle_seconds: float | None = None,
 ) -> SweepSummary:
     """Run every run of ``spec`` that ``out`` does not hold yet; store each result as it arrives.
 
@@ -102,6 +107,10 @@ def run_sweep(
     handback_margin : float >= 0, with checkpoints: seconds before a worker's deadline (its Dask
         ``lifetime``, or ``GRAINSHEAR_DEADLINE``) at which a task saves and is handed back, to be continued
         on another worker (the worker then closes gracefully).
+    bundle_seconds : float > 0 or None, bundle the preparations whose predicted cost with their runs (the
+        engine's cost model) is below this many core-seconds into tasks of about this size (:mod:`.bundles`),
+        so that a study of many short runs is few scheduler tasks; rows are stored per run as without.
+        None: one task per preparation and per run.
 
     Returns
     -------
@@ -122,6 +131,8 @@ def run_sweep(
         raise ValueError(
             f"checkpoint_every must be a number of seconds > 0, or None (got {checkpoint_every!r})"
         )
+    if bundle_seconds is not None and not float(bundle_seconds) > 0:
+        raise ValueError(f"bundle_seconds must be a number of seconds > 0, or None (got {bundle_seconds!r})")
     if not float(handback_margin) >= 0:
         raise ValueError(f"handback_margin must be a number of seconds >= 0 (got {handback_margin!r})")
     points = spec.statepoints()
@@ -166,6 +177,7 @@ def run_sweep(
                 progress,
                 poll_interval,
                 ckpt,
+                bundle_seconds,
             )
             store.update_session(session, n_skipped=len(points) - len(todo))
             address = ""
@@ -213,6 +225,8 @@ def run_sweep(
         preps_reused=run.preps_reused,
         wall_seconds=time.perf_counter() - t0,
         scheduler=address,
+        bundles=run.n_bundles,
+        handed_back=run.handed_back,
     )
 
 
@@ -233,10 +247,16 @@ class _Sweep:
         progress,
         poll_interval,
         ckpt=None,
+        bundle_seconds=None,
     ):
         self.store, self.out, self.session = store, out, session
+        self.spec = spec
         self.ckpt = ckpt
+        self.bundle_seconds = bundle_seconds
         self.handed_back = 0
+        self.n_bundles = 0
+        self.bundle_future: dict[str, Any] = {}  # bundle id -> its live future
+        self.bundle_groups: dict[str, tuple[list, int]] = {}  # bundle id -> its groups (as bundle_task takes them)
         self.keep = spec.keep_packings
         self.todo = todo
         self.retries, self.retry_failed = int(retries), retry_failed
@@ -288,11 +308,119 @@ class _Sweep:
             if payload is not None:
                 self.stored[pid] = payload
                 self.preps_reused += 1
-            self._submit_prep(pid)
+        bundles = self._plan_bundles() if self.bundle_seconds else []
+        bundled = {g.prep_id for b in bundles for g in b}
+        for pid in self.first:
+            if pid not in bundled:
+                self._submit_prep(pid)
         self.store.mark_submitted([p.task_id for p in self.todo])
         for p in self.todo:
-            self._submit_run(p)
+            if p.prep_id not in bundled:
+                self._submit_run(p)
+        for b in bundles:
+            self._submit_bundle([self._group(g.prep_id) for g in b])
         self._loop()
+
+    # ----------------------------------------------------------------- bundles
+    def _plan_bundles(self) -> list:
+        """The bundles of this sweep's preparations (:func:`.bundles.make_bundles`), by the cost model."""
+        from ..engine.cost import task_seconds
+        from .bundles import Group, make_bundles
+
+        todo = [p for p in self.todo if p.task_id not in self.paths]  # incremental paths: a task per step
+        try:
+            prep_s, run_s = task_seconds(self.spec, points=todo)
+        except Exception as exc:  # noqa: BLE001 - no prediction: no bundles, the sweep runs as without
+            logger.warning("no cost prediction for bundles (%s); one task per run", exc)
+            return []
+        groups = []
+        for pid, runs in self.runs_of.items():
+            if any(p.task_id in self.paths for p in runs):
+                continue
+            sec = (0.0 if pid in self.stored else prep_s[pid][1]) + sum(run_s[p.task_id][1] for p in runs)
+            groups.append(Group(pid, tuple(p.task_id for p in runs), sec))
+        bundles, _alone = make_bundles(groups, float(self.bundle_seconds))
+        return bundles
+
+    def _group(self, pid) -> dict:
+        p = self.first[pid]
+        return {
+            "prep_id": pid,
+            "prep_params": p.prep_params,
+            "seed": p.seed,
+            "stored": self.stored.get(pid),
+            "runs": [(q.params, q.seed, q.task_id) for q in self.runs_of[pid]],
+        }
+
+    def _submit_bundle(self, groups, attempt: int = 0) -> None:
+        from .tasks import bundle_task
+
+        bid = str(self.n_bundles)
+        self.n_bundles += 1
+        f = self.client.submit(
+            bundle_task, groups, self.keep, self.ckpt, key=self._key("bundle", bid), pure=False
+        )
+        self.kind[f.key] = ("bundle", bid)
+        self.bundle_future[bid] = f
+        self.bundle_groups[bid] = (groups, attempt)
+        for g in groups:
+            self.preps_run += g["stored"] is None
+            for _params, _seed, tid in g["runs"]:
+                self.current[tid] = f
+                self.attempts[tid] += 1
+                self.n_submitted += 1
+        self.ac.add(f)
+
+    def _bundle_done(self, bid, f, value, preps, runs, events) -> None:
+        """Take in a finished bundle: its preparations' and runs' rows; submit again what it handed back."""
+        self.bundle_future.pop(bid, None)
+        self.bundle_groups.pop(bid, None)
+        for pv in value["preps"]:
+            if pv["prep_id"] not in self.stored:
+                preps.append(self._prep_row(pv["prep_id"], pv))
+        for rv in value["runs"]:
+            if self.current.get(rv["task_id"]) is f:
+                runs.append(self._run_row(self.point[rv["task_id"]], rv))
+        rest = value["rest"]
+        if rest:
+            info = value["handed_back"] or {}
+            first = rest[0]
+            ident, kind = (
+                (first["prep_id"], "prep") if info.get("stage") == "prepare" else (first["runs"][0][2], "run")
+            )
+            events.append(
+                {
+                    "id": ident,
+                    "kind": kind,
+                    "event": "handed_back",
+                    "stage": info.get("stage"),
+                    "step": info.get("step"),
+                    "worker": info.get("worker"),
+                    "session": self.session,
+                    "at": time.time(),
+                }
+            )
+            self.handed_back += 1
+            self.store.mark_submitted([tid for g in rest for _p, _s, tid in g["runs"]])
+            self._submit_bundle(rest)
+
+    def _bundle_lost(self, bid, f, message, tb, preps, runs) -> None:
+        """A bundle whose worker died: submitted again up to ``retries`` times, then its runs failed."""
+        if self.bundle_future.get(bid) is not f:
+            return
+        groups, attempt = self.bundle_groups.pop(bid)
+        del self.bundle_future[bid]
+        if attempt < self.retries:
+            logger.warning("bundle %s lost (%s); submitting it again", bid, message)
+            self.store.mark_submitted([tid for g in groups for _p, _s, tid in g["runs"]])
+            self._submit_bundle(groups, attempt + 1)
+            return
+        for g in groups:
+            if g["stored"] is None and g["prep_id"] not in self.stored:
+                row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
+                preps.append(self._prep_identity(g["prep_id"], {**row, "version": __version__}))
+            for _params, _seed, tid in g["runs"]:
+                runs.append(self._failed_row(self.point[tid], message, tb))
 
     def _stored_payload(self, row):
         """The stored preparation as a task input, or None when it must be (re)computed."""
@@ -471,7 +599,10 @@ class _Sweep:
             if value is None:
                 continue
             kind, ident = self.kind.pop(f.key)
-            if value.get("handed_back"):
+            if kind == "bundle":
+                if self.bundle_future.get(ident) is f:
+                    self._bundle_done(ident, f, value, preps, runs, events)
+            elif value.get("handed_back"):
                 self._handed_back(f, kind, ident, value["handed_back"], events)
             elif kind == "prep":
                 if self.prep_future.get(ident) is f and ident not in self.stored:
@@ -602,6 +733,11 @@ class _Sweep:
 
     def _on_error(self, f, preps, runs) -> None:
         kind, ident = self.kind[f.key]
+        if kind == "bundle":
+            self.kind.pop(f.key)
+            message, tb = _future_error(f)
+            self._bundle_lost(ident, f, message, tb, preps, runs)
+            return
         if kind == "run":
             if ident not in self.current or self.current[ident] is not f:  # superseded by a resubmission
                 self.kind.pop(f.key)

@@ -353,3 +353,39 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
         "prepare_seconds": prep["row"].get("wall_seconds"),
         "plate_initial": [float(v) for v in packing.plate_pos] if packing.plate_offsets.shape[0] else [],
     }
+
+
+def bundle_task(groups: list, keep_packing: bool, ckpt: dict | None = None) -> dict:
+    """Prepare and run a bundle of preparations and their runs on one worker (see :mod:`.bundles`).
+
+    Parameters
+    ----------
+    groups : list of dicts, each ``prep_id``, ``prep_params``, ``seed``, ``stored`` (a :func:`prepare_task`
+        result read back from the store, or None to prepare it here) and ``runs``, a list of (params, seed,
+        task_id) of the runs that start from it.
+    keep_packing : bool, return each run's final packing; ckpt : the sweep's checkpoint settings, or None.
+
+    Returns
+    -------
+    dict with ``preps`` (the :func:`prepare_task` results of the preparations made here), ``runs`` (the
+    :func:`run_task` results, in order) and ``rest``: the groups not done, in the same form (non-empty only when
+    a task was handed back near the worker's deadline; a preparation done here is then passed on as
+    ``stored``), and ``handed_back`` (its details, or None).
+    """
+    out: dict[str, Any] = {"preps": [], "runs": [], "rest": [], "handed_back": None}
+    for i, g in enumerate(groups):
+        prep = g["stored"]
+        if prep is None:
+            prep = prepare_task(g["prep_params"], g["seed"], g["prep_id"], ckpt)
+            if prep.get("handed_back"):
+                out["rest"], out["handed_back"] = groups[i:], prep["handed_back"]
+                return out
+            out["preps"].append(prep)
+        for j, (params, seed, task_id) in enumerate(g["runs"]):
+            value = run_task(prep, params, seed, task_id, keep_packing, ckpt)
+            if value.get("handed_back"):
+                left = {**g, "stored": prep, "runs": g["runs"][j:]}
+                out["rest"], out["handed_back"] = [left, *groups[i + 1 :]], value["handed_back"]
+                return out
+            out["runs"].append(value)
+    return out
