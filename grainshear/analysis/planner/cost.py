@@ -170,7 +170,9 @@ class MeasuredRunCost(RunCost):
 
 
 class EngineRunCost(RunCost):
-    """The engine's cost model (:mod:`grainshear.engine.cost`) at a design's dt_factor and finish."""
+    """The engine's cost model (:mod:`grainshear.engine.cost`) at a design's dt_factor and finish, each task's
+    fixed overhead included (seconds per preparation and per run beyond the engine's, measured with the model:
+    they dominate the designs of many small runs)."""
 
     def __init__(self, model, geometry: str, dim: int, dt_factor: float, finish: str):
         self.model, self.geometry, self.dim = model, geometry, int(dim)
@@ -183,11 +185,16 @@ class EngineRunCost(RunCost):
     def _core_seconds(self, steps, L):
         return np.asarray(self.model.core_seconds(steps, self.geometry, self.dim, L), dtype=float)
 
+    def _overhead(self, what: str) -> float:
+        """A task's fixed seconds beyond the engine's (start, results back, store): the model's, else 0."""
+        fn = getattr(self.model, "overhead_seconds", None)
+        return float(fn(what)) if fn is not None else 0.0
+
     def prepare_seconds(self, L: int) -> float:
         steps = self.model.prepare_steps(
             self.geometry, self.dim, L, fast=self.finish == "fire", dt_factor=self.dt_factor
         )
-        return float(self._core_seconds(steps, L))
+        return float(self._core_seconds(steps, L)) + self._overhead("prepare")
 
     def drive_steps(self, L, sigma, value, censored):
         value = np.atleast_1d(np.abs(np.asarray(value, float)))
@@ -216,7 +223,7 @@ class EngineRunCost(RunCost):
             )
 
     def drive_seconds(self, L: int, sigma: float, value, censored) -> np.ndarray:
-        return self._core_seconds(self.drive_steps(L, sigma, value, censored), L)
+        return self._core_seconds(self.drive_steps(L, sigma, value, censored), L) + self._overhead("run")
 
 
 def engine_run_cost(design) -> EngineRunCost | None:
