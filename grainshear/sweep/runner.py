@@ -256,7 +256,9 @@ class _Sweep:
         self.handed_back = 0
         self.n_bundles = 0
         self.bundle_future: dict[str, Any] = {}  # bundle id -> its live future
-        self.bundle_groups: dict[str, tuple[list, int]] = {}  # bundle id -> its groups (as bundle_task takes them)
+        self.bundle_groups: dict[
+            str, tuple[list, int]
+        ] = {}  # bundle id -> its groups (as bundle_task takes them)
         self.keep = spec.keep_packings
         self.todo = todo
         self.retries, self.retry_failed = int(retries), retry_failed
@@ -388,18 +390,7 @@ class _Sweep:
             ident, kind = (
                 (first["prep_id"], "prep") if info.get("stage") == "prepare" else (first["runs"][0][2], "run")
             )
-            events.append(
-                {
-                    "id": ident,
-                    "kind": kind,
-                    "event": "handed_back",
-                    "stage": info.get("stage"),
-                    "step": info.get("step"),
-                    "worker": info.get("worker"),
-                    "session": self.session,
-                    "at": time.time(),
-                }
-            )
+            events.append(self._event(ident, kind, "handed_back", info))
             self.handed_back += 1
             self.store.mark_submitted([tid for g in rest for _p, _s, tid in g["runs"]])
             self._submit_bundle(rest)
@@ -662,18 +653,20 @@ class _Sweep:
             self.store.mark_submitted([ident])
             self._submit_run(self.point[ident])
         self.handed_back += 1
-        events.append(
-            {
-                "id": ident,
-                "kind": kind,
-                "event": "handed_back",
-                "stage": info.get("stage"),
-                "step": info.get("step"),
-                "worker": info.get("worker"),
-                "session": self.session,
-                "at": time.time(),
-            }
-        )
+        events.append(self._event(ident, kind, "handed_back", info))
+
+    def _event(self, ident, kind, event, info) -> dict:
+        """A row of the store's ``checkpoints`` table (``info``: the task's stage, step and worker)."""
+        return {
+            "id": ident,
+            "kind": kind,
+            "event": event,
+            "stage": info.get("stage"),
+            "step": info.get("step"),
+            "worker": info.get("worker"),
+            "session": self.session,
+            "at": time.time(),
+        }
 
     def _resumed_events(self, preps, runs) -> list:
         """A ``resumed`` checkpoint event for each finished row that continued from a checkpoint."""
@@ -681,18 +674,12 @@ class _Sweep:
         for kind, rows, key in (("prep", preps, "prep_id"), ("run", runs, "task_id")):
             for row in rows:
                 if row.get("resumed_from") is not None:
-                    out.append(
-                        {
-                            "id": row[key],
-                            "kind": kind,
-                            "event": "resumed",
-                            "stage": "prepare" if kind == "prep" else "shear",
-                            "step": int(row["resumed_from"]),
-                            "worker": row.get("worker"),
-                            "session": self.session,
-                            "at": time.time(),
-                        }
-                    )
+                    info = {
+                        "stage": "prepare" if kind == "prep" else "shear",
+                        "step": int(row["resumed_from"]),
+                        "worker": row.get("worker"),
+                    }
+                    out.append(self._event(row[key], kind, "resumed", info))
         return out
 
     def _prep_row(self, pid, value) -> dict:

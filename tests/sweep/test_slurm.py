@@ -89,16 +89,7 @@ def test_without_sbatch_exits_2_as_a_process(tmp_path):
     empty = tmp_path / "bin"
     empty.mkdir()
     r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "grainshear.cli",
-            "sweep",
-            str(study),
-            "--out",
-            str(tmp_path / "out"),
-            "--slurm",
-        ],
+        sweep_command(study, "--out", tmp_path / "out", "--slurm"),
         cwd=ROOT,
         env={**os.environ, "PATH": str(empty)},
         capture_output=True,
@@ -160,18 +151,9 @@ def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env):
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
     r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "grainshear.cli",
-            "sweep",
-            str(study),
-            "--out",
-            str(tmp_path / "out"),
-            "--slurm",
-            "--slurm-option",
-            "partition=nosuchpartition",
-        ],
+        sweep_command(
+            study, "--out", tmp_path / "out", "--slurm", "--slurm-option", "partition=nosuchpartition"
+        ),
         cwd=ROOT,
         env=slurm_env,
         capture_output=True,
