@@ -2,7 +2,8 @@
 
     python benchmarks/riverbed_conventions.py --reference DIR --out ~/runs/rbconv [--runs 24] [--workers 2] \\
         [--json benchmarks/riverbed_conventions.json]
-    python benchmarks/riverbed_conventions.py --reference DIR --out ~/runs/rbconv --analyse-only --json ...
+    python benchmarks/riverbed_conventions.py --reference DIR --out ~/runs/rbconv --analyse-only --json ... \
+        [--fits ~/runs/rbfit]
 
 ``--reference`` is a riverbed sweep of the spec's convention with enough points for the App. B fit (the medium
 study's: ``grainshear reproduce --scale medium --fast --geometry riverbed``, then ``DIR/sweeps/riverbed``).
@@ -23,6 +24,11 @@ Two kinds of convention:
   Sigma', a 68 % interval from 400 bootstrap resamplings of the seeds). Their ratio to the spec's onset at
   the largest L, times the reference fit's Sigma'_c, estimates the convention's Sigma'_c; marked as an
   estimate (``method = "onset ratio"``), since the App. B fit of a convention would need its own study.
+
+``--fits DIR``: where ``DIR/<convention>/sweep.sqlite`` is a sweep of a dynamic convention on the reference's
+own design (the medium riverbed study with the convention's parameters, its Sigma' grid scaled by the onset
+ratio), that convention's entry gets the App. B fit of it (``method`` says so; the onset estimate is kept as
+``onset_estimate``), as the reference's: Sigma'_c with its interval, nu and beta'/nu.
 
 The JSON has one entry per convention: ``name``, ``kind`` ("relabeling" / "dynamic" / "reference"), the
 parameters it sets (``params``; for a relabeling, ``scale``), ``sigma_c``, ``sigma_c_ci95``, ``nu``,
@@ -263,6 +269,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="+", choices=list(DYNAMIC), default=list(DYNAMIC))
     ap.add_argument("--analyse-only", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--fits", default=None, help="directory of full-design sweeps of dynamic conventions")
     a = ap.parse_args(argv)
     if not a.analyse_only:
         for name in a.only:
@@ -284,6 +291,19 @@ def main(argv=None) -> int:
     ]
     entries += relabelings(ref, h)
     entries += dynamic_entries(a.out, ref)
+    if a.fits:
+        for e in entries:
+            d = os.path.join(os.path.expanduser(a.fits), e["name"])
+            if e["kind"] == "dynamic" and os.path.isfile(os.path.join(d, "sweep.sqlite")):
+                estimate = {"sigma_c": e["sigma_c"], "method": e["method"]}
+                sigmas = sorted(load_results(d).sigma.unique())
+                e.update(reference_fit(d))
+                e["onset_estimate"] = estimate
+                e["fit_design"] = {"sigma": [float(v) for v in sigmas], "study": f"{e['name']}.toml"}
+                e["method"] = (
+                    "App. B fit (grainshear.analysis.fit_critical, 200 bootstrap refits) of the reference's "
+                    f"design under this convention, Sigma' = {sigmas[0]:.3g}-{sigmas[-1]:.3g}"
+                )
     result = {
         "version": __version__,
         "paper": PAPER,

@@ -50,7 +50,8 @@ def test_a_bundled_sweep_stores_the_same_rows_as_an_unbundled_one(tmp_path, writ
 def test_a_bundled_sweep_killed_with_sigkill_resumes_like_an_unbundled_one(tmp_path, write_study):
     study = write_study(L=(7,), sigma=(0.05, 0.1, 0.15), runs=12, keep_packings=True)
     out = tmp_path / "out"
-    flags = ["--workers", "2", "--bundle-seconds", "4"]  # about one preparation (and its 3 runs) a bundle
+    # two preparations (each predicted 4.6 core-seconds with its 3 runs) a bundle: 6 bundles
+    flags = ["--workers", "2", "--bundle-seconds", "10"]
     proc = popen_sweep(study, "--out", out, *flags, "--quiet")
     try:
         wait_for(lambda: count_rows(out) >= 6 or proc.poll() is not None, timeout=180, what="6 stored runs")

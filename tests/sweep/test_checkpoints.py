@@ -35,9 +35,9 @@ def _events(out) -> list:
         conn.close()
 
 
-#: a run that flows: ~9 s of steps (more under load), longer than a worker's life in the lifetime test: it must be
-#: handed back
-LONG = ({"geometry": "shear", "dim": 2}, 8, 0.5, {"strain_cap": 120.0})
+#: a run that flows: ~15 s of steps on a quiet core (more under load), longer than the 12 s a worker has for it
+#: in the lifetime test at the most: it must be handed back
+LONG = ({"geometry": "shear", "dim": 2}, 8, 0.5, {"strain_cap": 200.0})
 
 
 def _check_against_uninterrupted(out, case) -> None:
@@ -86,15 +86,16 @@ def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study)
     head, L, sigma, params = LONG
     spec = SweepSpec.from_toml(write_study(L=(L,), sigma=(sigma,), runs=1, params=params, **head))
     out = tmp_path / "out"
-    # workers live 7-9 s (then a new one starts), as on a batch system where jobs start at different times;
-    # less their start-up and the 2 s margin, shorter than the run's steps
+    # workers live 14-16 s (then a new one starts), as on a batch system where jobs start at different times;
+    # less their start-up and the 2 s margin, shorter than the run's steps, and long enough beside the start-up
+    # for progress on a loaded machine
     cluster = LocalCluster(
         n_workers=2,
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
-        lifetime="8s",
+        lifetime="15s",
         lifetime_stagger="1s",
         lifetime_restart=True,
     )
