@@ -50,6 +50,7 @@ import numpy as np
 
 from grainshear import __version__
 from grainshear.analysis import fit_critical
+from grainshear.analysis.consistency import consistency
 from grainshear.analysis.ensemble import censored_mean
 from grainshear.params import fast_settings
 from grainshear.sweep import SweepSpec, load_preps, load_results, run_sweep
@@ -101,6 +102,7 @@ def reference_fit(ref_dir: str) -> dict:
     table = load_results(ref_dir)
     table = table[(table.status != "failed") & (table.delta_ms >= 0)]
     fit = fit_critical(table, n_bootstrap=200, seed=0)
+    test = consistency(fit, {k: PAPER[k] for k in ("sigma_c", "nu", "beta_over_nu")})
     return {
         "sigma_c": float(fit.sigma_c),
         "sigma_c_ci95": _ci(fit, "sigma_c"),
@@ -112,6 +114,12 @@ def reference_fit(ref_dir: str) -> dict:
         "chi2_per_dof": float(fit.chi2_per_dof),
         "window": {"X_max": float(fit.X_max), "L_min": float(fit.L_min)},
         "reliable": bool(fit.reliable),
+        "paper_values_test": {
+            "chi2_per_dof": float(test.chi2_per_dof),
+            "p_value": float(test.p_value),
+            "inside_joint_95": None if test.inside_joint_95 is None else bool(test.inside_joint_95),
+            "delta_chi2": None if test.delta_chi2 is None else float(test.delta_chi2),
+        },
         "warnings": list(getattr(fit, "warnings", []) or []),
         "runs": int(len(table)),
         "core_hours": core_hours(ref_dir, table),
@@ -295,8 +303,15 @@ def main(argv=None) -> int:
         for e in entries:
             d = os.path.join(os.path.expanduser(a.fits), e["name"])
             if e["kind"] == "dynamic" and os.path.isfile(os.path.join(d, "sweep.sqlite")):
+                table = load_results(d, include_pending=True)
+                if (table.status == "pending").any():  # a sweep under way: its fit would be of a part
+                    print(
+                        f"{e['name']}: {d} is not finished ({(table.status == 'pending').sum()} runs to go)"
+                    )
+                    e["fit_pending"] = {"done": int((table.status != "pending").sum()), "runs": len(table)}
+                    continue
                 estimate = {"sigma_c": e["sigma_c"], "method": e["method"]}
-                sigmas = sorted(load_results(d).sigma.unique())
+                sigmas = sorted(table.sigma.unique())
                 e.update(reference_fit(d))
                 e["onset_estimate"] = estimate
                 e["fit_design"] = {"sigma": [float(v) for v in sigmas], "study": f"{e['name']}.toml"}
