@@ -52,6 +52,7 @@ from grainshear import __version__
 from grainshear.analysis import fit_critical
 from grainshear.analysis.consistency import consistency
 from grainshear.analysis.ensemble import censored_mean
+from grainshear.errors import ParameterError
 from grainshear.params import fast_settings
 from grainshear.sweep import SweepSpec, load_preps, load_results, run_sweep
 
@@ -312,7 +313,12 @@ def main(argv=None) -> int:
                     continue
                 estimate = {"sigma_c": e["sigma_c"], "method": e["method"]}
                 sigmas = sorted(table.sigma.unique())
-                e.update(reference_fit(d))
+                try:
+                    e.update(reference_fit(d))
+                except ParameterError as exc:  # too few usable points about its Sigma'_c: say what is missing
+                    print(f"{e['name']}: no App. B fit of {d}: {exc}")
+                    e["fit_error"] = str(exc)
+                    continue
                 e["onset_estimate"] = estimate
                 e["fit_design"] = {"sigma": [float(v) for v in sigmas], "study": f"{e['name']}.toml"}
                 e["method"] = (
