@@ -99,12 +99,42 @@ def core_hours(sweep_dir: str, runs) -> float:
     return float((runs.task_seconds.sum() + preps.task_seconds.sum()) / 3600)
 
 
-def reference_fit(ref_dir: str) -> dict:
+def _paper_test(fit, scale: float = 1.0) -> dict:
+    """The data at the paper's three values held fixed, Sigma'_c read under a relabeling by ``scale``."""
+    values = {k: PAPER[k] for k in ("sigma_c", "nu", "beta_over_nu")}
+    values["sigma_c"] /= scale
+    try:
+        test = consistency(fit, values)
+    except ParameterError as exc:  # the design holds no point near the paper's Sigma'_c
+        return {"error": str(exc)}
+    return {
+        "chi2_per_dof": float(test.chi2_per_dof),
+        "p_value": float(test.p_value),
+        "inside_joint_95": None if test.inside_joint_95 is None else bool(test.inside_joint_95),
+        "delta_chi2": None if test.delta_chi2 is None else float(test.delta_chi2),
+    }
+
+
+def reference_fit(ref_dir: str, relabel_by_bed_height: bool = False) -> dict:
+    """The App. B fit of a sweep (and its test at the paper's values); with ``relabel_by_bed_height``, also
+    both under H = the bed's measured height (Sigma' x h / 5, h at the sweep's largest L)."""
     table = load_results(ref_dir)
     table = table[(table.status != "failed") & (table.delta_ms >= 0)]
     fit = fit_critical(table, n_bootstrap=200, seed=0)
-    test = consistency(fit, {k: PAPER[k] for k in ("sigma_c", "nu", "beta_over_nu")})
+    paper_test = _paper_test(fit)
+    extra = {}
+    if relabel_by_bed_height:
+        heights = bed_height(ref_dir)
+        c = heights[max(heights)]["mean"] / H_SPEC
+        lo, hi = _ci(fit, "sigma_c") or [None, None]
+        extra["with_H_bed_height"] = {
+            "scale": float(c),
+            "sigma_c": float(fit.sigma_c) * c,
+            "sigma_c_ci95": [None if lo is None else lo * c, None if hi is None else hi * c],
+            "paper_values_test": _paper_test(fit, c),
+        }
     return {
+        **extra,
         "sigma_c": float(fit.sigma_c),
         "sigma_c_ci95": _ci(fit, "sigma_c"),
         "sigma_c_ci68": _ci(fit, "sigma_c", "68"),
@@ -115,12 +145,7 @@ def reference_fit(ref_dir: str) -> dict:
         "chi2_per_dof": float(fit.chi2_per_dof),
         "window": {"X_max": float(fit.X_max), "L_min": float(fit.L_min)},
         "reliable": bool(fit.reliable),
-        "paper_values_test": {
-            "chi2_per_dof": float(test.chi2_per_dof),
-            "p_value": float(test.p_value),
-            "inside_joint_95": None if test.inside_joint_95 is None else bool(test.inside_joint_95),
-            "delta_chi2": None if test.delta_chi2 is None else float(test.delta_chi2),
-        },
+        "paper_values_test": paper_test,
         "warnings": list(getattr(fit, "warnings", []) or []),
         "runs": int(len(table)),
         "core_hours": core_hours(ref_dir, table),
@@ -314,7 +339,7 @@ def main(argv=None) -> int:
                 estimate = {"sigma_c": e["sigma_c"], "method": e["method"]}
                 sigmas = sorted(table.sigma.unique())
                 try:
-                    e.update(reference_fit(d))
+                    e.update(reference_fit(d, relabel_by_bed_height=True))
                 except ParameterError as exc:  # too few usable points about its Sigma'_c: say what is missing
                     print(f"{e['name']}: no App. B fit of {d}: {exc}")
                     e["fit_error"] = str(exc)

@@ -106,7 +106,7 @@ def run_sweep(
         worker died continues from its checkpoint, bit for bit. None: no checkpoints.
     handback_margin : float >= 0, with checkpoints: seconds before a worker's deadline (its Dask
         ``lifetime``, or ``GRAINSHEAR_DEADLINE``) at which a task saves and is handed back, to be continued
-        on another worker (the worker then closes gracefully).
+        on another worker.
     bundle_seconds : float > 0 or None, bundle the preparations whose predicted cost with their runs (the
         engine's cost model) is below this many core-seconds into tasks of about this size (:mod:`.bundles`),
         so that a study of many short runs is few scheduler tasks; rows are stored per run as without.

@@ -110,19 +110,11 @@ def checkpoint_for(ckpt: dict | None, kind: str, ident: str):
     )
 
 
-def _retire_worker() -> None:
-    """Ask this Dask worker to close gracefully (its walltime is nearly over): it takes no new task."""
-    try:
-        from distributed import get_worker
-
-        worker = get_worker()
-    except (ImportError, ValueError):
-        return
-    worker.loop.add_callback(worker.close_gracefully, reason="grainshear-walltime")
-
-
 def _handed_back(kind_key: str, ident: str, exc) -> dict:
-    _retire_worker()
+    """The value of a task handed back near its worker's deadline. The worker is not closed here: closing it
+    at once can lose this very value (Dask drops a retiring worker's results that no other worker can take,
+    before the client has fetched them); its own lifetime closes it within the margin, and a task it gets
+    meanwhile hands itself back after one block."""
     return {
         kind_key: ident,
         "handed_back": {"stage": exc.stage, "step": exc.step, "worker": _worker_address()},
