@@ -451,6 +451,14 @@ class _Sweep:
         self.prep_future[pid] = f
         self.ac.add(f)
 
+    def _resubmit_prep(self, pid) -> None:
+        """Submit preparation ``pid`` again, and every run of it not finished yet (on its new future)."""
+        self._submit_prep(pid)
+        pending = list(self.runs_of[pid])
+        self.store.mark_submitted([p.task_id for p in pending])
+        for p in pending:
+            self._submit_run(p)
+
     def _path_states(self) -> dict:
         """{task_id: _Path} of the incremental paths to run, each resumed after its last stored MS step."""
         from ..protocols.incremental import sigma_steps
@@ -642,11 +650,7 @@ class _Sweep:
         elif kind == "prep" and self.prep_future.get(ident) is not f:
             return
         if kind == "prep":
-            self._submit_prep(ident)
-            pending = list(self.runs_of[ident])
-            self.store.mark_submitted([p.task_id for p in pending])
-            for p in pending:
-                self._submit_run(p)
+            self._resubmit_prep(ident)
         else:
             if self.current.get(ident) is not f:  # superseded (its preparation was handed back)
                 return
@@ -746,10 +750,7 @@ class _Sweep:
             pending = list(self.runs_of[pid])
             if self.prep_attempts[pid] <= self.retries:
                 logger.warning("preparation %s lost (%s); submitting it again", pid, message)
-                self._submit_prep(pid)
-                self.store.mark_submitted([p.task_id for p in pending])
-                for p in pending:
-                    self._submit_run(p)
+                self._resubmit_prep(pid)
                 return
             if pid not in self.stored:
                 row = {

@@ -110,6 +110,11 @@ def checkpoint_for(ckpt: dict | None, kind: str, ident: str):
     )
 
 
+def _passed_on(prep: dict) -> dict:
+    """The value of a task that depends on a handed-back preparation: handed back with it, nothing done."""
+    return {"handed_back": prep["handed_back"], "row": None, "final": None}
+
+
 def _handed_back(kind_key: str, ident: str, exc) -> dict:
     """The value of a task handed back near its worker's deadline. The worker is not closed here: closing it
     at once can lose this very value (Dask drops a retiring worker's results that no other worker can take,
@@ -195,8 +200,8 @@ def run_task(
     """
     from ..protocols.checkpoint import HandBack
 
-    if prep.get("handed_back"):
-        return {"task_id": task_id, "handed_back": prep["handed_back"], "row": None, "final": None}
+    if prep.get("handed_back"):  # the preparation was handed back: so is this run
+        return {"task_id": task_id, **_passed_on(prep)}
     t0 = time.perf_counter()
     started = time.time()
     final = None
@@ -292,13 +297,7 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
     """
     t0 = time.perf_counter()
     if prep.get("handed_back"):  # the preparation was handed back: so is this step
-        return {
-            "task_id": task_id,
-            "k": int(k),
-            "handed_back": prep["handed_back"],
-            "row": None,
-            "final": None,
-        }
+        return {"task_id": task_id, "k": int(k), **_passed_on(prep)}
     if prep["row"]["status"] != RunStatus.MS:  # failed or prepare_cap: the path is one run row, no step
         out = run_task(prep, params, seed, task_id, False)
         return {"task_id": task_id, "k": int(k), "row": None, "final": None, "run": out["row"]}
