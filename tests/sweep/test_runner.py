@@ -3,12 +3,13 @@ preparations are made once per (L, seed) and reused, re-runs skip what is done a
 is new, failed and censored runs are recorded (never dropped), packings are kept when asked."""
 
 import os
-import urllib.error
 import urllib.request
 import warnings
 
 import numpy as np
 import pytest
+import tornado.web
+from tornado.httputil import HTTPHeaders, HTTPServerRequest, RequestStartLine
 
 from grainshear.errors import PhysicsWarning, SimulationError
 from grainshear.model.state import Packing
@@ -175,9 +176,17 @@ def test_local_cluster_listens_on_loopback_only(tmp_path):
         http = c.scheduler.http_server
         hosts = {sock.getsockname()[0] for sock in http._sockets.values()}
         assert hosts == {"127.0.0.1"}
+        # no dashboard page is routed: the scheduler's own router answers /status and / with tornado's 404
+        # handler (asked in-process: over the network, a busy machine's other clusters made this flaky)
+        app = c.scheduler.http_application
+        for path in ("/status", "/"):
+            line = RequestStartLine("GET", path, "HTTP/1.1")
+            request = HTTPServerRequest(start_line=line, headers=HTTPHeaders({"Host": "127.0.0.1"}))
+            handler = app.find_handler(request)
+            assert issubclass(handler.handler_class, tornado.web.ErrorHandler), path
         port = c.scheduler.http_server.port
-        with pytest.raises(urllib.error.HTTPError):  # no dashboard page is served
-            urllib.request.urlopen(f"http://127.0.0.1:{port}/status", timeout=10)
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=10) as r:  # health is served
+            assert r.read() == b"ok"
     finally:
         c.close()
     assert not os.path.exists(db_path(tmp_path))
