@@ -19,6 +19,10 @@ class EngineConfig:
     dt, skin, F_tol, v_tol, n_check : integration and stopping rule.
     plate_check : "total" (|F_plate,contact + F_ext| < F_tol, the LAMMPS cross-check's rule) or
         "per_particle" (that force divided by n_plate, the spec's literal wording).
+    friction : mu, the Coulomb coefficient (0: frictionless grains, the frictionless engine);
+    kt_ratio : k_t / k_n, with k_n = K / D_ij; rot_drag : (B_rot / I) / (B_i / m_i);
+    torque_arm : "radius" (a_i = D_i / 2 in torques and sliding velocity alike) or "lammps" (the torques
+        use a_i - delta / 2, as LAMMPS's pair_style granular does; for the cross-check only).
     """
 
     K: float
@@ -35,3 +39,7 @@ class EngineConfig:
     gravity: float = 0.0
     flow_rate: float = 0.0
     plate_check: str = "total"
+    friction: float = 0.0
+    kt_ratio: float = 2.0 / 7.0
+    rot_drag: float = 1.0
+    torque_arm: str = "radius"

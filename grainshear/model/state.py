@@ -51,6 +51,9 @@ class Packing:
     meta: dict = field(default_factory=dict)
     #: periodic images of each grain; None (the default) means zeros, filled in by __post_init__
     image: np.ndarray = None  # type: ignore[assignment]
+    omega: np.ndarray | None = None
+    theta: np.ndarray | None = None
+    contacts: tuple | None = None
 
     def __post_init__(self):
         for name in ARRAY_FIELDS:
@@ -59,6 +62,17 @@ class Packing:
             self.image = np.zeros(self.pos.shape, dtype=np.int64)
         self.image = np.ascontiguousarray(self.image, dtype=np.int64)
         n, dim = self.pos.shape
+        if self.omega is not None:
+            self.omega = np.ascontiguousarray(self.omega, dtype=np.float64).reshape(n, 1 if dim == 2 else 3)
+        if self.theta is not None:
+            self.theta = np.ascontiguousarray(self.theta, dtype=np.float64).reshape(n)
+        if self.contacts is not None:
+            pairs, keys, xi = self.contacts
+            self.contacts = (
+                np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2),
+                np.ascontiguousarray(keys, dtype=np.int64).reshape(-1, 2),
+                np.ascontiguousarray(xi, dtype=np.float64).reshape(-1, dim),
+            )
         if self.vel.shape != (n, dim) or self.diam.shape != (n,) or self.mass.shape != (n,):
             raise ValueError("pos, vel, diam and mass must have shapes (N, dim), (N, dim), (N,), (N,)")
 
@@ -82,11 +96,26 @@ class Packing:
     def unwrapped_pos(self) -> np.ndarray:
         return self.pos + self.image * self.box[None, :]
 
+    def _friction_arrays(self) -> dict:
+        """The frictional state as the .npz keys it is saved under (empty for frictionless grains)."""
+        out = {}
+        if self.omega is not None:
+            out["omega"] = self.omega
+        if self.theta is not None:
+            out["theta"] = self.theta
+        if self.contacts is not None:
+            out.update(
+                contact_pairs=self.contacts[0], contact_keys=self.contacts[1], contact_xi=self.contacts[2]
+            )
+        return out
+
     def copy(self) -> Packing:
+        fr = {k: v.copy() for k, v in self._friction_arrays().items()}
         return Packing(
             **{k: getattr(self, k).copy() for k in ARRAY_FIELDS},
             meta=json.loads(json.dumps(self.meta)),
             image=self.image.copy(),
+            **_friction_kwargs(fr),
         )
 
     def to_npz(self, path) -> None:
@@ -97,7 +126,11 @@ class Packing:
         meta.setdefault("version", __version__)
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:  # a file object: savez adds no extension
             np.savez(
-                fh, **{k: getattr(self, k) for k in ARRAY_FIELDS}, image=self.image, meta=json.dumps(meta)
+                fh,
+                **{k: getattr(self, k) for k in ARRAY_FIELDS},
+                image=self.image,
+                **self._friction_arrays(),
+                meta=json.dumps(meta),
             )
 
     @classmethod
@@ -107,10 +140,24 @@ class Packing:
             arrays = {k: f[k] for k in ARRAY_FIELDS}
             meta = json.loads(str(f["meta"])) if "meta" in f.files else {}
             image = f["image"] if "image" in f.files else np.zeros(arrays["pos"].shape, dtype=np.int64)
-        return cls(**arrays, meta=meta, image=image)
+            fr = {k: f[k] for k in _FRICTION_KEYS if k in f.files}
+        return cls(**arrays, meta=meta, image=image, **_friction_kwargs(fr))
 
     def equals(self, other: Packing) -> bool:
         """Bitwise equality of every array and of meta."""
+        mine, theirs = self._friction_arrays(), other._friction_arrays()
+        same_friction = mine.keys() == theirs.keys() and all(np.array_equal(mine[k], theirs[k]) for k in mine)
         return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ARRAY_FIELDS) and (
-            np.array_equal(self.image, other.image) and self.meta == other.meta
+            np.array_equal(self.image, other.image) and self.meta == other.meta and same_friction
         )
+
+
+_FRICTION_KEYS = ("omega", "theta", "contact_pairs", "contact_keys", "contact_xi")
+
+
+def _friction_kwargs(arrays: dict) -> dict:
+    """Packing keyword arguments from the saved frictional arrays."""
+    out = {k: arrays[k] for k in ("omega", "theta") if k in arrays}
+    if "contact_pairs" in arrays:
+        out["contacts"] = (arrays["contact_pairs"], arrays["contact_keys"], arrays["contact_xi"])
+    return out

@@ -17,6 +17,7 @@ from .base import (
     DAMPING_MODES,
     FINISHES,
     GEOMETRIES,
+    KT_RATIO,
     PLACEMENTS,
     PLATE_CHECKS,
     PROTOCOLS,
@@ -64,6 +65,9 @@ LATER_FIELDS = {
     "placement": "rsa",
     "protocol": "single",
     "sigma_step": None,
+    "friction": 0.0,
+    "kt_ratio": KT_RATIO,
+    "rot_drag": 1.0,
 }
 
 

@@ -35,6 +35,10 @@ PLACEMENTS = ("rsa", "pushed")
 #: of ``sigma_step`` up to ``sigma``, each step run to MS on the previous step's packing ("incremental",
 #: the paper's "Sigma increased incrementally in small steps"; :mod:`grainshear.protocols.incremental`).
 PROTOCOLS = ("single", "incremental")
+#: The default k_t/k_n: 2/7, the ratio of Silbert et al., PRE 64, 051302 (2001), at which a sticking
+#: contact's tangential oscillation (with the spheres' rolling) has the normal one's frequency; for disks that
+#: ratio is 1/3, so 2/7 is slightly below it in 2D: the time step's stability is set by the normal springs.
+KT_RATIO = 2.0 / 7.0
 
 
 def param(default, help: str, unit: str = "", check=None, **kwargs):  # noqa: A002 - argparse's name
@@ -122,10 +126,24 @@ class ModelParams:
         Real(0.0, 10.0, lo_open=True, allow_none=True),
     )  # fmt: skip
 
+    friction: float = param(
+        0.0, "Coulomb friction coefficient mu of every contact (0: frictionless grains)", "",
+        Real(0.0, 10.0),
+    )  # fmt: skip
+    kt_ratio: float = param(
+        KT_RATIO, "tangential over normal contact stiffness k_t/k_n (with friction > 0)", "",
+        Real(0.0, 1.0, lo_open=True),
+    )  # fmt: skip
+    rot_drag: float = param(
+        1.0, "rotational drag rate over the translational one, (B_rot/I)/(B_i/m_i) (with friction > 0)", "",
+        Real(0.0, 100.0),
+    )  # fmt: skip
+
     def __post_init__(self):
         for f in self.checked_fields():
             object.__setattr__(self, f.name, f.metadata["check"](f.name, getattr(self, f.name)))
         self._check_protocol()
+        self._check_friction()
         self._warn_regime()
 
     def _check_protocol(self):
@@ -143,6 +161,27 @@ class ModelParams:
                 f"sigma must be >= sigma_step = {self.sigma_step:g} with protocol = 'incremental' (sigma is "
                 f"the largest Sigma the run goes to; got {self.sigma!r})"
             )
+
+    def _check_friction(self):
+        if self.friction == 0.0:
+            for name, default in (("kt_ratio", KT_RATIO), ("rot_drag", 1.0)):
+                if getattr(self, name) != default:
+                    raise ParameterError(
+                        f"{name} applies only with friction > 0 (got {name} = {getattr(self, name)!r} with "
+                        f"friction = 0)"
+                    )
+            return
+        unsupported = [
+            (getattr(self, "geometry", "") == "riverbed", "geometry = 'riverbed'"),
+            (self.finish == "fire", "finish = 'fire' (FIRE has no rotations; use finish = 'damped')"),
+            (self.protocol == "incremental", "protocol = 'incremental'"),
+            (self.floor == "flat_noslip", "floor = 'flat_noslip' (use floor = 'frozen_lattice')"),
+        ]
+        for bad, what in unsupported:
+            if bad:
+                raise ParameterError(
+                    f"friction > 0 is not supported with {what} yet (got friction = {self.friction!r})"
+                )
 
     @classmethod
     def checked_fields(cls) -> list:

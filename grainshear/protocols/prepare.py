@@ -6,7 +6,7 @@ until MS (spec, "Preparation"). Units: D = m = p = 1.
 
 from __future__ import annotations
 
-from ..engine.integrate import Simulation
+from ..engine.friction import simulation_for
 from ..model.geometry import get_geometry
 from ..status import RunStatus
 from .checkpoint import identity
@@ -21,7 +21,7 @@ def iter_prepare(params, seed: int, block_steps: int | None = None, checkpoint=N
     """
     geom = get_geometry(params.geometry)
     initial = geom.initial_packing(params, seed)
-    sim = Simulation(initial, geom.engine_config(params, initial, driven=False))
+    sim = simulation_for(initial, geom.engine_config(params, initial, driven=False))
     ident = identity("prepare", _prep_identity_params(params), seed, initial) if checkpoint else ""
     status = yield from iter_stage(
         sim,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..engine.integrate import Simulation
+from ..engine.friction import simulation_for
 from ..errors import ParameterError
 from ..model.geometry import get_geometry
 from ..model.state import Packing
@@ -48,7 +48,7 @@ def iter_shear(
     """
     _check_compatible(packing, params)
     geom = get_geometry(params.geometry)
-    sim = Simulation(packing, geom.engine_config(params, packing, driven=True))
+    sim = simulation_for(packing, geom.engine_config(params, packing, driven=True))
     plate = packing.plate_offsets.shape[0]
     strain_cap, value_cap = geom.caps(params)
     finisher = finisher_for(sim, params, "shear")

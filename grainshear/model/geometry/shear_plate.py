@@ -98,6 +98,9 @@ class ShearPlate:
             plate_ext=ext,
             plate_B=units.drag_coefficient(params.Gamma),
             plate_check=params.plate_check,
+            friction=params.friction,
+            kt_ratio=params.kt_ratio,
+            rot_drag=params.rot_drag,
         )
 
     def caps(self, params):
