@@ -21,6 +21,8 @@ from .contacts import (
     find_contacts,
     find_rattlers,
     net_contact_forces,
+    net_contact_torques,
+    sliding_fraction,
 )
 from .packing_fraction import gap_height, packing_fraction, phi_ms
 from .tensors import (
@@ -70,7 +72,15 @@ COLUMNS = (
     "sigma_bnd_yy",
     "sigma_bnd_yx",
     "force_residual",
+    "friction",
+    "z_iso",
+    "sliding_fraction",
+    "stress_asym",
+    "torque_residual",
 )
+#: relative tolerance of the sliding test |F_t| >= (1 - SLIDING_TOL) mu |F_n| (the Coulomb rescaling gives
+#: equality up to round-off)
+SLIDING_TOL = 1e-6
 
 _AXES = "xyz"
 
@@ -92,6 +102,8 @@ __all__ = [
     "measure_packing",
     "minimal_internal_anisotropy",
     "net_contact_forces",
+    "net_contact_torques",
+    "sliding_fraction",
     "normal_anisotropies",
     "packing_fraction",
     "phi_ms",
@@ -136,6 +148,17 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
         sigma_bnd_yy, sigma_bnd_yx : the boundary-included stress (:func:`boundary_stress_tensor`), equal to
             p and -tau at an MS packing up to (N + n_plate) F_tol / L^(d-1).
         force_residual : largest net contact force on a grain, in p D^(d-1) (below F_tol at MS).
+        friction : mu; z_iso : the isostatic coordination, d + 1 with friction, 2d without.
+        sliding_fraction : the share of contacts (grain-grain, plate, floor) at the Coulomb limit,
+            |F_t| >= (1 - 1e-6) mu |F_n| (nan without friction).
+        stress_asym : the antisymmetric part of the contact stress, max |sigma_ab - sigma_ba| / 2, in p. With
+            friction the sigma_ab columns are the symmetric part (sigma_ab + sigma_ba) / 2, and the
+            antisymmetric part is reported, not folded in: torque balance of every grain makes it the torques
+            of the grain-wall contacts (left out of Eq. 8's sum) over V, plus O(delta / D) from branch lengths
+            r < (D_i + D_j) / 2; the boundary-included stress sigma_bnd carries the tangential wall forces.
+            Frictionless stresses are symmetric and stored as they are.
+        torque_residual : largest net contact torque on a grain over its radius, in p D^(d-1) (0 without
+            friction; below F_tol at a frictional MS packing).
     Components along z are nan in 2D. Counts are floats too, so that every column has one type.
 
     Notes
@@ -149,6 +172,10 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
     volume = packing.L ** (dim - 1) * h
     coord = coordination(contacts)
     sigma = stress_tensor(contacts, volume=volume)
+    mu = contacts.friction
+    asym = 0.5 * float(np.abs(sigma - sigma.T).max()) if dim else 0.0
+    if mu > 0.0:
+        sigma = 0.5 * (sigma + sigma.T)
     R = fabric_tensor(contacts)
     out = {
         "phi_ms": packing_fraction(packing),
@@ -175,4 +202,12 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
         out["sigma_bnd_yy"] = out["sigma_bnd_yx"] = math.nan
     F = net_contact_forces(contacts)
     out["force_residual"] = float(np.sqrt((F**2).sum(axis=1)).max()) if packing.N else math.nan
+    out["friction"] = mu
+    out["z_iso"] = float(dim + 1 if mu > 0.0 else 2 * dim)
+    out["sliding_fraction"] = sliding_fraction(contacts) if mu > 0.0 else math.nan
+    out["stress_asym"] = asym
+    T = net_contact_torques(contacts, packing.diam)
+    out["torque_residual"] = (
+        float((np.sqrt((T**2).sum(axis=1)) / (0.5 * packing.diam)).max()) if packing.N else math.nan
+    )
     return {k: float(out[k]) for k in COLUMNS}

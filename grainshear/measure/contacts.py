@@ -41,7 +41,9 @@ class ContactGroup:
     d_ij : (n,) float64, contact distance (D_i + D_j)/2, in D (flat wall: D_i, the mirror image's).
     force : (n, dim) float64, the contact force on grain i from j, in p D^(d-1). Flat wall: the normal
         force of the contact law with r = 2 y_i plus the tangential force that the no-slip wall carries
-        (minus the tangential part of the grain's other contact forces).
+        (minus the tangential part of the grain's other contact forces). Frictional packings: the normal
+        force plus the tangential spring's, -k_t xi (k_t = kt_ratio K / D_ij).
+    tangential : (n, dim) float64, the tangential part of ``force`` (zeros for frictionless packings).
     """
 
     i: np.ndarray
@@ -49,6 +51,18 @@ class ContactGroup:
     branch: np.ndarray
     d_ij: np.ndarray
     force: np.ndarray
+    tangential: np.ndarray | None = None
+
+    @property
+    def tangential_force(self) -> np.ndarray:
+        """(n, dim) the tangential part of ``force`` (zeros without friction)."""
+        return np.zeros_like(self.force) if self.tangential is None else self.tangential
+
+    @property
+    def normal_force(self) -> np.ndarray:
+        """(n,) the normal force's magnitude, in p D^(d-1)."""
+        fn = self.force - self.tangential_force
+        return np.sqrt((fn**2).sum(axis=1))
 
     @property
     def n(self) -> int:
@@ -81,7 +95,7 @@ class Contacts:
     N : int, number of grains; dim : int, 2 or 3; L : float, periodic edge in D.
     plate_y : float, height of the plate particles' centres above y = 0, in D (nan without a plate).
     K : float, contact stiffness in p D^(d-1) (= kappa); law : "inverse" or "linear";
-    floor_kind : "frozen_lattice" or "flat_noslip".
+    floor_kind : "frozen_lattice" or "flat_noslip"; friction : the packing's mu (0: frictionless).
     """
 
     grain: ContactGroup
@@ -94,6 +108,7 @@ class Contacts:
     K: float
     law: str
     floor_kind: str
+    friction: float = 0.0
 
     @property
     def boundary_groups(self) -> tuple[ContactGroup, ContactGroup]:
@@ -296,6 +311,11 @@ def find_contacts(
         keep = f_mag > float(min_force)
         i, j, branch, r, d_ij, f_mag = i[keep], j[keep], branch[keep], r[keep], d_ij[keep], f_mag[keep]
     force = (f_mag / r)[:, None] * branch
+    mu, kt_ratio = friction_model(packing)
+    tangential = None
+    if mu > 0.0:
+        tangential = _tangential_forces(packing, i, j, d_ij, K * kt_ratio, n_plate + n_floor)
+        force = force + tangential
 
     def group(mask, offset):
         order = np.lexsort((j[mask], i[mask]))
@@ -305,6 +325,7 @@ def find_contacts(
             branch=branch[mask][order],
             d_ij=d_ij[mask][order],
             force=force[mask][order],
+            tangential=None if tangential is None else tangential[mask][order],
         )
 
     gg = group(j < N, 0)
@@ -315,8 +336,37 @@ def find_contacts(
         gf = _flat_wall_contacts(packing, gg, gp, K, law)
     plate_y = float(packing.plate_pos[1]) if n_plate else float("nan")
     return Contacts(
-        grain=gg, plate=gp, floor=gf, N=N, dim=dim, L=L, plate_y=plate_y, K=K, law=law, floor_kind=floor_kind
-    )
+        grain=gg, plate=gp, floor=gf, N=N, dim=dim, L=L, plate_y=plate_y, K=K, law=law, floor_kind=floor_kind,
+        friction=mu,
+    )  # fmt: skip
+
+
+def friction_model(packing: Packing) -> tuple[float, float]:
+    """(mu, kt_ratio) of a packing's meta (mu 0 for frictionless packings and those without contact history)."""
+    raw = (packing.meta or {}).get("params")
+    params: dict = raw if isinstance(raw, dict) else {}
+    mu = float(params.get("friction", 0.0) or 0.0)
+    if packing.contacts is None:
+        mu = 0.0
+    return mu, float(params.get("kt_ratio", 2.0 / 7.0))
+
+
+def _tangential_forces(packing, i, j, d_ij, K_t, n_walls) -> np.ndarray:
+    """(n, dim) -k_t xi of the contacts (i, j) (j numbered grains, plate, floor as in the engine), from the
+    packing's contact history; zero where a contact has none. k_t = K_t / D_ij."""
+    pairs, _keys, xi = packing.contacts
+    out = np.zeros((i.shape[0], packing.dim))
+    if pairs.shape[0] == 0 or i.shape[0] == 0:
+        return out
+    n_all = packing.N + n_walls
+    code = pairs[:, 0] * n_all + pairs[:, 1]
+    order = np.argsort(code)
+    code, xi = code[order], xi[order]
+    want = i * n_all + j
+    at = np.clip(np.searchsorted(code, want), 0, code.size - 1)
+    hit = code[at] == want
+    out[hit] = -(K_t / d_ij[hit])[:, None] * xi[at[hit]]
+    return out
 
 
 def _flat_wall_contacts(
@@ -377,6 +427,39 @@ def net_contact_forces(contacts: Contacts) -> np.ndarray:
     return _sum_forces(contacts.N, contacts.dim, contacts.grain, contacts.boundary_groups)
 
 
+def net_contact_torques(contacts: Contacts, diam: np.ndarray) -> np.ndarray:
+    """(N, 1) in 2D or (N, 3) in 3D: the net torque of the tangential contact forces on every grain,
+    T_i = sum_c -a_i n_c x F_t,c with a_i = D_i / 2 and n_c = branch / |branch| (zeros without friction),
+    in p D^d. At a frictional MS packing every |T_i| / a_i is below F_tol."""
+    N, dim = contacts.N, contacts.dim
+    out = np.zeros((N, 1 if dim == 2 else 3))
+    for g, both in ((contacts.grain, True), (contacts.plate, False), (contacts.floor, False)):
+        if g.n == 0 or g.tangential is None:
+            continue
+        n = g.normal
+        ft = g.tangential
+        c = (n[:, 0] * ft[:, 1] - n[:, 1] * ft[:, 0])[:, None] if dim == 2 else np.cross(n, ft)
+        np.add.at(out, g.i, -0.5 * diam[g.i][:, None] * c)
+        if both:
+            np.add.at(out, g.j, -0.5 * diam[g.j][:, None] * c)
+    return out
+
+
+def sliding_fraction(contacts: Contacts, tol: float = 1e-6) -> float:
+    """The share of contacts at the Coulomb limit, |F_t| >= (1 - tol) mu |F_n| (grain-grain, plate and
+    floor contacts together; nan without contacts or friction)."""
+    mu = contacts.friction
+    ft, fn = [], []
+    for g in (contacts.grain, contacts.plate, contacts.floor):
+        if g.n:
+            ft.append(np.sqrt((g.tangential_force**2).sum(axis=1)))
+            fn.append(g.normal_force)
+    if not ft or mu <= 0.0:
+        return float("nan")
+    t, n = np.concatenate(ft), np.concatenate(fn)
+    return float(np.mean(t >= (1.0 - tol) * mu * n))
+
+
 def contacts_per_grain(contacts: Contacts, alive: np.ndarray | None = None) -> np.ndarray:
     """(N,) int64 number of contacts of each grain: grain-grain (with ``alive`` grains only, if given)
     plus grain-plate and grain-floor (a boundary is never a rattler)."""
@@ -395,10 +478,12 @@ def find_rattlers(contacts: Contacts) -> np.ndarray:
     Rule: a grain with fewer than d + 1 contacts (grain-grain contacts with grains not yet removed, plus its
     contacts with the plate and the floor) is a rattler; remove all such grains at once, recount, and repeat
     until no grain is removed. The d + 1 threshold is the minimum for a frictionless sphere in d dimensions
-    to be in stable force balance with non-zero forces.
+    to be in stable force balance with non-zero forces. With friction the minimum is 2 (two contacts whose
+    forces lie along the line through both contact points balance force and torque), so frictional packings
+    use 2.
     """
     alive = np.ones(contacts.N, dtype=bool)
-    need = contacts.dim + 1
+    need = 2 if contacts.friction > 0.0 else contacts.dim + 1
     while True:
         n = contacts_per_grain(contacts, alive)
         drop = alive & (n < need)

@@ -20,7 +20,8 @@ def test_columns_are_stable_plain_floats(crosscheck, name):
     assert tuple(m) == COLUMNS
     assert all(type(v) is float for v in m.values())
     nan = {k for k, v in m.items() if math.isnan(v)}
-    assert nan == (Z_COLUMNS if p.dim == 2 else set())
+    # frictionless packings: no sliding fraction
+    assert nan == (Z_COLUMNS if p.dim == 2 else set()) | {"sliding_fraction"}
 
 
 def test_values_agree_with_their_definitions(sheared_ms):
