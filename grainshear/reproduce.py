@@ -149,6 +149,7 @@ def reproduce(
     retries: int = 2,
     retry_failed: bool = False,
     fast: bool = False,
+    friction: float = 0.0,
 ) -> ReproduceResult:
     """Run the paper's study at ``scale`` into ``out`` and write the report (resumable).
 
@@ -169,6 +170,8 @@ def reproduce(
     fast : bool, run with :func:`~grainshear.params.fast_settings` (the FIRE finish, a denser random start
         in 2D shear): gamma_ms unchanged run by run, about half the steps. Other runs than the plain study's,
         so give it an ``out`` of its own.
+    friction : float >= 0, the Coulomb coefficient mu given to every study (frictional grains; simple shear
+        only, so with ``geometries`` ("shear2d", "shear3d"); not with ``fast``). Units: D = m = p = 1.
 
     Returns
     -------
@@ -188,7 +191,9 @@ def reproduce(
     if workers is not None and scheduler is not None:
         raise ParameterError("give workers (an embedded cluster) or scheduler (a running one), not both")
     out = check_out(out)
-    specs = {g: load_study(scale, g, fast) for g in geometries}  # checked before anything is written
+    specs = {
+        g: load_study(scale, g, fast, friction) for g in geometries
+    }  # checked before anything is written
     say = log or (lambda msg: None)
     revision = source_revision()
     if command is None:

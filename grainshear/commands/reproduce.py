@@ -70,6 +70,14 @@ def add_parser(sub) -> None:
         "shear): 3-7 times fewer steps; use a DIR of its own",
     )
     p.add_argument(
+        "--friction",
+        type=float,
+        default=0.0,
+        metavar="MU",
+        help="frictional grains: the Coulomb coefficient mu in every study (simple shear only: with "
+        "--geometry shear2d and/or shear3d; not with --fast); use a DIR of its own",
+    )
+    p.add_argument(
         "--report-only",
         action="store_true",
         help="run no sweep: rewrite the report from what DIR holds (partial if runs are missing)",
@@ -150,6 +158,7 @@ def run(args) -> int:
             + (["--retry-failed"] if args.retry_failed else [])
             + (["--report-only"] if args.report_only else [])
             + (["--fast"] if args.fast else [])
+            + (["--friction", repr(args.friction)] if args.friction else [])
         )
     )
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -166,6 +175,7 @@ def run(args) -> int:
             command=command,
             retry_failed=args.retry_failed,
             fast=args.fast,
+            friction=args.friction,
         )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear reproduce: {exc}", file=sys.stderr)

@@ -69,20 +69,45 @@ def study_path(scale: str, geometry: str) -> str:
     return os.fspath(data_dir() / "studies" / f"{geometry}-{scale}.toml")
 
 
-def load_study(scale: str, geometry: str, fast: bool = False):
+def load_study(scale: str, geometry: str, fast: bool = False, friction: float = 0.0):
     """The shipped study of ``geometry`` at ``scale`` as a checked :class:`~grainshear.sweep.SweepSpec`.
 
     With ``fast``, :func:`~grainshear.params.fast_settings` are added to its ``[params]`` (a key the study
-    sets itself is kept); the spec's ``text`` is then the study file as run.
+    sets itself is kept); with ``friction`` > 0, ``friction = mu`` is (frictional grains: simple shear only,
+    not with ``fast``, whose FIRE finish has no rotations; the parameters' checks say so). The spec's
+    ``text`` is then the study file as run.
     """
     from ..sweep import SweepSpec
 
     path = study_path(scale, geometry)
-    if not fast:
+    if not fast and not friction:
         return SweepSpec.from_toml(path)
     with open(path, encoding="utf-8") as fh:
-        text = fast_study_text(fh.read())
-    return SweepSpec.from_dict(tomllib.loads(text), source=f"{path} (with fast_settings)", text=text)
+        text = fh.read()
+    added = []
+    if fast:
+        text, added = fast_study_text(text), ["fast_settings"]
+    if friction:
+        text = study_text_with(text, {"friction": float(friction)}, f"friction = {float(friction)!r}")
+        added.append(f"friction = {float(friction)!r}")
+    return SweepSpec.from_dict(tomllib.loads(text), source=f"{path} (with {', '.join(added)})", text=text)
+
+
+def study_text_with(text: str, params: dict, what: str) -> str:
+    """A study file's text with ``params`` set in its ``[params]`` table (overriding the study's own) and a
+    first line saying ``what`` was added (the text written back with tomli-w, as :func:`fast_study_text`)."""
+    data = tomllib.loads(text)
+    data["params"] = {**data.get("params", {}), **params}
+    lead = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        lead.append(line)
+    return (
+        f"# {what} added by grainshear reproduce\n"
+        + "".join(f"{line}\n" for line in lead)
+        + tomli_w.dumps(data)
+    )
 
 
 def fast_study_text(text: str) -> str:
