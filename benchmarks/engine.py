@@ -1,6 +1,7 @@
 """Engine speed: ns per grain-step on jammed packings under shear, and the cost of one gamma_ms sample.
 
     python benchmarks/engine.py [--json OUT.json] [--quick] [--no-lammps]
+    python benchmarks/engine.py --friction-only --json benchmarks/engine-friction.json
 
 Cases: 2D N = 100, 196, 400, 1600 (L = 10, 14, 20, 40), 3D N = 512, 4096 (L = 8, 16), and the riverbed at
 N = 200, 1600 (L = 40, 320), compared with simple shear at about the same N. Each packing is prepared by
@@ -153,6 +154,29 @@ def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1, lamm
     return out
 
 
+def friction_case(dim: int, L: int, steps: int, mu: float = 0.3, seed: int = 1) -> dict:
+    """The frictional engine beside the frictionless one on the same jammed packing under shear, timed back
+    to back (friction mu, the default k_t/k_n and rotational drag; the packing prepared without friction)."""
+    import dataclasses
+
+    from grainshear.engine.friction import FrictionalSimulation
+
+    params = ShearParams(dim=dim, L=L, sigma=0.12, F_tol=1e-4)
+    packing = prepare_packing(params, seed).packing
+    config = get_geometry("shear").engine_config(params, packing, driven=True)
+    out = {"name": f"{dim}D N={packing.N} (L={L}) under shear, mu = {mu}", "dim": dim, "N": packing.N, "L": L,
+           "mu": mu, "steps": steps}  # fmt: skip
+    for key, sim in (
+        ("frictionless", Simulation(packing, config)),
+        ("frictional", FrictionalSimulation(packing, dataclasses.replace(config, friction=mu))),
+    ):
+        sim.run(min(2000, steps), check=False)  # warm-up (and numba load)
+        best, _wall = _timed(sim, steps)
+        out[f"{key}_ns_per_grain_step"] = best / (steps * packing.N) * 1e9
+    out["ratio"] = out["frictional_ns_per_grain_step"] / out["frictionless_ns_per_grain_step"]
+    return out
+
+
 def lammps_figures(packing, config, steps: int, warmup: int, ns_grainshear: float) -> dict:
     """LAMMPS on the same packing and model: the cross-check, then ns per grain-step timed as grainshear's."""
     check = lammps_side.crosscheck(packing, config, CHECK_STEPS)
@@ -271,8 +295,31 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-lammps", action="store_true", help="skip the LAMMPS side even where it is installed"
     )
+    ap.add_argument(
+        "--friction-only",
+        action="store_true",
+        help="time only the frictional engine beside the frictionless one (write them with --json to a file "
+        "of their own, e.g. benchmarks/engine-friction.json)",
+    )
     args = ap.parse_args(argv)
     q = args.quick
+    if args.friction_only:
+        fcases = []
+        friction_case(2, 10, 2000)  # warm-up, discarded (see below)
+        for dim, L, steps in [(2, 10, 20000), (2, 20, 5000), (3, 8, 3000)]:
+            fcases.append(friction_case(dim, L, steps // (10 if q else 1)))
+            c = fcases[-1]
+            print(
+                f"{c['name']:<44s} {c['frictional_ns_per_grain_step']:7.1f} ns/grain-step, frictionless "
+                f"{c['frictionless_ns_per_grain_step']:6.1f} (x{c['ratio']:.2f})",
+                flush=True,
+            )
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(
+                    {"friction_cases": fcases, "machine": machine(), "version": __version__}, fh, indent=1
+                )
+        return 0
     if args.no_lammps:
         lmp_info, lmp_reason = None, "skipped (--no-lammps)"
     else:

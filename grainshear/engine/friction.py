@@ -135,7 +135,7 @@ class FrictionalSimulation(Simulation):
             self.x, self.v, self.omega, self.diam, self.N, self.L, self.dim, self.config.K, self.law,
             self.config.kt_ratio, self.config.friction, self.arm, self.plate_vel,
             self.n_plate, self.nb_start, self.nb_j, self.nb_img, self.hist, self.F, self.T,
-            self.config.dt, update, stats,
+            self.config.dt, update, True, stats,
         )  # fmt: skip
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)

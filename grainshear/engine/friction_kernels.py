@@ -115,7 +115,7 @@ def friction_rebuild_kernel(
 @njit(cache=True, error_model="numpy")
 def friction_forces_kernel(
     x, v, w, diam, N, L, dim, K, law, kt_ratio, mu, arm, plate_vel, n_plate,
-    nb_start, nb_j, nb_img, hist, F, T, dt, update, stats,
+    nb_start, nb_j, nb_img, hist, F, T, dt, update, want_energy, stats,
 ):  # fmt: skip
     """Contact forces ``F`` (N_all, dim) and grain torques ``T`` (N, 1 or 3) with tangential history.
 
@@ -123,7 +123,8 @@ def friction_forces_kernel(
     half-step ones inside a step); plate particles move with ``plate_vel`` and do not rotate, floor
     particles are at rest. With ``update`` each contact's xi is rotated and advanced by dt v_t (a step);
     without, forces are those of the stored xi (set-up). ``stats`` receives (normal energy, tangential spring
-    energy, frictional work of this call, contacts, sliding contacts). Returns the overlap error flag.
+    energy, frictional work of this call, contacts, sliding contacts); the energies only ``want_energy``
+    (else 0: the normal energy costs a logarithm per contact). Returns the overlap error flag.
     """
     N_all = x.shape[0]
     for i in range(N_all):
@@ -158,10 +159,11 @@ def friction_forces_kernel(
                 bad = True
             fr = kn.pair_force_kernel(r2, dij, K, law)
             r = math.sqrt(r2)
+            inv_r = 1.0 / r
             fn = fr * r
-            nx = dx / r
-            ny = dy / r
-            nz = dz / r
+            nx = dx * inv_r
+            ny = dy * inv_r
+            nz = dz * inv_r
             aj = 0.5 * diam[j]
             # relative velocity of i's and j's material points at the contact
             vjx = 0.0
@@ -250,8 +252,9 @@ def friction_forces_kernel(
             hist[kk, 1] = hy
             if dim == 3:
                 hist[kk, 2] = hz
-            Un += kn.pair_energy_kernel(r2, dij, K, law)
-            Ut += 0.5 * kt * (hx * hx + hy * hy + hz * hz)
+            if want_energy:
+                Un += kn.pair_energy_kernel(r2, dij, K, law)
+                Ut += 0.5 * kt * (hx * hx + hy * hy + hz * hz)
             fx = fr * dx + fsx
             fy = fr * dy + fsy
             F[i, 0] += fx
@@ -371,7 +374,7 @@ def friction_run_kernel(
             maxd2 = 0.0
         bad = friction_forces_kernel(
             x, v, w, diam, N, L, dim, K, law, kt_ratio, mu, arm, plate_vel, n_plate,
-            nb_start, nb_j, nb_img, hist, F, T, dt, True, stats,
+            nb_start, nb_j, nb_img, hist, F, T, dt, True, False, stats,
         )  # fmt: skip
         work[0] += stats[2]
         if n_plate > 0:
