@@ -104,7 +104,8 @@ def test_spring_energy_is_part_of_the_balance():
 @pytest.mark.parametrize(("dim", "L"), [(2, 6), (3, 3)])
 def test_sliding_dissipates_the_frictional_work(dim, L):
     """Drag off, mu = 0.05 and grains stirred hard enough that contacts slide: the energy lost equals the
-    work against the Coulomb limit (mu F_n times the slip), to O(dt), shrinking as dt is halved."""
+    work against the Coulomb limit (mu F_n times the slip), to the integrator's error: halving dt cuts the
+    mismatch by more than 4 (measured 7-8; 3e-3 of the work at dt_factor 0.1)."""
     packing = _stirred(_prepared(dim, L), 3e-2)
     mism = []
     for f in (0.1, 0.05):
@@ -114,8 +115,8 @@ def test_sliding_dissipates_the_frictional_work(dim, L):
         W = sim.frictional_work
         assert W > 0.1 * K0
         mism.append(abs(E0 - _energy(sim) - W) / W)
-    assert mism[-1] < 0.02
-    assert mism[-1] < mism[0]
+    assert mism[-1] < 1e-3
+    assert mism[0] / mism[-1] > 4
 
 
 def _free_cluster(dim: int, L: int, box: float = 16.0) -> Packing:
