@@ -280,6 +280,12 @@ def test_friction_zero_is_the_frictionless_engine():
     assert task_id(ShearParams(L=5, sigma=0.1, dim=3).to_dict(), 3) == "9a152edc9823f825"
     assert task_id(ShearParams(L=5, sigma=0.1, dim=3, friction=0.0).to_dict(), 3) == "9a152edc9823f825"
     assert task_id(ShearParams(L=5, sigma=0.1, dim=3, friction=0.1).to_dict(), 3) != "9a152edc9823f825"
+    # and checkpoint identities (a checkpoint written before friction existed still matches)
+    from grainshear.protocols.checkpoint import identity
+
+    p = ShearParams(L=5)
+    initial = get_geometry("shear").initial_packing(p, 1)
+    assert identity("shear", p.to_dict(), 1, initial) == "a43369c93e8443db97f35d023285e718"
 
 
 @pytest.mark.parametrize(
