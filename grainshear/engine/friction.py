@@ -43,15 +43,14 @@ class FrictionalSimulation(Simulation):
     """A :class:`~.integrate.Simulation` with friction (``config.friction`` = mu > 0): the same arrays,
     plus ``omega`` (N, 1) in 2D or (N, 3) in 3D, ``theta`` (N,) (2D angles; zeros in 3D), the torques ``T``
     and the tangential stretch ``hist`` of every listed pair. Grains keep their order (no cell sort), so
-    ``perm`` is the identity. Simple shear with a frozen floor only (no body forces, no flat wall).
+    ``perm`` is the identity. The frozen-lattice floor only (no flat wall); simple shear, or the riverbed's body
+    forces (gravity, the flow's drag B_i v0 y_i / H; the rotational drag is against the lab frame, not the
+    flow's vorticity).
     """
 
     def __init__(self, packing: Packing, config: EngineConfig):
-        if config.gravity != 0.0 or config.flow_rate != 0.0 or floor_code(config.floor) != 0:
-            raise ValueError(
-                "friction is supported in simple shear with the frozen_lattice floor only (no body forces, "
-                "no flat wall)"
-            )
+        if floor_code(config.floor) != 0:
+            raise ValueError("friction is supported with the frozen_lattice floor only (not the flat wall)")
         if config.torque_arm not in TORQUE_ARMS:
             raise ValueError(f"torque_arm must be one of {TORQUE_ARMS} (got {config.torque_arm!r})")
         N, dim = packing.N, packing.dim
@@ -137,6 +136,9 @@ class FrictionalSimulation(Simulation):
             self.n_plate, self.nb_start, self.nb_j, self.nb_img, self.hist, self.F, self.T,
             self.config.dt, update, True, stats,
         )  # fmt: skip
+        fk.body_forces_kernel(
+            self.F, self.x, self.mass, self.B_i, self.N, self.config.gravity, self.config.flow_rate
+        )
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
         return stats
@@ -154,9 +156,9 @@ class FrictionalSimulation(Simulation):
         c = self.config
         n_check = c.n_check if check else np.iinfo(np.int64).max
         status, done, self.nb_j, self.nb_img, self.hist = fk.friction_run_kernel(
-            self.x, self.v, self.omega, self.theta, self.F, self.T, self.diam, self.inv_m, self.inv_I,
-            self.bm, self.br, self.image, self.N, self.L, self.dim, c.K, self.law, c.kt_ratio,
-            c.friction, self.arm, c.dt, c.skin, self.plate_pos, self.plate_vel, self.plate_off,
+            self.x, self.v, self.omega, self.theta, self.F, self.T, self.diam, self.mass, self.B_i,
+            self.inv_m, self.inv_I, self.bm, self.br, self.image, self.N, self.L, self.dim, c.K, self.law,
+            c.kt_ratio, c.friction, self.arm, c.gravity, c.flow_rate, c.dt, c.skin, self.plate_pos, self.plate_vel, self.plate_off,
             self.plate_shift, self.plate_ext, c.plate_B, self.x_ref, self.plate_ref, self.nb_start,
             self.nb_j, self.nb_img, self.hist, self.step, int(n_steps), n_check, c.F_tol, c.v_tol,
             self.plate_check_scale, x0_plate, y0_plate, strain_cap, self.counters, self.work,

@@ -295,6 +295,15 @@ def friction_forces_kernel(
 
 
 @njit(cache=True)
+def body_forces_kernel(F, x, mass, Bi, N, gravity, flow_rate):
+    """Add the riverbed's body forces: -m_i g along y and B_i (v0/H) y_i along x (zero in simple shear)."""
+    if gravity != 0.0 or flow_rate != 0.0:
+        for i in range(N):
+            F[i, 1] -= mass[i] * gravity
+            F[i, 0] += Bi[i] * flow_rate * x[i, 1]
+
+
+@njit(cache=True)
 def _plate_sum(F, N, n_plate, dim, Fp):
     for k in range(dim):
         s = 0.0
@@ -305,12 +314,14 @@ def _plate_sum(F, N, n_plate, dim, Fp):
 
 @njit(cache=True)
 def friction_run_kernel(
-    x, v, w, theta, F, T, diam, inv_m, inv_I, bm_a, br_a, image, N, L, dim, K, law, kt_ratio, mu, arm,
-    dt, skin, plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B, x_ref, plate_ref,
+    x, v, w, theta, F, T, diam, mass, Bi, inv_m, inv_I, bm_a, br_a, image, N, L, dim, K, law, kt_ratio, mu,
+    arm, gravity, flow_rate, dt, skin, plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B, x_ref, plate_ref,
     nb_start, nb_j, nb_img, hist, step0, n_steps, n_check, F_tol, v_tol, plate_check_scale, x0_plate,
     y0_plate, strain_cap, counters, work,
 ):  # fmt: skip
     """Advance by up to ``n_steps`` steps of damped velocity Verlet with rotations, checking every n_check.
+
+    ``gravity`` and ``flow_rate`` are the riverbed's body forces (:func:`body_forces_kernel`), 0 in shear.
 
     Per step (B_i/m_i = bm, rotational drag rate br):
         v_h = v + (dt/2)(F/m - bm v),  w_h = w + (dt/2)(T/I - br w),  x' = x + dt v_h,  theta' = theta + dt w_h;
@@ -376,6 +387,7 @@ def friction_run_kernel(
             x, v, w, diam, N, L, dim, K, law, kt_ratio, mu, arm, plate_vel, n_plate,
             nb_start, nb_j, nb_img, hist, F, T, dt, True, False, stats,
         )  # fmt: skip
+        body_forces_kernel(F, x, mass, Bi, N, gravity, flow_rate)
         work[0] += stats[2]
         if n_plate > 0:
             _plate_sum(F, N, n_plate, dim, Fp)

@@ -172,7 +172,6 @@ class ModelParams:
                     )
             return
         unsupported = [
-            (getattr(self, "geometry", "") == "riverbed", "geometry = 'riverbed'"),
             (self.finish == "fire", "finish = 'fire' (FIRE has no rotations; use finish = 'damped')"),
             (self.protocol == "incremental", "protocol = 'incremental'"),
             (self.floor == "flat_noslip", "floor = 'flat_noslip' (use floor = 'frozen_lattice')"),

@@ -307,6 +307,30 @@ def test_bad_friction_parameters_are_refused(kw, name):
         ShearParams(L=5, **kw)
 
 
-def test_riverbed_friction_is_refused():
-    with pytest.raises(ParameterError, match="riverbed"):
+def test_riverbed_friction_needs_the_lattice_floor():
+    with pytest.raises(ParameterError, match="flat_noslip"):
         RiverbedParams(L=10, friction=0.3)
+    assert RiverbedParams(L=10, friction=0.3, floor="frozen_lattice").friction == 0.3
+
+
+def test_riverbed_body_forces_and_ms():
+    """The riverbed's body forces (gravity, the flow's drag) act on frictional grains as on frictionless ones:
+    at mu = 1e-9 the forces after one step are the frictionless engine's to within mu F_n; and a frictional
+    bed driven at Sigma' = 0.3 reaches MS with every torque balanced."""
+    params = RiverbedParams(L=8, sigma=0.3, floor="frozen_lattice", friction=0.3)
+    prep = prepare_packing(params, 1)
+    assert prep.converged
+    geom = get_geometry("riverbed")
+    p = prep.packing.copy()
+    p.contacts, p.omega = None, None
+    cfg = geom.engine_config(params, p, True)
+    a = FrictionalSimulation(p, dataclasses.replace(cfg, friction=1e-9))
+    b = Simulation(p, dataclasses.replace(cfg, friction=0.0))
+    a.run(1, check=False)
+    b.run(1, check=False)
+    np.testing.assert_allclose(a.grain_forces, b.grain_forces, rtol=0, atol=1e-7)
+    assert np.abs(b.grain_forces).max() > 1e-3  # the flow's drag is on
+    res = shear_to_ms(prep.packing, params, 1)
+    assert res.status == "ms"
+    sim = FrictionalSimulation(res.final, geom.engine_config(params, res.final, True))
+    assert sim.residual() < params.F_tol

@@ -84,6 +84,9 @@ class Riverbed:
             plate_B=0.0,
             gravity=1.0,
             flow_rate=v0 / params.H,
+            friction=params.friction,
+            kt_ratio=params.kt_ratio,
+            rot_drag=params.rot_drag,
         )
 
     def caps(self, params):
