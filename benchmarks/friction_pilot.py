@@ -9,9 +9,10 @@ Reads OUT/mu<mu> (one sweep per mu, examples/friction-2d-mu<mu>.toml) and writes
 - ``fits.csv``: per mu the App. B fit (fit_critical, windows X_max in (0.3, 0.5, 1): three sizes leave too few
   points in the paper's windows), with the profile intervals and its warnings;
 - ``microstructure.csv``: per (mu, L, stage) phi_ms, z, z_nr (rattlers removed), rattlers, the sliding
-  fraction and z_iso: the Sigma = 0 packings re-measured from the sweep's packings/prep files, the MS packings
-  of the driven runs from their kept files where the study kept them (mu = 0.3, 1) and else from the
-  store's columns (phi_ms and z only: the pilot's measurement then had no frictional rattler rule);
+  fraction and z_iso: the Sigma = 0 packings re-measured from the sweep's packings/prep files (stage
+  ``sigma0``), the MS packings of the driven runs from their kept files where the study kept them (stage
+  ``ms``; mu = 0.3, 1) and else from the store's columns (stage ``ms_stored``; the rattlers there by the
+  frictionless rule, fewer than d + 1 contacts, and no sliding fraction);
 - ``summary.json``: all of it, with the settings.
 """
 
@@ -73,8 +74,11 @@ def _micro(base: str, df: pd.DataFrame, mu: float) -> pd.DataFrame:
         if len(kept):
             rows += _measure_files(base, kept, "ms", mu, int(L))
         else:
+            # the store's columns, measured when the run ended: rattlers by the frictionless rule (fewer than
+            # d + 1 contacts), which is the rule at mu = 0 and a stricter one with friction
             for _, r in ms.iterrows():
-                rows.append({"mu": mu, "L": int(L), "stage": "ms", "phi_ms": r["phi_ms"], "z": r["z"]})
+                rows.append({"mu": mu, "L": int(L), "stage": "ms_stored", "phi_ms": r["phi_ms"], "z": r["z"],
+                             "z_nr": r["z_nr"], "n_rattlers": r["n_rattlers"]})  # fmt: skip
     t = pd.DataFrame(rows)
     cols = ["phi_ms", "z", "z_nr", "n_rattlers", "sliding_fraction", "z_iso"]
     for c in cols:
