@@ -299,7 +299,6 @@ def test_friction_zero_is_the_frictionless_engine():
         ({"kt_ratio": 0.5}, "kt_ratio"),
         ({"friction": 0.3, "finish": "fire"}, "finish"),
         ({"friction": 0.3, "floor": "flat_noslip"}, "flat_noslip"),
-        ({"friction": 0.3, "protocol": "incremental", "sigma_step": 0.1, "sigma": 0.2}, "incremental"),
     ],
 )
 def test_bad_friction_parameters_are_refused(kw, name):
@@ -334,3 +333,28 @@ def test_riverbed_body_forces_and_ms():
     assert res.status == "ms"
     sim = FrictionalSimulation(res.final, geom.engine_config(params, res.final, True))
     assert sim.residual() < params.F_tol
+
+
+def test_incremental_protocol_carries_the_history():
+    """Sigma raised in steps on a frictional packing: one step is the single-step run bit for bit; on a path
+    of three, each step starts from the previous step's packing with its contact stretches and ends at MS
+    with every grain's force and torque balanced."""
+    from grainshear.protocols.incremental import incremental_to_ms, step_params
+
+    params = ShearParams(dim=2, L=6, friction=0.3, sigma=0.3)
+    prep = prepare_packing(params, 2).packing
+    single = shear_to_ms(prep, params, 2)
+    one = incremental_to_ms(prep, params.replace(protocol="incremental", sigma_step=0.3), 2)
+    assert one.value == single.value and one.steps == single.steps
+    for name in ("pos", "vel", "image", "plate_pos", "omega", "theta"):
+        assert np.array_equal(getattr(one.final, name), getattr(single.final, name)), name
+    for a, b in zip(one.final.contacts, single.final.contacts):
+        assert np.array_equal(a, b)
+    path = incremental_to_ms(prep, params.replace(protocol="incremental", sigma_step=0.1), 2)
+    assert [s.sigma for s in path.increments] == [0.1, 0.2, 0.3]
+    for s in path.increments:
+        assert s.status == "ms" and s.final.contacts[0].shape[0] > 0
+        sim = FrictionalSimulation(
+            s.final, get_geometry("shear").engine_config(step_params(params, s.sigma), s.final, True)
+        )
+        assert sim.residual() < params.F_tol
