@@ -18,6 +18,9 @@ kt_ratio=r, torque_arm="lammps")`` with no drag:
   tangential spring r K/D_ij with no tangential damping and Coulomb coefficient mu;
 - ``neighbor 0.2 bin``, ``neigh_modify delay 0 every 1 check yes`` and the plate-plate, plate-floor and
   floor-floor pairs excluded; floor particles in no integrating fix (frozen, no spin);
+- drag: none, or (the ``_drag`` cases) the engine's half-implicit drag applied exactly around one-step runs
+  (velocities and spins scaled by 1 - (dt/2) B/m before each step and divided by 1 + (dt/2) B/m after it, as
+  ``lammps_side.LammpsShear.run_spec`` does without friction; spins at the rate rot_drag B/m);
 - grains: ``fix nve/sphere`` (``disc`` in 2D: I = m D^2/8; spheres I = m D^2/10); the plate: ``fix nve`` (it
   translates, its particles never spin) and ``fix aveforce`` with F_ext / n_plate per particle (a rigid plate of
   mass n_plate); ``fix enforce2d`` in 2D; ``timestep`` the engine's dt.
@@ -42,16 +45,19 @@ import lammps_side
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "tests", "data", "lammps-friction")
-#: (name, dim, L, seed, mu, sigma, velocity scale, steps of the trajectory)
+#: (name, dim, L, seed, mu, sigma, velocity scale, steps of the trajectory, drag Gamma)
 CASES = [
-    ("2d_L7_mu0.5", 2, 7, 1, 0.5, 0.3, 0.05, 400),
-    ("2d_L7_mu0.05", 2, 7, 2, 0.05, 0.3, 0.05, 400),
-    ("3d_L4_mu0.5", 3, 4, 1, 0.5, 0.3, 0.05, 300),
+    ("2d_L7_mu0.5", 2, 7, 1, 0.5, 0.3, 0.05, 400, 0.0),
+    ("2d_L7_mu0.05", 2, 7, 2, 0.05, 0.3, 0.05, 400, 0.0),
+    ("3d_L4_mu0.5", 3, 4, 1, 0.5, 0.3, 0.05, 300, 0.0),
+    ("2d_L7_mu0.3_drag", 2, 7, 3, 0.3, 0.3, 0.05, 300, 5.0),
+    ("3d_L4_mu0.3_drag", 3, 4, 2, 0.3, 0.3, 0.05, 200, 5.0),
 ]
 
 
-def start_state(dim, L, seed, mu, sigma, vscale):
-    """A frictional Sigma = 0 packing of the linear law, its history dropped, stirred: (packing, config)."""
+def start_state(dim, L, seed, mu, sigma, vscale, gamma=0.0):
+    """A frictional Sigma = 0 packing of the linear law, its history dropped, stirred: (packing, config), with
+    the drag B = gamma on grains and plate particles (rotations at the same rate, rot_drag 1)."""
     from grainshear.model.geometry import get_geometry
     from grainshear.params import ShearParams
     from grainshear.protocols import prepare_packing
@@ -66,7 +72,9 @@ def start_state(dim, L, seed, mu, sigma, vscale):
     p.omega = 2 * vscale * rng.standard_normal((p.N, 1 if dim == 2 else 3))
     p.contacts = None
     cfg = get_geometry("shear").engine_config(params, p, driven=True)
-    cfg = dataclasses.replace(cfg, B_i=np.zeros(p.N), plate_B=0.0, torque_arm="lammps", dt=0.1 * cfg.K**-0.5)
+    cfg = dataclasses.replace(
+        cfg, B_i=np.full(p.N, float(gamma)), plate_B=float(gamma), torque_arm="lammps", dt=0.1 * cfg.K**-0.5
+    )
     return p, cfg
 
 
@@ -168,25 +176,53 @@ class LammpsFriction:
     def run(self, steps: int, first: bool) -> None:
         self.lmp.command(f"run {int(steps)} pre {'yes' if first else 'no'} post no")
 
+    def run_drag(self, steps: int, first: bool, cfg, packing) -> None:
+        """``steps`` steps with the engine's half-implicit drag, exactly: one-step runs of plain velocity Verlet,
+        velocities and spins scaled by (1 - c) before each and by 1/(1 + c) after it, c = (dt/2) B/m per atom
+        (grains: B_i/m_i and, for spins, rot_drag B_i/m_i; plate particles: B_plate per unit mass; floor 0)."""
+        lmp = self.lmp
+        n_all = self.N + self.n_plate + packing.floor_pos.shape[0]
+        c = np.zeros(n_all)
+        c[: self.N] = 0.5 * cfg.dt * np.asarray(cfg.B_i) / packing.mass
+        c[self.N : self.N + self.n_plate] = 0.5 * cfg.dt * cfg.plate_B
+        cr = np.zeros(n_all)
+        cr[: self.N] = cfg.rot_drag * c[: self.N]
+        for k in range(int(steps)):
+            n = lmp.extract_global("nlocal")
+            ids = np.array(lmp.numpy.extract_atom("id")[:n], dtype=np.int64) - 1
+            lmp.numpy.extract_atom("v")[:n] *= (1.0 - c[ids])[:, None]
+            lmp.numpy.extract_atom("omega")[:n] *= (1.0 - cr[ids])[:, None]
+            lmp.command(f"run 1 pre {'yes' if first and k == 0 else 'no'} post no")
+            n = lmp.extract_global("nlocal")
+            ids = np.array(lmp.numpy.extract_atom("id")[:n], dtype=np.int64) - 1
+            lmp.numpy.extract_atom("v")[:n] /= (1.0 + c[ids])[:, None]
+            lmp.numpy.extract_atom("omega")[:n] /= (1.0 + cr[ids])[:, None]
+
     def close(self):
         self.lmp.close()
 
 
-def make_case(name, dim, L, seed, mu, sigma, vscale, steps, out):
-    p, cfg = start_state(dim, L, seed, mu, sigma, vscale)
+def make_case(name, dim, L, seed, mu, sigma, vscale, steps, gamma, out):
+    p, cfg = start_state(dim, L, seed, mu, sigma, vscale, gamma)
     lm = LammpsFriction(p, cfg)
     N = p.N
     rot = slice(2, 3) if dim == 2 else slice(0, 3)
-    lm.run(1, True)
+    if gamma:
+        lm.run_drag(1, True, cfg, p)
+    else:
+        lm.run(1, True)
     f1, t1 = lm.by_id("f")[:N, :dim], lm.by_id("torque")[:N, rot]
-    lm.run(steps - 1, False)
+    if gamma:
+        lm.run_drag(steps - 1, False, cfg, p)
+    else:
+        lm.run(steps - 1, False)
     xn, vn, wn = lm.by_id("x")[:N, :dim], lm.by_id("v")[:N, :dim], lm.by_id("omega")[:N, rot]
     plate_x = lm.by_id("x")[N, :dim] - p.plate_offsets[0]
     lm.close()
     settings = {
         "case": name, "dim": dim, "L": L, "seed": seed, "mu": mu, "sigma": sigma, "kt_ratio": cfg.kt_ratio,
         "K": cfg.K, "dt": cfg.dt, "steps": steps, "velocity_scale": vscale, "law": "linear",
-        "torque_arm": "lammps", "drag": 0.0, "plate_ext": list(map(float, cfg.plate_ext)),
+        "torque_arm": "lammps", "drag": gamma, "rot_drag": cfg.rot_drag, "plate_ext": list(map(float, cfg.plate_ext)),
         "lammps_version": lammps_side.version(),
     }  # fmt: skip
     p.meta = dict(p.meta, lammps_friction=settings)

@@ -1,7 +1,9 @@
 """The frictional engine against LAMMPS's GRANULAR package (tests/data/lammps-friction, made by
 benchmarks/lammps_friction.py; LAMMPS is not needed here).
 
-The states are stirred packings whose contacts stick and slide (mu = 0.5 and 0.05, 2D and 3D), no drag. The
+The states are stirred packings whose contacts stick and slide (mu = 0.5, 0.3 and 0.05, 2D and 3D), without
+drag and (``_drag``) with the engine's half-implicit drag on translations and spins, which LAMMPS applies
+exactly around one-step runs. The
 contact law is matched exactly (pair granular hooke K/D_ij, linear_history k_t = kt_ratio K/D_ij, mu; the
 engine's law "linear" with torque_arm "lammps"), so the first step's forces agree to round-off (1e-12 of the
 largest force) and a short, non-chaotic trajectory to round-off amplified by its steps (1e-9 relative).
@@ -31,15 +33,15 @@ def _load(name, torque_arm="lammps"):
         ref = {k: f[k] for k in f.files}
     s = json.loads(str(ref.pop("settings")))
     cfg = EngineConfig(
-        K=s["K"], law=s["law"], floor="frozen_lattice", B_i=np.zeros(packing.N), dt=s["dt"], skin=0.2,
-        F_tol=1e-8, v_tol=1e-8, n_check=100, plate_ext=np.array(s["plate_ext"]), plate_B=0.0,
-        friction=s["mu"], kt_ratio=s["kt_ratio"], torque_arm=torque_arm,
+        K=s["K"], law=s["law"], floor="frozen_lattice", B_i=np.full(packing.N, s["drag"]), dt=s["dt"], skin=0.2,
+        F_tol=1e-8, v_tol=1e-8, n_check=100, plate_ext=np.array(s["plate_ext"]), plate_B=s["drag"],
+        friction=s["mu"], kt_ratio=s["kt_ratio"], rot_drag=s["rot_drag"], torque_arm=torque_arm,
     )  # fmt: skip
     return packing, cfg, ref, s
 
 
 def test_reference_data_present():
-    assert len(CASES) == 3
+    assert len(CASES) == 5 and sum("drag" in c for c in CASES) == 2
 
 
 @pytest.mark.parametrize("name", CASES)
