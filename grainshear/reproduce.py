@@ -135,6 +135,14 @@ def check_out(out) -> str:
     return out
 
 
+def _where(scheduler) -> str | None:
+    """The provenance's "where" of a scheduler argument: its address (None for the embedded cluster)."""
+    if scheduler is None or isinstance(scheduler, str):
+        return scheduler
+    address = getattr(getattr(scheduler, "scheduler", None), "address", None)  # a distributed.Client
+    return f"Dask cluster at {address}" if address else "a Dask cluster given as a Client"
+
+
 def reproduce(
     scale: str,
     out,
@@ -149,6 +157,9 @@ def reproduce(
     retries: int = 2,
     retry_failed: bool = False,
     fast: bool = False,
+    checkpoint_every: float | None = None,
+    handback_margin: float = 30.0,
+    bundle_seconds: float | None = None,
 ) -> ReproduceResult:
     """Run the paper's study at ``scale`` into ``out`` and write the report (resumable).
 
@@ -169,6 +180,9 @@ def reproduce(
     fast : bool, run with :func:`~grainshear.params.fast_settings` (the FIRE finish, a denser random start
         in 2D shear): gamma_ms unchanged run by run, about half the steps. Other runs than the plain study's,
         so give it an ``out`` of its own.
+    checkpoint_every, handback_margin, bundle_seconds : checkpoints every so many seconds, the hand-back
+        before a worker's deadline, bundles of short runs: as :func:`~grainshear.sweep.run_sweep` takes them
+        (for a cluster whose jobs have walltimes, e.g. a Client of :func:`~grainshear.sweep.slurm_cluster`).
 
     Returns
     -------
@@ -215,10 +229,14 @@ def reproduce(
                     progress=progress,
                     retries=retries,
                     retry_failed=retry_failed,
+                    checkpoint_every=checkpoint_every,
+                    handback_margin=handback_margin,
+                    bundle_seconds=bundle_seconds,
                 )
                 say(
                     f"sweep {g}: {s.done} done ({s.censored} censored), {s.failed} failed, "
-                    f"{s.executed} run now, {s.wall_seconds:.0f} s"
+                    f"{s.executed} run now{f' in {s.bundles} bundles' if s.bundles else ''}, "
+                    f"{s.wall_seconds:.0f} s"
                 )
         sweep_seconds = time.perf_counter() - ts
 
@@ -238,7 +256,7 @@ def reproduce(
         started=t0,
         sweep_seconds=sweep_seconds,
         workers=workers,
-        scheduler=scheduler if isinstance(scheduler, str) else None,
+        scheduler=_where(scheduler),
         study_dir=out,
     )
     return ReproduceResult(

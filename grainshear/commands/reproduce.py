@@ -3,6 +3,8 @@
     grainshear reproduce --scale smoke --out demo-out                 # minutes on 2 cores: the pipeline
     grainshear reproduce --scale small --out runs/small               # under an hour on 2 cores
     grainshear reproduce --scale paper --out runs/paper --scheduler tcp://host:8786   # the paper's design
+    grainshear reproduce --scale paper --out runs/paper --fast --slurm --slurm-jobs 100 \
+        --slurm-option walltime=04:00:00 --checkpoint-every 300 --bundle-seconds 60     # ... on Slurm
 
 Runs the shipped studies (3D and 2D simple shear, the 2D riverbed; `--show-studies` prints their paths, to
 copy as templates for `grainshear sweep`), fits and measures, and writes DIR/report/index.html and report.md.
@@ -19,8 +21,16 @@ import shlex
 import signal
 import sys
 import time
+from contextlib import nullcontext
 
 from ..errors import ParameterError
+from .execution import (
+    add_execution_arguments,
+    check_execution_arguments,
+    execution_argv,
+    scheduler_for,
+    sweep_options,
+)
 
 
 def add_parser(sub) -> None:
@@ -40,20 +50,7 @@ def add_parser(sub) -> None:
         "required except with --show-studies",
     )
     p.add_argument("--out", metavar="DIR", help="output directory (created; resumed if present)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="worker processes of the embedded Dask cluster (default: one per core)",
-    )
-    where.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="use a running Dask scheduler instead, e.g. tcp://host:8786",
-    )
+    add_execution_arguments(p)
     p.add_argument(
         "--geometry",
         action="append",
@@ -123,6 +120,7 @@ def run(args) -> int:
     if args.out is None:
         raise ParameterError("--out DIR is required (the directory to write the sweeps and the report into)")
     check_workers(args.workers)
+    check_execution_arguments(args)
     check_out(args.out)
     err = sys.stderr
     if args.quiet:
@@ -144,8 +142,7 @@ def run(args) -> int:
         if "reproduce" in sys.argv[1:3]
         else shlex.join(
             ["grainshear", "reproduce", "--scale", args.scale, "--out", args.out]
-            + (["--workers", str(args.workers)] if args.workers else [])
-            + (["--scheduler", args.scheduler] if args.scheduler else [])
+            + execution_argv(args)
             + [x for g in (args.geometry or []) for x in ("--geometry", g)]
             + (["--retry-failed"] if args.retry_failed else [])
             + (["--report-only"] if args.report_only else [])
@@ -154,19 +151,21 @@ def run(args) -> int:
     )
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        result = reproduce(
-            args.scale,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            geometries=geometries,
-            run=not args.report_only,
-            progress=progress,
-            log=log,
-            command=command,
-            retry_failed=args.retry_failed,
-            fast=args.fast,
-        )
+        with scheduler_for(args) if not args.report_only else nullcontext(args.scheduler) as scheduler:
+            result = reproduce(
+                args.scale,
+                args.out,
+                workers=args.workers,
+                scheduler=scheduler,
+                geometries=geometries,
+                run=not args.report_only,
+                progress=progress,
+                log=log,
+                command=command,
+                retry_failed=args.retry_failed,
+                fast=args.fast,
+                **sweep_options(args),
+            )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear reproduce: {exc}", file=sys.stderr)
         return 1

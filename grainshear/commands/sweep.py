@@ -23,6 +23,7 @@ import signal
 import sys
 
 from ..errors import SweepSpecError
+from .execution import add_execution_arguments, check_execution_arguments, scheduler_for, sweep_options
 
 
 def add_parser(sub) -> None:
@@ -36,81 +37,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--out", required=True, metavar="DIR", help="results directory (created; resumed if present)"
     )
-    where = p.add_mutually_exclusive_group()
-    where.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="worker processes of the embedded cluster (default: one per core)",
-    )
-    where.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="use a running Dask scheduler instead, e.g. tcp://host:8786",
-    )
-    where.add_argument(
-        "--slurm",
-        action="store_true",
-        help="run the workers as Slurm jobs (needs dask-jobqueue: pip install 'grainshear[slurm]')",
-    )
-    p.add_argument(
-        "--slurm-jobs",
-        type=int,
-        default=None,
-        metavar="N",
-        help="with --slurm: the worker jobs to keep submitted, one single-threaded worker each (default 1)",
-    )
-    p.add_argument(
-        "--slurm-option",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="with --slurm, repeatable: a job setting, KEY one of "
-        "cores, memory, walltime, queue (or partition), account, job_extra_directives (repeatable), "
-        "interface, log_directory, local_directory, python, lifetime_margin",
-    )
-    p.add_argument(
-        "--retries",
-        type=int,
-        default=2,
-        metavar="N",
-        help="submit a task again up to N times when Dask gives up on it (its worker died); default 2",
-    )
+    add_execution_arguments(p)
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
-    p.add_argument(
-        "--checkpoint-every",
-        type=float,
-        default=None,
-        metavar="S",
-        help="each running preparation or run saves its state every S seconds (> 0) under DIR/checkpoints "
-        "(on a cluster: a file system the workers share); a task started again after its worker died "
-        "continues from it, bit for bit. Default: no checkpoints",
-    )
-    p.add_argument(
-        "--bundle-seconds",
-        type=float,
-        default=None,
-        metavar="S",
-        help="hand out the preparations predicted (the engine's cost model) to take, with their runs, less "
-        "than S core-seconds (> 0) in bundles of about S seconds, one task each, instead of a task per "
-        "preparation and per run (e.g. 30: a study of 10^5 short runs becomes ~10^3 tasks); rows are "
-        "stored per run as without. Default: no bundles",
-    )
-    p.add_argument(
-        "--handback-margin",
-        type=float,
-        default=30.0,
-        metavar="S",
-        help="with --checkpoint-every: a task saves and is handed back S seconds (>= 0) before its worker's "
-        "deadline (its Dask --lifetime, or GRAINSHEAR_DEADLINE in seconds since the epoch); default 30",
-    )
-    p.add_argument(
-        "--dashboard",
-        action="store_true",
-        help="serve the scheduler's dashboard (embedded cluster or --slurm) on http://127.0.0.1:8787",
-    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -123,57 +51,24 @@ def run(args) -> int:
     from ..sweep import ProgressBar, StoreError, SweepLockedError, SweepSpec, run_sweep
 
     spec = SweepSpec.from_toml(args.study)  # every check happens here, before anything is written
-    if args.workers is not None and args.workers < 1:
-        raise SweepSpecError(f"--workers must be an integer >= 1 (got {args.workers})")
-    if args.retries < 0:
-        raise SweepSpecError(f"--retries must be an integer >= 0 (got {args.retries})")
-    if args.checkpoint_every is not None and not args.checkpoint_every > 0:
-        raise SweepSpecError(
-            f"--checkpoint-every must be a number of seconds > 0 (got {args.checkpoint_every})"
-        )
-    if args.bundle_seconds is not None and not args.bundle_seconds > 0:
-        raise SweepSpecError(f"--bundle-seconds must be a number of seconds > 0 (got {args.bundle_seconds})")
-    if not args.handback_margin >= 0:
-        raise SweepSpecError(
-            f"--handback-margin must be a number of seconds >= 0 (got {args.handback_margin})"
-        )
+    check_execution_arguments(args)
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise SweepSpecError(f"--out {args.out!r} exists and is not a directory")
-    if not args.slurm and (args.slurm_jobs is not None or args.slurm_option):
-        raise SweepSpecError("--slurm-jobs and --slurm-option go with --slurm")
-    if args.slurm:
-        from ..sweep.slurm import parse_options
-
-        slurm_options = parse_options(args.slurm_option)  # checked again, with the jobs, by slurm_cluster
-        slurm_jobs = 1 if args.slurm_jobs is None else args.slurm_jobs
-        if slurm_jobs < 1:
-            raise SweepSpecError(f"--slurm-jobs must be an integer >= 1 (got {slurm_jobs})")
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None
-    cluster = client = None
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
     try:
-        scheduler = args.scheduler
-        if args.slurm:
-            from distributed import Client
-
-            from ..sweep.slurm import slurm_cluster
-
-            # sbatch --test-only checks the job here; a refusal is bad input (exit 2, nothing written)
-            cluster = slurm_cluster(jobs=slurm_jobs, dashboard=args.dashboard, **slurm_options)
-            client = scheduler = Client(cluster)
-        summary = run_sweep(
-            spec,
-            args.out,
-            workers=args.workers,
-            scheduler=scheduler,
-            retries=args.retries,
-            retry_failed=args.retry_failed,
-            dashboard=args.dashboard,
-            progress=progress,
-            checkpoint_every=args.checkpoint_every,
-            handback_margin=args.handback_margin,
-            bundle_seconds=args.bundle_seconds,
-        )
+        # with --slurm, sbatch --test-only checks the job first; a refusal is bad input (exit 2)
+        with scheduler_for(args) as scheduler:
+            summary = run_sweep(
+                spec,
+                args.out,
+                workers=args.workers,
+                scheduler=scheduler,
+                retry_failed=args.retry_failed,
+                dashboard=args.dashboard,
+                progress=progress,
+                **sweep_options(args),
+            )
     except (SweepLockedError, StoreError) as exc:
         print(f"grainshear sweep: {exc}", file=sys.stderr)
         return 1
@@ -185,10 +80,6 @@ def run(args) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()  # cancels the worker jobs
     print(
         f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
         f"{summary.done} done ({summary.censored} censored"

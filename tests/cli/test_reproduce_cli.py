@@ -1,5 +1,5 @@
 """``grainshear reproduce``: bad input exits 2 before anything is written; the shipped studies are listed;
-the smoke scale end to end (the one slow test): every figure named by the report exists as a valid,
+the execution options (bundles, checkpoints) reach the sweeps; the smoke scale end to end: every figure named by the report exists as a valid,
 non-empty PNG and PDF, and the table has every published number."""
 
 import os
@@ -39,6 +39,15 @@ def published_keys():
         ["--scale", "smoke", "--geometry", "shear4d"],
         ["--scale"],
         ["--workers", "2"],
+        ["--scale", "smoke", "--checkpoint-every", "0"],
+        ["--scale", "smoke", "--bundle-seconds", "-5"],
+        ["--scale", "smoke", "--retries", "-1"],
+        ["--scale", "smoke", "--handback-margin", "-1"],
+        ["--scale", "smoke", "--slurm-jobs", "2"],
+        ["--scale", "smoke", "--slurm-option", "walltime=01:00:00"],
+        ["--scale", "smoke", "--slurm", "--slurm-option", "colour=blue"],
+        ["--scale", "smoke", "--slurm", "--slurm-jobs", "0"],
+        ["--scale", "smoke", "--slurm", "--workers", "2"],
     ],
 )
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args):
@@ -97,6 +106,29 @@ def test_help_names_the_scales(capsys):
         main(["reproduce", "--help"])
     out = capsys.readouterr().out
     assert "smoke" in out and "small" in out and "paper" in out and "--scheduler" in out
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_bundles_and_checkpoints_reach_the_sweeps(tmp_path, capsys):
+    # the riverbed's smoke study (144 short runs) in bundles of about 5 core-seconds, with checkpoints every 0.01 s (written, then removed)
+    out = tmp_path / "out"
+    argv = ["reproduce", "--scale", "smoke", "--geometry", "riverbed", "--out", str(out), "--workers", "1"]
+    rc = main([*argv, "--bundle-seconds", "5", "--checkpoint-every", "0.01"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    bundles = re.search(r"sweep riverbed: 144 done .* 144 run now in (\d+) bundles", err)
+    assert bundles, err
+    assert 1 <= int(bundles.group(1)) < 144  # many runs a task
+    md = (out / "report" / "report.md").read_text()
+    command = next(line for line in md.splitlines() if "grainshear reproduce" in line)
+    assert (
+        "--bundle-seconds 5" in command and "--checkpoint-every 0.01" in command
+    )  # stated in the provenance
+    assert (out / "sweeps" / "riverbed" / "checkpoints").is_dir()
+    assert (
+        os.listdir(out / "sweeps" / "riverbed" / "checkpoints") == []
+    )  # each removed once its rows were stored
 
 
 @pytest.mark.slow
