@@ -1,7 +1,8 @@
 """``grainshear sweep --slurm``: bad input exits 2 with nothing written (no Slurm needed); and, on a real
 one-node Slurm started by tests/slurm/start-slurm.sh, a sweep whose worker job is cancelled with scancel
 mid-run completes with every run stored once, the cancelled job replaced by a new submission; SIGTERM to the
-sweep cancels its jobs; a worker leaves at its lifetime, before the walltime, and its job is replaced."""
+sweep cancels its jobs; a worker leaves at its lifetime, before the walltime, and its job is replaced;
+``grainshear reproduce --slurm`` asks the same Slurm."""
 
 import os
 import re
@@ -163,6 +164,24 @@ def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env):
     assert r.returncode == 2, r.stderr
     assert "Slurm refuses the worker job" in r.stderr and "invalid partition" in r.stderr.lower()
     assert not (tmp_path / "out").exists()
+    assert squeue(slurm_env) == {}
+
+
+@pytest.mark.slow
+def test_reproduce_with_a_refused_slurm_job_exits_2(tmp_path, slurm_env):
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "grainshear.cli", "reproduce", "--scale", "smoke", "--out", str(out)]
+    r = subprocess.run(
+        [*argv, "--slurm", "--slurm-option", "partition=nosuchpartition", "--bundle-seconds", "30"],
+        cwd=ROOT,
+        env=slurm_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "Slurm refuses the worker job" in r.stderr and "invalid partition" in r.stderr.lower()
+    assert not out.exists()
     assert squeue(slurm_env) == {}
 
 
