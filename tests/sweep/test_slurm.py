@@ -148,31 +148,26 @@ def squeue(env) -> dict:
 
 
 @pytest.mark.slow
-def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env):
+@pytest.mark.parametrize("command", ["sweep", "reproduce"])
+def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env, command):
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
-    r = subprocess.run(
-        sweep_command(
-            study, "--out", tmp_path / "out", "--slurm", "--slurm-option", "partition=nosuchpartition"
-        ),
-        cwd=ROOT,
-        env=slurm_env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 2, r.stderr
-    assert "Slurm refuses the worker job" in r.stderr and "invalid partition" in r.stderr.lower()
-    assert not (tmp_path / "out").exists()
-    assert squeue(slurm_env) == {}
-
-
-@pytest.mark.slow
-def test_reproduce_with_a_refused_slurm_job_exits_2(tmp_path, slurm_env):
     out = tmp_path / "out"
-    argv = [sys.executable, "-m", "grainshear.cli", "reproduce", "--scale", "smoke", "--out", str(out)]
+    argv = {
+        "sweep": sweep_command(study, "--out", out),
+        "reproduce": [
+            sys.executable,
+            "-m",
+            "grainshear.cli",
+            "reproduce",
+            "--scale",
+            "smoke",
+            "--out",
+            str(out),
+        ],
+    }[command]
     r = subprocess.run(
-        [*argv, "--slurm", "--slurm-option", "partition=nosuchpartition", "--bundle-seconds", "30"],
+        [*argv, "--slurm", "--slurm-option", "partition=nosuchpartition"],
         cwd=ROOT,
         env=slurm_env,
         capture_output=True,
