@@ -125,13 +125,24 @@ def step_params(params, sigma_k: float):
     return params.replace(sigma=sigma_k, protocol="single", sigma_step=None)
 
 
-def shear_step(current: Packing, initial: Packing, params, k: int, sigma_k: float, seed=None, progress=None):
+def shear_step(
+    current: Packing,
+    initial: Packing,
+    params,
+    k: int,
+    sigma_k: float,
+    seed=None,
+    progress=None,
+    checkpoint=None,
+):
     """Raise Sigma to ``sigma_k`` on ``current`` (the MS packing of step k - 1) and run to MS or a cap.
 
-    ``initial`` is the path's Sigma = 0 packing (for the cumulative value). Returns (StepResult, RunResult):
-    the step's record and the single-step result it is (``shear_to_ms`` of ``current`` at ``sigma_k``).
+    ``initial`` is the path's Sigma = 0 packing (for the cumulative value). ``checkpoint``: a
+    :class:`~.checkpoint.Checkpoint` of this step, or None (as :func:`~.shear_to_ms.shear_to_ms` takes it).
+    Returns (StepResult, RunResult): the step's record and the single-step result it is (``shear_to_ms`` of
+    ``current`` at ``sigma_k``).
     """
-    res = drain(iter_shear(current, step_params(params, sigma_k), seed=seed), progress)
+    res = drain(iter_shear(current, step_params(params, sigma_k), seed=seed, checkpoint=checkpoint), progress)
     return _record(initial, params, k, sigma_k, res), res
 
 

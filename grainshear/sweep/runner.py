@@ -31,7 +31,7 @@ from .lock import DirLock
 from .progress import SweepProgress
 from .spec import Statepoint, SweepSpec
 from .store import Store, from_json, to_json
-from .tasks import prepare_task, run_task, step_task, stored_prep
+from .tasks import prepare_task, run_task, step_ident, step_task, stored_prep
 
 logger = logging.getLogger(__name__)
 
@@ -520,6 +520,7 @@ class _Sweep:
             p.task_id,
             k,
             state.grid[k - 1],
+            self.ckpt,
             key=self._key(f"step{k}", p.task_id),
             pure=False,
         )
@@ -614,7 +615,7 @@ class _Sweep:
         for f in bad:
             if f.key in self.kind:
                 self._on_error(f, preps, runs)
-        events += self._resumed_events(preps, runs)
+        events += self._resumed_events(preps, runs, steps)
         if preps or runs or steps or events:
             self.store.record(preps=preps, results=runs, increments=steps, events=events)
         if self.ckpt is not None:  # the rows are safe: their checkpoints are not needed any more
@@ -622,6 +623,8 @@ class _Sweep:
                 _remove(layout.checkpoint_file(self.out, "prep", row["prep_id"]))
             for row in runs:
                 _remove(layout.checkpoint_file(self.out, "run", row["task_id"]))
+            for row in steps:
+                _remove(layout.checkpoint_file(self.out, "step", step_ident(row["task_id"], row["k"])))
         for p, stale in after:  # the rows are committed: drop files no longer needed, go on with the paths
             if stale is not None:
                 _remove(os.path.join(self.out, stale) if p is not None else stale)
@@ -672,10 +675,11 @@ class _Sweep:
             "at": time.time(),
         }
 
-    def _resumed_events(self, preps, runs) -> list:
-        """A ``resumed`` checkpoint event for each finished row that continued from a checkpoint."""
+    def _resumed_events(self, preps, runs, steps) -> list:
+        """A ``resumed`` checkpoint event for each finished row that continued from a checkpoint (a step of
+        an incremental path: the event's id is its checkpoint's name, :func:`.tasks.step_ident`)."""
         out = []
-        for kind, rows, key in (("prep", preps, "prep_id"), ("run", runs, "task_id")):
+        for kind, rows in (("prep", preps), ("run", runs), ("step", steps)):
             for row in rows:
                 if row.get("resumed_from") is not None:
                     info = {
@@ -683,7 +687,11 @@ class _Sweep:
                         "step": int(row["resumed_from"]),
                         "worker": row.get("worker"),
                     }
-                    out.append(self._event(row[key], kind, "resumed", info))
+                    if kind == "prep":
+                        ident = row["prep_id"]
+                    else:
+                        ident = row["task_id"] if kind == "run" else step_ident(row["task_id"], row["k"])
+                    out.append(self._event(ident, kind, "resumed", info))
         return out
 
     def _prep_row(self, pid, value) -> dict:

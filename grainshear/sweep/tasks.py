@@ -96,8 +96,9 @@ def worker_deadline() -> float | None:
 
 
 def checkpoint_for(ckpt: dict | None, kind: str, ident: str):
-    """The :class:`~grainshear.protocols.checkpoint.Checkpoint` of a preparation (``kind`` "prep") or run
-    ("run") under the sweep's settings ``ckpt`` ({"out", "every", "margin"}), or None when they are off."""
+    """The :class:`~grainshear.protocols.checkpoint.Checkpoint` of a preparation (``kind`` "prep"), a run
+    ("run") or a step of an incremental path ("step", ``ident`` :func:`step_ident`) under the sweep's settings
+    ``ckpt`` ({"out", "every", "margin"}), or None when they are off."""
     if not ckpt:
         return None
     from ..protocols.checkpoint import Checkpoint
@@ -108,6 +109,11 @@ def checkpoint_for(ckpt: dict | None, kind: str, ident: str):
         deadline=worker_deadline(),
         margin=ckpt.get("margin", 30.0),
     )
+
+
+def step_ident(task_id: str, k: int) -> str:
+    """The checkpoint name of step ``k`` of the incremental path ``task_id``."""
+    return f"{task_id}-step{int(k)}"
 
 
 def _passed_on(prep: dict) -> dict:
@@ -277,8 +283,13 @@ def run_task(
     return {"task_id": task_id, "row": row, "final": final}
 
 
-def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, sigma_k: float) -> dict:
+def step_task(
+    prep: dict, prev, params: dict, seed: int, task_id: str, k: int, sigma_k: float, ckpt: dict | None = None
+) -> dict:
     """Step ``k`` of an incremental path on a worker: raise Sigma to ``sigma_k`` on ``prev`` and run to MS.
+
+    With ``ckpt`` (the sweep's checkpoint settings) the step saves its state as they ask and continues from a
+    saved one; near the worker's deadline it saves and returns ``handed_back`` (``row`` None), as a run does.
 
     Parameters
     ----------
@@ -295,6 +306,8 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
     None, or the path's run row (as :func:`run_task` gives it) when the preparation did not reach MS;
     prepare_steps, prepare_seconds and plate_initial of the preparation.
     """
+    from ..protocols.checkpoint import HandBack
+
     t0 = time.perf_counter()
     if prep.get("handed_back"):  # the preparation was handed back: so is this step
         return {"task_id": task_id, "k": int(k), **_passed_on(prep)}
@@ -310,8 +323,15 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
         pr = _build_params(params)
         row["observable"] = get_geometry(pr.geometry).observable
         initial = prep["packing"]
-        step, _ = shear_step(
-            initial if prev is None else prev, initial, pr, int(k), float(sigma_k), seed=seed
+        checkpoint = checkpoint_for(ckpt, "step", step_ident(task_id, k))
+        step, res = shear_step(
+            initial if prev is None else prev,
+            initial,
+            pr,
+            int(k),
+            float(sigma_k),
+            seed=seed,
+            checkpoint=checkpoint,
         )
         final = step.final
         row.update(
@@ -323,7 +343,10 @@ def step_task(prep: dict, prev, params: dict, seed: int, task_id: str, k: int, s
             phi_ms=step.phi_ms,
             plate_final=[float(v) for v in final.plate_pos] if final.plate_offsets.shape[0] else [],
             measure=measure_columns(final),
+            resumed_from=res.resumed_from,
         )
+    except HandBack as exc:
+        return {"k": int(k), **_handed_back("task_id", task_id, exc)}
     except Exception as exc:  # noqa: BLE001 - a step that raises ends its path as failed; the sweep goes on
         message, tb = _error(exc)
         row.update(status=RunStatus.FAILED, error=message, traceback=tb)

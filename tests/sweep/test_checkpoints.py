@@ -1,5 +1,6 @@
-"""Checkpoints in a sweep: a worker killed with SIGKILL mid-run, and workers whose Dask lifetime ends mid-run,
-lose no run and redo no run; each continues from its checkpoint and ends bit for bit as an uninterrupted run."""
+"""Checkpoints in a sweep: a worker killed with SIGKILL mid-run (or mid-step of an incremental path), and
+workers whose Dask lifetime ends mid-run, lose no run and redo no run; each continues from its checkpoint and
+ends bit for bit as an uninterrupted run."""
 
 import os
 import signal
@@ -9,9 +10,10 @@ import time
 import pytest
 
 from grainshear.params import fast_settings, params_from_dict
-from grainshear.protocols import run_once
+from grainshear.protocols import prepare_packing, run_once
 from grainshear.protocols.checkpoint import read_meta
-from grainshear.sweep import SweepSpec, load_results, run_sweep
+from grainshear.protocols.incremental import incremental_to_ms
+from grainshear.sweep import SweepSpec, load_increments, load_results, run_sweep
 from grainshear.sweep.layout import CHECKPOINT_DIR, db_path
 
 from .conftest import kill_group, popen_sweep, wait_for
@@ -78,6 +80,42 @@ def test_a_worker_killed_mid_run_resumes_from_its_checkpoint(case, tmp_path, wri
     resumed = [e for e in _events(out) if e[0] == task_id and e[2] == "resumed"]
     # the killed run continued from a checkpoint at or after the one seen before the kill
     assert len(resumed) == 1 and resumed[0][4] >= meta["step"] > 0
+
+
+def test_a_worker_killed_mid_step_of_a_path_resumes_from_its_checkpoint(tmp_path, write_study):
+    # 2D L = 8 paths of two steps: Sigma = 0.15 (to MS, quickly), then 0.3 (flows to its cap, ~1-2 s)
+    params = {"protocol": "incremental", "sigma_step": 0.15, "strain_cap": 10.0}
+    study = write_study(L=(8,), sigma=(0.15, 0.3), runs=2, params=params)
+    out = tmp_path / "out"
+    proc = popen_sweep(study, "--out", out, "--workers", "1", "--checkpoint-every", "0.05", "--quiet")
+    ckdir = out / CHECKPOINT_DIR
+
+    def stepping():
+        for name in os.listdir(ckdir) if ckdir.is_dir() else []:
+            meta = read_meta(ckdir / name) if name.startswith("step-") else None
+            if meta is not None and meta["step"] > 0:
+                return name[5:-4], meta
+        return None
+
+    try:
+        ident, meta = wait_for(stepping, timeout=180, interval=0.005, what="a step's checkpoint")
+        os.kill(meta["pid"], signal.SIGKILL)
+        _stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode == 0, stderr
+    finally:
+        kill_group(proc)
+    steps, runs = load_increments(out), load_results(out)
+    assert len(runs) == 2 and runs.task_id.is_unique and not steps.duplicated(["task_id", "k"]).any()
+    for seed, g in steps.groupby("seed"):
+        p = params_from_dict({"geometry": "shear", "dim": 2, "L": 8, "sigma": 0.3, **params})
+        direct = incremental_to_ms(prepare_packing(p, int(seed)).packing, p, seed=int(seed))
+        assert list(g.k) == [s.k for s in direct.increments]
+        assert list(g.delta_gamma_ms) == [s.delta_value for s in direct.increments]  # bit for bit
+        assert list(g.steps) == [s.steps for s in direct.increments]
+        assert runs[runs.seed == seed].iloc[0].gamma_ms == direct.value
+    assert os.listdir(ckdir) == []  # every step's row stored: no checkpoint left behind
+    resumed = [e for e in _events(out) if e[0] == ident and e[2] == "resumed"]
+    assert len(resumed) == 1 and resumed[0][1] == "step" and resumed[0][4] >= meta["step"] > 0
 
 
 def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study):
