@@ -660,6 +660,8 @@ class _Sweep:
             self.store.mark_submitted([ident])
             self._submit_run(self.point[ident])
         self.handed_back += 1
+        if info.get("k") is not None:  # a step of an incremental path: named as its checkpoint is
+            kind, ident = "step", step_ident(ident, info["k"])
         events.append(self._event(ident, kind, "handed_back", info))
 
     def _event(self, ident, kind, event, info) -> dict:

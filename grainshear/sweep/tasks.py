@@ -346,7 +346,9 @@ def step_task(
             resumed_from=res.resumed_from,
         )
     except HandBack as exc:
-        return {"k": int(k), **_handed_back("task_id", task_id, exc)}
+        value = _handed_back("task_id", task_id, exc)
+        value["handed_back"]["k"] = int(k)  # the event names the step
+        return {"k": int(k), **value}
     except Exception as exc:  # noqa: BLE001 - a step that raises ends its path as failed; the sweep goes on
         message, tb = _error(exc)
         row.update(status=RunStatus.FAILED, error=message, traceback=tb)

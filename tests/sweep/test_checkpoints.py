@@ -118,10 +118,13 @@ def test_a_worker_killed_mid_step_of_a_path_resumes_from_its_checkpoint(tmp_path
     assert len(resumed) == 1 and resumed[0][1] == "step" and resumed[0][4] >= meta["step"] > 0
 
 
-def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study):
+@pytest.mark.parametrize("protocol", ["single", "incremental"])
+def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study, protocol):
     from distributed import Client, LocalCluster
 
     head, L, sigma, params = LONG
+    if protocol == "incremental":  # a path of one step, the same run: its step is handed back
+        params = {**params, "protocol": "incremental", "sigma_step": sigma}
     spec = SweepSpec.from_toml(write_study(L=(L,), sigma=(sigma,), runs=1, params=params, **head))
     out = tmp_path / "out"
     # workers live 14-16 s (then a new one starts), as on a batch system where jobs start at different times;
@@ -145,7 +148,11 @@ def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study)
         client.close()
         cluster.close()
     assert summary.done == 1 and summary.failed == 0
-    _check_against_uninterrupted(out, LONG)
+    _check_against_uninterrupted(out, LONG)  # a path of one step ends as the run does, bit for bit
+    if protocol == "incremental":
+        (step,) = load_increments(out).itertuples()
+        run = load_results(out).iloc[0]
+        assert (step.k, step.gamma_ms, step.steps) == (1, run.gamma_ms, run.steps)
     events = _events(out)
     handed = [e for e in events if e[2] == "handed_back"]
     assert handed, f"no task was handed back in {time.monotonic() - t0:.0f} s: {events}"
