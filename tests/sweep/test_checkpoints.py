@@ -54,28 +54,36 @@ def _check_against_uninterrupted(out, case) -> None:
     assert os.listdir(os.path.join(out, CHECKPOINT_DIR)) == []
 
 
+def _sweep_killing_a_worker_at_a_checkpoint(study, out, kind: str) -> tuple:
+    """Sweep ``study`` into ``out`` on one worker with checkpoints every 0.05 s; SIGKILL the worker process
+    (its nanny starts another) once a ``kind`` ("run", "step") checkpoint past step 0 is written; the sweep must
+    end with exit 0. Returns (the checkpoint's name less its kind, its meta)."""
+    proc = popen_sweep(study, "--out", out, "--workers", "1", "--checkpoint-every", "0.05", "--quiet")
+    ckdir = out / CHECKPOINT_DIR
+
+    def saved():
+        for name in os.listdir(ckdir) if ckdir.is_dir() else []:
+            meta = read_meta(ckdir / name) if name.startswith(f"{kind}-") else None
+            if meta is not None and meta["step"] > 0:
+                return name[len(kind) + 1 : -4], meta
+        return None
+
+    try:
+        ident, meta = wait_for(saved, timeout=180, interval=0.005, what=f"a {kind}'s checkpoint")
+        os.kill(meta["pid"], signal.SIGKILL)
+        _stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode == 0, stderr
+    finally:
+        kill_group(proc)
+    return ident, meta
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_a_worker_killed_mid_run_resumes_from_its_checkpoint(case, tmp_path, write_study):
     head, L, sigma, params = CASES[case]
     study = write_study(L=(L,), sigma=(sigma,), runs=2, params=params, **head)
     out = tmp_path / "out"
-    proc = popen_sweep(study, "--out", out, "--workers", "1", "--checkpoint-every", "0.05", "--quiet")
-    ckdir = out / CHECKPOINT_DIR
-
-    def running():
-        for name in os.listdir(ckdir) if ckdir.is_dir() else []:
-            meta = read_meta(ckdir / name) if name.startswith("run-") else None
-            if meta is not None and meta["step"] > 0:
-                return name[4:-4], meta
-        return None
-
-    try:
-        task_id, meta = wait_for(running, timeout=180, interval=0.005, what="a run's checkpoint")
-        os.kill(meta["pid"], signal.SIGKILL)  # the worker process (its nanny starts another)
-        _stdout, stderr = proc.communicate(timeout=300)
-        assert proc.returncode == 0, stderr
-    finally:
-        kill_group(proc)
+    task_id, meta = _sweep_killing_a_worker_at_a_checkpoint(study, out, "run")
     _check_against_uninterrupted(out, case)
     resumed = [e for e in _events(out) if e[0] == task_id and e[2] == "resumed"]
     # the killed run continued from a checkpoint at or after the one seen before the kill
@@ -87,23 +95,8 @@ def test_a_worker_killed_mid_step_of_a_path_resumes_from_its_checkpoint(tmp_path
     params = {"protocol": "incremental", "sigma_step": 0.15, "strain_cap": 10.0}
     study = write_study(L=(8,), sigma=(0.15, 0.3), runs=2, params=params)
     out = tmp_path / "out"
-    proc = popen_sweep(study, "--out", out, "--workers", "1", "--checkpoint-every", "0.05", "--quiet")
+    ident, meta = _sweep_killing_a_worker_at_a_checkpoint(study, out, "step")
     ckdir = out / CHECKPOINT_DIR
-
-    def stepping():
-        for name in os.listdir(ckdir) if ckdir.is_dir() else []:
-            meta = read_meta(ckdir / name) if name.startswith("step-") else None
-            if meta is not None and meta["step"] > 0:
-                return name[5:-4], meta
-        return None
-
-    try:
-        ident, meta = wait_for(stepping, timeout=180, interval=0.005, what="a step's checkpoint")
-        os.kill(meta["pid"], signal.SIGKILL)
-        _stdout, stderr = proc.communicate(timeout=300)
-        assert proc.returncode == 0, stderr
-    finally:
-        kill_group(proc)
     steps, runs = load_increments(out), load_results(out)
     assert len(runs) == 2 and runs.task_id.is_unique and not steps.duplicated(["task_id", "k"]).any()
     for seed, g in steps.groupby("seed"):
