@@ -1,7 +1,8 @@
 """``grainshear sweep --slurm``: bad input exits 2 with nothing written (no Slurm needed); and, on a real
 one-node Slurm started by tests/slurm/start-slurm.sh, a sweep whose worker job is cancelled with scancel
 mid-run completes with every run stored once, the cancelled job replaced by a new submission; SIGTERM to the
-sweep cancels its jobs; a worker leaves at its lifetime, before the walltime, and its job is replaced."""
+sweep cancels its jobs; a worker leaves at its lifetime, before the walltime, and its job is replaced;
+``grainshear reproduce --slurm`` asks the same Slurm."""
 
 import os
 import re
@@ -147,13 +148,26 @@ def squeue(env) -> dict:
 
 
 @pytest.mark.slow
-def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env):
+@pytest.mark.parametrize("command", ["sweep", "reproduce"])
+def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env, command):
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
+    out = tmp_path / "out"
+    argv = {
+        "sweep": sweep_command(study, "--out", out),
+        "reproduce": [
+            sys.executable,
+            "-m",
+            "grainshear.cli",
+            "reproduce",
+            "--scale",
+            "smoke",
+            "--out",
+            str(out),
+        ],
+    }[command]
     r = subprocess.run(
-        sweep_command(
-            study, "--out", tmp_path / "out", "--slurm", "--slurm-option", "partition=nosuchpartition"
-        ),
+        [*argv, "--slurm", "--slurm-option", "partition=nosuchpartition"],
         cwd=ROOT,
         env=slurm_env,
         capture_output=True,
@@ -162,7 +176,7 @@ def test_slurm_refusing_the_job_exits_2(tmp_path, slurm_env):
     )
     assert r.returncode == 2, r.stderr
     assert "Slurm refuses the worker job" in r.stderr and "invalid partition" in r.stderr.lower()
-    assert not (tmp_path / "out").exists()
+    assert not out.exists()
     assert squeue(slurm_env) == {}
 
 
