@@ -358,3 +358,27 @@ def test_incremental_protocol_carries_the_history():
             s.final, get_geometry("shear").engine_config(step_params(params, s.sigma), s.final, True)
         )
         assert sim.residual() < params.F_tol
+
+
+def _contact_map(sim):
+    pairs, keys, xi = sim.contacts()
+    return {(int(i), int(j), int(a), int(b)): tuple(x) for (i, j), (a, b), x in zip(pairs, keys, xi)}
+
+
+def test_rebuild_and_wrap_keep_every_stretch():
+    """A flowing frictional run, caught when some grain has drifted across the periodic edge since the last
+    list build: a rebuild now wraps it (a new image, a new list) and carries every contact's stretch by its
+    key, exactly."""
+    p, cfg = _driven(2, 6, sigma=2.0)
+    sim = FrictionalSimulation(p, cfg)
+    sim.run(500, check=False)
+    for _ in range(3000):
+        sim.run(2, check=False)
+        out = (sim.x[: sim.N, 0] < 0) | (sim.x[: sim.N, 0] >= sim.L)
+        if out.any():
+            break
+    assert out.any()
+    before, image0 = _contact_map(sim), sim.image.copy()
+    sim.rebuild()
+    assert (sim.image[out, 0] != image0[out, 0]).all() and len(before) > 20
+    assert _contact_map(sim) == before
