@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SimulationError
-from ..model.laws import floor_code
 from ..model.state import Packing
 from . import friction_kernels as fk
 from . import kernels as kn
@@ -43,14 +42,14 @@ class FrictionalSimulation(Simulation):
     """A :class:`~.integrate.Simulation` with friction (``config.friction`` = mu > 0): the same arrays,
     plus ``omega`` (N, 1) in 2D or (N, 3) in 3D, ``theta`` (N,) (2D angles; zeros in 3D), the torques ``T``
     and the tangential stretch ``hist`` of every listed pair. Grains keep their order (no cell sort), so
-    ``perm`` is the identity. The frozen-lattice floor only (no flat wall); simple shear, or the riverbed's body
-    forces (gravity, the flow's drag B_i v0 y_i / H; the rotational drag is against the lab frame, not the
-    flow's vorticity).
+    ``perm`` is the identity. Either floor: the frozen lattice (its particles are contact partners like any
+    other) or the flat no-slip wall, on which a touching grain's contact point is held at rest (it may roll,
+    not slide: :func:`.friction_kernels.flat_floor_kernel` and :func:`.friction_kernels.floor_roll_kernel`);
+    simple shear, or the riverbed's body forces (gravity, the flow's drag B_i v0 y_i / H; the rotational drag
+    is against the lab frame, not the flow's vorticity).
     """
 
     def __init__(self, packing: Packing, config: EngineConfig):
-        if floor_code(config.floor) != 0:
-            raise ValueError("friction is supported with the frozen_lattice floor only (not the flat wall)")
         if config.torque_arm not in TORQUE_ARMS:
             raise ValueError(f"torque_arm must be one of {TORQUE_ARMS} (got {config.torque_arm!r})")
         N, dim = packing.N, packing.dim
@@ -66,9 +65,9 @@ class FrictionalSimulation(Simulation):
         self._contacts = packing.contacts
         self.hist = np.zeros((0, dim))
         self.arm = TORQUE_ARMS.index(config.torque_arm)
+        # before the first force evaluation (the flat floor's rolling constraint needs it)
+        self.inv_I = 1.0 / (inertia_factor(dim) * np.asarray(packing.mass) * np.asarray(packing.diam) ** 2)
         super().__init__(packing, config)
-        c = inertia_factor(dim)
-        self.inv_I = 1.0 / (c * self.mass * packing.diam**2)
         self.br = config.rot_drag * self.bm
 
     # ------------------------------------------------------------------ kernels
@@ -139,6 +138,13 @@ class FrictionalSimulation(Simulation):
         fk.body_forces_kernel(
             self.F, self.x, self.mass, self.B_i, self.N, self.config.gravity, self.config.flow_rate
         )
+        if self.floor_kind == 1:
+            U_wall, bad_wall = fk.flat_floor_kernel(
+                self.x, self.F, self.T, self.diam, self.inv_m, self.inv_I, self.N, self.dim, self.config.K,
+                self.law, self.touch, self.wall_F, True,
+            )  # fmt: skip
+            stats[0] += U_wall
+            bad = bad or bad_wall
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
         return stats
@@ -158,9 +164,9 @@ class FrictionalSimulation(Simulation):
         status, done, self.nb_j, self.nb_img, self.hist = fk.friction_run_kernel(
             self.x, self.v, self.omega, self.theta, self.F, self.T, self.diam, self.mass, self.B_i,
             self.inv_m, self.inv_I, self.bm, self.br, self.image, self.N, self.L, self.dim, c.K, self.law,
-            c.kt_ratio, c.friction, self.arm, c.gravity, c.flow_rate, c.dt, c.skin, self.plate_pos, self.plate_vel, self.plate_off,
-            self.plate_shift, self.plate_ext, c.plate_B, self.x_ref, self.plate_ref, self.nb_start,
-            self.nb_j, self.nb_img, self.hist, self.step, int(n_steps), n_check, c.F_tol, c.v_tol,
+            c.kt_ratio, c.friction, self.arm, self.floor_kind, self.touch, self.wall_F, c.gravity, c.flow_rate,
+            c.dt, c.skin, self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext,
+            c.plate_B, self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img, self.hist, self.step, int(n_steps), n_check, c.F_tol, c.v_tol,
             self.plate_check_scale, x0_plate, y0_plate, strain_cap, self.counters, self.work,
         )  # fmt: skip
         self.step += int(done)
@@ -207,9 +213,9 @@ class FrictionalSimulation(Simulation):
 
     def potential_energy(self) -> float:
         """Normal plus tangential spring energy of the current contacts (the stretches unchanged)."""
-        saved = self.F.copy(), self.T.copy(), self.hist.copy()
+        saved = self.F.copy(), self.T.copy(), self.hist.copy(), self.touch.copy(), self.wall_F.copy()
         U = self.contact_energies()
-        self.F[:], self.T[:], self.hist[:] = saved
+        self.F[:], self.T[:], self.hist[:], self.touch[:], self.wall_F[:] = saved
         return float(U[0] + U[1])
 
     @property

@@ -28,6 +28,12 @@ indices are stable. Plate particles count image shift / L, floor particles 0.
 
 Rotations: 2D one angular velocity w (and angle theta) per grain, 3D a vector w; I = m D^2 / 8 (disks) or
 m D^2 / 10 (spheres); drag torque -B_r w with B_r / I = rot_drag B_i / m_i. The plate translates only.
+
+The flat no-slip floor (``floor_kind`` 1) with rotating grains: a grain touching the wall (y_i < D_i / 2)
+has its contact point at rest, u = v_i + w_i x (-a_i e_y) = 0 along the floor; it may roll, not slide. The
+wall's tangential force keeps u from changing (:func:`flat_floor_kernel`, after the other forces) and, where
+the frictionless engine zeroes a touching grain's tangential velocity (after each half kick), the impulse
+J = -u / (1/m + a^2/I) at the contact point zeroes u (:func:`floor_roll_kernel`).
 """
 
 import math
@@ -304,6 +310,82 @@ def body_forces_kernel(F, x, mass, Bi, N, gravity, flow_rate):
 
 
 @njit(cache=True)
+def flat_floor_kernel(x, F, T, diam, inv_m, inv_I, N, dim, K, law, touch, wall_F, want_energy):
+    """The flat no-slip wall at y = 0 for rotating grains: a grain touches it when y_i < a_i = D_i / 2.
+
+    Normal force: the frictionless engine's (the contact law with r = 2 y_i, D_ij = D_i). Tangential: the
+    force f_w the wall exerts at the contact point c = x_i - a_i e_y so that the contact point's velocity
+    u = v_i + w_i x (-a_i e_y) (2D: u_x = v_x + a w; 3D also u_z = v_z - a w_x) does not change:
+    f_w = -(F_x / m + a T_z / I) / (1/m + a^2/I) along x (and likewise along z), with its torque
+    (-a e_y) x f_w added to ``T``. The grain may roll, not slide. ``F`` and ``T`` must already hold every
+    other force and torque (contacts, body forces). ``touch[i]`` is set for touching grains; ``wall_F``
+    (dim,) receives the force of the grains on the wall (normal, and -f_w). Returns (U, overlap_error).
+    """
+    U = 0.0
+    bad = False
+    for k in range(dim):
+        wall_F[k] = 0.0
+    for i in range(N):
+        di = diam[i]
+        yi = x[i, 1]
+        if yi >= 0.5 * di:
+            touch[i] = False
+            continue
+        touch[i] = True
+        r2 = 4.0 * yi * yi
+        if r2 < 0.25 * di * di:
+            bad = True
+        if yi > 0.0:
+            fr = kn.pair_force_kernel(r2, di, K, law)
+            if want_energy:
+                U += kn.pair_energy_kernel(r2, di, K, law)
+            F[i, 1] += fr * 2.0 * yi
+            wall_F[1] -= fr * 2.0 * yi
+        a = 0.5 * di
+        im = inv_m[i]
+        iI = inv_I[i]
+        inv_M = 1.0 / (im + a * a * iI)
+        kz = 2 if dim == 3 else 0
+        # along x: u_x = v_x + a w_z; an impulse J e_x at c gives w_z its a J / I
+        fw = -(F[i, 0] * im + a * T[i, kz] * iI) * inv_M
+        F[i, 0] += fw
+        T[i, kz] += a * fw
+        wall_F[0] -= fw
+        if dim == 3:
+            # along z: u_z = v_z - a w_x; an impulse J e_z at c gives w_x its -a J / I
+            fw = -(F[i, 2] * im - a * T[i, 0] * iI) * inv_M
+            F[i, 2] += fw
+            T[i, 0] -= a * fw
+            wall_F[2] -= fw
+    return U, bad
+
+
+@njit(cache=True)
+def floor_roll_kernel(v, w, diam, inv_m, inv_I, touch, N, dim):
+    """Bring the contact point of every grain touching the flat floor to rest: the impulse J = -u / (1/m +
+    a^2/I) at the contact point, shared by translation (J / m) and rotation (a J / I), for each tangential
+    direction (2D: u = v_x + a w; 3D: u_x = v_x + a w_z and u_z = v_z - a w_x). It only removes kinetic
+    energy: Delta E = -u^2 / (2 (1/m + a^2/I))."""
+    for i in range(N):
+        if touch[i]:
+            _roll_grain(v, w, 0.5 * diam[i], inv_m[i], inv_I[i], i, dim)
+
+
+@njit(cache=True)
+def _roll_grain(v, w, a, im, iI, i, dim):
+    """Grain i's contact point with the floor brought to rest (:func:`floor_roll_kernel`)."""
+    inv_M = 1.0 / (im + a * a * iI)
+    kz = 2 if dim == 3 else 0
+    J = -(v[i, 0] + a * w[i, kz]) * inv_M
+    v[i, 0] += J * im
+    w[i, kz] += a * J * iI
+    if dim == 3:
+        J = -(v[i, 2] - a * w[i, 0]) * inv_M
+        v[i, 2] += J * im
+        w[i, 0] -= a * J * iI
+
+
+@njit(cache=True)
 def _plate_sum(F, N, n_plate, dim, Fp):
     for k in range(dim):
         s = 0.0
@@ -315,13 +397,16 @@ def _plate_sum(F, N, n_plate, dim, Fp):
 @njit(cache=True)
 def friction_run_kernel(
     x, v, w, theta, F, T, diam, mass, Bi, inv_m, inv_I, bm_a, br_a, image, N, L, dim, K, law, kt_ratio, mu,
-    arm, gravity, flow_rate, dt, skin, plate_pos, plate_vel, plate_off, plate_shift, plate_ext, plate_B, x_ref, plate_ref,
-    nb_start, nb_j, nb_img, hist, step0, n_steps, n_check, F_tol, v_tol, plate_check_scale, x0_plate,
-    y0_plate, strain_cap, counters, work,
+    arm, floor_kind, touch, wall_F, gravity, flow_rate, dt, skin, plate_pos, plate_vel, plate_off, plate_shift,
+    plate_ext, plate_B, x_ref, plate_ref, nb_start, nb_j, nb_img, hist, step0, n_steps, n_check, F_tol, v_tol,
+    plate_check_scale, x0_plate, y0_plate, strain_cap, counters, work,
 ):  # fmt: skip
     """Advance by up to ``n_steps`` steps of damped velocity Verlet with rotations, checking every n_check.
 
     ``gravity`` and ``flow_rate`` are the riverbed's body forces (:func:`body_forces_kernel`), 0 in shear.
+    ``floor_kind`` 1 is the flat no-slip wall (:func:`flat_floor_kernel` after the other forces, and
+    :func:`floor_roll_kernel` after each half kick of the grains it flags in ``touch``, where the frictionless
+    engine zeroes their tangential velocity); 0 the frozen lattice (its particles are in the pair list).
 
     Per step (B_i/m_i = bm, rotational drag rate br):
         v_h = v + (dt/2)(F/m - bm v),  w_h = w + (dt/2)(T/I - br w),  x' = x + dt v_h,  theta' = theta + dt w_h;
@@ -353,18 +438,22 @@ def friction_run_kernel(
         for i in range(N):
             im = inv_m[i]
             bm = bm_a[i]
-            d2 = 0.0
             for k in range(dim):
                 v[i, k] += h * (F[i, k] * im - bm * v[i, k])
+            iI = inv_I[i]
+            br = br_a[i]
+            for k in range(nrot):
+                w[i, k] += h * (T[i, k] * iI - br * w[i, k])
+            if floor_kind == 1 and touch[i]:
+                # on the flat floor (at x): the contact point at rest before the drift
+                _roll_grain(v, w, 0.5 * diam[i], im, iI, i, dim)
+            d2 = 0.0
+            for k in range(dim):
                 x[i, k] += dt * v[i, k]
                 dd = x[i, k] - x_ref[i, k]
                 d2 += dd * dd
             if d2 > maxd2:
                 maxd2 = d2
-            iI = inv_I[i]
-            br = br_a[i]
-            for k in range(nrot):
-                w[i, k] += h * (T[i, k] * iI - br * w[i, k])
             if dim == 2:
                 theta[i] += dt * w[i, 0]
         if n_plate > 0:
@@ -388,6 +477,11 @@ def friction_run_kernel(
             nb_start, nb_j, nb_img, hist, F, T, dt, True, False, stats,
         )  # fmt: skip
         body_forces_kernel(F, x, mass, Bi, N, gravity, flow_rate)
+        if floor_kind == 1:
+            _u, bad_floor = flat_floor_kernel(
+                x, F, T, diam, inv_m, inv_I, N, dim, K, law, touch, wall_F, False
+            )
+            bad = bad or bad_floor
         work[0] += stats[2]
         if n_plate > 0:
             _plate_sum(F, N, n_plate, dim, Fp)
@@ -401,6 +495,8 @@ def friction_run_kernel(
             cr = 1.0 / (1.0 + h * br_a[i])
             for k in range(nrot):
                 w[i, k] = (w[i, k] + h * T[i, k] * iI) * cr
+            if floor_kind == 1 and touch[i]:
+                _roll_grain(v, w, 0.5 * diam[i], im, iI, i, dim)
         if n_plate > 0:
             for k in range(dim):
                 plate_vel[k] = (plate_vel[k] + h * (Fp[k] + plate_ext[k]) / n_plate) / (1.0 + h * plate_B)

@@ -173,7 +173,6 @@ class ModelParams:
             return
         unsupported = [
             (self.finish == "fire", "finish = 'fire' (FIRE has no rotations; use finish = 'damped')"),
-            (self.floor == "flat_noslip", "floor = 'flat_noslip' (use floor = 'frozen_lattice')"),
         ]
         for bad, what in unsupported:
             if bad:

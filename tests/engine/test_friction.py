@@ -298,7 +298,6 @@ def test_friction_zero_is_the_frictionless_engine():
         ({"friction": 0.3, "rot_drag": -1.0}, "rot_drag"),
         ({"kt_ratio": 0.5}, "kt_ratio"),
         ({"friction": 0.3, "finish": "fire"}, "finish"),
-        ({"friction": 0.3, "floor": "flat_noslip"}, "flat_noslip"),
     ],
 )
 def test_bad_friction_parameters_are_refused(kw, name):
@@ -306,10 +305,14 @@ def test_bad_friction_parameters_are_refused(kw, name):
         ShearParams(L=5, **kw)
 
 
-def test_riverbed_friction_needs_the_lattice_floor():
-    with pytest.raises(ParameterError, match="flat_noslip"):
-        RiverbedParams(L=10, friction=0.3)
-    assert RiverbedParams(L=10, friction=0.3, floor="frozen_lattice").friction == 0.3
+def test_riverbed_friction_takes_either_floor():
+    """The riverbed's default flat no-slip floor and the frozen lattice both take friction (the flat floor's
+    rolling rule: tests/engine/test_friction_floor.py); FIRE is still refused with either."""
+    for floor in ("flat_noslip", "frozen_lattice"):
+        assert RiverbedParams(L=10, friction=0.3, floor=floor).friction == 0.3
+        with pytest.raises(ParameterError, match="finish"):
+            RiverbedParams(L=10, friction=0.3, floor=floor, finish="fire")
+    assert ShearParams(L=5, friction=0.3, floor="flat_noslip").floor == "flat_noslip"
 
 
 def test_riverbed_body_forces_and_ms():
