@@ -377,7 +377,10 @@ def _flat_wall_contacts(
     The normal force is the contact law's with r = 2 y_i, D_ij = D_i (the mirror image), as in the engine;
     the tangential force is whatever makes the grain's tangential contact force zero, since the engine sets
     the tangential force of every touching grain to zero and the wall carries it. Body forces (the riverbed's
-    gravity and drag) are not contact forces and are not included.
+    gravity and drag) are not contact forces and are not included. Frictional packings: the grain may roll,
+    and the wall's tangential force f at the contact point (-a_i e_y from the centre) is whatever makes the
+    grain's contact torque zero (2D f_x = -T_z / a_i; 3D also f_z = T_x / a_i), the force the engine's
+    rolling constraint exerts at MS (body forces exert no torque, so they are included there).
     """
     N, dim = packing.pos.shape
     y = packing.pos[:, 1]
@@ -391,9 +394,18 @@ def _flat_wall_contacts(
         yt > 0.0, contact_force_magnitude(2.0 * np.maximum(yt, 1e-300), packing.diam[touching], K, law), 0.0
     )
     force[:, 1] = fn
-    tangential = [0] if dim == 2 else [0, 2]
-    for k in tangential:
-        force[:, k] = -other[touching, k]
+    tangential = None
+    if friction_model(packing)[0] > 0.0:
+        T = _sum_torques(N, dim, packing.diam, ((gg, True), (gp, False)))[touching]
+        a = 0.5 * packing.diam[touching]
+        tangential = np.zeros((touching.size, dim))
+        tangential[:, 0] = -T[:, -1] / a
+        if dim == 3:
+            tangential[:, 2] = T[:, 0] / a
+        force += tangential
+    else:
+        for k in [0] if dim == 2 else [0, 2]:
+            force[:, k] = -other[touching, k]
     branch = np.zeros((touching.size, dim))
     branch[:, 1] = yt
     return ContactGroup(
@@ -402,6 +414,7 @@ def _flat_wall_contacts(
         branch=branch,
         d_ij=packing.diam[touching].astype(float),
         force=force,
+        tangential=tangential,
     )
 
 
@@ -431,9 +444,14 @@ def net_contact_torques(contacts: Contacts, diam: np.ndarray) -> np.ndarray:
     """(N, 1) in 2D or (N, 3) in 3D: the net torque of the tangential contact forces on every grain,
     T_i = sum_c -a_i n_c x F_t,c with a_i = D_i / 2 and n_c = branch / |branch| (zeros without friction),
     in p D^d. At a frictional MS packing every |T_i| / a_i is below F_tol."""
-    N, dim = contacts.N, contacts.dim
+    groups = ((contacts.grain, True), (contacts.plate, False), (contacts.floor, False))
+    return _sum_torques(contacts.N, contacts.dim, diam, groups)
+
+
+def _sum_torques(N: int, dim: int, diam: np.ndarray, groups) -> np.ndarray:
+    """(N, 1 or 3) sum of -a_i n x F_t over (group, both) pairs (both: grain-grain, acting on j too)."""
     out = np.zeros((N, 1 if dim == 2 else 3))
-    for g, both in ((contacts.grain, True), (contacts.plate, False), (contacts.floor, False)):
+    for g, both in groups:
         if g.n == 0 or g.tangential is None:
             continue
         n = g.normal
@@ -447,10 +465,13 @@ def net_contact_torques(contacts: Contacts, diam: np.ndarray) -> np.ndarray:
 
 def sliding_fraction(contacts: Contacts, tol: float = 1e-6) -> float:
     """The share of contacts at the Coulomb limit, |F_t| >= (1 - tol) mu |F_n| (grain-grain, plate and
-    floor contacts together; nan without contacts or friction)."""
+    floor contacts together; nan without contacts or friction). The flat no-slip wall's contacts are left
+    out: they have no Coulomb limit (the wall holds its grains' contact points at rest)."""
     mu = contacts.friction
     ft, fn = [], []
     for g in (contacts.grain, contacts.plate, contacts.floor):
+        if g is contacts.floor and contacts.floor_kind == "flat_noslip":
+            continue
         if g.n:
             ft.append(np.sqrt((g.tangential_force**2).sum(axis=1)))
             fn.append(g.normal_force)

@@ -150,3 +150,22 @@ def test_grains_on_the_floor_roll_but_never_slide():
             rolling = max(rolling, float((0.5 * sim.diam[: sim.N][t] * np.abs(sim.omega[t, 0])).max()))
     assert rolling > 1e-3  # touching grains do turn (and so translate): roll, not stuck
     assert np.abs(sim.v[~sim.touch, 0]).max() > 1e-2  # the bed flows
+
+
+def test_measured_wall_force_balances_torques_and_takes_the_drag():
+    """measure_packing of the frictional MS bed: the flat wall's tangential forces (those the rolling
+    constraint exerts) leave every grain's contact torque balanced (torque_residual < F_tol) and add up to
+    the bed's drag, which the engine's floor reaction also carries (to N F_tol)."""
+    from grainshear.measure import measure_packing
+    from grainshear.measure.contacts import find_contacts
+
+    params, bed = _bed()
+    params = params.replace(sigma=0.3)
+    res = shear_to_ms(bed, params, 1)
+    m = measure_packing(res.final)
+    assert m["torque_residual"] < params.F_tol
+    c = find_contacts(res.final)
+    assert c.floor.n >= 3 and np.abs(c.floor.tangential_force).max() > 1e-3
+    sim = FrictionalSimulation(res.final, RB.engine_config(params, res.final, True))
+    # the wall's force on the grains is minus the grains' force on it
+    assert -c.floor.force[:, 0].sum() == pytest.approx(sim.floor_contact_force[0], abs=sim.N * params.F_tol)
