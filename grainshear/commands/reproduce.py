@@ -71,8 +71,8 @@ def add_parser(sub) -> None:
         type=float,
         default=0.0,
         metavar="MU",
-        help="frictional grains: the Coulomb coefficient mu in every study (simple shear only: with "
-        "--geometry shear2d and/or shear3d; not with --fast); use a DIR of its own",
+        help="frictional grains: the Coulomb coefficient mu in every study (not with --fast); use a DIR of "
+        "its own",
     )
     p.add_argument(
         "--report-only",

@@ -33,7 +33,8 @@ def test_run_with_friction_writes_a_frictional_packing(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra",
     [["--friction", "-0.2"], ["--friction", "0.3", "--kt-ratio", "2"], ["--kt-ratio", "0.5"],
-     ["--friction", "0.3", "--finish", "fire"], ["--geometry", "riverbed", "--friction", "0.3"]],
+     ["--friction", "0.3", "--finish", "fire"],
+     ["--geometry", "riverbed", "--friction", "0.3", "--finish", "fire"]],
 )  # fmt: skip
 def test_bad_friction_input_exits_2_writing_nothing(tmp_path, capsys, extra):
     out = tmp_path / "x"
@@ -42,6 +43,29 @@ def test_bad_friction_input_exits_2_writing_nothing(tmp_path, capsys, extra):
     assert not out.exists()
     err = capsys.readouterr().err
     assert "friction" in err or "kt_ratio" in err
+
+
+def test_riverbed_run_and_sweep_with_friction_on_the_flat_floor(tmp_path, capsys):
+    """The riverbed with its default flat no-slip floor and mu = 0.3: a run reaches MS below onset and
+    writes a frictional packing; a tiny sweep over two Sigma' gives finite delta_ms."""
+    out = tmp_path / "r"
+    rc = main(["run", "--geometry", "riverbed", "--L", "8", "--sigma", "0.2", "--seed", "1", "--friction",
+               "0.3", "--out", str(out), "--json"])  # fmt: skip
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["params"]["friction"] == 0.3 and d["params"]["floor"] == "flat_noslip" and d["status"] == "ms"
+    final = Packing.from_npz(out / "final.npz")
+    assert final.omega.shape == (40, 1) and final.floor_pos.shape[0] == 0
+    study = tmp_path / "s.toml"
+    study.write_text(
+        'name = "rf"\ngeometry = "riverbed"\nL = [8]\nsigma = [0.1, 0.2]\nruns = 1\n[params]\nfriction = 0.3\n'
+    )
+    rc = main(["sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"])
+    assert rc == 0
+    df = load_results(tmp_path / "out")
+    assert len(df) == 2 and (df["param_friction"] == 0.3).all()
+    assert (df["param_floor"] == "flat_noslip").all()
+    assert np.isfinite(df["delta_ms"]).all()
 
 
 def test_sweep_with_friction(tmp_path):
@@ -58,8 +82,11 @@ def test_sweep_with_friction(tmp_path):
 
 
 def test_reproduce_with_friction(tmp_path, capsys):
-    spec = load_study("smoke", "shear2d", friction=0.3)
-    assert all(sp.params["friction"] == 0.3 for sp in spec.statepoints())
-    rc = main(["reproduce", "--scale", "smoke", "--out", str(tmp_path / "r"), "--friction", "0.3"])
+    """Every shipped study takes friction (the riverbed's on its flat no-slip floor); with --fast (the FIRE
+    finish) reproduce refuses it, writing nothing."""
+    for geometry in ("shear2d", "riverbed"):
+        spec = load_study("smoke", geometry, friction=0.3)
+        assert all(sp.params["friction"] == 0.3 for sp in spec.statepoints())
+    rc = main(["reproduce", "--scale", "smoke", "--out", str(tmp_path / "r"), "--friction", "0.3", "--fast"])
     assert rc == 2 and not (tmp_path / "r").exists()
-    assert "riverbed" in capsys.readouterr().err
+    assert "finish" in capsys.readouterr().err
