@@ -41,8 +41,9 @@ class ContactGroup:
     d_ij : (n,) float64, contact distance (D_i + D_j)/2, in D (flat wall: D_i, the mirror image's).
     force : (n, dim) float64, the contact force on grain i from j, in p D^(d-1). Flat wall: the normal
         force of the contact law with r = 2 y_i plus the tangential force that the no-slip wall carries
-        (minus the tangential part of the grain's other contact forces). Frictional packings: the normal
-        force plus the tangential spring's, -k_t xi (k_t = kt_ratio K / D_ij).
+        (minus the tangential part of the grain's other contact forces; frictional packings: the force that
+        balances the grain's contact torque). Frictional packings: the normal force plus the tangential
+        spring's, -k_t xi (k_t = kt_ratio K / D_ij).
     tangential : (n, dim) float64, the tangential part of ``force`` (zeros for frictionless packings).
     """
 
