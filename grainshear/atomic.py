@@ -57,6 +57,31 @@ def atomic_path(path) -> Iterator[str]:
             os.remove(tmp)
 
 
+def remove_temporaries(path) -> list[str]:
+    """Delete the temporary files that other processes left beside ``path`` (a writer killed mid-write:
+    :func:`atomic_path` could not remove its temporary); this process's own is kept. Returns those removed.
+
+    For a path that one writer at a time owns (a run's checkpoint, its output folder), once that writer is
+    done or has taken over.
+    """
+    folder, base = os.path.split(_tmp_name(path))
+    stem, _, ext = base.partition(f".tmp{os.getpid()}")
+    removed = []
+    for name in os.listdir(folder) if os.path.isdir(folder) else []:
+        middle = (
+            name[len(stem) : len(name) - len(ext)] if name.startswith(stem) and name.endswith(ext) else ""
+        )
+        if middle.startswith(".tmp") and middle[4:].isdigit() and middle[4:] != str(os.getpid()):
+            full = os.path.join(folder, name)
+            if os.path.isdir(full):
+                shutil.rmtree(full, ignore_errors=True)
+            else:
+                with contextlib.suppress(FileNotFoundError):
+                    os.remove(full)
+            removed.append(full)
+    return removed
+
+
 def write_text(path, text: str, encoding: str = "utf-8") -> str:
     """Write ``text`` to ``path`` atomically; returns ``path``."""
     path = os.fspath(path)

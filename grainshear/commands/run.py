@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..atomic import write_text
+from ..atomic import remove_temporaries, write_text
 from ..errors import ParameterError
 from ..params import GEOMETRIES, PREPARATION_FIELDS, describe, fast_settings, params_class, params_from_dict
 
@@ -397,6 +397,7 @@ def run(args) -> int:
                 path = os.path.join(args.out, name)
                 if os.path.exists(path):
                     os.remove(path)
+                remove_temporaries(path)  # of a save killed mid-write
     if args.json:
         print(json.dumps(out, default=float))
     elif result is not None and incremental:

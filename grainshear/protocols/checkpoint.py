@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..atomic import atomic_path
+from ..atomic import atomic_path, remove_temporaries
 
 #: version of the file layout
 FORMAT = 1
@@ -202,9 +202,11 @@ class Checkpoint:
         self._last_step = int(sim.step)
 
     def clear(self) -> None:
-        """Delete the checkpoint file (when the run has finished and its result is safe)."""
+        """Delete the checkpoint file (when the run has finished and its result is safe), and the temporary
+        file of a save that was killed mid-write."""
         with contextlib.suppress(FileNotFoundError):
             os.remove(self.path)
+        remove_temporaries(self.path)
 
 
 def read_meta(path) -> dict | None:

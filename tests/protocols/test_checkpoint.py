@@ -178,6 +178,24 @@ def test_a_checkpoint_is_written_atomically_and_only_between_blocks(prepared, tm
     assert os.listdir(tmp_path) == ["c.npz"]  # no temporary file left
 
 
+def test_the_temporary_of_a_save_killed_mid_write_goes_with_the_checkpoint(tmp_path):
+    # a process dies inside its atomic write (os._exit skips every finally, as SIGKILL does): its temporary
+    # file stays beside the checkpoint until the run that owns the checkpoint clears it
+    path = tmp_path / "checkpoint-shear.npz"
+    code = (
+        "import os, sys\nfrom grainshear.atomic import atomic_path\n"
+        "with atomic_path(sys.argv[1]) as tmp:\n    open(tmp, 'wb').write(b'half')\n    os._exit(9)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code, str(path)], cwd=ROOT, timeout=60)
+    assert r.returncode == 9
+    (left,) = os.listdir(tmp_path)
+    assert left.startswith(".checkpoint-shear.tmp") and left.endswith(".npz")
+    (tmp_path / ".checkpoint-prepare.tmp1.npz").write_bytes(b"another file's")  # not this checkpoint's
+    ck = Checkpoint(path, every_seconds=1.0)
+    ck.clear()
+    assert os.listdir(tmp_path) == [".checkpoint-prepare.tmp1.npz"]
+
+
 def test_checkpoint_settings_are_checked():
     with pytest.raises(ValueError, match="every_seconds"):
         Checkpoint("c.npz", every_seconds=0)
