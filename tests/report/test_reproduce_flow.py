@@ -23,7 +23,7 @@ def fake_sweeps(monkeypatch):
         calls.append(("sweep", spec.name, os.path.basename(out), kw["scheduler"], kw["retry_failed"]))
 
         class S:
-            done = censored = failed = executed = 0
+            done = censored = failed = executed = bundles = 0
             wall_seconds = 0.0
 
         return S()
