@@ -1,0 +1,415 @@
+"""The Warp kernels of the batched backend: R replicas of one (Sigma, L) point advanced together.
+
+One source for the CPU and for an NVIDIA GPU (Warp compiles it for either). Each kernel is launched over
+every particle of every replica (or over the replicas); a thread whose replica is not active returns at once.
+Positions are ``vec3d`` in 2D too (z = 0 exactly: every z term then adds +0.0, so 2D arithmetic is that of a
+2D code). Units are the caller's (D = m = p = 1 for shear).
+
+Indexing: replica r owns particles ``r * n_all .. (r + 1) * n_all - 1``: grains ``0 .. N-1``, then the n_plate
+particles of its rigid top plate, then its n_floor frozen floor particles (as :mod:`grainshear.engine.kernels`).
+Per-grain arrays (inverse masses, drag constants, image counts) are indexed ``r * N + i``.
+
+The neighbour list is full (each pair stored in both rows), so forces are gathered, never scattered: no
+atomics on forces, and each row is sorted, so results do not depend on the order threads ran in (bit for bit
+the same on every run of a device; CPU and GPU may differ at round-off through fused multiply-adds).
+"""
+
+import warp as wp
+
+#: status bits a replica's overflow and error flags may carry
+OVERFLOW_CELL = 1
+OVERFLOW_LIST = 2
+
+
+@wp.func
+def pair_force(r2: wp.float64, dij: wp.float64, K: wp.float64, law: int):
+    """|F| / r of one pair at r2 < dij^2: law 0 is Eq. (A3), K (D_ij / r - 1) / r; law 1 is K (1/r - 1/D_ij)."""
+    inv_r = wp.float64(1.0) / wp.sqrt(r2)
+    if law == 0:
+        return K * (dij * inv_r - wp.float64(1.0)) * inv_r
+    return K * (inv_r - wp.float64(1.0) / dij)
+
+
+@wp.kernel
+def plate_kernel(
+    active: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3d),
+    F: wp.array(dtype=wp.vec3d),
+    plate_pos: wp.array(dtype=wp.vec3d),
+    plate_vel: wp.array(dtype=wp.vec3d),
+    plate_ref: wp.array(dtype=wp.vec3d),
+    plate_off: wp.array(dtype=wp.vec3d),
+    plate_shift: wp.array(dtype=wp.vec3d),
+    Fp: wp.array(dtype=wp.vec3d),
+    maxd2: wp.array(dtype=wp.float64),
+    step: wp.array(dtype=wp.int32),
+    plate_ext: wp.vec3d,
+    plate_B: wp.float64,
+    N: int,
+    n_plate: int,
+    n_all: int,
+    h: wp.float64,
+    dt: wp.float64,
+    kick2: int,
+    drift: int,
+):
+    """One replica's rigid plate: (``kick2`` 1) sum the contact force on it into Fp and do the second half
+    kick (``kick2`` 2: only the sum); (``drift``) the next first half kick and drift, its particles placed, ``maxd2`` reset to its
+    squared displacement since the list build and the step counted. As run_kernel's plate, per particle."""
+    r = wp.tid()
+    if active[r] == 0:
+        return
+    base = r * n_all + N
+    one = wp.float64(1.0)
+    npl = wp.float64(float(n_plate))
+    pv = plate_vel[r]
+    if kick2 != 0:
+        s = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+        for a in range(n_plate):
+            s = s + F[base + a]
+        Fp[r] = s
+        if kick2 == 1:
+            fpp = (s + plate_ext) / npl
+            pv = (pv + h * fpp) / (one + h * plate_B)
+    if drift != 0:
+        fpp = (Fp[r] + plate_ext) / npl
+        pv = pv + h * (fpp - plate_B * pv)
+        pp = plate_pos[r] + dt * pv
+        plate_pos[r] = pp
+        for a in range(n_plate):
+            x[base + a] = pp + plate_off[a] - plate_shift[r * n_plate + a]
+        d = pp - plate_ref[r]
+        maxd2[r] = wp.dot(d, d)
+        step[r] = step[r] + 1
+    plate_vel[r] = pv
+
+
+@wp.kernel
+def grain_kernel(
+    active: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3d),
+    v: wp.array(dtype=wp.vec3d),
+    F: wp.array(dtype=wp.vec3d),
+    x_ref: wp.array(dtype=wp.vec3d),
+    inv_m: wp.array(dtype=wp.float64),
+    bm: wp.array(dtype=wp.float64),
+    kc: wp.array(dtype=wp.float64),
+    maxd2: wp.array(dtype=wp.float64),
+    N: int,
+    n_all: int,
+    h: wp.float64,
+    dt: wp.float64,
+    kick2: int,
+    drift: int,
+):
+    """One grain: (``kick2``) v = (v + h F/m) / (1 + h B/m); (``drift``) v += h (F/m - (B/m) v), x += dt v,
+    its squared displacement since the list build into ``maxd2`` (atomic max over the replica)."""
+    g = wp.tid()
+    r = g / N
+    if active[r] == 0:
+        return
+    p = r * n_all + (g - r * N)
+    im = inv_m[g]
+    a = F[p] * im
+    vi = v[g]
+    if kick2 != 0:
+        vi = (vi + h * a) * kc[g]
+    if drift != 0:
+        vi = vi + h * (a - bm[g] * vi)
+        xi = x[p] + dt * vi
+        x[p] = xi
+        d = xi - x_ref[g]
+        wp.atomic_max(maxd2, r, wp.dot(d, d))
+    v[g] = vi
+
+
+@wp.kernel
+def check_kernel(
+    active: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3d),
+    v: wp.array(dtype=wp.vec3d),
+    F: wp.array(dtype=wp.vec3d),
+    plate_pos: wp.array(dtype=wp.vec3d),
+    fmax2: wp.array(dtype=wp.float64),
+    vmax2: wp.array(dtype=wp.float64),
+    nonfinite: wp.array(dtype=wp.int32),
+    below: wp.array(dtype=wp.int32),
+    above: wp.array(dtype=wp.int32),
+    N: int,
+    n_all: int,
+    has_plate: int,
+):
+    """The grains' part of the MS test: largest |F|^2 and |v|^2 per replica, and the error flags of run_kernel
+    (a non-finite force or speed, a grain below the floor or above the plate). Flags are plain stores of 1."""
+    g = wp.tid()
+    r = g / N
+    if active[r] == 0:
+        return
+    p = r * n_all + (g - r * N)
+    f = F[p]
+    w = v[g]
+    f2 = wp.dot(f, f)
+    w2 = wp.dot(w, w)
+    big = wp.float64(1e300)
+    if not (f2 < big and w2 < big):
+        nonfinite[r] = 1
+    else:
+        wp.atomic_max(fmax2, r, f2)
+        wp.atomic_max(vmax2, r, w2)
+    y = x[p][1]
+    if y < wp.float64(0.0):
+        below[r] = 1
+    if has_plate != 0 and y > plate_pos[r][1]:
+        above[r] = 1
+
+
+@wp.kernel
+def rebuild_begin_kernel(
+    active: wp.array(dtype=wp.int32),
+    force: wp.array(dtype=wp.int32),
+    maxd2: wp.array(dtype=wp.float64),
+    need: wp.array(dtype=wp.int32),
+    cell_count: wp.array(dtype=wp.int32),
+    plate_pos: wp.array(dtype=wp.vec3d),
+    plate_ref: wp.array(dtype=wp.vec3d),
+    rebuilds: wp.array(dtype=wp.int32),
+    half_skin2: wp.float64,
+    ncell: int,
+):
+    """Per replica: a rebuild is needed when a particle moved more than skin/2 since the last (or ``force``);
+    then empty its cells, keep the plate's reference position, reset ``maxd2`` and count the rebuild."""
+    r = wp.tid()
+    n = 0
+    if active[r] != 0 and (force[r] != 0 or maxd2[r] > half_skin2):
+        n = 1
+        for c in range(ncell):
+            cell_count[r * ncell + c] = 0
+        plate_ref[r] = plate_pos[r]
+        maxd2[r] = wp.float64(0.0)
+        rebuilds[r] = rebuilds[r] + 1
+    need[r] = n
+
+
+@wp.func
+def cell_coords(xi: wp.vec3d, hx: wp.float64, hy: wp.float64, y0: wp.float64, ncx: int, ncy: int, ncz: int):
+    cx = wp.min(ncx - 1, wp.max(0, int(xi[0] * hx)))
+    cy = wp.min(ncy - 1, wp.max(0, int((xi[1] - y0) * hy)))
+    cz = 0
+    if ncz > 1:
+        cz = wp.min(ncz - 1, wp.max(0, int(xi[2] * hx)))
+    return wp.vec3i(cx, cy, cz)
+
+
+@wp.kernel
+def bin_kernel(
+    need: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3d),
+    image: wp.array(dtype=wp.vec3i),
+    plate_pos: wp.array(dtype=wp.vec3d),
+    plate_off: wp.array(dtype=wp.vec3d),
+    plate_shift: wp.array(dtype=wp.vec3d),
+    cell_count: wp.array(dtype=wp.int32),
+    cells: wp.array2d(dtype=wp.int32),
+    overflow: wp.array(dtype=wp.int32),
+    N: int,
+    n_plate: int,
+    n_all: int,
+    L: wp.float64,
+    hx: wp.float64,
+    hy: wp.float64,
+    y0: wp.float64,
+    ncx: int,
+    ncy: int,
+    ncz: int,
+):
+    """Per particle of a replica that rebuilds: wrap it (grains: x and z into [0, L), counting images, as
+    wrap_kernel; plate particles: from the plate's position) and put it into its cell (clamped along y)."""
+    t = wp.tid()
+    r = t / n_all
+    if need[r] == 0:
+        return
+    i = t - r * n_all
+    xi = x[t]
+    if i < N:
+        g = r * N + i
+        im = image[g]
+        c = wp.floor(xi[0] / L)
+        if c != wp.float64(0.0):
+            xi[0] = xi[0] - c * L
+            im[0] = im[0] + int(c)
+            if xi[0] >= L:
+                xi[0] = xi[0] - L
+                im[0] = im[0] + 1
+        if ncz > 1:
+            c = wp.floor(xi[2] / L)
+            if c != wp.float64(0.0):
+                xi[2] = xi[2] - c * L
+                im[2] = im[2] + int(c)
+                if xi[2] >= L:
+                    xi[2] = xi[2] - L
+                    im[2] = im[2] + 1
+        image[g] = im
+        x[t] = xi
+    elif i < N + n_plate:
+        a = i - N
+        px = plate_pos[r] + plate_off[a]
+        s = wp.vec3d(wp.floor(px[0] / L) * L, wp.float64(0.0), wp.float64(0.0))
+        if ncz > 1:
+            s[2] = wp.floor(px[2] / L) * L
+        plate_shift[r * n_plate + a] = s
+        xi = px - s
+        x[t] = xi
+    cc = cell_coords(xi, hx, hy, y0, ncx, ncy, ncz)
+    ncell = ncx * ncy * ncz
+    cell = r * ncell + (cc[2] * ncy + cc[1]) * ncx + cc[0]
+    slot = wp.atomic_add(cell_count, cell, 1)
+    if slot < cells.shape[1]:
+        cells[cell, slot] = i
+    else:
+        overflow[r] = 1
+
+
+@wp.kernel
+def list_kernel(
+    need: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3d),
+    diam: wp.array(dtype=wp.float64),
+    x_ref: wp.array(dtype=wp.vec3d),
+    cell_count: wp.array(dtype=wp.int32),
+    cells: wp.array2d(dtype=wp.int32),
+    nb: wp.array2d(dtype=wp.int32),
+    nb_n: wp.array(dtype=wp.int32),
+    overflow: wp.array(dtype=wp.int32),
+    N: int,
+    n_plate: int,
+    n_all: int,
+    skin: wp.float64,
+    hx: wp.float64,
+    hy: wp.float64,
+    y0: wp.float64,
+    ncx: int,
+    ncy: int,
+    ncz: int,
+    L: wp.float64,
+):
+    """The full neighbour row of one grain (every other particle within D_ij + skin) or plate particle (its
+    grains), each entry ``j * 9 + (img_x + 1) * 3 + (img_z + 1)``, the row sorted (order-independent)."""
+    t = wp.tid()
+    nm = N + n_plate
+    r = t / nm
+    if need[r] == 0:
+        return
+    i = t - r * nm
+    p = r * n_all + i
+    xi = x[p]
+    di = diam[p]
+    cc = cell_coords(xi, hx, hy, y0, ncx, ncy, ncz)
+    ncell = ncx * ncy * ncz
+    cap = nb.shape[1]
+    cell_cap = cells.shape[1]
+    n = int(0)  # noqa: UP018 - Warp needs a typed variable to mutate it in a dynamic loop
+    zr = 0
+    if ncz > 1:
+        zr = 1
+    for oz in range(-zr, zr + 1):
+        czz = cc[2] + oz
+        imz = 0
+        if czz < 0:
+            czz = czz + ncz
+            imz = -1
+        elif czz >= ncz:
+            czz = czz - ncz
+            imz = 1
+        for oy in range(-1, 2):
+            cyy = cc[1] + oy
+            if cyy >= 0 and cyy < ncy:
+                for ox in range(-1, 2):
+                    cxx = cc[0] + ox
+                    imx = 0
+                    if cxx < 0:
+                        cxx = cxx + ncx
+                        imx = -1
+                    elif cxx >= ncx:
+                        cxx = cxx - ncx
+                        imx = 1
+                    cell = r * ncell + (czz * ncy + cyy) * ncx + cxx
+                    m = wp.min(cell_count[cell], cell_cap)
+                    for q in range(m):
+                        j = cells[cell, q]
+                        ok = j != i
+                        if i >= N and j >= N:
+                            ok = False
+                        if ok:
+                            s = wp.vec3d(
+                                wp.float64(float(imx)) * L, wp.float64(0.0), wp.float64(float(imz)) * L
+                            )
+                            d = xi - (x[r * n_all + j] + s)
+                            rc = wp.float64(0.5) * (di + diam[r * n_all + j]) + skin
+                            if wp.dot(d, d) < rc * rc:
+                                if n < cap:
+                                    nb[p - r * n_all + r * nm, n] = j * 9 + (imx + 1) * 3 + (imz + 1)
+                                n = n + 1
+    row = p - r * n_all + r * nm
+    if n > cap:
+        overflow[r] = 2
+        n = cap
+    # insertion sort of the row: the order the threads filled the cells in must not matter
+    for a in range(1, n):
+        key = nb[row, a]
+        b = a - 1
+        while b >= 0 and nb[row, b] > key:
+            nb[row, b + 1] = nb[row, b]
+            b = b - 1
+        nb[row, b + 1] = key
+    nb_n[row] = n
+    if i < N:
+        x_ref[r * N + i] = xi
+
+
+@wp.kernel
+def forces_kernel(
+    mask: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3d),
+    diam: wp.array(dtype=wp.float64),
+    nb: wp.array2d(dtype=wp.int32),
+    nb_n: wp.array(dtype=wp.int32),
+    F: wp.array(dtype=wp.vec3d),
+    step: wp.array(dtype=wp.int32),
+    bad_step: wp.array(dtype=wp.int32),
+    N: int,
+    n_plate: int,
+    n_all: int,
+    L: wp.float64,
+    K: wp.float64,
+    law: int,
+):
+    """Contact force on one grain or plate particle of a replica in ``mask``, gathered over its row; a pair
+    closer than half its contact distance records the replica's step in ``bad_step`` (atomic min)."""
+    t = wp.tid()
+    nm = N + n_plate
+    r = t / nm
+    if mask[r] == 0:
+        return
+    i = t - r * nm
+    p = r * n_all + i
+    xi = x[p]
+    di = diam[p]
+    f = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    quarter = wp.float64(0.25)
+    half = wp.float64(0.5)
+    for q in range(nb_n[t]):
+        key = nb[t, q]
+        j = key / 9
+        rem = key - j * 9
+        imx = rem / 3 - 1
+        imz = rem - (rem / 3) * 3 - 1
+        s = wp.vec3d(wp.float64(float(imx)) * L, wp.float64(0.0), wp.float64(float(imz)) * L)
+        d = xi - x[r * n_all + j] - s
+        r2 = wp.dot(d, d)
+        dij = half * (di + diam[r * n_all + j])
+        qq = dij * dij
+        if r2 < qq:
+            if r2 < quarter * qq:
+                wp.atomic_min(bad_step, r, step[r])
+            f = f + pair_force(r2, dij, K, law) * d
+    F[p] = f
