@@ -161,6 +161,9 @@ def reproduce(
     handback_margin: float = 30.0,
     bundle_seconds: float | None = None,
     friction: float = 0.0,
+    backend: str = "serial",
+    batch_size: int | None = None,
+    device: str | None = None,
 ) -> ReproduceResult:
     """Run the paper's study at ``scale`` into ``out`` and write the report (resumable).
 
@@ -186,6 +189,8 @@ def reproduce(
         (for a cluster whose jobs have walltimes, e.g. a Client of :func:`~grainshear.sweep.slurm_cluster`).
     friction : float >= 0, the Coulomb coefficient mu given to every study (frictional grains; simple shear
         only, so with ``geometries`` ("shear2d", "shear3d"); not with ``fast``). Units: D = m = p = 1.
+    backend, batch_size, device : "serial" or "batched", as :func:`~grainshear.sweep.run_sweep` takes them;
+        the batched backend runs simple shear only, so ask for the geometries shear2d and shear3d with it.
 
     Returns
     -------
@@ -207,6 +212,14 @@ def reproduce(
     out = check_out(out)
     # checked before anything is written
     specs = {g: load_study(scale, g, fast, friction) for g in geometries}
+    if backend != "serial":
+        from .sweep.runner import _check_backend
+
+        for g, spec in specs.items():
+            try:
+                _check_backend(backend, batch_size, spec.statepoints(), checkpoint_every, bundle_seconds)
+            except ParameterError as exc:
+                raise ParameterError(f"geometry {g}: {exc}") from None
     say = log or (lambda msg: None)
     revision = source_revision()
     if command is None:
@@ -236,6 +249,9 @@ def reproduce(
                     checkpoint_every=checkpoint_every,
                     handback_margin=handback_margin,
                     bundle_seconds=bundle_seconds,
+                    backend=backend,
+                    batch_size=batch_size,
+                    device=device,
                 )
                 say(
                     f"sweep {g}: {s.done} done ({s.censored} censored), {s.failed} failed, "

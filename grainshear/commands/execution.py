@@ -2,7 +2,8 @@
 
 An embedded cluster (``--workers``), a running Dask scheduler (``--scheduler``) or Slurm jobs (``--slurm``,
 ``--slurm-jobs``, ``--slurm-option``); checkpoints and walltimes (``--checkpoint-every``,
-``--handback-margin``); bundles of short runs (``--bundle-seconds``); the dashboard. One home for their
+``--handback-margin``); bundles of short runs (``--bundle-seconds``); the backend (``--backend``,
+``--batch-size``, ``--device``); the dashboard. One home for their
 arguments, their checks (bad input: :class:`~grainshear.errors.ParameterError`, exit status 2, before
 anything is written) and the cluster they open.
 """
@@ -87,6 +88,28 @@ def add_execution_arguments(p) -> None:
         "deadline (its Dask --lifetime, or GRAINSHEAR_DEADLINE in seconds since the epoch); default 30",
     )
     p.add_argument(
+        "--backend",
+        choices=("serial", "batched"),
+        default="serial",
+        help="serial (the numba engine, a task per run; default) or batched (the runs of a point driven "
+        "together by NVIDIA Warp kernels, on a GPU when the worker has one, else its CPU; simple shear with "
+        "the frozen floor, the damped finish and the single protocol; no --checkpoint-every or "
+        "--bundle-seconds; needs pip install 'grainshear[batched]')",
+    )
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --backend batched: preparations (with all their runs) per task, default 1024",
+    )
+    p.add_argument(
+        "--device",
+        default=None,
+        metavar="DEVICE",
+        help="with --backend batched: the Warp device (cpu, cuda:0; default a GPU when there is one)",
+    )
+    p.add_argument(
         "--dashboard",
         action="store_true",
         help="serve the scheduler's dashboard (embedded cluster or --slurm) on http://127.0.0.1:8787",
@@ -113,6 +136,10 @@ def check_execution_arguments(args) -> None:
         raise ParameterError(
             f"--handback-margin must be a number of seconds >= 0 (got {args.handback_margin})"
         )
+    if args.backend == "serial" and (args.batch_size is not None or args.device is not None):
+        raise ParameterError("--batch-size and --device go with --backend batched")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise ParameterError(f"--batch-size must be an integer >= 1 (got {args.batch_size})")
     if not args.slurm and (args.slurm_jobs is not None or args.slurm_option):
         raise ParameterError("--slurm-jobs and --slurm-option go with --slurm")
     if args.slurm:
@@ -133,6 +160,9 @@ def sweep_options(args) -> dict[str, Any]:
         "checkpoint_every": args.checkpoint_every,
         "handback_margin": args.handback_margin,
         "bundle_seconds": args.bundle_seconds,
+        "backend": args.backend,
+        "batch_size": args.batch_size,
+        "device": args.device,
     }
 
 
@@ -158,6 +188,12 @@ def execution_argv(args) -> list[str]:
             words += [flag, f"{value:g}"]
     if args.checkpoint_every is not None and args.handback_margin != 30.0:
         words += ["--handback-margin", f"{args.handback_margin:g}"]
+    if args.backend != "serial":
+        words += ["--backend", args.backend]
+        if args.batch_size is not None:
+            words += ["--batch-size", str(args.batch_size)]
+        if args.device is not None:
+            words += ["--device", args.device]
     if args.dashboard:
         words += ["--dashboard"]
     return words

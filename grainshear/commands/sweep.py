@@ -52,6 +52,12 @@ def run(args) -> int:
 
     spec = SweepSpec.from_toml(args.study)  # every check happens here, before anything is written
     check_execution_arguments(args)
+    if args.backend == "batched":  # what the batched backend does not run: exit 2, before anything starts
+        from ..sweep.runner import _check_backend
+
+        _check_backend(
+            "batched", args.batch_size, spec.statepoints(), args.checkpoint_every, args.bundle_seconds
+        )
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise SweepSpecError(f"--out {args.out!r} exists and is not a directory")
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None

@@ -85,6 +85,9 @@ def run_sweep(
     checkpoint_every: float | None = None,
     handback_margin: float = 30.0,
     bundle_seconds: float | None = None,
+    backend: str = "serial",
+    batch_size: int | None = None,
+    device: str | None = None,
 ) -> SweepSummary:
     """Run every run of ``spec`` that ``out`` does not hold yet; store each result as it arrives.
 
@@ -111,6 +114,14 @@ def run_sweep(
         engine's cost model) is below this many core-seconds into tasks of about this size (:mod:`.bundles`),
         so that a study of many short runs is few scheduler tasks; rows are stored per run as without.
         None: one task per preparation and per run.
+    backend : "serial" (the numba engine, a task per run) or "batched" (:mod:`grainshear.engine.batched`:
+        the runs of a point are driven together, one task per ``batch_size`` preparations of a point with all
+        their runs; a GPU when the worker has one). The batched backend refuses settings it does not run
+        (ParameterError, nothing written) and ``checkpoint_every``/``bundle_seconds``.
+    batch_size : int >= 1 or None, with ``backend="batched"``: preparations per task (default 1024); a
+        killed sweep loses only the runs of the tasks still running.
+    device : with ``backend="batched"``: the Warp device of the workers ("cpu", "cuda:0"; default: a GPU
+        when there is one).
 
     Returns
     -------
@@ -136,6 +147,7 @@ def run_sweep(
     if not float(handback_margin) >= 0:
         raise ValueError(f"handback_margin must be a number of seconds >= 0 (got {handback_margin!r})")
     points = spec.statepoints()
+    batch = _check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds)
     out = os.fspath(out)
     ckpt = None
     if checkpoint_every is not None:
@@ -178,6 +190,8 @@ def run_sweep(
                 poll_interval,
                 ckpt,
                 bundle_seconds,
+                batch,
+                device,
             )
             store.update_session(session, n_skipped=len(points) - len(todo))
             address = ""
@@ -230,6 +244,35 @@ def run_sweep(
     )
 
 
+def _check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds) -> int | None:
+    """The preparations per batched task (None: the serial backend); ParameterError on what the batched
+    backend does not run, before anything is written."""
+    from ..errors import ParameterError
+
+    if backend not in ("serial", "batched"):
+        raise ParameterError(f"backend must be 'serial' or 'batched' (got {backend!r})")
+    if backend == "serial":
+        if batch_size is not None:
+            raise ParameterError("batch_size goes with backend='batched'")
+        return None
+    if batch_size is not None and (isinstance(batch_size, bool) or int(batch_size) < 1):
+        raise ParameterError(f"batch_size must be an integer >= 1 (got {batch_size!r})")
+    if checkpoint_every is not None:
+        raise ParameterError("checkpoint_every is not supported with backend='batched' (allowed: None)")
+    if bundle_seconds is not None:
+        raise ParameterError("bundle_seconds is not supported with backend='batched' (allowed: None)")
+    from ..protocols.batched import check_batched
+    from .tasks import _build_params
+
+    seen = set()
+    for p in points:
+        key = (p.geometry, p.params.get("floor"), p.params.get("finish"), p.params.get("protocol"))
+        if key not in seen:
+            seen.add(key)
+            check_batched(_build_params(p.params))
+    return int(batch_size or 1024)
+
+
 class _Sweep:
     """The client's loop of one sweep (internal to :func:`run_sweep`)."""
 
@@ -248,8 +291,11 @@ class _Sweep:
         poll_interval,
         ckpt=None,
         bundle_seconds=None,
+        batch=None,
+        device=None,
     ):
         self.store, self.out, self.session = store, out, session
+        self.batch, self.device = batch, device
         self.spec = spec
         self.ckpt = ckpt
         self.bundle_seconds = bundle_seconds
@@ -310,7 +356,11 @@ class _Sweep:
             if payload is not None:
                 self.stored[pid] = payload
                 self.preps_reused += 1
-        bundles = self._plan_bundles() if self.bundle_seconds else []
+        bundles: list = []
+        if self.batch:
+            bundles = self._plan_batches()
+        elif self.bundle_seconds:
+            bundles = self._plan_bundles()
         bundled = {g.prep_id for b in bundles for g in b}
         for pid in self.first:
             if pid not in bundled:
@@ -344,6 +394,22 @@ class _Sweep:
         bundles, _alone = make_bundles(groups, float(self.bundle_seconds))
         return bundles
 
+    def _plan_batches(self) -> list:
+        """The batched backend's tasks: a point's preparations (same preparation parameters, all seeds)
+        with all their runs, ``batch`` preparations a task, in the study's order."""
+        import json
+
+        from .bundles import Group
+
+        by_point: dict[str, list] = defaultdict(list)
+        for pid, p in self.first.items():
+            by_point[json.dumps(p.prep_params, sort_keys=True, default=str)].append(pid)
+        out = []
+        for pids in by_point.values():
+            for k in range(0, len(pids), self.batch):
+                out.append([Group(pid, (), 0.0) for pid in pids[k : k + self.batch]])
+        return out
+
     def _group(self, pid) -> dict:
         p = self.first[pid]
         return {
@@ -355,13 +421,24 @@ class _Sweep:
         }
 
     def _submit_bundle(self, groups, attempt: int = 0) -> None:
-        from .tasks import bundle_task
+        from .tasks import batched_task, bundle_task
 
         bid = str(self.n_bundles)
         self.n_bundles += 1
-        f = self.client.submit(
-            bundle_task, groups, self.keep, self.ckpt, key=self._key("bundle", bid), pure=False
-        )
+        if self.batch:
+            f = self.client.submit(
+                batched_task,
+                groups,
+                self.keep,
+                None,
+                self.device,
+                key=self._key("bundle", bid),
+                pure=False,
+            )
+        else:
+            f = self.client.submit(
+                bundle_task, groups, self.keep, self.ckpt, key=self._key("bundle", bid), pure=False
+            )
         self.kind[f.key] = ("bundle", bid)
         self.bundle_future[bid] = f
         self.bundle_groups[bid] = (groups, attempt)

@@ -405,3 +405,98 @@ def bundle_task(groups: list, keep_packing: bool, ckpt: dict | None = None) -> d
                 return out
             out["runs"].append(value)
     return out
+
+
+def batched_task(
+    groups: list, keep_packing: bool, slots: int | None = None, device: str | None = None
+) -> dict:
+    """Prepare a point's preparations, then drive all their runs at once on the batched backend.
+
+    Takes and returns what :func:`bundle_task` does (``groups``, ``keep_packing``; ``preps``, ``runs``,
+    ``rest`` (always empty: the batched backend has no checkpoints to hand back), ``handed_back`` None). The
+    preparations run one after another on the serial engine; the runs that start from an MS preparation are
+    driven together per parameter set by :func:`grainshear.protocols.batched.shear_batch` (``slots`` at a
+    time, on ``device``: a GPU when there is one); the others are recorded as :func:`run_task` records them.
+    """
+    import json
+
+    out: dict[str, Any] = {"preps": [], "runs": [], "rest": [], "handed_back": None}
+    pending: dict[str, list] = {}
+    by_id: dict[str, dict] = {}
+    for g in groups:
+        prep = g["stored"]
+        if prep is None:
+            prep = prepare_task(g["prep_params"], g["seed"], g["prep_id"])
+            out["preps"].append(prep)
+        for params, seed, task_id in g["runs"]:
+            if prep["row"]["status"] != RunStatus.MS:
+                by_id[task_id] = run_task(prep, params, seed, task_id, keep_packing)
+            else:
+                key = json.dumps(params, sort_keys=True, default=str)
+                pending.setdefault(key, []).append((prep, params, seed, task_id))
+    for runs in pending.values():
+        for value in _batched_runs(runs, keep_packing, slots, device):
+            by_id[value["task_id"]] = value
+    out["runs"] = [by_id[tid] for g in groups for _p, _s, tid in g["runs"]]
+    return out
+
+
+def _batched_runs(runs: list, keep_packing: bool, slots, device) -> list:
+    """The :func:`run_task` values of runs with one parameter set, driven together."""
+    t0 = time.perf_counter()
+    started = time.time()
+    results: list = []
+    try:
+        from ..protocols.batched import shear_batch
+
+        pr = _build_params(runs[0][1])
+        results = shear_batch(
+            [prep["packing"] for prep, *_ in runs],
+            pr,
+            seeds=[seed for _prep, _p, seed, _t in runs],
+            slots=slots,
+            device=device,
+        )
+    except Exception as exc:  # noqa: BLE001 - the whole batch failed: each run recorded as failed
+        results = [exc] * len(runs)
+    values = []
+    for (prep, _params, _seed, task_id), res in zip(runs, results, strict=True):
+        p = prep["row"]
+        row: dict[str, Any] = {
+            "prepare_steps": p.get("steps"),
+            "prepare_seconds": p.get("wall_seconds"),
+            "error": None,
+            "traceback": None,
+            "measure": None,
+        }
+        final = None
+        if isinstance(res, BaseException):
+            message = f"{type(res).__name__}: {res}"
+            tb = "".join(traceback.format_exception(res))
+            row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
+        else:
+            row.update(
+                status=res.status,
+                observable=res.observable,
+                value=float(res.value),
+                censored=bool(res.censored),
+                converged=bool(res.converged),
+                steps=int(res.steps),
+                wall_seconds=float(res.wall_seconds),
+                phi_ms=float(res.phi_ms),
+                plate_initial=[float(v) for v in res.plate_initial],
+                plate_final=[float(v) for v in res.plate_final],
+                measure=measure_columns(res.final),
+                resumed_from=None,
+            )
+            if keep_packing:
+                final = res.final
+        row.update(
+            worker=_worker_address(),
+            version=__version__,
+            started_at=started,
+            finished_at=time.time(),
+            task_seconds=time.perf_counter() - t0,
+        )
+        values.append({"task_id": task_id, "row": row, "final": final})
+    return values

@@ -41,7 +41,7 @@ def plate_kernel(
     plate_off: wp.array(dtype=wp.vec3d),
     plate_shift: wp.array(dtype=wp.vec3d),
     Fp: wp.array(dtype=wp.vec3d),
-    maxd2: wp.array(dtype=wp.float64),
+    moved: wp.array(dtype=wp.int32),
     step: wp.array(dtype=wp.int32),
     plate_ext: wp.vec3d,
     plate_B: wp.float64,
@@ -50,12 +50,13 @@ def plate_kernel(
     n_all: int,
     h: wp.float64,
     dt: wp.float64,
+    half_skin2: wp.float64,
     kick2: int,
     drift: int,
 ):
     """One replica's rigid plate: (``kick2`` 1) sum the contact force on it into Fp and do the second half
-    kick (``kick2`` 2: only the sum); (``drift``) the next first half kick and drift, its particles placed, ``maxd2`` reset to its
-    squared displacement since the list build and the step counted. As run_kernel's plate, per particle."""
+    kick (``kick2`` 2: only the sum); (``drift``) the next first half kick and drift, its particles placed,
+    ``moved`` set when it moved more than skin/2 since the list build, and the step counted. As run_kernel's plate, per particle."""
     r = wp.tid()
     if active[r] == 0:
         return
@@ -79,7 +80,8 @@ def plate_kernel(
         for a in range(n_plate):
             x[base + a] = pp + plate_off[a] - plate_shift[r * n_plate + a]
         d = pp - plate_ref[r]
-        maxd2[r] = wp.dot(d, d)
+        if wp.dot(d, d) > half_skin2:
+            moved[r] = 1
         step[r] = step[r] + 1
     plate_vel[r] = pv
 
@@ -94,16 +96,17 @@ def grain_kernel(
     inv_m: wp.array(dtype=wp.float64),
     bm: wp.array(dtype=wp.float64),
     kc: wp.array(dtype=wp.float64),
-    maxd2: wp.array(dtype=wp.float64),
+    moved: wp.array(dtype=wp.int32),
     N: int,
     n_all: int,
     h: wp.float64,
     dt: wp.float64,
+    half_skin2: wp.float64,
     kick2: int,
     drift: int,
 ):
     """One grain: (``kick2``) v = (v + h F/m) / (1 + h B/m); (``drift``) v += h (F/m - (B/m) v), x += dt v,
-    its squared displacement since the list build into ``maxd2`` (atomic max over the replica)."""
+    ``moved[r]`` set (a plain store of 1) when it moved more than skin/2 since the list build."""
     g = wp.tid()
     r = g / N
     if active[r] == 0:
@@ -119,7 +122,8 @@ def grain_kernel(
         xi = x[p] + dt * vi
         x[p] = xi
         d = xi - x_ref[g]
-        wp.atomic_max(maxd2, r, wp.dot(d, d))
+        if wp.dot(d, d) > half_skin2:
+            moved[r] = 1
     v[g] = vi
 
 
@@ -167,25 +171,24 @@ def check_kernel(
 def rebuild_begin_kernel(
     active: wp.array(dtype=wp.int32),
     force: wp.array(dtype=wp.int32),
-    maxd2: wp.array(dtype=wp.float64),
+    moved: wp.array(dtype=wp.int32),
     need: wp.array(dtype=wp.int32),
     cell_count: wp.array(dtype=wp.int32),
     plate_pos: wp.array(dtype=wp.vec3d),
     plate_ref: wp.array(dtype=wp.vec3d),
     rebuilds: wp.array(dtype=wp.int32),
-    half_skin2: wp.float64,
     ncell: int,
 ):
     """Per replica: a rebuild is needed when a particle moved more than skin/2 since the last (or ``force``);
-    then empty its cells, keep the plate's reference position, reset ``maxd2`` and count the rebuild."""
+    then empty its cells, keep the plate's reference position, clear ``moved`` and count the rebuild."""
     r = wp.tid()
     n = 0
-    if active[r] != 0 and (force[r] != 0 or maxd2[r] > half_skin2):
+    if active[r] != 0 and (force[r] != 0 or moved[r] != 0):
         n = 1
         for c in range(ncell):
             cell_count[r * ncell + c] = 0
         plate_ref[r] = plate_pos[r]
-        maxd2[r] = wp.float64(0.0)
+        moved[r] = 0
         rebuilds[r] = rebuilds[r] + 1
     need[r] = n
 
@@ -278,6 +281,8 @@ def list_kernel(
     cell_count: wp.array(dtype=wp.int32),
     cells: wp.array2d(dtype=wp.int32),
     nb: wp.array2d(dtype=wp.int32),
+    nb_j: wp.array2d(dtype=wp.int32),
+    nb_geo: wp.array2d(dtype=wp.vec3d),
     nb_n: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
     N: int,
@@ -293,7 +298,8 @@ def list_kernel(
     L: wp.float64,
 ):
     """The full neighbour row of one grain (every other particle within D_ij + skin) or plate particle (its
-    grains), each entry ``j * 9 + (img_x + 1) * 3 + (img_z + 1)``, the row sorted (order-independent)."""
+    grains), sorted by ``j * 9 + (img_x + 1) * 3 + (img_z + 1)`` (order-independent), then written as ``nb_j``
+    and ``nb_geo`` = (s_x, D_ij, s_z), the pair vector being x_i - x_j - (s_x, 0, s_z)."""
     t = wp.tid()
     nm = N + n_plate
     r = t / nm
@@ -361,6 +367,16 @@ def list_kernel(
             nb[row, b + 1] = nb[row, b]
             b = b - 1
         nb[row, b + 1] = key
+    # decoded for the force loop: j, and (s_x, D_ij, s_z) with s = img L the periodic shift of j
+    for a in range(n):
+        key = nb[row, a]
+        j = key / 9
+        rem = key - j * 9
+        imx = rem / 3 - 1
+        imz = rem - (rem / 3) * 3 - 1
+        nb_j[row, a] = j
+        dij = wp.float64(0.5) * (di + diam[r * n_all + j])
+        nb_geo[row, a] = wp.vec3d(wp.float64(float(imx)) * L, dij, wp.float64(float(imz)) * L)
     nb_n[row] = n
     if i < N:
         x_ref[r * N + i] = xi
@@ -370,8 +386,8 @@ def list_kernel(
 def forces_kernel(
     mask: wp.array(dtype=wp.int32),
     x: wp.array(dtype=wp.vec3d),
-    diam: wp.array(dtype=wp.float64),
-    nb: wp.array2d(dtype=wp.int32),
+    nb_j: wp.array2d(dtype=wp.int32),
+    nb_geo: wp.array2d(dtype=wp.vec3d),
     nb_n: wp.array(dtype=wp.int32),
     F: wp.array(dtype=wp.vec3d),
     step: wp.array(dtype=wp.int32),
@@ -379,7 +395,6 @@ def forces_kernel(
     N: int,
     n_plate: int,
     n_all: int,
-    L: wp.float64,
     K: wp.float64,
     law: int,
 ):
@@ -390,23 +405,17 @@ def forces_kernel(
     r = t / nm
     if mask[r] == 0:
         return
-    i = t - r * nm
-    p = r * n_all + i
+    p = r * n_all + (t - r * nm)
+    base = r * n_all
     xi = x[p]
-    di = diam[p]
     f = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
     quarter = wp.float64(0.25)
-    half = wp.float64(0.5)
     for q in range(nb_n[t]):
-        key = nb[t, q]
-        j = key / 9
-        rem = key - j * 9
-        imx = rem / 3 - 1
-        imz = rem - (rem / 3) * 3 - 1
-        s = wp.vec3d(wp.float64(float(imx)) * L, wp.float64(0.0), wp.float64(float(imz)) * L)
-        d = xi - x[r * n_all + j] - s
+        g = nb_geo[t, q]
+        xj = x[base + nb_j[t, q]]
+        d = wp.vec3d(xi[0] - xj[0] - g[0], xi[1] - xj[1], xi[2] - xj[2] - g[2])
         r2 = wp.dot(d, d)
-        dij = half * (di + diam[r * n_all + j])
+        dij = g[1]
         qq = dij * dij
         if r2 < qq:
             if r2 < quarter * qq:

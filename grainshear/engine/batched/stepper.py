@@ -137,14 +137,27 @@ class BatchedShear:
         self.plate_offsets = template.plate_offsets.copy()
         self.floor_pos = template.floor_pos.copy()
         self.plate_shift = z(R * n_plate, v3)
-        self.maxd2, self.fmax2, self.vmax2 = z(R, wp.float64), z(R, wp.float64), z(R, wp.float64)
-        names = ("step", "active", "force", "need", "nonfinite", "below", "above", "overflow", "rebuilds")
+        self.fmax2, self.vmax2 = z(R, wp.float64), z(R, wp.float64)
+        names = (
+            "moved",
+            "step",
+            "active",
+            "force",
+            "need",
+            "nonfinite",
+            "below",
+            "above",
+            "overflow",
+            "rebuilds",
+        )
         for name in names:
             setattr(self, name, z(R, wp.int32))
         self.bad_step = wp.full(R, _BIG, dtype=wp.int32, device=device)
         self.cell_count = z(R * self.ncell, wp.int32)
         self.cells = wp.zeros((R * self.ncell, cell_cap), dtype=wp.int32, device=device)
         self.nb = wp.zeros((R * nm, nb_cap), dtype=wp.int32, device=device)
+        self.nb_j = wp.zeros((R * nm, nb_cap), dtype=wp.int32, device=device)
+        self.nb_geo = wp.zeros((R * nm, nb_cap), dtype=v3, device=device)
         self.nb_n = z(R * nm, wp.int32)
         self.slot_steps = np.zeros(R, dtype=np.int64)
         self.is_active = np.zeros(R, dtype=bool)
@@ -160,6 +173,7 @@ class BatchedShear:
         f64 = wp.float64
         ext = wp.vec3d(*[float(c.plate_ext[k]) if k < self.dim else 0.0 for k in range(3)])
         h, dt = f64(self.h), f64(c.dt)
+        hs2 = f64(0.25 * c.skin * c.skin)
 
         def rec(kernel, dim, inputs):
             return wp.launch(kernel, dim=dim, inputs=inputs, device=self.device, record_cmd=True)
@@ -169,16 +183,16 @@ class BatchedShear:
                 bk.plate_kernel,
                 R,
                 [mask, self.x, self.F, self.plate_pos, self.plate_vel, self.plate_ref, self.plate_off,
-                 self.plate_shift, self.Fp, self.maxd2, self.step, ext, f64(c.plate_B), N, self.n_plate,
-                 n_all, h, dt, kick2, drift],
+                 self.plate_shift, self.Fp, self.moved, self.step, ext, f64(c.plate_B), N, self.n_plate,
+                 n_all, h, dt, hs2, kick2, drift],
             )  # fmt: skip
 
         def grain(kick2, drift):
             return rec(
                 bk.grain_kernel,
                 R * N,
-                [self.active, self.x, self.v, self.F, self.x_ref, self.inv_m, self.bm, self.kc, self.maxd2,
-                 N, n_all, h, dt, kick2, drift],
+                [self.active, self.x, self.v, self.F, self.x_ref, self.inv_m, self.bm, self.kc, self.moved,
+                 N, n_all, h, dt, hs2, kick2, drift],
             )  # fmt: skip
 
         grid = (f64(self.hx), f64(self.hy), f64(self.y0), self.ncx, self.ncy, self.ncz)
@@ -190,8 +204,8 @@ class BatchedShear:
             rec(
                 bk.rebuild_begin_kernel,
                 R,
-                [self.active, self.force, self.maxd2, self.need, self.cell_count, self.plate_pos,
-                 self.plate_ref, self.rebuilds, f64(0.25 * c.skin * c.skin), self.ncell],
+                [self.active, self.force, self.moved, self.need, self.cell_count, self.plate_pos,
+                 self.plate_ref, self.rebuilds, self.ncell],
             ),
             rec(
                 bk.bin_kernel,
@@ -202,8 +216,8 @@ class BatchedShear:
             rec(
                 bk.list_kernel,
                 R * nm,
-                [self.need, self.x, self.diam, self.x_ref, self.cell_count, self.cells, self.nb, self.nb_n,
-                 self.overflow, N, self.n_plate, n_all, f64(c.skin), *grid, f64(self.L)],
+                [self.need, self.x, self.diam, self.x_ref, self.cell_count, self.cells, self.nb, self.nb_j,
+                 self.nb_geo, self.nb_n, self.overflow, N, self.n_plate, n_all, f64(c.skin), *grid, f64(self.L)],
             ),
         ]  # fmt: skip
 
@@ -211,8 +225,8 @@ class BatchedShear:
             return rec(
                 bk.forces_kernel,
                 R * nm,
-                [mask, self.x, self.diam, self.nb, self.nb_n, self.F, self.step, self.bad_step, N,
-                 self.n_plate, n_all, f64(self.L), f64(c.K), int(c.law)],
+                [mask, self.x, self.nb_j, self.nb_geo, self.nb_n, self.F, self.step, self.bad_step, N,
+                 self.n_plate, n_all, f64(c.K), int(c.law)],
             )  # fmt: skip
 
         self.cmd_forces = forces(self.active)
@@ -223,7 +237,7 @@ class BatchedShear:
             [self.active, self.x, self.v, self.F, self.plate_pos, self.fmax2, self.vmax2, self.nonfinite,
              self.below, self.above, N, n_all, 1],
         )  # fmt: skip
-        self._maxd2_view = self.maxd2.numpy() if self._cpu else None
+        self._moved_view = self.moved.numpy() if self._cpu else None
         self._active_view = self.active.numpy() if self._cpu else None
 
     def _put(self, arr, offset: int, values) -> None:
@@ -274,7 +288,13 @@ class BatchedShear:
             one[0, :] = 0.0
             one[0, :dim] = val
             self._put(arr, r, one.copy())
-        for arr, val in ((self.step, 0), (self.active, 1), (self.force, 1), (self.rebuilds, 0)):
+        for arr, val in (
+            (self.step, 0),
+            (self.active, 1),
+            (self.force, 1),
+            (self.rebuilds, 0),
+            (self.moved, 0),
+        ):
             self._put(arr, r, np.array([val], dtype=np.int32))
         for arr in (self.nonfinite, self.below, self.above, self.overflow):
             self._put(arr, r, np.zeros(1, dtype=np.int32))
@@ -297,10 +317,8 @@ class BatchedShear:
         self.force.zero_()
 
     def _rebuild_if_needed(self) -> None:
-        if self._cpu:
-            m = self._maxd2_view[self.is_active]
-            if not (m > 0.25 * self.config.skin**2).any():
-                return
+        if self._cpu and not self._moved_view[self.is_active].any():
+            return
         for cmd in self.cmd_rebuild:
             cmd.launch()
 
