@@ -103,9 +103,10 @@ def shear_batch(
     total = sum(j.steps for j in jobs) or 1
     out: list[RunResult | SimulationError] = []
     for k, j in enumerate(jobs):
-        seed = seeds[k] if seeds is not None else j.packing.meta.get("seed")
+        seed = seeds[k] if seeds is not None else packings[k].meta.get("seed")
         if j.code is None or j.code < 0:
-            out.append(SimulationError(BATCH_ERROR_TEXT.get(j.code, "the run did not end"), j.error_step))
+            text = BATCH_ERROR_TEXT.get(j.code, "the run did not end") if j.code is not None else "no end"
+            out.append(SimulationError(text, j.error_step))
             continue
         out.append(_result(j, params, geom, seed, wall * j.steps / total, dev))
     return out
