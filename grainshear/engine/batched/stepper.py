@@ -117,8 +117,10 @@ class BatchedShear:
         self.hx = self.ncx / L
         self.hy = self.ncy / span
         self.ncell = self.ncx * self.ncy * self.ncz
+        # fixed capacities (a cell holds at most ~5 grains in 2D, ~8 in 3D; a row of a jammed packing <= 7 in 2D,
+        # <= 14 in 3D, measured): a replica that outgrows one fails with OVERFLOW, never runs on with a short list
         cell_cap = 16 if dim == 2 else 24
-        nb_cap = 32 if dim == 2 else 64
+        nb_cap = 16 if dim == 2 else 32
 
         def z(n, dtype):
             return wp.zeros(n, dtype=dtype, device=device)
