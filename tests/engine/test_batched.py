@@ -121,6 +121,21 @@ def test_a_numerical_failure_fails_that_replica_only(packings_2d):
     assert out[1].status == "ms"
 
 
+def test_the_kernels_compile_for_an_h100(tmp_path):
+    """The CUDA side of the one kernel source, compiled here ahead of time by NVRTC for sm_90 (an H100): the
+    GPU path at least builds on a machine without a GPU (running it needs one: the test below)."""
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.init()
+    if 90 not in (wp._src.context.runtime.nvrtc_supported_archs or ()):
+        pytest.skip("this Warp build has no NVRTC for sm_90")
+    import grainshear.engine.batched.kernels as bk
+
+    out = wp.compile_aot_module(bk, arch=90, module_dir=str(tmp_path))
+    assert out and all(p.suffix == ".cubin" and p.stat().st_size > 0 for p in out)
+
+
 def _cuda():
     import warp as wp
 
