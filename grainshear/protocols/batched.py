@@ -62,7 +62,7 @@ def shear_batch(
     -------
     list, in the order of ``packings``: a RunResult per run, as :func:`.shear_to_ms` returns it
     (``wall_seconds`` is the batch's wall time shared out in proportion to each run's steps; ``extras`` has
-    ``rebuilds`` and ``backend``), or the SimulationError of a run that failed numerically.
+    ``rebuilds``, ``slot_moves`` (how often the run was moved to a lower slot as others ended) and ``backend``), or the SimulationError of a run that failed numerically.
 
     Raises
     ------
@@ -152,5 +152,10 @@ def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunRes
         params=params.to_dict(),
         initial=p0,
         final=final,
-        extras={**geom.extras(final), "rebuilds": f["rebuilds"], "backend": f"batched:{device}"},
+        extras={
+            **geom.extras(final),
+            "rebuilds": f["rebuilds"],
+            "slot_moves": job.moves,
+            "backend": f"batched:{device}",
+        },
     )

@@ -52,11 +52,13 @@ def test_lammps_crosscheck_2d_L7_is_reproduced(row):
     assert res.final.N == packing.N and np.all((res.final.pos[:, 0] >= 0) & (res.final.pos[:, 0] < 7))
 
 
-def test_each_replica_matches_the_serial_engine_and_refilled_slots_give_the_same_bits(packings_2d):
+def test_each_replica_matches_the_serial_engine_and_refilled_or_moved_slots_give_the_same_bits(packings_2d):
     params = ShearParams(dim=2, L=5, sigma=0.1)
     serial = [shear_to_ms(p, params) for p in packings_2d]
     together = shear_batch(packings_2d, params, device="cpu")
     one_slot = shear_batch(packings_2d, params, slots=1, device="cpu")  # each run refills the one slot
+    # the last runs going are moved to the lowest slots (and the launches shrink to them)
+    assert sum(a.extras["slot_moves"] for a in together) >= 1
     for s, a, b in zip(serial, together, one_slot, strict=True):
         _agree(a, s)
         # a slot's arithmetic does not depend on the other slots: bit for bit the same

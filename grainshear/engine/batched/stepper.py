@@ -68,7 +68,7 @@ class BatchConfig:
 class Job:
     """One run: its Sigma = 0 packing (a :class:`~grainshear.model.state.Packing`), its (N,) drag B_i, and
     what the loop records: ``code`` (a run_kernel status or error code), ``steps``, ``final`` (dict of arrays),
-    ``error_step``, ``grain_steps`` (for the share of the wall time)."""
+    ``error_step``, ``moves`` (how often its state was moved to a lower slot)."""
 
     packing: object
     B_i: np.ndarray
@@ -77,6 +77,7 @@ class Job:
     steps: int = 0
     error_step: int = 0
     final: dict = field(default_factory=dict)
+    moves: int = 0
 
 
 class BatchedShear:
@@ -165,13 +166,22 @@ class BatchedShear:
         self.is_active = np.zeros(R, dtype=bool)
         self.mass = np.zeros((R, N))
         self._cpu = wp.get_device(device).is_cpu
+        #: the launches cover slots 0 .. R_launch - 1 (see :meth:`move` and :meth:`shrink`)
+        self.R_launch = R
+        #: elements of each device array that belong to one slot
+        self._per_slot = dict.fromkeys(("x", "F", "diam"), n_all)
+        self._per_slot.update(dict.fromkeys(("v", "x_ref", "inv_m", "bm", "kc", "image"), N))
+        one = ("plate_pos", "plate_vel", "plate_ref", "Fp", "fmax2", "vmax2", "bad_step", *names)
+        self._per_slot.update(dict.fromkeys(one, 1))
+        self._per_slot.update(dict.fromkeys(("nb", "nb_j", "nb_geo"), nm * nb_cap))
+        self._per_slot.update({"plate_shift": n_plate, "nb_n": nm})
         self._record()
 
     # ----------------------------------------------------------------- launches
     def _record(self) -> None:
         """Build every launch once (``record_cmd``): a step is then a few calls with no argument packing."""
         wp, bk, c = self.wp, self.bk, self.config
-        R, N, n_all, nm = self.R, self.N, self.n_all, self.nm
+        R, N, n_all, nm = self.R_launch, self.N, self.n_all, self.nm
         f64 = wp.float64
         ext = wp.vec3d(*[float(c.plate_ext[k]) if k < self.dim else 0.0 for k in range(3)])
         h, dt = f64(self.h), f64(c.dt)
@@ -309,6 +319,23 @@ class BatchedShear:
         """Stop advancing ``slot`` (its threads return at once from then on)."""
         self._put(self.active, int(slot), np.zeros(1, dtype=np.int32))
         self.is_active[slot] = False
+
+    def move(self, src: int, dst: int) -> None:
+        """Move the run in slot ``src`` to the free slot ``dst`` (every array of the slot, the neighbour rows
+        included: it goes on bit for bit as it would have); ``src`` is released."""
+        wp, src, dst = self.wp, int(src), int(dst)
+        for name, per in self._per_slot.items():
+            arr = getattr(self, name)
+            wp.copy(arr, arr, dest_offset=dst * per, src_offset=src * per, count=per)
+        self.slot_steps[dst] = self.slot_steps[src]
+        self.is_active[dst] = self.is_active[src]
+        self.mass[dst] = self.mass[src]
+        self.release(src)
+
+    def shrink(self, n: int) -> None:
+        """Launch over the first ``n`` slots only (the others must be free): finished runs stop costing."""
+        self.R_launch = max(1, min(int(n), self.R))
+        self._record()
 
     def start(self) -> None:
         """Build the lists of the slots just loaded and compute their forces and plate force (F = F(x))."""
@@ -461,6 +488,21 @@ def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_d
                 refilled = True
             else:
                 eng.release(r)
+        if not queue and held and len(held) <= eng.R_launch // 2:
+            _compact(eng, held, ref, jobs)
         if refilled:
             eng.start()
     return time.perf_counter() - t0
+
+
+def _compact(eng: BatchedShear, held: dict, ref: dict, jobs: list) -> None:
+    """Move the runs still going into the lowest slots and launch over those only."""
+    n = len(held)
+    free = [r for r in range(n) if r not in held]
+    movers = sorted(r for r in held if r >= n)
+    for src, dst in zip(movers, free, strict=True):
+        eng.move(src, dst)
+        held[dst] = held.pop(src)
+        ref[dst] = ref.pop(src)
+        jobs[held[dst]].moves += 1
+    eng.shrink(n)
