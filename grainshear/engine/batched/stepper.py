@@ -258,9 +258,12 @@ class BatchedShear:
         self.wp.copy(arr, src, dest_offset=offset, src_offset=0, count=src.shape[0])
 
     def _get(self, arr, offset: int, count: int) -> np.ndarray:
+        """A host copy of ``arr[offset : offset + count]`` (on a GPU only that part is transferred)."""
         if self._cpu:
             return arr.numpy()[offset : offset + count].copy()
-        return arr.numpy()[offset : offset + count]
+        part = self.wp.empty(count, dtype=arr.dtype, device=self.device)
+        self.wp.copy(part, arr, dest_offset=0, src_offset=offset, count=count)
+        return part.numpy()
 
     @staticmethod
     def _v3(a: np.ndarray) -> np.ndarray:
