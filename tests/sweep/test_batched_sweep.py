@@ -97,3 +97,13 @@ def test_a_batched_sweep_killed_with_sigkill_keeps_its_finished_tasks_and_resume
     subprocess.run(sweep_command(study, "--out", whole, *flags), cwd=ROOT, capture_output=True, timeout=600)
     ref = load_results(whole).set_index("task_id").loc[after.index]
     assert (ref.steps == after.steps).all() and (ref.gamma_ms == after.gamma_ms).all()
+
+
+def test_reproduce_with_the_batched_backend_refuses_the_riverbed_and_fire_before_writing(tmp_path):
+    from grainshear.reproduce import reproduce
+
+    with pytest.raises(ParameterError, match="geometry riverbed: geometry = 'riverbed'"):
+        reproduce("smoke", tmp_path / "a", backend="batched")
+    with pytest.raises(ParameterError, match="geometry shear2d: finish = 'fire'"):
+        reproduce("smoke", tmp_path / "b", geometries=("shear2d",), fast=True, backend="batched")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
