@@ -65,7 +65,8 @@ def run_point(dim: int, L: int, sigma: float, runs: int, max_steps: int, preps: 
     )
     sa, sb = _summary(a), _summary(b)
     ks = stats.ks_2samp(a, b)
-    ad = stats.anderson_ksamp([a, b], method=stats.PermutationMethod(n_resamples=2000, random_state=1))
+    perm = stats.PermutationMethod(n_resamples=2000, random_state=1)
+    ad = stats.anderson_ksamp([a, b], variant="midrank", method=perm)
     grain_steps_serial = sum(s.steps for s, _ in pairs) * packings[0].N
     grain_steps_batched = sum(r.steps for _, r in pairs) * packings[0].N
     return {
@@ -83,6 +84,12 @@ def run_point(dim: int, L: int, sigma: float, runs: int, max_steps: int, preps: 
         "ad_p": float(ad.pvalue),
         "same_run_by_run": int(same),
         "median_steps_serial": float(np.median([s.steps for s, _ in pairs])),
+        # the seeds that differ run by run: (seed, serial steps, batched steps, serial gamma_ms, batched gamma_ms)
+        "differing": [
+            [s.seed, s.steps, r.steps, s.gamma_ms, r.gamma_ms]
+            for s, r in pairs
+            if not (s.steps == r.steps and abs(r.gamma_ms - s.gamma_ms) <= 1e-9 * abs(s.gamma_ms))
+        ],
         "cpu_seconds": {"prepare": prep_s, "serial": serial_s, "batched": batched_s},
         "ns_per_grain_step": {
             "serial": serial_s / grain_steps_serial * 1e9,
