@@ -23,6 +23,7 @@ SUPPORTED = {
     "floor": ("frozen_lattice",),
     "finish": ("damped",),
     "protocol": ("single",),
+    "friction": (0.0,),
 }
 
 _STATUS = {kn.MS_REACHED: RunStatus.MS, kn.STRAIN_CAP: RunStatus.STRAIN_CAP, kn.RAN_OUT: RunStatus.STEP_CAP}
@@ -30,7 +31,8 @@ _STATUS = {kn.MS_REACHED: RunStatus.MS, kn.STRAIN_CAP: RunStatus.STRAIN_CAP, kn.
 
 def check_batched(params) -> None:
     """Raise ParameterError naming the parameter and the allowed values when ``params`` asks for a setting
-    the batched backend does not run (a flat floor, the FIRE finish, the riverbed, the incremental protocol)."""
+    the batched backend does not run (a flat floor, the FIRE finish, the riverbed, the incremental protocol,
+    frictional grains)."""
     for name, allowed in SUPPORTED.items():
         value = getattr(params, name, allowed[0])
         if value not in allowed:

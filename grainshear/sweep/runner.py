@@ -266,7 +266,9 @@ def _check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds
 
     seen = set()
     for p in points:
-        key = (p.geometry, p.params.get("floor"), p.params.get("finish"), p.params.get("protocol"))
+        key = tuple(
+            str(p.params.get(name)) for name in ("geometry", "floor", "finish", "protocol", "friction")
+        )
         if key not in seen:
             seen.add(key)
             check_batched(_build_params(p.params))

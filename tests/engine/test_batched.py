@@ -95,6 +95,7 @@ def test_caps_censor_as_the_serial_engine_does(packings_2d):
         (ShearParams(dim=2, L=5, sigma=0.1, floor="flat_noslip"), "floor"),
         (ShearParams(dim=2, L=5, sigma=0.1, finish="fire"), "finish"),
         (RiverbedParams(L=10, sigma=0.3), "geometry"),
+        (ShearParams(dim=2, L=5, sigma=0.1, friction=0.3), "friction"),
     ],
 )
 def test_settings_it_does_not_run_are_refused_by_name(params, name, packings_2d):
