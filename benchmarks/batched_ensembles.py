@@ -103,7 +103,13 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=200, help="seeds per point (default 200)")
     ap.add_argument("--max-steps", type=int, default=1_000_000, help="the step cap of both backends")
     ap.add_argument("--json", metavar="OUT", help="write the figures here (after each point)")
+    ap.add_argument(
+        "--point", action="append", default=None, metavar="DIM,L,SIGMA", help="only this point (repeatable)"
+    )
     args = ap.parse_args(argv)
+    points = POINTS
+    if args.point:
+        points = [(int(d), int(L), float(s)) for d, L, s in (p.split(",") for p in args.point)]
     out: dict = {
         "version": __version__,
         "device": "cpu",
@@ -112,7 +118,7 @@ def main(argv=None) -> int:
         "points": [],
     }
     preps: dict = {}
-    for dim, L, sigma in POINTS:
+    for dim, L, sigma in points:
         res = run_point(dim, L, sigma, args.runs, args.max_steps, preps)
         out["points"].append(res)
         print(json.dumps(res), flush=True)
