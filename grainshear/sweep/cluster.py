@@ -37,14 +37,31 @@ def local_cluster(n_workers: int, dashboard: bool = False):
     else:
         kwargs["dashboard_address"] = None
         kwargs["scheduler_kwargs"] = {"dashboard_address": "127.0.0.1:0"}
-    return LocalCluster(
-        n_workers=int(n_workers),
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        silence_logs=logging.WARNING,
-        **kwargs,
-    )
+    with scheduler_routes():
+        return LocalCluster(
+            n_workers=int(n_workers),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            silence_logs=logging.WARNING,
+            **kwargs,
+        )
+
+
+@contextmanager
+def scheduler_routes():
+    """Start a scheduler in this block with a copy of Dask's HTTP routes, less the missing-bokeh page.
+
+    A scheduler whose dashboard is asked for while bokeh is absent appends that page to the routes list of
+    Dask's config in place, so every later scheduler of the process would serve it at /status, dashboard or
+    not; with a copy that append stays in the block (and without a dashboard no page is routed).
+    """
+    import dask
+
+    key = "distributed.scheduler.http.routes"
+    routes = [r for r in dask.config.get(key) if r != "distributed.http.scheduler.missing_bokeh"]
+    with dask.config.set({key: routes}):
+        yield
 
 
 @contextmanager

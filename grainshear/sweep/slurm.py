@@ -33,6 +33,7 @@ import subprocess
 from typing import Any
 
 from ..errors import ParameterError
+from .cluster import scheduler_routes
 
 #: the options of :func:`slurm_cluster` (``--slurm-option KEY=VALUE``); ``partition`` is another name of
 #: ``queue``; ``job_extra_directives`` may be given several times (one ``#SBATCH`` line each)
@@ -287,7 +288,8 @@ def slurm_cluster(jobs: int = 1, walltime: str | None = None, *, dashboard: bool
         kwargs["job_script_prologue"] = prologue
     kwargs.update((key, value) for key, value in options.items() if value is not None)
 
-    cluster = SLURMCluster(**kwargs)
+    with scheduler_routes():  # the missing-bokeh page of an earlier dashboard does not leak in
+        cluster = SLURMCluster(**kwargs)
     try:
         _test_submission(cluster.job_script())
     except BaseException:

@@ -167,6 +167,9 @@ def test_failed_and_unconverged_preparations_are_recorded(tmp_path, write_study,
 
 
 def test_local_cluster_listens_on_loopback_only(tmp_path):
+    # a cluster with a dashboard first: without bokeh its scheduler adds a page to Dask's routes in place,
+    # which must not reach the next scheduler of the process (the CI failure of a fresh clone)
+    local_cluster(1, dashboard=True).close()
     c = local_cluster(1)
     try:
         assert c.scheduler_address.startswith("tcp://127.0.0.1:")
