@@ -6,6 +6,8 @@ Units: D = m = p = 1 (those of :mod:`grainshear.units`).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..engine import kernels as kn
@@ -48,6 +50,7 @@ def shear_batch(
     seeds: list | None = None,
     slots: int | None = None,
     device: str | None = None,
+    on_done=None,
 ) -> list[RunResult | SimulationError]:
     """Drive every MS packing of ``packings`` at ``params.sigma`` to its next MS packing or a cap, together.
 
@@ -59,6 +62,9 @@ def shear_batch(
     seeds : list of int or None, recorded in the results (default: each packing's meta).
     slots : int >= 1 or None, runs advanced at once (default: all); a finished run's slot takes the next.
     device : a Warp device ("cpu", "cuda:0") or None (a GPU when there is one, else the CPU).
+    on_done : callable ``on_done(k, result)`` or None, called as each run ends (``k`` its index in
+        ``packings``, ``result`` what the returned list will hold there, but with ``wall_seconds`` the batch's
+        wall time so far shared out over the steps advanced so far): a caller can keep finished runs at once.
 
     Returns
     -------
@@ -101,17 +107,25 @@ def shear_batch(
     )
     jobs = [Job(p, geom.engine_config(params, p, driven=True).B_i, tag=k) for k, p in enumerate(packings)]
     dev = device or default_device()
-    wall = run_jobs(jobs, config, slots or len(jobs), dev)
-    total = sum(j.steps for j in jobs) or 1
-    out: list[RunResult | SimulationError] = []
-    for k, j in enumerate(jobs):
+
+    def outcome(k: int, j, wall_share: float):
         seed = seeds[k] if seeds is not None else packings[k].meta.get("seed")
         if j.code is None or j.code < 0:
             text = BATCH_ERROR_TEXT.get(j.code, "the run did not end") if j.code is not None else "no end"
-            out.append(SimulationError(text, j.error_step))
-            continue
-        out.append(_result(j, params, geom, seed, wall * j.steps / total, dev))
-    return out
+            return SimulationError(text, j.error_step)
+        return _result(j, params, geom, seed, wall_share, dev)
+
+    hook = None
+    if on_done is not None:
+        t0 = time.perf_counter()
+
+        def hook(j, steps_so_far: int) -> None:
+            share = (time.perf_counter() - t0) * j.steps / max(int(steps_so_far), 1)
+            on_done(j.tag, outcome(j.tag, j, share))
+
+    wall = run_jobs(jobs, config, slots or len(jobs), dev, on_done=hook)
+    total = sum(j.steps for j in jobs) or 1
+    return [outcome(k, j, wall * j.steps / total) for k, j in enumerate(jobs)]
 
 
 def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunResult:

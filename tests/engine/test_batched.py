@@ -66,6 +66,17 @@ def test_each_replica_matches_the_serial_engine_and_refilled_or_moved_slots_give
         assert np.array_equal(a.final.pos, b.final.pos)
 
 
+def test_on_done_hands_over_each_run_as_it_ends_with_the_returned_values(packings_2d):
+    params = ShearParams(dim=2, L=5, sigma=0.1)
+    seen: list = []
+    out = shear_batch(packings_2d, params, slots=2, device="cpu", on_done=lambda k, r: seen.append((k, r)))
+    assert sorted(k for k, _ in seen) == [0, 1, 2]
+    for k, r in seen:
+        assert (r.status, r.steps, r.gamma_ms, r.seed) == (out[k].status, out[k].steps, out[k].gamma_ms, out[k].seed)
+        assert np.array_equal(r.final.pos, out[k].final.pos)
+        assert 0.0 < r.wall_seconds
+
+
 def test_3d_replicas_match_the_serial_engine():
     params = ShearParams(dim=3, L=3, sigma=0.1)
     packings = [prepare_packing(params, seed).packing for seed in (1, 2)]

@@ -446,7 +446,8 @@ BATCH_ERROR_TEXT = {
 def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_done=None) -> float:
     """Drive every job to its end, ``slots`` at a time (a finished slot takes the next job); returns the
     wall seconds. Each job gets ``code`` (MS_REACHED, STRAIN_CAP, RAN_OUT for the step cap, or an error code
-    of :data:`BATCH_ERROR_TEXT`), ``steps`` and ``final``; ``on_done(job)`` is called as each one ends."""
+    of :data:`BATCH_ERROR_TEXT`), ``steps`` and ``final``; ``on_done(job, steps_so_far)`` is called as each one
+    ends (``steps_so_far``: the steps of every run advanced until then, its own included)."""
     t0 = time.perf_counter()
     if not jobs:
         return 0.0
@@ -455,6 +456,7 @@ def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_d
     eng = BatchedShear(jobs[0].packing, config, slots, device, y_top)
     queue = list(range(len(jobs)))
     held: dict[int, int] = {}
+    steps_so_far = 0
     ref = {}
 
     def fill(r):
@@ -475,6 +477,7 @@ def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_d
         steps = eng.slot_steps[act]
         n = int(np.min(np.minimum(config.n_check - steps % config.n_check, config.max_steps - steps)))
         eng.advance(max(1, n))
+        steps_so_far += max(1, n) * len(held)
         st = eng.status()
         refilled = False
         for r in list(held):
@@ -486,7 +489,7 @@ def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_d
             if code >= 0:
                 j.final = eng.final_state(r)
             if on_done is not None:
-                on_done(j)
+                on_done(j, steps_so_far)
             if fill(r):
                 refilled = True
             else:
