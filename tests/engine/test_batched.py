@@ -72,7 +72,12 @@ def test_on_done_hands_over_each_run_as_it_ends_with_the_returned_values(packing
     out = shear_batch(packings_2d, params, slots=2, device="cpu", on_done=lambda k, r: seen.append((k, r)))
     assert sorted(k for k, _ in seen) == [0, 1, 2]
     for k, r in seen:
-        assert (r.status, r.steps, r.gamma_ms, r.seed) == (out[k].status, out[k].steps, out[k].gamma_ms, out[k].seed)
+        assert (r.status, r.steps, r.gamma_ms, r.seed) == (
+            out[k].status,
+            out[k].steps,
+            out[k].gamma_ms,
+            out[k].seed,
+        )
         assert np.array_equal(r.final.pos, out[k].final.pos)
         assert 0.0 < r.wall_seconds
 
