@@ -11,7 +11,9 @@ Per-grain arrays (inverse masses, drag constants, image counts) are indexed ``r 
 
 The neighbour list is full (each pair stored in both rows), so forces are gathered, never scattered: no
 atomics on forces, and each row is sorted, so results do not depend on the order threads ran in (bit for bit
-the same on every run of a device; CPU and GPU may differ at round-off through fused multiply-adds).
+the same on every run of a device; CPU and GPU may differ at round-off through fused multiply-adds). An entry
+is one int32 (:func:`nb_key`) and D_ij is computed from the diameters where it is used: the force loop is
+bound by the memory it reads, on a GPU and, with many replicas out of cache, on the CPU.
 """
 
 import warp as wp
@@ -28,6 +30,14 @@ def pair_force(r2: wp.float64, dij: wp.float64, K: wp.float64, law: int):
     if law == 0:
         return K * (dij * inv_r - wp.float64(1.0)) * inv_r
     return K * (inv_r - wp.float64(1.0) / dij)
+
+
+@wp.func
+def nb_key(j: int, imx: int, imz: int):
+    """A neighbour list entry: particle j of the replica (bits 4 and up) and its periodic image along x and z
+    (-1, 0, 1; bits 2-3 and 0-1); the pair vector is x_i - x_j - (img_x L, 0, img_z L). Sorting keys sorts by j,
+    then by image. One int32 an entry keeps a row in one 64-byte line in 2D: the force loop reads little."""
+    return (j << 4) | ((imx + 1) << 2) | (imz + 1)
 
 
 @wp.kernel
@@ -281,8 +291,6 @@ def list_kernel(
     cell_count: wp.array(dtype=wp.int32),
     cells: wp.array2d(dtype=wp.int32),
     nb: wp.array2d(dtype=wp.int32),
-    nb_j: wp.array2d(dtype=wp.int32),
-    nb_geo: wp.array2d(dtype=wp.vec3d),
     nb_n: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
     N: int,
@@ -298,8 +306,8 @@ def list_kernel(
     L: wp.float64,
 ):
     """The full neighbour row of one grain (every other particle within D_ij + skin) or plate particle (its
-    grains), sorted by ``j * 9 + (img_x + 1) * 3 + (img_z + 1)`` (order-independent), then written as ``nb_j``
-    and ``nb_geo`` = (s_x, D_ij, s_z), the pair vector being x_i - x_j - (s_x, 0, s_z)."""
+    grains): one key per neighbour, :func:`nb_key` of j and its periodic image, the row sorted by key (so by j,
+    then the image: independent of the order the cells were filled in)."""
     t = wp.tid()
     nm = N + n_plate
     r = t / nm
@@ -353,7 +361,7 @@ def list_kernel(
                             rc = wp.float64(0.5) * (di + diam[r * n_all + j]) + skin
                             if wp.dot(d, d) < rc * rc:
                                 if n < cap:
-                                    nb[p - r * n_all + r * nm, n] = j * 9 + (imx + 1) * 3 + (imz + 1)
+                                    nb[p - r * n_all + r * nm, n] = nb_key(j, imx, imz)
                                 n = n + 1
     row = p - r * n_all + r * nm
     if n > cap:
@@ -367,16 +375,6 @@ def list_kernel(
             nb[row, b + 1] = nb[row, b]
             b = b - 1
         nb[row, b + 1] = key
-    # decoded for the force loop: j, and (s_x, D_ij, s_z) with s = img L the periodic shift of j
-    for a in range(n):
-        key = nb[row, a]
-        j = key / 9
-        rem = key - j * 9
-        imx = rem / 3 - 1
-        imz = rem - (rem / 3) * 3 - 1
-        nb_j[row, a] = j
-        dij = wp.float64(0.5) * (di + diam[r * n_all + j])
-        nb_geo[row, a] = wp.vec3d(wp.float64(float(imx)) * L, dij, wp.float64(float(imz)) * L)
     nb_n[row] = n
     if i < N:
         x_ref[r * N + i] = xi
@@ -386,10 +384,11 @@ def list_kernel(
 def forces_kernel(
     mask: wp.array(dtype=wp.int32),
     x: wp.array(dtype=wp.vec3d),
-    nb_j: wp.array2d(dtype=wp.int32),
-    nb_geo: wp.array2d(dtype=wp.vec3d),
+    diam: wp.array(dtype=wp.float64),
+    nb: wp.array2d(dtype=wp.int32),
     nb_n: wp.array(dtype=wp.int32),
     F: wp.array(dtype=wp.vec3d),
+    L: wp.float64,
     step: wp.array(dtype=wp.int32),
     bad_step: wp.array(dtype=wp.int32),
     N: int,
@@ -408,17 +407,26 @@ def forces_kernel(
     p = r * n_all + (t - r * nm)
     base = r * n_all
     xi = x[p]
+    di = diam[p]
     f = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
     quarter = wp.float64(0.25)
+    half = wp.float64(0.5)
     for q in range(nb_n[t]):
-        g = nb_geo[t, q]
-        xj = x[base + nb_j[t, q]]
-        d = wp.vec3d(xi[0] - xj[0] - g[0], xi[1] - xj[1], xi[2] - xj[2] - g[2])
+        key = nb[t, q]
+        j = base + (key >> 4)
+        xj = x[j]
+        sx = wp.float64(float(((key >> 2) & 3) - 1)) * L
+        sz = wp.float64(float((key & 3) - 1)) * L
+        d = wp.vec3d(xi[0] - xj[0] - sx, xi[1] - xj[1], xi[2] - xj[2] - sz)
         r2 = wp.dot(d, d)
-        dij = g[1]
+        dij = half * (di + diam[j])
         qq = dij * dij
+        # |F|/r is 0 for a pair out of contact and the sum adds 0 * d (the same sum: x + 0 = x), so the loop
+        # has no data-dependent branch around the sum (a mispredicted one per neighbour halves the CPU's speed)
+        c = wp.float64(0.0)
         if r2 < qq:
             if r2 < quarter * qq:
                 wp.atomic_min(bad_step, r, step[r])
-            f = f + pair_force(r2, dij, K, law) * d
+            c = pair_force(r2, dij, K, law)
+        f = f + c * d
     F[p] = f

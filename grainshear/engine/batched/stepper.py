@@ -159,8 +159,6 @@ class BatchedShear:
         self.cell_count = z(R * self.ncell, wp.int32)
         self.cells = wp.zeros((R * self.ncell, cell_cap), dtype=wp.int32, device=device)
         self.nb = wp.zeros((R * nm, nb_cap), dtype=wp.int32, device=device)
-        self.nb_j = wp.zeros((R * nm, nb_cap), dtype=wp.int32, device=device)
-        self.nb_geo = wp.zeros((R * nm, nb_cap), dtype=v3, device=device)
         self.nb_n = z(R * nm, wp.int32)
         self.slot_steps = np.zeros(R, dtype=np.int64)
         self.is_active = np.zeros(R, dtype=bool)
@@ -173,7 +171,7 @@ class BatchedShear:
         self._per_slot.update(dict.fromkeys(("v", "x_ref", "inv_m", "bm", "kc", "image"), N))
         one = ("plate_pos", "plate_vel", "plate_ref", "Fp", "fmax2", "vmax2", "bad_step", *names)
         self._per_slot.update(dict.fromkeys(one, 1))
-        self._per_slot.update(dict.fromkeys(("nb", "nb_j", "nb_geo"), nm * nb_cap))
+        self._per_slot.update({"nb": nm * nb_cap})
         self._per_slot.update({"plate_shift": n_plate, "nb_n": nm})
         self._record()
 
@@ -228,8 +226,8 @@ class BatchedShear:
             rec(
                 bk.list_kernel,
                 R * nm,
-                [self.need, self.x, self.diam, self.x_ref, self.cell_count, self.cells, self.nb, self.nb_j,
-                 self.nb_geo, self.nb_n, self.overflow, N, self.n_plate, n_all, f64(c.skin), *grid, f64(self.L)],
+                [self.need, self.x, self.diam, self.x_ref, self.cell_count, self.cells, self.nb, self.nb_n,
+                 self.overflow, N, self.n_plate, n_all, f64(c.skin), *grid, f64(self.L)],
             ),
         ]  # fmt: skip
 
@@ -237,8 +235,8 @@ class BatchedShear:
             return rec(
                 bk.forces_kernel,
                 R * nm,
-                [mask, self.x, self.nb_j, self.nb_geo, self.nb_n, self.F, self.step, self.bad_step, N,
-                 self.n_plate, n_all, f64(c.K), int(c.law)],
+                [mask, self.x, self.diam, self.nb, self.nb_n, self.F, f64(self.L), self.step, self.bad_step,
+                 N, self.n_plate, n_all, f64(c.K), int(c.law)],
             )  # fmt: skip
 
         self.cmd_forces = forces(self.active)
