@@ -8,6 +8,10 @@
                                   ``keep_packings``, else only the latest one while the path runs (to resume)
     DIR/checkpoints/<kind>-<id>.npz  with checkpoints on: the saved state of a running preparation ("prep-") or
                                   driven run ("run-"), written by the worker, deleted once its row is stored
+    DIR/checkpoints/batched/<kind>-<id>.json (.npz)  with the batched backend: each finished preparation
+                                  ("prep-", by prep_id) and run ("run-", by task_id) of a task, its row and
+                                  packing, written by the worker as it ends, deleted once its row is stored
+                                  (:mod:`.kept`)
 
 Packings are written to a temporary name and moved into place (``Packing.to_npz``), and a row naming a file
 is committed only after the file is in place; a file with no row is an orphan that the next sweep overwrites.
@@ -24,10 +28,12 @@ PREP_DIR = os.path.join("packings", "prep")
 FINAL_DIR = os.path.join("packings", "final")
 STEP_DIR = os.path.join("packings", "steps")
 CHECKPOINT_DIR = "checkpoints"
+KEPT_DIR = os.path.join(CHECKPOINT_DIR, "batched")
 #: the suffix ``Packing.to_npz`` wrote before its rename up to version 0.1 (``name.npz.tmp.npz``)
 TMP_SUFFIX = ".tmp.npz"
-#: the temporary names of :func:`grainshear.atomic.atomic_path` for a ``.npz`` (``.name.tmp<pid>.npz``)
-_ATOMIC_TMP = re.compile(r"^\..+\.tmp\d+\.npz$")
+#: the temporary names of :func:`grainshear.atomic.atomic_path` for a ``.npz`` or ``.json``
+#: (``.name.tmp<pid>.npz``)
+_ATOMIC_TMP = re.compile(r"^\..+\.tmp\d+\.(npz|json)$")
 
 
 def db_path(out) -> str:
@@ -58,6 +64,11 @@ def checkpoint_file(out, kind: str, ident: str) -> str:
     return os.path.join(os.path.abspath(os.fspath(out)), CHECKPOINT_DIR, f"{kind}-{ident}.npz")
 
 
+def kept_dir(out) -> str:
+    """Absolute path of the folder of the finished values of batched tasks (:mod:`.kept`)."""
+    return os.path.join(os.path.abspath(os.fspath(out)), KEPT_DIR)
+
+
 def make_dirs(out) -> None:
     for sub in (PREP_DIR, FINAL_DIR):
         os.makedirs(os.path.join(os.fspath(out), sub), exist_ok=True)
@@ -68,7 +79,13 @@ def remove_partial_files(out) -> list:
     removed = []
     step_root = os.path.join(os.fspath(out), STEP_DIR)
     step_dirs = sorted(os.listdir(step_root)) if os.path.isdir(step_root) else []
-    for sub in (PREP_DIR, FINAL_DIR, CHECKPOINT_DIR, *(os.path.join(STEP_DIR, d) for d in step_dirs)):
+    for sub in (
+        PREP_DIR,
+        FINAL_DIR,
+        CHECKPOINT_DIR,
+        KEPT_DIR,
+        *(os.path.join(STEP_DIR, d) for d in step_dirs),
+    ):
         d = os.path.join(os.fspath(out), sub)
         if not os.path.isdir(d):
             continue

@@ -50,8 +50,10 @@ class SweepSummary:
     study after this sweep (:mod:`grainshear.status`).
     preps_run : preparations computed by this sweep; preps_reused : stored ones its runs started from.
     wall_seconds : float; scheduler : str, the scheduler's address (empty when nothing had to run).
-    bundles : tasks that each ran several preparations and their runs (``bundle_seconds``); handed_back : tasks
-    handed back near their worker's deadline and submitted again (with checkpoints).
+    bundles : tasks that each ran several preparations and their runs (``bundle_seconds``, and every task of
+    the batched backend); handed_back : tasks handed back near their worker's deadline and submitted again
+    (with checkpoints); read_back : preparations and runs of batched tasks read back from the values kept as
+    they finished (:mod:`.kept`: an earlier try of their task was lost) rather than computed again.
     """
 
     out: str
@@ -69,6 +71,7 @@ class SweepSummary:
     scheduler: str
     bundles: int = 0
     handed_back: int = 0
+    read_back: int = 0
 
 
 def run_sweep(
@@ -117,9 +120,12 @@ def run_sweep(
     backend : "serial" (the numba engine, a task per run) or "batched" (:mod:`grainshear.engine.batched`:
         the runs of a point are driven together, one task per ``batch_size`` preparations of a point with all
         their runs; a GPU when the worker has one). The batched backend refuses settings it does not run
-        (ParameterError, nothing written) and ``checkpoint_every``/``bundle_seconds``.
+        (ParameterError, nothing written) and ``checkpoint_every``/``bundle_seconds``. Its tasks always keep
+        each preparation and run as it finishes, under ``out/checkpoints/batched`` (:mod:`.kept`; on a
+        cluster, where the workers see ``out``), until the client has stored its row: a task run again after
+        its worker died, or by a re-run of a killed sweep, reads those back and computes only the rest.
     batch_size : int >= 1 or None, with ``backend="batched"``: preparations per task (default 1024); a
-        killed sweep loses only the runs of the tasks still running.
+        killed task loses only its preparations and runs not finished (see ``backend``).
     device : with ``backend="batched"``: the Warp device of the workers ("cpu", "cuda:0"; default: a GPU
         when there is one).
 
@@ -157,12 +163,15 @@ def run_sweep(
             "margin": float(handback_margin),
         }
     os.makedirs(out, exist_ok=True)
+    kept = layout.kept_dir(out) if batch else None
     t0 = time.perf_counter()
     with DirLock(layout.lock_path(out)):
         store = Store.open(layout.db_path(out))
         session = run = None
         try:
             layout.make_dirs(out)
+            if kept is not None:  # made here, by the client: a worker keeps values only where it sees it
+                os.makedirs(kept, exist_ok=True)
             for path in layout.remove_partial_files(out):
                 logger.info("removed the partial file %s left by an interrupted sweep", path)
             session = store.begin_session(
@@ -174,6 +183,10 @@ def run_sweep(
             )
             store.add_study(spec, session)
             finished = store.finished()
+            if kept is not None:  # a value is kept only until its row is stored (a sweep killed in between)
+                from .kept import remove_stored_values
+
+                remove_stored_values(kept, store.preps(), finished)
             skip = {t for t, s in finished.items() if s != RunStatus.FAILED or not retry_failed}
             todo = [p for p in points if p.task_id not in skip]
             run = _Sweep(
@@ -192,6 +205,7 @@ def run_sweep(
                 bundle_seconds,
                 batch,
                 device,
+                kept,
             )
             store.update_session(session, n_skipped=len(points) - len(todo))
             address = ""
@@ -205,6 +219,10 @@ def run_sweep(
                     run.execute(client)
             if ckpt is not None:
                 _remove_finished_checkpoints(out, store)
+            if kept is not None:  # the values whose rows are stored (a copy a lost task's rerun left behind)
+                from .kept import remove_stored_values
+
+                remove_stored_values(kept, store.preps(), store.finished(), prune=True)
             run.report(finished=True)
             store.update_session(
                 session,
@@ -241,6 +259,7 @@ def run_sweep(
         scheduler=address,
         bundles=run.n_bundles,
         handed_back=run.handed_back,
+        read_back=run.read_back,
     )
 
 
@@ -295,9 +314,12 @@ class _Sweep:
         bundle_seconds=None,
         batch=None,
         device=None,
+        kept=None,
     ):
         self.store, self.out, self.session = store, out, session
         self.batch, self.device = batch, device
+        self.kept = kept  # the folder of the batched tasks' kept values (:mod:`.kept`), or None
+        self.read_back = 0
         self.spec = spec
         self.ckpt = ckpt
         self.bundle_seconds = bundle_seconds
@@ -434,6 +456,7 @@ class _Sweep:
                 self.keep,
                 None,
                 self.device,
+                self.kept,
                 key=self._key("bundle", bid),
                 pure=False,
             )
@@ -485,12 +508,36 @@ class _Sweep:
             self.store.mark_submitted([tid for g in groups for _p, _s, tid in g["runs"]])
             self._submit_bundle(groups, attempt + 1)
             return
-        for g in groups:
+        for g in groups:  # what its tries kept as it finished is stored, the rest recorded as failed
             if g["stored"] is None and g["prep_id"] not in self.stored:
-                row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
-                preps.append(self._prep_identity(g["prep_id"], {**row, "version": __version__}))
+                value = self._kept_value("prep", g["prep_id"])
+                if value is not None:
+                    preps.append(self._prep_row(g["prep_id"], value))
+                else:
+                    row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
+                    preps.append(self._prep_identity(g["prep_id"], {**row, "version": __version__}))
             for _params, _seed, tid in g["runs"]:
-                runs.append(self._failed_row(self.point[tid], message, tb))
+                value = self._kept_value("run", tid)
+                if value is not None:
+                    runs.append(self._run_row(self.point[tid], value))
+                else:
+                    runs.append(self._failed_row(self.point[tid], message, tb))
+
+    def _kept_value(self, kind, ident):
+        """The value a lost batched task kept for a preparation or run (:mod:`.kept`), as the task would have
+        returned it, marked ``read_back`` (by the client: ``worker`` None); None when none was kept."""
+        if self.kept is None:
+            return None
+        from .kept import read_value
+
+        value = read_value(self.kept, kind, ident, want_packing=kind == "run" and self.keep)
+        if value is None:
+            return None
+        row = value["row"]
+        row["read_back"] = {"worker": None, "written_by": value["meta"].get("worker"), "at": time.time()}
+        if kind == "prep":
+            return {"prep_id": ident, "row": row, "packing": value["packing"]}
+        return {"task_id": ident, "row": row, "final": value["packing"] if self.keep else None}
 
     def _stored_payload(self, row):
         """The stored preparation as a task input, or None when it must be (re)computed."""
@@ -704,6 +751,13 @@ class _Sweep:
                 _remove(layout.checkpoint_file(self.out, "run", row["task_id"]))
             for row in steps:
                 _remove(layout.checkpoint_file(self.out, "step", step_ident(row["task_id"], row["k"])))
+        if self.kept is not None:  # likewise the values that batched tasks kept as they finished
+            from .kept import remove_value
+
+            for row in preps:
+                remove_value(self.kept, "prep", row["prep_id"])
+            for row in runs:
+                remove_value(self.kept, "run", row["task_id"])
         for p, stale in after:  # the rows are committed: drop files no longer needed, go on with the paths
             if stale is not None:
                 _remove(os.path.join(self.out, stale) if p is not None else stale)
@@ -758,10 +812,23 @@ class _Sweep:
 
     def _resumed_events(self, preps, runs, steps) -> list:
         """A ``resumed`` checkpoint event for each finished row that continued from a checkpoint (a step of
-        an incremental path: the event's id is its checkpoint's name, :func:`.tasks.step_ident`)."""
+        an incremental path: the event's id is its checkpoint's name, :func:`.tasks.step_ident`), and a
+        ``read_back`` event for each row of a batched task read back from its kept value (:mod:`.kept`):
+        ``stage`` "prepare" or "shear", ``step`` its last step (nothing was computed again), ``worker`` the
+        one that read it (None: the client)."""
         out = []
         for kind, rows in (("prep", preps), ("run", runs), ("step", steps)):
             for row in rows:
+                back = row.get("read_back")
+                if back is not None:
+                    self.read_back += 1
+                    info = {
+                        "stage": "prepare" if kind == "prep" else "shear",
+                        "step": row.get("steps"),
+                        "worker": back.get("worker"),
+                    }
+                    ident = row["prep_id"] if kind == "prep" else row["task_id"]
+                    out.append(self._event(ident, kind, "read_back", info))
                 if row.get("resumed_from") is not None:
                     info = {
                         "stage": "prepare" if kind == "prep" else "shear",

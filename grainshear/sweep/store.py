@@ -130,7 +130,9 @@ INCREMENT_COLUMNS = (
 )
 #: one row per checkpoint event of a sweep with checkpoints: a task ``handed_back`` near its worker's deadline,
 #: or a finished task ``resumed`` from a checkpoint (``step``: the step it was saved at / resumed from); ``kind``
-#: is "prep" (``id`` a prep_id) or "run" (a task_id). Additive, like ``increments``.
+#: is "prep" (``id`` a prep_id) or "run" (a task_id). With the batched backend, a preparation or run
+#: ``read_back`` from the value its batched task kept as it finished (``step``: its last; :mod:`.kept`).
+#: Additive, like ``increments``.
 CHECKPOINT_COLUMNS = ("id", "kind", "event", "stage", "step", "worker", "session", "at")
 #: statuses of a finished run; FAILED is the only one ``--retry-failed`` runs again
 RUN_STATUSES = STORED_STATUSES

@@ -408,43 +408,136 @@ def bundle_task(groups: list, keep_packing: bool, ckpt: dict | None = None) -> d
 
 
 def batched_task(
-    groups: list, keep_packing: bool, slots: int | None = None, device: str | None = None
+    groups: list,
+    keep_packing: bool,
+    slots: int | None = None,
+    device: str | None = None,
+    kept: str | None = None,
 ) -> dict:
     """Prepare a point's preparations, then drive all their runs at once on the batched backend.
 
     Takes and returns what :func:`bundle_task` does (``groups``, ``keep_packing``; ``preps``, ``runs``,
-    ``rest`` (always empty: the batched backend has no checkpoints to hand back), ``handed_back`` None). The
-    preparations run one after another on the serial engine; the runs that start from an MS preparation are
+    ``rest`` (always empty: the batched backend has no checkpoints inside a run to hand back), ``handed_back``
+    None). The preparations run by :func:`_prepare_groups`; the runs that start from an MS preparation are
     driven together per parameter set by :func:`grainshear.protocols.batched.shear_batch` (``slots`` at a
     time, on ``device``: a GPU when there is one); the others are recorded as :func:`run_task` records them.
+
+    ``kept`` (the sweep's :func:`.layout.kept_dir`, absolute, or None) keeps each preparation and each run as
+    it ends (:mod:`.kept`), and a value already kept there is read back instead of computed: a task started
+    again after its worker died, or by a re-run of a killed sweep, computes only what had not finished. A value
+    read back has ``read_back`` in its row ({"worker": the worker that read it, "written_by": the one that
+    computed it, "at": seconds since the epoch}); the rest of its row is as it was kept.
     """
     import json
 
+    from . import kept as kv
+
+    worker = _worker_address()
     out: dict[str, Any] = {"preps": [], "runs": [], "rest": [], "handed_back": None}
+    preps: dict[str, dict] = {}
+    fresh = []
+    for g in groups:
+        if g["stored"] is not None:
+            preps[g["prep_id"]] = g["stored"]
+            continue
+        value = _read_back(kept, "prep", g["prep_id"], False, worker)
+        if value is None:
+            fresh.append(g)
+        else:
+            preps[g["prep_id"]] = {"prep_id": g["prep_id"], "row": value["row"], "packing": value["packing"]}
+
+    def prep_done(_k: int, value: dict) -> None:
+        if value["packing"] is not None:  # a preparation that raised is not kept: it is tried again
+            kv.keep_value(kept, "prep", value["prep_id"], value["row"], value["packing"], worker)
+
+    for value in _prepare_groups(fresh, prep_done, slots, device):
+        preps[value["prep_id"]] = value
+    out["preps"] = [preps[g["prep_id"]] for g in groups if g["stored"] is None]
+
     pending: dict[str, list] = {}
     by_id: dict[str, dict] = {}
     for g in groups:
-        prep = g["stored"]
-        if prep is None:
-            prep = prepare_task(g["prep_params"], g["seed"], g["prep_id"])
-            out["preps"].append(prep)
+        prep = preps[g["prep_id"]]
         for params, seed, task_id in g["runs"]:
             if prep["row"]["status"] != RunStatus.MS:
                 by_id[task_id] = run_task(prep, params, seed, task_id, keep_packing)
+                continue
+            value = _read_back(kept, "run", task_id, keep_packing, worker)
+            if value is not None:
+                by_id[task_id] = {
+                    "task_id": task_id,
+                    "row": value["row"],
+                    "final": value["packing"] if keep_packing else None,
+                }
             else:
                 key = json.dumps(params, sort_keys=True, default=str)
                 pending.setdefault(key, []).append((prep, params, seed, task_id))
+
+    def run_done(value: dict) -> None:
+        kv.keep_value(kept, "run", value["task_id"], value["row"], value["final"], worker)
+
     for runs in pending.values():
-        for value in _batched_runs(runs, keep_packing, slots, device):
+        for value in _batched_runs(runs, keep_packing, slots, device, on_done=run_done if kept else None):
             by_id[value["task_id"]] = value
     out["runs"] = [by_id[tid] for g in groups for _p, _s, tid in g["runs"]]
     return out
 
 
-def _batched_runs(runs: list, keep_packing: bool, slots, device) -> list:
-    """The :func:`run_task` values of runs with one parameter set, driven together."""
+def _read_back(kept, kind: str, ident: str, want_packing: bool, worker) -> dict | None:
+    """A value kept by an earlier try of a batched task (:func:`.kept.read_value`), its row marked
+    ``read_back``; None when there is none."""
+    if kept is None:
+        return None
+    from .kept import read_value
+
+    value = read_value(kept, kind, ident, want_packing=want_packing)
+    if value is not None:
+        logger.info("%s %s read back from %s: not computed again", kind, ident, kept)
+        value["row"]["read_back"] = {
+            "worker": worker,
+            "written_by": value["meta"].get("worker"),
+            "at": time.time(),
+        }
+    return value
+
+
+def _prepare_groups(groups: list, on_done=None, slots: int | None = None, device: str | None = None) -> list:
+    """The :func:`prepare_task` values of ``groups`` (a :func:`batched_task`'s groups still to prepare: one
+    point's preparation parameters, several seeds), in order, calling ``on_done(k, value)`` as the k-th ends.
+
+    The one place where a batched task prepares: one after another on the serial engine (``slots`` and
+    ``device`` are for batched preparation, which will replace this body).
+    """
+    values = []
+    for k, g in enumerate(groups):
+        value = prepare_task(g["prep_params"], g["seed"], g["prep_id"])
+        if on_done is not None:
+            on_done(k, value)
+        values.append(value)
+    return values
+
+
+def _batched_runs(runs: list, keep_packing: bool, slots, device, on_done=None) -> list:
+    """The :func:`run_task` values of runs with one parameter set, driven together; ``on_done(value)`` is
+    called with each as its run ends (its ``finished_at`` and ``task_seconds`` then, since the batch began).
+
+    The values returned are those, with ``wall_seconds`` the run's share of the whole batch's wall time
+    (:func:`~grainshear.protocols.batched.shear_batch`). When the batch fails as a whole, the runs that had
+    ended keep their values and the others are recorded as failed.
+    """
     t0 = time.perf_counter()
     started = time.time()
+    ended: dict[int, dict] = {}
+
+    def finished(k: int, res) -> None:
+        try:
+            ended[k] = _batched_value(runs[k], res, keep_packing, started, t0)
+            if on_done is not None:
+                on_done(ended[k])
+        except Exception as exc:  # noqa: BLE001 - never lose the batch for one value: built again at the end
+            logger.warning("run %s: its value could not be taken as it ended (%s)", runs[k][3], exc)
+            ended.pop(k, None)
+
     results: list = []
     try:
         from ..protocols.batched import shear_batch
@@ -456,47 +549,59 @@ def _batched_runs(runs: list, keep_packing: bool, slots, device) -> list:
             seeds=[seed for _prep, _p, seed, _t in runs],
             slots=slots,
             device=device,
+            on_done=finished,
         )
-    except Exception as exc:  # noqa: BLE001 - the whole batch failed: each run recorded as failed
+    except Exception as exc:  # noqa: BLE001 - the whole batch failed: each run not ended recorded as failed
         results = [exc] * len(runs)
     values = []
-    for (prep, _params, _seed, task_id), res in zip(runs, results, strict=True):
-        p = prep["row"]
-        row: dict[str, Any] = {
-            "prepare_steps": p.get("steps"),
-            "prepare_seconds": p.get("wall_seconds"),
-            "error": None,
-            "traceback": None,
-            "measure": None,
-        }
-        final = None
-        if isinstance(res, BaseException):
-            message = f"{type(res).__name__}: {res}"
-            tb = "".join(traceback.format_exception(res))
-            row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
-        else:
-            row.update(
-                status=res.status,
-                observable=res.observable,
-                value=float(res.value),
-                censored=bool(res.censored),
-                converged=bool(res.converged),
-                steps=int(res.steps),
-                wall_seconds=float(res.wall_seconds),
-                phi_ms=float(res.phi_ms),
-                plate_initial=[float(v) for v in res.plate_initial],
-                plate_final=[float(v) for v in res.plate_final],
-                measure=measure_columns(res.final),
-                resumed_from=None,
-            )
-            if keep_packing:
-                final = res.final
-        row.update(
-            worker=_worker_address(),
-            version=__version__,
-            started_at=started,
-            finished_at=time.time(),
-            task_seconds=time.perf_counter() - t0,
-        )
-        values.append({"task_id": task_id, "row": row, "final": final})
+    for k, (run, res) in enumerate(zip(runs, results, strict=True)):
+        value = ended.get(k)
+        if value is None:
+            value = _batched_value(run, res, keep_packing, started, t0)
+        elif not isinstance(res, BaseException) and value["row"].get("wall_seconds") is not None:
+            value["row"]["wall_seconds"] = float(res.wall_seconds)
+        values.append(value)
     return values
+
+
+def _batched_value(run: tuple, res, keep_packing: bool, started: float, t0: float) -> dict:
+    """The :func:`run_task` value of one run of a batch: ``res`` its RunResult or exception."""
+    prep, _params, _seed, task_id = run
+    p = prep["row"]
+    row: dict[str, Any] = {
+        "prepare_steps": p.get("steps"),
+        "prepare_seconds": p.get("wall_seconds"),
+        "error": None,
+        "traceback": None,
+        "measure": None,
+    }
+    final = None
+    if isinstance(res, BaseException):
+        message = f"{type(res).__name__}: {res}"
+        tb = "".join(traceback.format_exception(res))
+        row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
+    else:
+        row.update(
+            status=res.status,
+            observable=res.observable,
+            value=float(res.value),
+            censored=bool(res.censored),
+            converged=bool(res.converged),
+            steps=int(res.steps),
+            wall_seconds=float(res.wall_seconds),
+            phi_ms=float(res.phi_ms),
+            plate_initial=[float(v) for v in res.plate_initial],
+            plate_final=[float(v) for v in res.plate_final],
+            measure=measure_columns(res.final),
+            resumed_from=None,
+        )
+        if keep_packing:
+            final = res.final
+    row.update(
+        worker=_worker_address(),
+        version=__version__,
+        started_at=started,
+        finished_at=time.time(),
+        task_seconds=time.perf_counter() - t0,
+    )
+    return {"task_id": task_id, "row": row, "final": final}
