@@ -23,11 +23,11 @@ from .conftest import ROOT, count_rows, kill_group, popen_sweep, study_text, swe
 
 pytest.importorskip("warp")
 
-#: 2D L = 5, seeds 0 and 1: at Sigma = 0.1 both runs reach MS in ~10 000 and ~42 000 steps (~3 s together on
-#: the CPU); at Sigma = 0.5 both flow to the step cap, 60 000 steps (~4 s more): a task runs the fast batch,
-#: keeps its two runs, then runs the slow one, during which the tests SIGKILL
+#: 2D L = 5, seeds 3 and 4: at Sigma = 0.1 both runs reach MS, in 8300 and 3500 steps (~1 s together on the
+#: CPU); at Sigma = 0.5 both flow to the step cap, 40 000 steps (~3 s more): a task runs the fast batch, keeps
+#: its two runs, then runs the slow one, during which the tests SIGKILL
 FAST, SLOW = 0.1, 0.5
-STUDY = {"L": (5,), "sigma": (FAST, SLOW), "runs": 2, "params": {"max_steps_shear": 60000}}
+STUDY = {"L": (5,), "sigma": (FAST, SLOW), "runs": 2, "base_seed": 3, "params": {"max_steps_shear": 40000}}
 FLAGS = ["--workers", "1", "--backend", "batched", "--device", "cpu"]
 
 
