@@ -94,7 +94,9 @@ def add_execution_arguments(p) -> None:
         help="serial (the numba engine, a task per run; default) or batched (the runs of a point driven "
         "together by NVIDIA Warp kernels, on a GPU when the worker has one, else its CPU; simple shear with "
         "the frozen floor, the damped finish and the single protocol; no --checkpoint-every or "
-        "--bundle-seconds; needs pip install 'grainshear[batched]')",
+        "--bundle-seconds, but each finished run of a task is kept under DIR/checkpoints/batched until "
+        "stored, so a killed task or sweep redoes only its unfinished runs; needs pip install "
+        "'grainshear[batched]')",
     )
     p.add_argument(
         "--batch-size",

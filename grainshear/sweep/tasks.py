@@ -1,7 +1,8 @@
 """The work a sweep hands to Dask workers: pure functions from parameters to plain rows (and packings).
 
-Workers never touch the results directory: they return rows and Packing objects to the client, which alone
-writes the store and the npz files (so a cluster needs no shared file system). A run that raises, numerically
+Workers return rows and Packing objects to the client, which alone writes the store and the npz files (so a
+cluster needs no shared file system); the one exception is ``DIR/checkpoints``, where, when they see it,
+workers save checkpoints (``checkpoint_every``) and batched tasks keep their finished values (:mod:`.kept`). A run that raises, numerically
 (:class:`~grainshear.errors.SimulationError`) or through a bug, returns a ``failed`` row with its message and
 traceback instead of raising, so that the sweep goes on. Units: those of :mod:`grainshear.units`.
 """
