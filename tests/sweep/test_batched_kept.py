@@ -209,3 +209,52 @@ def test_a_sweep_sigkilled_mid_batch_and_run_again_runs_only_the_unfinished_runs
     assert rerun.returncode == 0, rerun.stderr
     _check(study, out, unkilled, fast, slow, t_kill, session=2)
     assert (load_results(out).session == 2).all()
+
+
+@pytest.mark.slow
+def test_a_batched_task_dask_gives_up_on_stores_what_it_kept_and_fails_only_the_rest(tmp_path, unkilled):
+    """Dask gives up on the task at its worker's first death (``allowed-failures`` 0) and the sweep has no
+    retries: the runs the task had kept are stored (read back by the client), only the others fail, and
+    ``--retry-failed`` then runs those alone."""
+    import threading
+
+    import dask
+
+    study = _write(tmp_path, **STUDY)
+    out = tmp_path / "out"
+    points = SweepSpec.from_toml(study).statepoints()
+    fast = sorted(p.task_id for p in points if p.params["sigma"] == FAST)
+    slow = sorted(p.task_id for p in points if p.params["sigma"] == SLOW)
+    killed = {}
+
+    def kill_when_kept():
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and "at" not in killed:
+            values = [kv.read_value(kept_dir(out), "run", t) for t in fast]
+            if all(values):
+                os.kill(values[0]["meta"]["pid"], signal.SIGKILL)
+                killed["at"] = time.time()
+            time.sleep(0.005)
+
+    watcher = threading.Thread(target=kill_when_kept, daemon=True)
+    watcher.start()
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        summary = run_sweep(study, out, workers=1, retries=0, backend="batched", device="cpu")
+    watcher.join(timeout=5)
+    assert "at" in killed, "the task ended before its fast runs were kept"
+    assert summary.failed == 2 and summary.done == 2 and summary.read_back == 4  # 2 runs, 2 preparations
+    rows = load_results(out).set_index("task_id").sort_index()
+    assert (rows.loc[slow].status == "failed").all() and rows.loc[slow].error.str.contains(
+        "KilledWorker"
+    ).all()
+    for k in ("status", "steps", "gamma_ms", "phi_ms", "prepare_steps"):
+        assert (rows.loc[fast, k] == unkilled.loc[fast, k]).all(), k
+    assert (rows.loc[fast].finished_at < killed["at"]).all()
+    back = [e for e in _events(out) if e[2] == "read_back"]
+    assert len(back) == 4 and all(e[5] is None for e in back)  # read back by the client
+    again = run_sweep(study, out, workers=1, retry_failed=True, backend="batched", device="cpu")
+    assert again.executed == 2 and again.read_back == 0  # the slow runs alone, from the stored preparations
+    rows = load_results(out).set_index("task_id").sort_index()
+    for k in ("status", "steps", "gamma_ms", "phi_ms", "prepare_steps"):
+        assert (rows[k] == unkilled[k]).all(), k
+    assert not (out / KEPT_DIR).exists()
