@@ -2,9 +2,10 @@
 
 Workers return rows and Packing objects to the client, which alone writes the store and the npz files (so a
 cluster needs no shared file system); the one exception is ``DIR/checkpoints``, where, when they see it,
-workers save checkpoints (``checkpoint_every``) and batched tasks keep their finished values (:mod:`.kept`). A run that raises, numerically
-(:class:`~grainshear.errors.SimulationError`) or through a bug, returns a ``failed`` row with its message and
-traceback instead of raising, so that the sweep goes on. Units: those of :mod:`grainshear.units`.
+workers save checkpoints (``checkpoint_every``) and batched tasks keep their finished values (:mod:`.kept`).
+A run that raises, numerically (:class:`~grainshear.errors.SimulationError`) or through a bug, returns a
+``failed`` row with its message and traceback instead of raising, so that the sweep goes on. Units: those of
+:mod:`grainshear.units`.
 """
 
 from __future__ import annotations
