@@ -5,9 +5,9 @@ them together at its end. So that a worker killed mid-task, or a killed sweep, l
 not finished, the task keeps each preparation and each run as it ends, in the sweep's
 ``DIR/checkpoints/batched/`` (:func:`.layout.kept_dir`)::
 
-    <kind>-<id>.json   the value's row (the dict the task returns) and its meta: format, kind ("prep" or "run"),
-                       id (the prep_id or task_id), version, the writer's pid, host and worker, the time, and
-                       whether a packing goes with it
+    <kind>-<id>.json   the value's row (the dict the task returns) and its meta: format, kind ("prep" or
+                       "run"), id (the prep_id or task_id), version, the writer's pid, host and worker, the
+                       time, and whether a packing goes with it
     <kind>-<id>.npz    that packing (a preparation's Sigma = 0 packing; a run's final one with
                        ``keep_packings``), :meth:`~grainshear.model.state.Packing.to_npz`: no pickle
 

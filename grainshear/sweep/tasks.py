@@ -426,9 +426,10 @@ def batched_task(
 
     ``kept`` (the sweep's :func:`.layout.kept_dir`, absolute, or None) keeps each preparation and each run as
     it ends (:mod:`.kept`), and a value already kept there is read back instead of computed: a task started
-    again after its worker died, or by a re-run of a killed sweep, computes only what had not finished. A value
-    read back has ``read_back`` in its row ({"worker": the worker that read it, "written_by": the one that
-    computed it, "at": seconds since the epoch}); the rest of its row is as it was kept.
+    again after its worker died, or by a re-run of a killed sweep, computes only what had not finished. A
+    value read back has ``read_back`` in its row ({"worker": the worker that read it, "written_by": the one
+    that computed it, "at": seconds since the epoch}); the rest of its row is as it was kept (a run's
+    ``wall_seconds`` then its share of the batch's wall time until it ended).
     """
     import json
 

@@ -1,6 +1,7 @@
-"""The batched backend keeps each finished preparation and run of a task as it ends (:mod:`grainshear.sweep.kept`):
-a task started again reads them back and computes only the rest, so that a worker SIGKILLed mid-task, or a
-SIGKILLed sweep re-run, loses only the runs that had not finished, and ends with the rows of an unkilled sweep."""
+"""The batched backend keeps each finished preparation and run of a task as it ends
+(:mod:`grainshear.sweep.kept`): a task started again reads them back and computes only the rest, so that a
+worker SIGKILLed mid-task, or a SIGKILLed sweep re-run, loses only the runs that had not finished, and ends
+with the rows of an unkilled sweep."""
 
 import json
 import math
