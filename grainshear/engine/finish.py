@@ -167,13 +167,59 @@ class FireFinish:
         for name in STATE_ARRAYS:
             setattr(self, name, np.array(state[name], copy=True))
 
+    def begin_attempt(self, state: np.ndarray, lam: float) -> None:
+        """Take over a finish whose bookkeeping ``state`` (length FIRE_STATE_LEN, as :attr:`state`) has just
+        chosen, at ``sim``'s current step, a FIRE attempt with tail rate ``lam`` (1/time; 0: no prediction):
+        :func:`~.fire.fire_record` returned ``lam`` on it. Saves the simulation's state and predicts the end
+        point as finish_kernel does there; :meth:`run` then goes on as finish_kernel would have."""
+        s = self.sim
+        self.state = np.array(state, dtype=np.float64, copy=True)
+        fk.fire_begin(
+            s.x,
+            s.v,
+            s.F,
+            s.diam,
+            s.mass,
+            s.inv_m,
+            s.B_i,
+            s.bm,
+            s.kc,
+            s.image,
+            s.touch,
+            s.perm,
+            s.N,
+            s.L,
+            s.dim,
+            s.plate_pos,
+            s.plate_vel,
+            s.plate_shift,
+            s.wall_F,
+            float(lam),
+            self.xs,
+            self.vs,
+            self.Fs,
+            self.consts_s,
+            self.image_s,
+            self.touch_s,
+            self.perm_s,
+            self.plate_s,
+            self.plate_shift_s,
+            self.pred,
+            self.pred_plate,
+        )
+
     @property
     def stats(self) -> dict:
         """Attempts, rejections, FIRE iterations, and the last attempt's distance from its prediction (D)."""
-        st = self.state
-        return {
-            "fire_attempts": int(st[fk.S_ATTEMPTS]),
-            "fire_rejected": int(st[fk.S_REJECTED]),
-            "fire_steps": int(st[fk.S_FIRE_STEPS]),
-            "fire_last_error": float(st[fk.S_LAST_ERR]),
-        }
+        return fire_stats(self.state)
+
+
+def fire_stats(state: np.ndarray) -> dict:
+    """The statistics of a finish's bookkeeping ``state``: attempts, rejections, FIRE iterations (steps),
+    and the last attempt's distance from its prediction (D)."""
+    return {
+        "fire_attempts": int(state[fk.S_ATTEMPTS]),
+        "fire_rejected": int(state[fk.S_REJECTED]),
+        "fire_steps": int(state[fk.S_FIRE_STEPS]),
+        "fire_last_error": float(state[fk.S_LAST_ERR]),
+    }

@@ -440,6 +440,119 @@ def _prediction_error(x, image, perm, N, L, dim, pred, plate_pos, pred_plate, n_
 
 
 @njit(cache=True)
+def fire_record(fire_state, r2, now, hist_every, dt, dt_max, steady):
+    """One residual record of :func:`finish_kernel` at check step ``now`` (>= ``fire_state[S_NEXT_HIST]``):
+    keep ``r2`` (the residual, p D^(d-1)) with the two before it, and decide by the rule of finish_kernel
+    whether FIRE takes over here. Returns -1.0 when the damped dynamics goes on; else the tail's rate lambda
+    (1/time; 0.0 without the steady test), with ``fire_state`` set for the attempt (mode, FIRE's dt and alpha,
+    the attempt counted, the switch limit lowered to r2 / 10): :func:`fire_begin` then saves the state.
+    The one source of this rule for the serial finish and the batched backend's hand-over."""
+    fire_state[S_NEXT_HIST] = now + hist_every
+    nh = fire_state[S_NHIST]
+    r0 = fire_state[S_R0]
+    r1 = fire_state[S_R1]
+    fire_state[S_R0] = r1
+    fire_state[S_R1] = r2
+    fire_state[S_NHIST] = nh + 1.0
+    if not r2 < fire_state[S_LIMIT]:
+        return -1.0
+    lam = 0.0
+    if steady:
+        if nh < 2.0 or not (r2 < r1 and r1 < r0 and r2 > 0.0):
+            return -1.0
+        l1 = np.log(r1 / r0)
+        l2 = np.log(r2 / r1)
+        if abs(l1 - l2) > STEADY_TOL * abs(l2):
+            return -1.0
+        lam = -l2 / (hist_every * dt)
+    fire_state[S_MODE] = 1.0
+    fire_state[S_DT] = min(dt, dt_max)
+    fire_state[S_ALPHA] = FIRE_ALPHA0
+    fire_state[S_NPOS] = 0.0
+    fire_state[S_LAMBDA] = lam
+    fire_state[S_ITER] = 0.0
+    fire_state[S_ATTEMPTS] += 1.0
+    fire_state[S_LIMIT] = 0.1 * r2
+    return lam
+
+
+@njit(cache=True)
+def fire_begin(
+    x,
+    v,
+    F,
+    diam,
+    mass,
+    inv_m,
+    Bi,
+    bm_a,
+    kc_a,
+    image,
+    touch,
+    perm,
+    N,
+    L,
+    dim,
+    plate_pos,
+    plate_vel,
+    plate_shift,
+    wall_F,
+    lam,
+    xs,
+    vs,
+    Fs,
+    consts_s,
+    image_s,
+    touch_s,
+    perm_s,
+    plate_s,
+    plate_shift_s,
+    pred,
+    pred_plate,
+):
+    """The start of a FIRE attempt after :func:`fire_record` chose it: save the state (restored if the
+    attempt is rejected) and, for ``lam`` > 0, predict each grain's (unwrapped, original order) and the
+    plate's end point along the tail, x + v / lam (D)."""
+    _save_state(
+        x,
+        v,
+        F,
+        diam,
+        mass,
+        inv_m,
+        Bi,
+        bm_a,
+        kc_a,
+        image,
+        touch,
+        perm,
+        plate_pos,
+        plate_vel,
+        plate_shift,
+        wall_F,
+        xs,
+        vs,
+        Fs,
+        consts_s,
+        image_s,
+        touch_s,
+        perm_s,
+        plate_s,
+        plate_shift_s,
+    )
+    if lam > 0.0:
+        for s in range(N):
+            g = perm[s]
+            for kk in range(dim):
+                xk = x[s, kk]
+                if kk != 1:
+                    xk += image[s, kk] * L
+                pred[g, kk] = xk + v[s, kk] / lam
+        for kk in range(dim):
+            pred_plate[kk] = plate_pos[kk] + plate_vel[kk] / lam
+
+
+@njit(cache=True)
 def finish_kernel(
     x,
     v,
@@ -725,27 +838,12 @@ def finish_kernel(
         now = step0 + done
         if now % n_check != 0 or now < fire_state[S_NEXT_HIST]:
             continue
-        fire_state[S_NEXT_HIST] = now + hist_every
         r2 = residual_kernel(F, N, n_plate, dim, plate_ext, plate_check_scale)
-        nh = fire_state[S_NHIST]
-        r0 = fire_state[S_R0]
-        r1 = fire_state[S_R1]
-        fire_state[S_R0] = r1
-        fire_state[S_R1] = r2
-        fire_state[S_NHIST] = nh + 1.0
-        if not r2 < fire_state[S_LIMIT]:
+        lam = fire_record(fire_state, r2, now, hist_every, dt, dt_max, steady)
+        if lam < 0.0:
             continue
-        lam = 0.0
-        if steady:
-            if nh < 2.0 or not (r2 < r1 and r1 < r0 and r2 > 0.0):
-                continue
-            l1 = np.log(r1 / r0)
-            l2 = np.log(r2 / r1)
-            if abs(l1 - l2) > STEADY_TOL * abs(l2):
-                continue
-            lam = -l2 / (hist_every * dt)
         # on the tail: save, predict the end point, and hand over to FIRE
-        _save_state(
+        fire_begin(
             x,
             v,
             F,
@@ -758,10 +856,14 @@ def finish_kernel(
             image,
             touch,
             perm,
+            N,
+            L,
+            dim,
             plate_pos,
             plate_vel,
             plate_shift,
             wall_F,
+            lam,
             xs,
             vs,
             Fs,
@@ -771,23 +873,7 @@ def finish_kernel(
             perm_s,
             plate_s,
             plate_shift_s,
+            pred,
+            pred_plate,
         )
-        if lam > 0.0:
-            for s in range(N):
-                g = perm[s]
-                for kk in range(dim):
-                    xk = x[s, kk]
-                    if kk != 1:
-                        xk += image[s, kk] * L
-                    pred[g, kk] = xk + v[s, kk] / lam
-            for kk in range(dim):
-                pred_plate[kk] = plate_pos[kk] + plate_vel[kk] / lam
-        fire_state[S_MODE] = 1.0
-        fire_state[S_DT] = min(dt, dt_max)
-        fire_state[S_ALPHA] = FIRE_ALPHA0
-        fire_state[S_NPOS] = 0.0
-        fire_state[S_LAMBDA] = lam
-        fire_state[S_ITER] = 0.0
-        fire_state[S_ATTEMPTS] += 1.0
-        fire_state[S_LIMIT] = 0.1 * r2
     return RAN_OUT, done, nb_start, nb_j, nb_img
