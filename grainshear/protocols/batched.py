@@ -11,19 +11,21 @@ import time
 import numpy as np
 
 from ..engine import kernels as kn
+from ..engine.friction import simulation_for
 from ..errors import ParameterError, SimulationError
 from ..model.geometry import get_geometry
 from ..model.laws import law_code
 from ..model.state import Packing
 from ..status import RunStatus
-from .results import RunResult
+from .results import PrepareResult, RunResult
 from .shear_to_ms import _check_compatible
+from .stages import block_size, finisher_for
 
 #: the settings the batched backend runs, per parameter (others are refused, never run another way)
 SUPPORTED = {
     "geometry": ("shear",),
     "floor": ("frozen_lattice",),
-    "finish": ("damped",),
+    "finish": ("damped", "fire"),
     "protocol": ("single",),
     "friction": (0.0,),
 }
@@ -33,8 +35,11 @@ _STATUS = {kn.MS_REACHED: RunStatus.MS, kn.STRAIN_CAP: RunStatus.STRAIN_CAP, kn.
 
 def check_batched(params) -> None:
     """Raise ParameterError naming the parameter and the allowed values when ``params`` asks for a setting
-    the batched backend does not run (a flat floor, the FIRE finish, the riverbed, the incremental protocol,
-    frictional grains)."""
+    the batched backend does not run (a flat floor, the riverbed, the incremental protocol, frictional
+    grains). The FIRE finish runs as a hand-over to the host (:mod:`grainshear.engine.batched.handover`);
+    the other settings (dt_factor, kappa, Gamma, the damping mode, the force law, F_tol, the caps, the
+    preparation's placement and phi0) are values of the engine configuration, run as the serial engine
+    runs them."""
     for name, allowed in SUPPORTED.items():
         value = getattr(params, name, allowed[0])
         if value not in allowed:
@@ -76,7 +81,7 @@ def shear_batch(
     ------
     ParameterError : a setting the backend does not run (:data:`SUPPORTED`), or bad ``slots``.
     """
-    from ..engine.batched.stepper import BATCH_ERROR_TEXT, BatchConfig, Job, default_device, run_jobs
+    from ..engine.batched.stepper import Job, default_device
 
     check_batched(params)
     if seeds is not None and len(seeds) != len(packings):
@@ -88,32 +93,122 @@ def shear_batch(
     for p in packings:
         _check_compatible(p, params)
     geom = get_geometry(params.geometry)
-    cfg0 = geom.engine_config(params, packings[0], driven=True)
-    n_plate = packings[0].plate_offsets.shape[0]
     strain_cap, _ = geom.caps(params)
-    config = BatchConfig(
-        K=cfg0.K,
-        law=law_code(cfg0.law),
-        dt=cfg0.dt,
-        skin=cfg0.skin,
-        F_tol=cfg0.F_tol,
-        v_tol=cfg0.v_tol,
-        n_check=cfg0.n_check,
-        plate_ext=np.asarray(cfg0.plate_ext, dtype=np.float64),
-        plate_B=cfg0.plate_B,
-        plate_check_scale=1.0 if cfg0.plate_check == "total" else 1.0 / max(n_plate, 1),
-        max_steps=int(params.max_steps_shear),
-        strain_cap=float(strain_cap),
+    max_steps = int(params.max_steps_shear)
+    config = _batch_config(
+        geom.engine_config(params, packings[0], driven=True), packings[0], max_steps, strain_cap
     )
     jobs = [Job(p, geom.engine_config(params, p, driven=True).B_i, tag=k) for k, p in enumerate(packings)]
+    handover = _handover(params, geom, "shear", packings[0], max_steps, float(strain_cap))
     dev = device or default_device()
 
     def outcome(k: int, j, wall_share: float):
         seed = seeds[k] if seeds is not None else packings[k].meta.get("seed")
         if j.code is None or j.code < 0:
-            text = BATCH_ERROR_TEXT.get(j.code, "the run did not end") if j.code is not None else "no end"
-            return SimulationError(text, j.error_step)
+            return _error(j)
         return _result(j, params, geom, seed, wall_share, dev)
+
+    return _run(jobs, config, slots, dev, handover, outcome, on_done)
+
+
+def prepare_batch(
+    params, seeds: list, slots: int | None = None, device: str | None = None, on_done=None
+) -> list[PrepareResult | SimulationError]:
+    """The Sigma = 0 preparations of ``seeds`` at one point, together on the batched backend.
+
+    Each is the preparation of :func:`.prepare_packing`: the initial packing of the geometry (grains placed
+    at ``params.phi0`` by ``params.placement``, the plate above them), the plate's pressure p alone (the
+    engine configuration of the undriven stage), until MS or ``params.max_steps_prepare``; with ``finish =
+    "fire"`` FIRE takes over once the residual is below ``fire_switch_prepare`` (p D^(d-1)) and its MS packing
+    is kept, on the host after the hand-over. Units: D = m = p = 1.
+
+    Parameters
+    ----------
+    params : ShearParams (Sigma is ignored: preparation is at Sigma = 0).
+    seeds : list of int >= 0, one preparation each.
+    slots : int >= 1 or None, preparations advanced at once (default: all); device, as :func:`shear_batch`.
+    on_done : callable ``on_done(k, result)`` or None, called as each ends (``k`` its index in ``seeds``,
+        ``wall_seconds`` the batch's wall time so far shared out over the steps advanced so far).
+
+    Returns
+    -------
+    list, in the order of ``seeds``: a PrepareResult per seed, as :func:`.prepare_packing` returns it
+    (``converged`` False at the step cap; ``wall_seconds`` the batch's wall time shared out in proportion to
+    the steps), or the SimulationError of a preparation that failed numerically (prepare_packing raises it).
+
+    Raises
+    ------
+    ParameterError : a setting the backend does not run (:data:`SUPPORTED`), or bad ``slots``.
+    """
+    from ..engine.batched.stepper import Job, default_device
+
+    check_batched(params)
+    if slots is not None and (isinstance(slots, bool) or int(slots) < 1):
+        raise ParameterError(f"slots must be an integer >= 1 or None (got {slots!r})")
+    if not seeds:
+        return []
+    geom = get_geometry(params.geometry)
+    initial = [geom.initial_packing(params, int(seed)) for seed in seeds]
+    max_steps = int(params.max_steps_prepare)
+    config = _batch_config(geom.engine_config(params, initial[0], driven=False), initial[0], max_steps, 0.0)
+    jobs = [Job(p, geom.engine_config(params, p, driven=False).B_i, tag=k) for k, p in enumerate(initial)]
+    handover = _handover(params, geom, "prepare", initial[0], max_steps, 0.0)
+    dev = device or default_device()
+
+    def outcome(k: int, j, wall_share: float):
+        if j.code is None or j.code < 0:
+            return _error(j)
+        return _prepared(j, geom, wall_share)
+
+    return _run(jobs, config, slots, dev, handover, outcome, on_done)
+
+
+def _batch_config(cfg, packing: Packing, max_steps: int, strain_cap: float):
+    from ..engine.batched.stepper import BatchConfig
+
+    n_plate = packing.plate_offsets.shape[0]
+    return BatchConfig(
+        K=cfg.K,
+        law=law_code(cfg.law),
+        dt=cfg.dt,
+        skin=cfg.skin,
+        F_tol=cfg.F_tol,
+        v_tol=cfg.v_tol,
+        n_check=cfg.n_check,
+        plate_ext=np.asarray(cfg.plate_ext, dtype=np.float64),
+        plate_B=cfg.plate_B,
+        plate_check_scale=1.0 if cfg.plate_check == "total" else 1.0 / max(n_plate, 1),
+        max_steps=int(max_steps),
+        strain_cap=float(strain_cap),
+    )
+
+
+def _handover(params, geom, stage: str, template: Packing, max_steps: int, strain_cap: float):
+    """The host's FIRE finish of ``stage`` ("shear" or "prepare"), or None with the damped finish."""
+    if getattr(params, "finish", "damped") != "fire":
+        return None
+    from ..engine.batched.handover import FireHandover
+
+    driven = stage != "prepare"
+
+    def serial_for(job, packing):
+        sim = simulation_for(packing, geom.engine_config(params, job.packing, driven=driven))
+        return sim, finisher_for(sim, params, stage)
+
+    tsim = simulation_for(template, geom.engine_config(params, template, driven=driven))
+    b = block_size(tsim.N, tsim.config.n_check)
+    return FireHandover(serial_for, finisher_for(tsim, params, stage), max_steps, strain_cap, b)
+
+
+def _error(job) -> SimulationError:
+    from ..engine.batched.stepper import BATCH_ERROR_TEXT
+
+    text = BATCH_ERROR_TEXT.get(job.code, "the run did not end") if job.code is not None else "no end"
+    return SimulationError(text, job.error_step)
+
+
+def _run(jobs, config, slots, dev, handover, outcome, on_done) -> list:
+    from ..engine.batched.stepper import run_jobs
 
     hook = None
     if on_done is not None:
@@ -123,18 +218,14 @@ def shear_batch(
             share = (time.perf_counter() - t0) * j.steps / max(int(steps_so_far), 1)
             on_done(j.tag, outcome(j.tag, j, share))
 
-    wall = run_jobs(jobs, config, slots or len(jobs), dev, on_done=hook)
+    wall = run_jobs(jobs, config, slots or len(jobs), dev, on_done=hook, handover=handover)
     total = sum(j.steps for j in jobs) or 1
     return [outcome(k, j, wall * j.steps / total) for k, j in enumerate(jobs)]
 
 
-def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunResult:
-    status = _STATUS[job.code]
-    p0 = job.packing
-    f = job.final
-    meta = dict(p0.meta)
-    meta.update(sigma=params.sigma, stage="driven", status=status, steps=job.steps, params=params.to_dict())
-    final = Packing(
+def _final_packing(job, meta: dict) -> Packing:
+    p0, f = job.packing, job.final
+    return Packing(
         pos=f["pos"],
         vel=f["vel"],
         diam=p0.diam.copy(),
@@ -147,6 +238,44 @@ def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunRes
         meta=meta,
         image=f["image"],
     )
+
+
+def _prepared(job, geom, wall_seconds: float) -> PrepareResult:
+    converged = job.code == kn.MS_REACHED
+    meta = dict(job.packing.meta)
+    meta.update(sigma=0.0, stage="prepared", converged=converged, steps=job.steps)
+    packing = _final_packing(job, meta)
+    return PrepareResult(
+        packing=packing,
+        converged=converged,
+        steps=job.steps,
+        wall_seconds=wall_seconds,
+        phi=geom.packing_fraction(packing),
+    )
+
+
+def _fire_extras(job) -> dict:
+    """The FIRE finish's statistics (as the serial stage records them), the steps run on the host, and for a
+    run handed over the step of the hand-over and the last attempt's tail rate lambda (1/time)."""
+    if job.fire is None:
+        return {}
+    from ..engine import fire as fk
+    from ..engine.finish import fire_stats
+
+    out = {**fire_stats(job.fire), "host_steps": int(job.extras.get("host_steps", 0))}
+    if "handover_step" in job.extras:
+        # the step FIRE first took over at, and the rate (1/time) of the tail its last attempt started on
+        out.update(handover_step=int(job.extras["handover_step"]), fire_rate=float(job.fire[fk.S_LAMBDA]))
+    return out
+
+
+def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunResult:
+    status = _STATUS[job.code]
+    p0 = job.packing
+    f = job.final
+    meta = dict(p0.meta)
+    meta.update(sigma=params.sigma, stage="driven", status=status, steps=job.steps, params=params.to_dict())
+    final = _final_packing(job, meta)
     return RunResult(
         geometry=params.geometry,
         dim=params.dim,
@@ -170,6 +299,7 @@ def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunRes
         final=final,
         extras={
             **geom.extras(final),
+            **_fire_extras(job),
             "rebuilds": f["rebuilds"],
             "slot_moves": job.moves,
             "backend": f"batched:{device}",

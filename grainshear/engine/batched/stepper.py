@@ -68,7 +68,8 @@ class BatchConfig:
 class Job:
     """One run: its Sigma = 0 packing (a :class:`~grainshear.model.state.Packing`), its (N,) drag B_i, and
     what the loop records: ``code`` (a run_kernel status or error code), ``steps``, ``final`` (dict of arrays),
-    ``error_step``, ``moves`` (how often its state was moved to a lower slot)."""
+    ``error_step``, ``moves`` (how often its state was moved to a lower slot); with the FIRE finish ``fire`` and
+    ``extras`` (see :class:`.handover.FireHandover`)."""
 
     packing: object
     B_i: np.ndarray
@@ -78,6 +79,9 @@ class Job:
     error_step: int = 0
     final: dict = field(default_factory=dict)
     moves: int = 0
+    #: the FIRE finish's bookkeeping (:mod:`.handover`; None without it) and what the hand-over adds
+    fire: np.ndarray | None = None
+    extras: dict = field(default_factory=dict)
 
 
 class BatchedShear:
@@ -378,6 +382,12 @@ class BatchedShear:
             out[name] = np.array(getattr(self, name).numpy())[:, : self.dim]
         return out
 
+    def forces(self, slot: int) -> np.ndarray:
+        """Slot ``slot``'s forces F = F(x) at the end of its last segment, (n_all, dim): grains (no damping),
+        then its plate and floor particles, as the serial engine's ``F`` (grains in the packing's order)."""
+        r = int(slot)
+        return np.ascontiguousarray(self._get(self.F, r * self.n_all, self.n_all)[:, : self.dim])
+
     def final_state(self, slot: int) -> dict:
         """Slot ``slot``'s grains and plate as plain arrays (x and z wrapped into [0, L) with images)."""
         r, N, dim, L = int(slot), self.N, self.dim, self.L
@@ -443,11 +453,17 @@ BATCH_ERROR_TEXT = {
 }
 
 
-def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_done=None) -> float:
+def run_jobs(
+    jobs: list[Job], config: BatchConfig, slots: int, device: str, on_done=None, handover=None
+) -> float:
     """Drive every job to its end, ``slots`` at a time (a finished slot takes the next job); returns the
     wall seconds. Each job gets ``code`` (MS_REACHED, STRAIN_CAP, RAN_OUT for the step cap, or an error code
     of :data:`BATCH_ERROR_TEXT`), ``steps`` and ``final``; ``on_done(job, steps_so_far)`` is called as each one
-    ends (``steps_so_far``: the steps of every run advanced until then, its own included)."""
+    ends (``steps_so_far``: the steps of every run advanced until then, its own included).
+
+    ``handover`` (a :class:`.handover.FireHandover`, or None): called as ``handover(eng, r, job)`` at the end
+    of each segment of a run that goes on; when it returns True it has finished the run elsewhere (the
+    FIRE finish on the host) and filled ``job``, and the slot takes the next job."""
     t0 = time.perf_counter()
     if not jobs:
         return 0.0
@@ -482,12 +498,16 @@ def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_d
         refilled = False
         for r in list(held):
             code, at = decide(config, st, r, int(eng.slot_steps[r]), *ref[r])
+            j = jobs[held[r]]
             if code is None:
-                continue
-            j = jobs[held.pop(r)]
-            j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
-            if code >= 0:
-                j.final = eng.final_state(r)
+                if handover is None or not handover(eng, r, j):
+                    continue
+                steps_so_far += j.steps - int(eng.slot_steps[r])  # the host's steps after the hand-over
+            else:
+                j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
+                if code >= 0:
+                    j.final = eng.final_state(r)
+            held.pop(r)
             if on_done is not None:
                 on_done(j, steps_so_far)
             if fill(r):

@@ -1,0 +1,137 @@
+"""The FIRE finish of the batched backend: a hybrid hand-over, not a port of FIRE to Warp.
+
+The device advances each replica's damped dynamics (bit for bit the integrator of run_kernel, which is
+also the damped part of :func:`grainshear.engine.fire.finish_kernel`). The host keeps each replica's
+residual records every ``hist_every`` steps exactly as finish_kernel does: at a record step it reads the
+replica's forces and applies :func:`~grainshear.engine.fire.residual_kernel` itself to them (the MS test's
+residual, the same arithmetic on the same values) and :func:`~grainshear.engine.fire.fire_record` (the
+switch rule). When that rule chooses a FIRE attempt, the replica leaves its slot at that record step: a
+serial :class:`~grainshear.engine.integrate.Simulation` is built from its state, a
+:class:`~grainshear.engine.finish.FireFinish` takes over the bookkeeping (step count, records, switch limit,
+attempts) and starts the attempt as finish_kernel would (state saved, end point predicted), and from there
+on the host does what the serial run does: FIRE, the verification, a rejection and more damped steps, the
+step and strain caps, the MS test. Units: those of the caller (D = m = p = 1 for shear).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...errors import SimulationError
+from .. import fire as fk
+from .. import kernels as kn
+from ..integrate import ERROR_TEXT
+
+_CODE_OF_TEXT = {text: code for code, text in ERROR_TEXT.items()}
+
+
+def initial_fire_state(switch_F: float, step: int = 0) -> np.ndarray:
+    """The bookkeeping of a finish that starts at ``step`` with switch limit ``switch_F`` (p D^(d-1)), as
+    :class:`~grainshear.engine.finish.FireFinish` sets it up."""
+    state = np.zeros(fk.FIRE_STATE_LEN)
+    state[fk.S_LIMIT] = float(switch_F)
+    state[fk.S_NEXT_HIST] = float(step)
+    return state
+
+
+class FireHandover:
+    """The host's part of the FIRE finish for the jobs of :func:`.stepper.run_jobs` (its ``handover``).
+
+    Parameters
+    ----------
+    serial_for : callable ``serial_for(job, packing) -> (sim, finish)``: the serial Simulation of ``packing``
+        (the replica's state at the hand-over, step 0) with the engine configuration of ``job``'s run, and
+        its FireFinish as the serial stage makes it (same switch limit, steady rule, tolerances).
+    template : a FireFinish of the same stage (gives hist_every, the switch limit, steady, dt_max).
+    max_steps : int, the stage's step cap (steps, FIRE iterations included); ``strain_cap`` : float (0: none).
+    block_steps : int, steps per call of the host finish (any value gives the same run: it is resumable).
+
+    Each job gets ``fire`` (its bookkeeping, FIRE_STATE_LEN floats) and, when handed over, ``extras``
+    ``host_steps`` (steps run on the host after the hand-over) and ``handover_step``.
+    """
+
+    def __init__(self, serial_for, template, max_steps: int, strain_cap: float, block_steps: int):
+        self.serial_for = serial_for
+        self.hist_every = int(template.hist_every)
+        self.switch_F = float(template.switch_F)
+        self.steady = bool(template.steady)
+        self.dt = float(template.sim.config.dt)
+        self.dt_max = float(template.dt_max)
+        self.max_steps = int(max_steps)
+        self.strain_cap = float(strain_cap)
+        self.block_steps = int(block_steps)
+
+    def state_of(self, job) -> np.ndarray:
+        """``job``'s bookkeeping (made at its step 0 on first use)."""
+        if job.fire is None:
+            job.fire = initial_fire_state(self.switch_F, 0)
+        return job.fire
+
+    def __call__(self, eng, r: int, job) -> bool:
+        """At the end of a segment of slot ``r`` (which goes on by :func:`.stepper.decide`): record the
+        residual if this is a record step, and when FIRE takes over here, finish the run on the host and fill
+        ``job`` (code, steps, final, extras). Returns whether the run left its slot."""
+        step = int(eng.slot_steps[r])
+        state = self.state_of(job)
+        if step % eng.config.n_check != 0 or step < state[fk.S_NEXT_HIST]:
+            return False
+        c = eng.config
+        F = eng.forces(r)
+        r2 = fk.residual_kernel(F, eng.N, eng.n_plate, eng.dim, c.plate_ext, c.plate_check_scale)
+        lam = fk.fire_record(state, r2, step, self.hist_every, self.dt, self.dt_max, self.steady)
+        if lam < 0.0:
+            return False
+        self._finish_on_host(eng, r, job, step, lam)
+        return True
+
+    def _finish_on_host(self, eng, r: int, job, step: int, lam: float) -> None:
+        f = eng.final_state(r)
+        p0 = job.packing
+        packing = type(p0)(
+            pos=f["pos"],
+            vel=f["vel"],
+            diam=p0.diam.copy(),
+            mass=p0.mass.copy(),
+            box=p0.box.copy(),
+            plate_pos=f["plate_pos"],
+            plate_vel=f["plate_vel"],
+            plate_offsets=p0.plate_offsets.copy(),
+            floor_pos=p0.floor_pos.copy(),
+            meta=dict(p0.meta),
+            image=f["image"],
+        )
+        sim, finish = self.serial_for(job, packing)
+        sim.step = step
+        finish.begin_attempt(job.fire, lam)
+        x0, y0 = float(p0.plate_pos[0]), float(p0.plate_pos[1])
+        code, error_step = kn.RAN_OUT, 0
+        try:
+            code = host_finish(finish, self.max_steps, x0, y0, self.strain_cap, self.block_steps)
+        except SimulationError as exc:
+            text = str(exc).split(" (at step ")[0]
+            code, error_step = _CODE_OF_TEXT.get(text, kn.ERR_NONFINITE), int(exc.step or sim.step)
+        job.fire = finish.state.copy()
+        job.code, job.steps, job.error_step = code, int(sim.step), error_step
+        job.extras.update(host_steps=int(sim.step) - step, handover_step=step)
+        if code >= 0:
+            end = sim.packing()
+            job.final = {
+                "pos": end.pos,
+                "vel": end.vel,
+                "image": end.image,
+                "plate_pos": end.plate_pos,
+                "plate_vel": end.plate_vel,
+                "rebuilds": f["rebuilds"] + sim.rebuilds,
+            }
+
+
+def host_finish(finish, max_steps: int, x0: float, y0: float, strain_cap: float, block_steps: int) -> int:
+    """Advance ``finish`` (a FireFinish) until MS, the strain cap, or its simulation's step reaching
+    ``max_steps``, as :func:`grainshear.protocols.stages.iter_stage` does (a stage that started at step 0);
+    returns MS_REACHED, STRAIN_CAP or RAN_OUT (the step cap). Raises SimulationError as FireFinish.run."""
+    sim = finish.sim
+    while sim.step < max_steps:
+        code = finish.run(min(block_steps, max_steps - sim.step), x0, y0, strain_cap)
+        if code in (kn.MS_REACHED, kn.STRAIN_CAP):
+            return code
+    return kn.RAN_OUT
