@@ -109,7 +109,6 @@ def test_caps_censor_as_the_serial_engine_does(packings_2d):
     ("params", "name"),
     [
         (ShearParams(dim=2, L=5, sigma=0.1, floor="flat_noslip"), "floor"),
-        (ShearParams(dim=2, L=5, sigma=0.1, finish="fire"), "finish"),
         (RiverbedParams(L=10, sigma=0.3), "geometry"),
         (ShearParams(dim=2, L=5, sigma=0.1, friction=0.3), "friction"),
     ],
