@@ -92,14 +92,14 @@ def test_the_residual_of_a_record_is_that_of_the_check_kernel():
             F = eng.forces(r)
             grains = fk.residual_kernel(F, eng.N, 0, eng.dim, np.zeros(2), 1.0)
             seen.append((grains, float(np.sqrt(st["fmax2"][r]))))
-            return len(seen) >= 5
+            return len(seen) >= 40
 
     from grainshear.protocols.batched import _batch_config
 
     cfg = geom.engine_config(params, packing, driven=True)
     job = Job(packing, cfg.B_i)
     run_jobs([job], _batch_config(cfg, packing, 10**6, 0.0), 1, "cpu", handover=Probe())
-    assert len(seen) == 5
+    assert len(seen) == 40
     for a, b in seen:
         assert a == b
 
