@@ -81,8 +81,18 @@ class FireFinish:
         self.pred = np.zeros((N, dim))
         self.pred_plate = np.zeros(dim)
 
-    def run(self, n_steps: int, x0_plate: float = 0.0, y0_plate: float = 1.0, strain_cap: float = 0.0) -> int:
-        """Advance up to ``n_steps`` steps (FIRE iterations included); return the status as Simulation.run."""
+    def run(
+        self,
+        n_steps: int,
+        x0_plate: float = 0.0,
+        y0_plate: float = 1.0,
+        strain_cap: float = 0.0,
+        hand_back: bool = False,
+    ) -> int:
+        """Advance up to ``n_steps`` steps (FIRE iterations included); return the status as Simulation.run.
+
+        ``hand_back``: return :data:`~.fire.FIRE_REJECTED` as soon as an attempt is rejected (the saved state
+        restored, F = F(x), the records restarted), where the serial finish goes on with damped steps."""
         s, c = self.sim, self.sim.config
         status, done, s.nb_start, s.nb_j, s.nb_img = fk.finish_kernel(
             s.x,
@@ -147,6 +157,7 @@ class FireFinish:
             self.plate_shift_s,
             self.pred,
             self.pred_plate,
+            bool(hand_back),
         )
         s.step += int(done)
         if status < 0:

@@ -68,6 +68,8 @@ FIRE_DT_MIN_FACTOR = 0.02
 FIRE_STATE_LEN = 15
 #: the decay of the residual counts as steady when two successive ratios agree to this fraction of their log
 STEADY_TOL = 0.1
+#: the status of :func:`finish_kernel` with ``hand_back``: an attempt was rejected and the state restored
+FIRE_REJECTED = 10
 
 
 @njit(cache=True)
@@ -616,6 +618,7 @@ def finish_kernel(
     plate_shift_s,
     pred,
     pred_plate,
+    hand_back=False,
 ):
     """Up to ``n_steps`` steps of the damped dynamics of run_kernel with a FIRE finish; same arguments,
     contract and returns as :func:`~grainshear.engine.kernels.run_kernel`, then those of the finish.
@@ -632,7 +635,9 @@ def finish_kernel(
     Otherwise (or if FIRE fails, reaches the strain cap, or needs more than ``max_fire_iter`` iterations) the
     saved state is restored, the damped dynamics goes on, and the switch limit becomes a tenth of the
     rejected residual. Every FIRE iteration, accepted or not, counts as a step. ``fire_state`` holds the
-    bookkeeping (slots S_*); the other trailing arrays are work space owned by the caller.
+    bookkeeping (slots S_*); the other trailing arrays are work space owned by the caller. With
+    ``hand_back`` true it returns FIRE_REJECTED right after a rejected attempt's state is restored (the
+    batched backend's host part then gives the damped dynamics back to the device).
     """
     n_plate = plate_off.shape[0]
     done = 0
@@ -782,6 +787,8 @@ def finish_kernel(
             )
             fire_state[S_NHIST] = 0.0
             fire_state[S_NEXT_HIST] = step0 + done + hist_every
+            if hand_back:
+                return FIRE_REJECTED, done, nb_start, nb_j, nb_img
             continue
         chunk = n_check - step % n_check
         if chunk > n_steps - done:

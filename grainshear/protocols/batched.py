@@ -300,7 +300,7 @@ def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunRes
         extras={
             **geom.extras(final),
             **_fire_extras(job),
-            "rebuilds": f["rebuilds"],
+            "rebuilds": f["rebuilds"] + job.extras.get("rebuilds_before", 0),
             "slot_moves": job.moves,
             "backend": f"batched:{device}",
         },

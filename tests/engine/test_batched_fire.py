@@ -62,11 +62,13 @@ def _agree(b, s, params):
         assert b.steps == s.steps
         assert b.gamma_ms == pytest.approx(s.gamma_ms, rel=1e-9)
         return
-    assert b.extras["host_steps"] == b.steps - b.extras["handover_step"] > 0
+    # the host runs FIRE's iterations only: a rejected attempt gives the damped dynamics back to the device
+    assert b.extras["host_steps"] == b.extras["fire_steps"]
+    assert b.steps - b.extras["handover_step"] >= b.extras["host_steps"]
     if b.extras["fire_rejected"] == 0:
         # the serial run handed over to FIRE at the same record step, and FIRE's steps are the rest
         assert b.extras["handover_step"] == s.steps - s.extras["fire_steps"]
-        assert b.extras["host_steps"] == b.extras["fire_steps"]
+        assert b.steps == b.extras["handover_step"] + b.extras["host_steps"]
     if b.status == "ms":
         bound = _end_bound(b, params)
         assert np.abs(b.final.plate_pos - s.final.plate_pos).max() < bound
@@ -139,6 +141,22 @@ def test_fire_finish_on_the_lammps_crosscheck_packing():
         params = ShearParams(dim=2, L=7, sigma=sigma, **FAST2)
         (b,) = shear_batch([packing], params, device="cpu")
         _agree(b, shear_to_ms(packing, params), params)
+
+
+def test_rejected_attempts_go_back_to_the_device(fast_2d):
+    """A verification no FIRE end can pass (fire_verify 1e-12 D): every attempt is rejected, the saved state
+    restored and the damped dynamics goes on, on the device, with the switch limit a tenth lower each time,
+    until it reaches MS itself. The attempts are the serial ones; the end is the damped dynamics' MS state on
+    the same tail, tested at check steps that FIRE's iterations shifted (so the step counts may differ),
+    within the same bound."""
+    params = ShearParams(dim=2, L=5, sigma=0.1, fire_verify=1e-12, **FAST2)
+    serial = [shear_to_ms(p, params) for p in fast_2d[:2]]
+    together = shear_batch(fast_2d[:2], params, device="cpu")
+    one_slot = shear_batch(fast_2d[:2], params, slots=1, device="cpu")
+    for s, a, b in zip(serial, together, one_slot, strict=True):
+        assert a.extras["fire_rejected"] == a.extras["fire_attempts"] >= 2
+        _agree(a, s, params)
+        assert (a.gamma_ms, a.steps, a.extras["rebuilds"]) == (b.gamma_ms, b.steps, b.extras["rebuilds"])
 
 
 def test_round_off_alone_moves_the_serial_fire_end(fast_2d):

@@ -47,7 +47,10 @@ class FireHandover:
     block_steps : int, steps per call of the host finish (any value gives the same run: it is resumable).
 
     Each job gets ``fire`` (its bookkeeping, FIRE_STATE_LEN floats) and, when handed over, ``extras``
-    ``host_steps`` (steps run on the host after the hand-over) and ``handover_step``.
+    ``host_steps`` (steps run on the host, every attempt's FIRE iterations) and ``handover_step`` (the
+    first). An attempt the verification rejects gives the run back to the device: ``job.resume`` holds the
+    restored state and its step, and the run goes on in a slot from there (its bookkeeping as the serial
+    finish has it after the rejection); ``extras["rebuilds_before"]`` counts the list builds so far.
     """
 
     def __init__(self, serial_for, template, max_steps: int, strain_cap: float, block_steps: int):
@@ -87,32 +90,26 @@ class FireHandover:
     def _finish_on_host(self, eng, r: int, job, step: int, lam: float) -> None:
         f = eng.final_state(r)
         p0 = job.packing
-        packing = type(p0)(
-            pos=f["pos"],
-            vel=f["vel"],
-            diam=p0.diam.copy(),
-            mass=p0.mass.copy(),
-            box=p0.box.copy(),
-            plate_pos=f["plate_pos"],
-            plate_vel=f["plate_vel"],
-            plate_offsets=p0.plate_offsets.copy(),
-            floor_pos=p0.floor_pos.copy(),
-            meta=dict(p0.meta),
-            image=f["image"],
-        )
-        sim, finish = self.serial_for(job, packing)
+        sim, finish = self.serial_for(job, _packing_like(p0, f))
         sim.step = step
         finish.begin_attempt(job.fire, lam)
         x0, y0 = float(p0.plate_pos[0]), float(p0.plate_pos[1])
         code, error_step = kn.RAN_OUT, 0
         try:
-            code = host_finish(finish, self.max_steps, x0, y0, self.strain_cap, self.block_steps)
+            code = host_attempt(finish, self.max_steps, x0, y0, self.strain_cap, self.block_steps)
         except SimulationError as exc:
             text = str(exc).split(" (at step ")[0]
             code, error_step = _CODE_OF_TEXT.get(text, kn.ERR_NONFINITE), int(exc.step or sim.step)
         job.fire = finish.state.copy()
+        job.extras["host_steps"] = job.extras.get("host_steps", 0) + int(sim.step) - step
+        job.extras.setdefault("handover_step", step)
+        rebuilds = f["rebuilds"] + sim.rebuilds
+        if code == fk.FIRE_REJECTED:
+            # the attempt's saved state is restored: the damped dynamics goes on, on the device again
+            job.resume = (sim.packing(dict(p0.meta)), int(sim.step))
+            job.extras["rebuilds_before"] = job.extras.get("rebuilds_before", 0) + rebuilds
+            return
         job.code, job.steps, job.error_step = code, int(sim.step), error_step
-        job.extras.update(host_steps=int(sim.step) - step, handover_step=step)
         if code >= 0:
             end = sim.packing()
             job.final = {
@@ -121,17 +118,38 @@ class FireHandover:
                 "image": end.image,
                 "plate_pos": end.plate_pos,
                 "plate_vel": end.plate_vel,
-                "rebuilds": f["rebuilds"] + sim.rebuilds,
+                "rebuilds": rebuilds,
             }
 
 
-def host_finish(finish, max_steps: int, x0: float, y0: float, strain_cap: float, block_steps: int) -> int:
-    """Advance ``finish`` (a FireFinish) until MS, the strain cap, or its simulation's step reaching
-    ``max_steps``, as :func:`grainshear.protocols.stages.iter_stage` does (a stage that started at step 0);
-    returns MS_REACHED, STRAIN_CAP or RAN_OUT (the step cap). Raises SimulationError as FireFinish.run."""
+def _packing_like(p0, f: dict):
+    """A packing of ``p0``'s grains, plate and floor in the state ``f`` (a :meth:`final_state` dict)."""
+    return type(p0)(
+        pos=f["pos"],
+        vel=f["vel"],
+        diam=p0.diam.copy(),
+        mass=p0.mass.copy(),
+        box=p0.box.copy(),
+        plate_pos=f["plate_pos"],
+        plate_vel=f["plate_vel"],
+        plate_offsets=p0.plate_offsets.copy(),
+        floor_pos=p0.floor_pos.copy(),
+        meta=dict(p0.meta),
+        image=f["image"],
+    )
+
+
+def host_attempt(finish, max_steps: int, x0: float, y0: float, strain_cap: float, block_steps: int) -> int:
+    """Advance ``finish`` (a FireFinish in a FIRE attempt) as :func:`grainshear.protocols.stages.iter_stage`
+    does (a stage that started at step 0, capped at ``max_steps``) until the attempt ends: MS_REACHED
+    (accepted), RAN_OUT (the step cap), or FIRE_REJECTED (the saved state restored; the damped dynamics goes
+    on from there, unless the step cap is reached there: then RAN_OUT). Raises SimulationError as
+    FireFinish.run."""
     sim = finish.sim
     while sim.step < max_steps:
-        code = finish.run(min(block_steps, max_steps - sim.step), x0, y0, strain_cap)
-        if code in (kn.MS_REACHED, kn.STRAIN_CAP):
+        code = finish.run(min(block_steps, max_steps - sim.step), x0, y0, strain_cap, hand_back=True)
+        if code == kn.MS_REACHED or code == kn.STRAIN_CAP:
             return code
+        if code == fk.FIRE_REJECTED:
+            return fk.FIRE_REJECTED if sim.step < max_steps else kn.RAN_OUT
     return kn.RAN_OUT

@@ -82,6 +82,8 @@ class Job:
     #: the FIRE finish's bookkeeping (:mod:`.handover`; None without it) and what the hand-over adds
     fire: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
+    #: (packing, step): the state the run goes on from in its next slot (None: its packing at step 0)
+    resume: tuple | None = None
 
 
 class BatchedShear:
@@ -322,6 +324,13 @@ class BatchedShear:
         self.slot_steps[r] = 0
         self.is_active[r] = True
 
+    def load_at(self, slot: int, packing, B_i: np.ndarray, step: int) -> None:
+        """:meth:`load` a run's state at its step ``step`` (a run that goes on from there, as after the FIRE
+        finish's rejected attempt on the host): the MS checks and caps count from its step 0."""
+        self.load(slot, packing, B_i)
+        self._put(self.step, int(slot), np.array([int(step)], dtype=np.int32))
+        self.slot_steps[slot] = int(step)
+
     def release(self, slot: int) -> None:
         """Stop advancing ``slot`` (its threads return at once from then on)."""
         self._put(self.active, int(slot), np.zeros(1, dtype=np.int32))
@@ -462,8 +471,9 @@ def run_jobs(
     ends (``steps_so_far``: the steps of every run advanced until then, its own included).
 
     ``handover`` (a :class:`.handover.FireHandover`, or None): called as ``handover(eng, r, job)`` at the end
-    of each segment of a run that goes on; when it returns True it has finished the run elsewhere (the
-    FIRE finish on the host) and filled ``job``, and the slot takes the next job."""
+    of each segment of a run that goes on; when it returns True the run left its slot: finished elsewhere
+    (the FIRE finish on the host; ``job`` filled), or to go on from ``job.resume`` (it takes the slot again,
+    before the next job)."""
     t0 = time.perf_counter()
     if not jobs:
         return 0.0
@@ -479,7 +489,11 @@ def run_jobs(
         if queue:
             k = queue.pop(0)
             j = jobs[k]
-            eng.load(r, j.packing, j.B_i)
+            if j.resume is None:
+                eng.load(r, j.packing, j.B_i)
+            else:
+                eng.load_at(r, j.resume[0], j.B_i, j.resume[1])
+                j.resume = None
             held[r] = k
             ref[r] = (float(j.packing.plate_pos[0]), float(j.packing.plate_pos[1]))
             return True
@@ -500,15 +514,18 @@ def run_jobs(
             code, at = decide(config, st, r, int(eng.slot_steps[r]), *ref[r])
             j = jobs[held[r]]
             if code is None:
+                host0 = j.extras.get("host_steps", 0)
                 if handover is None or not handover(eng, r, j):
                     continue
-                steps_so_far += j.steps - int(eng.slot_steps[r])  # the host's steps after the hand-over
+                steps_so_far += j.extras.get("host_steps", 0) - host0  # the host's steps
             else:
                 j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
                 if code >= 0:
                     j.final = eng.final_state(r)
-            held.pop(r)
-            if on_done is not None:
+            k = held.pop(r)
+            if j.resume is not None:
+                queue.insert(0, k)  # back from the host: it takes this slot again at once
+            elif on_done is not None:
                 on_done(j, steps_so_far)
             if fill(r):
                 refilled = True
