@@ -109,8 +109,17 @@ def test_the_residual_of_a_record_is_that_of_the_check_kernel():
 def test_fire_finish_matches_the_serial_finish_and_refilled_slots_give_the_same_bits(fast_2d):
     params = ShearParams(dim=2, L=5, sigma=0.1, **FAST2)
     serial = [shear_to_ms(p, params) for p in fast_2d]
-    together = shear_batch(fast_2d, params, device="cpu")
+    seen = {}
+    together = shear_batch(fast_2d, params, device="cpu", on_done=lambda k, r: seen.setdefault(k, r))
     one_slot = shear_batch(fast_2d, params, slots=1, device="cpu")
+    assert sorted(seen) == [0, 1, 2, 3]
+    for k, r in seen.items():  # on_done hands over each run as it ends, the host's runs included
+        assert (r.status, r.steps, r.gamma_ms, r.extras["host_steps"]) == (
+            together[k].status,
+            together[k].steps,
+            together[k].gamma_ms,
+            together[k].extras["host_steps"],
+        )
     assert sum("handover_step" in r.extras for r in together) >= 2  # FIRE ran on the host
     assert any(r.extras["fire_attempts"] == 0 for r in together)  # and one run ended on the device
     for s, a, b in zip(serial, together, one_slot, strict=True):
@@ -206,7 +215,9 @@ def test_caps_of_the_host_part_are_the_serial_caps(fast_2d):
 
 def test_the_fast_settings_are_accepted():
     for dim in (2, 3):
-        check_batched(ShearParams(dim=dim, L=5, sigma=0.1, **fast_settings("shear", dim)))
+        for fast_preparation in (None, True):
+            fast = fast_settings("shear", dim, fast_preparation=fast_preparation)
+            check_batched(ShearParams(dim=dim, L=5, sigma=0.1, **fast))
 
 
 # ----------------------------------------------------------------- preparation
