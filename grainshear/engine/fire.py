@@ -554,7 +554,7 @@ def fire_begin(
             pred_plate[kk] = plate_pos[kk] + plate_vel[kk] / lam
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def finish_kernel(
     x,
     v,

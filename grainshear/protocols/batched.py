@@ -6,6 +6,7 @@ Units: D = m = p = 1 (those of :mod:`grainshear.units`).
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -56,6 +57,7 @@ def shear_batch(
     slots: int | None = None,
     device: str | None = None,
     on_done=None,
+    host_workers: int | None = None,
 ) -> list[RunResult | SimulationError]:
     """Drive every MS packing of ``packings`` at ``params.sigma`` to its next MS packing or a cap, together.
 
@@ -70,6 +72,8 @@ def shear_batch(
     on_done : callable ``on_done(k, result)`` or None, called as each run ends (``k`` its index in
         ``packings``, ``result`` what the returned list will hold there, but with ``wall_seconds`` the batch's
         wall time so far shared out over the steps advanced so far): a caller can keep finished runs at once.
+    host_workers : int >= 0 or None, threads that run the FIRE finish's host parts while the device goes on
+        (None: none on the CPU device, which shares the cores, else up to 8; no effect on the numbers).
 
     Returns
     -------
@@ -99,8 +103,8 @@ def shear_batch(
         geom.engine_config(params, packings[0], driven=True), packings[0], max_steps, strain_cap
     )
     jobs = [Job(p, geom.engine_config(params, p, driven=True).B_i, tag=k) for k, p in enumerate(packings)]
-    handover = _handover(params, geom, "shear", packings[0], max_steps, float(strain_cap))
     dev = device or default_device()
+    handover = _handover(params, geom, "shear", packings[0], max_steps, float(strain_cap), dev, host_workers)
 
     def outcome(k: int, j, wall_share: float):
         seed = seeds[k] if seeds is not None else packings[k].meta.get("seed")
@@ -112,7 +116,12 @@ def shear_batch(
 
 
 def prepare_batch(
-    params, seeds: list, slots: int | None = None, device: str | None = None, on_done=None
+    params,
+    seeds: list,
+    slots: int | None = None,
+    device: str | None = None,
+    on_done=None,
+    host_workers: int | None = None,
 ) -> list[PrepareResult | SimulationError]:
     """The Sigma = 0 preparations of ``seeds`` at one point, together on the batched backend.
 
@@ -129,6 +138,7 @@ def prepare_batch(
     slots : int >= 1 or None, preparations advanced at once (default: all); device, as :func:`shear_batch`.
     on_done : callable ``on_done(k, result)`` or None, called as each ends (``k`` its index in ``seeds``,
         ``wall_seconds`` the batch's wall time so far shared out over the steps advanced so far).
+    host_workers : as :func:`shear_batch`.
 
     Returns
     -------
@@ -152,8 +162,8 @@ def prepare_batch(
     max_steps = int(params.max_steps_prepare)
     config = _batch_config(geom.engine_config(params, initial[0], driven=False), initial[0], max_steps, 0.0)
     jobs = [Job(p, geom.engine_config(params, p, driven=False).B_i, tag=k) for k, p in enumerate(initial)]
-    handover = _handover(params, geom, "prepare", initial[0], max_steps, 0.0)
     dev = device or default_device()
+    handover = _handover(params, geom, "prepare", initial[0], max_steps, 0.0, dev, host_workers)
 
     def outcome(k: int, j, wall_share: float):
         if j.code is None or j.code < 0:
@@ -183,10 +193,14 @@ def _batch_config(cfg, packing: Packing, max_steps: int, strain_cap: float):
     )
 
 
-def _handover(params, geom, stage: str, template: Packing, max_steps: int, strain_cap: float):
+def _handover(params, geom, stage: str, template: Packing, max_steps: int, strain_cap: float, dev, workers):
     """The host's FIRE finish of ``stage`` ("shear" or "prepare"), or None with the damped finish."""
     if getattr(params, "finish", "damped") != "fire":
         return None
+    if workers is None:
+        workers = 0 if str(dev).startswith("cpu") else min(8, max(1, (os.cpu_count() or 2) - 1))
+    if isinstance(workers, bool) or int(workers) < 0:
+        raise ParameterError(f"host_workers must be an integer >= 0 or None (got {workers!r})")
     from ..engine.batched.handover import FireHandover
 
     driven = stage != "prepare"
@@ -197,7 +211,7 @@ def _handover(params, geom, stage: str, template: Packing, max_steps: int, strai
 
     tsim = simulation_for(template, geom.engine_config(params, template, driven=driven))
     b = block_size(tsim.N, tsim.config.n_check)
-    return FireHandover(serial_for, finisher_for(tsim, params, stage), max_steps, strain_cap, b)
+    return FireHandover(serial_for, finisher_for(tsim, params, stage), max_steps, strain_cap, b, int(workers))
 
 
 def _error(job) -> SimulationError:

@@ -89,12 +89,27 @@ def test_the_residual_of_a_record_is_that_of_the_check_kernel():
     seen = []
 
     class Probe:
+        """A hand-over that takes the run off the device after 40 segments (and gives it back as ended)."""
+
+        def __init__(self):
+            self.ended = []
+
         def __call__(self, eng, r, job):
             st = eng.status()
             F = eng.forces(r)
             grains = fk.residual_kernel(F, eng.N, 0, eng.dim, np.zeros(2), 1.0)
             seen.append((grains, float(np.sqrt(st["fmax2"][r]))))
-            return len(seen) >= 40
+            if len(seen) < 40:
+                return False
+            self.ended.append(job)
+            return True
+
+        def collect(self, wait):
+            out, self.ended = self.ended, []
+            return out
+
+        def close(self):
+            pass
 
     from grainshear.protocols.batched import _batch_config
 
@@ -111,7 +126,7 @@ def test_fire_finish_matches_the_serial_finish_and_refilled_slots_give_the_same_
     serial = [shear_to_ms(p, params) for p in fast_2d]
     seen = {}
     together = shear_batch(fast_2d, params, device="cpu", on_done=lambda k, r: seen.setdefault(k, r))
-    one_slot = shear_batch(fast_2d, params, slots=1, device="cpu")
+    one_slot = shear_batch(fast_2d, params, slots=1, device="cpu", host_workers=1)
     assert sorted(seen) == [0, 1, 2, 3]
     for k, r in seen.items():  # on_done hands over each run as it ends, the host's runs included
         assert (r.status, r.steps, r.gamma_ms, r.extras["host_steps"]) == (
@@ -162,10 +177,19 @@ def test_rejected_attempts_go_back_to_the_device(fast_2d):
     serial = [shear_to_ms(p, params) for p in fast_2d[:2]]
     together = shear_batch(fast_2d[:2], params, device="cpu")
     one_slot = shear_batch(fast_2d[:2], params, slots=1, device="cpu")
-    for s, a, b in zip(serial, together, one_slot, strict=True):
+    # the host parts in two threads while the device goes on: a run away on the host leaves its slot to
+    # the next run, and comes back to the next free one
+    threaded = shear_batch(fast_2d[:2], params, slots=1, device="cpu", host_workers=2)
+    for s, a, b, c in zip(serial, together, one_slot, threaded, strict=True):
         assert a.extras["fire_rejected"] == a.extras["fire_attempts"] >= 2
         _agree(a, s, params)
-        assert (a.gamma_ms, a.steps, a.extras["rebuilds"]) == (b.gamma_ms, b.steps, b.extras["rebuilds"])
+        for other in (b, c):
+            assert (a.gamma_ms, a.steps, a.extras["rebuilds"]) == (
+                other.gamma_ms,
+                other.steps,
+                other.extras["rebuilds"],
+            )
+            assert np.array_equal(a.final.pos, other.final.pos)
 
 
 def test_round_off_alone_moves_the_serial_fire_end(fast_2d):

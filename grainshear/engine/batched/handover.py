@@ -15,6 +15,9 @@ step and strain caps, the MS test. Units: those of the caller (D = m = p = 1 for
 
 from __future__ import annotations
 
+from concurrent import futures
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from ...errors import SimulationError
@@ -45,6 +48,9 @@ class FireHandover:
     template : a FireFinish of the same stage (gives hist_every, the switch limit, steady, dt_max).
     max_steps : int, the stage's step cap (steps, FIRE iterations included); ``strain_cap`` : float (0: none).
     block_steps : int, steps per call of the host finish (any value gives the same run: it is resumable).
+    workers : int >= 0, threads that run the host parts while the device goes on (0: in the caller's
+        thread, the device waiting). A run's numbers do not depend on it (the host part of one run touches
+        only that run's arrays; finish_kernel releases the GIL, and Warp's CPU launches do too).
 
     Each job gets ``fire`` (its bookkeeping, FIRE_STATE_LEN floats) and, when handed over, ``extras``
     ``host_steps`` (steps run on the host, every attempt's FIRE iterations) and ``handover_step`` (the
@@ -53,8 +59,14 @@ class FireHandover:
     finish has it after the rejection); ``extras["rebuilds_before"]`` counts the list builds so far.
     """
 
-    def __init__(self, serial_for, template, max_steps: int, strain_cap: float, block_steps: int):
+    def __init__(
+        self, serial_for, template, max_steps: int, strain_cap: float, block_steps: int, workers: int = 0
+    ):
         self.serial_for = serial_for
+        self.workers = max(0, int(workers))
+        self._pool = None
+        self._running: list = []  # (future, job) of the host parts in the worker threads
+        self._ready: list = []  # jobs whose host part ran in the caller's thread
         self.hist_every = int(template.hist_every)
         self.switch_F = float(template.switch_F)
         self.steady = bool(template.steady)
@@ -72,8 +84,9 @@ class FireHandover:
 
     def __call__(self, eng, r: int, job) -> bool:
         """At the end of a segment of slot ``r`` (which goes on by :func:`.stepper.decide`): record the
-        residual if this is a record step, and when FIRE takes over here, finish the run on the host and fill
-        ``job`` (code, steps, final, extras). Returns whether the run left its slot."""
+        residual if this is a record step, and when FIRE takes over here, read the replica's state and run the
+        attempt on the host (now, or in a worker thread), which fills ``job`` (code, steps, final, extras; or
+        ``resume``). Returns whether the run left its slot; :meth:`collect` gives it back."""
         step = int(eng.slot_steps[r])
         state = self.state_of(job)
         if step % eng.config.n_check != 0 or step < state[fk.S_NEXT_HIST]:
@@ -84,22 +97,56 @@ class FireHandover:
         lam = fk.fire_record(state, r2, step, self.hist_every, self.dt, self.dt_max, self.steady)
         if lam < 0.0:
             return False
-        self._finish_on_host(eng, r, job, step, lam)
+        f = eng.final_state(r)
+        if self.workers:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="fire-host")
+            self._running.append((self._pool.submit(self._finish_on_host, job, f, step, lam), job))
+        else:
+            self._finish_on_host(job, f, step, lam)
+            self._ready.append(job)
         return True
 
-    def _finish_on_host(self, eng, r: int, job, step: int, lam: float) -> None:
-        f = eng.final_state(r)
+    def collect(self, wait: bool = False) -> list:
+        """The jobs whose host part has ended since the last call (finished, or with ``job.resume`` set to
+        go on on the device); with ``wait``, block until one has when one is still running. Re-raises an
+        unexpected error of a worker thread."""
+        if wait and self._running and not self._ready:
+            futures.wait([fut for fut, _ in self._running], return_when=futures.FIRST_COMPLETED)
+        out, self._ready = self._ready, []
+        still = []
+        for fut, job in self._running:
+            if fut.done():
+                fut.result()
+                out.append(job)
+            else:
+                still.append((fut, job))
+        self._running = still
+        return out
+
+    def close(self) -> None:
+        """Wait for the worker threads and stop them (a later hand-over starts them again)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        self._running = []
+
+    def _finish_on_host(self, job, f: dict, step: int, lam: float) -> None:
         p0 = job.packing
-        sim, finish = self.serial_for(job, _packing_like(p0, f))
-        sim.step = step
-        finish.begin_attempt(job.fire, lam)
         x0, y0 = float(p0.plate_pos[0]), float(p0.plate_pos[1])
-        code, error_step = kn.RAN_OUT, 0
+        sim, finish = None, None
         try:
+            sim, finish = self.serial_for(job, _packing_like(p0, f))
+            sim.step = step
+            finish.begin_attempt(job.fire, lam)
             code = host_attempt(finish, self.max_steps, x0, y0, self.strain_cap, self.block_steps)
+            error_step = 0
         except SimulationError as exc:
             text = str(exc).split(" (at step ")[0]
-            code, error_step = _CODE_OF_TEXT.get(text, kn.ERR_NONFINITE), int(exc.step or sim.step)
+            code, error_step = _CODE_OF_TEXT.get(text, kn.ERR_NONFINITE), int(exc.step or step)
+        if finish is None:  # the serial engine refused the replica's state (an overlap at its first forces)
+            job.code, job.steps, job.error_step = code, step, error_step
+            return
         job.fire = finish.state.copy()
         job.extras["host_steps"] = job.extras.get("host_steps", 0) + int(sim.step) - step
         job.extras.setdefault("handover_step", step)

@@ -471,9 +471,9 @@ def run_jobs(
     ends (``steps_so_far``: the steps of every run advanced until then, its own included).
 
     ``handover`` (a :class:`.handover.FireHandover`, or None): called as ``handover(eng, r, job)`` at the end
-    of each segment of a run that goes on; when it returns True the run left its slot: finished elsewhere
-    (the FIRE finish on the host; ``job`` filled), or to go on from ``job.resume`` (it takes the slot again,
-    before the next job)."""
+    of each segment of a run that goes on; when it returns True the run left its slot for the host (the
+    slot takes the next job). ``handover.collect(wait)`` then gives it back, finished (``job`` filled) or to
+    go on from ``job.resume`` (it takes the next free slot, before the jobs not started yet)."""
     t0 = time.perf_counter()
     if not jobs:
         return 0.0
@@ -499,42 +499,75 @@ def run_jobs(
             return True
         return False
 
+    away: dict[int, tuple[int, int]] = {}  # id(job): (its index, its host steps before), runs on the host
+
+    def collect(wait: bool) -> None:
+        nonlocal steps_so_far
+        for j in handover.collect(wait):
+            k, host0 = away.pop(id(j))
+            steps_so_far += j.extras.get("host_steps", 0) - host0  # the host's steps
+            if j.resume is not None:
+                queue.insert(0, k)  # back from the host: it takes the next free slot
+            elif on_done is not None:
+                on_done(j, steps_so_far)
+
+    def fill_free() -> bool:
+        filled = False
+        while queue:
+            free = [r for r in range(eng.R) if r not in held]
+            if not free:
+                break
+            if free[0] >= eng.R_launch:
+                eng.shrink(free[0] + 1)
+            filled = fill(free[0]) or filled
+        return filled
+
     for r in range(slots):
         fill(r)
     eng.start()
-    while held:
-        act = np.array(sorted(held))
-        steps = eng.slot_steps[act]
-        n = int(np.min(np.minimum(config.n_check - steps % config.n_check, config.max_steps - steps)))
-        eng.advance(max(1, n))
-        steps_so_far += max(1, n) * len(held)
-        st = eng.status()
-        refilled = False
-        for r in list(held):
-            code, at = decide(config, st, r, int(eng.slot_steps[r]), *ref[r])
-            j = jobs[held[r]]
-            if code is None:
-                host0 = j.extras.get("host_steps", 0)
-                if handover is None or not handover(eng, r, j):
-                    continue
-                steps_so_far += j.extras.get("host_steps", 0) - host0  # the host's steps
-            else:
-                j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
-                if code >= 0:
-                    j.final = eng.final_state(r)
-            k = held.pop(r)
-            if j.resume is not None:
-                queue.insert(0, k)  # back from the host: it takes this slot again at once
-            elif on_done is not None:
-                on_done(j, steps_so_far)
-            if fill(r):
-                refilled = True
-            else:
-                eng.release(r)
-        if not queue and held and len(held) <= eng.R_launch // 2:
-            _compact(eng, held, ref, jobs)
-        if refilled:
-            eng.start()
+    try:
+        while held or queue or away:
+            if not held:  # nothing on the device: wait for a run on the host
+                collect(wait=True)
+                if fill_free():
+                    eng.start()
+                continue
+            act = np.array(sorted(held))
+            steps = eng.slot_steps[act]
+            n = int(np.min(np.minimum(config.n_check - steps % config.n_check, config.max_steps - steps)))
+            eng.advance(max(1, n))
+            steps_so_far += max(1, n) * len(held)
+            st = eng.status()
+            refilled = False
+            for r in list(held):
+                code, at = decide(config, st, r, int(eng.slot_steps[r]), *ref[r])
+                j = jobs[held[r]]
+                if code is None:
+                    host0 = j.extras.get("host_steps", 0)
+                    if handover is None or not handover(eng, r, j):
+                        continue
+                    away[id(j)] = (held.pop(r), host0)
+                else:
+                    j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
+                    if code >= 0:
+                        j.final = eng.final_state(r)
+                    held.pop(r)
+                    if on_done is not None:
+                        on_done(j, steps_so_far)
+                if fill(r):
+                    refilled = True
+                else:
+                    eng.release(r)
+            if handover is not None:
+                collect(wait=False)
+                refilled = fill_free() or refilled
+            if not queue and held and len(held) <= eng.R_launch // 2:
+                _compact(eng, held, ref, jobs)
+            if refilled:
+                eng.start()
+    finally:
+        if handover is not None:
+            handover.close()
     return time.perf_counter() - t0
 
 
