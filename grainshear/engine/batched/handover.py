@@ -9,8 +9,10 @@ switch rule). When that rule chooses a FIRE attempt, the replica leaves its slot
 serial :class:`~grainshear.engine.integrate.Simulation` is built from its state, a
 :class:`~grainshear.engine.finish.FireFinish` takes over the bookkeeping (step count, records, switch limit,
 attempts) and starts the attempt as finish_kernel would (state saved, end point predicted), and from there
-on the host does what the serial run does: FIRE, the verification, a rejection and more damped steps, the
-step and strain caps, the MS test. Units: those of the caller (D = m = p = 1 for shear).
+on the host does what the serial run does: FIRE, the verification, the step cap, the MS state. A rejected
+attempt (its saved state restored, the records restarted, the switch limit lowered) gives the run back to
+the device, which goes on with the damped dynamics and the records from there. Units: those of the caller
+(D = m = p = 1 for shear).
 """
 
 from __future__ import annotations
@@ -188,7 +190,8 @@ def _packing_like(p0, f: dict):
 
 def host_attempt(finish, max_steps: int, x0: float, y0: float, strain_cap: float, block_steps: int) -> int:
     """Advance ``finish`` (a FireFinish in a FIRE attempt) as :func:`grainshear.protocols.stages.iter_stage`
-    does (a stage that started at step 0, capped at ``max_steps``) until the attempt ends: MS_REACHED
+    does (a stage that started at step 0, capped at ``max_steps`` steps; ``x0``, ``y0`` the plate's initial
+    position in D, ``strain_cap`` dimensionless, 0 for none) until the attempt ends: MS_REACHED
     (accepted), RAN_OUT (the step cap), or FIRE_REJECTED (the saved state restored; the damped dynamics goes
     on from there, unless the step cap is reached there: then RAN_OUT). Raises SimulationError as
     FireFinish.run."""

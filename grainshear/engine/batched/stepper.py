@@ -392,8 +392,9 @@ class BatchedShear:
         return out
 
     def forces(self, slot: int) -> np.ndarray:
-        """Slot ``slot``'s forces F = F(x) at the end of its last segment, (n_all, dim): grains (no damping),
-        then its plate and floor particles, as the serial engine's ``F`` (grains in the packing's order)."""
+        """Slot ``slot``'s forces F = F(x) at the end of its last segment, (n_all, dim) in p D^(d-1): grains
+        (no damping), then its plate and floor particles, as the serial engine's ``F`` (grains in the
+        packing's order)."""
         r = int(slot)
         return np.ascontiguousarray(self._get(self.F, r * self.n_all, self.n_all)[:, : self.dim])
 
