@@ -275,6 +275,16 @@ def test_damped_preparation_matches_prepare_packing_step_for_step():
         _same_prepare(b, s)
 
 
+def test_preparation_step_cap_is_the_serial_one():
+    """A step cap off the n_check grid: not converged, at the cap, the state the serial engine has there."""
+    params = ShearParams(dim=2, L=4, max_steps_prepare=1234)
+    (b,) = prepare_batch(params, [1], device="cpu")
+    s = prepare_packing(params, 1)
+    assert not b.converged and b.steps == 1234
+    assert b.packing.meta["converged"] is False
+    _same_prepare(b, s)
+
+
 def test_fast_preparation_with_fire_hands_over_where_the_serial_one_does():
     """With steady = False FIRE takes over at the first record below fire_switch_prepare, and its MS
     packing is kept. Where FIRE's iterations agree the packing agrees to round-off; the MS state holds."""
