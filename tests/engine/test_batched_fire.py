@@ -287,7 +287,9 @@ def test_preparation_step_cap_is_the_serial_one():
 
 def test_fast_preparation_with_fire_hands_over_where_the_serial_one_does():
     """With steady = False FIRE takes over at the first record below fire_switch_prepare, and its MS
-    packing is kept. Where FIRE's iterations agree the packing agrees to round-off; the MS state holds."""
+    packing is kept. Where FIRE's iterations agree the packing agrees to round-off; where they do not,
+    FIRE still ends in the same minimum (phi_ms to 1e-9; measured 30 of 30 seeds at L = 5, 29 of 30 at
+    L = 6), though a rattler (no contact, no force) may stop elsewhere; the MS state holds."""
     params = ShearParams(dim=2, L=5, **FAST2)
     seeds = [0, 1, 2, 3]
     serial = [prepare_packing(params, s) for s in seeds]
@@ -297,6 +299,7 @@ def test_fast_preparation_with_fire_hands_over_where_the_serial_one_does():
     for b, s in zip(batched, serial, strict=True):
         if b.steps == s.steps:
             _same_prepare(b, s)
+        assert b.phi == pytest.approx(s.phi, rel=1e-9)
         assert _is_ms(b.packing, params)
         assert b.packing.meta["stage"] == "prepared" and b.packing.meta["seed"] == s.packing.meta["seed"]
 
