@@ -104,6 +104,9 @@ def test_the_residual_of_a_record_is_that_of_the_check_kernel():
             self.ended.append(job)
             return True
 
+        def at_step_cap(self, eng, r, job):
+            pass
+
         def collect(self, wait):
             out, self.ended = self.ended, []
             return out
@@ -230,6 +233,14 @@ def test_caps_of_the_host_part_are_the_serial_caps(fast_2d):
     s = shear_to_ms(fast_2d[0], capped)
     assert b.status == s.status == "step_cap" and b.steps == s.steps == cap
     assert b.extras["host_steps"] == cap - first.extras["handover_step"]
+    # the step cap at the record step of the hand-over: the attempt is counted, the stage ends there
+    at = first.extras["handover_step"]
+    capped = ShearParams(dim=2, L=5, sigma=0.1, max_steps_shear=at, **FAST2)
+    (b,) = shear_batch(fast_2d[:1], capped, device="cpu")
+    s = shear_to_ms(fast_2d[0], capped)
+    assert b.status == s.status == "step_cap" and b.steps == s.steps == at
+    assert b.extras["fire_attempts"] == s.extras["fire_attempts"] == 1 and b.extras["host_steps"] == 0
+    assert b.gamma_ms == pytest.approx(s.gamma_ms, rel=1e-9)
     # a strain cap, reached by the damped dynamics on the device
     strained = ShearParams(dim=2, L=5, sigma=0.3, strain_cap=1e-3, **FAST2)
     for q, b in zip(fast_2d[:2], shear_batch(fast_2d[:2], strained, device="cpu"), strict=True):

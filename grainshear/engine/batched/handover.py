@@ -90,13 +90,7 @@ class FireHandover:
         attempt on the host (now, or in a worker thread), which fills ``job`` (code, steps, final, extras; or
         ``resume``). Returns whether the run left its slot; :meth:`collect` gives it back."""
         step = int(eng.slot_steps[r])
-        state = self.state_of(job)
-        if step % eng.config.n_check != 0 or step < state[fk.S_NEXT_HIST]:
-            return False
-        c = eng.config
-        F = eng.forces(r)
-        r2 = fk.residual_kernel(F, eng.N, eng.n_plate, eng.dim, c.plate_ext, c.plate_check_scale)
-        lam = fk.fire_record(state, r2, step, self.hist_every, self.dt, self.dt_max, self.steady)
+        lam = self.record(eng, r, job)
         if lam < 0.0:
             return False
         f = eng.final_state(r)
@@ -108,6 +102,24 @@ class FireHandover:
             self._finish_on_host(job, f, step, lam)
             self._ready.append(job)
         return True
+
+    def record(self, eng, r: int, job) -> float:
+        """The residual record of slot ``r``'s run if its step is a record step (else -1.0): the serial
+        residual of the device's forces, and :func:`~grainshear.engine.fire.fire_record`'s answer (-1.0, or
+        the rate lambda of the attempt it chose, 1/time)."""
+        step = int(eng.slot_steps[r])
+        state = self.state_of(job)
+        if step % eng.config.n_check != 0 or step < state[fk.S_NEXT_HIST]:
+            return -1.0
+        c = eng.config
+        F = eng.forces(r)
+        r2 = fk.residual_kernel(F, eng.N, eng.n_plate, eng.dim, c.plate_ext, c.plate_check_scale)
+        return float(fk.fire_record(state, r2, step, self.hist_every, self.dt, self.dt_max, self.steady))
+
+    def at_step_cap(self, eng, r: int, job) -> None:
+        """Slot ``r``'s run ends at the step cap on the device: the serial finish still makes the record of
+        that step (an attempt it chooses there is counted, and ends at once with the stage)."""
+        self.record(eng, r, job)
 
     def collect(self, wait: bool = False) -> list:
         """The jobs whose host part has ended since the last call (finished, or with ``job.resume`` set to

@@ -474,7 +474,8 @@ def run_jobs(
     ``handover`` (a :class:`.handover.FireHandover`, or None): called as ``handover(eng, r, job)`` at the end
     of each segment of a run that goes on; when it returns True the run left its slot for the host (the
     slot takes the next job). ``handover.collect(wait)`` then gives it back, finished (``job`` filled) or to
-    go on from ``job.resume`` (it takes the next free slot, before the jobs not started yet)."""
+    go on from ``job.resume`` (it takes the next free slot, before the jobs not started yet). A run that
+    reaches the step cap on the device is shown to ``handover.at_step_cap(eng, r, job)`` first."""
     t0 = time.perf_counter()
     if not jobs:
         return 0.0
@@ -552,6 +553,8 @@ def run_jobs(
                     j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
                     if code >= 0:
                         j.final = eng.final_state(r)
+                    if code == kn.RAN_OUT and handover is not None:
+                        handover.at_step_cap(eng, r, j)
                     held.pop(r)
                     if on_done is not None:
                         on_done(j, steps_so_far)
