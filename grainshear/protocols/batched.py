@@ -79,7 +79,11 @@ def shear_batch(
     -------
     list, in the order of ``packings``: a RunResult per run, as :func:`.shear_to_ms` returns it
     (``wall_seconds`` is the batch's wall time shared out in proportion to each run's steps; ``extras`` has
-    ``rebuilds``, ``slot_moves`` (how often the run was moved to a lower slot as others ended) and ``backend``), or the SimulationError of a run that failed numerically.
+    ``rebuilds``, ``slot_moves`` (how often the run was moved to a lower slot as others ended) and
+    ``backend``; with ``finish = "fire"`` also the serial finish's ``fire_attempts``, ``fire_rejected``,
+    ``fire_steps``, ``fire_last_error`` (D), and ``host_steps`` (steps run on the host: FIRE's iterations),
+    and for a run handed over ``handover_step`` and ``fire_rate`` (the last attempt's tail rate, 1/time)),
+    or the SimulationError of a run that failed numerically.
 
     Raises
     ------
