@@ -68,7 +68,8 @@ class BatchConfig:
 class Job:
     """One run: its Sigma = 0 packing (a :class:`~grainshear.model.state.Packing`), its (N,) drag B_i, and
     what the loop records: ``code`` (a run_kernel status or error code), ``steps``, ``final`` (dict of arrays),
-    ``error_step``, ``moves`` (how often its state was moved to a lower slot)."""
+    ``error_step``, ``moves`` (how often its state was moved to a lower slot); with the FIRE finish ``fire`` and
+    ``extras`` (see :class:`.handover.FireHandover`)."""
 
     packing: object
     B_i: np.ndarray
@@ -78,6 +79,11 @@ class Job:
     error_step: int = 0
     final: dict = field(default_factory=dict)
     moves: int = 0
+    #: the FIRE finish's bookkeeping (:mod:`.handover`; None without it) and what the hand-over adds
+    fire: np.ndarray | None = None
+    extras: dict = field(default_factory=dict)
+    #: (packing, step): the state the run goes on from in its next slot (None: its packing at step 0)
+    resume: tuple | None = None
 
 
 class BatchedShear:
@@ -316,6 +322,13 @@ class BatchedShear:
         self.slot_steps[r] = 0
         self.is_active[r] = True
 
+    def load_at(self, slot: int, packing, B_i: np.ndarray, step: int) -> None:
+        """:meth:`load` a run's state at its step ``step`` (a run that goes on from there, as after the FIRE
+        finish's rejected attempt on the host): the MS checks and caps count from its step 0."""
+        self.load(slot, packing, B_i)
+        self._put(self.step, int(slot), np.array([int(step)], dtype=np.int32))
+        self.slot_steps[slot] = int(step)
+
     def release(self, slot: int) -> None:
         """Stop advancing ``slot`` (its threads return at once from then on)."""
         self._put(self.active, int(slot), np.zeros(1, dtype=np.int32))
@@ -375,6 +388,13 @@ class BatchedShear:
         for name in ("Fp", "plate_pos", "plate_vel"):
             out[name] = np.array(getattr(self, name).numpy())[:, : self.dim]
         return out
+
+    def forces(self, slot: int) -> np.ndarray:
+        """Slot ``slot``'s forces F = F(x) at the end of its last segment, (n_all, dim) in p D^(d-1): grains
+        (no damping), then its plate and floor particles, as the serial engine's ``F`` (grains in the
+        packing's order)."""
+        r = int(slot)
+        return np.ascontiguousarray(self._get(self.F, r * self.n_all, self.n_all)[:, : self.dim])
 
     def final_state(self, slot: int) -> dict:
         """Slot ``slot``'s grains and plate as plain arrays (x and z wrapped into [0, L) with images)."""
@@ -441,11 +461,19 @@ BATCH_ERROR_TEXT = {
 }
 
 
-def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_done=None) -> float:
+def run_jobs(
+    jobs: list[Job], config: BatchConfig, slots: int, device: str, on_done=None, handover=None
+) -> float:
     """Drive every job to its end, ``slots`` at a time (a finished slot takes the next job); returns the
     wall seconds. Each job gets ``code`` (MS_REACHED, STRAIN_CAP, RAN_OUT for the step cap, or an error code
     of :data:`BATCH_ERROR_TEXT`), ``steps`` and ``final``; ``on_done(job, steps_so_far)`` is called as each one
-    ends (``steps_so_far``: the steps of every run advanced until then, its own included)."""
+    ends (``steps_so_far``: the steps of every run advanced until then, its own included).
+
+    ``handover`` (a :class:`.handover.FireHandover`, or None): called as ``handover(eng, r, job)`` at the end
+    of each segment of a run that goes on; when it returns True the run left its slot for the host (the
+    slot takes the next job). ``handover.collect(wait)`` then gives it back, finished (``job`` filled) or to
+    go on from ``job.resume`` (it takes the next free slot, before the jobs not started yet). A run that
+    reaches the step cap on the device is shown to ``handover.at_step_cap(eng, r, job)`` first."""
     t0 = time.perf_counter()
     if not jobs:
         return 0.0
@@ -461,41 +489,87 @@ def run_jobs(jobs: list[Job], config: BatchConfig, slots: int, device: str, on_d
         if queue:
             k = queue.pop(0)
             j = jobs[k]
-            eng.load(r, j.packing, j.B_i)
+            if j.resume is None:
+                eng.load(r, j.packing, j.B_i)
+            else:
+                eng.load_at(r, j.resume[0], j.B_i, j.resume[1])
+                j.resume = None
             held[r] = k
             ref[r] = (float(j.packing.plate_pos[0]), float(j.packing.plate_pos[1]))
             return True
         return False
 
+    away: dict[int, tuple[int, int]] = {}  # id(job): (its index, its host steps before), runs on the host
+
+    def collect(wait: bool) -> None:
+        nonlocal steps_so_far
+        for j in handover.collect(wait):
+            k, host0 = away.pop(id(j))
+            steps_so_far += j.extras.get("host_steps", 0) - host0  # the host's steps
+            if j.resume is not None:
+                queue.insert(0, k)  # back from the host: it takes the next free slot
+            elif on_done is not None:
+                on_done(j, steps_so_far)
+
+    def fill_free() -> bool:
+        filled = False
+        while queue:
+            free = [r for r in range(eng.R) if r not in held]
+            if not free:
+                break
+            if free[0] >= eng.R_launch:
+                eng.shrink(free[0] + 1)
+            filled = fill(free[0]) or filled
+        return filled
+
     for r in range(slots):
         fill(r)
     eng.start()
-    while held:
-        act = np.array(sorted(held))
-        steps = eng.slot_steps[act]
-        n = int(np.min(np.minimum(config.n_check - steps % config.n_check, config.max_steps - steps)))
-        eng.advance(max(1, n))
-        steps_so_far += max(1, n) * len(held)
-        st = eng.status()
-        refilled = False
-        for r in list(held):
-            code, at = decide(config, st, r, int(eng.slot_steps[r]), *ref[r])
-            if code is None:
+    try:
+        while held or queue or away:
+            if not held:  # nothing on the device: wait for a run on the host
+                collect(wait=True)
+                if fill_free():
+                    eng.start()
                 continue
-            j = jobs[held.pop(r)]
-            j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
-            if code >= 0:
-                j.final = eng.final_state(r)
-            if on_done is not None:
-                on_done(j, steps_so_far)
-            if fill(r):
-                refilled = True
-            else:
-                eng.release(r)
-        if not queue and held and len(held) <= eng.R_launch // 2:
-            _compact(eng, held, ref, jobs)
-        if refilled:
-            eng.start()
+            act = np.array(sorted(held))
+            steps = eng.slot_steps[act]
+            n = int(np.min(np.minimum(config.n_check - steps % config.n_check, config.max_steps - steps)))
+            eng.advance(max(1, n))
+            steps_so_far += max(1, n) * len(held)
+            st = eng.status()
+            refilled = False
+            for r in list(held):
+                code, at = decide(config, st, r, int(eng.slot_steps[r]), *ref[r])
+                j = jobs[held[r]]
+                if code is None:
+                    host0 = j.extras.get("host_steps", 0)
+                    if handover is None or not handover(eng, r, j):
+                        continue
+                    away[id(j)] = (held.pop(r), host0)
+                else:
+                    j.code, j.steps, j.error_step = code, int(eng.slot_steps[r]), at
+                    if code >= 0:
+                        j.final = eng.final_state(r)
+                    if code == kn.RAN_OUT and handover is not None:
+                        handover.at_step_cap(eng, r, j)
+                    held.pop(r)
+                    if on_done is not None:
+                        on_done(j, steps_so_far)
+                if fill(r):
+                    refilled = True
+                else:
+                    eng.release(r)
+            if handover is not None:
+                collect(wait=False)
+                refilled = fill_free() or refilled
+            if not queue and held and len(held) <= eng.R_launch // 2:
+                _compact(eng, held, ref, jobs)
+            if refilled:
+                eng.start()
+    finally:
+        if handover is not None:
+            handover.close()
     return time.perf_counter() - t0
 
 
