@@ -6,10 +6,11 @@ Cases: 2D L = 10, 20, 40 and 3D L = 8 (N = L^dim), with 1, 64 and 1024 replicas.
 benchmarks/engine.py (uniaxial compression to a loose force tolerance, 1e-4: jammed, cheap to make); every
 replica of a case starts from that packing (the cost of a step does not depend on which jammed packing it is),
 sheared at Sigma = 0.12 for a fixed number of steps ending on one MS test. The figure is the thread's CPU time
-(on a GPU: wall time, after a synchronisation) of those steps over (R * N * steps), best of 3; the serial
-numba engine on the same packing, one core, ``Simulation.run(check=False)``, best of 3, in the same run. The
-steps per case are chosen for about 2e7 grain-steps (at least 20): fewer for the largest cases on the CPU,
-recorded as ``steps`` in each case. The JSON's ``gpu`` is the device's name, or null with the reason.
+(on a GPU: wall time, after a synchronisation) of those steps over (R * N * steps); the serial numba engine
+on the same packing, one core, ``Simulation.run(check=False)``, 5e6 grain-steps; the two are timed one after
+the other 5 times and the best of each kept (on a shared machine load then slows both alike). The steps per
+case are chosen for about 2e7 grain-steps (at least 20): fewer for the largest cases on the CPU, recorded as
+``steps`` in each case. The JSON's ``gpu`` is the device's name, or null with the reason.
 """
 
 from __future__ import annotations
@@ -24,12 +25,12 @@ import time
 import numpy as np
 
 from grainshear import __version__
-from grainshear.engine.batched.stepper import BatchConfig, BatchedShear, default_device, warp_module
+from grainshear.engine.batched.stepper import BatchedShear, default_device, warp_module
 from grainshear.engine.integrate import Simulation
 from grainshear.model.geometry import get_geometry
-from grainshear.model.laws import law_code
 from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing
+from grainshear.protocols.batched import batch_config
 
 CASES = [(2, 10), (2, 20), (2, 40), (3, 8)]
 REPLICAS = (1, 64, 1024)
@@ -60,50 +61,38 @@ def _packing(dim: int, L: int):
     return params, prep.packing
 
 
-def serial_ns(params, packing, steps: int) -> float:
-    config = get_geometry("shear").engine_config(params, packing, driven=True)
-    sim = Simulation(packing, config)
-    sim.run(min(2000, steps), check=False)
-    best = np.inf
-    for _ in range(3):
-        t = time.thread_time()
-        sim.run(steps, check=False)
-        best = min(best, time.thread_time() - t)
-    return best / (steps * packing.N) * 1e9
-
-
-def batched_ns(params, packing, R: int, steps: int, device: str) -> tuple[float, int]:
+def timed_pair(params, packing, R: int, steps: int, s_steps: int, device: str, repeats: int = 5):
+    """(batched ns per grain-step, serial ns per grain-step, rebuilds of replica 0): R replicas advanced
+    ``steps`` steps and the serial engine ``s_steps`` steps, timed one after the other ``repeats`` times, best
+    of each (on a shared machine a spell of load then slows both alike, and the best is the least disturbed)."""
     wp = warp_module()
     c = get_geometry("shear").engine_config(params, packing, driven=True)
-    config = BatchConfig(
-        K=c.K,
-        law=law_code(c.law),
-        dt=c.dt,
-        skin=c.skin,
-        F_tol=c.F_tol,
-        v_tol=c.v_tol,
-        n_check=c.n_check,
-        plate_ext=np.asarray(c.plate_ext),
-        plate_B=c.plate_B,
-        plate_check_scale=1.0,
-        max_steps=10**9,
-        strain_cap=0.0,
-    )
+    sim = Simulation(packing, c)
+    sim.run(min(2000, s_steps), check=False)
+    config = batch_config(c, packing, max_steps=10**9, strain_cap=0.0)
     eng = BatchedShear(packing, config, R, device, float(packing.plate_pos[1]) + 2.0)
     for r in range(R):
         eng.load(r, packing, c.B_i)
     eng.start()
     eng.advance(min(100, steps))
-    best = np.inf
     gpu = not wp.get_device(device).is_cpu
-    for _ in range(3):
+    clock = time.perf_counter if gpu else time.thread_time
+    best_b = best_s = np.inf
+    for _ in range(repeats):
+        t = time.thread_time()
+        sim.run(s_steps, check=False)
+        best_s = min(best_s, time.thread_time() - t)
         wp.synchronize_device(device)
-        t = time.perf_counter() if gpu else time.thread_time()
+        t = clock()
         eng.advance(steps)
         wp.synchronize_device(device)
-        best = min(best, (time.perf_counter() if gpu else time.thread_time()) - t)
+        best_b = min(best_b, clock() - t)
     rebuilds = int(eng.rebuilds.numpy()[0])
-    return best / (steps * packing.N * R) * 1e9, rebuilds
+    return (
+        best_b / (steps * packing.N * R) * 1e9,
+        best_s / (s_steps * packing.N) * 1e9,
+        rebuilds,
+    )
 
 
 def main(argv=None) -> int:
@@ -125,8 +114,9 @@ def main(argv=None) -> int:
         "device": device,
         "gpu": gpu,
         "method": "thread CPU time (GPU: wall after synchronize) of a fixed number of steps with one MS test at "
-        "the end, over (replicas * N * steps), best of 3; serial: Simulation.run(check=False), best of 3, "
-        "same packing, same run; every replica starts from the case's packing",
+        "the end, over (replicas * N * steps); serial: Simulation.run(check=False) on the same packing, a "
+        "quarter of the grain-steps; the two timed one after the other 5 times, best of each; every replica "
+        "starts from the case's packing",
         "cases": [],
         "note": "every requested replica count ran, on the CPU with fewer steps for the larger ones (about 2e7 "
         "grain-steps per timing, at least 20 steps: `steps` per case); `rebuilds_replica0` counts the first "
@@ -142,15 +132,14 @@ def main(argv=None) -> int:
     for dim, L in cases:
         params, packing = _packing(dim, L)
         N = packing.N
-        s_steps = max(2000, int(GRAIN_STEPS / N))
+        s_steps = max(2000, int(GRAIN_STEPS / 4 / N))
         if t_first:  # the first case timed after an idle spell runs slow (benchmarks/engine.py): discard one
-            serial_ns(params, packing, s_steps // 4)
+            timed_pair(params, packing, 1, 200, s_steps // 4, device, repeats=1)
             t_first = False
-        ser = serial_ns(params, packing, s_steps)
         for R in replicas:
             steps = max(20, int(GRAIN_STEPS / (N * R)))
             steps = min(steps, 20000)
-            ns, rebuilds = batched_ns(params, packing, R, steps, device)
+            ns, ser, rebuilds = timed_pair(params, packing, R, steps, s_steps, device)
             case = {
                 "name": f"{dim}D L={L} x {R}",
                 "dim": dim,

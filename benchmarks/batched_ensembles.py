@@ -1,9 +1,11 @@
 """The batched backend against the serial engine as ensembles (not in CI: minutes to hours).
 
-    python benchmarks/batched_ensembles.py [--runs 200] [--max-steps 1000000] [--json benchmarks/batched_ensembles.json]
+    python benchmarks/batched_ensembles.py [--runs 200] [--max-steps 1000000] [--fast] [--point DIM,L,SIGMA]
+        [--json benchmarks/batched_ensembles.json]
 
 Points (issue 18): 2D simple shear L = 14 at Sigma = 0.12 and 0.14, 3D L = 5 at Sigma = 0.1, the spec's settings
-(damped finish). Each seed's Sigma = 0 packing is prepared once (serial engine) and driven by both backends
+(damped finish), or with ``--fast`` the fast settings (``fast_settings``: dt_factor 0.4, the FIRE finish, whose
+hand-over to the host the batched side then includes, and the fast preparation). Each seed's Sigma = 0 packing is prepared once (serial engine) and driven by both backends
 (the serial engine run by run, the batched backend all runs of a point together), so the two ensembles differ
 only by the backend. Near Sigma_c the runs are chaotic: round-off differences (the order of the force sums) grow
 until the two backends' runs of one seed end at different MS packings, so equality is asked of distributions:
@@ -24,7 +26,7 @@ import numpy as np
 from scipy import stats
 
 from grainshear import __version__
-from grainshear.params import ShearParams
+from grainshear.params import ShearParams, fast_settings
 from grainshear.protocols import prepare_packing, shear_to_ms
 from grainshear.protocols.batched import shear_batch
 
@@ -40,12 +42,15 @@ def _summary(values: np.ndarray) -> dict:
     }
 
 
-def run_point(dim: int, L: int, sigma: float, runs: int, max_steps: int, preps: dict) -> dict:
-    params = ShearParams(dim=dim, L=L, sigma=sigma, max_steps_shear=max_steps)
+def run_point(
+    dim: int, L: int, sigma: float, runs: int, max_steps: int, preps: dict, fast: bool = False
+) -> dict:
+    extra = fast_settings("shear", dim) if fast else {}
+    params = ShearParams(dim=dim, L=L, sigma=sigma, max_steps_shear=max_steps, **extra)
     t = time.thread_time()
     for seed in range(1, runs + 1):
         if (dim, L, seed) not in preps:
-            preps[(dim, L, seed)] = prepare_packing(ShearParams(dim=dim, L=L), seed)
+            preps[(dim, L, seed)] = prepare_packing(ShearParams(dim=dim, L=L, **extra), seed)
     prep_s = time.thread_time() - t
     packings = [preps[(dim, L, s)] for s in range(1, runs + 1)]
     unprepared = sum(not p.converged for p in packings)
@@ -77,6 +82,9 @@ def run_point(dim: int, L: int, sigma: float, runs: int, max_steps: int, preps: 
         "unprepared": unprepared,
         "batched_failed": len(failed),
         "max_steps_shear": max_steps,
+        "settings": "fast" if fast else "spec",
+        "batched_host_steps": int(sum(r.extras.get("host_steps", 0) for _, r in pairs)),
+        "batched_steps": int(sum(r.steps for _, r in pairs)),
         "serial": {**sa, "censored": int(sum(s.censored for s, _ in pairs))},
         "batched": {**sb, "censored": int(sum(r.censored for _, r in pairs))},
         "mean_difference_over_error": (sb["mean"] - sa["mean"]) / float(np.hypot(sa["sem"], sb["sem"])),
@@ -103,6 +111,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=200, help="seeds per point (default 200)")
     ap.add_argument("--max-steps", type=int, default=1_000_000, help="the step cap of both backends")
     ap.add_argument("--json", metavar="OUT", help="write the figures here (after each point)")
+    ap.add_argument("--fast", action="store_true", help="the fast settings (fast_settings) on both sides")
     ap.add_argument(
         "--point", action="append", default=None, metavar="DIM,L,SIGMA", help="only this point (repeatable)"
     )
@@ -119,7 +128,7 @@ def main(argv=None) -> int:
     }
     preps: dict = {}
     for dim, L, sigma in points:
-        res = run_point(dim, L, sigma, args.runs, args.max_steps, preps)
+        res = run_point(dim, L, sigma, args.runs, args.max_steps, preps, fast=args.fast)
         out["points"].append(res)
         print(json.dumps(res), flush=True)
         if args.json:

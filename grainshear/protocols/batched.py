@@ -103,7 +103,7 @@ def shear_batch(
     geom = get_geometry(params.geometry)
     strain_cap, _ = geom.caps(params)
     max_steps = int(params.max_steps_shear)
-    config = _batch_config(
+    config = batch_config(
         geom.engine_config(params, packings[0], driven=True), packings[0], max_steps, strain_cap
     )
     jobs = [Job(p, geom.engine_config(params, p, driven=True).B_i, tag=k) for k, p in enumerate(packings)]
@@ -164,7 +164,7 @@ def prepare_batch(
     geom = get_geometry(params.geometry)
     initial = [geom.initial_packing(params, int(seed)) for seed in seeds]
     max_steps = int(params.max_steps_prepare)
-    config = _batch_config(geom.engine_config(params, initial[0], driven=False), initial[0], max_steps, 0.0)
+    config = batch_config(geom.engine_config(params, initial[0], driven=False), initial[0], max_steps, 0.0)
     jobs = [Job(p, geom.engine_config(params, p, driven=False).B_i, tag=k) for k, p in enumerate(initial)]
     dev = device or default_device()
     handover = _handover(params, geom, "prepare", initial[0], max_steps, 0.0, dev, host_workers)
@@ -177,7 +177,10 @@ def prepare_batch(
     return _run(jobs, config, slots, dev, handover, outcome, on_done)
 
 
-def _batch_config(cfg, packing: Packing, max_steps: int, strain_cap: float):
+def batch_config(cfg, packing: Packing, max_steps: int, strain_cap: float):
+    """The :class:`~grainshear.engine.batched.stepper.BatchConfig` of the serial engine configuration ``cfg``
+    of ``packing``'s point, with the step cap ``max_steps`` and ``strain_cap`` (0: none). Units: D = m = p = 1.
+    """
     from ..engine.batched.stepper import BatchConfig
 
     n_plate = packing.plate_offsets.shape[0]
@@ -242,20 +245,9 @@ def _run(jobs, config, slots, dev, handover, outcome, on_done) -> list:
 
 
 def _final_packing(job, meta: dict) -> Packing:
-    p0, f = job.packing, job.final
-    return Packing(
-        pos=f["pos"],
-        vel=f["vel"],
-        diam=p0.diam.copy(),
-        mass=p0.mass.copy(),
-        box=p0.box.copy(),
-        plate_pos=f["plate_pos"],
-        plate_vel=f["plate_vel"],
-        plate_offsets=p0.plate_offsets.copy(),
-        floor_pos=p0.floor_pos.copy(),
-        meta=meta,
-        image=f["image"],
-    )
+    from ..engine.batched.handover import packing_like
+
+    return packing_like(job.packing, job.final, meta)
 
 
 def _prepared(job, geom, wall_seconds: float) -> PrepareResult:

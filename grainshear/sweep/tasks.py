@@ -161,17 +161,7 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str, ckpt: dict | None =
             _build_params(prep_params), seed, checkpoint=checkpoint_for(ckpt, "prep", prep_id)
         )
         packing = res.packing
-        row: dict[str, Any] = {
-            "status": RunStatus.MS if res.converged else RunStatus.PREPARE_CAP,
-            "converged": bool(res.converged),
-            "steps": int(res.steps),
-            "wall_seconds": float(res.wall_seconds),
-            "phi": float(res.phi),
-            "measure": measure_columns(packing),
-            "error": None,
-            "traceback": None,
-            "resumed_from": res.resumed_from,
-        }
+        row: dict[str, Any] = _prep_columns(res, res.resumed_from)
     except HandBack as exc:
         return _handed_back("prep_id", prep_id, exc)
     except Exception as exc:  # noqa: BLE001 - recorded as failed, with its traceback
@@ -179,6 +169,39 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str, ckpt: dict | None =
         row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
     row.update(worker=_worker_address(), version=__version__, task_seconds=time.perf_counter() - t0)
     return {"prep_id": prep_id, "row": row, "packing": packing}
+
+
+def _prep_columns(res, resumed_from) -> dict:
+    """The row columns of a finished preparation ``res`` (a PrepareResult)."""
+    return {
+        "status": RunStatus.MS if res.converged else RunStatus.PREPARE_CAP,
+        "converged": bool(res.converged),
+        "steps": int(res.steps),
+        "wall_seconds": float(res.wall_seconds),
+        "phi": float(res.phi),
+        "measure": measure_columns(res.packing),
+        "error": None,
+        "traceback": None,
+        "resumed_from": resumed_from,
+    }
+
+
+def _run_columns(res, resumed_from) -> dict:
+    """The row columns of a finished driven run ``res`` (a RunResult)."""
+    return {
+        "status": res.status,
+        "observable": res.observable,
+        "value": float(res.value),
+        "censored": bool(res.censored),
+        "converged": bool(res.converged),
+        "steps": int(res.steps),
+        "wall_seconds": float(res.wall_seconds),
+        "phi_ms": float(res.phi_ms),
+        "plate_initial": [float(v) for v in res.plate_initial],
+        "plate_final": [float(v) for v in res.plate_final],
+        "measure": measure_columns(res.final),
+        "resumed_from": resumed_from,
+    }
 
 
 def stored_prep(payload: dict) -> dict:
@@ -254,20 +277,7 @@ def run_task(
             from ..protocols import shear_to_ms
 
             res = shear_to_ms(prep["packing"], pr, seed=seed, checkpoint=checkpoint_for(ckpt, "run", task_id))
-            row.update(
-                status=res.status,
-                observable=res.observable,
-                value=float(res.value),
-                censored=bool(res.censored),
-                converged=bool(res.converged),
-                steps=int(res.steps),
-                wall_seconds=float(res.wall_seconds),
-                phi_ms=float(res.phi_ms),
-                plate_initial=[float(v) for v in res.plate_initial],
-                plate_final=[float(v) for v in res.plate_final],
-                measure=measure_columns(res.final),
-                resumed_from=res.resumed_from,
-            )
+            row.update(_run_columns(res, res.resumed_from))
             if keep_packing:
                 final = res.final
     except HandBack as exc:
@@ -505,18 +515,56 @@ def _read_back(kept, kind: str, ident: str, want_packing: bool, worker) -> dict 
 
 
 def _prepare_groups(groups: list, on_done=None, slots: int | None = None, device: str | None = None) -> list:
-    """The :func:`prepare_task` values of ``groups`` (a :func:`batched_task`'s groups still to prepare: one
-    point's preparation parameters, several seeds), in order, calling ``on_done(k, value)`` as the k-th ends.
+    """The :func:`prepare_task` values of ``groups`` (a :func:`batched_task`'s groups still to prepare),
+    in order, calling ``on_done(k, value)`` as the k-th ends.
 
-    The one place where a batched task prepares: one after another on the serial engine (``slots`` and
-    ``device`` are for batched preparation, which will replace this body).
+    The one place where a batched task prepares: the groups of one set of preparation parameters (one point:
+    all of a task's, as the runner plans them) together on the batched backend
+    (:func:`~grainshear.protocols.batched.prepare_batch`, ``slots`` at a time on ``device``). A preparation
+    that failed numerically is recorded as failed (and not kept: it is tried again); when the batch fails as
+    a whole, every preparation of it that had not ended is.
     """
-    values = []
+    import json
+
+    by_params: dict[str, list[int]] = {}
     for k, g in enumerate(groups):
-        value = prepare_task(g["prep_params"], g["seed"], g["prep_id"])
-        if on_done is not None:
-            on_done(k, value)
-        values.append(value)
+        by_params.setdefault(json.dumps(g["prep_params"], sort_keys=True, default=str), []).append(k)
+    values: list = [None] * len(groups)
+    for ks in by_params.values():
+        t0 = time.perf_counter()
+
+        def value_of(k: int, res, t0: float = t0) -> dict:
+            g = groups[k]
+            if isinstance(res, BaseException):
+                message, tb = _error(res)
+                row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
+                packing = None
+            else:
+                packing = res.packing
+                row = _prep_columns(res, None)
+            row.update(worker=_worker_address(), version=__version__, task_seconds=time.perf_counter() - t0)
+            return {"prep_id": g["prep_id"], "row": row, "packing": packing}
+
+        def done(i: int, res, ks=ks, value_of=value_of) -> None:
+            k = ks[i]
+            values[k] = value_of(k, res)
+            if on_done is not None:
+                on_done(k, values[k])
+
+        try:
+            from ..protocols.batched import prepare_batch
+
+            prepare_batch(
+                _build_params(groups[ks[0]]["prep_params"]),
+                [groups[k]["seed"] for k in ks],
+                slots=slots,
+                device=device,
+                on_done=done,
+            )
+        except Exception as exc:  # noqa: BLE001 - the whole batch failed: the rest recorded as failed
+            for k in ks:
+                if values[k] is None:
+                    values[k] = value_of(k, exc)
     return values
 
 
@@ -584,20 +632,7 @@ def _batched_value(run: tuple, res, keep_packing: bool, started: float, t0: floa
         tb = "".join(traceback.format_exception(res))
         row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
     else:
-        row.update(
-            status=res.status,
-            observable=res.observable,
-            value=float(res.value),
-            censored=bool(res.censored),
-            converged=bool(res.converged),
-            steps=int(res.steps),
-            wall_seconds=float(res.wall_seconds),
-            phi_ms=float(res.phi_ms),
-            plate_initial=[float(v) for v in res.plate_initial],
-            plate_final=[float(v) for v in res.plate_final],
-            measure=measure_columns(res.final),
-            resumed_from=None,
-        )
+        row.update(_run_columns(res, None))
         if keep_packing:
             final = res.final
     row.update(

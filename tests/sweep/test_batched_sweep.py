@@ -40,8 +40,8 @@ def test_a_batched_sweep_stores_the_serial_rows_and_resumes(tmp_path, write_stud
 def test_settings_the_batched_backend_does_not_run_are_refused_before_anything_is_written(
     tmp_path, write_study
 ):
-    study = write_study(L=(5,), sigma=(0.1,), runs=1, params={"finish": "fire"})
-    with pytest.raises(ParameterError, match=r"finish = 'fire'.*allowed: 'damped'"):
+    study = write_study(L=(5,), sigma=(0.1,), runs=1, params={"friction": 0.3})
+    with pytest.raises(ParameterError, match=r"friction = 0.3.*allowed: 0.0"):
         run_sweep(study, tmp_path / "a", backend="batched")
     assert not (tmp_path / "a").exists()
     plain = write_study(L=(5,), sigma=(0.1,), runs=1)
@@ -57,7 +57,7 @@ def test_settings_the_batched_backend_does_not_run_are_refused_before_anything_i
         text=True,
         timeout=120,
     )
-    assert cli.returncode == 2 and "finish" in cli.stderr
+    assert cli.returncode == 2 and "friction" in cli.stderr
     assert not (tmp_path / "d").exists()
 
 
@@ -99,11 +99,9 @@ def test_a_batched_sweep_killed_with_sigkill_keeps_its_finished_tasks_and_resume
     assert (ref.steps == after.steps).all() and (ref.gamma_ms == after.gamma_ms).all()
 
 
-def test_reproduce_with_the_batched_backend_refuses_the_riverbed_and_fire_before_writing(tmp_path):
+def test_reproduce_with_the_batched_backend_refuses_the_riverbed_before_writing(tmp_path):
     from grainshear.reproduce import reproduce
 
     with pytest.raises(ParameterError, match="geometry riverbed: geometry = 'riverbed'"):
         reproduce("smoke", tmp_path / "a", backend="batched")
-    with pytest.raises(ParameterError, match="geometry shear2d: finish = 'fire'"):
-        reproduce("smoke", tmp_path / "b", geometries=("shear2d",), fast=True, backend="batched")
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    assert not (tmp_path / "a").exists()

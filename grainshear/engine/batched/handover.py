@@ -150,7 +150,7 @@ class FireHandover:
         x0, y0 = float(p0.plate_pos[0]), float(p0.plate_pos[1])
         sim, finish = None, None
         try:
-            sim, finish = self.serial_for(job, _packing_like(p0, f))
+            sim, finish = self.serial_for(job, packing_like(p0, f))
             sim.step = step
             finish.begin_attempt(job.fire, lam)
             code = host_attempt(finish, self.max_steps, x0, y0, self.strain_cap, self.block_steps)
@@ -183,8 +183,9 @@ class FireHandover:
             }
 
 
-def _packing_like(p0, f: dict):
-    """A packing of ``p0``'s grains, plate and floor in the state ``f`` (a :meth:`final_state` dict)."""
+def packing_like(p0, f: dict, meta: dict | None = None):
+    """A packing of ``p0``'s grains, plate and floor in the state ``f`` (a
+    :meth:`~.stepper.BatchedShear.final_state` dict), with ``meta`` (default: a copy of ``p0``'s)."""
     return type(p0)(
         pos=f["pos"],
         vel=f["vel"],
@@ -195,7 +196,7 @@ def _packing_like(p0, f: dict):
         plate_vel=f["plate_vel"],
         plate_offsets=p0.plate_offsets.copy(),
         floor_pos=p0.floor_pos.copy(),
-        meta=dict(p0.meta),
+        meta=dict(p0.meta) if meta is None else meta,
         image=f["image"],
     )
 
