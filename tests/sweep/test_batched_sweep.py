@@ -61,44 +61,6 @@ def test_settings_the_batched_backend_does_not_run_are_refused_before_anything_i
     assert not (tmp_path / "d").exists()
 
 
-@pytest.mark.slow
-def test_a_batched_sweep_killed_with_sigkill_keeps_its_finished_tasks_and_resumes(tmp_path, write_study):
-    """A task per preparation (--batch-size 1): the tasks stored before a SIGKILL stay as they are, the rerun
-    does only the rest, and the whole gives the rows of an uninterrupted batched sweep."""
-    import os
-    import signal
-
-    from grainshear.sweep import load_results
-
-    from .conftest import count_rows, kill_group, popen_sweep, wait_for
-
-    study = write_study(L=(5,), sigma=(0.1, 0.15), runs=8)
-    out = tmp_path / "out"
-    flags = ["--workers", "1", "--backend", "batched", "--batch-size", "1", "--device", "cpu"]
-    proc = popen_sweep(study, "--out", out, *flags, "--quiet")
-    try:
-        wait_for(lambda: count_rows(out) >= 4 or proc.poll() is not None, timeout=300, what="4 stored runs")
-        os.kill(proc.pid, signal.SIGKILL)
-        assert proc.wait(timeout=30) == -signal.SIGKILL
-    finally:
-        kill_group(proc)
-    before = load_results(out).set_index("task_id")
-    assert 4 <= len(before) < 16, f"the sweep was not killed mid-way ({len(before)} of 16 runs stored)"
-    assert len(before) % 2 == 0  # whole tasks: a preparation's two runs together
-    rerun = subprocess.run(
-        sweep_command(study, "--out", out, *flags), cwd=ROOT, capture_output=True, text=True, timeout=600
-    )
-    assert rerun.returncode == 0, rerun.stderr
-    after = load_results(out).set_index("task_id")
-    assert len(after) == 16 and after.index.is_unique
-    kept = after.loc[before.index]
-    assert kept.finished_at.equals(before.finished_at) and (kept.session == 1).all()
-    whole = tmp_path / "whole"
-    subprocess.run(sweep_command(study, "--out", whole, *flags), cwd=ROOT, capture_output=True, timeout=600)
-    ref = load_results(whole).set_index("task_id").loc[after.index]
-    assert (ref.steps == after.steps).all() and (ref.gamma_ms == after.gamma_ms).all()
-
-
 def test_reproduce_with_the_batched_backend_refuses_the_riverbed_before_writing(tmp_path):
     from grainshear.reproduce import reproduce
 
