@@ -114,11 +114,11 @@ def test_the_residual_of_a_record_is_that_of_the_check_kernel():
         def close(self):
             pass
 
-    from grainshear.protocols.batched import _batch_config
+    from grainshear.protocols.batched import batch_config
 
     cfg = geom.engine_config(params, packing, driven=True)
     job = Job(packing, cfg.B_i)
-    run_jobs([job], _batch_config(cfg, packing, 10**6, 0.0), 1, "cpu", handover=Probe())
+    run_jobs([job], batch_config(cfg, packing, 10**6, 0.0), 1, "cpu", handover=Probe())
     assert len(seen) == 40
     for a, b in seen:
         assert a == b
