@@ -121,6 +121,22 @@ def read_value(folder, kind: str, ident: str, want_packing: bool = False) -> dic
     return {"row": row, "packing": packing, "meta": meta}
 
 
+def read_back(folder, kind: str, ident: str, want_packing: bool, worker) -> dict | None:
+    """The value kept for (``kind``, ``ident``) shaped as its task returns it ("prep": {"prep_id", "row",
+    "packing"}; "run": {"task_id", "row", "final"}, ``final`` only with ``want_packing``), its row marked
+    ``read_back`` = {"worker": ``worker`` (the reader; None: the client), "written_by", "at"}; None when
+    :func:`read_value` finds none."""
+    value = read_value(folder, kind, ident, want_packing=want_packing)
+    if value is None:
+        return None
+    logger.info("%s %s read back from %s: not computed again", kind, ident, folder)
+    row = value["row"]
+    row["read_back"] = {"worker": worker, "written_by": value["meta"].get("worker"), "at": time.time()}
+    if kind == "prep":
+        return {"prep_id": ident, "row": row, "packing": value["packing"]}
+    return {"task_id": ident, "row": row, "final": value["packing"] if want_packing else None}
+
+
 def remove_value(folder, kind: str, ident: str) -> None:
     """Delete the files of a kept value (the JSON first: never a value without its packing)."""
     if folder is None:

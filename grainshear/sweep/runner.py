@@ -524,20 +524,13 @@ class _Sweep:
                     runs.append(self._failed_row(self.point[tid], message, tb))
 
     def _kept_value(self, kind, ident):
-        """The value a lost batched task kept for a preparation or run (:mod:`.kept`), as the task would have
-        returned it, marked ``read_back`` (by the client: ``worker`` None); None when none was kept."""
+        """The value a lost batched task kept for a preparation or run (:func:`.kept.read_back`, read by the
+        client: ``worker`` None); None when none was kept."""
         if self.kept is None:
             return None
-        from .kept import read_value
+        from .kept import read_back
 
-        value = read_value(self.kept, kind, ident, want_packing=kind == "run" and self.keep)
-        if value is None:
-            return None
-        row = value["row"]
-        row["read_back"] = {"worker": None, "written_by": value["meta"].get("worker"), "at": time.time()}
-        if kind == "prep":
-            return {"prep_id": ident, "row": row, "packing": value["packing"]}
-        return {"task_id": ident, "row": row, "final": value["packing"] if self.keep else None}
+        return read_back(self.kept, kind, ident, kind == "run" and self.keep, None)
 
     def _stored_payload(self, row):
         """The stored preparation as a task input, or None when it must be (re)computed."""

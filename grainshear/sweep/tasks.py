@@ -67,7 +67,8 @@ def measure_columns(packing) -> dict | None:
 
 
 def _error(exc: BaseException) -> tuple:
-    return f"{type(exc).__name__}: {exc}", traceback.format_exc()
+    """(message, traceback text) of ``exc``, inside its handler or after it (a batch's stored exceptions)."""
+    return f"{type(exc).__name__}: {exc}", "".join(traceback.format_exception(exc))
 
 
 def worker_deadline() -> float | None:
@@ -453,11 +454,11 @@ def batched_task(
         if g["stored"] is not None:
             preps[g["prep_id"]] = g["stored"]
             continue
-        value = _read_back(kept, "prep", g["prep_id"], False, worker)
+        value = kv.read_back(kept, "prep", g["prep_id"], False, worker)
         if value is None:
             fresh.append(g)
         else:
-            preps[g["prep_id"]] = {"prep_id": g["prep_id"], "row": value["row"], "packing": value["packing"]}
+            preps[g["prep_id"]] = value
 
     def prep_done(_k: int, value: dict) -> None:
         if value["packing"] is not None:  # a preparation that raised is not kept: it is tried again
@@ -475,13 +476,9 @@ def batched_task(
             if prep["row"]["status"] != RunStatus.MS:
                 by_id[task_id] = run_task(prep, params, seed, task_id, keep_packing)
                 continue
-            value = _read_back(kept, "run", task_id, keep_packing, worker)
+            value = kv.read_back(kept, "run", task_id, keep_packing, worker)
             if value is not None:
-                by_id[task_id] = {
-                    "task_id": task_id,
-                    "row": value["row"],
-                    "final": value["packing"] if keep_packing else None,
-                }
+                by_id[task_id] = value
             else:
                 key = json.dumps(params, sort_keys=True, default=str)
                 pending.setdefault(key, []).append((prep, params, seed, task_id))
@@ -494,24 +491,6 @@ def batched_task(
             by_id[value["task_id"]] = value
     out["runs"] = [by_id[tid] for g in groups for _p, _s, tid in g["runs"]]
     return out
-
-
-def _read_back(kept, kind: str, ident: str, want_packing: bool, worker) -> dict | None:
-    """A value kept by an earlier try of a batched task (:func:`.kept.read_value`), its row marked
-    ``read_back``; None when there is none."""
-    if kept is None:
-        return None
-    from .kept import read_value
-
-    value = read_value(kept, kind, ident, want_packing=want_packing)
-    if value is not None:
-        logger.info("%s %s read back from %s: not computed again", kind, ident, kept)
-        value["row"]["read_back"] = {
-            "worker": worker,
-            "written_by": value["meta"].get("worker"),
-            "at": time.time(),
-        }
-    return value
 
 
 def _prepare_groups(groups: list, on_done=None, slots: int | None = None, device: str | None = None) -> list:
@@ -628,8 +607,7 @@ def _batched_value(run: tuple, res, keep_packing: bool, started: float, t0: floa
     }
     final = None
     if isinstance(res, BaseException):
-        message = f"{type(res).__name__}: {res}"
-        tb = "".join(traceback.format_exception(res))
+        message, tb = _error(res)
         row.update(status=RunStatus.FAILED, converged=False, error=message, traceback=tb)
     else:
         row.update(_run_columns(res, None))
