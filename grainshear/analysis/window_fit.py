@@ -115,6 +115,26 @@ class _LMFit:
     at_bound: tuple = ()
 
 
+#: MINPACK's exit codes as scipy.optimize.least_squares reports them (status > 0: converged)
+_MINPACK_STATUS = {0: -1, 1: 2, 2: 3, 3: 4, 4: 1, 5: 0}
+
+
+def _minpack_lm(resid, jac, x0: np.ndarray, max_nfev: int) -> tuple[np.ndarray, int, str]:
+    """``least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", max_nfev=max_nfev)``: the same MINPACK
+    call (lmder, its default tolerances 1e-8, its own scaling from the Jacobian's columns), so the same
+    iterates bit for bit, without least_squares' per-evaluation wrappers (about half a window fit's time:
+    the residuals here cost tens of microseconds). Returns x, least_squares' status and MINPACK's message."""
+    if resid(x0).size < x0.size:
+        raise ValueError(
+            "Method 'lm' doesn't work when the number of residuals is less than the number of variables."
+        )
+    x, _, _, message, ier = optimize.leastsq(
+        resid, np.array(x0, dtype=float), Dfun=jac, full_output=True,
+        ftol=1e-8, xtol=1e-8, gtol=1e-8, maxfev=max_nfev,
+    )  # fmt: skip
+    return x, _MINPACK_STATUS.get(ier, -1), message
+
+
 def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFit:
     """Levenberg-Marquardt over (Sigma_c, nu, beta/nu, a0..a3) on a fixed set of points (App. B)."""
     sig, lnL, lny, s = d.sigma[mask], d.lnL[mask], d.lny[mask], d.s[mask]
@@ -130,39 +150,45 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
     if not np.all(np.isfinite(x0)):
         return _LMFit(False, "no finite starting values (the cubic collapse failed)", n=n)
 
+    # the model's floating-point warnings (exp overflow at nu -> 0, inf - inf) are expected and handled:
+    # non-finite residuals become 1e10 and non-finite derivatives 0; one errstate for the whole fit below
     def parts(x):
         sc, nu, b = x[:3]
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            E = np.exp(lnL / nu)
-            u = (sig - sc) * E
-            t = u / c
+        E = np.exp(lnL / nu)
+        u = (sig - sc) * E
+        t = u / c
         return sc, nu, b, E, u, t
 
     def resid(x):
         _, _, b, _, _, t = parts(x)
-        with np.errstate(over="ignore", invalid="ignore"):
-            P = x[3] + t * (x[4] + t * (x[5] + t * x[6]))
-            r = (lny + b * lnL - P) / s
+        P = x[3] + t * (x[4] + t * (x[5] + t * x[6]))
+        r = (lny + b * lnL - P) / s
         return np.where(np.isfinite(r), r, 1e10)
 
     def jac(x):
         _, nu, _, E, u, t = parts(x)
         J = np.empty((n, N_PARAMS))
-        with np.errstate(over="ignore", invalid="ignore"):
-            dPdu = (x[4] + t * (2 * x[5] + 3 * x[6] * t)) / c
-            J[:, 0] = dPdu * E / s
-            J[:, 1] = dPdu * u * lnL / nu**2 / s
-            J[:, 2] = lnL / s
-            J[:, 3:] = -(t[:, None] ** powers) / s[:, None]
+        dPdu = (x[4] + t * (2 * x[5] + 3 * x[6] * t)) / c
+        J[:, 0] = dPdu * E / s
+        J[:, 1] = dPdu * u * lnL / nu**2 / s
+        J[:, 2] = lnL / s
+        J[:, 3:] = -(t[:, None] ** powers) / s[:, None]
         return np.where(np.isfinite(J), J, 0.0)
 
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _lm_solve(resid, jac, x0, bounds, n, c)
+
+
+def _lm_solve(resid, jac, x0: np.ndarray, bounds, n: int, c: float) -> _LMFit:
+    """:func:`_lm`'s minimisation from ``x0``: LM, a bounded refit where LM left the box, the covariance (``c``
+    is the fit's scale of u: the cubic's coefficients are returned in powers of u, not of u / c)."""
+    powers = np.arange(4)
     lo = np.array([bounds[0][0], bounds[1][0], bounds[2][0]])
     hi = np.array([bounds[0][1], bounds[1][1], bounds[2][1]])
     try:
-        res = optimize.least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", max_nfev=500)
-    except (ValueError, np.linalg.LinAlgError) as exc:
+        x, status, message = _minpack_lm(resid, jac, x0, max_nfev=500)
+    except (ValueError, TypeError, np.linalg.LinAlgError) as exc:
         return _LMFit(False, f"Levenberg-Marquardt failed: {exc}", n=n)
-    x = res.x
     at_bound: tuple = ()
     if not (np.all(np.isfinite(x)) and np.all(x[:3] >= lo) and np.all(x[:3] <= hi)):
         # LM left the physical box (e.g. nu -> 0 or Sigma_c outside the data): refit inside it and say so
@@ -176,15 +202,15 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
             )
         except (ValueError, np.linalg.LinAlgError) as exc:
             return _LMFit(False, f"bounded refit failed: {exc}", n=n)
-        x = res.x
+        x, status, message = res.x, res.status, res.message
         tol = 1e-6 * (hi - lo)
         at_bound = tuple(
             name for i, name in enumerate(_NAMES[:3]) if x[i] - lo[i] < tol[i] or hi[i] - x[i] < tol[i]
         )
         if not at_bound:
             at_bound = ("LM left the box; refitted inside it",)
-    if not (res.status > 0 and np.all(np.isfinite(x))):
-        return _LMFit(False, f"fit did not converge: {res.message}", n=n)
+    if not (status > 0 and np.all(np.isfinite(x))):
+        return _LMFit(False, f"fit did not converge: {message}", n=n)
     r = resid(x)
     chi2 = float(r @ r)
     J = jac(x)
