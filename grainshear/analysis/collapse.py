@@ -20,6 +20,9 @@ from .window_fit import _Data
 __all__ = ["collapse_s", "houdayer_hartmann"]
 
 
+# at small nu the rescaled u = (Sigma - Sigma_c) L^(1/nu) overflows: such points get no weight (det is not
+# finite), so their floating-point warnings say nothing to the user
+@np.errstate(over="ignore", invalid="ignore")
 def collapse_s(sigma, L, lny, s, sigma_c: float, nu: float, beta_over_nu: float) -> tuple[float, int]:
     """The Houdayer-Hartmann S of the points at the given critical values, and the number of terms N.
 
