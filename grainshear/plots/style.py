@@ -117,8 +117,19 @@ def save(fig: Figure, stem, formats=("png", "pdf"), dpi: float | None = None) ->
     from ..viz.style import save_figure
 
     stem = os.fspath(stem)
-    with figure_style():
-        return [save_figure(fig, f"{stem}.{fmt}", dpi=dpi or RC["savefig.dpi"]) for fmt in formats]
+    engine = fig.get_layout_engine()
+    paths = []
+    try:
+        with figure_style():
+            for fmt in formats:
+                paths.append(save_figure(fig, f"{stem}.{fmt}", dpi=dpi or RC["savefig.dpi"]))
+                # the first draw laid the panels out (constrained layout); the other formats keep that
+                # layout instead of computing it again (a fifth of a report's drawing time), so the files agree
+                fig.set_layout_engine("none")
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
+    return paths
 
 
 __all__ = [
