@@ -48,7 +48,9 @@ class SweepSummary:
     (of those, the ones cut off at a cap of the driven stage), prepare_cap (of those, the ones whose
     preparation never reached MS: no observation, counted apart from the censored), failed : totals over the
     study after this sweep (:mod:`grainshear.status`).
-    preps_run : preparations computed by this sweep; preps_reused : stored ones its runs started from.
+    preps_run : preparations this sweep's tasks computed (once each, however often a task was submitted;
+    not those read back from a kept value, which ``read_back`` counts); preps_reused : stored ones its runs
+    started from.
     wall_seconds : float; scheduler : str, the scheduler's address (empty when nothing had to run).
     bundles : tasks that each ran several preparations and their runs (``bundle_seconds``, and every task of
     the batched backend); handed_back : tasks handed back near their worker's deadline and submitted again
@@ -229,7 +231,7 @@ def run_sweep(
                 ended_at=time.time(),
                 outcome="complete",
                 n_submitted=run.n_submitted,
-                n_prep_submitted=run.preps_run,
+                n_prep_submitted=len(run.prep_ids_run),
             )
         except BaseException as exc:
             if session is not None:
@@ -253,7 +255,7 @@ def run_sweep(
         censored=run.censored,
         prepare_cap=run.prepare_cap,
         failed=run.failed,
-        preps_run=run.preps_run,
+        preps_run=len(run.prep_ids_run),
         preps_reused=run.preps_reused,
         wall_seconds=time.perf_counter() - t0,
         scheduler=address,
@@ -345,7 +347,9 @@ class _Sweep:
         self.executed = 0
         self.n_submitted = 0
         self.n_keys = 0
-        self.preps_run = 0
+        # preparations this sweep computed, each counted once (a task submitted again, or a batched one whose
+        # preparation was read back from the value an earlier try kept, computed it no more than once)
+        self.prep_ids_run: set[str] = set()
         self.preps_reused = 0
         self.current: dict[str, Any] = {}  # task_id -> its live run future
         self.t_start = time.perf_counter()
@@ -468,7 +472,8 @@ class _Sweep:
         self.bundle_future[bid] = f
         self.bundle_groups[bid] = (groups, attempt)
         for g in groups:
-            self.preps_run += g["stored"] is None
+            if g["stored"] is None:
+                self.prep_ids_run.add(g["prep_id"])
             for _params, _seed, tid in g["runs"]:
                 self.current[tid] = f
                 self.attempts[tid] += 1
@@ -565,7 +570,7 @@ class _Sweep:
             f = self.client.submit(
                 prepare_task, p.prep_params, p.seed, pid, self.ckpt, key=self._key("prep", pid), pure=False
             )
-            self.preps_run += 1
+            self.prep_ids_run.add(pid)
         self.kind[f.key] = ("prep", pid)
         self.prep_future[pid] = f
         self.ac.add(f)
@@ -815,6 +820,8 @@ class _Sweep:
                 back = row.get("read_back")
                 if back is not None:
                     self.read_back += 1
+                    if kind == "prep":  # not computed by this try
+                        self.prep_ids_run.discard(row["prep_id"])
                     info = {
                         "stage": "prepare" if kind == "prep" else "shear",
                         "step": row.get("steps"),

@@ -210,6 +210,11 @@ def test_a_sweep_sigkilled_mid_batch_and_run_again_runs_only_the_unfinished_runs
     assert rerun.returncode == 0, rerun.stderr
     _check(study, out, unkilled, fast, slow, t_kill, session=2)
     assert (load_results(out).session == 2).all()
+    # both preparations (seeds 3 and 4, shared by the two Sigma) were kept before the kill and read back:
+    # the rerun computed none
+    back = [e for e in _events(out) if e[2] == "read_back" and e[1] == "prep" and e[6] == 2]
+    assert len(back) == 2
+    assert "0 preparations computed" in rerun.stdout + rerun.stderr, rerun.stdout + rerun.stderr
 
 
 @pytest.mark.slow
