@@ -91,13 +91,9 @@ def test_a_non_study_file_exits_2(tmp_path, capsys, text, match):
 
 
 def test_json_keys(study, capsys):
-    assert main(["plan", study, "--draws", "6", "--json", "--target", "sigma_c=0.01,nu=0.3"]) in (0, 2)
-    out, err = capsys.readouterr()
-    if not out:  # no cost source on this install: --target needs one, and says so
-        assert "needs costs" in err
-        assert main(["plan", study, "--draws", "6", "--json"]) == 0
-        out = capsys.readouterr().out
-    d = json.loads(out)
+    # the study's own design evaluated (a --target search's keys: the pilot test below)
+    assert main(["plan", study, "--draws", "6", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
     for k in ("core_hours", "predicted", "cost_table"):
         assert k in d
     for k in ("sigma_c", "nu", "beta_over_nu"):
@@ -127,8 +123,8 @@ def test_pilot_store_gives_the_costs_and_the_proposal_is_written(study, pilot, t
         pilot,
         "--draws",
         "8",
-        "--target",
-        "sigma_c=0.02,nu=0.6,beta_over_nu=0.3",
+        "--target",  # loose: each shape meets it on its first rung of runs (a third of the search's time)
+        "sigma_c=0.05,nu=2,beta_over_nu=1",
     ]
     assert main([*argv, "--write-study", str(out), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

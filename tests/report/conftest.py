@@ -1,6 +1,11 @@
 """Factories of the report tests: a study's run table as load_results gives it, drawn from the synthetic
 scaling form (so the critical fit has a known answer), with microstructure columns for Figs. 5 and 6."""
 
+import fcntl
+import os
+import pickle
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -68,8 +73,7 @@ def make_table(spec, *, seed=0, sigma_c=0.11, pending=0, failed=0, negative=0, s
     return t
 
 
-@pytest.fixture(scope="session")
-def analyses():
+def _analyse() -> dict:
     """Three analysed synthetic studies (3D shear, 2D shear, riverbed), as reproduce() makes them."""
     from grainshear.study import analyse_table
 
@@ -98,19 +102,14 @@ def analyses():
 PLAN = {"shear2d": "twice the runs at L = 14 halve sd(ν)"}
 
 
-@pytest.fixture(scope="session")
-def study_dir(tmp_path_factory):
-    """The study directory of the shared report: deep inside the machine's temporary folder."""
-    return tmp_path_factory.mktemp("rep") / "deep" / "study"
-
-
-@pytest.fixture(scope="session")
-def report(analyses, study_dir):
-    """The report of the three synthetic studies (smoke scale), written once for the report tests."""
+def _build(root: Path) -> tuple:
+    """The analyses, the study directory (deep inside the machine's temporary folder) and its report."""
     from grainshear.report import build_report
     from grainshear.study import paper_values
 
-    return build_report(
+    analyses = _analyse()
+    study_dir = root / "deep" / "study"
+    report = build_report(
         analyses,
         study_dir / "report",
         scale="smoke",
@@ -119,3 +118,43 @@ def report(analyses, study_dir):
         paper=paper_values(),
         plan=PLAN,
     )
+    return analyses, study_dir, report
+
+
+@pytest.fixture(scope="session")
+def shared_report(tmp_path_factory):
+    """(analyses, study_dir, report), made once for the whole test run: under pytest-xdist the first worker
+    process that asks builds it (about a minute: every figure drawn) in the run's common temporary folder,
+    under a file lock, and the others read it back (pickled); the report tests only read it."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    folder = root / "shared-report"
+    with open(root / "shared-report.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        done = folder / "value.pickle"
+        if done.is_file():
+            return pickle.loads(done.read_bytes())
+        folder.mkdir(exist_ok=True)
+        value = _build(folder)
+        part = folder / "value.pickle.part"
+        part.write_bytes(pickle.dumps(value))
+        os.replace(part, done)
+        return value
+
+
+@pytest.fixture(scope="session")
+def analyses(shared_report):
+    """Three analysed synthetic studies (3D shear, 2D shear, riverbed), as reproduce() makes them."""
+    return shared_report[0]
+
+
+@pytest.fixture(scope="session")
+def study_dir(shared_report):
+    """The study directory of the shared report: deep inside the machine's temporary folder."""
+    return shared_report[1]
+
+
+@pytest.fixture(scope="session")
+def report(shared_report):
+    """The report of the three synthetic studies (smoke scale), written once for the report tests."""
+    return shared_report[2]

@@ -2,6 +2,7 @@
 workers whose Dask lifetime ends mid-run, lose no run and redo no run; each continues from its checkpoint and
 ends bit for bit as an uninterrupted run."""
 
+import functools
 import os
 import signal
 import sqlite3
@@ -42,12 +43,19 @@ def _events(out) -> list:
 LONG = ({"geometry": "shear", "dim": 2}, 8, 0.5, {"strain_cap": 200.0})
 
 
-def _check_against_uninterrupted(out, case) -> None:
-    head, L, sigma, params = CASES[case] if isinstance(case, str) else case
+@functools.cache
+def _uninterrupted(case: str, seed: int):
+    """The run of ``case`` (a key of CASES, or "LONG") and ``seed`` done in one go, once per test process: the
+    two lifetime tests compare with the same run."""
+    head, L, sigma, params = LONG if case == "LONG" else CASES[case]
+    return run_once(params_from_dict({**head, "L": L, "sigma": sigma, **params}), seed)
+
+
+def _check_against_uninterrupted(out, case: str) -> None:
     df = load_results(out)
     assert df.task_id.is_unique and len(df) == len(set(df.seed))
     for _, row in df.iterrows():
-        ref = run_once(params_from_dict({**head, "L": L, "sigma": sigma, **params}), int(row.seed))
+        ref = _uninterrupted(case, int(row.seed))
         assert row.status == str(ref.status) and row[ref.observable] == ref.value and row.steps == ref.steps
         assert row.prepare_steps == ref.prepare_steps
     # every row stored: no checkpoint left behind
@@ -141,7 +149,7 @@ def test_workers_whose_lifetime_ends_hand_their_runs_back(tmp_path, write_study,
         client.close()
         cluster.close()
     assert summary.done == 1 and summary.failed == 0
-    _check_against_uninterrupted(out, LONG)  # a path of one step ends as the run does, bit for bit
+    _check_against_uninterrupted(out, "LONG")  # a path of one step ends as the run does, bit for bit
     if protocol == "incremental":
         (step,) = load_increments(out).itertuples()
         run = load_results(out).iloc[0]
