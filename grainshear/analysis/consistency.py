@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from ..errors import ParameterError
 from .intervals import LEVELS, chi2_threshold, profile_chi2
@@ -177,6 +176,8 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
         )
     chi2 = float(_profile(d, mask, sc, np.array([nu]), b)[0][0])
     dof = n - 4
+    from scipy import stats  # here: scipy.stats costs 0.7 s to import
+
     p = float(stats.chi2.sf(chi2, dof))
     thr = chi2_threshold(LEVELS["95"], 3)
     delta, inside = math.nan, None

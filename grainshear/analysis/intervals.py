@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from .window_fit import _Data, _profile
 
@@ -33,6 +32,8 @@ _CRIT = ("sigma_c", "nu", "beta_over_nu")
 
 def chi2_threshold(level: float, k: int = 1) -> float:
     """Delta chi^2 of a ``level`` region of ``k`` parameters (1.00 and 3.84 for k = 1)."""
+    from scipy import stats  # here: scipy.stats costs 0.7 s to import
+
     return float(stats.chi2.ppf(level, k))
 
 
