@@ -63,6 +63,12 @@ def run(args) -> int:
     }
     run_s = float(points["cpu_seconds"].sum()) if len(points) else 0.0
     prep_s = float(preps["cpu_seconds"].sum()) if len(preps) else 0.0
+    run_wall = float(points["task_seconds"].sum()) if len(points) else 0.0
+    prep_wall = float(preps["task_seconds"].sum()) if len(preps) else 0.0
+    n_cpu = (int(points["cpu_runs"].sum()) if len(points) else 0) + (
+        int(preps["cpu_preps"].sum()) if len(preps) else 0
+    )
+    n_tasks = tot["done"] + tot["failed"] + (int((preps["preps"]).sum()) if len(preps) else 0)
     if args.json:
         print(
             json.dumps(
@@ -72,6 +78,8 @@ def run(args) -> int:
                     **tot,
                     "run_cpu_seconds": run_s,
                     "prep_cpu_seconds": prep_s,
+                    "run_task_seconds": run_wall,
+                    "prep_task_seconds": prep_wall,
                     "points": points.to_dict(orient="records"),
                     "preparations": preps.to_dict(orient="records"),
                 },
@@ -86,7 +94,10 @@ def run(args) -> int:
         f"failed, {tot['pending']} pending; {state}"
     )
     if len(points):
-        points = points.assign(s_per_run=points.cpu_seconds / points.done.where(points.done > 0))
+        points = points.assign(
+            cpu_s_per_run=points.cpu_seconds / points.cpu_runs.where(points.cpu_runs > 0),
+            wall_s_per_run=points.task_seconds / points.done.where(points.done > 0),
+        )
         print()
         print(
             _table(
@@ -104,9 +115,15 @@ def run(args) -> int:
                     "pending",
                     "steps",
                     "cpu_seconds",
-                    "s_per_run",
+                    "cpu_s_per_run",
+                    "wall_s_per_run",
                 ),
-                {"sigma": "{:g}", "cpu_seconds": "{:.1f}", "s_per_run": "{:.3g}"},
+                {
+                    "sigma": "{:g}",
+                    "cpu_seconds": "{:.1f}",
+                    "cpu_s_per_run": "{:.3g}",
+                    "wall_s_per_run": "{:.3g}",
+                },
             )
         )
     if len(preps):
@@ -115,10 +132,29 @@ def run(args) -> int:
         print(
             _table(
                 preps,
-                ("geometry", "dim", "L", "preps", "done", "prepare_cap", "failed", "steps", "cpu_seconds"),
-                {"cpu_seconds": "{:.1f}"},
+                (
+                    "geometry",
+                    "dim",
+                    "L",
+                    "preps",
+                    "done",
+                    "prepare_cap",
+                    "failed",
+                    "steps",
+                    "cpu_seconds",
+                    "task_seconds",
+                ),
+                {"cpu_seconds": "{:.1f}", "task_seconds": "{:.1f}"},
             )
         )
     print()
-    print(f"cost: {run_s + prep_s:.1f} CPU seconds ({run_s:.1f} runs, {prep_s:.1f} preparations)")
+    print(
+        f"cost: {run_s + prep_s:.1f} CPU seconds ({run_s:.1f} runs, {prep_s:.1f} preparations), "
+        f"{run_wall + prep_wall:.1f} seconds of task wall time"
+    )
+    if n_cpu < n_tasks:
+        print(
+            f"  {n_tasks - n_cpu} of {n_tasks} tasks were made before CPU time was recorded: "
+            "their cost is in the wall time only"
+        )
     return 0

@@ -35,6 +35,7 @@ SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, 
        r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
        r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
        r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
+       {cpu}, {prep_cpu},
        p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
 FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
 ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
@@ -63,7 +64,9 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     "pending"), steps, wall_seconds (of the driven stage), prepare_steps,
     prepare_seconds (of the shared Sigma = 0 preparation), phi_ms, error, version (of grainshear that computed
     the run), then observable, prep_id, traceback, packing_file (relative to ``out``; None unless kept),
-    init_file, worker, session, attempts, submissions, started_at, finished_at (Unix seconds), task_seconds,
+    init_file, worker, session, attempts, submissions, started_at, finished_at (Unix seconds), task_seconds
+    (the run's wall time on its worker, s), cpu_seconds (its CPU time, s: missing in runs made before it was
+    recorded), prepare_cpu_seconds (the same of its preparation),
     plate_initial_* / plate_final_* (the plate's reference point), the microstructure of the final packing
     (``grainshear.measure.measure_packing`` columns, where it was available), the same of the Sigma = 0
     packing prefixed ``init_``, and the parameters. ``censored`` follows the status (``RunStatus.censored``:
@@ -80,7 +83,13 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     >>> df[~df.censored.astype(bool)].groupby(["L", "sigma"]).gamma_ms.mean()  # doctest: +SKIP
     """
     with _open(out) as store:
-        rows = store.query(_RUN_SQL.format(join="LEFT JOIN" if include_pending else "JOIN"))
+        rows = store.query(
+            _RUN_SQL.format(
+                join="LEFT JOIN" if include_pending else "JOIN",
+                cpu=store.column_or_null("results", "cpu_seconds", "r"),
+                prep_cpu=store.column_or_null("preps", "cpu_seconds", "p", "prepare_cpu_seconds"),
+            )
+        )
     records = []
     for r in rows:
         rec = {k: r[k] for k in _FIRST}
@@ -106,6 +115,8 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
             "started_at",
             "finished_at",
             "task_seconds",
+            "cpu_seconds",
+            "prepare_cpu_seconds",
             "prepare_status",
         ):
             rec[k] = r[k]
@@ -238,8 +249,9 @@ def point_summary(out) -> pd.DataFrame:
     Returns
     -------
     DataFrame with columns geometry, dim, L, sigma, runs, done, censored, prepare_cap, failed, pending, steps (driven
-    stage, summed), cpu_seconds (task time of the runs, summed; preparations are counted per L by
-    :func:`prep_summary`).
+    stage, summed), task_seconds (wall time of the runs' tasks, summed), cpu_seconds (their CPU time, summed,
+    over the runs that recorded it), cpu_runs (how many did: runs made before CPU time was recorded have
+    none); preparations are counted per L by :func:`prep_summary`.
     """
     failed, prepare_cap = RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value
     sql = f"""
@@ -248,25 +260,34 @@ def point_summary(out) -> pd.DataFrame:
            SUM(r.status IN {sql_in(CENSORED_STATUSES)}) AS censored,
            SUM(r.status = '{prepare_cap}') AS prepare_cap,
            SUM(r.status = '{failed}') AS failed, SUM(r.status IS NULL) AS pending,
-           SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS cpu_seconds
-    FROM tasks t LEFT JOIN results r ON r.task_id = t.task_id
+           SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS task_seconds,
+           SUM(COALESCE(r.cpu_seconds, 0.0)) AS cpu_seconds, SUM(r.cpu_seconds IS NOT NULL) AS cpu_runs
+    FROM tasks t LEFT JOIN ({{results}}) r ON r.task_id = t.task_id
     GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
     """
     with _open(out) as store:
-        return pd.DataFrame.from_records(store.query(sql))
+        results = "SELECT * FROM results"
+        if "cpu_seconds" not in store.columns("results"):
+            results = "SELECT *, NULL AS cpu_seconds FROM results"
+        return pd.DataFrame.from_records(store.query(sql.format(results=results)))
 
 
 def prep_summary(out) -> pd.DataFrame:
-    """Per (geometry, dim, L): preparations done, not converged (prepare_cap), failed, steps, cpu_seconds."""
+    """Per (geometry, dim, L): preparations done, not converged (prepare_cap), failed, steps, task_seconds
+    (wall time, summed), cpu_seconds (CPU time, summed where recorded) and cpu_preps (how many recorded it)."""
     ms, failed, prepare_cap = RunStatus.MS.value, RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value
     sql = f"""
     SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = '{ms}') AS done,
            SUM(status = '{prepare_cap}') AS prepare_cap, SUM(status = '{failed}') AS failed,
-           SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS cpu_seconds
-    FROM preps GROUP BY geometry, dim, L ORDER BY geometry, dim, L
+           SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS task_seconds,
+           SUM(COALESCE(cpu_seconds, 0.0)) AS cpu_seconds, SUM(cpu_seconds IS NOT NULL) AS cpu_preps
+    FROM ({{preps}}) GROUP BY geometry, dim, L ORDER BY geometry, dim, L
     """
     with _open(out) as store:
-        return pd.DataFrame.from_records(store.query(sql))
+        preps = "SELECT * FROM preps"
+        if "cpu_seconds" not in store.columns("preps"):
+            preps = "SELECT *, NULL AS cpu_seconds FROM preps"
+        return pd.DataFrame.from_records(store.query(sql.format(preps=preps)))
 
 
 def running_sweep(out) -> str | None:

@@ -39,19 +39,22 @@ CREATE TABLE IF NOT EXISTS preps (
     prep_id TEXT PRIMARY KEY, geometry TEXT NOT NULL, dim INTEGER NOT NULL, L INTEGER NOT NULL,
     seed INTEGER NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL, converged INTEGER, steps INTEGER,
     wall_seconds REAL, task_seconds REAL, phi REAL, measure TEXT, error TEXT, traceback TEXT,
-    packing_file TEXT, worker TEXT, version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL);
+    packing_file TEXT, worker TEXT, version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL,
+    cpu_seconds REAL);
 CREATE TABLE IF NOT EXISTS results (
     task_id TEXT PRIMARY KEY REFERENCES tasks(task_id), status TEXT NOT NULL, observable TEXT,
     value REAL, censored INTEGER, converged INTEGER, steps INTEGER, wall_seconds REAL, task_seconds REAL,
     prepare_steps INTEGER, prepare_seconds REAL, phi_ms REAL, plate_initial TEXT, plate_final TEXT,
     measure TEXT, error TEXT, traceback TEXT, packing_file TEXT, worker TEXT, version TEXT,
-    session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL);
+    session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL,
+    cpu_seconds REAL);
 CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
 CREATE TABLE IF NOT EXISTS increments (
     task_id TEXT NOT NULL REFERENCES tasks(task_id), k INTEGER NOT NULL, sigma REAL NOT NULL,
     status TEXT NOT NULL, observable TEXT, delta_value REAL, value REAL, steps INTEGER, wall_seconds REAL,
     task_seconds REAL, phi_ms REAL, plate_final TEXT, measure TEXT, packing_file TEXT, worker TEXT,
-    version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL, PRIMARY KEY (task_id, k));
+    version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL, cpu_seconds REAL,
+    PRIMARY KEY (task_id, k));
 CREATE TABLE IF NOT EXISTS checkpoints (
     id TEXT NOT NULL, kind TEXT NOT NULL, event TEXT NOT NULL, stage TEXT, step INTEGER, worker TEXT,
     session INTEGER NOT NULL, at REAL NOT NULL);
@@ -82,6 +85,7 @@ RESULT_COLUMNS = (
     "attempts",
     "started_at",
     "finished_at",
+    "cpu_seconds",
 )
 PREP_COLUMNS = (
     "prep_id",
@@ -104,6 +108,7 @@ PREP_COLUMNS = (
     "version",
     "session",
     "finished_at",
+    "cpu_seconds",
 )
 #: one row per (incremental path, Sigma step): added after schema version 1 was released, created by
 #: ``CREATE TABLE IF NOT EXISTS`` when an older store is opened for writing (an additive change: older stores
@@ -127,6 +132,7 @@ INCREMENT_COLUMNS = (
     "version",
     "session",
     "finished_at",
+    "cpu_seconds",
 )
 #: one row per checkpoint event of a sweep with checkpoints: a task ``handed_back`` near its worker's deadline,
 #: or a finished task ``resumed`` from a checkpoint (``step``: the step it was saved at / resumed from); ``kind``
@@ -134,6 +140,15 @@ INCREMENT_COLUMNS = (
 #: ``read_back`` from the value its batched task kept as it finished (``step``: its last; :mod:`.kept`).
 #: Additive, like ``increments``.
 CHECKPOINT_COLUMNS = ("id", "kind", "event", "stage", "step", "worker", "session", "at")
+#: columns added to existing tables after schema version 1 was released (additive: ``ALTER TABLE ... ADD
+#: COLUMN`` when an older store is opened for writing; readers of older stores see them as missing).
+#: ``cpu_seconds``: the CPU time (``time.process_time``) of the worker process over the task, beside
+#: ``task_seconds``, its wall time (which on shared, oversubscribed cores is up to twice the CPU time).
+ADDED_COLUMNS = {
+    "results": (("cpu_seconds", "REAL"),),
+    "preps": (("cpu_seconds", "REAL"),),
+    "increments": (("cpu_seconds", "REAL"),),
+}
 #: statuses of a finished run; FAILED is the only one ``--retry-failed`` runs again
 RUN_STATUSES = STORED_STATUSES
 
@@ -217,6 +232,11 @@ class Store:
             for statement in SCHEMA.split(";"):  # not executescript, which would commit on its own
                 if statement.strip():
                     conn.execute(statement)
+            for table, added in ADDED_COLUMNS.items():
+                have = store.columns(table)
+                for name, kind in added:
+                    if name not in have:
+                        conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
             if not conn.execute("SELECT 1 FROM meta WHERE key = 'schema_version'").fetchone():
                 conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
                 conn.execute("INSERT INTO meta VALUES ('created_at', ?)", (repr(time.time()),))
@@ -310,7 +330,9 @@ class Store:
 
     def preps(self) -> dict:
         """{prep_id: row dict} of every recorded preparation."""
-        cur = self.conn.execute(f"SELECT {', '.join(PREP_COLUMNS)} FROM preps")
+        have = self.columns("preps")
+        cols = ", ".join(c if c in have else f"NULL AS {c}" for c in PREP_COLUMNS)
+        cur = self.conn.execute(f"SELECT {cols} FROM preps")
         return {r[0]: dict(zip(PREP_COLUMNS, r)) for r in cur.fetchall()}
 
     def count(self, table: str) -> int:
@@ -337,11 +359,23 @@ class Store:
         q = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?"
         return self.conn.execute(q, (name,)).fetchone() is not None
 
+    def columns(self, table: str) -> set:
+        """The column names of ``table`` (empty when the store has no such table)."""
+        return {r[1] for r in self.conn.execute(f"PRAGMA table_info({table})").fetchall()}
+
+    def column_or_null(self, table: str, column: str, alias: str, name: str = "") -> str:
+        """``alias.column AS name`` for a SELECT list, or ``NULL AS name`` where an older store lacks the
+        column (``name`` defaults to ``column``)."""
+        name = name or column
+        return f"{alias}.{column} AS {name}" if column in self.columns(table) else f"NULL AS {name}"
+
     def increments(self, task_ids=None) -> dict:
         """{task_id: [row dict, ...] in step order} of the stored steps of incremental paths."""
         if not self.has_table("increments"):
             return {}
-        rows = self.query(f"SELECT {', '.join(INCREMENT_COLUMNS)} FROM increments ORDER BY task_id, k")
+        have = self.columns("increments")
+        cols = ", ".join(c if c in have else f"NULL AS {c}" for c in INCREMENT_COLUMNS)
+        rows = self.query(f"SELECT {cols} FROM increments ORDER BY task_id, k")
         out: dict[str, list[dict]] = {}
         wanted = None if task_ids is None else set(task_ids)
         for r in rows:

@@ -151,7 +151,7 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str, ckpt: dict | None =
     when it raised), converged, steps,
     wall_seconds, phi, measure (dict or None), error, traceback, worker, version, task_seconds.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     packing = None
     from ..protocols.checkpoint import HandBack
 
@@ -168,7 +168,12 @@ def prepare_task(prep_params: dict, seed: int, prep_id: str, ckpt: dict | None =
     except Exception as exc:  # noqa: BLE001 - recorded as failed, with its traceback
         message, tb = _error(exc)
         row = {"status": RunStatus.FAILED, "converged": False, "error": message, "traceback": tb}
-    row.update(worker=_worker_address(), version=__version__, task_seconds=time.perf_counter() - t0)
+    row.update(
+        worker=_worker_address(),
+        version=__version__,
+        task_seconds=time.perf_counter() - t0,
+        cpu_seconds=time.process_time() - c0,
+    )
     return {"prep_id": prep_id, "row": row, "packing": packing}
 
 
@@ -234,7 +239,7 @@ def run_task(
 
     if prep.get("handed_back"):  # the preparation was handed back: so is this run
         return {"task_id": task_id, **_passed_on(prep)}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     started = time.time()
     final = None
     p = prep["row"]
@@ -292,6 +297,7 @@ def run_task(
         started_at=started,
         finished_at=time.time(),
         task_seconds=time.perf_counter() - t0,
+        cpu_seconds=time.process_time() - c0,
     )
     return {"task_id": task_id, "row": row, "final": final}
 
@@ -321,7 +327,7 @@ def step_task(
     """
     from ..protocols.checkpoint import HandBack
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if prep.get("handed_back"):  # the preparation was handed back: so is this step
         return {"task_id": task_id, "k": int(k), **_passed_on(prep)}
     if prep["row"]["status"] != RunStatus.MS:  # failed or prepare_cap: the path is one run row, no step
@@ -370,6 +376,7 @@ def step_task(
         version=__version__,
         finished_at=time.time(),
         task_seconds=time.perf_counter() - t0,
+        cpu_seconds=time.process_time() - c0,
     )
     packing = prep["packing"]
     return {

@@ -218,3 +218,33 @@ def test_riverbed_reached_by_geometry_name(tmp_path, write_study, cluster):
     p = params_from_dict({"geometry": "riverbed", "L": 3, "sigma": 0.6, "delta_cap": 20.0})
     direct = shear_to_ms(prepare_packing(p, 1).packing, p, seed=1)
     assert row.delta_ms == direct.value and row.status == direct.status
+
+
+def test_cpu_time_is_recorded_beside_wall_time_and_older_stores_still_read(tmp_path, write_study, cluster):
+    """Every run and preparation records the CPU time of its task (the worker is single-threaded, so it is
+    at most its wall time plus the clocks' resolution); a store made before the column existed reads with
+    the column missing, and opening it for writing adds it back."""
+    import sqlite3
+
+    from grainshear.sweep import layout, load_results
+    from grainshear.sweep.results import point_summary, prep_summary
+    from grainshear.sweep.store import Store
+
+    out = tmp_path / "o"
+    run_sweep(write_study(L=(5,), sigma=(0.1, 0.2), runs=2), out, scheduler=cluster.scheduler_address)
+    df = load_results(out)
+    assert len(df) == 4 and df.cpu_seconds.notna().all() and (df.cpu_seconds > 0).all()
+    assert (df.cpu_seconds <= df.task_seconds + 0.05).all()
+    assert df.prepare_cpu_seconds.notna().all()
+    pts = point_summary(out)
+    assert (pts.cpu_runs == 2).all() and pts.cpu_seconds.sum() == pytest.approx(df.cpu_seconds.sum())
+    assert (prep_summary(out).cpu_preps == 2).all()
+    db = layout.db_path(out)
+    with sqlite3.connect(db) as conn:  # the store as an older version wrote it
+        for table in ("results", "preps", "increments"):
+            conn.execute(f"ALTER TABLE {table} DROP COLUMN cpu_seconds")
+    old = load_results(out)
+    assert len(old) == 4 and old.cpu_seconds.isna().all() and old.gamma_ms.equals(df.gamma_ms)
+    assert (point_summary(out).cpu_runs == 0).all()
+    Store.open(db).close()
+    assert "cpu_seconds" in Store.open_readonly(db).columns("results")
