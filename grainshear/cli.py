@@ -20,7 +20,19 @@ from ._version import __version__
 from .errors import ParameterError, SweepSpecError
 
 #: sub-command modules under grainshear.commands, in the order ``--help`` lists them
-COMMANDS = ("run", "sweep", "status", "export", "fit", "plan", "measure", "reproduce", "show", "movie")
+COMMANDS = (
+    "run",
+    "sweep",
+    "status",
+    "export",
+    "merge",
+    "fit",
+    "plan",
+    "measure",
+    "reproduce",
+    "show",
+    "movie",
+)
 
 
 class _Parser(argparse.ArgumentParser):

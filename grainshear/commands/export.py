@@ -49,6 +49,17 @@ def add_parser(sub) -> None:
         "format's suffix); '-' writes CSV to stdout",
     )
     p.add_argument("--pending", action="store_true", help="also list the runs not finished yet")
+    p.add_argument(
+        "--chunks",
+        metavar="FOLDER",
+        help="write the runs no chunk of FOLDER holds yet as its next chunk, FOLDER/part-NNNN.csv.gz "
+        "(how a committed study grows: never a rewritten file)",
+    )
+    p.add_argument(
+        "--geometry",
+        choices=("shear", "riverbed"),
+        help="with --chunks: only the runs of this geometry",
+    )
     p.set_defaults(func=run)
 
 
@@ -72,6 +83,8 @@ def _export_table(args) -> int:
     from ..sweep import StoreError, load_results
     from ..sweep.layout import db_path
 
+    if args.chunks:
+        return _export_chunk(args)
     fmt = args.fmt or "csv"
     if fmt not in TABLE_FORMATS:
         raise ParameterError(f"--format {fmt} is for packings; a sweep directory exports as csv or parquet")
@@ -96,6 +109,19 @@ def _export_table(args) -> int:
         else:
             df.to_parquet(tmp, index=False, engine=engine)
     print(f"{out}: {len(df)} runs, {len(df.columns)} columns")
+    return 0
+
+
+def _export_chunk(args) -> int:
+    from ..study.chunks import write_chunk
+    from ..sweep.layout import db_path
+
+    if args.fmt not in (None, "csv") or args.output or args.pending:
+        raise ParameterError("--chunks writes csv.gz chunks: it takes no --format, -o or --pending")
+    if not os.path.isfile(db_path(args.source)):
+        raise ParameterError(f"{args.source!r} holds no sweep store; give the --out directory of a sweep")
+    path, n = write_chunk(args.source, args.chunks, geometry=args.geometry)
+    print(f"{path}: {n} runs" if path else f"{args.chunks}: every finished run is already in a chunk")
     return 0
 
 

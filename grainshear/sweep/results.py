@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..status import CENSORED_STATUSES, RunStatus
-from . import layout
+from . import identity, layout
 from .store import Store, from_json, sql_in
 
 #: the order parameter of each geometry (the column its values go to)
@@ -35,7 +35,7 @@ SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, 
        r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
        r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
        r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
-       {cpu}, {prep_cpu},
+       {cpu}, {prep_cpu}, {run_key}, {source}, {merged_at},
        p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
 FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
 ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
@@ -46,7 +46,9 @@ def _open(out) -> Store:
     return Store.open_readonly(layout.db_path(out))
 
 
-def load_results(out, include_pending: bool = False, params: bool = True) -> pd.DataFrame:
+def load_results(
+    out, include_pending: bool = False, params: bool = True, each_run_once: bool = True
+) -> pd.DataFrame:
     """The run table of a sweep: one row per finished run (ms, censored or failed).
 
     Parameters
@@ -55,6 +57,8 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     include_pending : bool, also give a row (status "pending", values missing) for every run the studies
         name that has no result yet.
     params : bool, add a ``param_<name>`` column for every model parameter.
+    each_run_once : bool, show each run (``run_key``) once: of the same run under different caps, the most
+        informative row (:func:`one_per_run`). False gives every stored row (what a committed chunk holds).
 
     Returns
     -------
@@ -88,6 +92,9 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
                 join="LEFT JOIN" if include_pending else "JOIN",
                 cpu=store.column_or_null("results", "cpu_seconds", "r"),
                 prep_cpu=store.column_or_null("preps", "cpu_seconds", "p", "prepare_cpu_seconds"),
+                run_key=store.column_or_null("tasks", "run_key", "t"),
+                source=store.column_or_null("results", "source", "r"),
+                merged_at=store.column_or_null("results", "merged_at", "r"),
             )
         )
     records = []
@@ -118,8 +125,14 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
             "cpu_seconds",
             "prepare_cpu_seconds",
             "prepare_status",
+            "run_key",
+            "source",
+            "merged_at",
         ):
             rec[k] = r[k]
+        if rec["run_key"] is None:  # a task registered before run keys (a read-only older store)
+            rec["run_key"] = identity.run_key(from_json(r["params"]), r["seed"])
+        rec["cap"] = identity.cap_of(from_json(r["params"]))
         for name in ("plate_initial", "plate_final"):
             for axis, v in zip("xyz", from_json(r[name]) or []):
                 rec[f"{name}_{axis}"] = v
@@ -136,7 +149,25 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     df = pd.DataFrame.from_records(records)
     if df.empty:
         df = pd.DataFrame(columns=[*_FIRST, *_AFTER])
-    return _typed(df)
+    return _typed(one_per_run(df) if each_run_once else df)
+
+
+def one_per_run(df: pd.DataFrame) -> pd.DataFrame:
+    """The run table with each run once: of the rows of one ``run_key`` (the same run under different caps,
+    :mod:`.identity`), the most informative (a run that reached MS, then the one with the larger cap; of
+    runs that were stopped, the one that got farther), ties to the smaller task_id. Pending rows (no status
+    yet) are kept only where the run has no other row."""
+    if df.empty or "run_key" not in df or not df.run_key.duplicated().any():
+        return df
+    ended = (df.status == RunStatus.MS.value).astype(int)
+    has = df.status.isin([s.value for s in RunStatus if s.has_value or s is RunStatus.PREPARE_CAP]).astype(
+        int
+    )
+    vals = df[[c for c in OBSERVABLES.values() if c in df]].abs().max(axis=1).fillna(-1.0)
+    reach = df.cap.where(ended == 1, vals) if "cap" in df else vals
+    order = pd.DataFrame({"k": df.run_key, "e": -ended, "h": -has, "r": -reach, "t": df.task_id})
+    keep = order.sort_values(["k", "e", "h", "r", "t"]).drop_duplicates("k").index
+    return df.loc[sorted(keep)]
 
 
 def _typed(df: pd.DataFrame) -> pd.DataFrame:

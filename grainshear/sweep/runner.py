@@ -25,7 +25,7 @@ from typing import Any
 
 from .._version import __version__
 from ..status import RunStatus
-from . import layout
+from . import identity, layout
 from .cluster import connected
 from .lock import DirLock
 from .progress import SweepProgress
@@ -74,6 +74,14 @@ class SweepSummary:
     bundles: int = 0
     handed_back: int = 0
     read_back: int = 0
+
+
+def _check_identity(out, spec) -> None:
+    """Refuse (SweepSpecError, nothing written) a study whose runs belong to another study than ``out``'s."""
+    db = layout.db_path(os.fspath(out))
+    if os.path.isfile(db):
+        with Store.open_readonly(db) as store:
+            identity.check_store(store, spec, where=os.path.basename(os.path.normpath(os.fspath(out))))
 
 
 def run_sweep(
@@ -155,6 +163,7 @@ def run_sweep(
     if not float(handback_margin) >= 0:
         raise ValueError(f"handback_margin must be a number of seconds >= 0 (got {handback_margin!r})")
     points = spec.statepoints()
+    _check_identity(out, spec)
     batch = _check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds)
     out = os.fspath(out)
     ckpt = None
@@ -540,6 +549,9 @@ class _Sweep:
     def _stored_payload(self, row):
         """The stored preparation as a task input, or None when it must be (re)computed."""
         if row is None or (row["status"] == RunStatus.FAILED and self.retry_failed):
+            return None
+        if row["status"] != RunStatus.FAILED and not row["packing_file"]:
+            # merged from a run table, which carries no packings: prepared again (to the same packing)
             return None
         packing = None
         if row["status"] != RunStatus.FAILED:

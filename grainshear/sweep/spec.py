@@ -77,8 +77,12 @@ def canonical_json(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def _digest(obj) -> str:
+def digest(obj) -> str:
+    """The first :data:`ID_LENGTH` hex digits of the sha1 of :func:`canonical_json` of ``obj``: every id."""
     return hashlib.sha1(canonical_json(obj).encode()).hexdigest()[:ID_LENGTH]
+
+
+_digest = digest
 
 
 def identity_params(params: dict) -> dict:
@@ -127,9 +131,13 @@ def prep_params(params):
 
 def prep_id(params, seed: int) -> str:
     """Identity of the Sigma = 0 preparation of (``params``, ``seed``): hash of :func:`prep_params`, seed."""
-    return _digest(
-        {"kind": "prepare", "params": identity_params(prep_params(params).to_dict()), "seed": int(seed)}
-    )
+    return prep_id_of(prep_params(params).to_dict(), seed)
+
+
+def prep_id_of(prep_params_dict: dict, seed: int) -> str:
+    """:func:`prep_id` from the preparation's parameters already made (``prep_params(p).to_dict()``): for
+    callers that name many preparations of one point."""
+    return _digest({"kind": "prepare", "params": identity_params(prep_params_dict), "seed": int(seed)})
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from ..status import STORED_STATUSES, RunStatus
+from . import identity
 
 SCHEMA_VERSION = 1
 
@@ -34,7 +35,7 @@ CREATE TABLE IF NOT EXISTS sessions (
 CREATE TABLE IF NOT EXISTS tasks (
     task_id TEXT PRIMARY KEY, prep_id TEXT NOT NULL, geometry TEXT NOT NULL, dim INTEGER NOT NULL,
     L INTEGER NOT NULL, sigma REAL NOT NULL, seed INTEGER NOT NULL, params TEXT NOT NULL,
-    attempts INTEGER NOT NULL DEFAULT 0, added_session INTEGER NOT NULL);
+    attempts INTEGER NOT NULL DEFAULT 0, added_session INTEGER NOT NULL, run_key TEXT);
 CREATE TABLE IF NOT EXISTS preps (
     prep_id TEXT PRIMARY KEY, geometry TEXT NOT NULL, dim INTEGER NOT NULL, L INTEGER NOT NULL,
     seed INTEGER NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL, converged INTEGER, steps INTEGER,
@@ -47,7 +48,7 @@ CREATE TABLE IF NOT EXISTS results (
     prepare_steps INTEGER, prepare_seconds REAL, phi_ms REAL, plate_initial TEXT, plate_final TEXT,
     measure TEXT, error TEXT, traceback TEXT, packing_file TEXT, worker TEXT, version TEXT,
     session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL,
-    cpu_seconds REAL);
+    cpu_seconds REAL, source TEXT, merged_at REAL);
 CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
 CREATE TABLE IF NOT EXISTS increments (
     task_id TEXT NOT NULL REFERENCES tasks(task_id), k INTEGER NOT NULL, sigma REAL NOT NULL,
@@ -86,6 +87,8 @@ RESULT_COLUMNS = (
     "started_at",
     "finished_at",
     "cpu_seconds",
+    "source",
+    "merged_at",
 )
 PREP_COLUMNS = (
     "prep_id",
@@ -144,8 +147,13 @@ CHECKPOINT_COLUMNS = ("id", "kind", "event", "stage", "step", "worker", "session
 #: COLUMN`` when an older store is opened for writing; readers of older stores see them as missing).
 #: ``cpu_seconds``: the CPU time (``time.process_time``) of the worker process over the task, beside
 #: ``task_seconds``, its wall time (which on shared, oversubscribed cores is up to twice the CPU time).
+#: ``tasks.run_key``: the run's identity (:func:`grainshear.sweep.identity.run_key`: its outcome parameters,
+#: seed and model revision, without its caps), filled in for older stores when they are opened for writing.
+#: ``results.source``: where a merged run came from (a name, not a path; NULL for runs computed in this
+#: directory) and ``results.merged_at`` when (Unix seconds).
 ADDED_COLUMNS = {
-    "results": (("cpu_seconds", "REAL"),),
+    "tasks": (("run_key", "TEXT"),),
+    "results": (("cpu_seconds", "REAL"), ("source", "TEXT"), ("merged_at", "REAL")),
     "preps": (("cpu_seconds", "REAL"),),
     "increments": (("cpu_seconds", "REAL"),),
 }
@@ -237,6 +245,12 @@ class Store:
                 for name, kind in added:
                     if name not in have:
                         conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+            missing = conn.execute("SELECT task_id, params, seed FROM tasks WHERE run_key IS NULL").fetchall()
+            if missing:  # a store made before run keys: fill them in from each task's parameters
+                conn.executemany(
+                    "UPDATE tasks SET run_key = ? WHERE task_id = ?",
+                    [(identity.run_key(json.loads(p), seed), t) for t, p, seed in missing],
+                )
             if not conn.execute("SELECT 1 FROM meta WHERE key = 'schema_version'").fetchone():
                 conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
                 conn.execute("INSERT INTO meta VALUES ('created_at', ?)", (repr(time.time()),))
@@ -298,12 +312,16 @@ class Store:
         points = spec.statepoints()
         with self.transaction():
             self.conn.execute(
+                "INSERT OR IGNORE INTO meta VALUES (?, ?)",
+                (identity.META_KEY, json.dumps(identity.study_identity(points[0].params), sort_keys=True)),
+            )
+            self.conn.execute(
                 "INSERT OR IGNORE INTO studies VALUES (?, ?, ?, ?, ?, ?)",
                 (spec.study_hash, spec.name, spec.source, spec.text, len(points), session),
             )
             self.conn.executemany(
                 "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params,"
-                " attempts, added_session) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?)",
+                " attempts, added_session, run_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?, ?)",
                 [
                     (
                         p.task_id,
@@ -315,6 +333,7 @@ class Store:
                         p.seed,
                         to_json(p.params),
                         session,
+                        identity.run_key(p.params, p.seed),
                     )
                     for p in points
                 ],
@@ -399,6 +418,13 @@ class Store:
                 self._upsert("increments", INCREMENT_COLUMNS, "task_id, k", increments)
             if results:
                 self._upsert("results", RESULT_COLUMNS, "task_id", results)
+
+    def upsert_rows(self, table: str, rows) -> None:
+        """Upsert rows (dicts; missing columns NULL) into ``preps`` or ``results`` inside the caller's
+        transaction (:meth:`transaction`): the merge's writes, which must all commit together."""
+        columns, key = {"preps": (PREP_COLUMNS, "prep_id"), "results": (RESULT_COLUMNS, "task_id")}[table]
+        if rows:
+            self._upsert(table, columns, key, rows)
 
     def _upsert(self, table, columns, key, rows) -> None:
         keys = {k.strip() for k in key.split(",")}

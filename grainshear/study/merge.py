@@ -1,0 +1,541 @@
+"""Growing a study across machines and days: fold runs from other results directories and run tables into one.
+
+    grainshear merge DEST SOURCE...              # results directories, run tables (.csv, .csv.gz), chunk folders
+    grainshear merge DEST runs.csv.gz --study study.toml   # a table without parameter columns
+
+The rules (:func:`merge`):
+
+- A run is named by its ``task_id`` (its parameters with its caps, and its seed) and identified by its
+  ``run_key`` (:mod:`grainshear.sweep.identity`: the same without the caps, with the model revision). DEST gets
+  the union of the runs by task_id; a run it already holds is left as it is, so merging the same source twice
+  changes nothing, and the order of the sources does not matter (where two sources hold different results
+  under one task_id, which the engine's reproducibility rules out, the rule of
+  :func:`~grainshear.sweep.identity.more_informative` picks one whatever the order). Runs of one run_key under
+  different caps are all kept, each with its own cap; the run table
+  (:func:`grainshear.sweep.load_results`) shows each run once, the most informative.
+- Every run of a source must belong to DEST's study (:func:`~grainshear.sweep.identity.study_identity`):
+  a source that does not is refused as a whole (:class:`MergeError`, naming the parameter and both values)
+  and nothing is written, unless ``other`` names a results directory for such runs (kept as a separate
+  study there, under the same rules). A truncated, corrupt or foreign file is refused the same way.
+- A table's rows carry their parameters (the ``param_*`` columns that ``grainshear export`` writes) or take
+  them from ``study`` (a study file); either way each row's task_id is computed again from them and must
+  match, so a table cannot be merged under parameters it was not made with.
+- Everything is written in one SQLite transaction under DEST's lock (a new DEST is built beside it and moved
+  into place): a merge killed at any moment leaves DEST as it was or fully merged.
+- Provenance per run: ``source`` (the source's name: its file or directory name, never a path), ``merged_at``
+  and ``version`` (the grainshear version that computed the run, where the source says).
+
+A sweep started on DEST afterwards runs only the runs it still lacks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import gzip
+import json
+import math
+import os
+import shutil
+import socket
+import time
+import zlib
+
+import pandas as pd
+
+from .._version import __version__
+from ..errors import ParameterError, SweepSpecError
+from ..params import params_from_dict
+from ..status import RunStatus
+from ..sweep import identity, layout
+from ..sweep.lock import DirLock
+from ..sweep.spec import SweepSpec, prep_id_of, task_id
+from ..sweep.spec import prep_params as prep_params_of
+from ..sweep.store import Store, StoreError, to_json
+
+__all__ = ["MergeError", "MergeSummary", "merge", "read_source"]
+
+#: the columns of a run table that are not parameters nor microstructure (the rest of load_results' columns)
+_RUN_FIELDS = {
+    "task_id", "geometry", "dim", "L", "sigma", "seed", "gamma_ms", "delta_ms", "censored", "converged",
+    "status", "steps", "wall_seconds", "prepare_steps", "prepare_seconds", "phi_ms", "error", "version",
+    "observable", "prep_id", "traceback", "packing_file", "init_file", "worker", "session", "attempts",
+    "submissions", "started_at", "finished_at", "task_seconds", "cpu_seconds", "prepare_cpu_seconds",
+    "prepare_status", "init_phi", "run_key", "source", "merged_at",
+}  # fmt: skip
+_TABLE_SUFFIXES = (".csv", ".csv.gz")
+_VALUE_COLUMNS = {"shear": "gamma_ms", "riverbed": "delta_ms"}
+
+
+class MergeError(ParameterError):
+    """A source cannot be merged (another study, a corrupt or foreign file): nothing was written."""
+
+
+@dataclasses.dataclass
+class MergeSummary:
+    """What a merge did.
+
+    Attributes
+    ----------
+    dest : str, the results directory merged into.
+    sources : list of dict, one per source: name, kind ("directory" or "table"), runs (read), added (new to
+        DEST), present (already there), other (sent to the ``other`` directory).
+    added : int, runs new to DEST; present : int, runs DEST already held; other : int, runs merged into
+        ``other``; seconds : float, wall time.
+    """
+
+    dest: str
+    sources: list
+    added: int = 0
+    present: int = 0
+    other: int = 0
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+# ----------------------------------------------------------------- reading sources
+def _name(path: str) -> str:
+    return os.path.basename(os.path.normpath(path)) or path
+
+
+def _table_files(path: str) -> list:
+    """The run-table files a source path names: itself, or the chunks of a folder (``part-*.csv.gz``)."""
+    if os.path.isdir(path):
+        files = sorted(glob.glob(os.path.join(path, "*.csv.gz")) + glob.glob(os.path.join(path, "*.csv")))
+        if not files:
+            raise MergeError(
+                f"{_name(path)}: neither a results directory (no sweep store) nor a folder of run tables"
+            )
+        return files
+    return [path]
+
+
+def _read_table(path: str) -> pd.DataFrame:
+    if not os.path.isfile(path):
+        raise MergeError(f"{_name(path)}: no such file")
+    if not path.endswith(_TABLE_SUFFIXES):
+        raise MergeError(
+            f"{_name(path)}: not a run table (a .csv or .csv.gz that `grainshear export` writes)"
+        )
+    try:
+        df = pd.read_csv(path, low_memory=False)
+    except (OSError, EOFError, zlib.error, gzip.BadGzipFile, UnicodeDecodeError, pd.errors.ParserError,
+            pd.errors.EmptyDataError) as exc:  # fmt: skip
+        raise MergeError(f"{_name(path)}: truncated or corrupt run table ({exc})") from exc
+    need = {"task_id", "L", "sigma", "seed", "status"}
+    missing = sorted(need - set(df.columns))
+    if missing:
+        raise MergeError(f"{_name(path)}: not a grainshear run table (no column {', '.join(missing)})")
+    return df
+
+
+def _params_of_row(row: dict, param_cols: list, study: SweepSpec | None, where: str) -> dict:
+    if param_cols:
+        d = {c[len("param_") :]: _clean(row[c]) for c in param_cols}
+        d = {k: v for k, v in d.items() if v is not None}
+        d.update(geometry=row.get("geometry", "shear"), L=int(row["L"]), sigma=float(row["sigma"]))
+        if d["geometry"] != "riverbed":
+            d["dim"] = int(row.get("dim", 2))
+        try:
+            return params_from_dict(d).to_dict()
+        except (ParameterError, TypeError) as exc:
+            raise MergeError(f"{where}: a row's parameters are not valid ({exc})") from exc
+    assert study is not None
+    try:
+        return study.build_params(int(row["L"]), float(row["sigma"])).to_dict()
+    except SweepSpecError as exc:
+        raise MergeError(f"{where}: {exc}") from exc
+
+
+def _clean(v):
+    if isinstance(v, float) and math.isnan(v):
+        return None
+    if hasattr(v, "item"):
+        v = v.item()
+    if isinstance(v, float) and v.is_integer() and abs(v) < 2**53:
+        return v  # kept a float: the params classes coerce where they need an int
+    return v
+
+
+def _table_runs(path: str, study: SweepSpec | None) -> list:
+    """The runs of one run table as merge records (see :func:`read_source`)."""
+    where = _name(path)
+    df = _read_table(path)
+    param_cols = [c for c in df.columns if c.startswith("param_")]
+    if not param_cols and study is None:
+        raise MergeError(
+            f"{where}: the table has no parameter columns (param_*): give the study it was made with, --study "
+            "STUDY.toml"
+        )
+    runs = []
+    built: dict = {}
+    point_cols = [c for c in ("geometry", "dim", "L", "sigma") if c in df.columns] + param_cols
+    for row in df.to_dict(orient="records"):
+        key = tuple(_clean(row[c]) for c in point_cols)  # the rows of one point share their parameters
+        if key not in built:
+            params = _params_of_row(row, param_cols, study, where)
+            built[key] = (params, prep_params_of(params_from_dict(params)).to_dict())
+        params, pp = built[key]
+        seed = int(row["seed"])
+        tid = task_id(params, seed)
+        if str(row["task_id"]) != tid:
+            raise MergeError(
+                f"{where}: run {row['task_id']} (L = {row['L']}, Sigma = {row['sigma']}, seed {seed}) was not made "
+                f"with {'its parameter columns' if param_cols else 'the study ' + (study.name or study.source)}"
+                " (its task id does not match them): not this study's table, or a table of another version"
+            )
+        runs.append(_record_from_row(row, params, pp, seed, tid, where))
+    return runs
+
+
+def _record_from_row(row: dict, params: dict, prep_params: dict, seed: int, tid: str, where: str) -> dict:
+    geometry = params["geometry"]
+    observable = _VALUE_COLUMNS.get(geometry, "value")
+    try:
+        status = RunStatus(str(row["status"]))
+    except ValueError as exc:
+        raise MergeError(f"{where}: run {tid} has an unknown status {row['status']!r}") from exc
+    value = _clean(row.get(observable))
+    measure = {
+        k: _clean(v)
+        for k, v in row.items()
+        if k not in _RUN_FIELDS and not k.startswith(("param_", "init_", "plate_initial_", "plate_final_"))
+    }
+    init = {
+        k[len("init_") :]: _clean(v) for k, v in row.items() if k.startswith("init_") and k != "init_file"
+    }
+    init_phi = init.pop("phi", None)
+    plate = {
+        name: [
+            _clean(row[f"{name}_{a}"])
+            for a in "xyz"
+            if f"{name}_{a}" in row and _clean(row[f"{name}_{a}"]) is not None
+        ]
+        for name in ("plate_initial", "plate_final")
+    }
+    result = {
+        "task_id": tid,
+        "status": status.value,
+        "observable": observable,
+        "value": value,
+        "censored": None
+        if not status.has_value and status is not RunStatus.PREPARE_CAP
+        else int(status.censored),
+        "converged": _int_or_none(row.get("converged")),
+        "steps": _int_or_none(row.get("steps")),
+        "wall_seconds": _clean(row.get("wall_seconds")),
+        "task_seconds": _clean(row.get("task_seconds")),
+        "cpu_seconds": _clean(row.get("cpu_seconds")),
+        "prepare_steps": _int_or_none(row.get("prepare_steps")),
+        "prepare_seconds": _clean(row.get("prepare_seconds")),
+        "phi_ms": _clean(row.get("phi_ms")),
+        "plate_initial": to_json(plate["plate_initial"]),
+        "plate_final": to_json(plate["plate_final"]),
+        "measure": to_json(measure) if measure else None,
+        "error": _str_or_none(row.get("error")),
+        "traceback": _str_or_none(row.get("traceback")),
+        "packing_file": None,
+        "worker": None,
+        "version": _str_or_none(row.get("version")),
+        "attempts": _int_or_none(row.get("attempts")),
+        "started_at": _clean(row.get("started_at")),
+        "finished_at": _clean(row.get("finished_at")),
+    }
+    pid = prep_id_of(prep_params, seed)
+    prep = {
+        "prep_id": pid,
+        "status": RunStatus.PREPARE_CAP.value if status is RunStatus.PREPARE_CAP else RunStatus.MS.value,
+        "converged": 0 if status is RunStatus.PREPARE_CAP else 1,
+        "steps": result["prepare_steps"],
+        "wall_seconds": result["prepare_seconds"],
+        "cpu_seconds": _clean(row.get("prepare_cpu_seconds")),
+        "phi": init_phi,
+        "measure": to_json(init) if init else None,
+        "packing_file": None,
+        "version": result["version"],
+    }
+    if status is RunStatus.FAILED and str(result["error"] or "").startswith("preparation failed"):
+        prep = None
+    return {"params": params, "seed": seed, "prep_id": pid, "result": result, "prep": prep}
+
+
+def _int_or_none(v):
+    v = _clean(v)
+    return None if v is None else int(v)
+
+
+def _str_or_none(v):
+    v = _clean(v)
+    return None if v is None else str(v)
+
+
+def _directory_runs(path: str) -> list:
+    """The finished runs of a results directory as merge records (its preparations with them)."""
+    try:
+        store = Store.open_readonly(layout.db_path(path))
+    except StoreError as exc:
+        raise MergeError(f"{_name(path)}: {exc}") from exc
+    with store:
+        tasks = {r["task_id"]: r for r in store.query("SELECT task_id, prep_id, params, seed FROM tasks")}
+        have = store.columns("results")
+        results = store.query("SELECT * FROM results")
+        preps = store.preps()
+    runs = []
+    for r in results:
+        t = tasks.get(r["task_id"])
+        if t is None:
+            raise MergeError(f"{_name(path)}: result {r['task_id']} has no task: not a whole sweep store")
+        params = json.loads(t["params"])
+        result = {k: r.get(k) for k in r if k in have}
+        result["packing_file"] = None  # packings are not carried over
+        p = preps.get(t["prep_id"])
+        prep = None
+        if p is not None:
+            prep = {k: p[k] for k in ("prep_id", "status", "converged", "steps", "wall_seconds", "phi",
+                                      "measure", "version", "cpu_seconds") if k in p}  # fmt: skip
+            prep["packing_file"] = None
+        runs.append({"params": params, "seed": int(t["seed"]), "prep_id": t["prep_id"], "result": result,
+                     "prep": prep})  # fmt: skip
+    return runs
+
+
+def read_source(path, study: SweepSpec | None = None) -> tuple[str, list]:
+    """Read one merge source: a results directory, a run table, or a folder of run-table chunks.
+
+    Returns
+    -------
+    (kind, runs): "directory" or "table", and one record per finished run (failed runs are left out): a dict
+    with ``params`` (every model parameter), ``seed``, ``prep_id``, ``result`` (a row of the store's results
+    table) and ``prep`` (its preparation's row, or None).
+
+    Raises
+    ------
+    MergeError : missing, truncated, corrupt or foreign, or rows that do not match their parameters.
+    """
+    path = os.fspath(path)
+    if os.path.isdir(path) and os.path.isfile(layout.db_path(path)):
+        kind, runs = "directory", _directory_runs(path)
+    else:
+        kind, runs = "table", [r for f in _table_files(path) for r in _table_runs(f, study)]
+    return kind, [r for r in runs if r["result"]["status"] != RunStatus.FAILED.value]
+
+
+# ----------------------------------------------------------------- merging
+def _source_identity(name: str, runs: list) -> dict | None:
+    found: dict = {}
+    for r in runs:
+        ident = identity.study_identity(r["params"])
+        found.setdefault(identity.study_key(ident), ident)
+    if len(found) > 1:
+        idents = list(found.values())
+        names = sorted({k for o in idents[1:] for k, _a, _b in identity.differences(idents[0], o)})
+        raise MergeError(
+            f"{name}: its runs belong to {len(found)} studies (they differ in {', '.join(names)})"
+        )
+    return next(iter(found.values()), None)
+
+
+def _rank(r: dict) -> tuple:
+    """How much a result says: a run that ended (MS) before one that was stopped, then the larger cap (ended)
+    or the farther it got (stopped)."""
+    res = r["result"]
+    ended = res["status"] == RunStatus.MS.value
+    value = res.get("value")
+    reach = identity.cap_of(r["params"]) if ended else (-1.0 if value is None else abs(float(value)))
+    return (ended, reach)
+
+
+def _choose(a: dict, b: dict) -> dict:
+    """One of two results under the same task_id, whatever the order: the more informative (:func:`_rank`),
+    then the one whose row sorts first as JSON."""
+    ra, rb = _rank(a), _rank(b)
+    if ra != rb:
+        return a if ra > rb else b
+    return a if to_json(a["result"]) <= to_json(b["result"]) else b
+
+
+def merge(dest, sources, study=None, other=None, progress=None) -> MergeSummary:
+    """Fold the runs of ``sources`` into the results directory ``dest`` (see the module docstring).
+
+    Parameters
+    ----------
+    dest : str or path-like, the results directory to merge into (created if missing).
+    sources : list of str or path-like: results directories, run tables (``.csv``, ``.csv.gz``) or folders of
+        run-table chunks.
+    study : SweepSpec, or path of a study file, optional: the parameters of table rows without ``param_*``
+        columns, and the study identity of a new ``dest``.
+    other : str or path-like, optional: a results directory that receives the runs of sources that belong to
+        another study than ``dest``'s (else such a source is refused).
+    progress : callable(str), optional: told about each source as it is read.
+
+    Returns
+    -------
+    MergeSummary.
+
+    Raises
+    ------
+    MergeError : a source is unreadable, corrupt, foreign or of another study (nothing is written).
+    SweepLockedError : a sweep (or another merge) holds ``dest``.
+
+    Examples
+    --------
+    >>> merge("runs/large", ["docs/results/medium/runs/shear2d.csv.gz"],
+    ...       study="docs/results/medium/studies/shear2d.toml")       # doctest: +SKIP
+    """
+    t0 = time.perf_counter()
+    dest = os.fspath(dest)
+    if not sources:
+        raise MergeError("sources: give at least one results directory or run table")
+    if study is not None and not isinstance(study, SweepSpec):
+        study = SweepSpec.from_toml(study)
+    if os.path.exists(dest) and not os.path.isdir(dest):
+        raise MergeError(f"DEST {_name(dest)}: exists and is not a directory")
+    if other is not None and os.path.abspath(os.fspath(other)) == os.path.abspath(dest):
+        raise MergeError("--other-study: must be another directory than DEST")
+    read = []
+    for s in sources:
+        s = os.fspath(s)
+        if os.path.abspath(s) == os.path.abspath(dest):
+            raise MergeError(f"{_name(s)}: is DEST itself")
+        if not os.path.exists(s):
+            raise MergeError(f"{_name(s)}: no such file or directory")
+        kind, runs = read_source(s, study)
+        if progress is not None:
+            progress(f"{_name(s)}: {len(runs)} runs ({kind})")
+        read.append((_name(s), kind, runs, _source_identity(_name(s), runs)))
+    have = None
+    if os.path.isfile(layout.db_path(dest)):
+        with Store.open_readonly(layout.db_path(dest)) as store:
+            try:
+                have = identity.stored_identity(store)
+            except SweepSpecError as exc:
+                raise MergeError(f"DEST {_name(dest)}: {exc}") from exc
+    if have is None and study is not None:
+        have = identity.study_identity(study.statepoints()[0].params)
+    if have is None:  # a new DEST: the sources must agree, whatever their order
+        idents = {identity.study_key(i): i for *_x, i in read if i is not None}
+        if len(idents) > 1 and other is None:
+            a, b = list(idents.values())[:2]
+            raise MergeError(
+                "the sources belong to different studies ("
+                + identity.describe_differences(identity.differences(a, b), "one", "another")
+                + "): give DEST's study with --study, and --other-study DIR for the others"
+            )
+        have = min(idents.items())[1] if idents else None
+    mine, theirs = [], []
+    for name, kind, runs, ident in read:
+        diff = identity.differences(have, ident) if have is not None and ident is not None else []
+        if diff and other is None:
+            raise MergeError(
+                f"{name}: its runs belong to another study than DEST's: "
+                f"{identity.describe_differences(diff, 'DEST', name)}; nothing was merged (merge it into "
+                "another directory, or keep it as a separate study with --other-study DIR)"
+            )
+        (theirs if diff else mine).append((name, kind, runs))
+    summary = MergeSummary(dest=_name(dest), sources=[])
+    counts = _write(dest, mine, have)
+    if theirs:
+        counts_other = _write(os.fspath(other), theirs, None)
+        for name, kind, runs in theirs:
+            summary.sources.append({"name": name, "kind": kind, "runs": len(runs), "added": 0, "present": 0,
+                                    "other": counts_other[name][0]})  # fmt: skip
+            summary.other += counts_other[name][0]
+    for name, kind, runs in mine:
+        added, present = counts[name]
+        summary.sources.append({"name": name, "kind": kind, "runs": len(runs), "added": added,
+                                "present": present, "other": 0})  # fmt: skip
+        summary.added += added
+        summary.present += present
+    summary.sources.sort(key=lambda s: s["name"])
+    summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def _write(dest: str, sources: list, ident: dict | None) -> dict:
+    """Write the runs of ``sources`` into ``dest`` in one transaction; {source name: (added, present)}."""
+    new = not os.path.isfile(layout.db_path(dest))
+    target = dest
+    if new:  # built beside DEST and moved into place: a killed merge leaves no half-made DEST
+        parent = os.path.dirname(os.path.abspath(dest))
+        try:
+            os.makedirs(parent, exist_ok=True)
+        except OSError as exc:
+            raise MergeError(f"DEST {_name(dest)}: cannot create its folder ({exc.strerror})") from exc
+        target = os.path.join(parent, f".{_name(dest)}.merging-{os.getpid()}")
+        shutil.rmtree(target, ignore_errors=True)
+        os.makedirs(target)
+    counts: dict = {}
+    try:
+        with DirLock(layout.lock_path(target)):
+            store = Store.open(layout.db_path(target))
+            try:
+                existing = set(store.finished(include_failed=False))
+                chosen: dict = {}
+                origin: dict = {}
+                for name, _kind, runs in sources:
+                    for r in runs:
+                        tid = r["result"]["task_id"]
+                        if tid in existing:
+                            continue
+                        if tid in chosen:
+                            keep = _choose(chosen[tid], r)
+                            if keep is r:
+                                chosen[tid], origin[tid] = r, name
+                        else:
+                            chosen[tid], origin[tid] = r, name
+                for name, _kind, runs in sources:
+                    tids = {r["result"]["task_id"] for r in runs}
+                    counts[name] = (sum(1 for t in tids if origin.get(t) == name),
+                                    sum(1 for t in tids if t in existing))  # fmt: skip
+                _insert(store, chosen, origin, ident)
+            finally:
+                store.close()
+        if new:
+            os.makedirs(dest, exist_ok=True)
+            os.replace(layout.db_path(target), layout.db_path(dest))
+    finally:
+        if new:
+            shutil.rmtree(target, ignore_errors=True)
+    return counts
+
+
+def _insert(store: Store, chosen: dict, origin: dict, ident: dict | None) -> None:
+    now = time.time()
+    with store.transaction():
+        cur = store.conn.execute(
+            "INSERT INTO sessions (started_at, ended_at, pid, host, version, scheduler, n_tasks, outcome) "
+            "VALUES (?, ?, ?, ?, ?, 'merge', ?, 'merged')",
+            (now, now, os.getpid(), socket.gethostname(), __version__, len(chosen)),
+        )
+        session = int(cur.lastrowid or 0)
+        if ident is not None:
+            store.conn.execute(
+                "INSERT OR IGNORE INTO meta VALUES (?, ?)",
+                (identity.META_KEY, json.dumps(ident, sort_keys=True)),
+            )
+        tasks, results, preps = [], [], {}
+        for tid, r in sorted(chosen.items()):
+            p = r["params"]
+            tasks.append((tid, r["prep_id"], p["geometry"], int(p.get("dim", 2)), int(p["L"]), float(p["sigma"]),
+                          r["seed"], to_json(p), session, identity.run_key(p, r["seed"])))  # fmt: skip
+            row = dict(r["result"], session=session, source=origin[tid], merged_at=now)
+            row.setdefault("finished_at", now)
+            if row.get("finished_at") is None:
+                row["finished_at"] = now
+            results.append(row)
+            if r["prep"] is not None and r["prep_id"] not in preps:
+                prep_params = prep_params_of(params_from_dict(p)).to_dict()
+                preps[r["prep_id"]] = dict(
+                    r["prep"], geometry=p["geometry"], dim=int(p.get("dim", 2)), L=int(p["L"]), seed=r["seed"],
+                    params=to_json(prep_params), session=session, finished_at=now,
+                )  # fmt: skip
+        store.conn.executemany(
+            "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params, attempts, "
+            "added_session, run_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?, ?)",
+            tasks,
+        )
+        known = set(store.preps())
+        store.upsert_rows("preps", [v for k, v in preps.items() if k not in known])
+        store.upsert_rows("results", results)
