@@ -42,10 +42,6 @@ from .selection import select_points
 from .synthetic import crossover_g, realistic_runs, synthetic_points, synthetic_runs, synthetic_y
 from .window_fit import DEFAULT_X_MAX, N_PARAMS
 
-# isort: split
-# the study planner builds on the names above (imported last: it uses them)
-from .planner import Plan, plan_study
-
 __all__ = [
     "DEFAULT_X_MAX",
     "N_PARAMS",
@@ -57,8 +53,6 @@ __all__ = [
     "ScaledData",
     "SlopeFit",
     "censored_mean",
-    "Plan",
-    "plan_study",
     "clean_runs",
     "collapse_quality",
     "consistency",

@@ -20,7 +20,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers) -> None:
     """Register the ``plan`` sub-command on an argparse ``subparsers`` object."""
-    from ..analysis.planner import DEFAULT_DRAWS, DEFAULT_LEVEL
+    from ..study.planner import DEFAULT_DRAWS, DEFAULT_LEVEL
 
     p = subparsers.add_parser(
         "plan",
@@ -76,7 +76,7 @@ def add_parser(subparsers) -> None:
 
 
 def _check_args(args):
-    from ..analysis.planner import parse_target
+    from ..study.planner import parse_target
 
     target = parse_target(args.target) if args.target is not None else None
     if args.draws < 2:
@@ -196,7 +196,7 @@ def _text(plan) -> str:
 
 
 def run(args) -> int:
-    from ..analysis.planner import load_design, plan_study
+    from ..study.planner import load_design, plan_study
 
     target = _check_args(args)
     design = load_design(args.study)

@@ -6,6 +6,8 @@ input, :class:`StudyAnalysis`, made from a study's run table.
     paper.py           PAPER_SECTIONS, paper_values (the published numbers)
     analysis_input.py  StudyAnalysis, analyse_table (pure over a run table), value_runs, run_counts
     sweep_input.py     study_table, sweep_sessions, analyse_study (read from a sweep directory)
+    planner/           plan_study, Plan: a design's predicted precision and cost (``grainshear plan``);
+                       import it as :mod:`grainshear.study.planner` (it loads the sweep and the engine's cost model)
 
 It sits above :mod:`grainshear.analysis` and :mod:`grainshear.sweep` and below the report and the
 orchestrator, and imports neither of those.

@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 from grainshear.analysis import fit_critical, synthetic_runs
-from grainshear.analysis.planner import (
+from grainshear.errors import ParameterError, SweepSpecError
+from grainshear.study.planner import (
     RunCost,
     calibration_from_points,
     design_from_dict,
@@ -20,8 +21,7 @@ from grainshear.analysis.planner import (
     plan_study,
     simulate,
 )
-from grainshear.analysis.planner.simulate import fit_options
-from grainshear.errors import ParameterError, SweepSpecError
+from grainshear.study.planner.simulate import fit_options
 
 #: the fit of the draws without its point selection (a KS test per point by parametric bootstrap): the
 #: planner's statistics are what these tests check, and this halves their time

@@ -6,8 +6,8 @@ import os
 
 import pytest
 
-from grainshear.analysis.planner import load_design
 from grainshear.cli import main
+from grainshear.study.planner import load_design
 
 STUDY = """name = "plan-test"
 geometry = "shear"

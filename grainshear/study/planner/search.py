@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ...errors import ParameterError
+from .cost import cost_table, effective_caps
 
 __all__ = ["DEFAULT_FAMILY", "build_design", "propose", "raise_step_cap"]
 
@@ -296,8 +297,6 @@ def for_budget(base, truth, cost, budget, reference, draws, seed, workers, famil
     by coordinates: the set of L first (runs falling as L^-1, the first grid), then the exponent, then the
     grid. Returns (Plan, DataFrame of the shapes tried).
     """
-    from .cost import cost_table, effective_caps
-
     if not (isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0):
         raise ParameterError(f"budget must be a number of core-hours > 0 (got {budget!r})")
     fam, n_search, runs_min, L_sets, grids, exps = _family(family, draws, base.L, every_end=True)

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import nnls
 
+from ...engine.cost import load_cost_model
 from ...errors import ParameterError
 
 __all__ = [
@@ -226,12 +227,8 @@ class EngineRunCost(RunCost):
         return self._core_seconds(self.drive_steps(L, sigma, value, censored), L) + self._overhead("run")
 
 
-def engine_run_cost(design) -> EngineRunCost | None:
-    """The engine's cost model for ``design``, or None when :mod:`grainshear.engine.cost` is not there."""
-    try:
-        from ...engine.cost import load_cost_model
-    except ImportError:
-        return None
+def engine_run_cost(design) -> EngineRunCost:
+    """The engine's cost model (:mod:`grainshear.engine.cost`) for ``design``."""
     return EngineRunCost(load_cost_model(), design.geometry, design.dim, design.dt_factor, design.finish)
 
 

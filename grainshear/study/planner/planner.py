@@ -10,8 +10,10 @@ the critical values dimensionless, L in D, costs in core-hours (CPU hours of one
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import tomllib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +22,7 @@ import pandas as pd
 from ...errors import ParameterError
 from .cost import MeasuredRunCost, RunCost, cost_table, effective_caps, engine_run_cost
 from .design import Design, design_from_dict, load_design
+from .search import for_budget, propose
 from .simulate import DrawSet, simulate
 from .truth import PARAMS, ScalingTruth, paper_errors, paper_truth, pilot_truth
 
@@ -95,7 +98,7 @@ class Plan:
     core_hours : float or None
         Expected core-hours of the whole study (None when no cost source is available).
     cost_table : pandas.DataFrame or None
-        Where the cost goes (:func:`~grainshear.analysis.planner.cost.cost_table`).
+        Where the cost goes (:func:`~grainshear.study.planner.cost.cost_table`).
     caps : pandas.DataFrame
         Each point's censoring value and which cap binds (:func:`~.cost.effective_caps`).
     cost_source : str
@@ -182,8 +185,6 @@ def _as_design(spec) -> Design:
         return design_from_dict(spec)
     text = getattr(spec, "text", "")
     if text:  # a SweepSpec read from a file
-        import tomllib
-
         return design_from_dict(tomllib.loads(text), source=getattr(spec, "source", ""))
     if hasattr(spec, "statepoints"):
         d = {
@@ -238,13 +239,7 @@ def _cost_source(design: Design, pilot_runs, cost) -> tuple[RunCost | None, list
                         "its measured costs are those of the pilot's settings"
                     )
         return c, notes
-    c = engine_run_cost(design)
-    if c is None:
-        notes.append(
-            "no cost: the engine's cost model (grainshear.engine.cost) is not available and no pilot study "
-            "was given (--from DIR); core-hours are not predicted"
-        )
-    return c, notes
+    return engine_run_cost(design), notes
 
 
 def _evaluate(design, truth, cost, draws, seed, workers, target, level, notes, fit=None) -> Plan:
@@ -378,8 +373,6 @@ def plan_study(
     notes.insert(0, f"truth: {truth.source}")
     cost, n = _cost_source(design, runs, cost)
     notes += n
-    import functools
-
     evaluate = functools.partial(_evaluate, fit=fit)
     plan = evaluate(design, truth, cost, int(draws), int(seed), workers, target, float(level), notes)
     if target is None and budget is None:
@@ -389,8 +382,6 @@ def plan_study(
             f"--{'target' if target is not None else 'budget'} needs costs to compare designs: give a pilot "
             "study (--from DIR) or install a grainshear with the engine's cost model (grainshear.engine.cost)"
         )
-    from .search import for_budget, propose
-
     if budget is not None:
         ref = check_target(reference) if reference is not None else paper_errors(design.geometry, design.dim)
         proposal, searched = for_budget(

@@ -16,10 +16,14 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 
+import tomli_w
+
 from ...errors import ParameterError, SweepSpecError
+from ...sweep import SweepSpec
 from .truth import geometry_key
 
 __all__ = ["Design", "design_from_dict", "load_design"]
@@ -138,8 +142,6 @@ class Design:
 
     def to_toml(self, header: str = "") -> str:
         """The study as TOML text (written with tomli-w), ``header`` as leading comment lines."""
-        import tomli_w
-
         d = self.to_study_dict()
         runs = d.pop("runs")
         params = d.pop("params", None)
@@ -189,8 +191,6 @@ def design_from_dict(data: dict, source: str = "") -> Design:
         Anything the study loader refuses, or a ``runs`` table that does not match ``L``; the message names
         the file and the key.
     """
-    from ...sweep import SweepSpec
-
     where = f"{source}: " if source else ""
     if not isinstance(data, dict):
         raise SweepSpecError(f"{where}a study must be a table of keys")
@@ -256,8 +256,6 @@ def load_design(path) -> Design:
 
 def _inline_arrays(text: str, width: int = 110) -> str:
     """tomli-w's one-item-a-line number arrays written on as few lines as fit ``width``."""
-    import re
-
     def join(m):
         key, body = m.group(1), m.group(2)
         items = [v.strip().rstrip(",") for v in body.strip().splitlines() if v.strip()]

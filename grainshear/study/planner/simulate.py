@@ -10,6 +10,7 @@ its selection of points stays on). Values are dimensionless (riverbed delta_ms i
 
 from __future__ import annotations
 
+import inspect
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ...analysis import fit_critical
 from ...errors import ParameterError
 from .truth import PARAMS, primary_at_bound
 
@@ -60,10 +62,6 @@ FIT_OPTIONS = {"grid": False, "n_bootstrap": 0, "intervals": False, "collapse_ch
 
 def fit_options(extra: dict | None = None) -> dict:
     """:data:`FIT_OPTIONS` (with ``extra``), restricted to the options this fit_critical takes."""
-    import inspect
-
-    from .. import fit_critical
-
     names = set(inspect.signature(fit_critical).parameters)
     opts = {**FIT_OPTIONS, **(extra or {})}
     return {k: v for k, v in opts.items() if k in names}
@@ -71,8 +69,6 @@ def fit_options(extra: dict | None = None) -> dict:
 
 def fit_draw(runs: pd.DataFrame, value: str, options: dict | None = None) -> tuple[np.ndarray, str, str]:
     """(sigma_c, nu, beta_over_nu), status ("ok", "bound" or "failed") and the reason of a failure."""
-    from .. import fit_critical
-
     try:
         fit = fit_critical(runs, value=value, **(options if options is not None else fit_options()))
     except (ParameterError, np.linalg.LinAlgError, FloatingPointError) as exc:

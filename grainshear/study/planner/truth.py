@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize
 
+from ...analysis import ensemble_stats, fit_critical, synthetic_y
 from ...errors import ParameterError
 
 __all__ = [
@@ -103,8 +104,6 @@ class ScalingTruth:
 
     def y(self, sigma, L) -> np.ndarray:
         """Y = <value>^-1 at (sigma, L) (broadcast), dimensionless (1/D for the riverbed)."""
-        from .. import synthetic_y
-
         return synthetic_y(
             sigma, L, self.sigma_c, self.nu, self.beta_over_nu, amplitude=self.amplitude, width=self.width
         )
@@ -265,8 +264,6 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         ``notes`` says what was done; when the pilot cannot be fitted (too few points, a fit at a bound of the
         search box) the paper's values are used instead and the notes say why.
     """
-    from .. import ensemble_stats, fit_critical
-
     notes = []
     try:
         fit = fit_critical(runs, grid=False, n_bootstrap=0)
