@@ -256,6 +256,7 @@ def load_design(path) -> Design:
 
 def _inline_arrays(text: str, width: int = 110) -> str:
     """tomli-w's one-item-a-line number arrays written on as few lines as fit ``width``."""
+
     def join(m):
         key, body = m.group(1), m.group(2)
         items = [v.strip().rstrip(",") for v in body.strip().splitlines() if v.strip()]
