@@ -11,9 +11,9 @@ import socket
 import numpy as np
 import pandas as pd
 
-from ..status import CENSORED_STATUSES, RunStatus
+from ..status import RunStatus
 from . import layout
-from .store import Store, from_json, sql_in
+from .store import Store, from_json
 
 #: the order parameter of each geometry (the column its values go to)
 OBSERVABLES = {"shear": "gamma_ms", "riverbed": "delta_ms"}
@@ -30,16 +30,6 @@ _AFTER = (
     "error",
     "version",
 )
-_RUN_SQL = """
-SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, t.attempts AS submissions,
-       r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
-       r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
-       r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
-       {cpu}, {prep_cpu},
-       p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
-FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
-ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
-"""
 
 
 def _open(out) -> Store:
@@ -83,13 +73,7 @@ def load_results(out, include_pending: bool = False, params: bool = True) -> pd.
     >>> df[~df.censored.astype(bool)].groupby(["L", "sigma"]).gamma_ms.mean()  # doctest: +SKIP
     """
     with _open(out) as store:
-        rows = store.query(
-            _RUN_SQL.format(
-                join="LEFT JOIN" if include_pending else "JOIN",
-                cpu=store.column_or_null("results", "cpu_seconds", "r"),
-                prep_cpu=store.column_or_null("preps", "cpu_seconds", "p", "prepare_cpu_seconds"),
-            )
-        )
+        rows = store.run_rows(include_pending)
     records = []
     for r in rows:
         rec = {k: r[k] for k in _FIRST}
@@ -154,15 +138,6 @@ def _typed(df: pd.DataFrame) -> pd.DataFrame:
     return df.reset_index(drop=True)
 
 
-_STEP_SQL = """
-SELECT t.task_id, t.geometry, t.dim, t.L, t.seed, t.sigma AS sigma_path, t.prep_id, t.params,
-       i.k, i.sigma, i.status, i.observable, i.delta_value, i.value, i.steps, i.wall_seconds, i.task_seconds,
-       i.phi_ms, i.plate_final, i.measure, i.packing_file, i.worker, i.version, i.session, i.finished_at
-FROM increments i JOIN tasks t ON t.task_id = i.task_id
-ORDER BY t.geometry, t.dim, t.L, t.seed, t.task_id, i.k
-"""
-
-
 def load_increments(out, params: bool = False) -> pd.DataFrame:
     """The step table of a sweep's incremental paths: one row per (path, Sigma step) run.
 
@@ -183,7 +158,7 @@ def load_increments(out, params: bool = False) -> pd.DataFrame:
     (with ``keep_packings``), prep_id, worker, version, session, finished_at.
     """
     with _open(out) as store:
-        rows = store.query(_STEP_SQL) if store.has_table("increments") else []
+        rows = store.step_rows()
     records = []
     for r in rows:
         observable = r["observable"] or OBSERVABLES.get(r["geometry"], "value")
@@ -222,7 +197,7 @@ def load_preps(out) -> pd.DataFrame:
     "failed", values of :class:`~grainshear.status.RunStatus`), converged, steps, wall_seconds, task_seconds, phi, error, packing_file, worker, version,
     session, finished_at, and the preparation's microstructure prefixed ``init_``."""
     with _open(out) as store:
-        rows = store.query("SELECT * FROM preps ORDER BY geometry, dim, L, seed")
+        rows = store.prep_rows()
     records = []
     for r in rows:
         measure = from_json(r.pop("measure")) or {}
@@ -236,7 +211,7 @@ def load_sessions(out) -> pd.DataFrame:
     """One row per ``sweep`` invocation on ``out``: when, where, how many runs it skipped and submitted, and
     how it ended ("complete", "interrupted", "error: ...", or missing when it was killed)."""
     with _open(out) as store:
-        return pd.DataFrame.from_records(store.query("SELECT * FROM sessions ORDER BY session"))
+        return pd.DataFrame.from_records(store.session_rows())
 
 
 def point_summary(out) -> pd.DataFrame:
@@ -253,41 +228,15 @@ def point_summary(out) -> pd.DataFrame:
     over the runs that recorded it), cpu_runs (how many did: runs made before CPU time was recorded have
     none); preparations are counted per L by :func:`prep_summary`.
     """
-    failed, prepare_cap = RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value
-    sql = f"""
-    SELECT t.geometry, t.dim, t.L, t.sigma, COUNT(*) AS runs,
-           SUM(r.status IS NOT NULL AND r.status != '{failed}') AS done,
-           SUM(r.status IN {sql_in(CENSORED_STATUSES)}) AS censored,
-           SUM(r.status = '{prepare_cap}') AS prepare_cap,
-           SUM(r.status = '{failed}') AS failed, SUM(r.status IS NULL) AS pending,
-           SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS task_seconds,
-           SUM(COALESCE(r.cpu_seconds, 0.0)) AS cpu_seconds, SUM(r.cpu_seconds IS NOT NULL) AS cpu_runs
-    FROM tasks t LEFT JOIN ({{results}}) r ON r.task_id = t.task_id
-    GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
-    """
     with _open(out) as store:
-        results = "SELECT * FROM results"
-        if "cpu_seconds" not in store.columns("results"):
-            results = "SELECT *, NULL AS cpu_seconds FROM results"
-        return pd.DataFrame.from_records(store.query(sql.format(results=results)))
+        return pd.DataFrame.from_records(store.point_counts())
 
 
 def prep_summary(out) -> pd.DataFrame:
     """Per (geometry, dim, L): preparations done, not converged (prepare_cap), failed, steps, task_seconds
     (wall time, summed), cpu_seconds (CPU time, summed where recorded) and cpu_preps (how many recorded it)."""
-    ms, failed, prepare_cap = RunStatus.MS.value, RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value
-    sql = f"""
-    SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = '{ms}') AS done,
-           SUM(status = '{prepare_cap}') AS prepare_cap, SUM(status = '{failed}') AS failed,
-           SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS task_seconds,
-           SUM(COALESCE(cpu_seconds, 0.0)) AS cpu_seconds, SUM(cpu_seconds IS NOT NULL) AS cpu_preps
-    FROM ({{preps}}) GROUP BY geometry, dim, L ORDER BY geometry, dim, L
-    """
     with _open(out) as store:
-        preps = "SELECT * FROM preps"
-        if "cpu_seconds" not in store.columns("preps"):
-            preps = "SELECT *, NULL AS cpu_seconds FROM preps"
-        return pd.DataFrame.from_records(store.query(sql.format(preps=preps)))
+        return pd.DataFrame.from_records(store.prep_counts())
 
 
 def running_sweep(out) -> str | None:

@@ -18,7 +18,7 @@ import sqlite3
 import time
 from pathlib import Path
 
-from ..status import STORED_STATUSES, RunStatus
+from ..status import CENSORED_STATUSES, STORED_STATUSES, RunStatus
 
 SCHEMA_VERSION = 1
 
@@ -156,6 +156,44 @@ RUN_STATUSES = STORED_STATUSES
 def sql_in(statuses) -> str:
     """An SQL ``IN`` list of status values, e.g. ``('strain_cap', 'step_cap')`` (values are fixed enum strings)."""
     return "(" + ", ".join(f"'{RunStatus(s).value}'" for s in sorted(statuses)) + ")"
+
+
+_RUN_SQL = """
+SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, t.attempts AS submissions,
+       r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
+       r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
+       r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
+       {cpu}, {prep_cpu},
+       p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
+FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
+ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
+"""
+_STEP_SQL = """
+SELECT t.task_id, t.geometry, t.dim, t.L, t.seed, t.sigma AS sigma_path, t.prep_id, t.params,
+       i.k, i.sigma, i.status, i.observable, i.delta_value, i.value, i.steps, i.wall_seconds, i.task_seconds,
+       i.phi_ms, i.plate_final, i.measure, i.packing_file, i.worker, i.version, i.session, i.finished_at
+FROM increments i JOIN tasks t ON t.task_id = i.task_id
+ORDER BY t.geometry, t.dim, t.L, t.seed, t.task_id, i.k
+"""
+_FAILED, _PREPARE_CAP, _MS = RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value, RunStatus.MS.value
+_POINT_SQL = f"""
+SELECT t.geometry, t.dim, t.L, t.sigma, COUNT(*) AS runs,
+       SUM(r.status IS NOT NULL AND r.status != '{_FAILED}') AS done,
+       SUM(r.status IN {sql_in(CENSORED_STATUSES)}) AS censored,
+       SUM(r.status = '{_PREPARE_CAP}') AS prepare_cap,
+       SUM(r.status = '{_FAILED}') AS failed, SUM(r.status IS NULL) AS pending,
+       SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS task_seconds,
+       SUM(COALESCE(r.cpu_seconds, 0.0)) AS cpu_seconds, SUM(r.cpu_seconds IS NOT NULL) AS cpu_runs
+FROM tasks t LEFT JOIN ({{results}}) r ON r.task_id = t.task_id
+GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
+"""
+_PREP_SQL = f"""
+SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = '{_MS}') AS done,
+       SUM(status = '{_PREPARE_CAP}') AS prepare_cap, SUM(status = '{_FAILED}') AS failed,
+       SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS task_seconds,
+       SUM(COALESCE(cpu_seconds, 0.0)) AS cpu_seconds, SUM(cpu_seconds IS NOT NULL) AS cpu_preps
+FROM ({{preps}}) GROUP BY geometry, dim, L ORDER BY geometry, dim, L
+"""
 
 
 class StoreError(RuntimeError):
@@ -345,6 +383,52 @@ class Store:
         cur = self.conn.execute(sql, params)
         names = [d[0] for d in cur.description]
         return [dict(zip(names, r)) for r in cur.fetchall()]
+
+    def attempts(self) -> dict:
+        """{task_id: submissions so far} of every registered task."""
+        return dict(self.conn.execute("SELECT task_id, attempts FROM tasks").fetchall())
+
+    # ----------------------------------------------------------------- the tables a reader sees
+    def run_rows(self, include_pending: bool = False) -> list:
+        """One dict per run with a result (and, with ``include_pending``, per registered run without one):
+        its task's identity, its result's columns and its preparation's status, phi, measure and file, in
+        the order (geometry, dim, L, sigma, seed); cpu_seconds and prepare_cpu_seconds None where an older
+        store lacks them (:func:`.results.load_results` shapes them)."""
+        sql = _RUN_SQL.format(
+            join="LEFT JOIN" if include_pending else "JOIN",
+            cpu=self.column_or_null("results", "cpu_seconds", "r"),
+            prep_cpu=self.column_or_null("preps", "cpu_seconds", "p", "prepare_cpu_seconds"),
+        )
+        return self.query(sql)
+
+    def step_rows(self) -> list:
+        """One dict per stored step of an incremental path with its path's identity (none in a store made
+        before the ``increments`` table existed)."""
+        return self.query(_STEP_SQL) if self.has_table("increments") else []
+
+    def prep_rows(self) -> list:
+        """Every column of every preparation, in the order (geometry, dim, L, seed)."""
+        return self.query("SELECT * FROM preps ORDER BY geometry, dim, L, seed")
+
+    def session_rows(self) -> list:
+        """Every column of every session, in order."""
+        return self.query("SELECT * FROM sessions ORDER BY session")
+
+    def point_counts(self) -> list:
+        """Per (geometry, dim, L, sigma): runs, done, censored, prepare_cap, failed, pending, steps,
+        task_seconds, cpu_seconds and cpu_runs (see :func:`.results.point_summary`)."""
+        results = "SELECT * FROM results"
+        if "cpu_seconds" not in self.columns("results"):
+            results = "SELECT *, NULL AS cpu_seconds FROM results"
+        return self.query(_POINT_SQL.format(results=results))
+
+    def prep_counts(self) -> list:
+        """Per (geometry, dim, L): preps, done, prepare_cap, failed, steps, task_seconds, cpu_seconds and
+        cpu_preps (see :func:`.results.prep_summary`)."""
+        preps = "SELECT * FROM preps"
+        if "cpu_seconds" not in self.columns("preps"):
+            preps = "SELECT *, NULL AS cpu_seconds FROM preps"
+        return self.query(_PREP_SQL.format(preps=preps))
 
     # ----------------------------------------------------------------- writes
     def mark_submitted(self, task_ids) -> None:

@@ -70,7 +70,7 @@ def test_a_kept_value_reads_back_as_it_was_and_a_bad_one_is_not_used(tmp_path):
 
 
 def test_a_batched_task_reads_back_what_it_kept_and_computes_only_the_rest(tmp_path):
-    from grainshear.sweep.tasks import batched_task
+    from grainshear.sweep.batched_tasks import batched_task
 
     spec = SweepSpec.from_toml(_write(tmp_path, L=(5,), sigma=(0.1, 0.12), runs=1, base_seed=1))
     (p1, p2) = spec.statepoints()
