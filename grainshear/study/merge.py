@@ -10,7 +10,7 @@ The rules (:func:`merge`):
   the union of the runs by task_id; a run it already holds is left as it is, so merging the same source twice
   changes nothing, and the order of the sources does not matter (where two sources hold different results
   under one task_id, which the engine's reproducibility rules out, the rule of
-  :func:`~grainshear.sweep.identity.more_informative` picks one whatever the order). Runs of one run_key under
+  :func:`_choose` picks one whatever the order). Runs of one run_key under
   different caps are all kept, each with its own cap; the run table
   (:func:`grainshear.sweep.load_results`) shows each run once, the most informative.
 - Every run of a source must belong to DEST's study (:func:`~grainshear.sweep.identity.study_identity`):

@@ -8,7 +8,7 @@ leaves out:
 - the **caps** (:data:`CENSORING`: ``strain_cap``, ``delta_cap``, ``max_steps_shear``, ``max_steps_prepare``).
   A cap is where a run is stopped and censored, not physics: the same run under a larger cap follows the same
   path and only ends later. Runs of one identity under different caps are the same run; where two are known,
-  the more informative is kept (:func:`more_informative`), and the censored statistics take each run's own cap.
+  the more informative is shown (:func:`grainshear.sweep.results.one_per_run`), and the censored statistics take each run's own cap.
 - the package version: provenance, recorded with each run, not identity.
 
 ``task_id`` (:func:`grainshear.sweep.spec.task_id`) still names a run *with* its caps: it is the key of the
@@ -139,10 +139,7 @@ def identity_of_tasks(param_texts) -> dict | None:
 
 def stored_identity(store) -> dict | None:
     """The study identity a store records, else the one inferred from its tasks (None for an empty store)."""
-    row = store.query("SELECT value FROM meta WHERE key = ?", (META_KEY,))
-    if row:
-        return json.loads(row[0]["value"])
-    return identity_of_tasks(r["params"] for r in store.query("SELECT params FROM tasks"))
+    return store.stored_identity()
 
 
 def check_identity(
@@ -173,28 +170,6 @@ def check_store(store, spec, where: str = "this directory") -> None:
     new = study_identity(spec.statepoints()[0].params)
     what = f"study {spec.name}" if spec.name else "the study"
     check_identity(stored_identity(store), new, where=where, what=what)
-
-
-def more_informative(a: dict, b: dict) -> dict:
-    """Of two results of the same run (same :func:`run_key`) under different caps, the one to keep.
-
-    A run that ended (MS) beats one that was stopped (censored, or prepare_cap); of two stopped ones, the one
-    stopped later (the larger value, i.e. the larger cap reached); of two that ended, the one with the larger
-    cap, then the smaller task_id: a rule that does not depend on the order in which they are met, so merging
-    is order-independent. ``a`` and ``b`` are result rows with ``status``, ``value``, ``task_id`` and
-    ``cap`` (the run's own cap, see :func:`cap_of`).
-    """
-
-    def rank(r):
-        ended = r["status"] == "ms"
-        value = r.get("value")
-        reach = float(r.get("cap") or 0.0) if ended else (-1.0 if value is None else abs(float(value)))
-        return (ended, reach)
-
-    ra, rb = rank(a), rank(b)
-    if ra != rb:
-        return a if ra > rb else b
-    return a if str(a["task_id"]) <= str(b["task_id"]) else b
 
 
 def cap_of(params: dict) -> float:
