@@ -10,6 +10,7 @@ What a notebook needs, loaded on first use (``import grainshear`` itself loads n
     run = gs.shear_to_ms(prep.packing, p, seed=3)    # run.gamma_ms, run.status (a gs.RunStatus)
     df = gs.load_results("runs/tiny-2d")             # the run table of a sweep directory
     stats = gs.ensemble_stats(df)                    # per-point ensemble statistics
+    rec = gs.run_to_dir(p, "runs/x", seed=3)         # what `grainshear run` does: files and result.json
 """
 
 from __future__ import annotations
@@ -36,6 +37,9 @@ _EXPORTS = {
     "ensemble_stats": ".analysis",
     "fit_critical": ".analysis",
     "RunStatus": ".status",
+    "run_to_dir": ".rundir",
+    "resume_run": ".rundir",
+    "RunRecord": ".rundir",
 }
 
 __all__ = [  # grouped as _EXPORTS
@@ -56,6 +60,9 @@ __all__ = [  # grouped as _EXPORTS
     "ensemble_stats",
     "fit_critical",
     "RunStatus",
+    "run_to_dir",
+    "resume_run",
+    "RunRecord",
 ]
 assert set(__all__) == {"__version__", *_EXPORTS}
 

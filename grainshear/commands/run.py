@@ -30,9 +30,7 @@ import json
 import os
 import sys
 import time
-from pathlib import Path
 
-from ..atomic import remove_temporaries, write_text
 from ..errors import ParameterError
 from ..params import GEOMETRIES, PREPARATION_FIELDS, describe, fast_settings, params_class, params_from_dict
 
@@ -214,45 +212,12 @@ class _ProgressLine:
             self.stream.write("\n")
 
 
-#: the file of a checkpointed run's settings, read by --resume
-RUN_FILE = "checkpoint-run.json"
 #: the flags --resume takes from the run's own settings (any of them given with --resume is refused)
 _RESUME_ALONE = ("from_packing", "prepare_only", "checkpoint_every", "fast", "dim", "L", "sigma", "log")
 
 
-def _checkpointed(args, params, packing):
-    """Check the flags of a checkpointed run; write OUT/checkpoint-run.json (the settings --resume reads)."""
-    if args.checkpoint_every is None:
-        return
-    if not args.checkpoint_every > 0:
-        raise ParameterError(
-            f"--checkpoint-every must be a number of seconds > 0 (got {args.checkpoint_every})"
-        )
-    if args.out is None:
-        raise ParameterError("--checkpoint-every needs --out (the directory of the checkpoints)")
-    if (
-        params.protocol == "incremental"
-        or args.log is not None
-        or args.frames_every_steps is not None
-        or (args.frames_every_strain is not None)
-    ):
-        raise ParameterError(
-            "--checkpoint-every checkpoints a single run without frames or log: drop --protocol incremental, "
-            "--frames-every-steps, --frames-every-strain and --log"
-        )
-    os.makedirs(args.out, exist_ok=True)
-    settings = {
-        "params": params.to_dict(),
-        "seed": args.seed,
-        "from": os.path.abspath(args.from_packing) if packing is not None else None,
-        "prepare_only": bool(args.prepare_only),
-        "checkpoint_every": float(args.checkpoint_every),
-    }
-    write_text(os.path.join(args.out, RUN_FILE), json.dumps(settings, indent=1))
-
-
-def _resume_args(args):
-    """The arguments of the run to resume in ``args.resume`` (its settings file), or ParameterError."""
+def _check_resume_flags(args) -> None:
+    """--resume takes the run's own settings: refuse the flags that would contradict them."""
     given = [f"--{k.replace('_', '-')}" for k in _RESUME_ALONE if getattr(args, k, None) not in (None, False)]
     given += [
         f"--{k[6:].replace('_', '-')}"
@@ -263,144 +228,53 @@ def _resume_args(args):
         given.append("--out")
     if given:
         raise ParameterError(f"--resume takes the run's own settings: drop {', '.join(sorted(given))}")
-    path = os.path.join(args.resume, RUN_FILE)
-    if not os.path.isfile(path):
-        raise ParameterError(
-            f"--resume: {args.resume!r} holds no run to resume (no {RUN_FILE}: it was not started with "
-            "--checkpoint-every, or it has finished)"
-        )
-    try:
-        settings = json.loads(Path(path).read_text())
-        params = params_from_dict(settings["params"])
-    except Exception as exc:  # a damaged settings file is bad input
-        raise ParameterError(f"--resume: cannot read {path} ({exc})") from exc
-    return settings, params
 
 
 def run(args) -> int:
-    from ..model.state import Packing
-    from ..protocols import prepare_packing, shear_to_ms
-    from ..protocols.checkpoint import Checkpoint
+    from ..io import load_packing
+    from ..rundir import resume_run, run_to_dir
 
-    packing = None
-    resume = getattr(args, "resume", None)
-    if resume is not None:
-        settings, params = _resume_args(args)
-        args.out, args.seed = resume, settings["seed"]
-        args.prepare_only, args.checkpoint_every = settings["prepare_only"], settings["checkpoint_every"]
-        args.from_packing, args.sigma = settings["from"], settings["params"].get("sigma")
-        done_prep = os.path.join(resume, "prepare.json")
-        if args.from_packing is None and os.path.isfile(done_prep):  # the preparation had ended
-            args.from_packing = os.path.join(resume, "initial.npz")
-    if args.from_packing is not None:
-        if not os.path.isfile(args.from_packing):
-            raise ParameterError(f"--from: no such packing file {args.from_packing!r}")
-        try:
-            packing = Packing.from_npz(args.from_packing)
-        except Exception as exc:  # any unreadable file is bad input
-            raise ParameterError(f"--from: cannot read {args.from_packing!r} as a packing ({exc})") from exc
-    if resume is None:
-        params = _build_params(args, packing)
-    elif packing is not None:  # drive the packing with the run's own parameters
-        params = params_from_dict(settings["params"])
-    if args.seed < 0:
-        raise ParameterError(f"seed must be a non-negative integer (got {args.seed})")
-    if args.sigma is None and not args.prepare_only:
-        raise ParameterError(
-            "--sigma is required for a driven run (Sigma = tau/p, riverbed Sigma', in [0, 10]); "
-            "give --sigma, or --prepare-only to stop after the Sigma = 0 preparation"
-        )
-    if args.out is not None and os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise ParameterError(f"--out {args.out!r} exists and is not a directory")
-    recording = args.frames_every_steps is not None or args.frames_every_strain is not None
-    if recording and args.out is None:
-        raise ParameterError("--frames-every-steps/--frames-every-strain need --out (the run directory)")
-    if recording and args.prepare_only:
-        raise ParameterError("frames are recorded in the driven stage: drop --prepare-only")
-    incremental = params.protocol == "incremental"
-    if incremental and (recording or args.log is not None):
-        raise ParameterError(
-            "--frames-every-steps/--frames-every-strain/--log record a single-step run; "
-            "drop them, or use --protocol single"
-        )
-    if resume is None:
-        _checkpointed(args, params, packing)
     progress = None if args.quiet or not sys.stderr.isatty() else _ProgressLine(sys.stderr)
-    every = args.checkpoint_every
-
-    def checkpoint(stage):
-        return None if every is None else Checkpoint(os.path.join(args.out, f"checkpoint-{stage}.npz"), every)
-
-    prep = None
-    prep_info = {}
-    if packing is None:
-        prep = prepare_packing(params, args.seed, progress, checkpoint=checkpoint("prepare"))
-        packing = prep.packing
-        prep_info = dict(
-            prepare_converged=prep.converged,
-            prepare_steps=prep.steps,
-            prepare_seconds=prep.wall_seconds,
-            phi_0=prep.phi,
-            prepare_resumed_from=prep.resumed_from,
+    if getattr(args, "resume", None) is not None:
+        _check_resume_flags(args)
+        outcome = resume_run(args.resume, progress=progress)
+    else:
+        packing = None
+        if args.from_packing is not None:
+            try:
+                packing = load_packing(args.from_packing)
+            except ParameterError as exc:
+                raise ParameterError(f"--from: {exc}") from None
+        params = _build_params(args, packing)
+        if args.seed < 0:
+            raise ParameterError(f"--seed must be a non-negative integer (got {args.seed})")
+        if args.sigma is None and not args.prepare_only:
+            raise ParameterError(
+                "--sigma is required for a driven run (Sigma = tau/p, riverbed Sigma', in [0, 10]); "
+                "give --sigma, or --prepare-only to stop after the Sigma = 0 preparation"
+            )
+        outcome = run_to_dir(
+            params,
+            args.out,
+            seed=args.seed,
+            packing=packing,
+            packing_path=args.from_packing,
+            prepare_only=args.prepare_only,
+            checkpoint_every=args.checkpoint_every,
+            frames_every_steps=args.frames_every_steps,
+            frames_every_strain=args.frames_every_strain,
+            log=args.log,
+            progress=progress,
         )
-        if every is not None:  # the preparation is safe: a resumed run starts from it
-            packing.to_npz(os.path.join(args.out, "initial.npz"))
-            write_text(os.path.join(args.out, "prepare.json"), json.dumps(prep_info, indent=1))
-            checkpoint("prepare").clear()
-    elif resume is not None and os.path.isfile(os.path.join(resume, "prepare.json")):
-        prep_info = json.loads(Path(resume, "prepare.json").read_text())
-    out = {"params": params.to_dict(), "seed": args.seed, **prep_info}
-    result = None
-    if not args.prepare_only and (prep is None or prep.converged) and incremental:
-        from ..protocols.incremental import incremental_to_ms
+    _print(outcome, args.json)
+    return 1 if outcome.prepare_failed else 0
 
-        result = incremental_to_ms(packing, params, seed=args.seed, progress=progress)
-        if prep is not None:
-            result = dataclasses.replace(result, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds)
-        out.update(result.to_dict())
-    elif not args.prepare_only and (prep is None or prep.converged):
-        if recording or args.log is not None:
-            from ..io.record import record_run
 
-            if args.out is not None:
-                os.makedirs(args.out, exist_ok=True)
-            result = record_run(
-                packing,
-                params,
-                args.out if recording else None,
-                every_steps=args.frames_every_steps,
-                every_strain=args.frames_every_strain,
-                progress=progress,
-                log=args.log,
-                seed=args.seed,
-            )
-        else:
-            result = shear_to_ms(
-                packing, params, seed=args.seed, progress=progress, checkpoint=checkpoint("shear")
-            )
-        if prep_info:
-            result = dataclasses.replace(
-                result, prepare_steps=prep_info["prepare_steps"], prepare_seconds=prep_info["prepare_seconds"]
-            )
-        out.update(result.to_dict())
-    if args.out is not None:
-        os.makedirs(args.out, exist_ok=True)
-        packing.to_npz(os.path.join(args.out, "initial.npz"))
-        if result is not None:
-            result.final.to_npz(os.path.join(args.out, "final.npz"))
-        for step in getattr(result, "increments", ()):
-            os.makedirs(os.path.join(args.out, "steps"), exist_ok=True)
-            step.final.to_npz(os.path.join(args.out, "steps", f"step_{step.k:04d}.npz"))
-        write_text(os.path.join(args.out, "result.json"), json.dumps(out, indent=1, default=float))
-        if every is not None:  # the run is finished and stored: its checkpoints go
-            for name in ("checkpoint-shear.npz", "checkpoint-prepare.npz", "prepare.json", RUN_FILE):
-                path = os.path.join(args.out, name)
-                if os.path.exists(path):
-                    os.remove(path)
-                remove_temporaries(path)  # of a save killed mid-write
-    if args.json:
-        print(json.dumps(out, default=float))
-    elif result is not None and incremental:
+def _print(outcome, as_json: bool) -> None:
+    result, rec = outcome.result, outcome.record
+    if as_json:
+        print(json.dumps(rec, default=float))
+    elif result is not None and hasattr(result, "increments"):
         flow = f"flowed at Sigma = {result.sigma_flow:g}" if result.censored else "no step flowed"
         print(
             f"{result.observable} = {result.value:.10g} at Sigma = {result.sigma_reached:g} ({result.status}, "
@@ -414,9 +288,6 @@ def run(args) -> int:
         )
     else:
         print(
-            f"prepared: converged={prep_info['prepare_converged']}, {prep_info['prepare_steps']} steps, "
-            f"phi = {prep_info['phi_0']:.4f}"
+            f"prepared: converged={rec['prepare_converged']}, {rec['prepare_steps']} steps, "
+            f"phi = {rec['phi_0']:.4f}"
         )
-    if prep_info and not prep_info["prepare_converged"]:
-        return 1
-    return 0
