@@ -10,9 +10,13 @@ and carries the process id, so two processes never share one.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
+import tempfile
 from collections.abc import Iterator
+
+from .errors import ParameterError
 
 
 def _tmp_name(path: str) -> str:
@@ -96,3 +100,92 @@ def write_bytes(path, data: bytes) -> str:
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         fh.write(data)
     return path
+
+
+def _nearest_existing(path: str) -> str:
+    """``path`` itself if it exists, else its nearest existing ancestor."""
+    here = os.path.abspath(path)
+    while not os.path.lexists(here):
+        parent = os.path.dirname(here)
+        if parent == here:
+            break
+        here = parent
+    return here
+
+
+def _probe(folder: str, name: str, path: str) -> None:
+    """Create and remove an empty folder in ``folder``: ParameterError if the file system refuses."""
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".grainshear-probe-", dir=folder))
+    except OSError as exc:
+        raise ParameterError(
+            f"{name} {path!r} cannot be written ({exc.strerror or exc}: {folder}); "
+            "give a directory you can write to"
+        ) from None
+
+
+def check_writable_dir(path, name: str = "--out") -> str:
+    """``path`` as a str, if it is a directory that can be written, or a path whose nearest existing
+    ancestor is a writable directory (the folders are created later); else ParameterError naming ``name``.
+
+    Leaves the file system as it was (the probe is an empty folder, removed at once). As root, permission
+    bits do not stop a write, so the probe writes: an immutable (``chattr +i``) or read-only mounted
+    directory is found too.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> check_writable_dir(os.path.join(d, "new", "run")) == os.path.join(d, "new", "run")
+    True
+    >>> open(os.path.join(d, "f"), "w").close()
+    >>> check_writable_dir(os.path.join(d, "f", "sub"))
+    Traceback (most recent call last):
+    ...
+    grainshear.errors.ParameterError: --out '.../f/sub': '.../f' is a file, not a directory
+    """
+    if path is None or not str(os.fspath(path)).strip():
+        raise ParameterError(f"{name} must name a directory (got an empty path)")
+    path = os.fspath(path)
+    here = _nearest_existing(path)
+    if here == os.path.abspath(path) and not os.path.isdir(here):
+        raise ParameterError(f"{name} {path!r} exists and is not a directory")
+    if not os.path.isdir(here):
+        raise ParameterError(f"{name} {path!r}: {here!r} is a file, not a directory")
+    _probe(here, name, path)
+    return path
+
+
+def check_writable_file(path, name: str = "--out") -> str:
+    """``path`` as a str, if it names a file (new, or an existing file to replace) in an existing writable
+    directory; else ParameterError naming ``name``. Leaves the file system as it was."""
+    if path is None or not str(os.fspath(path)).strip():
+        raise ParameterError(f"{name} must name a file (got an empty path)")
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise ParameterError(f"{name} {path!r} is a directory; give a file name")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        here = _nearest_existing(folder)
+        what = "is a file, not a directory" if os.path.exists(here) and here == folder else "does not exist"
+        raise ParameterError(f"{name} {path!r}: the directory {folder!r} {what}")
+    _probe(folder, name, path)
+    return path
+
+
+#: errno values of a full disk or a file-size limit (RLIMIT_FSIZE): no space, quota, file too large
+NO_SPACE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+#: errno values of a path the user gave that cannot be used: permissions, read-only, wrong kind, missing
+PATH_ERRNOS = frozenset(
+    {
+        errno.EACCES,
+        errno.EPERM,
+        errno.EROFS,
+        errno.ENOTDIR,
+        errno.EISDIR,
+        errno.ENOENT,
+        errno.EEXIST,
+        errno.ENAMETOOLONG,
+        errno.ELOOP,
+    }
+)

@@ -15,6 +15,7 @@ import logging
 import os
 import signal
 import sys
+import traceback
 
 from ._version import __version__
 from .errors import ParameterError, SweepSpecError
@@ -84,9 +85,60 @@ def _main(argv=None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (ParameterError, SweepSpecError) as exc:
-        print(f"grainshear {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except BrokenPipeError:  # the reader left: main() ends quietly
+        raise
+    except Exception as exc:  # noqa: BLE001 - every failure ends as one line (a traceback with --verbose)
+        status, message = classify(exc)
+        if status == 1 and args.verbose:
+            traceback.print_exc(file=sys.stderr)
+        print(f"grainshear {args.command}: {message}", file=sys.stderr)
+        return status
+
+
+def classify(exc: BaseException) -> tuple[int, str]:
+    """The exit status and the one-line message of an exception that ended a sub-command.
+
+    2 (bad input): ParameterError, SweepSpecError, a store that cannot be read (StoreError), a path that
+    cannot be used (permissions, a read-only or immutable file system, a file where a directory is needed
+    or the reverse, a missing file). 1 (the command failed): a full disk or a file-size limit (what was
+    committed before is kept, no file is left half-written), another sweep holding the directory, and any
+    other error, an internal one (its traceback under ``--verbose``).
+    """
+    import sqlite3
+
+    from .atomic import NO_SPACE_ERRNOS, PATH_ERRNOS
+
+    name = type(exc).__name__
+    if isinstance(exc, (ParameterError, SweepSpecError)) or name == "StoreError":
+        return 2, f"error: {exc}"
+    if name == "SweepLockedError":
+        return 1, str(exc)
+    if (isinstance(exc, OSError) and exc.errno in NO_SPACE_ERRNOS) or _sqlite_code(exc) == "SQLITE_FULL":
+        where = f" writing {exc.filename}" if getattr(exc, "filename", None) else ""
+        return 1, (
+            f"no space left on the device{where} ({_reason(exc)}): stopped. Everything written before is "
+            "complete (a sweep keeps every run it had stored; no file is left half-written); free space "
+            "and run the same command again to continue"
+        )
+    if isinstance(exc, OSError) and exc.errno in PATH_ERRNOS:
+        where = exc.filename if exc.filename is not None else "a path"
+        return 2, f"error: cannot use {where!s}: {_reason(exc)}"
+    if _sqlite_code(exc) in ("SQLITE_READONLY", "SQLITE_CANTOPEN", "SQLITE_PERM"):
+        return 2, f"error: the sweep store cannot be written ({exc}); give a directory you can write to"
+    if isinstance(exc, sqlite3.DatabaseError):
+        return 2, f"error: the sweep store cannot be read ({exc})"
+    return 1, (
+        f"internal error: {name}: {exc} (a bug, or a case the checks miss: run again with --verbose for "
+        "the traceback)"
+    )
+
+
+def _reason(exc: BaseException) -> str:
+    return getattr(exc, "strerror", None) or str(exc)
+
+
+def _sqlite_code(exc: BaseException) -> str | None:
+    return getattr(exc, "sqlite_errorname", None)
 
 
 if __name__ == "__main__":  # pragma: no cover

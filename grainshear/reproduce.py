@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from ._version import __version__
-from .atomic import write_text
+from .atomic import check_writable_dir, write_text
 from .errors import ParameterError
 from .report import build_report
 from .study import (
@@ -125,14 +125,31 @@ def sweep_dir(out, geometry: str) -> str:
     return os.path.join(os.fspath(out), "sweeps", geometry)
 
 
-def check_out(out) -> str:
+def check_out(out, name: str = "out") -> str:
     """``out`` as a str path, refusing an existing path that is not a directory (ParameterError)."""
     if out is None or (isinstance(out, str) and not out.strip()):
-        raise ParameterError("out must name a directory (got an empty path)")
-    out = os.fspath(out)
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise ParameterError(f"out {out!r} exists and is not a directory")
-    return out
+        raise ParameterError(f"{name} must name a directory (got an empty path)")
+    return check_writable_dir(os.fspath(out), name)
+
+
+def check_report_only(out, geometries) -> None:
+    """A report without sweeps needs a reproduce directory: ParameterError, naming what ``out`` holds
+    instead, when none of ``geometries`` has a sweep store under ``out/sweeps/``."""
+    from .sweep.layout import db_path
+
+    if any(os.path.isfile(db_path(sweep_dir(out, g))) for g in geometries):
+        return
+    if os.path.isfile(db_path(out)):
+        raise ParameterError(
+            f"--report-only: {out!r} is a sweep's results directory, not a reproduce directory (no "
+            f"sweeps/<geometry>/ in it); fit it with `grainshear fit {out}`, or give the --out of a "
+            "`grainshear reproduce`"
+        )
+    raise ParameterError(
+        f"--report-only: {out!r} holds no reproduce study (none of "
+        f"{', '.join(f'sweeps/{g}/' for g in geometries)}); give the --out of a `grainshear reproduce`, or "
+        "drop --report-only to run the study"
+    )
 
 
 def _where(scheduler) -> str | None:
@@ -210,6 +227,8 @@ def reproduce(
     if workers is not None and scheduler is not None:
         raise ParameterError("give workers (an embedded cluster) or scheduler (a running one), not both")
     out = check_out(out)
+    if not run:
+        check_report_only(out, geometries)
     # checked before anything is written
     specs = {g: load_study(scale, g, fast, friction) for g in geometries}
     if backend != "serial":
@@ -307,6 +326,7 @@ __all__ = [
     "analyse_table",
     "check_geometries",
     "check_out",
+    "check_report_only",
     "check_scale",
     "check_workers",
     "fast_study_text",

@@ -21,7 +21,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .atomic import remove_temporaries, write_text
+from .atomic import check_writable_dir, remove_temporaries, write_text
 from .errors import ParameterError
 from .params import params_from_dict
 
@@ -59,8 +59,8 @@ class RunRecord:
 def _check(params, out, seed, packing, prepare_only, checkpoint_every, every_steps, every_strain, log):
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ParameterError(f"seed must be a non-negative integer (got {seed!r})")
-    if out is not None and os.path.exists(out) and not os.path.isdir(out):
-        raise ParameterError(f"--out {out!r} exists and is not a directory")
+    if out is not None:
+        check_writable_dir(out, "--out")
     recording = every_steps is not None or every_strain is not None
     if recording and out is None:
         raise ParameterError("--frames-every-steps/--frames-every-strain need --out (the run directory)")

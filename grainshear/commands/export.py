@@ -15,7 +15,7 @@ import importlib.util
 import os
 import sys
 
-from ..atomic import atomic_path
+from ..atomic import atomic_path, check_writable_file
 from ..errors import ParameterError
 
 TABLE_FORMATS = ("csv", "parquet")
@@ -69,7 +69,7 @@ def parquet_engine() -> str:
 
 
 def _export_table(args) -> int:
-    from ..sweep import StoreError, load_results
+    from ..sweep import load_results
     from ..sweep.layout import db_path
 
     fmt = args.fmt or "csv"
@@ -82,11 +82,9 @@ def _export_table(args) -> int:
         if args.output == "-":
             raise ParameterError("-o - (stdout) is for csv only")
     out = args.output or os.path.join(args.source, f"runs.{fmt}")
-    try:
-        df = load_results(args.source, include_pending=args.pending)
-    except StoreError as exc:
-        print(f"grainshear export: {exc}", file=sys.stderr)
-        return 1
+    if out != "-":
+        check_writable_file(out, "-o/--output")
+    df = load_results(args.source, include_pending=args.pending)  # an unreadable store: exit 2
     if out == "-":
         df.to_csv(sys.stdout, index=False)
         return 0
@@ -117,6 +115,7 @@ def _export_packing(args) -> int:
     out = args.output
     if out is None:
         out = os.path.splitext(args.source)[0] + PACKING_SUFFIX[fmt or "extxyz"]
+    check_writable_file(out, "-o/--output")
     written = export_packing(args.source, out, fmt)
     print(written)
     return 0

@@ -14,7 +14,6 @@ import json
 import math
 import os
 import sys
-import zipfile
 
 from ..errors import ParameterError
 
@@ -45,16 +44,16 @@ def add_parser(sub) -> None:
 
 def load_packing(path: str):
     """Read a packing file, turning every way it can be unreadable into a ParameterError (exit 2)."""
-    from ..model.state import Packing
+    from ..io import load_packing as read_packing
 
-    if not os.path.isfile(path):
-        raise ParameterError(f"PACKING.npz {path!r} does not exist or is not a file")
-    try:
-        return Packing.from_npz(path)
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+    if os.path.isdir(path):
         raise ParameterError(
-            f"PACKING.npz {path!r} is not a readable packing ({type(exc).__name__}: {exc})"
-        ) from exc
+            f"PACKING.npz {path!r} is a directory; give a packing file (.npz from grainshear run)"
+        )
+    try:
+        return read_packing(path)  # checks that it is an .npz archive before numpy reads it
+    except ParameterError as exc:
+        raise ParameterError(f"PACKING.npz: {exc}") from None
 
 
 def run(args) -> int:

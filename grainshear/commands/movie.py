@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 
+from ..atomic import check_writable_file
 from ..errors import ParameterError
 
 
@@ -50,9 +51,7 @@ def run(args) -> int:
     read_run(args.run_dir)  # bad directory -> ParameterError before anything is written
     out = args.out if args.out is not None else os.path.join(args.run_dir, "run.mp4")
     path = movie_path(out)  # checks the suffix
-    d = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(d):
-        raise ParameterError(f"--out: directory {d!r} does not exist")
+    check_writable_file(path, "--out")
     if not args.width > 0:
         raise ParameterError(f"--width must be positive (got {args.width})")
     if path != out:

@@ -13,6 +13,7 @@ import json
 import math
 import os
 
+from ..atomic import check_writable_file
 from ..errors import ParameterError
 
 __all__ = ["add_parser", "run"]
@@ -95,11 +96,7 @@ def _check_args(args):
     if args.write_study is not None:
         if target is None and args.budget is None:
             raise ParameterError("--write-study needs --target or --budget (it writes the proposed design)")
-        parent = os.path.dirname(os.path.abspath(args.write_study))
-        if os.path.isdir(args.write_study):
-            raise ParameterError(f"--write-study: {args.write_study} is a directory")
-        if not os.path.isdir(parent):
-            raise ParameterError(f"--write-study: the directory {parent} does not exist")
+        check_writable_file(args.write_study, "--write-study")
     return target
 
 

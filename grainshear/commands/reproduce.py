@@ -115,7 +115,7 @@ class _LineProgress:
 def run(args) -> int:
     from ..reproduce import check_out, check_workers, reproduce
     from ..study import GEOMETRIES, SCALES, study_path
-    from ..sweep import ProgressBar, StoreError, SweepLockedError
+    from ..sweep import ProgressBar
 
     geometries = tuple(args.geometry) if args.geometry else GEOMETRIES
     if args.show_studies:
@@ -129,7 +129,7 @@ def run(args) -> int:
         raise ParameterError("--out DIR is required (the directory to write the sweeps and the report into)")
     check_workers(args.workers)
     check_execution_arguments(args)
-    check_out(args.out)
+    check_out(args.out, "--out")
     err = sys.stderr
     if args.quiet:
         progress = None
@@ -176,9 +176,6 @@ def run(args) -> int:
                 friction=args.friction,
                 **sweep_options(args),
             )
-    except (SweepLockedError, StoreError) as exc:
-        print(f"grainshear reproduce: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(
             f"grainshear reproduce: interrupted; the finished runs are in {args.out} (run again to continue, "

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from ..atomic import check_writable_file
 from ..errors import ParameterError
 
 #: Picture formats matplotlib writes without extra software.
@@ -80,9 +81,7 @@ def _out_path(args) -> str:
     ext = os.path.splitext(out)[1].lower()
     if ext not in OUT_SUFFIXES:
         raise ParameterError(f"--out must end in one of {', '.join(OUT_SUFFIXES)} (got {out!r})")
-    d = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(d):
-        raise ParameterError(f"--out: directory {d!r} does not exist")
+    check_writable_file(out, "--out")
     if os.path.abspath(out) == os.path.abspath(args.file):
         raise ParameterError("--out would overwrite the input file")
     if not args.dpi > 0 or not args.width > 0:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 
 from ..errors import ParameterError
 from ..status import RunStatus
@@ -42,7 +41,7 @@ def _table(df, columns, formats) -> str:
 
 
 def run(args) -> int:
-    from ..sweep import StoreError, point_summary, prep_summary, running_sweep
+    from ..sweep import point_summary, prep_summary, running_sweep
     from ..sweep.layout import db_path
 
     if not os.path.isfile(db_path(args.dir)):
@@ -50,12 +49,8 @@ def run(args) -> int:
             f"{args.dir!r} holds no sweep store ({os.path.basename(db_path(args.dir))}); "
             "give the --out directory of a sweep"
         )
-    try:
-        points = point_summary(args.dir)
-        preps = prep_summary(args.dir)
-    except StoreError as exc:
-        print(f"grainshear status: {exc}", file=sys.stderr)
-        return 1
+    points = point_summary(args.dir)  # a store that cannot be read: StoreError, exit 2
+    preps = prep_summary(args.dir)
     holder = running_sweep(args.dir)
     tot = {
         k: int(points[k].sum()) if len(points) else 0

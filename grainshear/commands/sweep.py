@@ -22,7 +22,7 @@ import os
 import signal
 import sys
 
-from ..errors import SweepSpecError
+from ..atomic import check_writable_dir
 from .execution import add_execution_arguments, check_execution_arguments, scheduler_for, sweep_options
 
 
@@ -47,8 +47,24 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _check_store(out) -> None:
+    """A store already in ``out`` must be a sweep store this version reads (StoreError, exit 2), checked
+    before the sweep takes the directory's lock: a foreign file is left as it was, and nothing is added."""
+    from ..sweep.layout import db_path
+    from ..sweep.store import Store, StoreError
+
+    if os.path.isfile(db_path(out)):
+        try:
+            Store.open_readonly(db_path(out)).close()
+        except StoreError as exc:
+            raise StoreError(
+                f"--out {out!r} holds a {os.path.basename(db_path(out))} that is not a sweep store this version "
+                f"reads ({exc}); use another --out"
+            ) from None
+
+
 def run(args) -> int:
-    from ..sweep import ProgressBar, StoreError, SweepLockedError, SweepSpec, run_sweep
+    from ..sweep import ProgressBar, SweepSpec, run_sweep
 
     spec = SweepSpec.from_toml(args.study)  # every check happens here, before anything is written
     check_execution_arguments(args)
@@ -58,8 +74,8 @@ def run(args) -> int:
         _check_backend(
             "batched", args.batch_size, spec.statepoints(), args.checkpoint_every, args.bundle_seconds
         )
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise SweepSpecError(f"--out {args.out!r} exists and is not a directory")
+    check_writable_dir(args.out, "--out")
+    _check_store(args.out)
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
     try:
@@ -75,9 +91,6 @@ def run(args) -> int:
                 progress=progress,
                 **sweep_options(args),
             )
-    except (SweepLockedError, StoreError) as exc:
-        print(f"grainshear sweep: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(
             f"grainshear sweep: interrupted; the finished runs are in {args.out} (run again to resume)",

@@ -35,21 +35,21 @@ def test_text_output_has_one_line_per_column(capsys):
 def test_missing_file_exits_2(tmp_path, capsys):
     assert main(["measure", str(tmp_path / "nope.npz"), "--json"]) == 2
     captured = capsys.readouterr()
-    assert "does not exist" in captured.err and captured.out == ""
+    assert "no such packing file" in captured.err and captured.out == ""
 
 
 def test_not_an_npz_exits_2(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"this is not a zip archive")
     assert main(["measure", str(bad)]) == 2
-    assert "not a readable packing" in capsys.readouterr().err
+    assert "is not a grainshear packing" in capsys.readouterr().err
 
 
 def test_npz_missing_arrays_exits_2(tmp_path, capsys):
     bad = tmp_path / "partial.npz"
     np.savez(bad, pos=np.zeros((3, 2)))
     assert main(["measure", str(bad)]) == 2
-    assert "not a readable packing" in capsys.readouterr().err
+    assert "cannot read" in capsys.readouterr().err
 
 
 def test_packing_with_an_unknown_force_law_exits_2(tmp_path, capsys):

@@ -216,5 +216,5 @@ def test_a_dir_holding_another_store_refuses(tmp_path, capsys, content):
         conn.close()
     before = db.read_bytes()
     rc = main(["sweep", write(tmp_path, GOOD), "--out", str(out), "--workers", "1"])
-    assert rc == 1 and "not a sweep store" in capsys.readouterr().err
-    assert db.read_bytes() == before and sorted(os.listdir(out)) == ["lock", "sweep.sqlite"]  # as it was
+    assert rc == 2 and "sweep store" in capsys.readouterr().err  # a foreign file is bad input
+    assert db.read_bytes() == before and sorted(os.listdir(out)) == ["sweep.sqlite"]  # as it was
