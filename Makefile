@@ -15,14 +15,17 @@ SOURCES := grainshear tests benchmarks
 .PHONY: demo lint typecheck format test test-fast test-slurm bench clean
 
 $(STAMP): pyproject.toml
-	test -x $(VENV)/bin/python || $(PY) -m venv $(VENV)
-	$(VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(VENV)/bin/python -m pip install --quiet -e ".[test,lint]"
-	touch $(STAMP)
+	@echo "installing grainshear and its test and lint tools into $(VENV) (once; a few minutes)"
+	@test -x $(VENV)/bin/python || $(PY) -m venv $(VENV)
+	@PIP_DISABLE_PIP_VERSION_CHECK=1 $(VENV)/bin/python -m pip install --quiet --upgrade pip
+	@PIP_DISABLE_PIP_VERSION_CHECK=1 $(VENV)/bin/python -m pip install --quiet -e ".[test,lint]"
+	@touch $(STAMP)
+	@echo "installed: $(VENV)/bin/grainshear"
 
-## demo: the main job, a small real study (sweep, fit, report) at the smoke scale
+## demo: the main job, a small real study (sweep, fit, report) at the smoke scale; it prints its own progress
 demo: $(DEPS)
-	$(dir $(PYTHON))grainshear reproduce --scale smoke --out demo-out
+	@echo "grainshear reproduce --scale smoke --out demo-out: the smoke-scale study (sweeps, fits, report)"
+	@$(dir $(PYTHON))grainshear reproduce --scale smoke --out demo-out
 
 ## lint: ruff (rules and format, as pyproject.toml sets them) and the type check; changes nothing
 lint: $(DEPS)

@@ -1,10 +1,12 @@
 """The ``grainshear`` command line: one sub-command per module of :mod:`grainshear.commands`.
 
 Each module there defines ``add_parser(subparsers)`` (which registers its sub-command and sets
-``func=run`` on it) and ``run(args) -> int``. ParameterError and SweepSpecError map to exit status 2, with
-the message on stderr; sub-commands check their input before writing anything. Output into a pipe that
-closes early (``grainshear status DIR | head -1``) ends quietly, as Unix tools do: no traceback, exit status
-141 (128 + SIGPIPE).
+``func=run`` on it) and ``run(args) -> int``; a sub-command parses, calls one library function and prints.
+Every failure ends as one line on stderr (:func:`classify`): bad input exit status 2, with nothing written
+(sub-commands check their input, output paths included, before writing anything); a failed command exit
+status 1 (an internal error's traceback under ``--verbose`` only). Output into a pipe that closes early
+(``grainshear status DIR | head -1``) ends quietly, as Unix tools do: no traceback, exit status 141
+(128 + SIGPIPE). The help is printed as plain text (:func:`plain_text`: no markup), with an example each.
 """
 
 from __future__ import annotations
@@ -13,12 +15,68 @@ import argparse
 import importlib
 import logging
 import os
+import re
 import signal
 import sys
+import textwrap
 import traceback
 
 from ._version import __version__
 from .errors import ParameterError, SweepSpecError
+
+#: what ``grainshear --help`` says above the list of sub-commands
+DESCRIPTION = """grainshear: discrete-element simulation of frictionless grains driven at a fixed shear stress, ensembles of
+such runs, and the finite-size-scaling fit of the yielding transition (Clark et al., PRE 97, 062901, 2018).
+Units: grain diameter D = mass m = pressure p = 1."""
+
+#: what ``grainshear --help`` says below it
+EPILOG = """examples:
+  grainshear run --L 10 --sigma 0.12 --seed 3 --out runs/x       # one run: gamma_ms of one packing
+  grainshear sweep examples/tiny-2d.toml --out runs/tiny-2d      # a study of many runs, resumable
+  grainshear fit runs/tiny-2d                                    # Sigma_c, nu and beta/nu
+  grainshear reproduce --scale smoke --out demo-out              # the paper's study, ending in a report
+
+grainshear COMMAND --help describes a command and its options, with an example.
+Exit status: 0 done, 1 the command failed (a run failed, a full disk, another sweep holds the directory),
+2 bad input (nothing written), 130 interrupted (finished runs are kept)."""
+
+#: an example for a sub-command whose description has none (printed as its help's epilog)
+EXAMPLES = {
+    "fit": "example:\n  grainshear fit runs/tiny-2d --out runs/tiny-2d/fit --json",
+}
+
+_ROLE = re.compile(r":[a-z]+:`~?([^`<]*?)\s*(?:<[^`>]*>)?`")
+_LITERAL = re.compile(r"``([^`]*)``")
+_QUOTED = re.compile(r"(?<![`\w])`([^`]+)`(?![`\w])")
+
+
+def plain_text(text: str | None) -> str | None:
+    """``text`` with its reStructuredText markup as plain text: ``:func:`~a.b``` -> ``b``, ````x```` -> ``x``,
+    a single-quoted ```x``` -> ``x``, a closing ``::`` -> ``:``.
+
+    Examples
+    --------
+    >>> plain_text("``grainshear run``: see :func:`~grainshear.protocols.shear_to_ms` and `--from`::")
+    'grainshear run: see shear_to_ms and --from:'
+    """
+    if text is None:
+        return None
+
+    def role(m: re.Match) -> str:
+        target = m.group(1)
+        return (
+            target.rsplit(".", 1)[-1]
+            if m.group(0).startswith(
+                (":func:`~", ":class:`~", ":mod:`~", ":meth:`~", ":data:`~", ":attr:`~", ":exc:`~")
+            )
+            else target
+        )
+
+    text = _ROLE.sub(role, text)
+    text = _LITERAL.sub(r"\1", text)
+    text = _QUOTED.sub(r"\1", text)
+    return re.sub(r"::$", ":", text, flags=re.MULTILINE)
+
 
 #: sub-command modules under grainshear.commands, in the order ``--help`` lists them
 COMMANDS = ("run", "sweep", "status", "export", "fit", "plan", "measure", "reproduce", "show", "movie")
@@ -31,7 +89,12 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="grainshear", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="grainshear",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--version", action="version", version=f"grainshear {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -43,7 +106,20 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
             raise
         mod.add_parser(sub)
+    for name, sp in sub.choices.items():  # the help as plain text, with an example
+        sp.formatter_class = argparse.RawDescriptionHelpFormatter
+        sp.description = plain_text(sp.description)
+        if sp.description and "\n" not in sp.description.strip():  # one paragraph: wrapped here
+            sp.description = textwrap.fill(sp.description.strip(), 100)
+        if name in EXAMPLES and not _has_example(sp.description, name):
+            sp.epilog = EXAMPLES[name]
+        for action in sp._actions:
+            action.help = plain_text(action.help)
     return parser
+
+
+def _has_example(text: str | None, name: str) -> bool:
+    return any(line.strip().startswith(f"grainshear {name} ") for line in (text or "").splitlines())
 
 
 #: exit status of a command whose output pipe closed (a Unix tool killed by SIGPIPE reports 128 + 13)

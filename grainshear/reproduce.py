@@ -250,7 +250,12 @@ def reproduce(
 
     sweep_seconds = 0.0
     if run:
+        from .compiled import compile_notice
         from .sweep import run_sweep
+
+        notice = compile_notice() if scheduler is None else None
+        if notice:
+            say(notice)
         from .sweep.cluster import connected
 
         ts = time.perf_counter()

@@ -97,6 +97,7 @@ def run_to_dir(
     frames_every_strain: float | None = None,
     log=None,
     progress=None,
+    announce=None,
 ) -> RunRecord:
     """Prepare a packing at Sigma = 0 (or take ``packing``) and drive it at ``params.sigma`` to the next MS
     packing, writing the run directory ``out``.
@@ -116,6 +117,8 @@ def run_to_dir(
     frames_every_steps, frames_every_strain, log : record frames into ``out/frames`` and a log CSV of the
         driven stage (a single run; see :func:`grainshear.io.record.record_run`).
     progress : callable(Progress) or None, given the engine's progress.
+    announce : callable(str) or None, told once, after the checks, when the engine is about to be compiled
+        (the first run of a checkout: :func:`grainshear.compiled.compile_notice`).
 
     Returns
     -------
@@ -143,6 +146,7 @@ def run_to_dir(
         log,
     )
     out = None if out is None else os.fspath(out)
+    _announce(announce)
     if checkpoint_every is not None:
         assert out is not None
         os.makedirs(out, exist_ok=True)
@@ -187,14 +191,25 @@ def read_run_settings(out) -> tuple[dict, Any]:
     return settings, params
 
 
-def resume_run(out, *, progress=None) -> RunRecord:
+def _announce(announce) -> None:
+    if announce is not None:
+        from .compiled import compile_notice
+
+        notice = compile_notice()
+        if notice:
+            announce(notice)
+
+
+def resume_run(out, *, progress=None, announce=None) -> RunRecord:
     """Continue the run that :func:`run_to_dir` started in ``out`` with ``checkpoint_every`` and that was
     killed, from its last checkpoint, with the settings it was started with: it ends with the same
-    gamma_ms, steps and bits as an uninterrupted run. Returns a RunRecord as :func:`run_to_dir`."""
+    gamma_ms, steps and bits as an uninterrupted run. ``progress`` and ``announce`` as :func:`run_to_dir`
+    takes them. Returns a RunRecord as :func:`run_to_dir`."""
     from .io import load_packing
 
     out = os.fspath(out)
     settings, params = read_run_settings(out)
+    _announce(announce)
     source = settings["from"]
     prep_info: dict = {}
     if source is None and os.path.isfile(os.path.join(out, "prepare.json")):  # the preparation had ended

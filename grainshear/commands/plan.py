@@ -26,9 +26,12 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "plan",
         help="predict a study's precision and core-hours; propose the cheapest design for a target",
-        description="Predict, from synthetic studies of its design fitted as in App. B, the uncertainty a study "
-        "will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target, propose the "
-        "cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.",
+        description="grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
+        "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
+        "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
+        "    grainshear plan examples/tiny-2d.toml\n"
+        "    grainshear plan study.toml --target sigma_c=0.01,nu=0.3 --write-study proposed.toml\n"
+        "    grainshear plan study.toml --budget 500 --from runs/pilot --json",
     )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (runs may be a table keyed by L)")
     p.add_argument(

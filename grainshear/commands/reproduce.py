@@ -1,4 +1,4 @@
-"""``grainshear reproduce``: the paper's whole study at a chosen scale, ending in one report beside the paper.
+r"""``grainshear reproduce``: the paper's whole study at a chosen scale, ending in one report beside the paper.
 
     grainshear reproduce --scale smoke --out demo-out                 # minutes on 2 cores: the pipeline
     grainshear reproduce --scale small --out runs/small               # under an hour on 2 cores

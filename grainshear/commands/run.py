@@ -235,9 +235,10 @@ def run(args) -> int:
     from ..rundir import resume_run, run_to_dir
 
     progress = None if args.quiet or not sys.stderr.isatty() else _ProgressLine(sys.stderr)
+    announce = None if args.quiet else _announce
     if getattr(args, "resume", None) is not None:
         _check_resume_flags(args)
-        outcome = resume_run(args.resume, progress=progress)
+        outcome = resume_run(args.resume, progress=progress, announce=announce)
     else:
         packing = None
         if args.from_packing is not None:
@@ -265,9 +266,14 @@ def run(args) -> int:
             frames_every_strain=args.frames_every_strain,
             log=args.log,
             progress=progress,
+            announce=announce,
         )
     _print(outcome, args.json)
     return 1 if outcome.prepare_failed else 0
+
+
+def _announce(message: str) -> None:
+    print(f"grainshear run: {message}", file=sys.stderr, flush=True)
 
 
 def _print(outcome, as_json: bool) -> None:

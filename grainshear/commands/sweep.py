@@ -77,6 +77,12 @@ def run(args) -> int:
     check_writable_dir(args.out, "--out")
     _check_store(args.out)
     progress = ProgressBar(sys.stderr) if not args.quiet and sys.stderr.isatty() else None
+    if not args.quiet and args.scheduler is None and not args.slurm:  # this machine's workers compile
+        from ..compiled import compile_notice
+
+        notice = compile_notice()
+        if notice:
+            print(f"grainshear sweep: {notice}", file=sys.stderr, flush=True)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
     try:
         # with --slurm, sbatch --test-only checks the job first; a refusal is bad input (exit 2)

@@ -1,0 +1,73 @@
+"""Whether the engine's compiled code is cached: the first run of a checkout compiles it (numba, tens of
+seconds), later runs load it at once. Checked cheaply, without importing numba, from numba's cache index
+files beside the engine's sources (or in ``NUMBA_CACHE_DIR``, or the user-wide cache numba falls back to),
+so that a command can say what it is doing instead of sitting silent.
+"""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import os
+import sys
+
+#: the engine's kernels that every run compiles (module file under grainshear/engine, function name)
+KEY_KERNELS = (("kernels", "run_kernel"), ("kernels", "forces_kernel"), ("kernels", "build_list_kernel"))
+
+#: what a command says when it is about to compile the engine
+COMPILE_NOTICE = (
+    "compiling the engine once (about 20-40 s of one core); the compiled code is cached, later runs "
+    "start at once"
+)
+
+_ENGINE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "engine")
+
+
+def _cache_dirs(source: str) -> list[str]:
+    """Where numba keeps the cache of ``source``: beside it, in NUMBA_CACHE_DIR, in the user-wide cache."""
+    folder = os.path.dirname(os.path.abspath(source))
+    sub = "_".join([os.path.basename(folder), hashlib.sha1(folder.encode()).hexdigest()])
+    dirs = [os.path.join(folder, "__pycache__")]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        dirs.insert(0, os.path.join(os.environ["NUMBA_CACHE_DIR"], sub))
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    dirs.append(os.path.join(base, "numba", sub))
+    return dirs
+
+
+def engine_is_compiled() -> bool:
+    """True when numba's cache holds the engine's key kernels, newer than their sources (a run starts at
+    once); False when the next run compiles them first. A heuristic (numba checks more: the signature, the
+    CPU), cheap: a few ``stat`` calls.
+
+    Examples
+    --------
+    >>> isinstance(engine_is_compiled(), bool)
+    True
+    """
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    for module, function in KEY_KERNELS:
+        source = os.path.join(_ENGINE, f"{module}.py")
+        try:
+            stamp = os.stat(source).st_mtime
+        except OSError:
+            return False
+        found = False
+        for folder in _cache_dirs(source):
+            for index in glob.glob(os.path.join(glob.escape(folder), f"{module}.{function}-*.{tag}.nbi")):
+                try:
+                    found = found or os.stat(index).st_mtime >= stamp
+                except OSError:
+                    continue
+        if not found:
+            return False
+    return True
+
+
+def compile_notice() -> str | None:
+    """:data:`COMPILE_NOTICE` when the engine is not compiled yet (see :func:`engine_is_compiled`), else
+    None."""
+    return None if engine_is_compiled() else COMPILE_NOTICE
+
+
+__all__ = ["COMPILE_NOTICE", "KEY_KERNELS", "compile_notice", "engine_is_compiled"]
