@@ -83,9 +83,12 @@ COMMANDS = ("run", "sweep", "status", "export", "fit", "plan", "measure", "repro
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse's own usage errors exit 2 too; keep its format
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+    def error(self, message):  # argparse's own usage errors: one line, exit 2, as the commands' own
+        if "invalid int value" in message:
+            message += " (an integer)"
+        elif "invalid float value" in message:
+            message += " (a number)"
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

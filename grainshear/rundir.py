@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,12 @@ def _check(params, out, seed, packing, prepare_only, checkpoint_every, every_ste
         raise ParameterError(f"seed must be a non-negative integer (got {seed!r})")
     if out is not None:
         check_writable_dir(out, "--out")
+    if every_steps is not None and (isinstance(every_steps, bool) or not every_steps >= 1):
+        raise ParameterError(
+            f"--frames-every-steps must be a positive integer, a multiple of n_check (got {every_steps})"
+        )
+    if every_strain is not None and not (every_strain > 0 and math.isfinite(every_strain)):
+        raise ParameterError(f"--frames-every-strain must be a finite number > 0 (got {every_strain})")
     recording = every_steps is not None or every_strain is not None
     if recording and out is None:
         raise ParameterError("--frames-every-steps/--frames-every-strain need --out (the run directory)")

@@ -78,9 +78,9 @@ def _export_table(args) -> int:
     if not os.path.isfile(db_path(args.source)):
         raise ParameterError(f"{args.source!r} holds no sweep store; give the --out directory of a sweep")
     if fmt == "parquet":
-        engine = parquet_engine()
         if args.output == "-":
             raise ParameterError("-o - (stdout) is for csv only")
+        engine = parquet_engine()
     out = args.output or os.path.join(args.source, f"runs.{fmt}")
     if out != "-":
         check_writable_file(out, "-o/--output")

@@ -184,6 +184,23 @@ def from_json(text):
     return None if text is None else json.loads(text)
 
 
+def _check_sqlite_file(path: str) -> None:
+    """StoreError unless ``path`` starts with SQLite's header and is as long as its header says (a file
+    cut short, e.g. copied from a full disk, is refused before SQLite reads it)."""
+    with open(path, "rb") as fh:
+        head = fh.read(100)
+    if len(head) < 100 or not head.startswith(b"SQLite format 3\x00"):
+        raise StoreError(f"{path}: not a sweep store (not an SQLite database file)")
+    page = int.from_bytes(head[16:18], "big")
+    page = 65536 if page == 1 else page
+    pages = int.from_bytes(head[28:32], "big")
+    valid_count = head[24:28] == head[92:96]  # the in-header size is trusted when these agree
+    if valid_count and pages and os.path.getsize(path) < page * pages:
+        raise StoreError(
+            f"{path}: not a sweep store (cut short: {os.path.getsize(path)} bytes of {page * pages})"
+        )
+
+
 class Store:
     """A sweep's SQLite store. Open with :meth:`open` (read-write; creates it) or :meth:`open_readonly`.
 
@@ -248,6 +265,7 @@ class Store:
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise StoreError(f"no sweep store at {path} (is this a sweep's --out directory?)")
+        _check_sqlite_file(path)  # before SQLite opens it: a damaged file would gain -wal and -shm files
         uri = Path(path).resolve().as_uri() + "?mode=ro"
         conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
         try:
