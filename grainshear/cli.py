@@ -194,8 +194,10 @@ def classify(exc: BaseException) -> tuple[int, str]:
         return 1, str(exc)
     if (isinstance(exc, OSError) and exc.errno in NO_SPACE_ERRNOS) or _sqlite_code(exc) == "SQLITE_FULL":
         where = f" writing {exc.filename}" if getattr(exc, "filename", None) else ""
+        reason = _reason(exc)
+        why = "" if reason.lower().startswith("no space left") else f" ({reason})"
         return 1, (
-            f"no space left on the device{where} ({_reason(exc)}): stopped. Everything written before is "
+            f"no space left on the device{where}{why}: stopped. Everything written before is "
             "complete (a sweep keeps every run it had stored; no file is left half-written); free space "
             "and run the same command again to continue"
         )

@@ -185,8 +185,9 @@ def from_json(text):
 
 
 def _check_sqlite_file(path: str) -> None:
-    """StoreError unless ``path`` starts with SQLite's header and is as long as its header says (a file
-    cut short, e.g. copied from a full disk, is refused before SQLite reads it)."""
+    """StoreError unless ``path`` starts with SQLite's header and, without a write-ahead log beside it, is as
+    long as its header says (a file cut short, e.g. copied off a full disk, is refused before SQLite opens
+    it: SQLite would add -wal and -shm files beside it before failing)."""
     with open(path, "rb") as fh:
         head = fh.read(100)
     if len(head) < 100 or not head.startswith(b"SQLite format 3\x00"):
@@ -195,7 +196,9 @@ def _check_sqlite_file(path: str) -> None:
     page = 65536 if page == 1 else page
     pages = int.from_bytes(head[28:32], "big")
     valid_count = head[24:28] == head[92:96]  # the in-header size is trusted when these agree
-    if valid_count and pages and os.path.getsize(path) < page * pages:
+    wal = path + "-wal"  # with a write-ahead log, SQLite completes the file from it (a torn checkpoint)
+    in_wal = os.path.isfile(wal) and os.path.getsize(wal) > 0
+    if valid_count and pages and not in_wal and os.path.getsize(path) < page * pages:
         raise StoreError(
             f"{path}: not a sweep store (cut short: {os.path.getsize(path)} bytes of {page * pages})"
         )

@@ -10,7 +10,9 @@ from grainshear import compiled
 from grainshear.cli import COMMANDS, main, plain_text
 
 #: markup that must not reach a terminal
-MARKUP = re.compile(r"``|:(mod|func|class|meth|data|attr|exc|ref|doc):`|::\s*$|(?<![\w`])`[^`\s][^`]*`", re.M)
+MARKUP = re.compile(
+    r"``|:(mod|func|class|meth|data|attr|exc|ref|doc):`|::\s*$|(?<![\w`])`[^`\s][^`]*`", re.MULTILINE
+)
 
 
 def _help(capsys, argv) -> str:
