@@ -230,6 +230,26 @@ def from_json(text):
     return None if text is None else json.loads(text)
 
 
+def _check_sqlite_file(path: str) -> None:
+    """StoreError unless ``path`` starts with SQLite's header and, without a write-ahead log beside it, is as
+    long as its header says (a file cut short, e.g. copied off a full disk, is refused before SQLite opens
+    it: SQLite would add -wal and -shm files beside it before failing)."""
+    with open(path, "rb") as fh:
+        head = fh.read(100)
+    if len(head) < 100 or not head.startswith(b"SQLite format 3\x00"):
+        raise StoreError(f"{path}: not a sweep store (not an SQLite database file)")
+    page = int.from_bytes(head[16:18], "big")
+    page = 65536 if page == 1 else page
+    pages = int.from_bytes(head[28:32], "big")
+    valid_count = head[24:28] == head[92:96]  # the in-header size is trusted when these agree
+    wal = path + "-wal"  # with a write-ahead log, SQLite completes the file from it (a torn checkpoint)
+    in_wal = os.path.isfile(wal) and os.path.getsize(wal) > 0
+    if valid_count and pages and not in_wal and os.path.getsize(path) < page * pages:
+        raise StoreError(
+            f"{path}: not a sweep store (cut short: {os.path.getsize(path)} bytes of {page * pages})"
+        )
+
+
 class Store:
     """A sweep's SQLite store. Open with :meth:`open` (read-write; creates it) or :meth:`open_readonly`.
 
@@ -300,6 +320,7 @@ class Store:
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise StoreError(f"no sweep store at {path} (is this a sweep's --out directory?)")
+        _check_sqlite_file(path)  # before SQLite opens it: a damaged file would gain -wal and -shm files
         uri = Path(path).resolve().as_uri() + "?mode=ro"
         conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
         try:
