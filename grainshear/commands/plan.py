@@ -44,7 +44,8 @@ def add_parser(subparsers) -> None:
         type=float,
         metavar="CORE_HOURS",
         help="instead of --target: the most informative design of the family within this many core-hours "
-        "(judged against the paper's quoted errors)",
+        "(judged against the paper's quoted errors); with --from, the next batch of the study: where to add "
+        "runs, given the runs already in DIR, for this many CPU core-hours",
     )
     p.add_argument(
         "--from",
@@ -195,12 +196,59 @@ def _text(plan) -> str:
     return "\n".join(lines)
 
 
+def _batch_text(batch, design) -> str:
+    names = {"sigma_c": "Sigma_c", "nu": "nu", "beta_over_nu": "beta/nu"}
+    lines = [
+        f"next batch of {design.name or 'the study'} for {batch.core_hours:.3g} CPU core-hours:",
+        "  runs per Sigma after it: " + ", ".join(f"L = {L}: {n}" for L, n in batch.runs_per_L.items()),
+    ]
+    if len(batch.added):
+        per_L = batch.added.groupby("L").agg(runs=("runs_added", "sum"), hours=("core_hours", "sum"))
+        for L, r in per_L.iterrows():
+            lines.append(f"  L = {L}: +{int(r.runs)} runs, {r.hours:.3g} core-hours")
+    lines.append("  predicted sd (linearised, with a possible correction to scaling), before -> after:")
+    for k, label in names.items():
+        lines.append(
+            f"    {label:8s} {_fmt(batch.sd_before[k])} -> {_fmt(batch.sd_after[k])}"
+            f"  (the paper's error {batch.reference[k]:g})"
+        )
+    lines += ["notes:", *[f"  - {n}" for n in batch.notes]]
+    return "\n".join(lines)
+
+
+def _run_batch(args, design, pilot) -> int:
+    from ..study.planner.lookahead import plan_batch
+
+    batch = plan_batch(design, pilot, args.budget)
+    if args.write_study is not None:
+        from ..atomic import write_text
+
+        Ls = sorted(L for L, n in batch.runs_per_L.items() if n > 0)  # the seeds of each L after the batch
+        new = design.with_(L=tuple(Ls), runs=tuple(int(batch.runs_per_L[L]) for L in Ls))
+        header = (
+            f"The next batch proposed by `grainshear plan {os.path.basename(args.study)} --from "
+            f"{os.path.basename(os.path.normpath(args.pilot))} --budget {args.budget:g}`: "
+            f"{batch.core_hours:.3g} CPU core-hours.\n"
+            "Predicted sd after it: " + ", ".join(f"{k} {v:.2g}" for k, v in batch.sd_after.items()) + "."
+        )
+        write_text(args.write_study, new.to_toml(header))
+    if args.json:
+        print(json.dumps(batch.to_dict(), indent=2, default=float))
+    else:
+        print(_batch_text(batch, design))
+        if args.write_study is not None:
+            print(f"wrote {args.write_study}")
+    return 0
+
+
 def run(args) -> int:
     from ..study.planner import load_design, plan_study
 
     target = _check_args(args)
     design = load_design(args.study)
     pilot = _load_pilot(args.pilot) if args.pilot is not None else None
+    if pilot is not None and args.budget is not None:
+        return _run_batch(args, design, pilot)
     plan = plan_study(
         design,
         target=target,

@@ -85,6 +85,17 @@ def _power_law(Ls, values, default_exponent: float) -> tuple[float, float, bool]
     return float(np.exp(np.mean(np.log(values) - default_exponent * np.log(Ls)))), default_exponent, False
 
 
+def _run_seconds(runs: pd.DataFrame) -> pd.Series:
+    """Each run's cost in seconds: its CPU time where recorded (``cpu_seconds``), else the wall time of its
+    driven stage (``wall_seconds``), else of its task (``task_seconds``, committed tables)."""
+    out = pd.Series(np.nan, index=runs.index, dtype=float)
+    for col in ("task_seconds", "wall_seconds", "cpu_seconds"):  # later columns win where present
+        if col in runs:
+            v = pd.to_numeric(runs[col], errors="coerce")
+            out = v.where(v.notna() & (v > 0), out)
+    return out
+
+
 class MeasuredRunCost(RunCost):
     """Per-run costs measured in a pilot study's store (:func:`grainshear.sweep.load_results`).
 
@@ -97,17 +108,28 @@ class MeasuredRunCost(RunCost):
     """
 
     def __init__(self, runs: pd.DataFrame, value: str, dim: int):
-        need = {"L", "steps", "wall_seconds", "prepare_seconds", value}
+        need = {"L", "steps", "prepare_seconds", value}
         missing = need - set(runs.columns)
+        if not {"wall_seconds", "task_seconds", "cpu_seconds"} & set(runs.columns):
+            missing = missing | {"wall_seconds"}
         if missing:
             raise ParameterError(f"the pilot's run table lacks the cost columns {sorted(missing)}")
+        runs = runs.assign(_seconds=_run_seconds(runs))
         r = runs[np.isfinite(pd.to_numeric(runs[value], errors="coerce"))]
-        r = r[(r["steps"] > 0) & (r["wall_seconds"] > 0)]
+        r = r[(r["steps"] > 0) & (r["_seconds"] > 0)]
         if r.empty:
             raise ParameterError(
                 "the pilot holds no finished run with steps and wall_seconds to measure costs"
             )
         self.dim = int(dim)
+        cpu = runs["cpu_seconds"].notna() if "cpu_seconds" in runs else pd.Series(False, index=runs.index)
+        self.clock = (
+            "CPU time"
+            if cpu.all()
+            else "wall time"
+            if not cpu.any()
+            else f"CPU time where recorded ({int(cpu.sum())} runs), wall time elsewhere"
+        )
         rows = []
         for L, grp in r.groupby("L"):
             v = np.abs(grp[value].to_numpy(float))
@@ -115,7 +137,8 @@ class MeasuredRunCost(RunCost):
             A = np.column_stack([np.ones_like(v), v])
             (a, b), _ = nnls(A, steps) if np.unique(v).size >= 2 else ((steps.mean(), 0.0), None)
             # medians: a worker's first run also compiles the numba kernels (minutes on a loaded machine)
-            sec_per_step = float(np.median(grp["wall_seconds"].to_numpy(float) / steps))
+            # CPU time where the runs recorded it (wall time on shared cores is up to twice that)
+            sec_per_step = float(np.median(grp["_seconds"].to_numpy(float) / steps))
             prep = grp.drop_duplicates("prep_id") if "prep_id" in grp.columns else grp
             ps = pd.to_numeric(prep["prepare_seconds"], errors="coerce")
             rows.append(
@@ -143,9 +166,8 @@ class MeasuredRunCost(RunCost):
             notes.append(f"{what} ~ L^{p:.2f}" + ("" if fitted else " (assumed: the pilot has one L)"))
         self.notes = tuple(notes)
         self.source = (
-            f"measured in the pilot study ({len(r)} runs at L = {', '.join(str(v) for v in self.per_L.index)}; "
-            + "; ".join(notes)
-            + ")"
+            f"measured in the pilot study ({len(r)} runs at L = {', '.join(str(v) for v in self.per_L.index)}, "
+            f"{self.clock}; " + "; ".join(notes) + ")"
         )
         self.L_range = (int(Ls.min()), int(Ls.max()))
 

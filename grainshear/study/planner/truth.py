@@ -79,6 +79,11 @@ class ScalingTruth:
         A and w of g(u) = A (sqrt(u^2 + w^2) - u)^beta (:func:`~grainshear.analysis.crossover_g`).
     source : str
         Where the values come from, in words.
+    b, omega : float, dimensionless
+        A leading correction to scaling, Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (b = 0: none), as
+        ``grainshear fit --omega`` fits it: a design over small L is then not promised a precision the
+        correction takes away. b_err: the data's standard error of b (0: not measured), which the
+        planner's look-ahead takes as the width of what is known of a correction.
     """
 
     sigma_c: float
@@ -87,9 +92,12 @@ class ScalingTruth:
     amplitude: float
     width: float
     source: str = ""
+    b: float = 0.0
+    omega: float = 1.0
+    b_err: float = 0.0
 
     def __post_init__(self):
-        for name in ("sigma_c", "nu", "beta_over_nu", "amplitude", "width"):
+        for name in ("sigma_c", "nu", "beta_over_nu", "amplitude", "width", "b", "omega"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ParameterError(f"{name} must be a finite number (got {v!r})")
@@ -104,16 +112,26 @@ class ScalingTruth:
 
     def y(self, sigma, L) -> np.ndarray:
         """Y = <value>^-1 at (sigma, L) (broadcast), dimensionless (1/D for the riverbed)."""
-        return synthetic_y(
+        y = synthetic_y(
             sigma, L, self.sigma_c, self.nu, self.beta_over_nu, amplitude=self.amplitude, width=self.width
         )
+        if self.b:
+            y = y * (1.0 + self.b * np.asarray(L, float) ** (-self.omega))
+        return y
 
     def mean(self, sigma, L) -> np.ndarray:
         """The mean value of a run, 1/Y (gamma_ms, dimensionless; riverbed delta_ms in D)."""
         return 1.0 / self.y(sigma, L)
 
     def to_dict(self) -> dict:
-        return {**self.values, "amplitude": self.amplitude, "width": self.width, "source": self.source}
+        return {
+            **self.values,
+            "amplitude": self.amplitude,
+            "width": self.width,
+            "b": self.b,
+            "omega": self.omega,
+            "source": self.source,
+        }
 
 
 def calibrate_crossover_g(
@@ -278,8 +296,17 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         )
         return paper_truth(geometry, dim), notes
     pts = ensemble_stats(runs)
+    b, omega, values = 0.0, 1.0, (fit.sigma_c, fit.nu, fit.beta_over_nu)
+    corr, b_err = _correction(runs, notes)
+    if corr is not None:
+        b, omega = corr["b"], corr["omega"]
+        values = (corr["sigma_c"], corr["nu"], corr["beta_over_nu"])
+        pts = pts.assign(
+            y=pts["y"] / (1.0 + b * pts["L"] ** (-omega)),
+            y_err=pts["y_err"] / (1.0 + b * pts["L"] ** (-omega)),
+        )
     try:
-        A, w, chi2n, n = calibrate_crossover_g(pts, fit.sigma_c, fit.nu, fit.beta_over_nu)
+        A, w, chi2n, n = calibrate_crossover_g(pts, *values)
     except ParameterError as exc:
         notes.append(f"g could not be calibrated on the pilot ({exc}); the paper's values are used instead")
         return paper_truth(geometry, dim), notes
@@ -290,11 +317,45 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         f"(A = {A:.4g}, w = {w:.3g}, chi2/n = {chi2n:.2f})"
     )
     truth = ScalingTruth(
-        sigma_c=float(fit.sigma_c),
-        nu=float(fit.nu),
-        beta_over_nu=float(fit.beta_over_nu),
+        sigma_c=float(values[0]),
+        nu=float(values[1]),
+        beta_over_nu=float(values[2]),
         amplitude=A,
         width=w,
-        source="the pilot study's fit (fit_critical) with g calibrated on its points",
+        b=float(b),
+        omega=float(omega),
+        b_err=float(b_err),
+        source="the pilot study's fit (fit_critical"
+        + (f", with a correction to scaling b = {b:.3g}, omega = {omega:g}" if b else "")
+        + ") with g calibrated on its points",
     )
     return truth, notes
+
+
+#: a correction to scaling is kept in a pilot's truth when its amplitude b is this many standard errors from 0
+CORRECTION_SIGNIFICANCE = 2.0
+
+
+def _correction(runs: pd.DataFrame, notes: list) -> tuple[dict | None, float]:
+    """The pilot's fit with a leading correction (omega = 1, ``fit_critical(omega=1)``), kept when the data ask
+    for it: b at least :data:`CORRECTION_SIGNIFICANCE` standard errors from zero (a Wald test, about 5 %
+    false alarms on data without one) and no parameter at a bound of the search box. Returns (the corrected
+    fit's values or None, the standard error of b: 0 when the corrected fit did not settle)."""
+    try:
+        fit = fit_critical(runs, grid=False, n_bootstrap=0, omega=1.0)
+    except ParameterError:
+        return None, 0.0
+    corr = getattr(fit, "correction", None)
+    if not corr or corr.get("error") or corr.get("at_bound"):
+        notes.append("no correction to scaling: the corrected fit did not settle inside its box")
+        return None, 0.0
+    b, b_err = corr.get("b", 0.0), corr.get("b_err", math.inf)
+    if not (math.isfinite(b_err) and b_err > 0 and abs(b) >= CORRECTION_SIGNIFICANCE * b_err):
+        notes.append(f"no correction to scaling: b = {b:.3g} +- {b_err:.2g} is within {CORRECTION_SIGNIFICANCE:g} "
+                     "standard errors of 0")  # fmt: skip
+        return None, float(b_err) if math.isfinite(b_err) else 0.0
+    notes.append(
+        f"a correction to scaling kept: b = {b:.3g} +- {b_err:.2g} (omega = {corr['omega']:g}); with it Sigma_c "
+        f"= {corr['sigma_c']:.4g}, nu = {corr['nu']:.3g}, beta/nu = {corr['beta_over_nu']:.3g}"
+    )
+    return corr, float(b_err)
