@@ -8,7 +8,10 @@ until the cap. Core-seconds are CPU seconds of one single-threaded worker; core-
 
 from __future__ import annotations
 
+import functools
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -192,21 +195,51 @@ class MeasuredRunCost(RunCost):
         return math.inf if b <= 0 else max(steps - a, 0.0) / b
 
 
+@functools.cache
+def _calibration() -> dict:
+    path = Path(__file__).resolve().parents[2] / "data" / "cost_calibration.toml"
+    if not path.is_file():
+        return {}
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)
+
+
 class EngineRunCost(RunCost):
     """The engine's cost model (:mod:`grainshear.engine.cost`) at a design's dt_factor and finish, each task's
     fixed overhead included (seconds per preparation and per run beyond the engine's, measured with the model:
     they dominate the designs of many small runs)."""
 
-    def __init__(self, model, geometry: str, dim: int, dt_factor: float, finish: str):
+    def __init__(
+        self, model, geometry: str, dim: int, dt_factor: float, finish: str, calibrated: bool = True
+    ):
         self.model, self.geometry, self.dim = model, geometry, int(dim)
+        self.calibrated = bool(calibrated)
         self.dt_factor, self.finish = float(dt_factor), str(finish)
+        cal = _calibration().get(f"{geometry}{int(dim)}d" if geometry == "shear" else geometry)
+        cal = cal if calibrated else None
         self.source = (
             f"the engine's cost model (grainshear.engine.cost, {getattr(model, 'source', 'package data')}; "
             f"dt_factor {self.dt_factor:g}, finish {self.finish!r})"
+            + (
+                f" times its measured CPU calibration ({', '.join(f'{r:.2f} at L = {L}' for L, r in zip(cal['L'], cal['ratio']))})"
+                if cal
+                else ""
+            )
         )
 
     def _core_seconds(self, steps, L):
-        return np.asarray(self.model.core_seconds(steps, self.geometry, self.dim, L), dtype=float)
+        seconds = np.asarray(self.model.core_seconds(steps, self.geometry, self.dim, L), dtype=float)
+        return seconds * self.calibration(L)
+
+    def calibration(self, L) -> float:
+        """measured / predicted CPU seconds of a driven stage at L (``data/cost_calibration.toml``, from
+        ``benchmarks/planner_cost.py``): interpolated in log L between the measured sizes, the nearest
+        measured size's beyond them, 1 for a geometry never measured."""
+        cal = _calibration().get(f"{self.geometry}{self.dim}d" if self.geometry == "shear" else self.geometry)
+        if not cal or not self.calibrated:
+            return 1.0
+        Ls, ratio = np.log(np.asarray(cal["L"], float)), np.asarray(cal["ratio"], float)
+        return float(np.interp(np.log(float(L)), Ls, ratio))
 
     def _overhead(self, what: str) -> float:
         """A task's fixed seconds beyond the engine's (start, results back, store): the model's, else 0."""
