@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from ..analysis.consistency import joint_region
 from ..analysis.intervals import chi2_threshold
 from ..errors import ParameterError
-from .figures import labels
+from .labels import labels
 from .style import figure_style, new_figure
 
 __all__ = ["PAIRS", "fig_confidence_regions"]

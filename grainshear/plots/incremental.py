@@ -13,7 +13,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import ParameterError
-from .figures import tidy_log_axis
+from .labels import tidy_log_axis
 from .style import MARKERS, figure_style, new_figure, size_colours
 
 _COLUMNS = ("sigma", "L", "mean", "mean_err")

@@ -7,8 +7,9 @@ back). This package reads and draws only. Units: D = m = p = 1.
 """
 
 from ..io.runs import RunFrames, read_log, read_run
+from .eigen import GrainTensors, grain_tensors
 from .movie import ffmpeg_available, movie_path, write_movie
-from .packing import GrainTensors, draw_packing, grain_tensors
+from .packing import draw_packing
 from .runlog import plot_run_log
 from .style import paper_style, save_figure
 

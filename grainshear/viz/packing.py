@@ -1,4 +1,5 @@
-"""Pictures of one packing: grains to scale, force chains, rattlers, floor and plate, and Fig. 6a/e's arrows.
+"""Pictures of one packing: grains to scale, force chains, rattlers, floor and plate, and Fig. 6a/e's arrows
+(:mod:`.eigen`).
 
 A 2D packing is drawn as it is, with the periodic images of whatever crosses x = 0 or x = L; a 3D packing as
 a slab (the grains whose centres lie within a width of the plane z = z0) or projected whole along z. Lengths
@@ -8,10 +9,8 @@ in D, forces in p D^(d-1) (units: D = m = p = 1).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
-from matplotlib import patheffects
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
@@ -20,9 +19,9 @@ from matplotlib.patches import FancyArrowPatch, Patch, Rectangle
 
 from ..errors import ParameterError
 from ..measure.contacts import Contacts, find_contacts, find_rattlers
-from ..measure.tensors import internal_anisotropy
 from ..model.state import Packing
 from ..status import RunStatus
+from .eigen import draw_eigen
 from .style import COLORS
 
 EIGEN_CHOICES = (None, "stress", "fabric", "both")
@@ -36,69 +35,6 @@ VIEWS = ("slab", "projection")
 #: bottom margin of the legend row.
 _MARGINS = (0.45, 0.12, 0.36, 0.28)
 _LEGEND_IN = 0.20
-
-
-@dataclass(frozen=True)
-class GrainTensors:
-    """Stress and fabric sums of one grain over its contacts (the single-grain terms of Eqs. 8 and 9).
-
-    Attributes
-    ----------
-    stress : (dim, dim) float64, sum_c r_a F_b over the grain's contacts, r = r_i - r_c the branch vector
-        from the contact partner to the grain and F the force on the grain; in p D^d. Symmetric for central
-        forces; its trace is positive for repulsive contacts.
-    fabric : (dim, dim) float64, sum_c n_a n_b, n = r / |r|; dimensionless, trace = number of contacts.
-    n_contacts : int, grain-grain plus grain-wall contacts of the grain.
-    """
-
-    stress: np.ndarray
-    fabric: np.ndarray
-    n_contacts: int
-
-
-def grain_tensors(contacts: Contacts, i: int, walls: bool = True) -> GrainTensors:
-    """Stress and fabric sums of grain ``i``, as drawn in Fig. 6(a, e).
-
-    Parameters
-    ----------
-    contacts : Contacts, from :func:`grainshear.measure.find_contacts`.
-    i : int, the grain, 0 <= i < N.
-    walls : bool, include the grain's contacts with the plate and the floor (default True; a grain in the
-        bulk has none, so this only matters next to a wall).
-
-    Returns
-    -------
-    GrainTensors.
-
-    Raises
-    ------
-    ParameterError
-        If ``i`` is not a grain index.
-
-    Notes
-    -----
-    A grain-grain contact (i, j) is stored once with branch r_i - r_j and the force on i; seen from j the
-    branch and the force both change sign, so r_a F_b is the same for both grains.
-    """
-    N = contacts.N
-    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < N:
-        raise ParameterError(f"grain must be an integer in [0, {N - 1}] (got {i!r})")
-    i = int(i)
-    dim = contacts.dim
-    groups = [contacts.grain] + (list(contacts.boundary_groups) if walls else [])
-    stress = np.zeros((dim, dim))
-    fabric = np.zeros((dim, dim))
-    n = 0
-    for k, g in enumerate(groups):
-        sel = (g.i == i) | ((g.j == i) if k == 0 else np.zeros(g.n, dtype=bool))
-        if not sel.any():
-            continue
-        r, F = g.branch[sel], g.force[sel]
-        stress += r.T @ F
-        u = r / np.sqrt((r**2).sum(axis=1))[:, None]
-        fabric += u.T @ u
-        n += int(sel.sum())
-    return GrainTensors(stress=0.5 * (stress + stress.T), fabric=fabric, n_contacts=n)
 
 
 def _visible_copies(lo: np.ndarray, hi: np.ndarray, L: float, x0: float, x1: float):
@@ -499,74 +435,8 @@ def draw_packing(
             ax.text(xa, y_arrow + 0.85, r"$\tau=\Sigma p$", fontsize=8, va="center", ha="left")
 
     # --- eigenvectors of one grain (Fig. 6a, e)
-    info = []
     if eigen is not None:
-        T = grain_tensors(c, gi)
-        kinds = ["stress", "fabric"] if eigen == "both" else [eigen]
-        rad = 0.5 * packing.diam[gi]
-        centre = pos[gi, :2]
-        comp = np.array([1.0, -1.0]) / math.sqrt(2.0)
-        ax.plot(
-            [centre[0] - 2.2 * rad * comp[0], centre[0] + 2.2 * rad * comp[0]],
-            [centre[1] - 2.2 * rad * comp[1], centre[1] + 2.2 * rad * comp[1]],
-            ls=(0, (3, 2)),
-            lw=0.7,
-            color="black",
-            zorder=4.0,
-            gid="compression",
-        )
-        for kind in kinds:
-            M = (T.stress if kind == "stress" else T.fabric)[:2, :2]
-            w, v = np.linalg.eigh(M)
-            w, v = w[::-1], v[:, ::-1]  # largest first
-            if not w[0] > 0:
-                continue
-            sym = r"\sigma" if kind == "stress" else "R"
-            for m in range(2):
-                hl = 1.9 * rad * max(w[m], 0.0) / w[0]
-                if hl <= 0:
-                    continue
-                d = v[:, m] * hl
-                arr = FancyArrowPatch(
-                    tuple(centre - d),
-                    tuple(centre + d),
-                    arrowstyle="<|-|>",
-                    mutation_scale=7,
-                    lw=1.3,
-                    color=COLORS[kind],
-                    zorder=4.5,
-                    shrinkA=0,
-                    shrinkB=0,
-                    path_effects=[patheffects.withStroke(linewidth=2.8, foreground="white")],
-                )
-                arr.set_gid(f"eigen-{kind}")
-                ax.add_patch(arr)
-                tip = centre + d * (1.0 + 0.18 / max(hl, 1e-9) * 2)
-                ax.text(
-                    tip[0],
-                    tip[1],
-                    rf"${sym}_{m + 1}$",
-                    color=COLORS[kind],
-                    fontsize=7,
-                    ha="center",
-                    va="center",
-                    zorder=6,
-                    bbox=dict(boxstyle="round,pad=0.08", fc="white", ec="none", alpha=0.8),
-                )
-            _, theta = internal_anisotropy(M)
-            info.append(rf"${sym}$: $\theta' = {math.degrees(theta):.1f}^\circ$")
-        if info:
-            ax.text(
-                0.02,
-                0.98,
-                f"grain {gi}\n" + "\n".join(info),
-                transform=ax.transAxes,
-                ha="left",
-                va="top",
-                fontsize=7,
-                zorder=7,
-                bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", lw=0.4),
-            )
+        draw_eigen(ax, c, gi, eigen, packing.diam[gi], pos[gi, :2])
 
     # --- labels
     ax.set_xlabel(r"$x/D$", labelpad=1.5)
