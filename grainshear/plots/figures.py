@@ -34,6 +34,7 @@ from .labels import (
     exponents_text,
     labels,
     need,
+    points_and_fit,
     tidy_log_axis,
 )
 from .style import MARKERS, figure_style, new_axes, size_colours
@@ -234,9 +235,7 @@ def fig2d_collapse(
     Axes; its ``amplitude`` attribute holds (A, A_err, n) or None when no plateau point exists; its
     ``n_left_out`` attribute the number of points left out by ``min_X``.
     """
-    lab = labels(geometry)
-    need(points, ("sigma", "L", "y", "y_err"), "points")
-    c = critical_values(fit)
+    lab, c = points_and_fit(points, fit, geometry)
     sd = scale_two_branch(points, c["sigma_c"], c["nu"], c["beta_over_nu"])
     far = np.abs(sd.sigma - c["sigma_c"]) >= min_X * abs(c["sigma_c"])
     with figure_style():

@@ -23,7 +23,16 @@ from ..analysis.scaling import (
     scaling_function_g,
 )
 from ..errors import ParameterError
-from .labels import axes_or_new, critical_values, default_x_cut, exponents_text, labels, need, tidy_log_axis
+from .labels import (
+    axes_or_new,
+    critical_values,
+    default_x_cut,
+    exponents_text,
+    labels,
+    need,
+    points_and_fit,
+    tidy_log_axis,
+)
 from .style import MARKERS, figure_style, new_figure, size_colours
 
 # ----------------------------------------------------------------------------------------------------------
@@ -49,9 +58,7 @@ def fig7_single_branch(
     -------
     Axes.
     """
-    lab = labels(geometry)
-    need(points, ("sigma", "L", "y", "y_err"), "points")
-    c = critical_values(fit)
+    lab, c = points_and_fit(points, fit, geometry)
     sd = scale_single_branch(points, c["sigma_c"], c["nu"], c["beta_over_nu"])
     inwin = np.ones(sd.x.shape, dtype=bool)
     fp = c["points"]
@@ -232,9 +239,7 @@ def fig10_constant_ltilde(
     -------
     Axes.
     """
-    lab = labels(geometry)
-    need(points, ("sigma", "L", "y", "y_err"), "points")
-    c = critical_values(fit)
+    lab, c = points_and_fit(points, fit, geometry)
     if c["coeffs"] is None:
         raise ParameterError("Fig. 10 needs the fitted g (the FitResult's coeffs)")
     lts = default_ltilde(points, c) if ltilde_inv is None else [float(v) for v in ltilde_inv]

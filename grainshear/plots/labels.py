@@ -117,6 +117,18 @@ def critical_values(fit) -> dict:
     return out
 
 
+#: the columns of a table of points of the fit (Y = <value>^-1 and its error at each (Sigma, L))
+POINT_COLUMNS = ("sigma", "L", "y", "y_err")
+
+
+def points_and_fit(points, fit, geometry: str) -> tuple[GeometryLabels, dict]:
+    """The labels of ``geometry`` and the critical values of ``fit`` (:func:`critical_values`), once
+    ``points`` is checked to be a table with :data:`POINT_COLUMNS`; ParameterError otherwise."""
+    lab = labels(geometry)
+    need(points, POINT_COLUMNS, "points")
+    return lab, critical_values(fit)
+
+
 def need(table, columns, what):
     """ParameterError naming ``what`` unless ``table`` is a non-empty DataFrame with ``columns``."""
     if not isinstance(table, pd.DataFrame):

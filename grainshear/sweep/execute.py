@@ -17,6 +17,7 @@ import time
 import traceback
 import uuid
 from collections import defaultdict
+from dataclasses import dataclass
 from typing import Any
 
 from .._version import __version__
@@ -33,6 +34,28 @@ from .walltime import resubmit_handed_back, resumed_events, step_ident
 logger = logging.getLogger(__name__)
 
 
+@dataclass(frozen=True)
+class Options:
+    """How a sweep executes, as :func:`.runner.run_sweep` takes it.
+
+    retries : submissions again of a task Dask gave up on; retry_failed : run again the runs stored as
+    failed; progress : callable(SweepProgress) or None; poll_interval : seconds between looks for finished
+    tasks; ckpt : the checkpoint settings ({"out", "every", "margin"}) or None; bundle_seconds : the bundles'
+    target in core-seconds, or None; batch : preparations per batched task, or None (the serial backend);
+    device : the batched backend's device; kept : the folder of the batched tasks' kept values, or None.
+    """
+
+    retries: int = 2
+    retry_failed: bool = False
+    progress: Any = None
+    poll_interval: float = 0.02
+    ckpt: dict | None = None
+    bundle_seconds: float | None = None
+    batch: int | None = None
+    device: str | None = None
+    kept: str | None = None
+
+
 class Execution:
     """The client's loop of one sweep (internal to :func:`.runner.run_sweep`).
 
@@ -40,48 +63,27 @@ class Execution:
     ----------
     store : the open :class:`.store.Store`; out : the results directory; session : this sweep's session.
     spec : the SweepSpec; points : its statepoints; finished : {task_id: status} stored when it began;
-    todo : the statepoints to run (:func:`.plan.remaining`); retries, retry_failed, progress, poll_interval :
-    as :func:`.runner.run_sweep` takes them; ckpt : the checkpoint settings ({"out", "every", "margin"}) or
-    None; bundle_seconds : the bundles' target or None; batch : preparations per batched task, or None (the
-    serial backend); device : the batched backend's device; kept : the batched tasks' kept values' folder.
+    todo : the statepoints to run (:func:`.plan.remaining`); options : :class:`Options`.
     """
 
-    def __init__(
-        self,
-        store,
-        out,
-        session,
-        spec,
-        points,
-        finished,
-        todo,
-        retries,
-        retry_failed,
-        progress,
-        poll_interval,
-        ckpt=None,
-        bundle_seconds=None,
-        batch=None,
-        device=None,
-        kept=None,
-    ):
+    def __init__(self, store, out, session, spec, points, finished, todo, options: Options):
         self.store, self.out, self.session = store, out, session
-        self.batch, self.device = batch, device
-        self.kept = kept  # the folder of the batched tasks' kept values (:mod:`.kept`), or None
+        self.batch, self.device = options.batch, options.device
+        self.kept = options.kept  # the folder of the batched tasks' kept values (:mod:`.kept`), or None
         self.read_back = 0
         self.spec = spec
-        self.ckpt = ckpt
-        self.bundle_seconds = bundle_seconds
+        self.ckpt = options.ckpt
+        self.bundle_seconds = options.bundle_seconds
         self.handed_back = 0
         self.n_bundles = 0
         self.bundle_future: dict[str, Any] = {}  # bundle id -> its live future
         self.bundle_groups: dict[str, tuple[list, int]] = {}  # bundle id -> its groups, and its attempt
         self.keep = spec.keep_packings
         self.todo = todo
-        self.retries, self.retry_failed = int(retries), retry_failed
-        self.poll = poll_interval
+        self.retries, self.retry_failed = int(options.retries), options.retry_failed
+        self.poll = options.poll_interval
         self.token = uuid.uuid4().hex[:8]  # keeps this sweep's task keys apart on a shared scheduler
-        self.tally = Tally(points, finished, todo, progress)
+        self.tally = Tally(points, finished, todo, options.progress)
         self.n_submitted = 0
         self.n_keys = 0
         # preparations this sweep computed, each counted once (a task submitted again, or a batched one whose
@@ -159,17 +161,7 @@ class Execution:
         if p.task_id in self.paths:
             f = self._submit_step(p)
         else:
-            f = self.client.submit(
-                run_task,
-                self.prep_future[p.prep_id],
-                p.params,
-                p.seed,
-                p.task_id,
-                self.keep,
-                self.ckpt,
-                key=self.key("run", p.task_id),
-                pure=False,
-            )
+            f = self._submit_task(run_task, "run", p, after=(self.keep,))
         self.kind[f.key] = ("run", p.task_id)
         self.current[p.task_id] = f
         self.attempts[p.task_id] += 1
@@ -180,20 +172,16 @@ class Execution:
         """Submit the next step of the path ``p`` (after its last finished step) and return its future."""
         state = self.paths[p.task_id]
         k = len(state.done) + 1
-        f = self.client.submit(
-            step_task,
-            self.prep_future[p.prep_id],
-            state.packing,
-            p.params,
-            p.seed,
-            p.task_id,
-            k,
-            state.grid[k - 1],
-            self.ckpt,
-            key=self.key(f"step{k}", p.task_id),
-            pure=False,
+        return self._submit_task(
+            step_task, f"step{k}", p, before=(state.packing,), after=(k, state.grid[k - 1])
         )
-        return f
+
+    def _submit_task(self, task, kind, p, before=(), after=()):
+        """Submit ``task(preparation, *before, params, seed, task_id, *after, ckpt)`` of run ``p`` (after its
+        preparation's future) under a key of ``kind``; return its future."""
+        prep = self.prep_future[p.prep_id]
+        args = (prep, *before, p.params, p.seed, p.task_id, *after, self.ckpt)
+        return self.client.submit(task, *args, key=self.key(kind, p.task_id), pure=False)
 
     # ----------------------------------------------------------------- results
     def _step_done(self, p, value, steps, runs, after) -> None:

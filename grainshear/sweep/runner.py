@@ -28,7 +28,7 @@ from ..errors import ParameterError
 from ..protocols.batched import check_batched
 from . import layout
 from .cluster import connected
-from .execute import Execution, remove
+from .execute import Execution, Options, remove
 from .kept import remove_stored_values
 from .lock import DirLock
 from .plan import remaining
@@ -191,24 +191,18 @@ def run_sweep(
             if kept is not None:  # a value is kept only until its row is stored (a sweep killed in between)
                 remove_stored_values(kept, store.preps(), finished)
             todo = remaining(points, finished, retry_failed)
-            run = Execution(
-                store,
-                out,
-                session,
-                spec,
-                points,
-                finished,
-                todo,
-                retries,
-                retry_failed,
-                progress,
-                poll_interval,
-                ckpt,
-                bundle_seconds,
-                batch,
-                device,
-                kept,
+            options = Options(
+                retries=retries,
+                retry_failed=retry_failed,
+                progress=progress,
+                poll_interval=poll_interval,
+                ckpt=ckpt,
+                bundle_seconds=bundle_seconds,
+                batch=batch,
+                device=device,
+                kept=kept,
             )
+            run = Execution(store, out, session, spec, points, finished, todo, options)
             store.update_session(session, n_skipped=len(points) - len(todo))
             address = ""
             if todo:
