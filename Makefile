@@ -5,20 +5,27 @@ PY ?= python3
 VENV ?= .venv
 STAMP := $(VENV)/.installed
 PYTHON ?= $(VENV)/bin/python
+DOCS_STAMP := $(VENV)/.installed-docs
 ifeq ($(PYTHON),$(VENV)/bin/python)
 DEPS := $(STAMP)
+DOCS_DEPS := $(DOCS_STAMP)
 else
 DEPS :=
+DOCS_DEPS :=
 endif
 SOURCES := grainshear tests benchmarks
 
-.PHONY: demo lint typecheck format test test-fast test-slurm bench clean
+.PHONY: demo lint typecheck format test test-fast test-slurm bench docs docs-strict docs-check clean
 
 $(STAMP): pyproject.toml
 	test -x $(VENV)/bin/python || $(PY) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
 	$(VENV)/bin/python -m pip install --quiet -e ".[test,lint]"
 	touch $(STAMP)
+
+$(DOCS_STAMP): $(STAMP)
+	$(VENV)/bin/python -m pip install --quiet -e ".[docs]"
+	touch $(DOCS_STAMP)
 
 ## demo: the main job, a small real study (sweep, fit, report) at the smoke scale
 demo: $(DEPS)
@@ -57,5 +64,23 @@ test-slurm: $(DEPS)
 bench: $(DEPS)
 	$(PYTHON) benchmarks/engine.py --json benchmarks/engine.json
 
+## docs: the docs site, docs/_build/html/index.html (installs the docs extra into .venv first): the pages, the
+## tutorials executed (cached: a notebook runs again only when it changed), and the API, study-file and CLI
+## references generated from the package; a few minutes on 2 cores
+docs: $(DOCS_DEPS)
+	$(PYTHON) -m sphinx -b html -q $(SPHINXOPTS) docs/site docs/_build/html
+	@echo "built docs/_build/html/index.html"
+
+## docs-strict: what CI builds: from scratch, every warning an error (a broken cross-reference, a docstring
+## reStructuredText cannot read, a notebook cell that raises)
+docs-strict: $(DOCS_DEPS)
+	rm -rf docs/_build
+	$(PYTHON) -m sphinx -b html -q -W --keep-going docs/site docs/_build/html
+	@echo "built docs/_build/html/index.html"
+
+## docs-check: the built site in headless Chromium (tests/docs/test_site.py; skips without Chromium)
+docs-check: $(DEPS)
+	$(PYTHON) -m pytest -q -rs tests/docs/test_site.py
+
 clean:
-	rm -rf $(VENV) demo-out .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) demo-out .pytest_cache .mypy_cache .ruff_cache docs/_build

@@ -23,7 +23,7 @@ class SlopeFit:
     """Fit of ratio = -a Sigma through the origin (Fig. 6b, 6f).
 
     a : float, the slope (1 for sigma_xy/sigma_yy by force balance; paper: 0.4 (3D), 0.33 (2D) for the
-        fabric); a_err : its standard error; chi2_per_dof : weighted chi^2 / (n - 1) (nan without errors);
+    fabric); a_err : its standard error; chi2_per_dof : weighted chi^2 / (n - 1) (nan without errors);
     n : number of points used.
     """
 

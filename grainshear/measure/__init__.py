@@ -134,32 +134,33 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
     Returns
     -------
     dict of float:
-        phi_ms : packing fraction, grain volume / (L^(d-1) h) (riverbed: the whole-bed value).
-        h : y_plate - 1, in D (riverbed: bed height max(y_i + D_i/2)); the stress volume is L^(d-1) h.
-        z, z_nr, n_rattlers : grain-grain contacts per grain, with every grain and with the rattlers removed
-            (rule: :func:`~grainshear.measure.contacts.find_rattlers`), and the number of rattlers.
-        n_contacts, n_contacts_plate, n_contacts_floor : grain-grain, grain-plate, grain-floor contacts.
-        sigma_ab : stress of Eq. (8), grain-grain contacts, in p; stress_ratio_xy = sigma_xy / sigma_yy.
-        R_ab : fabric tensor of Eq. (9), trace = z; fabric_ratio_xy = R_xy / R_yy.
-        lambda_x, lambda_z, rho_x, rho_z : sigma_xx/sigma_yy - 1, sigma_zz/sigma_yy - 1, and the same of R.
-        Sigma_i, theta_stress : internal anisotropy of the stress's x-y block and the angle (radians) of
-            its major axis from the compression direction (x_hat - y_hat)/sqrt(2), positive towards +x;
-            Sigma_i_fabric, theta_fabric likewise for R (:func:`~grainshear.measure.tensors.internal_anisotropy`).
-        sigma_bnd_yy, sigma_bnd_yx : the boundary-included stress (:func:`boundary_stress_tensor`), equal to
-            p and -tau at an MS packing up to (N + n_plate) F_tol / L^(d-1).
-        force_residual : largest net contact force on a grain, in p D^(d-1) (below F_tol at MS).
-        friction : mu; z_iso : the isostatic coordination, d + 1 with friction, 2d without.
-        sliding_fraction : the share of contacts (grain-grain, plate, floor) at the Coulomb limit,
-            |F_t| >= (1 - 1e-6) mu |F_n| (nan without friction).
-        stress_asym : the antisymmetric part of the contact stress, max |sigma_ab - sigma_ba| / 2, in p. With
-            friction the sigma_ab columns are the symmetric part (sigma_ab + sigma_ba) / 2, and the
-            antisymmetric part is reported, not folded in: torque balance of every grain makes it the torques
-            of the grain-wall contacts (left out of Eq. 8's sum) over V, plus O(delta / D) from branch lengths
-            r < (D_i + D_j) / 2; the boundary-included stress sigma_bnd carries the tangential wall forces.
-            Frictionless stresses are symmetric and stored as they are.
-        torque_residual : largest net contact torque on a grain over its radius, in p D^(d-1) (0 without
-            friction; below F_tol at a frictional MS packing).
-    Components along z are nan in 2D. Counts are floats too, so that every column has one type.
+        - phi_ms : packing fraction, grain volume / (L^(d-1) h) (riverbed: the whole-bed value).
+        - h : y_plate - 1, in D (riverbed: bed height max(y_i + D_i/2)); the stress volume is L^(d-1) h.
+        - z, z_nr, n_rattlers : grain-grain contacts per grain, with every grain and with the rattlers removed
+          (rule: :func:`~grainshear.measure.contacts.find_rattlers`), and the number of rattlers.
+        - n_contacts, n_contacts_plate, n_contacts_floor : grain-grain, grain-plate, grain-floor contacts.
+        - sigma_ab : stress of Eq. (8), grain-grain contacts, in p; stress_ratio_xy = sigma_xy / sigma_yy.
+        - R_ab : fabric tensor of Eq. (9), trace = z; fabric_ratio_xy = R_xy / R_yy.
+        - lambda_x, lambda_z, rho_x, rho_z : sigma_xx/sigma_yy - 1, sigma_zz/sigma_yy - 1, and the same of R.
+        - Sigma_i, theta_stress : internal anisotropy of the stress's x-y block and the angle (radians) of
+          its major axis from the compression direction (x_hat - y_hat)/sqrt(2), positive towards +x;
+          Sigma_i_fabric, theta_fabric likewise for R (:func:`~grainshear.measure.tensors.internal_anisotropy`).
+        - sigma_bnd_yy, sigma_bnd_yx : the boundary-included stress (:func:`boundary_stress_tensor`), equal to
+          p and -tau at an MS packing up to (N + n_plate) F_tol / L^(d-1).
+        - force_residual : largest net contact force on a grain, in p D^(d-1) (below F_tol at MS).
+        - friction : mu; z_iso : the isostatic coordination, d + 1 with friction, 2d without.
+        - sliding_fraction : the share of contacts (grain-grain, plate, floor) at the Coulomb limit,
+          |F_t| >= (1 - 1e-6) mu |F_n| (nan without friction).
+        - stress_asym : the antisymmetric part of the contact stress, max |sigma_ab - sigma_ba| / 2, in p. With
+          friction the sigma_ab columns are the symmetric part (sigma_ab + sigma_ba) / 2, and the
+          antisymmetric part is reported, not folded in: torque balance of every grain makes it the torques
+          of the grain-wall contacts (left out of Eq. 8's sum) over V, plus O(delta / D) from branch lengths
+          r < (D_i + D_j) / 2; the boundary-included stress sigma_bnd carries the tangential wall forces.
+          Frictionless stresses are symmetric and stored as they are.
+        - torque_residual : largest net contact torque on a grain over its radius, in p D^(d-1) (0 without
+          friction; below F_tol at a frictional MS packing).
+
+        Components along z are nan in 2D. Counts are floats too, so that every column has one type.
 
     Notes
     -----
