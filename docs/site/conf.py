@@ -17,7 +17,6 @@ ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE / "_ext"))
 sys.path.insert(0, str(ROOT))  # the checkout's grainshear, also where it is not installed
 os.environ.setdefault("PYTHONPATH", str(ROOT))  # ... and for the notebooks' kernels
-os.environ.setdefault("MPLBACKEND", "Agg")
 
 import grainshear  # noqa: E402
 
@@ -36,13 +35,14 @@ extensions = [
     "sphinx.ext.intersphinx",
     "sphinx.ext.mathjax",
     "sphinx_copybutton",
+    "sphinx_design",
 ]
 
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "jupyter_execute"]
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
 
 # MyST: $...$ maths, ::: fences, heading anchors for in-page links (docs/model.md links its own sections)
-myst_enable_extensions = ["dollarmath", "colon_fence", "deflist"]
+myst_enable_extensions = ["dollarmath", "colon_fence", "deflist", "html_image"]
 myst_heading_anchors = 4
 
 # the tutorials run when the docs build; a cell that raises fails the build (CI builds with -W)

@@ -55,6 +55,12 @@ STUDY_TITLES = {
     "riverbed-conventions": "The riverbed's critical Sigma' under each reading of the paper",
     "friction-pilot": "A pilot study of frictional grains",
 }
+#: sections of the README before the docs site, which the results folders' READMEs cite by title: where they are now
+README_SECTIONS = {
+    "The riverbed's critical Sigma'": "../guide/geometries.md",
+    "Departures from the spec": "departures.md",
+    "The larger time step as ensembles": "../guide/fast-settings.md",
+}
 #: the files of a study folder that the site copies (the run tables and stores stay in the repository)
 REPORT_FILES = ("index.html", "report.md")
 REPORT_DIRS = ("figures", "tables")
@@ -385,6 +391,9 @@ def results_page(results: Path, study: str) -> str:
         return f"{text} (`docs/results/{study}/{target}`)"
 
     body = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", link, readme)
+    # "the README's ..." names a section that is now a page of this site
+    for title, page in README_SECTIONS.items():
+        body = re.sub(rf'"{re.escape(title)}"', f'"[{title}]({page})"', body)
     body = _shift_headings(body, 1)
     lines = [GENERATED, f"# {STUDY_TITLES.get(study, study)}", ""]
     present = [f for f in REPORT_FILES if (folder / f).exists()]
