@@ -194,3 +194,18 @@ def test_every_local_link_of_the_site_resolves():
                 if unquote(fragment) not in ids[path]:
                     bad.append(f"{page.relative_to(SITE)}: {target}#{fragment} (no such anchor)")
     assert bad == [], "\n".join(sorted(set(bad))[:40])
+
+
+_MACHINE_PATH = re.compile(r"(?<![\w.~-])/(?:work|home|tmp|root|Users|scratch)/")
+
+
+@needs_site
+def test_no_page_of_the_site_names_a_machine_path():
+    """The pages (the tutorials' outputs included) and the copied reports name no directory of the machine
+    that built them."""
+    found = []
+    for page in SITE.rglob("*.html"):
+        text = page.read_text(encoding="utf-8", errors="replace")
+        found += [f"{page.relative_to(SITE)}: {text[max(0, m.start() - 40) : m.end() + 40]!r}"
+                  for m in _MACHINE_PATH.finditer(text)]  # fmt: skip
+    assert found == [], "\n".join(found[:20])
