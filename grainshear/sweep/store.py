@@ -18,7 +18,8 @@ import sqlite3
 import time
 from pathlib import Path
 
-from ..status import STORED_STATUSES, RunStatus
+from ..status import CENSORED_STATUSES, STORED_STATUSES, RunStatus
+from . import identity
 
 SCHEMA_VERSION = 1
 
@@ -34,7 +35,7 @@ CREATE TABLE IF NOT EXISTS sessions (
 CREATE TABLE IF NOT EXISTS tasks (
     task_id TEXT PRIMARY KEY, prep_id TEXT NOT NULL, geometry TEXT NOT NULL, dim INTEGER NOT NULL,
     L INTEGER NOT NULL, sigma REAL NOT NULL, seed INTEGER NOT NULL, params TEXT NOT NULL,
-    attempts INTEGER NOT NULL DEFAULT 0, added_session INTEGER NOT NULL);
+    attempts INTEGER NOT NULL DEFAULT 0, added_session INTEGER NOT NULL, run_key TEXT);
 CREATE TABLE IF NOT EXISTS preps (
     prep_id TEXT PRIMARY KEY, geometry TEXT NOT NULL, dim INTEGER NOT NULL, L INTEGER NOT NULL,
     seed INTEGER NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL, converged INTEGER, steps INTEGER,
@@ -47,7 +48,7 @@ CREATE TABLE IF NOT EXISTS results (
     prepare_steps INTEGER, prepare_seconds REAL, phi_ms REAL, plate_initial TEXT, plate_final TEXT,
     measure TEXT, error TEXT, traceback TEXT, packing_file TEXT, worker TEXT, version TEXT,
     session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL,
-    cpu_seconds REAL);
+    cpu_seconds REAL, source TEXT, merged_at REAL);
 CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
 CREATE TABLE IF NOT EXISTS increments (
     task_id TEXT NOT NULL REFERENCES tasks(task_id), k INTEGER NOT NULL, sigma REAL NOT NULL,
@@ -86,6 +87,8 @@ RESULT_COLUMNS = (
     "started_at",
     "finished_at",
     "cpu_seconds",
+    "source",
+    "merged_at",
 )
 PREP_COLUMNS = (
     "prep_id",
@@ -144,8 +147,13 @@ CHECKPOINT_COLUMNS = ("id", "kind", "event", "stage", "step", "worker", "session
 #: COLUMN`` when an older store is opened for writing; readers of older stores see them as missing).
 #: ``cpu_seconds``: the CPU time (``time.process_time``) of the worker process over the task, beside
 #: ``task_seconds``, its wall time (which on shared, oversubscribed cores is up to twice the CPU time).
+#: ``tasks.run_key``: the run's identity (:func:`grainshear.sweep.identity.run_key`: its outcome parameters,
+#: seed and model revision, without its caps), filled in for older stores when they are opened for writing.
+#: ``results.source``: where a merged run came from (a name, not a path; NULL for runs computed in this
+#: directory) and ``results.merged_at`` when (Unix seconds).
 ADDED_COLUMNS = {
-    "results": (("cpu_seconds", "REAL"),),
+    "tasks": (("run_key", "TEXT"),),
+    "results": (("cpu_seconds", "REAL"), ("source", "TEXT"), ("merged_at", "REAL")),
     "preps": (("cpu_seconds", "REAL"),),
     "increments": (("cpu_seconds", "REAL"),),
 }
@@ -156,6 +164,44 @@ RUN_STATUSES = STORED_STATUSES
 def sql_in(statuses) -> str:
     """An SQL ``IN`` list of status values, e.g. ``('strain_cap', 'step_cap')`` (values are fixed enum strings)."""
     return "(" + ", ".join(f"'{RunStatus(s).value}'" for s in sorted(statuses)) + ")"
+
+
+_RUN_SQL = """
+SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, t.attempts AS submissions,
+       r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
+       r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
+       r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
+       {cpu}, {prep_cpu}, {run_key}, {source}, {merged_at},
+       p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
+FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
+ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
+"""
+_STEP_SQL = """
+SELECT t.task_id, t.geometry, t.dim, t.L, t.seed, t.sigma AS sigma_path, t.prep_id, t.params,
+       i.k, i.sigma, i.status, i.observable, i.delta_value, i.value, i.steps, i.wall_seconds, i.task_seconds,
+       i.phi_ms, i.plate_final, i.measure, i.packing_file, i.worker, i.version, i.session, i.finished_at
+FROM increments i JOIN tasks t ON t.task_id = i.task_id
+ORDER BY t.geometry, t.dim, t.L, t.seed, t.task_id, i.k
+"""
+_FAILED, _PREPARE_CAP, _MS = RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value, RunStatus.MS.value
+_POINT_SQL = f"""
+SELECT t.geometry, t.dim, t.L, t.sigma, COUNT(*) AS runs,
+       SUM(r.status IS NOT NULL AND r.status != '{_FAILED}') AS done,
+       SUM(r.status IN {sql_in(CENSORED_STATUSES)}) AS censored,
+       SUM(r.status = '{_PREPARE_CAP}') AS prepare_cap,
+       SUM(r.status = '{_FAILED}') AS failed, SUM(r.status IS NULL) AS pending,
+       SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS task_seconds,
+       SUM(COALESCE(r.cpu_seconds, 0.0)) AS cpu_seconds, SUM(r.cpu_seconds IS NOT NULL) AS cpu_runs
+FROM tasks t LEFT JOIN ({{results}}) r ON r.task_id = t.task_id
+GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
+"""
+_PREP_SQL = f"""
+SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = '{_MS}') AS done,
+       SUM(status = '{_PREPARE_CAP}') AS prepare_cap, SUM(status = '{_FAILED}') AS failed,
+       SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS task_seconds,
+       SUM(COALESCE(cpu_seconds, 0.0)) AS cpu_seconds, SUM(cpu_seconds IS NOT NULL) AS cpu_preps
+FROM ({{preps}}) GROUP BY geometry, dim, L ORDER BY geometry, dim, L
+"""
 
 
 class StoreError(RuntimeError):
@@ -237,6 +283,12 @@ class Store:
                 for name, kind in added:
                     if name not in have:
                         conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+            missing = conn.execute("SELECT task_id, params, seed FROM tasks WHERE run_key IS NULL").fetchall()
+            if missing:  # a store made before run keys: fill them in from each task's parameters
+                conn.executemany(
+                    "UPDATE tasks SET run_key = ? WHERE task_id = ?",
+                    [(identity.run_key(json.loads(p), seed), t) for t, p, seed in missing],
+                )
             if not conn.execute("SELECT 1 FROM meta WHERE key = 'schema_version'").fetchone():
                 conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
                 conn.execute("INSERT INTO meta VALUES ('created_at', ?)", (repr(time.time()),))
@@ -298,12 +350,16 @@ class Store:
         points = spec.statepoints()
         with self.transaction():
             self.conn.execute(
+                "INSERT OR IGNORE INTO meta VALUES (?, ?)",
+                (identity.META_KEY, json.dumps(identity.study_identity(points[0].params), sort_keys=True)),
+            )
+            self.conn.execute(
                 "INSERT OR IGNORE INTO studies VALUES (?, ?, ?, ?, ?, ?)",
                 (spec.study_hash, spec.name, spec.source, spec.text, len(points), session),
             )
             self.conn.executemany(
                 "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params,"
-                " attempts, added_session) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?)",
+                " attempts, added_session, run_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?, ?)",
                 [
                     (
                         p.task_id,
@@ -315,6 +371,7 @@ class Store:
                         p.seed,
                         to_json(p.params),
                         session,
+                        identity.run_key(p.params, p.seed),
                     )
                     for p in points
                 ],
@@ -345,6 +402,55 @@ class Store:
         cur = self.conn.execute(sql, params)
         names = [d[0] for d in cur.description]
         return [dict(zip(names, r)) for r in cur.fetchall()]
+
+    def attempts(self) -> dict:
+        """{task_id: submissions so far} of every registered task."""
+        return dict(self.conn.execute("SELECT task_id, attempts FROM tasks").fetchall())
+
+    # ----------------------------------------------------------------- the tables a reader sees
+    def run_rows(self, include_pending: bool = False) -> list:
+        """One dict per run with a result (and, with ``include_pending``, per registered run without one):
+        its task's identity, its result's columns and its preparation's status, phi, measure and file, in
+        the order (geometry, dim, L, sigma, seed); cpu_seconds and prepare_cpu_seconds None where an older
+        store lacks them (:func:`.results.load_results` shapes them)."""
+        sql = _RUN_SQL.format(
+            join="LEFT JOIN" if include_pending else "JOIN",
+            cpu=self.column_or_null("results", "cpu_seconds", "r"),
+            prep_cpu=self.column_or_null("preps", "cpu_seconds", "p", "prepare_cpu_seconds"),
+            run_key=self.column_or_null("tasks", "run_key", "t"),
+            source=self.column_or_null("results", "source", "r"),
+            merged_at=self.column_or_null("results", "merged_at", "r"),
+        )
+        return self.query(sql)
+
+    def step_rows(self) -> list:
+        """One dict per stored step of an incremental path with its path's identity (none in a store made
+        before the ``increments`` table existed)."""
+        return self.query(_STEP_SQL) if self.has_table("increments") else []
+
+    def prep_rows(self) -> list:
+        """Every column of every preparation, in the order (geometry, dim, L, seed)."""
+        return self.query("SELECT * FROM preps ORDER BY geometry, dim, L, seed")
+
+    def session_rows(self) -> list:
+        """Every column of every session, in order."""
+        return self.query("SELECT * FROM sessions ORDER BY session")
+
+    def point_counts(self) -> list:
+        """Per (geometry, dim, L, sigma): runs, done, censored, prepare_cap, failed, pending, steps,
+        task_seconds, cpu_seconds and cpu_runs (see :func:`.results.point_summary`)."""
+        results = "SELECT * FROM results"
+        if "cpu_seconds" not in self.columns("results"):
+            results = "SELECT *, NULL AS cpu_seconds FROM results"
+        return self.query(_POINT_SQL.format(results=results))
+
+    def prep_counts(self) -> list:
+        """Per (geometry, dim, L): preps, done, prepare_cap, failed, steps, task_seconds, cpu_seconds and
+        cpu_preps (see :func:`.results.prep_summary`)."""
+        preps = "SELECT * FROM preps"
+        if "cpu_seconds" not in self.columns("preps"):
+            preps = "SELECT *, NULL AS cpu_seconds FROM preps"
+        return self.query(_PREP_SQL.format(preps=preps))
 
     # ----------------------------------------------------------------- writes
     def mark_submitted(self, task_ids) -> None:
@@ -399,6 +505,21 @@ class Store:
                 self._upsert("increments", INCREMENT_COLUMNS, "task_id, k", increments)
             if results:
                 self._upsert("results", RESULT_COLUMNS, "task_id", results)
+
+    def upsert_rows(self, table: str, rows) -> None:
+        """Upsert rows (dicts; missing columns NULL) into ``preps`` or ``results`` inside the caller's
+        transaction (:meth:`transaction`): the merge's writes, which must all commit together."""
+        columns, key = {"preps": (PREP_COLUMNS, "prep_id"), "results": (RESULT_COLUMNS, "task_id")}[table]
+        if rows:
+            self._upsert(table, columns, key, rows)
+
+    def stored_identity(self) -> dict | None:
+        """The study identity this store records, else the one inferred from its tasks (None when empty);
+        see :func:`grainshear.sweep.identity.stored_identity`."""
+        row = self.query("SELECT value FROM meta WHERE key = ?", (identity.META_KEY,))
+        if row:
+            return json.loads(row[0]["value"])
+        return identity.identity_of_tasks(r["params"] for r in self.query("SELECT params FROM tasks"))
 
     def _upsert(self, table, columns, key, rows) -> None:
         keys = {k.strip() for k in key.split(",")}
