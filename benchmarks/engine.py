@@ -37,10 +37,9 @@ import numpy as np
 from grainshear import __version__
 from grainshear.engine.integrate import Simulation
 from grainshear.model.geometry import get_geometry
-from grainshear.model.geometry.riverbed import RiverbedParams
 from grainshear.model.packing import lattice_layer
 from grainshear.model.state import Packing
-from grainshear.params import ShearParams, fast_settings
+from grainshear.params import RiverbedParams, ShearParams, fast_settings
 from grainshear.protocols import prepare_packing, shear_to_ms
 
 try:  # run as a script (benchmarks/ on sys.path) or imported as benchmarks.engine

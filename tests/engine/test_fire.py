@@ -8,8 +8,7 @@ from grainshear.engine import kernels as kn
 from grainshear.engine.finish import FireFinish
 from grainshear.engine.integrate import Simulation
 from grainshear.model.geometry import get_geometry
-from grainshear.model.geometry.riverbed import RiverbedParams
-from grainshear.params import PREPARATION_FIELDS, ShearParams, fast_settings
+from grainshear.params import PREPARATION_FIELDS, RiverbedParams, ShearParams, fast_settings
 from grainshear.protocols import prepare_packing, shear_to_ms
 
 SIGMA = 0.12

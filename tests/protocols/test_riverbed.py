@@ -10,8 +10,8 @@ from grainshear.cli import main
 from grainshear.engine.integrate import Simulation
 from grainshear.errors import ParameterError
 from grainshear.model.geometry import get_geometry
-from grainshear.model.geometry.riverbed import RiverbedParams
 from grainshear.model.state import Packing
+from grainshear.params import RiverbedParams
 from grainshear.protocols import prepare_packing, run_once, shear_to_ms
 
 RB = get_geometry("riverbed")

@@ -2,14 +2,14 @@
 
 A geometry builds the random initial packing of a seed, gives the engine its constants for the preparation
 stage (driving off) and the driven stage, and measures the run's order parameter between two MS packings.
-Nothing geometry-specific enters the engine beyond body forces and boundary terms (``EngineConfig``).
+Nothing geometry-specific enters the engine beyond body forces and boundary terms (a :class:`~grainshear.model.description.SystemDescription`).
 """
 
 from __future__ import annotations
 
 from typing import Protocol
 
-from ...engine.config import EngineConfig
+from ..description import SystemDescription
 from ..state import Packing
 
 
@@ -21,7 +21,7 @@ class Geometry(Protocol):
     def initial_packing(self, params, seed: int) -> Packing:
         """Random, non-overlapping, dilute initial state of this seed (units of D, m)."""
 
-    def engine_config(self, params, packing: Packing, driven: bool) -> EngineConfig:
+    def engine_config(self, params, packing: Packing, driven: bool) -> SystemDescription:
         """Engine constants; ``driven`` False is the Sigma = 0 preparation stage."""
 
     def measure(self, initial: Packing, final: Packing) -> float:

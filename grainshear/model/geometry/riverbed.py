@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..._version import __version__
-from ...engine.config import EngineConfig
-from ...params.riverbed import RiverbedParams
+from ..description import SystemDescription
 from ..laws import has_floor_particles
 from ..packing import (
     bidisperse_diameters,
@@ -26,16 +25,19 @@ from ..state import Packing
 from . import register
 from .shear_plate import drag_per_grain
 
-__all__ = ["Riverbed", "RiverbedParams"]
+__all__ = ["Riverbed"]
 
 
 class Riverbed:
-    """The riverbed geometry; its order parameter is delta_ms, the grains' mean x displacement in D."""
+    """The riverbed geometry; its order parameter is delta_ms, the grains' mean x displacement in D.
+
+    ``params`` is any object with the fields of :class:`grainshear.params.RiverbedParams` (L, N, ratio,
+    phi0, floor, kappa, Gamma, v0, H, ...): the model layer does not import the parameter sets."""
 
     name = "riverbed"
     observable = "delta_ms"
 
-    def initial_packing(self, params: RiverbedParams, seed: int) -> Packing:
+    def initial_packing(self, params, seed: int) -> Packing:
         L = params.L
         rng = np.random.default_rng(seed_sequence(seed, 1, 2, L))
         N = params.N
@@ -68,9 +70,9 @@ class Riverbed:
             meta=meta,
         )
 
-    def engine_config(self, params: RiverbedParams, packing: Packing, driven: bool) -> EngineConfig:
+    def engine_config(self, params, packing: Packing, driven: bool) -> SystemDescription:
         v0 = params.v0 if driven else 0.0
-        return EngineConfig(
+        return SystemDescription(
             K=params.kappa,
             law=params.force_law,
             floor=params.floor,

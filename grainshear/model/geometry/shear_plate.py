@@ -9,7 +9,7 @@ import numpy as np
 
 from ... import units
 from ..._version import __version__
-from ...engine.config import EngineConfig
+from ..description import SystemDescription
 from ..laws import has_floor_particles
 from ..packing import (
     bidisperse_diameters,
@@ -78,14 +78,14 @@ class ShearPlate:
             meta=meta,
         )
 
-    def engine_config(self, params, packing: Packing, driven: bool) -> EngineConfig:
+    def engine_config(self, params, packing: Packing, driven: bool) -> SystemDescription:
         dim, L = packing.dim, int(round(packing.L))
         sigma = params.sigma if driven else 0.0
         ext = np.zeros(dim)
         ext[0] = units.shear_stress(sigma)
         ext[1] = -units.p
         ext *= float(L) ** (dim - 1)
-        return EngineConfig(
+        return SystemDescription(
             K=units.spring_constant(params.kappa),
             law=params.force_law,
             floor=params.floor,
