@@ -13,6 +13,8 @@ import numpy as np
 from ..errors import SimulationError
 from . import fire as fk
 from .integrate import ERROR_TEXT
+from .kernels import containers as kc
+from .kernels.fire_finish import finish_kernel, fire_begin
 
 #: the arrays that are the whole mutable state of a :class:`FireFinish` (its bookkeeping and saved states)
 STATE_ARRAYS = (
@@ -93,76 +95,28 @@ class FireFinish:
 
         ``hand_back``: return :data:`~.fire.FIRE_REJECTED` as soon as an attempt is rejected (the saved state
         restored, F = F(x), the records restarted), where the serial finish goes on with damped steps."""
-        s, c = self.sim, self.sim.config
-        status, done, s.nb_start, s.nb_j, s.nb_img = fk.finish_kernel(
-            s.x,
-            s.v,
-            s.F,
-            s.diam,
-            s.mass,
-            s.inv_m,
-            s.B_i,
-            s.bm,
-            s.kc,
-            s.image,
-            s.touch,
-            s.perm,
-            s.N,
-            s.L,
-            s.dim,
-            c.K,
-            s.law,
-            s.floor_kind,
-            c.gravity,
-            c.flow_rate,
-            c.dt,
-            c.skin,
-            s.wall_F,
-            s.plate_pos,
-            s.plate_vel,
-            s.plate_off,
-            s.plate_shift,
-            s.plate_ext,
-            c.plate_B,
-            s.x_ref,
-            s.plate_ref,
-            s.nb_start,
-            s.nb_j,
-            s.nb_img,
-            s.step,
-            int(n_steps),
-            c.n_check,
-            c.F_tol,
-            c.v_tol,
-            s.plate_check_scale,
-            x0_plate,
-            y0_plate,
-            strain_cap,
-            s.counters,
+        s = self.sim
+        g, b, nb, m = s.containers()
+        d = kc.drive_of(s.step, n_steps, x0_plate, y0_plate, strain_cap)
+        rule = kc.FireRule(
             self.switch_F,
             self.steady,
             self.hist_every,
             self.verify_tol,
             self.dt_max,
             self.max_fire_iter,
-            self.state,
-            self.xs,
-            self.vs,
-            self.Fs,
-            self.consts_s,
-            self.image_s,
-            self.touch_s,
-            self.perm_s,
-            self.plate_s,
-            self.plate_shift_s,
-            self.pred,
-            self.pred_plate,
             bool(hand_back),
         )
+        status, done, nb = finish_kernel(g, b, nb, m, d, rule, self.saved())
+        s.take_verlet(nb)
         s.step += int(done)
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], s.step)
         return int(status)
+
+    def saved(self) -> kc.FireSaved:
+        """The finish's bookkeeping and saved state as the kernels take it (its own arrays)."""
+        return kc.FireSaved(*(getattr(self, name) for name in STATE_ARRAYS))
 
     def get_state(self) -> dict[str, np.ndarray]:
         """The finish's mutable state, ``{name: array}`` (:data:`STATE_ARRAYS`), as copies."""
@@ -185,39 +139,8 @@ class FireFinish:
         point as finish_kernel does there; :meth:`run` then goes on as finish_kernel would have."""
         s = self.sim
         self.state = np.array(state, dtype=np.float64, copy=True)
-        fk.fire_begin(
-            s.x,
-            s.v,
-            s.F,
-            s.diam,
-            s.mass,
-            s.inv_m,
-            s.B_i,
-            s.bm,
-            s.kc,
-            s.image,
-            s.touch,
-            s.perm,
-            s.N,
-            s.L,
-            s.dim,
-            s.plate_pos,
-            s.plate_vel,
-            s.plate_shift,
-            s.wall_F,
-            float(lam),
-            self.xs,
-            self.vs,
-            self.Fs,
-            self.consts_s,
-            self.image_s,
-            self.touch_s,
-            self.perm_s,
-            self.plate_s,
-            self.plate_shift_s,
-            self.pred,
-            self.pred_plate,
-        )
+        g, b, _nb, _m = s.containers()
+        fire_begin(g, b, s.N, s.L, s.dim, float(lam), self.saved())
 
     @property
     def stats(self) -> dict:

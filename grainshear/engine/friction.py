@@ -1,5 +1,5 @@
 """Frictional grains: :class:`FrictionalSimulation`, the :class:`~.integrate.Simulation` of grains with
-Coulomb friction, tangential springs and rotations (kernels in :mod:`.friction_kernels`), and
+Coulomb friction, tangential springs and rotations (kernels in :mod:`.kernels.friction`), and
 :func:`simulation_for`, which picks the engine a configuration asks for (friction 0: the frictionless one).
 
 Units: D = m = p = 1 (simple shear). Moments of inertia I = m D^2 / 8 (2D disks) and m D^2 / 10 (3D
@@ -12,10 +12,13 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..model.state import Packing
-from . import friction_kernels as fk
 from . import kernels as kn
 from .config import EngineConfig
 from .integrate import ERROR_TEXT, Simulation
+from .kernels import containers as kc
+from .kernels import friction as fk
+from .kernels.history import friction_rebuild_kernel, new_verlet, pair_keys_kernel
+from .kernels.neighbours import pair_geometry_kernel
 
 __all__ = ["FrictionalSimulation", "simulation_for", "inertia_factor"]
 
@@ -44,7 +47,7 @@ class FrictionalSimulation(Simulation):
     and the tangential stretch ``hist`` of every listed pair. Grains keep their order (no cell sort), so
     ``perm`` is the identity. Either floor: the frozen lattice (its particles are contact partners like any
     other) or the flat no-slip wall, on which a touching grain's contact point is held at rest (it may roll,
-    not slide: :func:`.friction_kernels.flat_floor_kernel` and :func:`.friction_kernels.floor_roll_kernel`);
+    not slide: :func:`.kernels.friction.flat_floor_kernel` and :func:`.kernels.friction.floor_roll_kernel`);
     simple shear, or the riverbed's body forces (gravity, the flow's drag B_i v0 y_i / H; the rotational drag
     is against the lab frame, not the flow's vorticity).
     """
@@ -67,6 +70,7 @@ class FrictionalSimulation(Simulation):
         self.arm = TORQUE_ARMS.index(config.torque_arm)
         # before the first force evaluation (the flat floor's rolling constraint needs it)
         self.inv_I = 1.0 / (inertia_factor(dim) * np.asarray(packing.mass) * np.asarray(packing.diam) ** 2)
+        self.br = np.zeros(N)  # set below, once the frictionless set-up has made B_i / m_i
         super().__init__(packing, config)
         self.br = config.rot_drag * self.bm
 
@@ -80,11 +84,22 @@ class FrictionalSimulation(Simulation):
             if self._contacts is not None:
                 pairs, key, xi = self._contacts
                 self._load_contacts(pairs, key, xi)
-        self.nb_j, self.nb_img, self.hist = fk.friction_rebuild_kernel(
-            self.x, self.diam, self.image, self.N, self.L, self.dim, self.config.skin, self.plate_pos,
-            self.plate_off, self.plate_shift, self.x_ref, self.plate_ref, self.nb_start, self.nb_j,
-            self.nb_img, self.hist, np.zeros(4, dtype=np.int64),
+        g, b, nb, _m = self.containers()
+        # a Python-side rebuild is not counted in ``rebuilds`` (scratch counters)
+        nb, spin = friction_rebuild_kernel(
+            g, b, new_verlet(nb, np.zeros(4, dtype=np.int64)), self.spin(), self.N, self.L, self.dim,
+            self.config.skin,
         )  # fmt: skip
+        self.take_verlet(nb)
+        self.hist = spin.hist
+
+    def spin(self) -> kc.Spin:
+        """The rotational container of the kernels (:class:`~.kernels.containers.Spin`), its own arrays."""
+        return kc.Spin(self.omega, self.theta, self.T, self.inv_I, self.br, self.hist, self.work)
+
+    def tangential(self) -> kc.Tangential:
+        c = self.config
+        return kc.Tangential(float(c.kt_ratio), float(c.friction), int(self.arm))
 
     def _load_contacts(self, pairs, key, xi) -> None:
         """Put a packing's contacts (i, j, key, xi) in as a list whose keys give back ``key``."""
@@ -129,50 +144,30 @@ class FrictionalSimulation(Simulation):
     def contact_energies(self, update: bool = False) -> np.ndarray:
         """Evaluate the contacts now: (normal energy, spring energy, frictional work, contacts, sliding)."""
         stats = np.zeros(5)
-        bad = fk.friction_forces_kernel(
-            self.x, self.v, self.omega, self.diam, self.N, self.L, self.dim, self.config.K, self.law,
-            self.config.kt_ratio, self.config.friction, self.arm, self.plate_vel,
-            self.n_plate, self.nb_start, self.nb_j, self.nb_img, self.hist, self.F, self.T,
-            self.config.dt, update, True, stats,
-        )  # fmt: skip
+        g, b, nb, m = self.containers()
+        pair_geometry_kernel(self.diam, self.N, self.L, self.dim, nb.start, nb.j, nb.img, nb.geo)
+        spin = self.spin()
+        bad = fk.friction_forces_kernel(g, b, nb, spin, m, self.tangential(), update, True, stats)
         fk.body_forces_kernel(
             self.F, self.x, self.mass, self.B_i, self.N, self.config.gravity, self.config.flow_rate
         )
         if self.floor_kind == 1:
-            U_wall, bad_wall = fk.flat_floor_kernel(
-                self.x, self.F, self.T, self.diam, self.inv_m, self.inv_I, self.N, self.dim, self.config.K,
-                self.law, self.touch, self.wall_F, True,
-            )  # fmt: skip
+            U_wall, bad_wall = fk.flat_floor_kernel(g, spin, b, m, True)
             stats[0] += U_wall
             bad = bad or bad_wall
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
         return stats
 
-    def run(
-        self,
-        n_steps: int,
-        x0_plate: float = 0.0,
-        y0_plate: float = 1.0,
-        strain_cap: float = 0.0,
-        check: bool = True,
-    ) -> int:
-        """As :meth:`.integrate.Simulation.run`, with rotations and tangential springs; the MS test also
-        asks |T_i| / a_i < F_tol and a_i |w_i| < v_tol of every grain (a_i = D_i / 2)."""
-        c = self.config
-        n_check = c.n_check if check else np.iinfo(np.int64).max
-        status, done, self.nb_j, self.nb_img, self.hist = fk.friction_run_kernel(
-            self.x, self.v, self.omega, self.theta, self.F, self.T, self.diam, self.mass, self.B_i,
-            self.inv_m, self.inv_I, self.bm, self.br, self.image, self.N, self.L, self.dim, c.K, self.law,
-            c.kt_ratio, c.friction, self.arm, self.floor_kind, self.touch, self.wall_F, c.gravity, c.flow_rate,
-            c.dt, c.skin, self.plate_pos, self.plate_vel, self.plate_off, self.plate_shift, self.plate_ext,
-            c.plate_B, self.x_ref, self.plate_ref, self.nb_start, self.nb_j, self.nb_img, self.hist, self.step, int(n_steps), n_check, c.F_tol, c.v_tol,
-            self.plate_check_scale, x0_plate, y0_plate, strain_cap, self.counters, self.work,
-        )  # fmt: skip
-        self.step += int(done)
-        if status < 0:
-            raise SimulationError(ERROR_TEXT[status], self.step)
-        return int(status)
+    def _advance(self, containers, d) -> tuple[int, int]:
+        """As :meth:`.integrate.Simulation.run`, with rotations and tangential springs
+        (:func:`.kernels.friction.friction_run_kernel`); the MS test also asks |T_i| / a_i < F_tol and
+        a_i |w_i| < v_tol of every grain (a_i = D_i / 2)."""
+        g, b, nb, m = containers
+        status, done, nb, spin = fk.friction_run_kernel(g, b, nb, self.spin(), m, self.tangential(), d)
+        self.take_verlet(nb)
+        self.hist = spin.hist
+        return status, done
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, np.ndarray]:
@@ -229,7 +224,7 @@ class FrictionalSimulation(Simulation):
         i = np.repeat(np.arange(self.N), np.diff(self.nb_start.astype(np.int64)))
         j = self.nb_j[:n].astype(np.int64)
         key = np.zeros((n, 2), dtype=np.int64)
-        fk.pair_keys_kernel(
+        pair_keys_kernel(
             self.image, self.plate_shift, self.N, self.n_plate, self.L, self.dim, self.nb_start, self.nb_j,
             self.nb_img, key,
         )  # fmt: skip

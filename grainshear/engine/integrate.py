@@ -15,6 +15,8 @@ from ..model.laws import floor_code, law_code
 from ..model.state import Packing
 from . import kernels as kn
 from .config import EngineConfig
+from .kernels import containers as kc
+from .kernels.neighbours import build_verlet, pair_geometry_kernel
 
 __all__ = ["EngineConfig", "Simulation", "ERROR_TEXT", "STATE_ARRAYS"]
 
@@ -110,6 +112,8 @@ class Simulation:
         cap = max(256, (8 if dim == 2 else 24) * n_all)
         self.nb_j = np.zeros(cap, dtype=kn.NB_INDEX_DTYPE)
         self.nb_img = np.zeros((cap, 2), dtype=np.int8)
+        #: the list's per-pair constants (periodic shift, D_ij), derived from the list (not part of the state)
+        self.nb_geo = np.zeros((cap, dim))
         self.counters = np.zeros(4, dtype=np.int64)
         self.step = 0
         self.law = law_code(config.law)
@@ -119,80 +123,41 @@ class Simulation:
         self.compute_forces()
 
     # ------------------------------------------------------------------ kernels
-    def rebuild(self) -> None:
-        """Wrap positions and rebuild the Verlet list now."""
-        kn.wrap_kernel(
-            self.x,
-            self.image,
-            self.N,
-            self.n_plate,
-            self.plate_pos,
-            self.plate_off,
-            self.plate_shift,
-            self.L,
-            self.dim,
+    def containers(self, n_check: int | None = None):
+        """The kernels' containers of this simulation (:mod:`.kernels.containers`): (Grains, Bounds,
+        Verlet, Model), holding its own arrays. ``n_check`` overrides the configuration's."""
+        if self.nb_geo.shape != (self.nb_j.shape[0], self.dim):
+            self.nb_geo = np.zeros((self.nb_j.shape[0], self.dim))
+        return (
+            kc.grains_of(self),
+            kc.bounds_of(self),
+            kc.verlet_of(self),
+            kc.model_of(self, n_check),
         )
+
+    def take_verlet(self, nb) -> None:
+        """Keep the (possibly reallocated) list arrays a kernel returned."""
+        self.nb_start, self.nb_j, self.nb_img, self.nb_geo = nb.start, nb.j, nb.img, nb.geo
+
+    def rebuild(self) -> None:
+        """Wrap positions and rebuild the Verlet list now (not counted in ``rebuilds``)."""
+        g, _b, nb, _m = self.containers()
+        kn.wrap_kernel(
+            self.x, self.image, self.N, self.n_plate, self.plate_pos, self.plate_off, self.plate_shift,
+            self.L, self.dim,
+        )  # fmt: skip
         if self.N:
-            kn.sort_kernel(
-                self.x,
-                self.v,
-                self.diam,
-                self.mass,
-                self.inv_m,
-                self.B_i,
-                self.bm,
-                self.kc,
-                self.image,
-                self.touch,
-                self.perm,
-                self.N,
-                self.L,
-                self.dim,
-                float(self.diam.max()) + self.config.skin,
-            )
-        while True:
-            n = kn.build_list_kernel(
-                self.x,
-                self.diam,
-                self.N,
-                self.L,
-                self.dim,
-                self.config.skin,
-                self.nb_start,
-                self.nb_j,
-                self.nb_img,
-            )
-            if n <= self.nb_j.shape[0]:
-                break
-            cap = int(1.5 * n) + 16
-            self.nb_j = np.zeros(cap, dtype=kn.NB_INDEX_DTYPE)
-            self.nb_img = np.zeros((cap, 2), dtype=np.int8)
+            kn.sort_kernel(g, self.N, self.L, self.dim, float(self.diam.max()) + self.config.skin)
+        nb = build_verlet(self.x, self.diam, self.N, self.L, self.dim, self.config.skin, nb)
+        self.take_verlet(nb)
         self.x_ref[:] = self.x[: self.N]
         self.plate_ref[:] = self.plate_pos
 
     def compute_forces(self, want_energy: bool = False) -> float:
         """Forces (no damping) at the current positions into ``self.F``; returns U if asked (else 0)."""
-        U, bad = kn.forces_kernel(
-            self.x,
-            self.diam,
-            self.mass,
-            self.B_i,
-            self.N,
-            self.L,
-            self.dim,
-            self.config.K,
-            self.law,
-            self.floor_kind,
-            self.config.gravity,
-            self.config.flow_rate,
-            self.nb_start,
-            self.nb_j,
-            self.nb_img,
-            self.F,
-            self.touch,
-            self.wall_F,
-            want_energy,
-        )
+        g, b, nb, m = self.containers()
+        pair_geometry_kernel(self.diam, self.N, self.L, self.dim, nb.start, nb.j, nb.img, nb.geo)
+        U, bad = kn.forces_kernel(g, b, nb, m, want_energy)
         if bad:
             raise SimulationError(ERROR_TEXT[kn.ERR_OVERLAP], self.step)
         return U
@@ -210,58 +175,20 @@ class Simulation:
         With ``check`` False the MS rule is never applied (n_check is set beyond the run).
         Raises SimulationError on a numerical failure, naming the step.
         """
-        c = self.config
-        n_check = c.n_check if check else np.iinfo(np.int64).max
-        status, done, self.nb_start, self.nb_j, self.nb_img = kn.run_kernel(
-            self.x,
-            self.v,
-            self.F,
-            self.diam,
-            self.mass,
-            self.inv_m,
-            self.B_i,
-            self.bm,
-            self.kc,
-            self.image,
-            self.touch,
-            self.perm,
-            self.N,
-            self.L,
-            self.dim,
-            c.K,
-            self.law,
-            self.floor_kind,
-            c.gravity,
-            c.flow_rate,
-            c.dt,
-            c.skin,
-            self.wall_F,
-            self.plate_pos,
-            self.plate_vel,
-            self.plate_off,
-            self.plate_shift,
-            self.plate_ext,
-            c.plate_B,
-            self.x_ref,
-            self.plate_ref,
-            self.nb_start,
-            self.nb_j,
-            self.nb_img,
-            self.step,
-            int(n_steps),
-            n_check,
-            c.F_tol,
-            c.v_tol,
-            self.plate_check_scale,
-            x0_plate,
-            y0_plate,
-            strain_cap,
-            self.counters,
-        )
+        n_check = self.config.n_check if check else np.iinfo(np.int64).max
+        d = kc.drive_of(self.step, n_steps, x0_plate, y0_plate, strain_cap)
+        status, done = self._advance(self.containers(n_check), d)
         self.step += int(done)
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], self.step)
         return int(status)
+
+    def _advance(self, containers, d) -> tuple[int, int]:
+        """The driver of this engine over (Grains, Bounds, Verlet, Model) and a Drive: (status, steps)."""
+        g, b, nb, m = containers
+        status, done, nb = kn.run_kernel(g, b, nb, m, d)
+        self.take_verlet(nb)
+        return status, done
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, np.ndarray]:
@@ -287,6 +214,8 @@ class Simulation:
         for name in STATE_ARRAYS:
             setattr(self, name, np.array(state[name], copy=True))
         self.step = int(np.asarray(state["step"]))
+        _g, _b, nb, _m = self.containers()
+        pair_geometry_kernel(self.diam, self.N, self.L, self.dim, nb.start, nb.j, nb.img, nb.geo)
 
     # ------------------------------------------------------------------ observables
     def original_order(self, a: np.ndarray) -> np.ndarray:

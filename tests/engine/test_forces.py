@@ -57,27 +57,14 @@ def test_newton_third_law_periodic_bulk(dim, L):
     nb_img = np.zeros((64 * N, 2), np.int8)
     kn.build_list_kernel(x, diam, N, float(L), dim, 0.2, start, nb_j, nb_img)
     F = np.zeros_like(x)
-    kn.forces_kernel(
-        x,
-        diam,
-        diam**dim,
-        np.ones(N),
-        N,
-        float(L),
-        dim,
-        K,
-        0,
-        0,
-        0.0,
-        0.0,
-        start,
-        nb_j,
-        nb_img,
-        F,
-        np.zeros(N, np.bool_),
-        np.zeros(dim),
-        False,
-    )
+    geo = np.zeros((nb_j.shape[0], dim))
+    kn.pair_geometry_kernel(diam, N, float(L), dim, start, nb_j, nb_img, geo)
+    g = kn.Grains(x, np.zeros_like(x), F, diam, diam**dim, diam**-dim, np.ones(N), np.zeros(N), np.ones(N),
+                  np.zeros((N, dim), np.int64), np.zeros(N, np.bool_), np.arange(N))  # fmt: skip
+    b = kn.Bounds(np.zeros(dim), np.zeros(dim), np.zeros((0, dim)), np.zeros((0, dim)), np.zeros(dim))
+    nb = kn.Verlet(start, nb_j, nb_img, geo, np.zeros((N, dim)), np.zeros(dim), np.zeros(4, np.int64))
+    m = kn.Model(N, float(L), K, 0, 0, 0.0, 0.0, (0.0,) * dim, 0.0, 0.01, 0.2, 100, 1e-8, 1e-8, 1.0)
+    kn.forces_kernel(g, b, nb, m, False)
     assert np.abs(F).max() > 1.0  # the configuration really is compressed
     # every pair force enters twice with opposite signs: the sum is round-off, ~ eps * sum|F|
     assert np.abs(F.sum(axis=0)).max() < 1e-12 * np.abs(F).sum()

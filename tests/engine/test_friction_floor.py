@@ -12,9 +12,9 @@ import functools
 import numpy as np
 import pytest
 
-from grainshear.engine import friction_kernels as fk
 from grainshear.engine.config import EngineConfig
 from grainshear.engine.friction import FrictionalSimulation, inertia_factor
+from grainshear.engine.kernels import friction as fk
 from grainshear.model.geometry import get_geometry
 from grainshear.model.state import Packing
 from grainshear.params import RiverbedParams

@@ -22,6 +22,13 @@ from ..placement import place_grains
 from ..state import Packing
 
 
+def plate_strain(x0: float, y0: float, x1: float, y1: float) -> float:
+    """The strain of the plate from (x0, y0) to (x1, y1): gamma = (x1 - x0) / ((y0 + y1)/2), dimensionless,
+    y measured from the floor particles' centres (y = 0). The one source of gamma: the engine compiles this
+    function for its strain cap (:mod:`grainshear.engine.kernels.motion`)."""
+    return (x1 - x0) / (0.5 * (y0 + y1))
+
+
 def drag_per_grain(params, diam: np.ndarray, mass: np.ndarray) -> np.ndarray:
     """(N,) B_i for the damping mode: B, B D_i or B m_i (B = Gamma in these units)."""
     B = units.drag_coefficient(params.Gamma)
@@ -116,7 +123,7 @@ class ShearPlate:
     @staticmethod
     def gamma(x0: float, y0: float, x1: float, y1: float) -> float:
         """gamma = (x1 - x0) / ((y0 + y1)/2), y measured from the floor particles' centres (y = 0)."""
-        return (x1 - x0) / (0.5 * (y0 + y1))
+        return plate_strain(x0, y0, x1, y1)
 
     def measure(self, initial: Packing, final: Packing) -> float:
         return self.gamma(initial.plate_pos[0], initial.plate_pos[1], final.plate_pos[0], final.plate_pos[1])
