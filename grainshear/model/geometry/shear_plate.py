@@ -9,7 +9,7 @@ import numpy as np
 
 from ... import units
 from ..._version import __version__
-from ...engine.config import EngineConfig
+from ..description import SystemDescription
 from ..laws import has_floor_particles
 from ..packing import (
     bidisperse_diameters,
@@ -20,6 +20,13 @@ from ..packing import (
 )
 from ..placement import place_grains
 from ..state import Packing
+
+
+def plate_strain(x0: float, y0: float, x1: float, y1: float) -> float:
+    """The strain of the plate from (x0, y0) to (x1, y1): gamma = (x1 - x0) / ((y0 + y1)/2), dimensionless,
+    y measured from the floor particles' centres (y = 0). The one source of gamma: the engine compiles this
+    function for its strain cap (:mod:`grainshear.engine.kernels.motion`)."""
+    return (x1 - x0) / (0.5 * (y0 + y1))
 
 
 def drag_per_grain(params, diam: np.ndarray, mass: np.ndarray) -> np.ndarray:
@@ -78,14 +85,14 @@ class ShearPlate:
             meta=meta,
         )
 
-    def engine_config(self, params, packing: Packing, driven: bool) -> EngineConfig:
+    def engine_config(self, params, packing: Packing, driven: bool) -> SystemDescription:
         dim, L = packing.dim, int(round(packing.L))
         sigma = params.sigma if driven else 0.0
         ext = np.zeros(dim)
         ext[0] = units.shear_stress(sigma)
         ext[1] = -units.p
         ext *= float(L) ** (dim - 1)
-        return EngineConfig(
+        return SystemDescription(
             K=units.spring_constant(params.kappa),
             law=params.force_law,
             floor=params.floor,
@@ -116,7 +123,7 @@ class ShearPlate:
     @staticmethod
     def gamma(x0: float, y0: float, x1: float, y1: float) -> float:
         """gamma = (x1 - x0) / ((y0 + y1)/2), y measured from the floor particles' centres (y = 0)."""
-        return (x1 - x0) / (0.5 * (y0 + y1))
+        return plate_strain(x0, y0, x1, y1)
 
     def measure(self, initial: Packing, final: Packing) -> float:
         return self.gamma(initial.plate_pos[0], initial.plate_pos[1], final.plate_pos[0], final.plate_pos[1])
