@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from ..analysis.agreement import INSIDE, NOT_A_MEASUREMENT, OUTSIDE, agreement
 from ..study.paper import SECTION_GEOMETRY
 
 #: what each key of a geometry's section is
@@ -30,7 +31,9 @@ DESCRIPTIONS = {
     "chi2_per_dof_3d_best": "3D: median χ²/n of the fits with 0.1 ≤ X_max ≤ 0.2 (paper ≈ 1.5)",
     "X_max_scanned": "window half-widths X_max scanned",
 }
-#: verdicts ("uninformative": within the combined errors only because ours is larger than the value itself)
+#: verdicts ("uninformative": within the combined errors only because ours is larger than the value itself;
+#: used for the numbers other than the fit's critical values, which are judged by their 95 % intervals:
+#: :data:`NOT_A_MEASUREMENT` when the interval reaches the search box)
 AGREES, DISAGREES, DESIGN, NOT_MEASURED, NO_ERRORS, UNINFORMATIVE = (
     "agrees",
     "disagrees",
@@ -39,6 +42,8 @@ AGREES, DISAGREES, DESIGN, NOT_MEASURED, NO_ERRORS, UNINFORMATIVE = (
     "no uncertainty",
     "uninformative",
 )
+#: the fit's per-parameter verdicts (:mod:`grainshear.analysis.agreement`) as the comparison's words
+FIT_VERDICTS = {INSIDE: AGREES, OUTSIDE: DISAGREES, NOT_A_MEASUREMENT: NOT_A_MEASUREMENT}
 
 
 @dataclass(frozen=True)
@@ -49,8 +54,12 @@ class ComparisonRow:
     geometry : the geometry it belongs to ("" for fit_quality rows about every geometry);
     quantity : what it is; paper, paper_err : the published value and stated uncertainty (None when not
     stated; a design entry may be a list); ours, ours_err : ours (None when not measured);
-    n_sigma : |ours - paper| / sqrt(paper_err^2 + ours_err^2) (nan when there is no uncertainty);
-    verdict : "agrees" (n_sigma <= 2: within twice the combined error), "uninformative" (n_sigma <= 2 only because
+    n_sigma : |ours - paper| / sqrt(paper_err^2 + ours_err^2) (nan when there is no uncertainty); for the
+    fit's critical values |z| of the one consistency rule (:mod:`grainshear.analysis.agreement`: our 95 %
+    interval's side facing the paper, as a standard deviation, with the paper's error);
+    verdict : for the fit's critical values "agrees" (the paper's value inside our 95 % interval widened by its
+    error), "disagrees", or "the interval reaches the box: not a measurement"; for the other numbers "agrees"
+    (n_sigma <= 2: within twice the combined error), "uninformative" (n_sigma <= 2 only because
     our uncertainty exceeds our value), "disagrees", "design" (a choice of the study, not a result), "not
     measured" or "no uncertainty"; note : how ours was obtained, or why not.
     """
@@ -157,19 +166,49 @@ def _micro_value(a, name: str, attr: str, sign: float = 1.0):
     return val, err, m
 
 
-def _our_value(section: str, key: str, a, analyses: dict):
-    """(ours, ours_err, note, verdict override or None) for one row."""
+def fit_agreement(a, section: dict, key: str | None = None):
+    """The one consistency rule (:func:`grainshear.analysis.agreement.agreement`) of geometry ``a``'s fit
+    against a paper-values section (``key`` an inline table of it, e.g. ``collapse_used_in_fig2``, whose
+    values carry no error); None without a fit or without the three values."""
+    if a is None or a.fit is None:
+        return None
+    body = section if key is None else section.get(key, {})
+    if not all(n in body for n in ("sigma_c", "nu", "beta_over_nu")):
+        return None
+    return agreement(a.fit, body)
+
+
+def _fit_row(a, name: str, agr):
+    """(ours, ours_err, note, (n_sigma, verdict) or None) of a fitted critical value under the rule."""
+    v, e, note = _fit_value(a, name)
+    if agr is None or v is None:
+        return v, e, note, None
+    p = agr.parameters[name]
+    z = p["z"]
+    note += f"; 95 % interval {_iv(p['ours_ci95'])}, judged with the paper's error (one rule, see README)"
+    return v, e, note, (abs(z) if z is not None else math.nan, FIT_VERDICTS[p["verdict"]])
+
+
+def _iv(ci) -> str:
+    if ci is None:
+        return "not computed"
+    return "[" + ", ".join("open" if x is None else f"{x:.4g}" for x in ci) + "]"
+
+
+def _our_value(section: str, key: str, a, analyses: dict, body: dict | None = None):
+    """(ours, ours_err, note, verdict override or None) for one row; a fit row's override is the pair
+    (n_sigma, verdict) of the one consistency rule."""
     base, _, sub = key.partition(".")
     if base in ("sigma_c", "nu", "beta_over_nu"):
-        return (*_fit_value(a, base), None)
+        return _fit_row(a, base, fit_agreement(a, body or {}))
     if base.startswith("collapse_used_in_fig") and sub in ("sigma_c", "nu", "beta_over_nu"):
-        v, e, note = _fit_value(a, sub)
+        v, e, note, ov = _fit_row(a, sub, fit_agreement(a, body or {}, base))
         return (
             v,
             e,
             "the paper's values for its collapse figure; ours: the fitted value, which our collapse "
             "uses. " + note,
-            None,
+            ov,
         )
     if base == "L":
         if a is None:
@@ -352,9 +391,11 @@ def comparison_rows(paper: dict, analyses: dict) -> list[ComparisonRow]:
         a = analyses.get(geometry)
         for key, v in _leaves(body):
             paper_v, perr = _paper(v)
-            ours, oerr, note, override = _our_value(section, key, a, analyses)
+            ours, oerr, note, override = _our_value(section, key, a, analyses, body)
             n, verdict = _verdict(paper_v, perr, ours, oerr)
-            if override is not None:
+            if isinstance(override, tuple):
+                n, verdict = override
+            elif override is not None:
                 verdict, n = override, math.nan
             base = key.partition(".")[0]
             quantity = DESCRIPTIONS.get(base, DESCRIPTIONS.get(key.partition(".")[2], key))
@@ -399,11 +440,14 @@ __all__ = [
     "AGREES",
     "DESIGN",
     "DISAGREES",
+    "FIT_VERDICTS",
+    "NOT_A_MEASUREMENT",
     "NOT_MEASURED",
     "NO_ERRORS",
     "UNINFORMATIVE",
     "ComparisonRow",
     "comparison_rows",
     "comparison_table",
+    "fit_agreement",
     "format_value",
 ]

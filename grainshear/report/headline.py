@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 
+from ..analysis.agreement import agreement
 from ..study.paper import PAPER_SECTIONS
-from .comparison import AGREES, DISAGREES, UNINFORMATIVE, format_value
+from .comparison import AGREES, DISAGREES, NOT_A_MEASUREMENT, UNINFORMATIVE, format_value
 from .figures import headline_names
 
 NOT_COMPUTED = "not computed"
@@ -55,39 +56,40 @@ def _get(obj, name, default=None):
     return getattr(obj, name, default)
 
 
-def consistency(a):
-    """The consistency of geometry ``a``'s data with the paper's (Σ_c, ν, β/ν) held fixed, as the analysis
-    gives it, or None when it is not computed.
+def published_values(comparison, geometry: str) -> dict | None:
+    """The paper's (Σ_c, ν, β/ν) of ``geometry`` with their errors, read from the comparison table (so from
+    the one paper-values table), as ``{name: (value, err)}``; None when a value is missing."""
+    section = PAPER_SECTIONS.get(geometry)
+    out = {}
+    for name, _, _ in CRITICAL:
+        r = _comparison_row(comparison, section, name)
+        if r is None or not _finite(r["paper"]):
+            return None
+        err = r["paper_err"]
+        out[name] = (float(r["paper"]), float(err) if _finite(err) else 0.0)
+    return out
 
-    Taken from ``a.consistency`` (set by whoever ran the test) or the fit's ``compare`` attribute: an object
-    or dict with chi2_per_dof, p_value, inside_joint_95.
-    """
-    for src in (getattr(a, "consistency", None), _get(a.fit, "compare") if a.fit is not None else None):
-        if src is not None and not callable(src):
-            return src
-    return None
+
+def verdict_of(a, comparison):
+    """The one consistency rule (:func:`grainshear.analysis.agreement.agreement`) of geometry ``a``'s fit
+    against the paper's values and errors, or None (no fit, or no published values)."""
+    if a.fit is None:
+        return None
+    pub = published_values(comparison, a.geometry)
+    if pub is None:
+        return None
+    sym = {name: (rb if a.geometry == "riverbed" else plain) for name, plain, rb in CRITICAL}
+    return agreement(a.fit, pub, symbols=sym, name="the paper's values")
 
 
-def consistency_text(c) -> tuple[str, str]:
-    """(css class, sentence) of a consistency result (see :func:`consistency`)."""
-    if c is None:
+def consistency_text(agr) -> tuple[str, str]:
+    """(css class, sentence) of an :class:`~grainshear.analysis.agreement.Agreement` (None: not computed)."""
+    if agr is None:
         return "unknown", "Joint test against the paper's (Σ_c, ν, β/ν): not computed."
-    chi2, p, inside = _get(c, "chi2_per_dof"), _get(c, "p_value"), _get(c, "inside_joint_95")
-    parts = []
-    if _finite(chi2):
-        parts.append(f"χ²/n = {chi2:.3g} with the paper's values held fixed")
-    if _finite(p):
-        parts.append(f"p = {p:.2g}")
-    where = ""
-    if inside is not None:
-        where = (
-            "; the paper's point lies inside this study's joint 95 % region"
-            if inside
-            else "; the paper's point lies outside this study's joint 95 % region"
-        )
-    ok = (not _finite(p) or p >= 0.05) and inside is not False
-    verdict = "Consistent with the paper" if ok else "Not consistent with the paper"
-    return ("agrees" if ok else "disagrees"), f"{verdict}: {', '.join(parts) or 'no statistic given'}{where}."
+    text = agr.sentence
+    if agr.consistent is None:
+        return "unknown", text
+    return ("agrees" if agr.consistent else "disagrees"), text
 
 
 def _comparison_row(comparison, section: str, key: str):
@@ -122,16 +124,22 @@ def _summary(a, numbers) -> tuple[str, str]:
     """(css class, one sentence) of the per-number verdicts."""
     if a.fit is None:
         return "disagrees", f"No critical fit: {a.fit_error}."
-    by = {v: [n["symbol"] for n in numbers if n["verdict"] == v] for v in (AGREES, DISAGREES, UNINFORMATIVE)}
+    kinds = (AGREES, DISAGREES, UNINFORMATIVE, NOT_A_MEASUREMENT)
+    by = {v: [n["symbol"] for n in numbers if n["verdict"] == v] for v in kinds}
     parts = []
     if by[AGREES]:
-        parts.append(f"agrees on {', '.join(by[AGREES])}")
+        parts.append(f"within the paper's band: {', '.join(by[AGREES])}")
     if by[DISAGREES]:
-        parts.append(f"disagrees on {', '.join(by[DISAGREES])}")
+        parts.append(f"outside it: {', '.join(by[DISAGREES])}")
     if by[UNINFORMATIVE]:
         parts.append(f"{', '.join(by[UNINFORMATIVE])} too uncertain to judge")
+    if by[NOT_A_MEASUREMENT]:
+        parts.append(
+            f"not measured (95 % interval reaches the search box): {', '.join(by[NOT_A_MEASUREMENT])}"
+        )
     text = "; ".join(parts) or "no number could be judged"
-    cls = "disagrees" if by[DISAGREES] else ("agrees" if by[AGREES] and not by[UNINFORMATIVE] else "unknown")
+    unclear = by[UNINFORMATIVE] or by[NOT_A_MEASUREMENT]
+    cls = "disagrees" if by[DISAGREES] else ("agrees" if by[AGREES] and not unclear else "unknown")
     return cls, text[:1].upper() + text[1:] + "."
 
 
@@ -195,12 +203,17 @@ def headline(a, comparison, figures, titles: dict, plan=None) -> dict:
     """
     numbers = _numbers(a, comparison)
     cls, summary = _summary(a, numbers)
-    c = consistency(a)
+    c = verdict_of(a, comparison)
     ccls, ctext = consistency_text(c)
     if a.fit is None:
         badge = ("disagrees", "no fit")
     elif c is not None:
-        badge = (ccls, "consistent with the paper" if ccls == "agrees" else "not consistent with the paper")
+        badge = (
+            ccls,
+            {"agrees": "consistent with the paper", "disagrees": "not consistent with the paper"}.get(
+                ccls, "no verdict"
+            ),
+        )
     else:
         badge = (cls, {"agrees": "agrees", "disagrees": "disagrees"}.get(cls, "undecided"))
     by_name = {f["name"]: f for f in figures}
@@ -213,6 +226,7 @@ def headline(a, comparison, figures, titles: dict, plan=None) -> dict:
         "summary": summary,
         "consistency_class": ccls,
         "consistency": ctext,
+        "agreement": None if c is None else c.to_dict(),
         "fit_flags": _fit_flags(a),
         "figures": [by_name[n] for n in headline_names(a.geometry) if n in by_name],
         "cost": _cost(a),
@@ -220,4 +234,12 @@ def headline(a, comparison, figures, titles: dict, plan=None) -> dict:
     }
 
 
-__all__ = ["CRITICAL", "NOT_COMPUTED", "consistency", "consistency_text", "format_interval", "headline"]
+__all__ = [
+    "CRITICAL",
+    "NOT_COMPUTED",
+    "consistency_text",
+    "format_interval",
+    "headline",
+    "published_values",
+    "verdict_of",
+]

@@ -12,6 +12,7 @@ from grainshear.report.comparison import (
     DESIGN,
     DISAGREES,
     NO_ERRORS,
+    NOT_A_MEASUREMENT,
     NOT_MEASURED,
     UNINFORMATIVE,
     _verdict,
@@ -99,9 +100,19 @@ def test_fitted_values_and_verdicts(analyses):
     f = analyses["shear2d"].fit
     assert row.ours == pytest.approx(f.sigma_c) and row.ours_err == pytest.approx(f.sigma_c_err)
     assert row.paper == 0.11 and row.paper_err == 0.01
-    expect = abs(f.sigma_c - 0.11) / math.hypot(0.01, f.sigma_c_err)
-    assert row.n_sigma == pytest.approx(expect)
-    assert row.verdict in (AGREES, DISAGREES, UNINFORMATIVE)
+    # the one rule: our 95 % interval's side facing the paper as a standard deviation, with the paper's error
+    lo, hi = f.ci95["sigma_c"]
+    iv = f.profile_ci["95"]["sigma_c"]
+    if iv.open_low or iv.open_high or lo is None or hi is None:
+        assert row.verdict == NOT_A_MEASUREMENT and math.isnan(row.n_sigma)
+    else:
+        side = (f.sigma_c - lo) if 0.11 < f.sigma_c else (hi - f.sigma_c)
+        expect = abs(f.sigma_c - 0.11) / math.hypot(0.01, side / 1.959964)
+        assert row.n_sigma == pytest.approx(expect)
+        assert row.verdict == (AGREES if expect <= 1.959964 else DISAGREES)
+    for key in ("nu", "beta_over_nu"):
+        r = t[(t.section == "simple_shear_2d") & (t.key == key)].iloc[0]
+        assert r.verdict in (AGREES, DISAGREES, NOT_A_MEASUREMENT)
     # the study's design rows are not judged
     assert t[(t.key == "L")]["verdict"].eq(DESIGN).all()
     assert (

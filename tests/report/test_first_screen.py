@@ -8,6 +8,7 @@ import html as htmllib
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from grainshear.report import build_report
@@ -118,27 +119,42 @@ def test_first_screen_has_each_geometry_beside_the_paper(plain, analyses):
     assert verdicts >= 3
 
 
-def test_intervals_points_excluded_and_consistency_when_present(analyses, tmp_path):
+class Centred(WithIntervals):
+    """A fit with given best values, 95 % intervals best +- half and uncorrelated errors."""
+
+    def __init__(self, fit, excluded, best, half):
+        super().__init__(fit, excluded)
+        names = ("sigma_c", "nu", "beta_over_nu")
+        for n, v in zip(names, best):
+            setattr(self, n, v)
+        self.ci95 = {n: [v - h, v + h] for n, v, h in zip(names, best, half)}
+        self.profile_ci = None
+        self.covariance = np.diag([*(np.asarray(half) / 1.96) ** 2, 1.0, 1.0, 1.0, 1.0])
+
+
+def test_intervals_points_excluded_and_the_one_verdict(analyses, tmp_path):
+    """The headline's verdict is the one rule (both uncertainties, one p-value), its rows say the same."""
     a = analyses["shear2d"]
     excluded = [{"sigma": 0.06, "L": 5, "reason": "rejects the exponential form"}]
     fit = WithIntervals(a.fit, excluded)
-    b = dataclasses.replace(
-        a, fit=fit, consistency={"chi2_per_dof": 1.1, "p_value": 0.31, "inside_joint_95": True}
-    )
-    c = dataclasses.replace(
-        a, fit=fit, consistency={"chi2_per_dof": 4.2, "p_value": 1e-5, "inside_joint_95": False}
-    )
-    html, md = pages(build({"shear2d": b}, tmp_path / "b"))
-    lo, hi = fit.sigma_c_ci95
+    html, md = pages(build({"shear2d": dataclasses.replace(a, fit=fit)}, tmp_path / "a"))
+    lo, hi = fit.ci95["sigma_c"]
     for page in (htmllib.unescape(html), md):
         assert f"[{lo:.3g}, {hi:.3g}]" in page
-        assert "Consistent with the paper: χ²/n = 1.1" in page and "p = 0.31" in page
-        assert "inside this study's joint 95 % region" in page
         assert "1 point(s) left out by the fit's rules" in page and "rejects the exponential form" in page
+    # at the paper's 2D values with small intervals: consistent, every row inside
+    good = Centred(a.fit, [], (0.11, 1.84, 0.57), (0.005, 0.1, 0.02))
+    html, md = pages(build({"shear2d": dataclasses.replace(a, fit=good)}, tmp_path / "b"))
     assert '<span class="badge agrees">consistent with the paper</span>' in html
-    html, md = pages(build({"shear2d": c}, tmp_path / "c"))
-    assert "Not consistent with the paper" in html and "outside this study's joint 95 % region" in md
+    for page in (htmllib.unescape(html), md):
+        assert "Consistent with the paper's values (p = 1" in page and "both uncertainties counted" in page
+        assert "Within the paper's band: Σ_c, ν, β/ν" in page
+    # Sigma_c 0.05 away with a small error: not consistent, and its row says outside
+    bad = Centred(a.fit, [], (0.16, 1.84, 0.57), (0.005, 0.1, 0.02))
+    html, md = pages(build({"shear2d": dataclasses.replace(a, fit=bad)}, tmp_path / "c"))
     assert '<span class="badge disagrees">not consistent with the paper</span>' in html
+    for page in (htmllib.unescape(html), md):
+        assert "Not consistent with the paper's values" in page and "outside it: Σ_c" in page
 
 
 def test_warnings_grouped_by_kind_said_once_and_never_shouted(plain, analyses):
