@@ -6,13 +6,23 @@ Pure functions over tables (pandas DataFrames, numpy arrays); nothing here runs 
 
 Modules, one concept each: :mod:`.ensemble` (statistics of one point's runs), :mod:`.points` (input tables of
 the fit), :mod:`.scaling` (the scaling form of Eq. 7 and data in its variables), :mod:`.window_fit` (the
-windowed LM fit of App. B), :mod:`.grid` (the brute-force grid search), :mod:`.critical` (``fit_critical``
-and ``FitResult``), :mod:`.microstructure` (the fits of Sec. III B across ensembles), :mod:`.synthetic`
+windowed LM fit of App. B), :mod:`.grid` (the brute-force grid search), :mod:`.options` (``FitOptions``),
+:mod:`.steps` and :mod:`.checks` (the fit's public steps), :mod:`.critical` (``fit_critical`` and
+``FitResult``), :mod:`.agreement` (the one consistency rule), :mod:`.microstructure` (the fits of Sec. III B across ensembles), :mod:`.synthetic`
 (ensembles with a known answer).
 """
 
+from .agreement import Agreement, agreement
 from .consistency import Consistency, consistency, joint_region
-from .critical import fit_critical
+from .critical import (
+    assemble,
+    choose_window,
+    fit_critical,
+    fit_input,
+    interval_estimates,
+    run_checks,
+    scan_windows,
+)
 from .ensemble import (
     ExponentialFit,
     censored_mean,
@@ -24,6 +34,7 @@ from .ensemble import (
 )
 from .grid import GridSearchResult, collapse_quality, grid_search
 from .microstructure import JammingFit, SlopeFit, ensemble_mean, jamming_fit, ratio_slope
+from .options import FitOptions
 from .points import load_points
 from .result import FitResult
 from .scaling import (
@@ -47,6 +58,15 @@ from .window_fit import DEFAULT_X_MAX, N_PARAMS
 from .planner import Plan, plan_study
 
 __all__ = [
+    "Agreement",
+    "FitOptions",
+    "agreement",
+    "assemble",
+    "choose_window",
+    "fit_input",
+    "interval_estimates",
+    "run_checks",
+    "scan_windows",
     "DEFAULT_X_MAX",
     "N_PARAMS",
     "Consistency",

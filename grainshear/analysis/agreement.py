@@ -274,7 +274,10 @@ def _sentence(params: dict, ok: bool, p: float, k: int, sym: dict, who: str) -> 
             f"{k} does by chance often enough that the {k} together still agree"
         )
     elif not ok and outside:
-        head += f": {', '.join(outside)} outside its 95 % band"
+        head += f": {', '.join(outside)} outside " + (
+            "its 95 % band" if len(outside) == 1 else "their 95 % bands"
+        )
     if unmeasured:
-        head += f"; {', '.join(unmeasured)} not measured (its 95 % interval reaches the search box)"
+        its = "its 95 % interval reaches" if len(unmeasured) == 1 else "their 95 % intervals reach"
+        head += f"; {', '.join(unmeasured)} not measured ({its} the search box)"
     return head + "."

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import optimize
 
-from .window_fit import _Data
+from .window_fit import FitData
 
 __all__ = ["collapse_s", "houdayer_hartmann"]
 
@@ -70,7 +70,7 @@ def collapse_s(sigma, L, lny, s, sigma_c: float, nu: float, beta_over_nu: float)
     return float(terms.mean()), int(ok.sum())
 
 
-def houdayer_hartmann(d: _Data, mask: np.ndarray, start, bounds) -> dict:
+def houdayer_hartmann(d: FitData, mask: np.ndarray, start, bounds) -> dict:
     """Minimise S over (Sigma_c, nu, beta/nu) on the points ``mask``, from ``start`` (3,), inside ``bounds``.
 
     Returns a JSON-ready dict: method, sigma_c, nu, beta_over_nu, their errors (``*_err``: N S + 1, the others

@@ -21,7 +21,7 @@ import pandas as pd
 
 from ..errors import ParameterError
 from .intervals import LEVELS, chi2_threshold, profile_chi2
-from .window_fit import _Data, _profile
+from .window_fit import FitData, chi2_profiled
 
 __all__ = ["PARAMETERS", "Consistency", "check_values", "consistency", "joint_region"]
 
@@ -112,12 +112,12 @@ def check_values(values) -> dict:
     return out
 
 
-def _kept(fit) -> tuple[_Data, np.ndarray]:
-    """The fit's usable points as _Data, and its primary window's mask over them."""
+def _kept(fit) -> tuple[FitData, np.ndarray]:
+    """The fit's usable points as FitData, and its primary window's mask over them."""
     p = fit.points
     use = (p["excluded"] == "").to_numpy() if "excluded" in p.columns else np.ones(len(p), dtype=bool)
     pts = p[use].reset_index(drop=True)
-    return _Data.from_points(pts), pts["in_window"].to_numpy(dtype=bool)
+    return FitData.from_points(pts), pts["in_window"].to_numpy(dtype=bool)
 
 
 def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: float | None = None, **fit_kw):
@@ -161,7 +161,7 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
             if fit_kw.get("select", True):
                 keep, _ = select_points(pts, runs)
                 pts = pts[keep].reset_index(drop=True)
-            d, prim = _Data.from_points(pts), None
+            d, prim = FitData.from_points(pts), None
     X = (fit.X_max if fit is not None else PAPER_X_RANGE[1]) if X_max is None else float(X_max)
     Lm = (fit.L_min if fit is not None else float(d.L.min())) if L_min is None else float(L_min)
     if not (X > 0 and Lm >= 1):
@@ -174,7 +174,7 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
             f"only {n} point(s) lie within X < {X:g} of Sigma_c = {sc:g} with L >= {Lm:g}: too few to test "
             "the values (a cubic g has 4 coefficients)"
         )
-    chi2 = float(_profile(d, mask, sc, np.array([nu]), b)[0][0])
+    chi2 = float(chi2_profiled(d, mask, sc, np.array([nu]), b)[0][0])
     dof = n - 4
     from scipy import stats  # here: scipy.stats costs 0.7 s to import
 
@@ -184,7 +184,7 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
     if fit is not None and prim is not None:
         chi2_min = fit.chi2_per_dof * fit.dof
         s = max(1.0, fit.chi2_per_dof) if fit.dof > 0 else 1.0
-        at = float(_profile(d, prim, sc, np.array([nu]), b)[0][0])
+        at = float(chi2_profiled(d, prim, sc, np.array([nu]), b)[0][0])
         delta = max(at - chi2_min, 0.0) / s
         inside = bool(delta <= thr)
     return Consistency(

@@ -13,9 +13,9 @@ import numpy as np
 from scipy import optimize
 
 from ..errors import ParameterError
-from .window_fit import _Data
+from .window_fit import FitData
 
-__all__ = ["OMEGA_RANGE", "check_omega", "fit_with_correction"]
+__all__ = ["OMEGA_RANGE", "check_omega", "fit_with_correction", "likelihood_ratio"]
 
 #: box of a fitted omega
 OMEGA_RANGE = (0.2, 4.0)
@@ -34,7 +34,7 @@ def check_omega(omega):
     return w
 
 
-def fit_with_correction(d: _Data, mask: np.ndarray, best: np.ndarray, omega, bounds) -> dict:
+def fit_with_correction(d: FitData, mask: np.ndarray, best: np.ndarray, omega, bounds) -> dict:
     """Least squares of ln Y = -(beta/nu) ln L + ln(1 + b L^-omega) + cubic(u) on the points ``mask``.
 
     ``best`` is the (7,) uncorrected fit (Sigma_c, nu, beta/nu, a0..a3 in powers of u). Returns a JSON-ready
@@ -106,6 +106,9 @@ def fit_with_correction(d: _Data, mask: np.ndarray, best: np.ndarray, omega, bou
     out["chi2_per_dof"] = chi2 / dof
     out["dof"] = int(dof)
     out["converged"] = bool(res.status > 0)
+    out["chi2"] = chi2
+    # the covariance of (Sigma_c, nu, beta/nu, a0..a3) in powers of u / c, and c (JSON-ready)
+    out["covariance"] = [[float(v) for v in row] for row in cov[:7, :7]]
     tol = 1e-6
     out["at_bound"] = [
         name
@@ -114,3 +117,29 @@ def fit_with_correction(d: _Data, mask: np.ndarray, best: np.ndarray, omega, bou
         or (np.isfinite(hi[i]) and hi[i] - x[i] < tol * max(1, abs(hi[i])))
     ]
     return out
+
+
+#: the likelihood-ratio test's level: the correction is kept when the data ask for it at 5 %
+CORRECTION_LEVEL = 0.05
+
+
+def likelihood_ratio(chi2_without: float, corrected: dict, level: float = CORRECTION_LEVEL) -> dict:
+    """Whether the data ask for the correction: the likelihood-ratio test of the nested fits on one set of points.
+
+    Delta chi^2 = chi^2 (without) - chi^2 (with), divided by s = max(1, chi^2/n of the corrected fit) as the
+    intervals are, against the chi^2 quantile of k degrees of freedom (k = 1 for a given omega: b alone; 2 when
+    omega is fitted too). The correction is kept when Delta chi^2 / s exceeds it and the corrected fit converged
+    inside its box. Returns ``kept``, ``delta_chi2``, ``threshold``, ``k``, ``p_value``, ``criterion``.
+    """
+    from scipy import stats  # here: scipy.stats costs 0.7 s to import
+
+    k = 2 if corrected.get("omega_fitted") else 1
+    out = {"criterion": f"likelihood-ratio test at {level:.0%}", "k": k, "kept": False}
+    if "error" in corrected:
+        return {**out, "delta_chi2": None, "threshold": None, "p_value": None, "why": corrected["error"]}
+    s = max(1.0, float(corrected["chi2_per_dof"]))
+    delta = max(float(chi2_without) - float(corrected["chi2"]), 0.0) / s
+    thr = float(stats.chi2.ppf(1.0 - level, k))
+    p = float(stats.chi2.sf(delta, k))
+    kept = bool(delta > thr and corrected.get("converged") and not corrected.get("at_bound"))
+    return {**out, "kept": kept, "delta_chi2": delta, "threshold": thr, "p_value": p}

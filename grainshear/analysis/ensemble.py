@@ -44,8 +44,9 @@ CENSORED_FLAG_FRACTION = 0.10
 RESULT_STATUSES = tuple(str(s) for s in RunStatus if s in VALUE_STATUSES)
 
 
-def _as_runs(values, censored) -> tuple[np.ndarray, np.ndarray]:
-    """Check one ensemble's arrays: finite, non-negative values and a boolean censoring flag per run."""
+def _as_runs(values, censored, signed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Check one ensemble's arrays: finite values (non-negative unless ``signed``) and a boolean censoring flag
+    per run."""
     t = np.asarray(values, dtype=float).ravel()
     if censored is None:
         c = np.zeros(t.shape, dtype=bool)
@@ -68,7 +69,7 @@ def _as_runs(values, censored) -> tuple[np.ndarray, np.ndarray]:
         raise ParameterError(
             f"run values must be finite (got {np.count_nonzero(~np.isfinite(t))} NaN/inf of {t.size})"
         )
-    if np.any(t < 0):
+    if not signed and np.any(t < 0):
         raise ParameterError(
             f"run values (strains) must be >= 0 (got min {t.min():.6g} in {np.count_nonzero(t < 0)} runs); "
             "an exponential ensemble needs non-negative values"
@@ -115,7 +116,7 @@ def censored_mean(values, censored=None) -> tuple[float, float, str]:
     >>> censored_mean([0.5, 1.0, 2.0, 2.0], [False, False, True, True])[:2]
     (2.75, 1.9445436482630056)
     """
-    t, c = _as_runs(values, censored)
+    t, c = _as_runs(values, censored, signed=True)
     d = int(np.count_nonzero(~c))
     if d == t.size:
         mean = float(t.mean())
@@ -424,7 +425,7 @@ def clean_runs(
     Raises
     ------
     ParameterError
-        A missing column, NaN in L/sigma/value, negative values, L < 1, a status outside
+        A missing column, NaN in L/sigma/value, L < 1, a status outside
         :class:`~grainshear.status.RunStatus`, or no runs left.
     """
     if not isinstance(runs, pd.DataFrame):
@@ -477,11 +478,9 @@ def clean_runs(
     if np.any(L < 1) or np.any(np.round(L) != L):
         bad = L[(L < 1) | (np.round(L) != L)][0]
         raise ParameterError(f"L must be a positive integer box edge (got {bad})")
+    # a value may be below zero: gamma_ms is the plate's signed displacement over its height (the paper's
+    # definition), and a run can end behind its start (see docs/model.md); it is kept, as every layer keeps it
     vals = df[value].to_numpy(dtype=float)
-    if np.any(vals < 0):
-        raise ParameterError(
-            f"column {value!r} must be >= 0 (got min {vals.min():.6g} in {np.count_nonzero(vals < 0)} runs)"
-        )
     out = pd.DataFrame(
         {"L": L.astype(int), "sigma": df["sigma"].to_numpy(dtype=float), "value": vals, "censored": cflag}
     )
@@ -557,7 +556,9 @@ def ensemble_stats(
             y, y_err = 0.0, float("inf")
         else:  # every value 0: Y is infinite, nothing to fit
             y, y_err = float("inf"), float("nan")
-        rmst, rmst_err, tau = km_restricted_mean(t, c) if t.max() > 0 else (0.0, 0.0, 0.0)
+        # the Kaplan-Meier diagnostic of the exponential model lives on gamma_ms >= 0: it sees max(value, 0)
+        t_pos = np.maximum(t, 0.0)
+        rmst, rmst_err, tau = km_restricted_mean(t_pos, c) if t_pos.max() > 0 else (0.0, 0.0, 0.0)
         exp_rmst = mean * -np.expm1(-tau / mean) if np.isfinite(mean) and mean > 0 else tau
         rows.append(
             {

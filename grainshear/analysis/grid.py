@@ -13,25 +13,35 @@ import numpy as np
 
 from ..errors import ParameterError
 from .points import load_points
-from .scaling import _check_critical
+from .scaling import check_critical
 from .window_fit import (
-    _NAMES,
     MIN_POINTS,
     N_PARAMS,
-    _check_window_args,
-    _Data,
-    _finite_or_none,
-    _profile,
+    PARAM_NAMES,
+    FitData,
+    check_window_args,
+    chi2_profiled,
+    finite_or_none,
 )
 
-__all__ = ["GridSearchResult", "collapse_quality", "grid_search"]
+__all__ = [
+    "DEFAULT_BETA_OVER_NU_RANGE",
+    "DEFAULT_NU_RANGE",
+    "GridSearchResult",
+    "check_grid_shape",
+    "chi2_grid",
+    "collapse_quality",
+    "default_bounds",
+    "grid_search",
+    "grid_search_data",
+]
 
-#: default search box for (nu, beta/nu); Sigma_c's default is the interior of the data's Sigma range
+#: default search box for (nu, beta/nu); Sigma_c's default is the data's Sigma range
 DEFAULT_NU_RANGE = (0.5, 4.0)
 DEFAULT_BETA_OVER_NU_RANGE = (-1.0, 3.0)
 
 
-def _grid(d: _Data, window, sc_vals, nu_vals, b_vals, *, deg: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def chi2_grid(d: FitData, window, sc_vals, nu_vals, b_vals, *, deg: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """chi^2/n on a (Sigma_c, nu, beta/nu) grid, the polynomial's coefficients solved exactly at each point.
 
     ``window`` is either a fixed boolean mask (the same points at every Sigma_c) or a callable
@@ -47,7 +57,7 @@ def _grid(d: _Data, window, sc_vals, nu_vals, b_vals, *, deg: int = 3) -> tuple[
         n = int(mask.sum())
         if n < 2 * n_par:
             continue
-        chi2, a = _profile(d, mask, sc, nu_f, b_f, deg)
+        chi2, a = chi2_profiled(d, mask, sc, nu_f, b_f, deg)
         out[i] = chi2 / (n - n_par)
         coefs[i] = a
     shape = (len(sc_vals), len(nu_vals), len(b_vals))
@@ -105,9 +115,9 @@ class GridSearchResult:
             "nu": self.nu,
             "beta_over_nu": self.beta_over_nu,
             "coeffs": list(self.coeffs),
-            "chi2_per_dof": _finite_or_none(self.chi2_per_dof),
+            "chi2_per_dof": finite_or_none(self.chi2_per_dof),
             "n_points": self.n_points,
-            "X_max": _finite_or_none(self.X_max),
+            "X_max": finite_or_none(self.X_max),
             "L_min": self.L_min,
             "fixed_window": self.fixed_window,
             "step": list(self.step),
@@ -115,7 +125,9 @@ class GridSearchResult:
         }
 
 
-def _default_bounds(d: _Data, bounds) -> tuple:
+def default_bounds(d: FitData, bounds) -> tuple:
+    """The search box ((lo, hi) of Sigma_c, nu, beta/nu): ``bounds`` where given, else Sigma_c over the measured
+    Sigma range, nu in :data:`DEFAULT_NU_RANGE` and beta/nu in :data:`DEFAULT_BETA_OVER_NU_RANGE`."""
     sig = np.unique(d.sigma)
     if bounds is None:
         bounds = {}
@@ -126,8 +138,10 @@ def _default_bounds(d: _Data, bounds) -> tuple:
     unknown = set(bounds) - {"sigma_c", "nu", "beta_over_nu"}
     if unknown:
         raise ParameterError(f"unknown bounds key(s) {sorted(unknown)}; use sigma_c, nu, beta_over_nu")
-    # default Sigma_c box: the interior of the measured Sigma values, so that a window can reach both sides
-    sc = bounds.get("sigma_c", (sig[1], sig[-2]) if sig.size >= 4 else (sig[0], sig[-1]))
+    # default Sigma_c box: the measured Sigma range. (It was one grid step inside it, so that a window could
+    # reach both sides; but then a Sigma_c interval of data whose grid brackets Sigma_c by a few steps reached
+    # the box although the data bound it. A fit whose window is one-sided is flagged as such.)
+    sc = bounds.get("sigma_c", (sig[0], sig[-1]))
     nu = bounds.get("nu", DEFAULT_NU_RANGE)
     b = bounds.get("beta_over_nu", DEFAULT_BETA_OVER_NU_RANGE)
     out = []
@@ -145,11 +159,11 @@ def _default_bounds(d: _Data, bounds) -> tuple:
     return tuple(out)
 
 
-def _grid_search(
-    d: _Data, window, X_max: float, L_min: float, bounds, shape, refine: int, fixed: bool
+def grid_search_data(
+    d: FitData, window, X_max: float, L_min: float, bounds, shape, refine: int, fixed: bool
 ) -> GridSearchResult:
     axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(bounds, shape)]
-    coarse, coefs = _grid(d, window, axes[0], axes[1], axes[2])
+    coarse, coefs = chi2_grid(d, window, axes[0], axes[1], axes[2])
     if not np.isfinite(coarse).any():
         raise ParameterError(
             f"grid search: no Sigma_c in {bounds[0]} leaves {MIN_POINTS} points in the window X < {X_max}, "
@@ -159,11 +173,11 @@ def _grid_search(
     best = [ax[i] for ax, i in zip(axes, best_i)]
     best_chi, best_coef = float(coarse[best_i]), coefs[best_i]
     steps = [ax[1] - ax[0] for ax in axes]
-    edge = tuple(name for name, ax, i in zip(_NAMES, axes, best_i) if i in (0, len(ax) - 1))
+    edge = tuple(name for name, ax, i in zip(PARAM_NAMES, axes, best_i) if i in (0, len(ax) - 1))
     for _ in range(refine):
         # zoom: 11 points per axis over +-1 step of the previous grid around its minimum
         sub = [np.linspace(max(lo, v - h), min(hi, v + h), 11) for (lo, hi), v, h in zip(bounds, best, steps)]
-        fine, fcoefs = _grid(d, window, sub[0], sub[1], sub[2])
+        fine, fcoefs = chi2_grid(d, window, sub[0], sub[1], sub[2])
         j = np.unravel_index(np.argmin(fine), fine.shape)
         if fine[j] <= best_chi:
             best, best_chi, best_coef = [ax[i] for ax, i in zip(sub, j)], float(fine[j]), fcoefs[j]
@@ -188,7 +202,7 @@ def _grid_search(
     )
 
 
-def _check_shape(shape) -> tuple:
+def check_grid_shape(shape) -> tuple:
     try:
         shape = tuple(int(k) for k in shape)
     except TypeError as exc:
@@ -249,20 +263,20 @@ def grid_search(
     so that search can prefer a spurious Sigma_c. Fixing the window avoids this.
     """
     pts, _, _ = load_points(table, value)
-    d = _Data.from_points(pts)
-    b = _default_bounds(d, bounds)
+    d = FitData.from_points(pts)
+    b = default_bounds(d, bounds)
     L_min = float(d.L.min()) if L_min is None else float(L_min)
-    _check_window_args([] if X_max is None else [X_max], [L_min])
-    shape = _check_shape(shape)
+    check_window_args([] if X_max is None else [X_max], [L_min])
+    shape = check_grid_shape(shape)
     if X_max is None:
         window = d.window(1.0, np.inf, L_min)
-        return _grid_search(d, window, np.inf, L_min, b, shape, int(refine), fixed=True)
+        return grid_search_data(d, window, np.inf, L_min, b, shape, int(refine), fixed=True)
     if window_sigma_c is not None:
         if not (np.isfinite(window_sigma_c) and window_sigma_c > 0):
             raise ParameterError(f"window_sigma_c must be > 0 (got {window_sigma_c})")
         window = d.window(float(window_sigma_c), float(X_max), L_min)
-        return _grid_search(d, window, float(X_max), L_min, b, shape, int(refine), fixed=True)
-    return _grid_search(
+        return grid_search_data(d, window, float(X_max), L_min, b, shape, int(refine), fixed=True)
+    return grid_search_data(
         d,
         lambda sc: d.window(sc, float(X_max), L_min),
         float(X_max),
@@ -302,12 +316,12 @@ def collapse_quality(
     coeffs : tuple of 4 float
         a0..a3 of ln g(u) = ln(Y L^(beta/nu)).
     """
-    _check_critical(sigma_c, nu, beta_over_nu)
+    check_critical(sigma_c, nu, beta_over_nu)
     pts, _, _ = load_points(table)
-    d = _Data.from_points(pts)
+    d = FitData.from_points(pts)
     mask = d.window(sigma_c, np.inf if X_max is None else X_max, -np.inf if L_min is None else L_min)
     n = int(mask.sum())
     if n <= N_PARAMS:
         return float("inf"), (np.nan,) * 4
-    chi2, a = _profile(d, mask, sigma_c, np.array([nu]), beta_over_nu)
+    chi2, a = chi2_profiled(d, mask, sigma_c, np.array([nu]), beta_over_nu)
     return float(chi2[0] / (n - N_PARAMS)), tuple(float(v) for v in a[0])

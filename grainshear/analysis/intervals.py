@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .window_fit import _Data, _profile
+from .window_fit import FitData, chi2_profiled
 
 __all__ = ["LEVELS", "Interval", "bootstrap_intervals", "chi2_threshold", "profile_chi2", "profile_intervals"]
 
@@ -63,7 +63,7 @@ class Interval:
 
 
 def profile_chi2(
-    d: _Data, mask: np.ndarray, fixed: dict, start: np.ndarray, bounds, steps=None
+    d: FitData, mask: np.ndarray, fixed: dict, start: np.ndarray, bounds, steps=None
 ) -> tuple[float, np.ndarray]:
     """chi^2 minimised over the critical values not in ``fixed`` (and the cubic), on the points ``mask``.
 
@@ -86,7 +86,7 @@ def profile_chi2(
         """chi^2 on the outer product of sc x (nu, b) pairs; returns (n_sc, n_pairs)."""
         out = np.empty((len(sc_vals), len(nu_vals)))
         for k, sc in enumerate(sc_vals):
-            out[k] = _profile(d, mask, float(sc), nu_vals, b_vals)[0] if sc > 0 else np.inf
+            out[k] = chi2_profiled(d, mask, float(sc), nu_vals, b_vals)[0] if sc > 0 else np.inf
         return out
 
     if not free:
@@ -125,7 +125,7 @@ def profile_chi2(
 
 
 def profile_intervals(
-    d: _Data,
+    d: FitData,
     mask: np.ndarray,
     best: np.ndarray,
     errors: np.ndarray,
@@ -223,7 +223,7 @@ def bootstrap_refits(
     refit is one LM fit from the best values. Returns ``samples`` (n_boot, 4: sigma_c, nu, beta/nu, beta)
     with NaN rows for failed refits, the number failed and the number at a bound.
     """
-    from .window_fit import _NAMES, _lm, _values_errors
+    from .window_fit import PARAM_NAMES, lm_fit, values_errors
 
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     n_pts = len(pts)
@@ -246,12 +246,12 @@ def bootstrap_refits(
             err = np.where(plain, tt.std(axis=1, ddof=1) / np.sqrt(t.size), mean / np.sqrt(d_done))
             lny[:, j] = -np.log(mean)
             s[:, j] = err / mean
-    base = _Data.from_points(pts)
-    out = np.full((n_boot, len(_NAMES)), np.nan)
+    base = FitData.from_points(pts)
+    out = np.full((n_boot, len(PARAM_NAMES)), np.nan)
     failed = at_bound = 0
     for k in range(n_boot):
         valid = np.isfinite(lny[k]) & np.isfinite(s[k]) & (s[k] > 0)
-        d = _Data(
+        d = FitData(
             sigma=base.sigma,
             L=base.L,
             lnL=base.lnL,
@@ -260,12 +260,12 @@ def bootstrap_refits(
             valid=valid,
         )
         m = mask & valid
-        f = _lm(d, m, best[:3], best[3:], bounds) if m.sum() > 7 else None
+        f = lm_fit(d, m, best[:3], best[3:], bounds) if m.sum() > 7 else None
         if f is None or not f.ok:
             failed += 1
             continue
         if f.at_bound:
             at_bound += 1
-        vals, _ = _values_errors(f)
-        out[k] = [vals[name] for name in _NAMES]
+        vals, _ = values_errors(f)
+        out[k] = [vals[name] for name in PARAM_NAMES]
     return out, failed, at_bound

@@ -13,7 +13,7 @@ import pandas as pd
 
 from .grid import GridSearchResult
 from .scaling import scaling_function_g
-from .window_fit import _finite_or_none
+from .window_fit import finite_or_none
 
 __all__ = ["FitResult"]
 
@@ -23,7 +23,7 @@ _CRIT = ("sigma_c", "nu", "beta_over_nu")
 def _plain(v):
     """A JSON-ready scalar: NaN and inf become None, numpy scalars Python ones."""
     if isinstance(v, (float, np.floating)):
-        return _finite_or_none(v)
+        return finite_or_none(v)
     if isinstance(v, np.generic):
         return v.item()
     return v
@@ -82,8 +82,11 @@ class FitResult:
         Why the primary window is not one the paper would use (outside 0.1 <= X_max <= 0.2, at a bound,
         unsettled, one-sided), and which data would fix it; None when it is.
     reliable : bool
-        True when the primary fit is interior, settled, two-sided, inside the paper's X_max range, with
-        chi2/n <= 2 and agreeing with the grid search. False: read the warnings before the numbers.
+        True when the primary fit is clean (interior, settled, two-sided) inside the paper's X_max range, with
+        chi2/n <= 2, agreeing with the grid search, and every 95 % interval inside the search box. Its error
+        rates on designs that can and cannot see Sigma_c are measured by benchmarks/fit_calibration.py.
+    reliability : str
+        One sentence: why the numbers are (not) reliable, and which data would fix it.
     start : dict
         ``{"method": ..., "sigma_c": ..., "nu": ..., "beta_over_nu": ...}``: the start value used, and the
         other candidates tried (``candidates``).
@@ -95,7 +98,12 @@ class FitResult:
         At the primary X_max, one row per L_min: status, n_points, chi2_per_dof and each parameter with its LM
         error: how the values move as the smallest sizes are dropped.
     correction : dict or None
-        The fit with a correction to scaling, Y = L^(-beta/nu) (1 + b L^(-omega)) g(u), when asked for.
+        The fit with a correction to scaling, Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (omega 1 by default),
+        with ``decision`` (the likelihood-ratio test: ``kept``, ``delta_chi2``, ``threshold``, ``criterion``);
+        None when not fitted. When kept, the best values, errors (the corrected fit's Jacobian) and intervals
+        (Wald) are the corrected fit's.
+    uncorrected : dict or None
+        When the correction is kept: the fit without it (values, ``*_err``, ``ci95``, ``chi2_per_dof``).
     collapse_check : dict or None
         The model-light cross-check (Houdayer-Hartmann collapse quality) in the primary window.
     covariance : (7, 7) ndarray
@@ -111,7 +119,14 @@ class FitResult:
     bounds : tuple of 3 (lo, hi)
         The search box of (Sigma_c, nu, beta/nu).
     warnings : tuple of str
-        Everything a reader of the numbers should know.
+        What a reader of the numbers should know (the first screen).
+    details : tuple of str
+        The fit's bookkeeping (side windows with too few points, at a bound, unsettled; bootstrap refits at a
+        bound; the L_min drift): ``grainshear fit --verbose`` and the JSON.
+    open_intervals : tuple of str
+        The parameters whose 95 % interval reaches the search box (or is unbounded): not measured.
+    options : FitOptions or None
+        The options of the fit.
     """
 
     sigma_c: float
@@ -156,6 +171,11 @@ class FitResult:
     correction: dict | None = None
     collapse_check: dict | None = None
     bounds: tuple = field(default=(), repr=False)
+    details: tuple = ()
+    reliability: str = ""
+    uncorrected: dict | None = None
+    open_intervals: tuple = ()
+    options: Any = field(default=None, repr=False)
 
     def g(self, u) -> np.ndarray:
         """The fitted scaling function g(u), dimensionless (valid over the fitted u range)."""
@@ -197,10 +217,10 @@ class FitResult:
             "beta_err",
             "chi2_per_dof",
         ):
-            out[k] = _finite_or_none(out[k])
+            out[k] = finite_or_none(out[k])
         for k in ("lm_err", "scatter", "bootstrap_err"):
             if out[k] is not None:
-                out[k] = {name: _finite_or_none(v) for name, v in out[k].items()}
+                out[k] = {name: finite_or_none(v) for name, v in out[k].items()}
         for name in _CRIT:
             out[f"{name}_ci68"] = self.ci68.get(name)
             out[f"{name}_ci95"] = self.ci95.get(name)
@@ -231,7 +251,12 @@ class FitResult:
                 "selection_rule": self.selection_rule,
                 "lmin_drift": _frame_records(self.lmin_drift),
                 "correction": self.correction,
+                "uncorrected": self.uncorrected,
                 "collapse_check": self.collapse_check,
+                "details": list(self.details),
+                "reliability": self.reliability,
+                "open_intervals": list(self.open_intervals),
+                "options": None if self.options is None else self.options.to_dict(),
             }
         )
         return out

@@ -159,7 +159,7 @@ class ScaledData:
         )
 
 
-def _check_critical(sigma_c: float, nu: float, beta_over_nu: float) -> None:
+def check_critical(sigma_c: float, nu: float, beta_over_nu: float) -> None:
     for name, val in (("sigma_c", sigma_c), ("nu", nu), ("beta_over_nu", beta_over_nu)):
         if not np.isfinite(val):
             raise ParameterError(f"{name} must be finite (got {val})")
@@ -182,7 +182,7 @@ def scale_single_branch(table, sigma_c: float, nu: float, beta_over_nu: float) -
     ScaledData
         x = u = (Sigma - Sigma_c) L^(1/nu), y = Y L^(beta/nu), y_err = e_Y L^(beta/nu).
     """
-    _check_critical(sigma_c, nu, beta_over_nu)
+    check_critical(sigma_c, nu, beta_over_nu)
     pts, _, _ = load_points(table)
     sig, L = pts["sigma"].to_numpy(), pts["L"].to_numpy(dtype=float)
     factor = L**beta_over_nu
@@ -216,7 +216,7 @@ def scale_two_branch(table, sigma_c: float, nu: float, beta_over_nu: float) -> S
         x = L^-1 / |Sigma - Sigma_c|^nu, y = Y / |Sigma - Sigma_c|^beta, branch +1 (f+, Sigma > Sigma_c) or
         -1 (f-). Points exactly at Sigma_c have no two-branch coordinates and are left out.
     """
-    _check_critical(sigma_c, nu, beta_over_nu)
+    check_critical(sigma_c, nu, beta_over_nu)
     pts, _, _ = load_points(table)
     sig, L = pts["sigma"].to_numpy(), pts["L"].to_numpy(dtype=float)
     keep = sig != sigma_c
@@ -319,7 +319,7 @@ def constant_ltilde_curves(
     -----
     At fixed L~^-1, Eq. (7) reduces to Y = A |Sigma - Sigma_c|^beta with A = f_pm(L~^-1) (App. C, Fig. 10).
     """
-    _check_critical(sigma_c, nu, beta_over_nu)
+    check_critical(sigma_c, nu, beta_over_nu)
     sig = np.asarray(sigma, dtype=float).ravel()
     sig = sig[sig != sigma_c]
     lt = np.asarray(ltilde_inv, dtype=float).ravel()
@@ -363,7 +363,7 @@ def constant_ltilde_data(table, sigma_c: float, nu: float, ltilde_inv) -> pd.Dat
     The data sit at fixed L, so constant L~ needs an L that changes with Sigma. ln Y and the relative error
     are interpolated linearly in ln L between the two bracketing sizes, which is exact for a power law in L.
     """
-    _check_critical(sigma_c, nu, 0.0)
+    check_critical(sigma_c, nu, 0.0)
     lt = np.asarray(ltilde_inv, dtype=float).ravel()
     if lt.size == 0 or np.any(~(lt > 0)):
         raise ParameterError("ltilde_inv must be one or more positive numbers")

@@ -10,10 +10,21 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError
-from .window_fit import _NAMES, MIN_POINTS, N_PARAMS, _Data, _fit_window, _WindowFit
+from .window_fit import MIN_POINTS, N_PARAMS, PARAM_NAMES, FitData, WindowFit, fit_window
+
+__all__ = [
+    "data_needed",
+    "fit_window_multi",
+    "is_clean",
+    "is_one_sided",
+    "lmin_drift_table",
+    "rank_fit",
+    "union_interval",
+    "weighted_sd",
+]
 
 
-def _weighted_sd(values, errors) -> float:
+def weighted_sd(values, errors) -> float:
     """Scatter of window results: their standard deviation about the mean, each weighted by 1/error^2.
 
     A plain range would be set by the window with the fewest points, where nu is barely constrained (LM
@@ -29,43 +40,43 @@ def _weighted_sd(values, errors) -> float:
     return float(np.sqrt(np.sum(w * (v - m) ** 2) / w.sum()))
 
 
-def _one_sided(d: _Data, w: _WindowFit) -> bool:
+def is_one_sided(d: FitData, w: WindowFit) -> bool:
     sig = d.sigma[w.sel]
     return not (np.any(sig < w.lm.x[0]) and np.any(sig > w.lm.x[0]))
 
 
-def _clean(d: _Data, w: _WindowFit) -> bool:
+def is_clean(d: FitData, w: WindowFit) -> bool:
     """A window fit one can quote: fitted, interior, settled and with points on both sides of its Sigma_c."""
-    return w.status == "ok" and not w.lm.at_bound and w.settled and not _one_sided(d, w)
+    return w.status == "ok" and not w.lm.at_bound and w.settled and not is_one_sided(d, w)
 
 
-def _rank(d: _Data, w: _WindowFit) -> tuple:
+def rank_fit(d: FitData, w: WindowFit) -> tuple:
     if w.status != "ok":
         return (1, 1, 1, 1, math.inf)
-    return (0, bool(w.lm.at_bound), _one_sided(d, w), not w.settled, w.lm.chi2 / max(w.lm.n - N_PARAMS, 1))
+    return (0, bool(w.lm.at_bound), is_one_sided(d, w), not w.settled, w.lm.chi2 / max(w.lm.n - N_PARAMS, 1))
 
 
-def _fit_window_multi(d: _Data, X: float, Lm: float, starts, bnds, max_iter: int) -> _WindowFit:
+def fit_window_multi(d: FitData, X: float, Lm: float, starts, bnds, max_iter: int) -> WindowFit:
     """The window fitted from each start in turn until one gives a fit inside the box; else the best of them.
 
     (A window that cycles or is one-sided is a property of the data about that Sigma_c, which another start
     rarely changes; a fit at a bound or a failed one often is the start's.)"""
-    best: _WindowFit | None = None
+    best: WindowFit | None = None
     for name, st in starts:
-        w = _fit_window(d, X, Lm, st, bnds, max_iter)
+        w = fit_window(d, X, Lm, st, bnds, max_iter)
         w.start = name
         if w.status == "ok" and not w.lm.at_bound:
-            if best is None or _rank(d, w) < _rank(d, best):
+            if best is None or rank_fit(d, w) < rank_fit(d, best):
                 best = w
             return best
-        if best is None or _rank(d, w) < _rank(d, best):
+        if best is None or rank_fit(d, w) < rank_fit(d, best):
             best = w
     if best is None:
         raise ParameterError("no start values to fit from")
     return best
 
 
-def _data_needed(d: _Data, sigma_c: float, X: float, L_min: float) -> str:
+def data_needed(d: FitData, sigma_c: float, X: float, L_min: float) -> str:
     """What the data lack for a window X < X about sigma_c, in words."""
     lo, hi = sigma_c * (1 - X), sigma_c * (1 + X)
     inside = d.valid & (np.abs(d.sigma - sigma_c) < X * sigma_c) & (L_min <= d.L)
@@ -91,15 +102,15 @@ def _data_needed(d: _Data, sigma_c: float, X: float, L_min: float) -> str:
     )
 
 
-def _drift(windows: pd.DataFrame, X: float) -> pd.DataFrame:
+def lmin_drift_table(windows: pd.DataFrame, X: float) -> pd.DataFrame:
     cols = ["L_min", "status", "n_points", "chi2_per_dof", "settled", "at_bound"]
-    for n in _NAMES:
+    for n in PARAM_NAMES:
         cols += [n, f"{n}_err"]
     w = windows[np.isclose(windows["X_max"], X)]
     return w[cols].sort_values("L_min").reset_index(drop=True)
 
 
-def _union(a, b):
+def union_interval(a, b):
     """The union of two [low, high] intervals (None: unbounded)."""
     if b is None:
         return a.as_list()

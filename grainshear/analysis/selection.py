@@ -137,7 +137,7 @@ def select_points(
         if censored_share is not None and np.isfinite(share) and share > censored_share:
             reason, detail = "censored_dominated", f"censored runs carry {share:.0%} of the total strain"
         elif ks_alpha is not None and grp is not None and _leans_on_the_model(t, c):
-            fit = exponential_fit(t, c, bins=10, n_mc=KS_N_MC, seed=seed + j)
+            fit = exponential_fit(np.maximum(t, 0.0), c, bins=10, n_mc=KS_N_MC, seed=seed + j)
             if fit.ks_pvalue < ks_alpha:
                 reason = "non_exponential"
                 detail = f"KS p = {fit.ks_pvalue:.3g} against the exponential of mean {fit.mean:.3g}"

@@ -14,8 +14,8 @@ import itertools
 
 import numpy as np
 
-from .grid import _grid
-from .window_fit import MIN_POINTS, _Data
+from .grid import chi2_grid
+from .window_fit import MIN_POINTS, FitData
 
 __all__ = ["collapse_start", "crossing_start", "start_candidates"]
 
@@ -26,7 +26,7 @@ def _interior(v: float, lo: float, hi: float, margin: float = 0.05) -> float:
     return float(min(max(v, lo + m), hi - m))
 
 
-def _smooth_curves(d: _Data, use: np.ndarray, deg: int = 3) -> list[tuple[float, np.ndarray, float, float]]:
+def _smooth_curves(d: FitData, use: np.ndarray, deg: int = 3) -> list[tuple[float, np.ndarray, float, float]]:
     """Per L: (ln L, coefficients of a weighted cubic of ln Y in Sigma, Sigma range), noise smoothed out."""
     out = []
     for L in np.unique(d.L[use]):
@@ -61,7 +61,7 @@ def _crossings(curves, b: float, lo: float, hi: float) -> list[float]:
     return out
 
 
-def crossing_start(d: _Data, L_min: float, bounds, n_b: int = 41) -> np.ndarray | None:
+def crossing_start(d: FitData, L_min: float, bounds, n_b: int = 41) -> np.ndarray | None:
     """(Sigma_c, nu, beta/nu) from the crossings of ln(Y L^(beta/nu)); None when the curves never cross.
 
     Scans beta/nu over its box; for each value, the crossings of consecutive sizes whose Sigma lies inside the
@@ -100,7 +100,7 @@ def crossing_start(d: _Data, L_min: float, bounds, n_b: int = 41) -> np.ndarray 
     return np.array([_interior(sc, slo, shi), _interior(nu, nlo, nhi), _interior(b, blo, bhi)])
 
 
-def collapse_start(d: _Data, L_min: float, bounds) -> tuple[np.ndarray, tuple]:
+def collapse_start(d: FitData, L_min: float, bounds) -> tuple[np.ndarray, tuple]:
     """(Sigma_c, nu, beta/nu) from collapses on coarse grids, and the parameters whose minimum was on an edge.
 
     Two grid searches, each over one fixed set of points so that chi^2/n compares like with like: (1) every
@@ -112,13 +112,13 @@ def collapse_start(d: _Data, L_min: float, bounds) -> tuple[np.ndarray, tuple]:
     everything = d.window(1.0, np.inf, L_min)
     start = np.array([np.mean(bounds[0]), np.mean(bounds[1]), np.mean(bounds[2])])
     edge: tuple = ()
-    chi, _ = _grid(d, everything, axes[0], axes[1], axes[2], deg=5)
+    chi, _ = chi2_grid(d, everything, axes[0], axes[1], axes[2], deg=5)
     if np.isfinite(chi).any():
         i = np.unravel_index(np.argmin(chi), chi.shape)
         start = np.array([ax[k] for ax, k in zip(axes, i)])
     near = d.window(start[0], 0.3, L_min)
     if near.sum() >= MIN_POINTS:
-        chi, _ = _grid(d, near, axes[0], axes[1], axes[2], deg=3)
+        chi, _ = chi2_grid(d, near, axes[0], axes[1], axes[2], deg=3)
         if np.isfinite(chi).any():
             i = np.unravel_index(np.argmin(chi), chi.shape)
             start = np.array([ax[k] for ax, k in zip(axes, i)])
@@ -130,7 +130,7 @@ def collapse_start(d: _Data, L_min: float, bounds) -> tuple[np.ndarray, tuple]:
     return np.array([_interior(v, lo, hi) for v, (lo, hi) in zip(start, bounds)]), edge
 
 
-def start_candidates(d: _Data, L_min: float, bounds) -> list[tuple[str, np.ndarray]]:
+def start_candidates(d: FitData, L_min: float, bounds) -> list[tuple[str, np.ndarray]]:
     """The starts to try, best guess first: the crossing estimate, the collapse, the centre of the box."""
     out = []
     cross = crossing_start(d, L_min, bounds)

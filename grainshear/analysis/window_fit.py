@@ -1,9 +1,9 @@
 """The windowed Levenberg-Marquardt fit of Appendix B: ln Y = -(beta/nu) ln L + cubic(u) on a window of points.
 
 Internal to the critical fit (:mod:`.critical`, :mod:`.grid`): the arrays of a point table in the form the fit
-uses (:class:`_Data`), chi^2 profiled over the cubic's coefficients (:func:`_profile`, exact: they enter
-linearly), one LM fit on a fixed set of points (:func:`_lm`), and the window X = |Sigma - Sigma_c|/Sigma_c <
-X_max, L >= L_min re-selected at each new Sigma_c until it settles (:func:`_fit_window`). Dimensionless
+uses (:class:`FitData`), chi^2 profiled over the cubic's coefficients (:func:`chi2_profiled`, exact: they enter
+linearly), one LM fit on a fixed set of points (:func:`lm_fit`), and the window X = |Sigma - Sigma_c|/Sigma_c <
+X_max, L >= L_min re-selected at each new Sigma_c until it settles (:func:`fit_window`). Dimensionless
 throughout (L in D).
 """
 
@@ -18,7 +18,23 @@ from scipy import optimize
 
 from ..errors import ParameterError
 
-__all__ = ["DEFAULT_X_MAX", "MIN_POINTS", "N_PARAMS"]
+__all__ = [
+    "DEFAULT_X_MAX",
+    "MIN_POINTS",
+    "N_PARAMS",
+    "PARAM_NAMES",
+    "FitData",
+    "LMFit",
+    "WindowFit",
+    "check_window_args",
+    "chi2_profiled",
+    "finite_or_none",
+    "fit_window",
+    "lm_fit",
+    "lm_solve",
+    "minpack_lm",
+    "values_errors",
+]
 
 #: fit parameters: Sigma_c, nu, beta/nu and the cubic's a0..a3
 N_PARAMS = 7
@@ -26,11 +42,11 @@ N_PARAMS = 7
 MIN_POINTS = 2 * N_PARAMS
 #: the X_max values of the paper's scan (App. B, Figs. 8-9)
 DEFAULT_X_MAX = (0.1, 0.15, 0.2, 0.3)
-_NAMES = ("sigma_c", "nu", "beta_over_nu", "beta")
+PARAM_NAMES = ("sigma_c", "nu", "beta_over_nu", "beta")
 
 
 @dataclass(frozen=True, eq=False)
-class _Data:
+class FitData:
     """Arrays of one point table in the form the fit uses: ln Y with its error e_Y/Y."""
 
     sigma: np.ndarray
@@ -41,7 +57,7 @@ class _Data:
     valid: np.ndarray
 
     @classmethod
-    def from_points(cls, pts: pd.DataFrame) -> _Data:
+    def from_points(cls, pts: pd.DataFrame) -> FitData:
         y, e = pts["y"].to_numpy(dtype=float), pts["y_err"].to_numpy(dtype=float)
         L = pts["L"].to_numpy(dtype=float)
         return cls(
@@ -58,8 +74,8 @@ class _Data:
         return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (L_min <= self.L)
 
 
-def _profile(
-    d: _Data, mask: np.ndarray, sigma_c: float, nu, b, deg: int = 3
+def chi2_profiled(
+    d: FitData, mask: np.ndarray, sigma_c: float, nu, b, deg: int = 3
 ) -> tuple[np.ndarray, np.ndarray]:
     """chi^2 minimised over the polynomial's coefficients (a linear weighted least-squares problem).
 
@@ -105,7 +121,7 @@ def _profile(
 
 
 @dataclass
-class _LMFit:
+class LMFit:
     ok: bool
     message: str
     x: np.ndarray = field(default_factory=lambda: np.empty(0))  # sigma_c, nu, b, a0..a3 (a in powers of u)
@@ -119,7 +135,7 @@ class _LMFit:
 _MINPACK_STATUS = {0: -1, 1: 2, 2: 3, 3: 4, 4: 1, 5: 0}
 
 
-def _minpack_lm(resid, jac, x0: np.ndarray, max_nfev: int) -> tuple[np.ndarray, int, str]:
+def minpack_lm(resid, jac, x0: np.ndarray, max_nfev: int) -> tuple[np.ndarray, int, str]:
     """``least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", max_nfev=max_nfev)``: the same MINPACK
     call (lmder, its default tolerances 1e-8, its own scaling from the Jacobian's columns), so the same
     iterates bit for bit, without least_squares' per-evaluation wrappers (about half a window fit's time:
@@ -135,20 +151,20 @@ def _minpack_lm(resid, jac, x0: np.ndarray, max_nfev: int) -> tuple[np.ndarray, 
     return x, _MINPACK_STATUS.get(ier, -1), message
 
 
-def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFit:
+def lm_fit(d: FitData, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> LMFit:
     """Levenberg-Marquardt over (Sigma_c, nu, beta/nu, a0..a3) on a fixed set of points (App. B)."""
     sig, lnL, lny, s = d.sigma[mask], d.lnL[mask], d.lny[mask], d.s[mask]
     n = sig.size
     sc0, nu0, b0 = (float(v) for v in start[:3])
     if a_start is None:
-        _, a = _profile(d, mask, sc0, np.array([nu0]), b0)
+        _, a = chi2_profiled(d, mask, sc0, np.array([nu0]), b0)
         a_start = a[0]
     # fixed scale of u for this fit, so that the cubic's coefficients are of similar size
     c = float(np.max(np.abs((sig - sc0) * np.exp(lnL / nu0)))) or 1.0
     powers = np.arange(4)
     x0 = np.concatenate(([sc0, nu0, b0], np.asarray(a_start, dtype=float) * c**powers))
     if not np.all(np.isfinite(x0)):
-        return _LMFit(False, "no finite starting values (the cubic collapse failed)", n=n)
+        return LMFit(False, "no finite starting values (the cubic collapse failed)", n=n)
 
     # the model's floating-point warnings (exp overflow at nu -> 0, inf - inf) are expected and handled:
     # non-finite residuals become 1e10 and non-finite derivatives 0; one errstate for the whole fit below
@@ -176,19 +192,19 @@ def _lm(d: _Data, mask: np.ndarray, start: np.ndarray, a_start, bounds) -> _LMFi
         return np.where(np.isfinite(J), J, 0.0)
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return _lm_solve(resid, jac, x0, bounds, n, c)
+        return lm_solve(resid, jac, x0, bounds, n, c)
 
 
-def _lm_solve(resid, jac, x0: np.ndarray, bounds, n: int, c: float) -> _LMFit:
-    """:func:`_lm`'s minimisation from ``x0``: LM, a bounded refit where LM left the box, the covariance (``c``
+def lm_solve(resid, jac, x0: np.ndarray, bounds, n: int, c: float) -> LMFit:
+    """:func:`lm_fit`'s minimisation from ``x0``: LM, a bounded refit where LM left the box, the covariance (``c``
     is the fit's scale of u: the cubic's coefficients are returned in powers of u, not of u / c)."""
     powers = np.arange(4)
     lo = np.array([bounds[0][0], bounds[1][0], bounds[2][0]])
     hi = np.array([bounds[0][1], bounds[1][1], bounds[2][1]])
     try:
-        x, status, message = _minpack_lm(resid, jac, x0, max_nfev=500)
+        x, status, message = minpack_lm(resid, jac, x0, max_nfev=500)
     except (ValueError, TypeError, np.linalg.LinAlgError) as exc:
-        return _LMFit(False, f"Levenberg-Marquardt failed: {exc}", n=n)
+        return LMFit(False, f"Levenberg-Marquardt failed: {exc}", n=n)
     at_bound: tuple = ()
     if not (np.all(np.isfinite(x)) and np.all(x[:3] >= lo) and np.all(x[:3] <= hi)):
         # LM left the physical box (e.g. nu -> 0 or Sigma_c outside the data): refit inside it and say so
@@ -201,16 +217,16 @@ def _lm_solve(resid, jac, x0: np.ndarray, bounds, n: int, c: float) -> _LMFit:
                 resid, x0b, jac=jac, method="trf", bounds=(lob, hib), x_scale="jac", max_nfev=500
             )
         except (ValueError, np.linalg.LinAlgError) as exc:
-            return _LMFit(False, f"bounded refit failed: {exc}", n=n)
+            return LMFit(False, f"bounded refit failed: {exc}", n=n)
         x, status, message = res.x, res.status, res.message
         tol = 1e-6 * (hi - lo)
         at_bound = tuple(
-            name for i, name in enumerate(_NAMES[:3]) if x[i] - lo[i] < tol[i] or hi[i] - x[i] < tol[i]
+            name for i, name in enumerate(PARAM_NAMES[:3]) if x[i] - lo[i] < tol[i] or hi[i] - x[i] < tol[i]
         )
         if not at_bound:
             at_bound = ("LM left the box; refitted inside it",)
     if not (status > 0 and np.all(np.isfinite(x))):
-        return _LMFit(False, f"fit did not converge: {message}", n=n)
+        return LMFit(False, f"fit did not converge: {message}", n=n)
     r = resid(x)
     chi2 = float(r @ r)
     J = jac(x)
@@ -226,22 +242,22 @@ def _lm_solve(resid, jac, x0: np.ndarray, bounds, n: int, c: float) -> _LMFit:
         cov = cov * (chi2 / dof)
     T = np.concatenate((np.ones(3), c ** (-powers.astype(float))))
     x_out = x * T
-    return _LMFit(True, "ok", x=x_out, cov=cov * np.outer(T, T), chi2=chi2, n=n, at_bound=at_bound)
+    return LMFit(True, "ok", x=x_out, cov=cov * np.outer(T, T), chi2=chi2, n=n, at_bound=at_bound)
 
 
 @dataclass
-class _WindowFit:
+class WindowFit:
     X_max: float
     L_min: float
     status: str
-    fit: _LMFit | None = None
+    fit: LMFit | None = None
     mask: np.ndarray | None = None
     settled: bool = False
     n_iter: int = 0
     start: str = ""
 
     @property
-    def lm(self) -> _LMFit:
+    def lm(self) -> LMFit:
         """The LM fit of a window whose status is "ok"."""
         if self.fit is None or self.fit.x.size == 0:
             raise ValueError(f"window (X_max={self.X_max:g}, L_min={self.L_min:g}) has no fit: {self.status}")
@@ -256,7 +272,7 @@ class _WindowFit:
             )
         return self.mask
 
-    def row(self, d: _Data | None) -> dict:
+    def row(self, d: FitData | None) -> dict:
         row = {
             "X_max": self.X_max,
             "L_min": self.L_min,
@@ -267,7 +283,7 @@ class _WindowFit:
             "dof": 0,
             "chi2_per_dof": np.nan,
         }
-        for name in _NAMES:
+        for name in PARAM_NAMES:
             row[name] = np.nan
             row[f"{name}_err"] = np.nan
         row.update({"settled": self.settled, "n_iter": self.n_iter, "at_bound": "", "start": self.start})
@@ -275,7 +291,7 @@ class _WindowFit:
             f = self.fit
             sc = f.x[0]
             sig = d.sigma[self.sel]
-            vals, errs = _values_errors(f)
+            vals, errs = values_errors(f)
             row.update(
                 {
                     "n_points": f.n,
@@ -286,12 +302,12 @@ class _WindowFit:
                     "at_bound": ",".join(f.at_bound),
                 }
             )
-            for name in _NAMES:
+            for name in PARAM_NAMES:
                 row[name], row[f"{name}_err"] = vals[name], errs[name]
         return row
 
 
-def _values_errors(f: _LMFit) -> tuple[dict, dict]:
+def values_errors(f: LMFit) -> tuple[dict, dict]:
     sc, nu, b = f.x[:3]
     C = f.cov[:3, :3]
     # beta = (beta/nu) nu, first-order propagation with the nu-(beta/nu) covariance
@@ -307,36 +323,36 @@ def _values_errors(f: _LMFit) -> tuple[dict, dict]:
     return vals, errs
 
 
-def _fit_window(
-    d: _Data, X_max: float, L_min: float, start, bounds, max_iter: int, a_start=None
-) -> _WindowFit:
+def fit_window(
+    d: FitData, X_max: float, L_min: float, start, bounds, max_iter: int, a_start=None
+) -> WindowFit:
     """LM fit with the window X < X_max, L >= L_min re-selected at each new Sigma_c until it settles."""
     start = np.asarray(start, dtype=float)
     mask = d.window(start[0], X_max, L_min)
-    history: list[tuple[bytes, _LMFit, np.ndarray]] = []
+    history: list[tuple[bytes, LMFit, np.ndarray]] = []
     for it in range(1, max_iter + 1):
         if mask.sum() < MIN_POINTS:
-            return _WindowFit(X_max, L_min, f"too few points ({int(mask.sum())} < {MIN_POINTS})", n_iter=it)
-        fit = _lm(d, mask, start, a_start, bounds)
+            return WindowFit(X_max, L_min, f"too few points ({int(mask.sum())} < {MIN_POINTS})", n_iter=it)
+        fit = lm_fit(d, mask, start, a_start, bounds)
         if not fit.ok:
-            return _WindowFit(X_max, L_min, fit.message, n_iter=it)
+            return WindowFit(X_max, L_min, fit.message, n_iter=it)
         new = d.window(fit.x[0], X_max, L_min)
         key = mask.tobytes()
         history.append((key, fit, mask))
         if np.array_equal(new, mask):
-            return _WindowFit(X_max, L_min, "ok", fit=fit, mask=mask, settled=True, n_iter=it)
+            return WindowFit(X_max, L_min, "ok", fit=fit, mask=mask, settled=True, n_iter=it)
         seen = [h[0] for h in history]
         if new.tobytes() in seen:
             # the window cycles between point sets: keep the best fit of the cycle, and say it did not settle
             cyc = history[seen.index(new.tobytes()) :]
             _k, best, m = min(cyc, key=lambda h: h[1].chi2 / max(h[1].n - N_PARAMS, 1))
-            return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
+            return WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=it)
         mask, start, a_start = new, fit.x[:3], fit.x[3:]
     _, best, m = history[-1]
-    return _WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=max_iter)
+    return WindowFit(X_max, L_min, "ok", fit=best, mask=m, settled=False, n_iter=max_iter)
 
 
-def _check_window_args(X_max, L_min) -> None:
+def check_window_args(X_max, L_min) -> None:
     for x in X_max:
         if not (np.isfinite(x) and x > 0):
             raise ParameterError(f"X_max values must be > 0 (got {x})")
@@ -346,6 +362,6 @@ def _check_window_args(X_max, L_min) -> None:
                 raise ParameterError(f"L_min values must be >= 1 (got {v})")
 
 
-def _finite_or_none(v):
+def finite_or_none(v):
     v = float(v)
     return v if math.isfinite(v) else None

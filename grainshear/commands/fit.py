@@ -1,7 +1,9 @@
 """``grainshear fit``: Sigma_c, nu and beta/nu from <gamma_ms>^-1 by the finite-size-scaling fit of App. B.
 
-SOURCE is a CSV of runs (L, sigma, gamma_ms or delta_ms, censored) or of points (L, sigma, y, y_err), or a
-sweep results directory. The input is checked, and the fit done, before anything is written.
+SOURCE is a CSV of runs (L, sigma, gamma_ms or delta_ms, censored) or of points (L, sigma, y, y_err), a
+sweep results directory, or a ``grainshear reproduce`` output directory (``sweeps/<geometry>/``, or a
+committed results directory's ``runs/<geometry>.csv.gz``: each geometry is fitted in turn, with the report's
+defaults, so the numbers are the report's). The input is checked, and the fit done, before anything is written.
 """
 
 from __future__ import annotations
@@ -11,9 +13,14 @@ import math
 import os
 
 from .. import atomic
-from ..analysis import DEFAULT_X_MAX, FitResult, consistency, fit_critical
+from ..analysis import DEFAULT_X_MAX, FitOptions, FitResult, consistency, fit_critical
+from ..analysis.agreement import agreement
 from ..analysis.consistency import PARAMETERS, check_values
 from ..errors import ParameterError
+from ..study.paper import PAPER_SECTIONS, paper_values
+
+#: the geometries a reproduce directory may hold, in the report's order
+GEOMETRIES = ("shear3d", "shear2d", "riverbed")
 
 #: files written into --out
 OUTPUT_FILES = ("windows.csv", "points.csv", "fit.json")
@@ -77,15 +84,30 @@ def add_parser(subparsers) -> None:
         "--compare",
         metavar="VALUES",
         default=None,
-        help="critical values to test the data against, e.g. sigma_c=0.11,nu=1.84,beta_over_nu=0.57: chi2/n "
-        "and p-value with them held fixed (only g refitted), and whether they lie in the joint 95%% region "
-        "(when the data cannot be fitted, the test at fixed values alone, JSON keys fit_error and compare)",
+        help="published values to compare with, e.g. sigma_c=0.11+-0.01,nu=1.84+-0.3,beta_over_nu=0.57+-0.06 "
+        "(an error may be left out: 0), or 'paper' (the paper's values of the geometry: shear3d, shear2d or "
+        "riverbed, from the run table or 'paper:shear2d'): the one consistency rule, both uncertainties "
+        "counted, one p-value (JSON key agreement); beside it the goodness of fit at those values held fixed "
+        "(key compare; when the data cannot be fitted, that test alone, keys fit_error and compare)",
     )
     p.add_argument(
         "--omega",
-        default=None,
+        default="1",
         metavar="OMEGA",
-        help="also fit a correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u); a number, or 'fit'",
+        help="exponent of the correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) that is fitted "
+        "beside the plain fit (default 1; 'fit' fits it too)",
+    )
+    p.add_argument(
+        "--correction",
+        choices=("test", "always", "never"),
+        default="test",
+        help="keep the correction when a likelihood-ratio test at 5%% asks for it (test, the default), always, "
+        "or never fit it",
+    )
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also print the fit's details (its bookkeeping of every window)",
     )
     p.add_argument(
         "--keep-all-points",
@@ -104,8 +126,25 @@ def add_parser(subparsers) -> None:
 
 
 def parse_compare(text: str) -> dict:
-    """``"sigma_c=0.11,nu=1.84,beta_over_nu=0.57"`` as a dict of floats; a ParameterError names what is wrong."""
+    """``"sigma_c=0.11,nu=1.84,beta_over_nu=0.57"`` as a dict of floats; a ParameterError names what is wrong.
+    Each value may carry its error, ``0.11+-0.01`` (see :func:`parse_published`)."""
+    return {k: v for k, (v, _) in parse_published(text).items()}
+
+
+def parse_published(text: str, geometry: str | None = None) -> dict:
+    """``"sigma_c=0.11+-0.01,..."`` (errors optional) or ``"paper"`` / ``"paper:GEOMETRY"`` (the paper's values
+    of the one paper-values table) as ``{name: (value, err)}``; a ParameterError names what is wrong."""
+    text = str(text).strip()
+    if text == "paper" or text.startswith("paper:"):
+        g = text.partition(":")[2] or geometry
+        if g not in PAPER_SECTIONS:
+            raise ParameterError(
+                f"--compare {text}: name the geometry, one of {', '.join(PAPER_SECTIONS)} (e.g. paper:shear2d)"
+            )
+        sec = paper_values()[PAPER_SECTIONS[g]]
+        return {n: (float(sec[n]["value"]), float(sec[n]["err"])) for n in PARAMETERS}
     out: dict = {}
+    errs: dict = {}
     for item in str(text).split(","):
         item = item.strip()
         if not item:
@@ -120,22 +159,28 @@ def parse_compare(text: str) -> dict:
             raise ParameterError(
                 f"--compare: unknown parameter {name!r}; the names are {', '.join(PARAMETERS)}"
             )
+        val, _, err = val.partition("+-")
         try:
             v = float(val)
+            e = float(err) if err.strip() else 0.0
         except ValueError as exc:
             raise ParameterError(f"--compare: {name} must be a number (got {val.strip()!r})") from exc
         if not math.isfinite(v):
             raise ParameterError(f"--compare: {name} must be finite (got {val.strip()!r})")
+        if not (math.isfinite(e) and e >= 0):
+            raise ParameterError(f"--compare: the error of {name} must be >= 0 (got {err.strip()!r})")
         if name in out:
             raise ParameterError(f"--compare: {name} given twice")
         out[name] = v
+        errs[name] = e
     missing = [p for p in PARAMETERS if p not in out]
     if missing:
         raise ParameterError(f"--compare: missing {', '.join(missing)} (give all of {', '.join(PARAMETERS)})")
     try:
-        return check_values(out)
+        vals = check_values(out)
     except ParameterError as exc:
         raise ParameterError(f"--compare: {exc}") from None
+    return {n: (vals[n], errs[n]) for n in PARAMETERS}
 
 
 def _omega(text):
@@ -160,21 +205,52 @@ def read_source(source: str):
     return source
 
 
-def result_dict(result: FitResult, compare=None) -> dict:
-    """The JSON of a fit, with ``compare`` (the consistency verdict) when one was asked for."""
+def geometry_sources(source: str) -> dict:
+    """``{geometry: source}`` of a ``grainshear reproduce`` output directory (``sweeps/<geometry>/``) or a
+    committed results directory (``runs/<geometry>.csv.gz`` or ``.csv``); empty for anything else."""
+    if not os.path.isdir(source):
+        return {}
+    out = {}
+    for g in GEOMETRIES:
+        sweep = os.path.join(source, "sweeps", g)
+        tables = [os.path.join(source, "runs", f"{g}.csv{ext}") for ext in (".gz", "")]
+        if os.path.isdir(sweep):
+            out[g] = sweep
+        else:
+            found = [t for t in tables if os.path.isfile(t)]
+            if found:
+                out[g] = found[0]
+    return out
+
+
+def _value_of(table, geometry: str | None, value: str | None) -> str | None:
+    """The observable the report fits: delta_ms for the riverbed, gamma_ms for simple shear."""
+    if value is not None:
+        return value
+    g = geometry
+    if g is None and hasattr(table, "columns") and "geometry" in table.columns and len(table):
+        g = "riverbed" if str(table["geometry"].iloc[0]) == "riverbed" else None
+    return "delta_ms" if g == "riverbed" else None
+
+
+def result_dict(result: FitResult, compare=None, agree=None) -> dict:
+    """The JSON of a fit, with ``agreement`` (the one consistency rule) and ``compare`` (the goodness of fit at
+    the values held fixed) when a comparison was asked for."""
     out = result.to_dict()
+    if agree is not None:
+        out["agreement"] = agree.to_dict()
     if compare is not None:
         out["compare"] = compare.to_dict()
     return out
 
 
-def write_outputs(result: FitResult, out: str, compare=None) -> list[str]:
+def write_outputs(result: FitResult, out: str, compare=None, agree=None) -> list[str]:
     """Write the window scan, the points and the whole result into directory ``out``; return the paths."""
     os.makedirs(out, exist_ok=True)
     paths = [os.path.join(out, name) for name in OUTPUT_FILES]
     atomic.write_text(paths[0], result.windows.to_csv(index=False))
     atomic.write_text(paths[1], result.points.to_csv(index=False))
-    atomic.write_text(paths[2], json.dumps(result_dict(result, compare), indent=2) + "\n")
+    atomic.write_text(paths[2], json.dumps(result_dict(result, compare, agree), indent=2) + "\n")
     return paths
 
 
@@ -194,7 +270,7 @@ def _ci(iv) -> str:
     return f"[{f(iv[0])}, {f(iv[1])}]"
 
 
-def _summary(r: FitResult, compare=None) -> str:
+def _summary(r: FitResult, compare=None, agree=None, verbose: bool = False) -> str:
     lines = [
         f"Sigma_c      = {_fmt(r.sigma_c, r.sigma_c_err)}",
         f"nu           = {_fmt(r.nu, r.nu_err)}",
@@ -231,17 +307,35 @@ def _summary(r: FitResult, compare=None) -> str:
         )
     if r.correction is not None and "error" not in r.correction:
         c = r.correction
+        dec = c.get("decision", {})
+        kept = "kept" if dec.get("kept") else "not kept"
         lines.append(
             f"corrected   : Sigma_c {c['sigma_c']:.4g}, nu {c['nu']:.4g}, beta/nu {c['beta_over_nu']:.4g}, "
-            f"b {c['b']:.3g}, omega {c['omega']:.3g} (chi2/n {c['chi2_per_dof']:.3g})"
+            f"b {c['b']:.3g}, omega {c['omega']:.3g} (chi2/n {c['chi2_per_dof']:.3g}); {kept} "
+            f"({dec.get('criterion', '')}: Delta chi2 = {_num(dec.get('delta_chi2'))} against "
+            f"{_num(dec.get('threshold'))})"
+        )
+    if r.uncorrected is not None:
+        u = r.uncorrected
+        lines.append(
+            f"uncorrected : Sigma_c {_fmt(u['sigma_c'], u['sigma_c_err'])}, nu {_fmt(u['nu'], u['nu_err'])}, "
+            f"beta/nu {_fmt(u['beta_over_nu'], u['beta_over_nu_err'])} (chi2/n {u['chi2_per_dof']:.3g})"
+        )
+    if agree is not None:
+        lines.append(f"verdict     : {agree.sentence}")
+        lines.append(
+            "  per value : "
+            + "; ".join(
+                f"{k} {p['verdict']}" + (f" (z = {p['z']:.2g})" if p["z"] is not None else "")
+                for k, p in agree.parameters.items()
+            )
         )
     if compare is not None:
         lines.append(
-            f"compare     : {', '.join(f'{k}={v:g}' for k, v in compare.values.items())}: chi2/n "
-            f"{compare.chi2_per_dof:.3g} (n = {compare.dof}), p = {compare.p_value:.3g}; "
-            f"{'inside' if compare.inside_joint_95 else 'outside'} the joint 95% region"
+            f"at fixed   : {', '.join(f'{k}={v:g}' for k, v in compare.values.items())} held fixed: chi2/n "
+            f"{compare.chi2_per_dof:.3g} (n = {compare.dof}), p = {compare.p_value:.3g} (goodness of fit, no verdict)"
         )
-    lines.append(f"reliable    : {'yes' if r.reliable else 'no (see the warnings)'}")
+    lines.append(f"reliable    : {'yes' if r.reliable else 'no'}: {r.reliability}")
     if r.grid is not None:
         g = r.grid
         lines.append(
@@ -249,7 +343,35 @@ def _summary(r: FitResult, compare=None) -> str:
             f"chi2/n {g.chi2_per_dof:.3g}"
         )
     lines += [f"warning: {w}" for w in r.warnings]
+    if verbose:
+        lines += [f"detail : {w}" for w in r.details]
+    elif r.details:
+        lines.append(
+            f"({len(r.details)} detail(s) of the fit's bookkeeping: --verbose, or the JSON's details)"
+        )
     return "\n".join(lines)
+
+
+def _num(v) -> str:
+    return "—" if v is None else f"{v:.3g}"
+
+
+def options_from(args, value=None) -> FitOptions:
+    """The fit's options from the command line (the report's defaults where nothing is given)."""
+    return FitOptions(
+        X_max=tuple(args.x_max),
+        L_min=None if args.l_min is None else tuple(args.l_min),
+        primary=None if args.primary is None else tuple(args.primary),
+        initial=None if args.initial is None else tuple(args.initial),
+        n_bootstrap=args.bootstrap,
+        grid=not args.no_grid,
+        seed=args.seed,
+        value=value,
+        select=not args.keep_all_points,
+        omega=_omega(args.omega),
+        correction=args.correction,
+        strict=args.strict,
+    )
 
 
 def run(args) -> int:
@@ -259,25 +381,44 @@ def run(args) -> int:
         raise ParameterError(f"--out {out!r} exists and is not a directory")
     if args.bootstrap is not None and args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0 (got {args.bootstrap})")
-    values = None if args.compare is None else parse_compare(args.compare)
-    omega = _omega(args.omega)
-    table = read_source(args.source)
+    options_from(args)  # every option checked before anything is read
+    many = geometry_sources(args.source)
+    if not many:
+        return _fit_one(args, args.source, None, out)
+    if args.json:
+        results = {}
+        for g, src in many.items():
+            results[g] = _fit_one(args, src, g, None if out is None else os.path.join(out, g), collect=True)
+        print(json.dumps(results, indent=2))
+        return 0
+    for g, src in many.items():
+        print(f"== {g} ({os.path.relpath(src, args.source)}) ==")
+        _fit_one(args, src, g, None if out is None else os.path.join(out, g))
+    return 0
+
+
+def _fit_one(args, source: str, geometry: str | None, out, collect: bool = False):
+    """Fit one table; print (or, with ``collect``, return) its result. A geometry of a reproduce directory that
+    cannot be fitted says why and the others go on."""
+    table = read_source(source)
+    value = _value_of(table, geometry, args.value)
+    o = options_from(args, value)
+    published = None
+    if args.compare is not None:
+        g = geometry
+        if g is None and hasattr(table, "columns") and "geometry" in table.columns and len(table):
+            first = table.iloc[0]
+            g = "riverbed" if first["geometry"] == "riverbed" else f"shear{int(first.get('dim', 2))}d"
+        published = parse_published(args.compare, g)
+    values = None if published is None else {k: v for k, (v, _) in published.items()}
     try:
-        result = fit_critical(
-            table,
-            X_max=args.x_max,
-            L_min=args.l_min,
-            primary=None if args.primary is None else tuple(args.primary),
-            initial=None if args.initial is None else tuple(args.initial),
-            n_bootstrap=args.bootstrap,
-            grid=not args.no_grid,
-            seed=args.seed,
-            value=args.value,
-            select=not args.keep_all_points,
-            omega=omega,
-            strict=args.strict,
-        )
+        result = fit_critical(table, o)
     except ParameterError as exc:
+        if geometry is not None and "no window has enough points" in str(exc) and values is None:
+            if collect:
+                return {"fit_error": str(exc)}
+            print(f"no fit: {exc}")
+            return 0
         if values is None or "no window has enough points" not in str(exc):
             raise
         # the data cannot be fitted, but the values can still be tested against them (no joint region)
@@ -285,29 +426,34 @@ def run(args) -> int:
             table,
             values,
             L_min=None if args.l_min is None else min(args.l_min),
-            value=args.value,
+            value=value,
             select=not args.keep_all_points,
         )
+        if collect:
+            return {"fit_error": str(exc), "compare": verdict.to_dict()}
         if args.json:
             print(json.dumps({"fit_error": str(exc), "compare": verdict.to_dict()}, indent=2))
         else:
             print(f"no fit: {exc}")
             c = verdict
             print(
-                f"compare     : {', '.join(f'{k}={v:g}' for k, v in c.values.items())}: chi2/n "
+                f"at fixed   : {', '.join(f'{k}={v:g}' for k, v in c.values.items())}: chi2/n "
                 f"{c.chi2_per_dof:.3g} (n = {c.dof}, X_max = {c.X_max:g}, L_min = {c.L_min:g}), "
-                f"p = {c.p_value:.3g}; no joint region without a fit"
+                f"p = {c.p_value:.3g}; no verdict without a fit"
             )
             if out is not None:
                 print("nothing written (no fit)")
         return 0
     verdict = None if values is None else consistency(result, values)
+    agree = None if published is None else agreement(result, published)
     if out is not None:
-        write_outputs(result, out, verdict)
+        write_outputs(result, out, verdict, agree)
+    if collect:
+        return result_dict(result, verdict, agree)
     if args.json:
-        print(json.dumps(result_dict(result, verdict), indent=2))
+        print(json.dumps(result_dict(result, verdict, agree), indent=2))
     else:
-        print(_summary(result, verdict))
+        print(_summary(result, verdict, agree, verbose=args.verbose))
         if out is not None:
             print(f"wrote {', '.join(OUTPUT_FILES)} to {out}")
     return 0

@@ -285,9 +285,9 @@ def fit_notes(ctx) -> list[tuple[str, list[dict]]]:
             )
             lines.append(
                 _line(
-                    f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start, against "
-                    f"the applied shear); the exponential statistics need {obs} ≥ 0, so they are left out of "
-                    f"⟨{obs}⟩ and the fits.",
+                    f"{len(neg)} run(s) ended with {obs} < 0 (the plate finished behind its start: the "
+                    f"packing compacted under p and carried it back against the applied shear); {obs} is a "
+                    f"signed displacement, so they count in ⟨{obs}⟩ and the fits, as in grainshear fit.",
                     where + ".",
                 )
             )

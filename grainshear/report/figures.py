@@ -60,12 +60,19 @@ def _fit_caption(a) -> str:
 
 
 def _paper_collapse(a, paper: dict) -> str:
+    """The paper's own collapse values beside its fitted ones, both from the one paper-values table (they
+    differ in the paper itself: its figure captions round differently from its fit)."""
     sec = paper.get(PAPER_SECTIONS[a.geometry], {})
+    names = ("sigma_c", "nu", "beta_over_nu")
+    fitted = ", ".join(
+        f"{n} = {sec[n]['value']:g} ± {sec[n]['err']:g}" for n in names if isinstance(sec.get(n), dict)
+    )
     for k, v in sec.items():
         if k.startswith("collapse_used_in_fig") and isinstance(v, dict):
             return (
-                f" The paper's collapse (Fig. {k.removeprefix('collapse_used_in_fig')}) used "
-                + ", ".join(f"{n} = {v[n]:g}" for n in ("sigma_c", "nu", "beta_over_nu") if n in v)
+                f" The paper's collapse (its Fig. {k.removeprefix('collapse_used_in_fig')}) used "
+                + ", ".join(f"{n} = {v[n]:g}" for n in names if n in v)
+                + (f"; its fit gives {fitted} (the values the comparison uses)" if fitted else "")
                 + "."
             )
     return ""

@@ -54,7 +54,7 @@ class StudyAnalysis:
         shear only).
     counts : dict, runs named by the study, finished, ms, censored (:data:`~grainshear.status.CENSORED_STATUSES`:
         strain or step cap), prepare_cap (the Sigma = 0 preparation never reached MS: no value, counted apart,
-        not censored), failed, pending, negative (a value below zero: left out of the statistics, see
+        not censored), failed, pending, negative (a value below zero: kept in the statistics, see
         :func:`value_runs`).
     negative : DataFrame, those runs (L, sigma, seed, value, status).
     sessions : DataFrame or None, the sweep sessions on the study's directory
@@ -128,9 +128,10 @@ def value_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
     -------
     DataFrame with columns L (int), sigma (float), ``value`` (float), censored (bool): the runs whose status
     is one of :data:`VALUE_STATUSES` and whose value is finite (failed, pending and prepare_cap runs have
-    none) and >= 0. A run can end with the plate behind where it started (gamma_ms < 0: the packing
-    rearranged and the plate slid back against tau); the exponential statistics of the analysis need values
-    >= 0, so such runs are left out here and counted by :func:`negative_runs`.
+    none). A run can end with the plate behind where it started (gamma_ms < 0: the packing compacted under p
+    and carried the plate back against tau); gamma_ms is the plate's signed displacement over its height, so
+    such runs are kept, as the analysis keeps them (``grainshear fit`` on the same table gives the same
+    numbers), and counted by :func:`negative_runs`.
     """
     if table.empty or value not in table.columns:
         return pd.DataFrame(
@@ -143,7 +144,7 @@ def value_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
         )
     t = table[table["status"].isin(_VALUE)]
     vals = pd.to_numeric(t[value], errors="coerce").to_numpy(dtype=float)
-    t = t[np.isfinite(vals) & (vals >= 0)]
+    t = t[np.isfinite(vals)]
     return pd.DataFrame(
         {
             "L": t["L"].astype(int).to_numpy(),
@@ -155,8 +156,8 @@ def value_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
 
 
 def negative_runs(table: pd.DataFrame, value: str) -> pd.DataFrame:
-    """The runs with a value below zero (left out of the statistics by :func:`value_runs`): columns L,
-    sigma, seed, ``value``, status."""
+    """The runs with a value below zero (kept in the statistics, see :func:`value_runs`): columns L, sigma,
+    seed, ``value``, status."""
     if table.empty or value not in table.columns:
         return pd.DataFrame(columns=["L", "sigma", "seed", value, "status"])
     t = table[table["status"].isin(_VALUE)]

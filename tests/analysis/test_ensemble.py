@@ -185,15 +185,21 @@ def test_exponential_fit_with_censoring():
             pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, np.nan]}),
             "'gamma_ms' has 1 NaN",
         ),
-        (pd.DataFrame({"L": [10, 10], "sigma": [0.1, 0.1], "gamma_ms": [1.0, -0.5]}), ">= 0"),
         (pd.DataFrame({"L": [10], "sigma": [0.1], "gamma_ms": [1.0], "censored": ["maybe"]}), "boolean"),
         (pd.DataFrame({"L": [0], "sigma": [0.1], "gamma_ms": [1.0]}), "positive integer"),
     ],
-    ids=["missing L", "no observable", "NaN", "negative strain", "censored not bool", "L = 0"],
+    ids=["missing L", "no observable", "NaN", "censored not bool", "L = 0"],
 )
 def test_bad_run_tables_name_the_problem(runs, match):
     with pytest.raises(ParameterError, match=match):
         ensemble_stats(runs)
+
+
+def test_a_negative_strain_is_kept_in_the_mean():
+    """gamma_ms is the plate's signed displacement over its height: a run that ends behind its start counts."""
+    runs = pd.DataFrame({"L": [10, 10, 10], "sigma": [0.1] * 3, "gamma_ms": [1.0, -0.5, 0.5]})
+    p = ensemble_stats(runs).iloc[0]
+    assert p["mean"] == pytest.approx(1.0 / 3) and p["y"] == pytest.approx(3.0) and p["n"] == 3
 
 
 def test_bad_arrays_name_the_problem():

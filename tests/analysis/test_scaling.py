@@ -176,7 +176,7 @@ def test_the_window_is_self_consistent_and_the_scan_is_tabulated():
         assert (r.points["in_window"] == expect).all()
     # scanning L_min stops once a window would have too few points
     assert any("too few points" in s for s in w["status"])
-    assert any("too few points" in s for s in r.warnings)
+    assert any("too few points" in s for s in r.details)  # bookkeeping: the details, not the warnings
 
 
 def test_censored_runs_end_to_end_with_bootstrap():
@@ -198,10 +198,12 @@ def test_warnings_for_one_sided_windows_and_bounds():
     r = fit_critical(
         above, X_max=(0.2,), bounds={"sigma_c": (0.05, 0.2)}, initial=(0.11, 1.8, 0.57), grid=False
     )
-    assert any("no points on one side" in s for s in r.warnings)
-    # with the default box (the interior of the measured Sigma) LM's Sigma_c ends on the box's edge
+    assert any("no points on one side" in s for s in r.warnings + r.details)
+    assert not r.reliable and "Sigma" in r.reliability  # and it says which data would fix it
+    # with the default box (the measured Sigma range) LM's Sigma_c ends on the box's edge
     r = fit_critical(above, X_max=(0.3,), initial=(0.11, 1.8, 0.57), grid=False)
-    assert any("parameter bound" in s for s in r.warnings)
+    assert any("parameter bound" in s or "one side" in s for s in r.warnings + r.details)
+    assert not r.reliable
 
 
 def test_a_scaling_form_that_does_not_fit_is_reported():
@@ -314,7 +316,8 @@ def test_grid_search_alone():
     pts = exact_cubic_points()
     g = grid_search(pts, X_max=0.2, window_sigma_c=SC, shape=(21, 21, 21))
     # exact data: the refined grid's minimum is the truth to one (final) grid step
-    assert abs(g.sigma_c - SC) <= g.step[0] and abs(g.nu - NU) <= g.step[1]
+    tol = 1 + 1e-9  # one step, to rounding
+    assert abs(g.sigma_c - SC) <= tol * g.step[0] and abs(g.nu - NU) <= tol * g.step[1]
     assert g.chi2_per_dof_grid.shape == (21, 21, 21)
     # every point, no window
     g_all = grid_search(pts, shape=(11, 11, 11))
