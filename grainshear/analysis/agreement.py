@@ -13,7 +13,8 @@ The verdict is "consistent" when p >= 0.05.
 
 Per parameter, the same numbers alone: z = d / sqrt(sigma_side^2 + err_paper^2), "inside" when |z| <= 1.96 (the
 published value lies inside our 95 % interval widened by the paper's error), "outside" otherwise. A parameter
-whose 95 % interval reaches the search box (or is unbounded) is "not a measurement": it gets no z and is left out
+whose 95 % interval reaches the search box (or is unbounded) on the side facing the published value is "not a
+measurement" there: it gets no z and is left out
 of the joint test (k counts the others; with k = 0 there is no verdict). When the per-parameter verdicts and the
 joint one read differently (each inside but the three together not consistent, or one outside but the three
 together consistent), :attr:`Agreement.sentence` says so in one sentence.
@@ -144,27 +145,25 @@ def check_published(published) -> dict:
     return out  # other keys of a paper section (L, phi_J, ...) are not compared
 
 
-def _interval(fit, name: str) -> tuple[float | None, float | None, bool]:
-    """(low, high, open) of the fit's 95 % interval of ``name``: open when it reaches the box or is unbounded."""
+def _interval(fit, name: str) -> tuple[float | None, float | None, bool, bool]:
+    """(low, high, open low, open high) of the fit's 95 % interval of ``name``: open where it reaches the
+    search box or is unbounded."""
     ci = _get(fit, "ci95") or {}
     iv = ci.get(name) if isinstance(ci, dict) else None
     if iv is None:
         iv = _get(fit, f"{name}_ci95")
     if iv is None:
-        return None, None, True
+        return None, None, True, True
     lo, hi = iv
-    is_open = lo is None or hi is None
-    prof = _get(fit, "profile_ci")
-    if prof is not None and not isinstance(prof, dict):
-        prof = None
-    if isinstance(prof, dict) and "95" in prof:
-        p = prof["95"].get(name)
-        if p is not None:
-            is_open = is_open or bool(getattr(p, "open_low", False) or getattr(p, "open_high", False))
+    ol, oh = lo is None, hi is None
     opened = _get(fit, "open_intervals")
-    if opened is not None and name in opened:
-        is_open = True
-    return lo, hi, is_open
+    if isinstance(opened, dict) and name in opened:
+        ol, oh = ol or bool(opened[name][0]), oh or bool(opened[name][1])
+    prof = _get(fit, "profile_ci")
+    if opened is None and isinstance(prof, dict) and "95" in prof and prof["95"].get(name) is not None:
+        p = prof["95"][name]
+        ol, oh = ol or bool(getattr(p, "open_low", False)), oh or bool(getattr(p, "open_high", False))
+    return lo, hi, ol, oh
 
 
 def _get(obj, name, default=None):
@@ -209,7 +208,7 @@ def agreement(
     used: list[int] = []
     sig_side: list[float] = []
     for i, n in enumerate(PARAMETERS):
-        lo, hi, is_open = _interval(fit, n)
+        lo, hi, ol, oh = _interval(fit, n)
         pv, pe = pub[n]
         row: dict = {
             "ours": best[n],
@@ -219,11 +218,12 @@ def agreement(
             "sigma": None,
             "z": None,
         }
-        if is_open or lo is None or hi is None:
+        below = pv < best[n]  # the side of our interval that faces the published value
+        end = lo if below else hi
+        if (ol if below else oh) or end is None:
             row["verdict"] = NOT_A_MEASUREMENT
         else:
-            s = (best[n] - lo) / Z95 if pv < best[n] else (hi - best[n]) / Z95
-            s = max(float(s), 0.0)
+            s = max(abs(best[n] - float(end)) / Z95, 0.0)
             tot = math.hypot(s, pe)
             z = (best[n] - pv) / tot if tot > 0 else (0.0 if best[n] == pv else math.inf)
             row.update(sigma=s, z=float(z), verdict=INSIDE if abs(z) <= Z95 else OUTSIDE)

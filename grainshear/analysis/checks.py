@@ -46,14 +46,14 @@ class Intervals:
     ci68: dict
     ci95: dict
     method: str
-    open_ends: tuple
+    open_ends: dict
     details: tuple = ()
 
 
 def interval_estimates(inp: FitInput, choice: Choice, options: FitOptions | None = None) -> Intervals:
     """Step 4: 68 % and 95 % intervals from the profile of chi^2 on the primary window's points and from the
-    bootstrap percentiles over the runs (failed refits counted), reported as their union; ``open_ends`` names
-    the parameters whose 95 % interval reaches the search box (or is unbounded)."""
+    bootstrap percentiles over the runs (failed refits counted), reported as their union; ``open_ends`` maps
+    each parameter whose 95 % interval reaches the search box (or is unbounded) to [open low, open high]."""
     o = options or FitOptions()
     d, prim = inp.data, choice.primary
     dof = prim.lm.n - N_PARAMS
@@ -99,12 +99,16 @@ def interval_estimates(inp: FitInput, choice: Choice, options: FitOptions | None
         m for m, src in (("profile chi^2", prof), ("bootstrap percentiles", boot_ci)) if src is not None
     )
     method = (method + (" (their union)" if prof is not None and boot_ci is not None else "")) or "none"
-    open_ends = tuple(
-        n
-        for n in _CRIT
-        if (prof is not None and (prof["95"][n].open_low or prof["95"][n].open_high))
-        or (ci95[n] is not None and None in ci95[n])
-    )
+    open_ends = {}
+    for n in _CRIT:
+        lo_open = (prof is not None and prof["95"][n].open_low) or (
+            ci95[n] is not None and ci95[n][0] is None
+        )
+        hi_open = (prof is not None and prof["95"][n].open_high) or (
+            ci95[n] is not None and ci95[n][1] is None
+        )
+        if lo_open or hi_open:
+            open_ends[n] = [bool(lo_open), bool(hi_open)]
     return Intervals(
         prof,
         boot_ci,
@@ -217,10 +221,11 @@ def run_checks(
     return Checks(g_res, grid_disagrees, drift, corr, cc, tuple(warn), tuple(details))
 
 
-def wald_intervals(corr: dict, bounds: tuple) -> tuple[dict, dict, tuple]:
-    """68 % and 95 % Wald intervals of the corrected fit (value +- z sd), cut at the box (then open)."""
+def wald_intervals(corr: dict, bounds: tuple) -> tuple[dict, dict, dict]:
+    """68 % and 95 % Wald intervals of the corrected fit (value +- z sd), cut at the box (then open there):
+    ``{level: {name: Interval}}``, the same as lists, and {name: [open low, open high]} of the 95 % ones."""
     ci: dict = {"68": {}, "95": {}}
-    opened = []
+    opened = {}
     for k, n in enumerate(_CRIT):
         v, s = corr[n], corr[f"{n}_err"]
         lo_b, hi_b = bounds[k]
@@ -229,13 +234,20 @@ def wald_intervals(corr: dict, bounds: tuple) -> tuple[dict, dict, tuple]:
             ol, oh = lo <= lo_b, hi >= hi_b
             ci[level][n] = Interval(max(lo, lo_b), min(hi, hi_b), ol, oh)
             if level == "95" and (ol or oh or not math.isfinite(s)):
-                opened.append(n)
+                opened[n] = [bool(ol or not math.isfinite(s)), bool(oh or not math.isfinite(s))]
     lists = {lv: {n: iv.as_list() for n, iv in per.items()} for lv, per in ci.items()}
-    return ci, lists, tuple(opened)
+    return ci, lists, opened
 
 
 def reliability(inp, scan, choice, ivs, chk, open_ends) -> tuple[bool, str]:
-    """Whether the numbers can be quoted, and one sentence: what makes them unreliable and what data fix it."""
+    """Whether the numbers can be quoted, and one sentence: what makes them unreliable and what data fix it.
+
+    Unreliable: a fallback window (none of the paper's windows gave a clean fit), a primary window given by
+    hand that is not clean, chi2/n > 2, a grid search that found a lower minimum, the best Sigma_c at the
+    search box, or a 95 % interval open on both sides (the data bound that value on neither side). An
+    interval open on one side only is reported open there and leaves the fit reliable: its error rates on
+    designs that can and cannot see Sigma_c (benchmarks/fit_calibration.py) are what this rule is judged by.
+    """
     prim, d = choice.primary, inp.data
     if choice.fallback is not None:
         return False, "not reliable: " + choice.fallback
@@ -255,18 +267,18 @@ def reliability(inp, scan, choice, ivs, chk, open_ends) -> tuple[bool, str]:
             False,
             "not reliable: the grid search found a lower chi2 than LM (a local minimum); fit with --initial",
         )
-    if open_ends:
-        sc = "sigma_c" in open_ends
+    both = [n for n, (lo, hi) in open_ends.items() if lo and hi]
+    if both:
         where = (
-            "measure Sigma values beyond the end its interval reaches (the grid must bracket Sigma_c)"
-            if sc
+            "measure Sigma values on both sides of Sigma_c, closer to it, and more sizes"
+            if "sigma_c" in both
             else "add larger sizes or more runs per point so that the exponents are bounded"
         )
         return (
             False,
-            f"not reliable: the 95 % interval of {', '.join(open_ends)} reaches the search box; {where}",
+            f"not reliable: the 95 % interval of {', '.join(both)} reaches the search box on both sides; {where}",
         )
     return (
         True,
-        "reliable: a clean fit in the paper's windows, chi2/n <= 2, every 95 % interval inside the box",
+        "reliable: a clean fit in the paper's windows, chi2/n <= 2, every value bounded by the data on a side at least",
     )

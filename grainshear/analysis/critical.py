@@ -99,14 +99,21 @@ def assemble(
         g = np.array([0.0, c["beta_over_nu"], c["nu"]])
         err["beta"] = lm_err["beta"] = float(math.sqrt(max(g @ C[:3, :3] @ g, 0.0)))
     warn = list(inp.warnings) + list(choice.warnings) + list(chk.warnings)
-    if open_ends:
+    both = [n for n, (lo, hi) in open_ends.items() if lo and hi]
+    one = {n: "low" if lo else "high" for n, (lo, hi) in open_ends.items() if not (lo and hi)}
+    if both:
         warn.append(
-            "the 95 % interval of " + ", ".join(open_ends) + " reaches the search box (or is unbounded): "
-            "the data do not bound it"
+            "the 95 % interval of " + ", ".join(both) + " reaches the search box on both sides (or is "
+            "unbounded): the data do not bound it"
         )
     details = (
         list(inp.details) + list(scan.details) + list(choice.details) + list(ivs.details) + list(chk.details)
     )
+    if one:
+        details.append(
+            "the 95 % interval reaches the search box at one end (open there): "
+            + ", ".join(f"{n} ({side})" for n, side in one.items())
+        )
     reliable, why = reliability(inp, scan, choice, ivs, chk, open_ends)
     sc, nu = prim.lm.x[:2]
     pts_all = inp.points
@@ -178,7 +185,7 @@ def assemble(
         uncorrected=uncorrected,
         collapse_check=chk.collapse,
         bounds=tuple(inp.bounds),
-        open_intervals=tuple(open_ends),
+        open_intervals=dict(open_ends),
         options=o,
     )
 

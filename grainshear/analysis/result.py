@@ -123,8 +123,9 @@ class FitResult:
     details : tuple of str
         The fit's bookkeeping (side windows with too few points, at a bound, unsettled; bootstrap refits at a
         bound; the L_min drift): ``grainshear fit --verbose`` and the JSON.
-    open_intervals : tuple of str
-        The parameters whose 95 % interval reaches the search box (or is unbounded): not measured.
+    open_intervals : dict
+        ``{name: [open_low, open_high]}`` of each parameter whose 95 % interval reaches the search box (or is
+        unbounded) there: the data do not bound it on that side.
     options : FitOptions or None
         The options of the fit.
     """
@@ -174,7 +175,7 @@ class FitResult:
     details: tuple = ()
     reliability: str = ""
     uncorrected: dict | None = None
-    open_intervals: tuple = ()
+    open_intervals: dict = field(default_factory=dict)
     options: Any = field(default=None, repr=False)
 
     def g(self, u) -> np.ndarray:
@@ -255,7 +256,7 @@ class FitResult:
                 "collapse_check": self.collapse_check,
                 "details": list(self.details),
                 "reliability": self.reliability,
-                "open_intervals": list(self.open_intervals),
+                "open_intervals": dict(self.open_intervals),
                 "options": None if self.options is None else self.options.to_dict(),
             }
         )

@@ -260,14 +260,15 @@ def _fmt(v: float, e: float | None) -> str:
     return f"{v:.4g} +- {e:.2g}"
 
 
-def _ci(iv) -> str:
+def _ci(iv, opened=(False, False)) -> str:
+    """``[low, high]``; an end at the search box (open: the data do not bound it there) marked "(box)"."""
     if iv is None:
         return "none"
 
-    def f(v):
-        return "open" if v is None else f"{v:.4g}"
+    def f(v, o):
+        return "open" if v is None else f"{v:.4g}" + (" (box)" if o else "")
 
-    return f"[{f(iv[0])}, {f(iv[1])}]"
+    return f"[{f(iv[0], opened[0])}, {f(iv[1], opened[1])}]"
 
 
 def _summary(r: FitResult, compare=None, agree=None, verbose: bool = False) -> str:
@@ -289,7 +290,9 @@ def _summary(r: FitResult, compare=None, agree=None, verbose: bool = False) -> s
             f"({r.n_bootstrap} resamplings)"
         )
     lines.append(
-        "95% intervals: " + ", ".join(f"{k} {_ci(r.ci95[k])}" for k in PARAMETERS) + f" ({r.interval_method})"
+        "95% intervals: "
+        + ", ".join(f"{k} {_ci(r.ci95[k], r.open_intervals.get(k, (False, False)))}" for k in PARAMETERS)
+        + f" ({r.interval_method})"
     )
     if r.points_excluded:
         lines.append(
