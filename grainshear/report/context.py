@@ -229,12 +229,43 @@ def fit_notes(ctx) -> list[tuple[str, list[dict]]]:
                         f"{a.fit_note}.",
                     )
                 )
+            elif getattr(f, "fallback", None):
+                lines.append(_line("Outside the paper's method: a fallback window.", f"{f.fallback}."))
             lines.append(
                 _line(
                     f"Reported window X_max = {f.X_max:g}, L_min = {f.L_min:g}: {f.n_points} points, "
                     f"χ²/n = {f.chi2_per_dof:.3g} (n = {f.dof})."
                 )
             )
+            why = getattr(f, "reliability", "")
+            if why:
+                lines.append(_line(f"Reliability: {why[:1].upper() + why[1:]}."))
+            corr = getattr(f, "correction", None)
+            if isinstance(corr, dict) and "decision" in corr and "error" not in corr:
+                dec = corr["decision"]
+                kept = "kept: the values above are the corrected fit's" if dec.get("kept") else "not kept"
+                u = getattr(f, "uncorrected", None)
+                plain = (
+                    f" Without it: Σ_c = {u['sigma_c']:.4g}, ν = {u['nu']:.3g}, β/ν = {u['beta_over_nu']:.3g}."
+                    if u
+                    else ""
+                )
+                lines.append(
+                    _line(
+                        f"Correction to scaling Y = L^(−β/ν)(1 + b L^(−ω)) g(u), ω = {corr['omega']:.3g}: "
+                        f"b = {corr['b']:.3g}, Σ_c = {corr['sigma_c']:.4g}, ν = {corr['nu']:.3g}, "
+                        f"β/ν = {corr['beta_over_nu']:.3g}, χ²/n = {corr['chi2_per_dof']:.3g}; {kept} "
+                        f"({dec['criterion']}: Δχ² = {dec['delta_chi2']:.3g} against {dec['threshold']:.3g}).{plain}"
+                    )
+                )
+            details = getattr(f, "details", ())
+            if details:
+                lines.append(
+                    _line(
+                        f"{len(details)} detail(s) of the fit's bookkeeping (windows, bootstrap).",
+                        "; ".join(details) + ".",
+                    )
+                )
             cis = {n: getattr(f, f"{n}_ci95", None) for n in ("sigma_c", "nu", "beta_over_nu")}
             lines.append(
                 _line(

@@ -68,6 +68,21 @@ KINDS = (
         "the grid-search cross-check ended on the edge of its box",
     ),
     (
+        "correction",
+        r"the data ask for a correction to scaling",
+        "the data ask for a correction to scaling (likelihood-ratio test at 5 %): the values are the corrected fit's",
+    ),
+    (
+        "open_interval",
+        r"reaches the search box on both sides",
+        "a 95 % interval reaches the search box on both sides: the data do not bound that value",
+    ),
+    (
+        "collapse",
+        r"Houdayer-Hartmann collapse disagrees",
+        "the model-light collapse (Houdayer-Hartmann) disagrees with the cubic fit by more than 2 σ",
+    ),
+    (
         "grid_lower",
         r"grid search found",
         "the grid search found a lower χ² than the fit: the fit may have stopped in a local minimum",

@@ -218,3 +218,54 @@ def test_a_point_table_with_an_all_censored_point_is_fitted_without_it(tmp_path,
     assert main(["fit", str(path), "--json", "--no-grid", "--x-max", "0.2"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert any("every run censored dropped" in w for w in res["warnings"])
+
+
+def _study_table(seed, geometry="shear", dim=2):
+    """A run table as load_results gives it (status, geometry), one run of L = 5 ending below zero."""
+    r = synthetic_runs(
+        L=(5, 7, 10, 14),
+        sigma=(0.06, 0.08, 0.09, 0.1, 0.105, 0.11, 0.115, 0.12, 0.13, 0.14, 0.16),
+        n_runs=24,
+        strain_cap=30.0,
+        seed=seed,
+    )
+    value = "delta_ms" if geometry == "riverbed" else "gamma_ms"
+    t = r.rename(columns={"gamma_ms": value}).assign(
+        geometry=geometry,
+        dim=dim,
+        seed=0,
+        status=lambda d: d["censored"].map({True: "strain_cap", False: "ms"}),
+    )
+    t.loc[t.index[0], value] = -0.004  # the plate ended behind its start: kept, as the report keeps it
+    return t
+
+
+def test_fit_of_a_reproduce_directory_fits_each_geometry_as_the_report_does(tmp_path, capsys):
+    """`fit DIR` on a results directory (runs/<geometry>.csv.gz) fits each geometry with the report's
+    defaults: the numbers are analyse_table's on the same runs (a negative gamma_ms kept by both)."""
+    from grainshear.study import analyse_table
+    from grainshear.sweep import SweepSpec
+
+    (tmp_path / "runs").mkdir()
+    tables = {"shear2d": _study_table(1), "riverbed": _study_table(2, "riverbed")}
+    for g, t in tables.items():
+        t.to_csv(tmp_path / "runs" / f"{g}.csv.gz", index=False)
+    assert main(["fit", str(tmp_path), "--json", "--bootstrap", "0", "--no-grid"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert set(res) == {"shear2d", "riverbed"}
+    for g, t in tables.items():
+        spec = SweepSpec.from_dict(
+            {"name": g, "geometry": "riverbed" if g == "riverbed" else "shear", "L": [5, 7, 10, 14],
+             "sigma": sorted(set(t["sigma"])), "runs": 24, **({} if g == "riverbed" else {"dim": 2})}
+        )  # fmt: skip
+        a = analyse_table(spec, t, g, n_bootstrap=0)
+        assert a.counts["negative"] == 1
+        ours = fit_critical(a.runs, value=a.value, n_bootstrap=0, grid=False)
+        for name in ("sigma_c", "nu", "beta_over_nu", "X_max", "L_min"):
+            assert res[g][name] == pytest.approx(getattr(ours, name), rel=1e-9)
+        assert res[g]["sigma_c"] == pytest.approx(a.fit.sigma_c, rel=1e-9)  # the report's own fit
+    # the text form says which geometry each block is, and keeps the bookkeeping behind --verbose
+    assert main(["fit", str(tmp_path), "--bootstrap", "0", "--no-grid", "--compare", "paper"]) == 0
+    text = capsys.readouterr().out
+    assert "== shear2d" in text and "== riverbed" in text and "verdict     :" in text
+    assert "detail :" not in text
