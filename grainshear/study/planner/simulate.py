@@ -10,7 +10,7 @@ its selection of points stays on). Values are dimensionless (riverbed delta_ms i
 
 from __future__ import annotations
 
-import inspect
+import dataclasses
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ...analysis import fit_critical
+from ...analysis import FitOptions, fit_critical
 from ...errors import ParameterError
 from .truth import PARAMS, primary_at_bound
 
@@ -62,7 +62,7 @@ FIT_OPTIONS = {"grid": False, "n_bootstrap": 0, "intervals": False, "collapse_ch
 
 def fit_options(extra: dict | None = None) -> dict:
     """:data:`FIT_OPTIONS` (with ``extra``), restricted to the options this fit_critical takes."""
-    names = set(inspect.signature(fit_critical).parameters)
+    names = {f.name for f in dataclasses.fields(FitOptions)}
     opts = {**FIT_OPTIONS, **(extra or {})}
     return {k: v for k, v in opts.items() if k in names}
 

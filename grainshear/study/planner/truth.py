@@ -296,15 +296,22 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         )
         return paper_truth(geometry, dim), notes
     pts = ensemble_stats(runs)
-    b, omega, values = 0.0, 1.0, (fit.sigma_c, fit.nu, fit.beta_over_nu)
-    corr, b_err = _correction(runs, notes)
-    if corr is not None:
-        b, omega = corr["b"], corr["omega"]
-        values = (corr["sigma_c"], corr["nu"], corr["beta_over_nu"])
-        pts = pts.assign(
-            y=pts["y"] / (1.0 + b * pts["L"] ** (-omega)),
-            y_err=pts["y_err"] / (1.0 + b * pts["L"] ** (-omega)),
-        )
+    b, omega, b_err, values = 0.0, 1.0, 0.0, (fit.sigma_c, fit.nu, fit.beta_over_nu)
+    corr = fit.correction or {}
+    if corr and not corr.get("error"):
+        b_err = float(corr.get("b_err") or 0.0) if math.isfinite(corr.get("b_err") or math.nan) else 0.0
+        decision = corr.get("decision") or {}
+        if decision.get("kept"):  # the fit's own test (grainshear fit's): its values are the corrected fit's
+            b, omega = float(corr["b"]), float(corr.get("omega") or 1.0)
+            notes.append(
+                f"the pilot's fit keeps a correction to scaling ({decision.get('criterion', 'its test')}): "
+                f"b = {b:.3g} +- {b_err:.2g}, omega = {omega:g}"
+            )
+            scale = 1.0 + b * pts["L"] ** (-omega)
+            pts = pts.assign(y=pts["y"] / scale, y_err=pts["y_err"] / scale)
+        else:
+            notes.append(f"the pilot's fit keeps no correction to scaling (b = {corr.get('b', math.nan):.3g} +- "
+                         f"{b_err:.2g} not asked for by its test)")  # fmt: skip
     try:
         A, w, chi2n, n = calibrate_crossover_g(pts, *values)
     except ParameterError as exc:
@@ -330,32 +337,3 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         + ") with g calibrated on its points",
     )
     return truth, notes
-
-
-#: a correction to scaling is kept in a pilot's truth when its amplitude b is this many standard errors from 0
-CORRECTION_SIGNIFICANCE = 2.0
-
-
-def _correction(runs: pd.DataFrame, notes: list) -> tuple[dict | None, float]:
-    """The pilot's fit with a leading correction (omega = 1, ``fit_critical(omega=1)``), kept when the data ask
-    for it: b at least :data:`CORRECTION_SIGNIFICANCE` standard errors from zero (a Wald test, about 5 %
-    false alarms on data without one) and no parameter at a bound of the search box. Returns (the corrected
-    fit's values or None, the standard error of b: 0 when the corrected fit did not settle)."""
-    try:
-        fit = fit_critical(runs, grid=False, n_bootstrap=0, omega=1.0)
-    except ParameterError:
-        return None, 0.0
-    corr = getattr(fit, "correction", None)
-    if not corr or corr.get("error") or corr.get("at_bound"):
-        notes.append("no correction to scaling: the corrected fit did not settle inside its box")
-        return None, 0.0
-    b, b_err = corr.get("b", 0.0), corr.get("b_err", math.inf)
-    if not (math.isfinite(b_err) and b_err > 0 and abs(b) >= CORRECTION_SIGNIFICANCE * b_err):
-        notes.append(f"no correction to scaling: b = {b:.3g} +- {b_err:.2g} is within {CORRECTION_SIGNIFICANCE:g} "
-                     "standard errors of 0")  # fmt: skip
-        return None, float(b_err) if math.isfinite(b_err) else 0.0
-    notes.append(
-        f"a correction to scaling kept: b = {b:.3g} +- {b_err:.2g} (omega = {corr['omega']:g}); with it Sigma_c "
-        f"= {corr['sigma_c']:.4g}, nu = {corr['nu']:.3g}, beta/nu = {corr['beta_over_nu']:.3g}"
-    )
-    return corr, float(b_err)
