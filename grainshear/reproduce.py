@@ -50,6 +50,8 @@ from .study import (
     sweep_sessions,
     value_runs,
 )
+from .study.planner.lookahead import more_data_line
+from .sweep import StoreError, load_results
 
 
 def check_workers(workers) -> int | None:
@@ -150,6 +152,18 @@ def check_report_only(out, geometries) -> None:
         f"{', '.join(f'sweeps/{g}/' for g in geometries)}); give the --out of a `grainshear reproduce`, or "
         "drop --report-only to run the study"
     )
+
+
+def more_data(spec, out) -> str:
+    """The report's "What more data would buy" line of one study's sweep directory (the planner's next batch,
+    :func:`grainshear.study.planner.lookahead.more_data_line`)."""
+    try:
+        runs = load_results(out)
+    except StoreError as exc:
+        return f"not computed ({exc})"
+    if runs.empty:
+        return "not computed (no run has finished yet)"
+    return more_data_line(spec, runs)
 
 
 def _where(scheduler) -> str | None:
@@ -288,6 +302,8 @@ def reproduce(
     for g in geometries:
         say(f"analyse {g}")
         analyses[g] = analyse_study(specs[g], sweep_dir(out, g), g, n_bootstrap=BOOTSTRAP[scale])
+    say("what more data would buy")
+    plan = {g: more_data(specs[g], sweep_dir(out, g)) for g in geometries}
     say("figures and report")
     rep = build_report(
         analyses,
@@ -302,6 +318,7 @@ def reproduce(
         workers=workers,
         scheduler=_where(scheduler),
         study_dir=out,
+        plan=plan,
     )
     return ReproduceResult(
         scale=scale,

@@ -186,7 +186,7 @@ def _cost(a) -> str:
 def _more_data(geometry: str, plan) -> str:
     line = (plan or {}).get(geometry)
     if line:
-        return f"More data: {line}"
+        return f"What more data would buy: {line}"
     return "What more data would buy: not computed (no study planner has been run)."
 
 

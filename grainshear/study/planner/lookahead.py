@@ -331,3 +331,39 @@ def plan_batch(design, runs: pd.DataFrame, budget: float, *, cost: RunCost | Non
                           f"b = {truth.b:.3g} +- {truth.b_err:.2g}; at least {B_PRIOR_SD:g})")  # fmt: skip
     batch.notes[:0] = [f"truth: {truth.source}", *notes, f"cost: {cost.source}", *cost_notes]
     return batch
+
+
+def more_data_line(design, runs: pd.DataFrame, budget: float | None = None) -> str:
+    """One sentence of what more data would buy a study: the next batch (:func:`plan_batch`) for ``budget``
+    CPU core-hours (default: as many as the study's runs have cost, at least 0.1), or why it cannot be said.
+
+    Used by the report's first screen ("What more data would buy") for every geometry."""
+    runs = runs[runs["status"] != "failed"] if "status" in runs else runs
+    if budget is None:
+        spent = 0.0
+        for col in ("cpu_seconds", "task_seconds"):
+            if col in runs:
+                spent = max(spent, float(pd.to_numeric(runs[col], errors="coerce").fillna(0).sum()) / 3600.0)
+        budget = max(spent, 0.1)
+    try:
+        b = plan_batch(design, runs, budget)
+    except (ParameterError, ValueError, np.linalg.LinAlgError) as exc:
+        return f"not computed ({str(exc).split(':')[0][:120]})"
+    if not len(b.added):
+        return (
+            f"a batch of {budget:.2g} CPU core-hours buys nothing the linearised fit can see ({b.notes[-1]})"
+        )
+    per_L = b.added.groupby("L").runs_added.sum()
+    where = ", ".join(f"L = {L}: +{int(n)} runs" for L, n in per_L.items())
+    sds = ", ".join(
+        f"{label} {_fmt_sd(b.sd_before[k])} -> {_fmt_sd(b.sd_after[k])}"
+        for k, label in (("sigma_c", "Sigma_c"), ("nu", "nu"), ("beta_over_nu", "beta/nu"))
+    )
+    return (
+        f"a next batch of {b.core_hours:.2g} CPU core-hours ({where}; `grainshear plan STUDY --from DIR "
+        f"--budget {budget:.2g}`) would take the linearised sd of {sds}"
+    )
+
+
+def _fmt_sd(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.2g}"
