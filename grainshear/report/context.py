@@ -39,6 +39,11 @@ SCALE_NOTES = {
         "so the sizes stay smaller than the paper's; each headline says what its fit can and cannot tell."
     ),
     "paper": "Paper scale: the paper's design (its L ranges, Sigma values and 200 runs per point).",
+    "large": (
+        "Large: a study grown in batches across sessions towards the paper's sizes (grainshear merge, "
+        "grainshear plan --from), the medium study's runs included; a partial report counts the runs still "
+        "to come, and each headline says what its fit can and cannot tell at the sizes reached so far."
+    ),
 }
 
 TITLES = {"shear3d": "3D simple shear", "shear2d": "2D simple shear", "riverbed": "2D riverbed"}

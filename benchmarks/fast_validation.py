@@ -1,0 +1,85 @@
+"""The fast settings against the spec's at the large study's sizes, as ensembles (issue 28, "faithful at these
+sizes"): 2D simple shear, L = 20 (and 28 with --L 20 28), Sigma = 0.10 and 0.12, each setting with its own
+preparations, 200 seeds per point and setting.
+
+    python benchmarks/fast_validation.py --out ~/runs/fastval [--runs 200] [--L 20] [--workers 2] \\
+        [--json benchmarks/fast_validation.json]
+    python benchmarks/fast_validation.py --out ~/runs/fastval --analyse-only --json benchmarks/fast_validation.json
+
+The fast settings are the large study's (the medium study's: the FIRE finish, dt_factor 0.4, the pushed
+placement at phi0 0.6, fire_switch_prepare 1); the spec's are the defaults (the damped finish, dt_factor 0.1,
+random sequential addition). Both censor at strain 2. Per point the JSON gives each ensemble's n, censored
+fraction, mean (the exponential MLE and the Kaplan-Meier restricted mean) with its error, the KS and
+Anderson-Darling two-sample p-values, the mean pull and the CPU cost per run (:func:`ensembles.compare_point`).
+Cost: the spec's settings about 10x the fast ones; at L = 20 about 25 CPU s a run, so 200 seeds x 2 Sigma x
+the spec's settings is about 3 CPU hours, the fast ones 0.3 (L = 28: about 4x both).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from ensembles import compare_point
+
+from grainshear import __version__
+from grainshear.sweep import SweepSpec, load_results, run_sweep
+
+FAST = {"finish": "fire", "placement": "pushed", "phi0": 0.6, "fire_switch_prepare": 1.0, "dt_factor": 0.4}
+SIGMA = (0.10, 0.12)
+CAP = {"strain_cap": 2.0}
+
+
+def study(setting: str, Ls, runs: int) -> SweepSpec:
+    params = {**CAP, **(FAST if setting == "fast" else {})}
+    return SweepSpec.from_dict(
+        {
+            "name": f"fastval-{setting}",
+            "geometry": "shear",
+            "dim": 2,
+            "L": list(Ls),
+            "sigma": list(SIGMA),
+            "runs": int(runs),
+            "base_seed": 20_000,
+            "params": params,
+        }
+    )
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, help="directory of the two sweeps (outside the checkout)")
+    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--L", type=int, nargs="+", default=[20])
+    ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument("--analyse-only", action="store_true")
+    ap.add_argument("--json")
+    args = ap.parse_args(argv)
+    dirs = {s: os.path.join(args.out, s) for s in ("spec", "fast")}
+    if not args.analyse_only:
+        for rounds in sorted({min(50, args.runs), args.runs}):  # a stopped validation has balanced ensembles
+            for s in ("fast", "spec"):
+                run_sweep(study(s, args.L, rounds), dirs[s], workers=args.workers)
+    ref, alt = (load_results(dirs[s]) for s in ("spec", "fast"))
+    res = {"version": __version__, "fast": FAST, "cap": CAP, "points": []}
+    for (L, sigma), a in ref.groupby(["L", "sigma"]):
+        b = alt[(alt.L == L) & (alt.sigma == sigma)]
+        a, b = a[a.status != "failed"], b[b.status != "failed"]
+        if len(a) and len(b):
+            res["points"].append({"L": int(L), "sigma": float(sigma), **compare_point(a, b, "gamma_ms")})
+    for p in res["points"]:
+        r, f = p["ref"], p["alt"]
+        print(f"L = {p['L']}, Sigma = {p['sigma']:g}: spec {r['n']} runs <gamma_ms> {r['mean']:.4g} +- {r['err']:.2g}, "
+              f"fast {f['n']} runs {f['mean']:.4g} +- {f['err']:.2g}; pull {p['mean_pull']:+.2f}, KS p {p['ks_p']:.2g}, "
+              f"AD p {p['ad_p']}")  # fmt: skip
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=1)
+            fh.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
