@@ -57,7 +57,7 @@ def predicted_vs_achieved(fit, runs: pd.DataFrame) -> pd.DataFrame:
     for b_sd, label in ((0.0, "no correction"), (2.0, "a possible correction (b sd 2)")):
         cov = fisher_covariance(truth, counts, X_max=float(fit.X_max), L_min=float(fit.L_min or 0), b_sd=b_sd)
         for i, k in enumerate(("sigma_c", "nu", "beta_over_nu")):
-            ci = getattr(fit, f"{k}_ci95", None)
+            ci = fit.ci95.get(k)
             rows.append({"parameter": k, "prediction": label, "predicted_sd": math.sqrt(cov[i, i]),
                          "achieved_err": float(getattr(fit, f"{k}_err")),
                          "achieved_ci95": None if ci is None else [float(v) for v in ci]})  # fmt: skip
@@ -113,8 +113,8 @@ def main(argv=None) -> int:
         pva.to_csv(os.path.join(tables, "predicted_vs_achieved.csv"), index=False)
         summary["fit"] = {k: float(getattr(a.fit, k)) for k in ("sigma_c", "nu", "beta_over_nu")}
         summary["fit_err"] = {k: float(getattr(a.fit, f"{k}_err")) for k in ("sigma_c", "nu", "beta_over_nu")}
-        summary["fit_ci95"] = {k: [float(v) for v in getattr(a.fit, f"{k}_ci95")] for k in ("sigma_c", "nu", "beta_over_nu")
-                               if getattr(a.fit, f"{k}_ci95", None) is not None}  # fmt: skip
+        summary["fit_ci95"] = {k: [float(v) for v in a.fit.ci95[k]] for k in ("sigma_c", "nu", "beta_over_nu")
+                               if a.fit.ci95.get(k) is not None}  # fmt: skip
         print(pva.to_string())
     else:
         print(f"no fit: {a.fit_error}")
