@@ -22,6 +22,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
+from ..analysis.ensemble import exponential_fit
 from ..analysis.scaling import large_system_limit, plateau_amplitude, scale_two_branch
 from ..errors import ParameterError
 from .fit_figures import default_ltilde, fig7_single_branch, fig8_window_scan, fig10_constant_ltilde
@@ -78,8 +79,6 @@ def fig2ab_distribution(
     Axes, log-linear (an exponential is a straight line). Histograms are normalised by every run (censored
     ones included), the model by the censored-exponential mean (:func:`~grainshear.analysis.exponential_fit`).
     """
-    from ..analysis.ensemble import exponential_fit
-
     lab = labels(geometry)
     need(runs, ("L", "sigma", lab.value), "runs")
     s = nearest_sigma(runs["sigma"], sigma)

@@ -15,6 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..viz.style import RC as _PICTURE_RC
+from ..viz.style import save_figure
 
 #: rcParams of the paper figures: the packing pictures' journal style (8 pt text, thin frames), with a
 #: little more room for the figure panels of a report page (9 pt labels).
@@ -114,8 +115,6 @@ def save(fig: Figure, stem, formats=("png", "pdf"), dpi: float | None = None) ->
     -------
     list of str, the paths written.
     """
-    from ..viz.style import save_figure
-
     stem = os.fspath(stem)
     engine = fig.get_layout_engine()
     paths = []

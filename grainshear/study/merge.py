@@ -278,9 +278,9 @@ def _directory_runs(path: str) -> list:
     except StoreError as exc:
         raise MergeError(f"{_name(path)}: {exc}") from exc
     with store:
-        tasks = {r["task_id"]: r for r in store.query("SELECT task_id, prep_id, params, seed FROM tasks")}
+        tasks = store.task_identities()
         have = store.columns("results")
-        results = store.query("SELECT * FROM results")
+        results = store.result_rows()
         preps = store.preps()
     runs = []
     for r in results:
@@ -504,17 +504,12 @@ def _write(dest: str, sources: list, ident: dict | None) -> dict:
 def _insert(store: Store, chosen: dict, origin: dict, ident: dict | None) -> None:
     now = time.time()
     with store.transaction():
-        cur = store.conn.execute(
-            "INSERT INTO sessions (started_at, ended_at, pid, host, version, scheduler, n_tasks, outcome) "
-            "VALUES (?, ?, ?, ?, ?, 'merge', ?, 'merged')",
-            (now, now, os.getpid(), socket.gethostname(), __version__, len(chosen)),
-        )
-        session = int(cur.lastrowid or 0)
+        session = store.add_session(
+            started_at=now, ended_at=now, pid=os.getpid(), host=socket.gethostname(), version=__version__,
+            scheduler="merge", n_tasks=len(chosen), outcome="merged",
+        )  # fmt: skip
         if ident is not None:
-            store.conn.execute(
-                "INSERT OR IGNORE INTO meta VALUES (?, ?)",
-                (identity.META_KEY, json.dumps(ident, sort_keys=True)),
-            )
+            store.add_meta(identity.META_KEY, json.dumps(ident, sort_keys=True))
         tasks, results, preps = [], [], {}
         for tid, r in sorted(chosen.items()):
             p = r["params"]
@@ -531,11 +526,7 @@ def _insert(store: Store, chosen: dict, origin: dict, ident: dict | None) -> Non
                     r["prep"], geometry=p["geometry"], dim=int(p.get("dim", 2)), L=int(p["L"]), seed=r["seed"],
                     params=to_json(prep_params), session=session, finished_at=now,
                 )  # fmt: skip
-        store.conn.executemany(
-            "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params, attempts, "
-            "added_session, run_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?, ?)",
-            tasks,
-        )
+        store.add_tasks(tasks)
         known = set(store.preps())
         store.upsert_rows("preps", [v for k, v in preps.items() if k not in known])
         store.upsert_rows("results", results)

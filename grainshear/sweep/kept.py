@@ -33,6 +33,8 @@ import time
 
 from .._version import __version__
 from ..atomic import write_text
+from ..errors import ParameterError
+from ..model.state import Packing
 from ..status import RunStatus
 
 logger = logging.getLogger(__name__)
@@ -45,8 +47,6 @@ KINDS = ("prep", "run")
 
 def _paths(folder: str, kind: str, ident: str) -> tuple[str, str]:
     if kind not in KINDS:
-        from ..errors import ParameterError
-
         raise ParameterError(f"kind must be one of {', '.join(repr(k) for k in KINDS)} (got {kind!r})")
     stem = os.path.join(os.fspath(folder), f"{kind}-{ident}")
     return stem + ".json", stem + ".npz"
@@ -110,8 +110,6 @@ def read_value(folder, kind: str, ident: str, want_packing: bool = False) -> dic
             return None
         packing = None
         if meta.get("packing"):
-            from ..model.state import Packing
-
             packing = Packing.from_npz(npz_path)
         if row.get("status") is not None:
             row["status"] = RunStatus(row["status"])

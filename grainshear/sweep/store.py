@@ -18,190 +18,43 @@ import sqlite3
 import time
 from pathlib import Path
 
-from ..status import CENSORED_STATUSES, STORED_STATUSES, RunStatus
+from ..status import RunStatus
 from . import identity
-
-SCHEMA_VERSION = 1
-
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS studies (
-    study_hash TEXT PRIMARY KEY, name TEXT, source TEXT, toml TEXT NOT NULL, n_tasks INTEGER NOT NULL,
-    first_session INTEGER NOT NULL);
-CREATE TABLE IF NOT EXISTS sessions (
-    session INTEGER PRIMARY KEY AUTOINCREMENT, started_at REAL NOT NULL, ended_at REAL, pid INTEGER,
-    host TEXT, version TEXT, scheduler TEXT, n_threads INTEGER, study_hash TEXT, n_tasks INTEGER,
-    n_skipped INTEGER, n_submitted INTEGER, n_prep_submitted INTEGER, outcome TEXT);
-CREATE TABLE IF NOT EXISTS tasks (
-    task_id TEXT PRIMARY KEY, prep_id TEXT NOT NULL, geometry TEXT NOT NULL, dim INTEGER NOT NULL,
-    L INTEGER NOT NULL, sigma REAL NOT NULL, seed INTEGER NOT NULL, params TEXT NOT NULL,
-    attempts INTEGER NOT NULL DEFAULT 0, added_session INTEGER NOT NULL, run_key TEXT);
-CREATE TABLE IF NOT EXISTS preps (
-    prep_id TEXT PRIMARY KEY, geometry TEXT NOT NULL, dim INTEGER NOT NULL, L INTEGER NOT NULL,
-    seed INTEGER NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL, converged INTEGER, steps INTEGER,
-    wall_seconds REAL, task_seconds REAL, phi REAL, measure TEXT, error TEXT, traceback TEXT,
-    packing_file TEXT, worker TEXT, version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL,
-    cpu_seconds REAL);
-CREATE TABLE IF NOT EXISTS results (
-    task_id TEXT PRIMARY KEY REFERENCES tasks(task_id), status TEXT NOT NULL, observable TEXT,
-    value REAL, censored INTEGER, converged INTEGER, steps INTEGER, wall_seconds REAL, task_seconds REAL,
-    prepare_steps INTEGER, prepare_seconds REAL, phi_ms REAL, plate_initial TEXT, plate_final TEXT,
-    measure TEXT, error TEXT, traceback TEXT, packing_file TEXT, worker TEXT, version TEXT,
-    session INTEGER NOT NULL, attempts INTEGER, started_at REAL, finished_at REAL NOT NULL,
-    cpu_seconds REAL, source TEXT, merged_at REAL);
-CREATE INDEX IF NOT EXISTS tasks_prep ON tasks(prep_id);
-CREATE TABLE IF NOT EXISTS increments (
-    task_id TEXT NOT NULL REFERENCES tasks(task_id), k INTEGER NOT NULL, sigma REAL NOT NULL,
-    status TEXT NOT NULL, observable TEXT, delta_value REAL, value REAL, steps INTEGER, wall_seconds REAL,
-    task_seconds REAL, phi_ms REAL, plate_final TEXT, measure TEXT, packing_file TEXT, worker TEXT,
-    version TEXT, session INTEGER NOT NULL, finished_at REAL NOT NULL, cpu_seconds REAL,
-    PRIMARY KEY (task_id, k));
-CREATE TABLE IF NOT EXISTS checkpoints (
-    id TEXT NOT NULL, kind TEXT NOT NULL, event TEXT NOT NULL, stage TEXT, step INTEGER, worker TEXT,
-    session INTEGER NOT NULL, at REAL NOT NULL);
-"""
-
-RESULT_COLUMNS = (
-    "task_id",
-    "status",
-    "observable",
-    "value",
-    "censored",
-    "converged",
-    "steps",
-    "wall_seconds",
-    "task_seconds",
-    "prepare_steps",
-    "prepare_seconds",
-    "phi_ms",
-    "plate_initial",
-    "plate_final",
-    "measure",
-    "error",
-    "traceback",
-    "packing_file",
-    "worker",
-    "version",
-    "session",
-    "attempts",
-    "started_at",
-    "finished_at",
-    "cpu_seconds",
-    "source",
-    "merged_at",
+from .schema import (
+    ADDED_COLUMNS,
+    CHECKPOINT_COLUMNS,
+    INCREMENT_COLUMNS,
+    POINT_SQL,
+    PREP_COLUMNS,
+    PREP_SQL,
+    RESULT_COLUMNS,
+    RUN_SQL,
+    RUN_STATUSES,
+    SCHEMA,
+    SCHEMA_VERSION,
+    STEP_SQL,
+    sql_in,
 )
-PREP_COLUMNS = (
-    "prep_id",
-    "geometry",
-    "dim",
-    "L",
-    "seed",
-    "params",
-    "status",
-    "converged",
-    "steps",
-    "wall_seconds",
-    "task_seconds",
-    "phi",
-    "measure",
-    "error",
-    "traceback",
-    "packing_file",
-    "worker",
-    "version",
-    "session",
-    "finished_at",
-    "cpu_seconds",
-)
-#: one row per (incremental path, Sigma step): added after schema version 1 was released, created by
-#: ``CREATE TABLE IF NOT EXISTS`` when an older store is opened for writing (an additive change: older stores
-#: open and resume unchanged, and readers of older stores find no such table)
-INCREMENT_COLUMNS = (
-    "task_id",
-    "k",
-    "sigma",
-    "status",
-    "observable",
-    "delta_value",
-    "value",
-    "steps",
-    "wall_seconds",
-    "task_seconds",
-    "phi_ms",
-    "plate_final",
-    "measure",
-    "packing_file",
-    "worker",
-    "version",
-    "session",
-    "finished_at",
-    "cpu_seconds",
-)
-#: one row per checkpoint event of a sweep with checkpoints: a task ``handed_back`` near its worker's deadline,
-#: or a finished task ``resumed`` from a checkpoint (``step``: the step it was saved at / resumed from); ``kind``
-#: is "prep" (``id`` a prep_id) or "run" (a task_id). With the batched backend, a preparation or run
-#: ``read_back`` from the value its batched task kept as it finished (``step``: its last; :mod:`.kept`).
-#: Additive, like ``increments``.
-CHECKPOINT_COLUMNS = ("id", "kind", "event", "stage", "step", "worker", "session", "at")
-#: columns added to existing tables after schema version 1 was released (additive: ``ALTER TABLE ... ADD
-#: COLUMN`` when an older store is opened for writing; readers of older stores see them as missing).
-#: ``cpu_seconds``: the CPU time (``time.process_time``) of the worker process over the task, beside
-#: ``task_seconds``, its wall time (which on shared, oversubscribed cores is up to twice the CPU time).
-#: ``tasks.run_key``: the run's identity (:func:`grainshear.sweep.identity.run_key`: its outcome parameters,
-#: seed and model revision, without its caps), filled in for older stores when they are opened for writing.
-#: ``results.source``: where a merged run came from (a name, not a path; NULL for runs computed in this
-#: directory) and ``results.merged_at`` when (Unix seconds).
-ADDED_COLUMNS = {
-    "tasks": (("run_key", "TEXT"),),
-    "results": (("cpu_seconds", "REAL"), ("source", "TEXT"), ("merged_at", "REAL")),
-    "preps": (("cpu_seconds", "REAL"),),
-    "increments": (("cpu_seconds", "REAL"),),
-}
-#: statuses of a finished run; FAILED is the only one ``--retry-failed`` runs again
-RUN_STATUSES = STORED_STATUSES
 
-
-def sql_in(statuses) -> str:
-    """An SQL ``IN`` list of status values, e.g. ``('strain_cap', 'step_cap')`` (values are fixed enum strings)."""
-    return "(" + ", ".join(f"'{RunStatus(s).value}'" for s in sorted(statuses)) + ")"
-
-
-_RUN_SQL = """
-SELECT t.task_id, t.geometry, t.dim, t.L, t.sigma, t.seed, t.prep_id, t.params, t.attempts AS submissions,
-       r.status, r.observable, r.value, r.censored, r.converged, r.steps, r.wall_seconds, r.task_seconds,
-       r.prepare_steps, r.prepare_seconds, r.phi_ms, r.plate_initial, r.plate_final, r.measure, r.error,
-       r.traceback, r.packing_file, r.worker, r.version, r.session, r.attempts, r.started_at, r.finished_at,
-       {cpu}, {prep_cpu}, {run_key}, {source}, {merged_at},
-       p.status AS prepare_status, p.phi AS init_phi, p.measure AS init_measure, p.packing_file AS init_file
-FROM tasks t {join} results r ON r.task_id = t.task_id LEFT JOIN preps p ON p.prep_id = t.prep_id
-ORDER BY t.geometry, t.dim, t.L, t.sigma, t.seed
-"""
-_STEP_SQL = """
-SELECT t.task_id, t.geometry, t.dim, t.L, t.seed, t.sigma AS sigma_path, t.prep_id, t.params,
-       i.k, i.sigma, i.status, i.observable, i.delta_value, i.value, i.steps, i.wall_seconds, i.task_seconds,
-       i.phi_ms, i.plate_final, i.measure, i.packing_file, i.worker, i.version, i.session, i.finished_at
-FROM increments i JOIN tasks t ON t.task_id = i.task_id
-ORDER BY t.geometry, t.dim, t.L, t.seed, t.task_id, i.k
-"""
-_FAILED, _PREPARE_CAP, _MS = RunStatus.FAILED.value, RunStatus.PREPARE_CAP.value, RunStatus.MS.value
-_POINT_SQL = f"""
-SELECT t.geometry, t.dim, t.L, t.sigma, COUNT(*) AS runs,
-       SUM(r.status IS NOT NULL AND r.status != '{_FAILED}') AS done,
-       SUM(r.status IN {sql_in(CENSORED_STATUSES)}) AS censored,
-       SUM(r.status = '{_PREPARE_CAP}') AS prepare_cap,
-       SUM(r.status = '{_FAILED}') AS failed, SUM(r.status IS NULL) AS pending,
-       SUM(COALESCE(r.steps, 0)) AS steps, SUM(COALESCE(r.task_seconds, 0.0)) AS task_seconds,
-       SUM(COALESCE(r.cpu_seconds, 0.0)) AS cpu_seconds, SUM(r.cpu_seconds IS NOT NULL) AS cpu_runs
-FROM tasks t LEFT JOIN ({{results}}) r ON r.task_id = t.task_id
-GROUP BY t.geometry, t.dim, t.L, t.sigma ORDER BY t.geometry, t.dim, t.L, t.sigma
-"""
-_PREP_SQL = f"""
-SELECT geometry, dim, L, COUNT(*) AS preps, SUM(status = '{_MS}') AS done,
-       SUM(status = '{_PREPARE_CAP}') AS prepare_cap, SUM(status = '{_FAILED}') AS failed,
-       SUM(COALESCE(steps, 0)) AS steps, SUM(COALESCE(task_seconds, 0.0)) AS task_seconds,
-       SUM(COALESCE(cpu_seconds, 0.0)) AS cpu_seconds, SUM(cpu_seconds IS NOT NULL) AS cpu_preps
-FROM ({{preps}}) GROUP BY geometry, dim, L ORDER BY geometry, dim, L
-"""
+__all__ = [
+    "Store",
+    "StoreError",
+    "from_json",
+    "to_json",
+    "ADDED_COLUMNS",
+    "CHECKPOINT_COLUMNS",
+    "INCREMENT_COLUMNS",
+    "POINT_SQL",
+    "PREP_COLUMNS",
+    "PREP_SQL",
+    "RESULT_COLUMNS",
+    "RUN_SQL",
+    "RUN_STATUSES",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "STEP_SQL",
+    "sql_in",
+]
 
 
 class StoreError(RuntimeError):
@@ -352,11 +205,15 @@ class Store:
     # ----------------------------------------------------------------- sessions and studies
     def begin_session(self, **info) -> int:
         info.setdefault("started_at", time.time())
-        cols = ", ".join(info)
         with self.transaction():
-            cur = self.conn.execute(
-                f"INSERT INTO sessions ({cols}) VALUES ({', '.join('?' * len(info))})", tuple(info.values())
-            )
+            return self.add_session(**info)
+
+    def add_session(self, **info) -> int:
+        """Insert a row of ``sessions`` (its columns ``info``) in the caller's transaction; its number."""
+        cols = ", ".join(info)
+        cur = self.conn.execute(
+            f"INSERT INTO sessions ({cols}) VALUES ({', '.join('?' * len(info))})", tuple(info.values())
+        )
         rowid = cur.lastrowid
         assert rowid is not None  # an INSERT sets it
         return int(rowid)
@@ -370,33 +227,31 @@ class Store:
         """Record the study (its TOML text) and register every task it names (existing tasks are kept)."""
         points = spec.statepoints()
         with self.transaction():
-            self.conn.execute(
-                "INSERT OR IGNORE INTO meta VALUES (?, ?)",
-                (identity.META_KEY, json.dumps(identity.study_identity(points[0].params), sort_keys=True)),
+            self.add_meta(
+                identity.META_KEY, json.dumps(identity.study_identity(points[0].params), sort_keys=True)
             )
             self.conn.execute(
                 "INSERT OR IGNORE INTO studies VALUES (?, ?, ?, ?, ?, ?)",
                 (spec.study_hash, spec.name, spec.source, spec.text, len(points), session),
             )
-            self.conn.executemany(
-                "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params,"
-                " attempts, added_session, run_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?, ?)",
-                [
-                    (
-                        p.task_id,
-                        p.prep_id,
-                        p.geometry,
-                        p.dim,
-                        p.L,
-                        p.sigma,
-                        p.seed,
-                        to_json(p.params),
-                        session,
-                        identity.run_key(p.params, p.seed),
-                    )
-                    for p in points
-                ],
-            )
+            self.add_tasks(
+                (p.task_id, p.prep_id, p.geometry, p.dim, p.L, p.sigma, p.seed, to_json(p.params), session,
+                 identity.run_key(p.params, p.seed))
+                for p in points
+            )  # fmt: skip
+
+    def add_meta(self, key: str, value: str) -> None:
+        """Record ``key`` = ``value`` in ``meta`` unless it holds ``key`` already (the caller's transaction)."""
+        self.conn.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, value))
+
+    def add_tasks(self, rows) -> None:
+        """Register tasks, each (task_id, prep_id, geometry, dim, L, sigma, seed, params (JSON text),
+        added_session, run_key), no submission yet; a registered task is kept (the caller's transaction)."""
+        self.conn.executemany(
+            "INSERT OR IGNORE INTO tasks (task_id, prep_id, geometry, dim, L, sigma, seed, params,"
+            " attempts, added_session, run_key) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 0, ?, ?)",
+            list(rows),
+        )
 
     # ----------------------------------------------------------------- queries
     def finished(self, include_failed: bool = True) -> dict:
@@ -424,6 +279,14 @@ class Store:
         names = [d[0] for d in cur.description]
         return [dict(zip(names, r)) for r in cur.fetchall()]
 
+    def task_identities(self) -> dict:
+        """{task_id: {task_id, prep_id, params (JSON text), seed}} of every registered task."""
+        return {r["task_id"]: r for r in self.query("SELECT task_id, prep_id, params, seed FROM tasks")}
+
+    def result_rows(self) -> list:
+        """Every column of every stored result, as dicts."""
+        return self.query("SELECT * FROM results")
+
     def attempts(self) -> dict:
         """{task_id: submissions so far} of every registered task."""
         return dict(self.conn.execute("SELECT task_id, attempts FROM tasks").fetchall())
@@ -434,7 +297,7 @@ class Store:
         its task's identity, its result's columns and its preparation's status, phi, measure and file, in
         the order (geometry, dim, L, sigma, seed); cpu_seconds and prepare_cpu_seconds None where an older
         store lacks them (:func:`.results.load_results` shapes them)."""
-        sql = _RUN_SQL.format(
+        sql = RUN_SQL.format(
             join="LEFT JOIN" if include_pending else "JOIN",
             cpu=self.column_or_null("results", "cpu_seconds", "r"),
             prep_cpu=self.column_or_null("preps", "cpu_seconds", "p", "prepare_cpu_seconds"),
@@ -447,7 +310,7 @@ class Store:
     def step_rows(self) -> list:
         """One dict per stored step of an incremental path with its path's identity (none in a store made
         before the ``increments`` table existed)."""
-        return self.query(_STEP_SQL) if self.has_table("increments") else []
+        return self.query(STEP_SQL) if self.has_table("increments") else []
 
     def prep_rows(self) -> list:
         """Every column of every preparation, in the order (geometry, dim, L, seed)."""
@@ -463,7 +326,7 @@ class Store:
         results = "SELECT * FROM results"
         if "cpu_seconds" not in self.columns("results"):
             results = "SELECT *, NULL AS cpu_seconds FROM results"
-        return self.query(_POINT_SQL.format(results=results))
+        return self.query(POINT_SQL.format(results=results))
 
     def prep_counts(self) -> list:
         """Per (geometry, dim, L): preps, done, prepare_cap, failed, steps, task_seconds, cpu_seconds and
@@ -471,7 +334,7 @@ class Store:
         preps = "SELECT * FROM preps"
         if "cpu_seconds" not in self.columns("preps"):
             preps = "SELECT *, NULL AS cpu_seconds FROM preps"
-        return self.query(_PREP_SQL.format(preps=preps))
+        return self.query(PREP_SQL.format(preps=preps))
 
     # ----------------------------------------------------------------- writes
     def mark_submitted(self, task_ids) -> None:

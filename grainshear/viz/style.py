@@ -7,8 +7,13 @@ grainshear changes nothing in a user's own plots.
 from __future__ import annotations
 
 import contextlib
+import io
+import os
 
 import matplotlib as mpl
+
+from ..atomic import atomic_path
+from ..errors import ParameterError
 
 #: rcParams of a physics-journal figure (8 pt text at a 3.4 in column width).
 RC = {
@@ -79,12 +84,6 @@ def save_figure(fig, path, dpi: float = 200.0, png_colors: int | None = None) ->
     -------
     str, the path written.
     """
-    import io
-    import os
-
-    from ..atomic import atomic_path
-    from ..errors import ParameterError
-
     path = os.fspath(path)
     sfx = os.path.splitext(path)[1]
     ext = sfx.lower()

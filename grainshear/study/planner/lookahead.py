@@ -26,7 +26,8 @@ import pandas as pd
 
 from ...errors import ParameterError
 from .cost import RunCost, expected_drive_seconds
-from .truth import PARAMS, ScalingTruth
+from .planner import _as_design, _cost_source, _pilot_runs
+from .truth import PARAMS, ScalingTruth, paper_errors, pilot_truth
 
 __all__ = ["Batch", "fisher_covariance", "next_batch"]
 
@@ -303,9 +304,6 @@ def plan_batch(design, runs: pd.DataFrame, budget: float, *, cost: RunCost | Non
     grow are the study's L, the Sigma grid the study's. Returns a :class:`Batch` whose ``runs_per_L`` is the
     study file's new ``[runs]`` table.
     """
-    from .planner import _as_design, _cost_source, _pilot_runs
-    from .truth import paper_errors, pilot_truth
-
     design = _as_design(design)
     runs = _pilot_runs(runs, design)
     truth, notes = pilot_truth(runs, design.geometry, design.dim)
