@@ -40,6 +40,7 @@ _EXPORTS = {
     "run_to_dir": ".rundir",
     "resume_run": ".rundir",
     "RunRecord": ".rundir",
+    "export_runs": ".export",
 }
 
 __all__ = [  # grouped as _EXPORTS
@@ -63,6 +64,7 @@ __all__ = [  # grouped as _EXPORTS
     "run_to_dir",
     "resume_run",
     "RunRecord",
+    "export_runs",
 ]
 assert set(__all__) == {"__version__", *_EXPORTS}
 

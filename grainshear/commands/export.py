@@ -15,10 +15,10 @@ import importlib.util
 import os
 import sys
 
-from ..atomic import atomic_path, check_writable_file
+from ..atomic import check_writable_file
 from ..errors import ParameterError
+from ..export import TABLE_FORMATS
 
-TABLE_FORMATS = ("csv", "parquet")
 PACKING_FORMATS = ("extxyz", "gsd", "vtk")
 PACKING_SUFFIX = {"extxyz": ".xyz", "gsd": ".gsd", "vtk": ".vtk"}
 
@@ -52,48 +52,12 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def parquet_engine() -> str:
-    """The installed Parquet engine of pandas ("pyarrow" or "fastparquet").
-
-    Raises
-    ------
-    ParameterError : neither is installed (``pip install pyarrow``).
-    """
-    for name in ("pyarrow", "fastparquet"):
-        if importlib.util.find_spec(name) is not None:
-            return name
-    raise ParameterError(
-        "--format parquet needs pyarrow (or fastparquet), which is not installed: "
-        "`pip install pyarrow`, or use --format csv"
-    )
-
-
 def _export_table(args) -> int:
-    from ..sweep import load_results
-    from ..sweep.layout import db_path
+    from ..export import export_runs
 
-    fmt = args.fmt or "csv"
-    if fmt not in TABLE_FORMATS:
-        raise ParameterError(f"--format {fmt} is for packings; a sweep directory exports as csv or parquet")
-    if not os.path.isfile(db_path(args.source)):
-        raise ParameterError(f"{args.source!r} holds no sweep store; give the --out directory of a sweep")
-    if fmt == "parquet":
-        if args.output == "-":
-            raise ParameterError("-o - (stdout) is for csv only")
-        engine = parquet_engine()
-    out = args.output or os.path.join(args.source, f"runs.{fmt}")
-    if out != "-":
-        check_writable_file(out, "-o/--output")
-    df = load_results(args.source, include_pending=args.pending)  # an unreadable store: exit 2
-    if out == "-":
-        df.to_csv(sys.stdout, index=False)
-        return 0
-    with atomic_path(out) as tmp:
-        if fmt == "csv":
-            df.to_csv(tmp, index=False)
-        else:
-            df.to_parquet(tmp, index=False, engine=engine)
-    print(f"{out}: {len(df)} runs, {len(df.columns)} columns")
+    done = export_runs(args.source, args.output, args.fmt or "csv", pending=args.pending)
+    if done.path != "-":
+        print(f"{done.path}: {done.rows} runs, {done.columns} columns")
     return 0
 
 
