@@ -22,7 +22,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .atomic import check_writable_dir, remove_temporaries, write_text
+from .atomic import check_writable_dir, check_writable_file, remove_temporaries, write_text
 from .errors import ParameterError
 from .params import params_from_dict
 
@@ -68,6 +68,8 @@ def _check(params, out, seed, packing, prepare_only, checkpoint_every, every_ste
         )
     if every_strain is not None and not (every_strain > 0 and math.isfinite(every_strain)):
         raise ParameterError(f"--frames-every-strain must be a finite number > 0 (got {every_strain})")
+    if log is not None:
+        check_writable_file(log, "--log")
     recording = every_steps is not None or every_strain is not None
     if recording and out is None:
         raise ParameterError("--frames-every-steps/--frames-every-strain need --out (the run directory)")
