@@ -79,7 +79,19 @@ def plain_text(text: str | None) -> str | None:
 
 
 #: sub-command modules under grainshear.commands, in the order ``--help`` lists them
-COMMANDS = ("run", "sweep", "status", "export", "fit", "plan", "measure", "reproduce", "show", "movie")
+COMMANDS = (
+    "run",
+    "sweep",
+    "status",
+    "export",
+    "merge",
+    "fit",
+    "plan",
+    "measure",
+    "reproduce",
+    "show",
+    "movie",
+)
 
 
 class _Parser(argparse.ArgumentParser):

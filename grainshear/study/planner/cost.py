@@ -8,12 +8,16 @@ until the cap. Core-seconds are CPU seconds of one single-threaded worker; core-
 
 from __future__ import annotations
 
+import functools
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import nnls
 
+from ...engine.cost import load_cost_model
 from ...errors import ParameterError
 
 __all__ = [
@@ -84,6 +88,17 @@ def _power_law(Ls, values, default_exponent: float) -> tuple[float, float, bool]
     return float(np.exp(np.mean(np.log(values) - default_exponent * np.log(Ls)))), default_exponent, False
 
 
+def _run_seconds(runs: pd.DataFrame) -> pd.Series:
+    """Each run's cost in seconds: its CPU time where recorded (``cpu_seconds``), else the wall time of its
+    driven stage (``wall_seconds``), else of its task (``task_seconds``, committed tables)."""
+    out = pd.Series(np.nan, index=runs.index, dtype=float)
+    for col in ("task_seconds", "wall_seconds", "cpu_seconds"):  # later columns win where present
+        if col in runs:
+            v = pd.to_numeric(runs[col], errors="coerce")
+            out = v.where(v.notna() & (v > 0), out)
+    return out
+
+
 class MeasuredRunCost(RunCost):
     """Per-run costs measured in a pilot study's store (:func:`grainshear.sweep.load_results`).
 
@@ -96,17 +111,28 @@ class MeasuredRunCost(RunCost):
     """
 
     def __init__(self, runs: pd.DataFrame, value: str, dim: int):
-        need = {"L", "steps", "wall_seconds", "prepare_seconds", value}
+        need = {"L", "steps", "prepare_seconds", value}
         missing = need - set(runs.columns)
+        if not {"wall_seconds", "task_seconds", "cpu_seconds"} & set(runs.columns):
+            missing = missing | {"wall_seconds"}
         if missing:
             raise ParameterError(f"the pilot's run table lacks the cost columns {sorted(missing)}")
+        runs = runs.assign(_seconds=_run_seconds(runs))
         r = runs[np.isfinite(pd.to_numeric(runs[value], errors="coerce"))]
-        r = r[(r["steps"] > 0) & (r["wall_seconds"] > 0)]
+        r = r[(r["steps"] > 0) & (r["_seconds"] > 0)]
         if r.empty:
             raise ParameterError(
                 "the pilot holds no finished run with steps and wall_seconds to measure costs"
             )
         self.dim = int(dim)
+        cpu = runs["cpu_seconds"].notna() if "cpu_seconds" in runs else pd.Series(False, index=runs.index)
+        self.clock = (
+            "CPU time"
+            if cpu.all()
+            else "wall time"
+            if not cpu.any()
+            else f"CPU time where recorded ({int(cpu.sum())} runs), wall time elsewhere"
+        )
         rows = []
         for L, grp in r.groupby("L"):
             v = np.abs(grp[value].to_numpy(float))
@@ -114,7 +140,8 @@ class MeasuredRunCost(RunCost):
             A = np.column_stack([np.ones_like(v), v])
             (a, b), _ = nnls(A, steps) if np.unique(v).size >= 2 else ((steps.mean(), 0.0), None)
             # medians: a worker's first run also compiles the numba kernels (minutes on a loaded machine)
-            sec_per_step = float(np.median(grp["wall_seconds"].to_numpy(float) / steps))
+            # CPU time where the runs recorded it (wall time on shared cores is up to twice that)
+            sec_per_step = float(np.median(grp["_seconds"].to_numpy(float) / steps))
             prep = grp.drop_duplicates("prep_id") if "prep_id" in grp.columns else grp
             ps = pd.to_numeric(prep["prepare_seconds"], errors="coerce")
             rows.append(
@@ -142,9 +169,8 @@ class MeasuredRunCost(RunCost):
             notes.append(f"{what} ~ L^{p:.2f}" + ("" if fitted else " (assumed: the pilot has one L)"))
         self.notes = tuple(notes)
         self.source = (
-            f"measured in the pilot study ({len(r)} runs at L = {', '.join(str(v) for v in self.per_L.index)}; "
-            + "; ".join(notes)
-            + ")"
+            f"measured in the pilot study ({len(r)} runs at L = {', '.join(str(v) for v in self.per_L.index)}, "
+            f"{self.clock}; " + "; ".join(notes) + ")"
         )
         self.L_range = (int(Ls.min()), int(Ls.max()))
 
@@ -169,21 +195,51 @@ class MeasuredRunCost(RunCost):
         return math.inf if b <= 0 else max(steps - a, 0.0) / b
 
 
+@functools.cache
+def _calibration() -> dict:
+    path = Path(__file__).resolve().parents[2] / "data" / "cost_calibration.toml"
+    if not path.is_file():
+        return {}
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)
+
+
 class EngineRunCost(RunCost):
     """The engine's cost model (:mod:`grainshear.engine.cost`) at a design's dt_factor and finish, each task's
     fixed overhead included (seconds per preparation and per run beyond the engine's, measured with the model:
     they dominate the designs of many small runs)."""
 
-    def __init__(self, model, geometry: str, dim: int, dt_factor: float, finish: str):
+    def __init__(
+        self, model, geometry: str, dim: int, dt_factor: float, finish: str, calibrated: bool = True
+    ):
         self.model, self.geometry, self.dim = model, geometry, int(dim)
+        self.calibrated = bool(calibrated)
         self.dt_factor, self.finish = float(dt_factor), str(finish)
+        cal = _calibration().get(f"{geometry}{int(dim)}d" if geometry == "shear" else geometry)
+        cal = cal if calibrated else None
         self.source = (
             f"the engine's cost model (grainshear.engine.cost, {getattr(model, 'source', 'package data')}; "
             f"dt_factor {self.dt_factor:g}, finish {self.finish!r})"
+            + (
+                f" times its measured CPU calibration ({', '.join(f'{r:.2f} at L = {L}' for L, r in zip(cal['L'], cal['ratio']))})"
+                if cal
+                else ""
+            )
         )
 
     def _core_seconds(self, steps, L):
-        return np.asarray(self.model.core_seconds(steps, self.geometry, self.dim, L), dtype=float)
+        seconds = np.asarray(self.model.core_seconds(steps, self.geometry, self.dim, L), dtype=float)
+        return seconds * self.calibration(L)
+
+    def calibration(self, L) -> float:
+        """measured / predicted CPU seconds of a driven stage at L (``data/cost_calibration.toml``, from
+        ``benchmarks/planner_cost.py``): interpolated in log L between the measured sizes, the nearest
+        measured size's beyond them, 1 for a geometry never measured."""
+        cal = _calibration().get(f"{self.geometry}{self.dim}d" if self.geometry == "shear" else self.geometry)
+        if not cal or not self.calibrated:
+            return 1.0
+        Ls, ratio = np.log(np.asarray(cal["L"], float)), np.asarray(cal["ratio"], float)
+        return float(np.interp(np.log(float(L)), Ls, ratio))
 
     def _overhead(self, what: str) -> float:
         """A task's fixed seconds beyond the engine's (start, results back, store): the model's, else 0."""
@@ -226,12 +282,8 @@ class EngineRunCost(RunCost):
         return self._core_seconds(self.drive_steps(L, sigma, value, censored), L) + self._overhead("run")
 
 
-def engine_run_cost(design) -> EngineRunCost | None:
-    """The engine's cost model for ``design``, or None when :mod:`grainshear.engine.cost` is not there."""
-    try:
-        from ...engine.cost import load_cost_model
-    except ImportError:
-        return None
+def engine_run_cost(design) -> EngineRunCost:
+    """The engine's cost model (:mod:`grainshear.engine.cost`) for ``design``."""
     return EngineRunCost(load_cost_model(), design.geometry, design.dim, design.dt_factor, design.finish)
 
 

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize
 
+from ...analysis import ensemble_stats, fit_critical, synthetic_y
 from ...errors import ParameterError
 
 __all__ = [
@@ -78,6 +79,11 @@ class ScalingTruth:
         A and w of g(u) = A (sqrt(u^2 + w^2) - u)^beta (:func:`~grainshear.analysis.crossover_g`).
     source : str
         Where the values come from, in words.
+    b, omega : float, dimensionless
+        A leading correction to scaling, Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (b = 0: none), as
+        ``grainshear fit --omega`` fits it: a design over small L is then not promised a precision the
+        correction takes away. b_err: the data's standard error of b (0: not measured), which the
+        planner's look-ahead takes as the width of what is known of a correction.
     """
 
     sigma_c: float
@@ -86,9 +92,12 @@ class ScalingTruth:
     amplitude: float
     width: float
     source: str = ""
+    b: float = 0.0
+    omega: float = 1.0
+    b_err: float = 0.0
 
     def __post_init__(self):
-        for name in ("sigma_c", "nu", "beta_over_nu", "amplitude", "width"):
+        for name in ("sigma_c", "nu", "beta_over_nu", "amplitude", "width", "b", "omega"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ParameterError(f"{name} must be a finite number (got {v!r})")
@@ -103,18 +112,26 @@ class ScalingTruth:
 
     def y(self, sigma, L) -> np.ndarray:
         """Y = <value>^-1 at (sigma, L) (broadcast), dimensionless (1/D for the riverbed)."""
-        from .. import synthetic_y
-
-        return synthetic_y(
+        y = synthetic_y(
             sigma, L, self.sigma_c, self.nu, self.beta_over_nu, amplitude=self.amplitude, width=self.width
         )
+        if self.b:
+            y = y * (1.0 + self.b * np.asarray(L, float) ** (-self.omega))
+        return y
 
     def mean(self, sigma, L) -> np.ndarray:
         """The mean value of a run, 1/Y (gamma_ms, dimensionless; riverbed delta_ms in D)."""
         return 1.0 / self.y(sigma, L)
 
     def to_dict(self) -> dict:
-        return {**self.values, "amplitude": self.amplitude, "width": self.width, "source": self.source}
+        return {
+            **self.values,
+            "amplitude": self.amplitude,
+            "width": self.width,
+            "b": self.b,
+            "omega": self.omega,
+            "source": self.source,
+        }
 
 
 def calibrate_crossover_g(
@@ -265,8 +282,6 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         ``notes`` says what was done; when the pilot cannot be fitted (too few points, a fit at a bound of the
         search box) the paper's values are used instead and the notes say why.
     """
-    from .. import ensemble_stats, fit_critical
-
     notes = []
     try:
         fit = fit_critical(runs, grid=False, n_bootstrap=0)
@@ -281,8 +296,24 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         )
         return paper_truth(geometry, dim), notes
     pts = ensemble_stats(runs)
+    b, omega, b_err, values = 0.0, 1.0, 0.0, (fit.sigma_c, fit.nu, fit.beta_over_nu)
+    corr = fit.correction or {}
+    if corr and not corr.get("error"):
+        b_err = float(corr.get("b_err") or 0.0) if math.isfinite(corr.get("b_err") or math.nan) else 0.0
+        decision = corr.get("decision") or {}
+        if decision.get("kept"):  # the fit's own test (grainshear fit's): its values are the corrected fit's
+            b, omega = float(corr["b"]), float(corr.get("omega") or 1.0)
+            notes.append(
+                f"the pilot's fit keeps a correction to scaling ({decision.get('criterion', 'its test')}): "
+                f"b = {b:.3g} +- {b_err:.2g}, omega = {omega:g}"
+            )
+            scale = 1.0 + b * pts["L"] ** (-omega)
+            pts = pts.assign(y=pts["y"] / scale, y_err=pts["y_err"] / scale)
+        else:
+            notes.append(f"the pilot's fit keeps no correction to scaling (b = {corr.get('b', math.nan):.3g} +- "
+                         f"{b_err:.2g} not asked for by its test)")  # fmt: skip
     try:
-        A, w, chi2n, n = calibrate_crossover_g(pts, fit.sigma_c, fit.nu, fit.beta_over_nu)
+        A, w, chi2n, n = calibrate_crossover_g(pts, *values)
     except ParameterError as exc:
         notes.append(f"g could not be calibrated on the pilot ({exc}); the paper's values are used instead")
         return paper_truth(geometry, dim), notes
@@ -293,11 +324,16 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         f"(A = {A:.4g}, w = {w:.3g}, chi2/n = {chi2n:.2f})"
     )
     truth = ScalingTruth(
-        sigma_c=float(fit.sigma_c),
-        nu=float(fit.nu),
-        beta_over_nu=float(fit.beta_over_nu),
+        sigma_c=float(values[0]),
+        nu=float(values[1]),
+        beta_over_nu=float(values[2]),
         amplitude=A,
         width=w,
-        source="the pilot study's fit (fit_critical) with g calibrated on its points",
+        b=float(b),
+        omega=float(omega),
+        b_err=float(b_err),
+        source="the pilot study's fit (fit_critical"
+        + (f", with a correction to scaling b = {b:.3g}, omega = {omega:g}" if b else "")
+        + ") with g calibrated on its points",
     )
     return truth, notes
