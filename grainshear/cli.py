@@ -182,7 +182,8 @@ def _main(argv=None) -> int:
         status, message = classify(exc)
         if status == 1 and args.verbose:
             traceback.print_exc(file=sys.stderr)
-        print(f"grainshear {args.command}: {message}", file=sys.stderr)
+        one_line = " ".join(message.split())  # a library's message may span lines (pandas' parser errors)
+        print(f"grainshear {args.command}: {one_line}", file=sys.stderr)
         return status
 
 

@@ -48,8 +48,14 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from ..atomic import check_writable_dir
     from ..study.merge import merge
 
+    check_writable_dir(
+        args.dest, "DEST"
+    )  # before any source is read: a DEST that cannot be made is bad input
+    if args.other_study is not None:
+        check_writable_dir(args.other_study, "--other-study")
     summary = merge(
         args.dest,
         args.sources,

@@ -242,6 +242,9 @@ FILE_ARGS = [
     (["sweep", "FILE", "--out", "{d}/never"], ".toml", "toml"),
     (["plan", "FILE"], ".toml", "toml"),
     (["fit", "FILE", "--out", "{d}/never"], ".csv", "csv"),
+    (["merge", "{d}/never", "FILE"], ".csv", "FILE"),
+    (["merge", "{d}/never", "FILE"], ".npz", "FILE"),
+    (["merge", "{d}/never", "{d}/foreign.csv", "--study", "FILE"], ".toml", "FILE"),
 ]
 FILE_CASES = [
     (argv, ext, kind, word)
@@ -278,6 +281,7 @@ DIR_ARGS = [
     (["reproduce", "--scale", "smoke", "--report-only", "--out", "DIR"], "DIR"),
     (["run", "--resume", "DIR"], "DIR"),
     (["movie", "DIR", "--out", "{d}/never.gif"], "DIR"),
+    (["merge", "{d}/never", "DIR"], "DIR"),
 ]
 DIR_CASES = [
     (argv, kind, word)
@@ -302,6 +306,8 @@ OUTPUTS = [
     (["run", "--L", "5", "--sigma", "0.1", "--out", "OUT"], "dir", ""),
     (["sweep", "{d}/study.toml", "--out", "OUT"], "dir", ""),
     (["reproduce", "--scale", "smoke", "--geometry", "shear2d", "--out", "OUT"], "dir", ""),
+    (["merge", "OUT", "{d}/sweep"], "dir", ""),
+    (["merge", "{d}/never", "{d}/sweep", "--other-study", "OUT"], "dir", ""),
     (["export", "{d}/sweep", "-o", "OUT"], "file", ".csv"),
     (["export", "{d}/good.npz", "-o", "OUT"], "file", ".xyz"),
     (["show", "{d}/good.npz", "--out", "OUT"], "file", ".png"),
@@ -379,6 +385,8 @@ CONFLICTS = [
     (["show", "{d}/good.npz", "--out", "{d}/never.pdf", "--png-colors", "16"], "png-colors"),
     (["show", "{d}/good.npz", "--out", "{d}/good.npz"], "--out"),
     (["show", "{d}/good.npz", "--out", "{d}/never.docx"], "--out"),
+    (["merge", "{d}/sweep", "{d}/sweep"], "DEST itself"),
+    (["merge", "{d}/never"], "SOURCE"),
     (["fit", "{d}/foreign.csv", "--compare", "nu=1"], "compare"),
     (["fit", "{d}/foreign.csv", "--omega", "-1"], "omega"),
 ]

@@ -1,10 +1,9 @@
-"""A full disk, for real: a run, a sweep and a report written into a small tmpfs file system that fills up.
+"""A full disk, for real: a run, a sweep, a merge and a report written into a small tmpfs file system that fills up.
 
 Each stops with one clear line (exit status 1, no traceback), leaves no half-written file (no temporary of
 the atomic writes, every packing readable, every JSON parsed), and the same command run again once there is
 room completes the work; a sweep keeps every run it had stored before the fault and runs only the rest.
 Mounting a tmpfs needs root (the test machine and CI run as root); elsewhere these tests skip, saying why.
-(``grainshear merge`` is not in this tree yet: its full-disk case is to be added with it.)
 """
 
 from __future__ import annotations
@@ -88,7 +87,7 @@ def no_half_written_file(root) -> list:
             if name == FILLER:
                 continue
             found.append(os.path.relpath(path, root))
-            assert ".tmp" not in name, f"a temporary was left: {path}"
+            assert ".tmp" not in name and ".merging" not in path, f"a temporary was left: {path}"
             if name.endswith(".npz"):
                 Packing.from_npz(path)
                 continue
@@ -117,7 +116,8 @@ def test_a_run_on_a_full_disk(tmp_path):
         assert json.loads((out / "result.json").read_text())["gamma_ms"] == json.loads(res.stdout)["gamma_ms"]
 
 
-def test_a_sweep_on_a_full_disk_keeps_its_runs_and_resumes(tmp_path):
+def test_a_sweep_and_a_merge_on_a_full_disk(tmp_path):
+    """The sweep keeps the runs it had stored and resumes; the merge of its results leaves no DEST."""
     from grainshear.sweep import load_results
 
     study = tmp_path / "full.toml"
@@ -138,6 +138,19 @@ def test_a_sweep_on_a_full_disk_keeps_its_runs_and_resumes(tmp_path):
         before = kept.set_index("task_id")
         assert (after.loc[before.index, "gamma_ms"] == before["gamma_ms"]).all()  # kept, not run again
         no_half_written_file(disk)
+
+        # a merge of the finished sweep into a new results directory, on a full disk
+        dest = disk / "merged"
+        leave(disk, 64 * 1024)
+        stopped_clearly(grainshear("merge", dest, out, "--json"))
+        assert not dest.exists()  # built beside and moved into place: absent, never half-merged
+        no_half_written_file(disk)
+        free_space(disk)
+        res = grainshear("merge", dest, out, "--json")
+        assert res.returncode == 0, res.stderr
+        assert json.loads(res.stdout)["added"] == 18
+        merged = load_results(dest).set_index("task_id")
+        assert (merged.loc[after.index, "gamma_ms"] == after["gamma_ms"]).all()
 
 
 def test_a_report_on_a_full_disk(tmp_path):
