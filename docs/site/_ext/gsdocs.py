@@ -97,18 +97,28 @@ def _cell(text) -> str:
 
 
 # ------------------------------------------------------------------------------------------ the API
+#: modules that the CLI's help and these docs send readers to, beside the packages (left out where absent)
+EXTRA_MODULES = ("grainshear.study.merge", "grainshear.study.chunks", "grainshear.reproduce")
+
+
 def public_subpackages() -> list[str]:
-    """The subpackages of grainshear whose ``__init__`` declares an ``__all__``, sorted."""
+    """The packages inside grainshear (at any depth) whose ``__init__`` declares an ``__all__``, sorted."""
     import grainshear
 
     names = []
-    for info in pkgutil.iter_modules(grainshear.__path__):
+    for info in pkgutil.walk_packages(grainshear.__path__, prefix="grainshear."):
         if not info.ispkg:
             continue
-        mod = importlib.import_module(f"grainshear.{info.name}")
+        mod = importlib.import_module(info.name)
         if getattr(mod, "__all__", None):
-            names.append(f"grainshear.{info.name}")
-    return sorted(names)
+            names.append(info.name)
+    for name in EXTRA_MODULES:
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError:
+            continue
+        names.append(name)
+    return sorted(set(names))
 
 
 def api_page() -> str:
@@ -139,7 +149,8 @@ def api_page() -> str:
         "The subpackages",
         "---------------",
         "",
-        "Each public subpackage with everything its ``__all__`` lists.",
+        "Each public subpackage with everything its ``__all__`` lists, and the modules the command line's",
+        "help sends readers to.",
         "",
         ".. toctree::",
         "   :maxdepth: 1",
@@ -150,25 +161,48 @@ def api_page() -> str:
     return "\n".join(lines)
 
 
-def module_page(module: str) -> str:
-    """An automodule of ``module``'s ``__all__``, less what ``import grainshear`` gives (documented once,
-    on the top-level page, and listed here as links)."""
+def owners(modules: list[str]) -> dict[int, str]:
+    """Which page documents each object that several pages list: the top-level page for what
+    ``import grainshear`` gives ("grainshear"), else the page of the package it is defined in (the longest
+    prefix of its ``__module__``), else the first page that lists it."""
     import grainshear
 
+    own: dict[int, str] = {
+        id(getattr(grainshear, n)): "grainshear" for n in grainshear.__all__ if n != "__version__"
+    }
+    listed: dict[int, list[str]] = {}
+    for module in modules:
+        mod = importlib.import_module(module)
+        for n in mod.__all__:
+            listed.setdefault(id(getattr(mod, n, None)), []).append(module)
+    for module in modules:
+        mod = importlib.import_module(module)
+        for n in mod.__all__:
+            obj = getattr(mod, n, None)
+            if id(obj) in own or not callable(obj):  # constants stay on each page that lists them
+                continue
+            pages = listed[id(obj)]
+            home = getattr(obj, "__module__", "") or ""
+            prefixes = [m for m in pages if home == m or home.startswith(m + ".")]
+            own[id(obj)] = max(prefixes, key=len) if prefixes else pages[0]
+    return own
+
+
+def module_page(module: str, own: dict[int, str]) -> str:
+    """An automodule of ``module``'s ``__all__``, less what another page documents (listed as links)."""
     mod = importlib.import_module(module)
-    top = [
-        n for n in mod.__all__ if n in grainshear.__all__ and getattr(grainshear, n) is getattr(mod, n, None)
-    ]
+    elsewhere = {
+        n: own.get(id(getattr(mod, n, None)), module) for n in mod.__all__ if callable(getattr(mod, n, None))
+    }
+    elsewhere = {n: page for n, page in elsewhere.items() if page != module}
     title = f":mod:`{module}`"
     lines = [f".. {NOTE}", "", title, "=" * len(title), "", f".. automodule:: {module}", "   :members:"]
-    if top:
-        lines.append(f"   :exclude-members: {', '.join(top)}")
-        lines += [
-            "",
-            "Also here, documented with what ``import grainshear`` gives: "
-            + ", ".join(f":obj:`grainshear.{n}`" for n in top)
-            + ".",
-        ]
+    if elsewhere:
+        lines.append(f"   :exclude-members: {', '.join(sorted(elsewhere))}")
+        links = []
+        for n, page in sorted(elsewhere.items()):
+            links.append(f":obj:`grainshear.{n}`" if page == "grainshear" else f":obj:`{page}.{n}`")
+        lines += ["", "Also here, documented with their own package: " + ", ".join(links) + "."]
     return "\n".join([*lines, ""])
 
 
@@ -466,7 +500,48 @@ def plain_text_safe(lines: list[str]) -> None:
             literal_indent = indent
 
 
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip())
+
+
+def aligned_blocks_literal(lines: list[str]) -> None:
+    """Make, in place, each indented block of aligned columns a literal block.
+
+    The package's docstrings lay out tables of files or names as an indented block after a blank line
+    (``    scales.py          SCALES, ...``), meant to be read as preformatted text; reStructuredText would
+    read them as a block quote and reject their continuation lines. A block deeper than the paragraph before it,
+    after a blank line, not introduced by ``::``, not a doctest, with two or more spaces between words on
+    some line, gets a ``::`` line before it.
+    """
+    i = 0
+    prev = None  # index of the last non-blank line
+    while i < len(lines):
+        line = lines[i]
+        if not line.strip():
+            i += 1
+            continue
+        if (
+            prev is not None
+            and i > prev + 1
+            and _indent(line) > _indent(lines[prev])
+            and not lines[prev].rstrip().endswith("::")
+            and not line.lstrip().startswith(">>>")
+        ):
+            end = i
+            while end < len(lines) and (not lines[end].strip() or _indent(lines[end]) >= _indent(line)):
+                end += 1
+            block = lines[i:end]
+            if any(re.search(r"\S {2,}\S", b.strip()) for b in block):
+                lines[i:i] = [" " * _indent(lines[prev]) + "::", ""]
+                i = end + 2
+                prev = i - 1
+                continue
+        prev = i
+        i += 1
+
+
 def _process_docstring(app, what, name, obj, options, lines) -> None:
+    aligned_blocks_literal(lines)
     plain_text_safe(lines)
 
 
@@ -475,8 +550,10 @@ def generate(app) -> None:
     src = Path(app.srcdir)
     results = src.parent / "results"
     _write(src / "reference" / "api.rst", api_page())
-    for module in public_subpackages():
-        _write(src / "reference" / "modules" / f"{module}.rst", module_page(module))
+    modules = public_subpackages()
+    own = owners(modules)
+    for module in modules:
+        _write(src / "reference" / "modules" / f"{module}.rst", module_page(module, own))
     _write(src / "reference" / "study-file.md", study_file_page())
     with redirect_stdout(io.StringIO()):
         _write(src / "reference" / "cli.md", cli_page())
