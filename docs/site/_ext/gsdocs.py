@@ -41,7 +41,6 @@ STUDIES = (
     "small-fast",
     "medium",
     "ensembles",
-    "incremental",
     "riverbed-conventions",
     "friction-pilot",
 )
@@ -51,7 +50,6 @@ STUDY_TITLES = {
     "small-fast": "The small-scale reproduction with the fast settings",
     "medium": "The medium-scale reproduction (42 570 runs, the fast settings)",
     "ensembles": "The larger time step validated as ensembles",
-    "incremental": "The incremental protocol beside the single-step one",
     "riverbed-conventions": "The riverbed's critical Sigma' under each reading of the paper",
     "friction-pilot": "A pilot study of frictional grains",
 }
@@ -85,8 +83,11 @@ GENERATED = f"<!-- {NOTE} -->\n"
 
 
 def _write(path: Path, text: str) -> None:
-    """Write ``text`` unless the file already holds it (so that Sphinx rebuilds only what changed)."""
+    """Write ``text`` unless the file already holds it (so that Sphinx rebuilds only what changed); never over
+    a page someone wrote (one without this module's note)."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists() and NOTE not in path.read_text(encoding="utf-8")[:300]:
+        raise ExtensionError(f"gsdocs: {path} is a written page, not a generated one: rename one of them")
     if not path.exists() or path.read_text(encoding="utf-8") != text:
         path.write_text(text, encoding="utf-8")
 
@@ -429,7 +430,7 @@ def results_page(results: Path, study: str) -> str:
     for title, page in README_SECTIONS.items():
         body = re.sub(rf'"{re.escape(title)}"', f'"[{title}]({page})"', body)
     body = _shift_headings(body, 1)
-    lines = [GENERATED, f"# {STUDY_TITLES.get(study, study)}", ""]
+    lines = [GENERATED, f"# {_title(results, study)}", ""]
     present = [f for f in REPORT_FILES if (folder / f).exists()]
     if present:
         links = " and ".join(
@@ -450,8 +451,35 @@ def results_page(results: Path, study: str) -> str:
     return "\n".join(lines)
 
 
+def studies(results: Path) -> list[str]:
+    """The study folders of docs/results with a README: STUDIES' order first, then any other, by name."""
+    found = {p.parent.name for p in results.glob("*/README.md")}
+    return [s for s in STUDIES if s in found] + sorted(found - set(STUDIES))
+
+
+def _title(results: Path, study: str) -> str:
+    if study in STUDY_TITLES:
+        return STUDY_TITLES[study]
+    first = (results / study / "README.md").read_text(encoding="utf-8").splitlines()[:1]
+    return first[0].lstrip("# ").strip() if first and first[0].startswith("#") else study
+
+
+def studies_include(results: Path) -> str:
+    """The Results page's table of studies and their toctree (included by results/index.md)."""
+    lines = ["| study | what | report |", "|---|---|---|"]
+    for study in studies(results):
+        report = (
+            f'<a href="../reports/{study}/index.html">HTML</a>'
+            if (results / study / "index.html").exists()
+            else ""
+        )
+        lines.append(f"| [{study}]({study}.md) | {_cell(_title(results, study))} | {report} |")
+    lines += ["", "```{toctree}", ":maxdepth: 1", ":hidden:", "", *studies(results), "```", ""]
+    return "\n".join(lines)
+
+
 def copy_reports(results: Path, dest: Path) -> None:
-    for study in STUDIES:
+    for study in studies(results):
         folder = results / study
         if not (folder / "index.html").exists():
             continue
@@ -557,9 +585,9 @@ def generate(app) -> None:
     _write(src / "reference" / "study-file.md", study_file_page())
     with redirect_stdout(io.StringIO()):
         _write(src / "reference" / "cli.md", cli_page())
-    for study in STUDIES:
-        if (results / study / "README.md").exists():
-            _write(src / "results" / f"{study}.md", results_page(results, study))
+    for study in studies(results):
+        _write(src / "results" / f"{study}.md", results_page(results, study))
+    _write(src / "results" / "_studies.inc", studies_include(results))
 
 
 def finish(app, exception) -> None:
