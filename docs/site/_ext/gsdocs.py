@@ -574,7 +574,9 @@ def _process_docstring(app, what, name, obj, options, lines) -> None:
 
 
 # ------------------------------------------------------------------------------------------ Sphinx
-def generate(app) -> None:
+def generate(app, config=None) -> None:
+    """Write the generated pages (at ``config-inited``: before Sphinx lists the sources, so that a fresh
+    checkout's first build reads them, and autosummary writes its stubs for them)."""
     src = Path(app.srcdir)
     results = src.parent / "results"
     _write(src / "reference" / "api.rst", api_page())
@@ -597,7 +599,7 @@ def finish(app, exception) -> None:
 
 def setup(app):
     app.setup_extension("sphinx.ext.autodoc")
-    app.connect("builder-inited", generate)
+    app.connect("config-inited", generate)
     app.connect("autodoc-process-docstring", _process_docstring, priority=100)  # before numpydoc (500)
     app.connect("build-finished", finish)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
