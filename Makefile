@@ -78,9 +78,10 @@ docs-strict: $(DOCS_DEPS)
 	$(PYTHON) -m sphinx -b html -q -W --keep-going docs/site docs/_build/html
 	@echo "built docs/_build/html/index.html"
 
-## docs-check: the built site in headless Chromium (tests/docs/test_site.py; skips without Chromium)
-docs-check: $(DEPS)
-	$(PYTHON) -m pytest -q -rs tests/docs/test_site.py
+## docs-check: the built site in headless Chromium (tests/docs/test_site.py; skips without Chromium) and the
+## generated pages against the code (tests/docs/test_generated_pages.py; needs the docs extra)
+docs-check: $(DOCS_DEPS)
+	$(PYTHON) -m pytest -q -rs tests/docs/test_site.py tests/docs/test_generated_pages.py
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache .mypy_cache .ruff_cache docs/_build

@@ -64,6 +64,8 @@ numpydoc_validation_checks: set[str] = set()
 
 intersphinx_mapping: dict = {}  # the build needs no network
 
+smartquotes = False  # quotes as typed: the pages quote code and TOML
+
 html_theme = "pydata_sphinx_theme"
 html_title = f"grainshear {release}"
 html_static_path = ["_static"]
