@@ -41,7 +41,6 @@ STUDIES = (
     "small-fast",
     "medium",
     "ensembles",
-    "incremental",
     "riverbed-conventions",
     "friction-pilot",
 )
@@ -51,7 +50,6 @@ STUDY_TITLES = {
     "small-fast": "The small-scale reproduction with the fast settings",
     "medium": "The medium-scale reproduction (42 570 runs, the fast settings)",
     "ensembles": "The larger time step validated as ensembles",
-    "incremental": "The incremental protocol beside the single-step one",
     "riverbed-conventions": "The riverbed's critical Sigma' under each reading of the paper",
     "friction-pilot": "A pilot study of frictional grains",
 }
@@ -85,8 +83,11 @@ GENERATED = f"<!-- {NOTE} -->\n"
 
 
 def _write(path: Path, text: str) -> None:
-    """Write ``text`` unless the file already holds it (so that Sphinx rebuilds only what changed)."""
+    """Write ``text`` unless the file already holds it (so that Sphinx rebuilds only what changed); never over
+    a page someone wrote (one without this module's note)."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists() and NOTE not in path.read_text(encoding="utf-8")[:300]:
+        raise ExtensionError(f"gsdocs: {path} is a written page, not a generated one: rename one of them")
     if not path.exists() or path.read_text(encoding="utf-8") != text:
         path.write_text(text, encoding="utf-8")
 
@@ -97,18 +98,28 @@ def _cell(text) -> str:
 
 
 # ------------------------------------------------------------------------------------------ the API
+#: modules that the CLI's help and these docs send readers to, beside the packages (left out where absent)
+EXTRA_MODULES = ("grainshear.study.merge", "grainshear.study.chunks", "grainshear.reproduce")
+
+
 def public_subpackages() -> list[str]:
-    """The subpackages of grainshear whose ``__init__`` declares an ``__all__``, sorted."""
+    """The packages inside grainshear (at any depth) whose ``__init__`` declares an ``__all__``, sorted."""
     import grainshear
 
     names = []
-    for info in pkgutil.iter_modules(grainshear.__path__):
+    for info in pkgutil.walk_packages(grainshear.__path__, prefix="grainshear."):
         if not info.ispkg:
             continue
-        mod = importlib.import_module(f"grainshear.{info.name}")
+        mod = importlib.import_module(info.name)
         if getattr(mod, "__all__", None):
-            names.append(f"grainshear.{info.name}")
-    return sorted(names)
+            names.append(info.name)
+    for name in EXTRA_MODULES:
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError:
+            continue
+        names.append(name)
+    return sorted(set(names))
 
 
 def api_page() -> str:
@@ -139,7 +150,8 @@ def api_page() -> str:
         "The subpackages",
         "---------------",
         "",
-        "Each public subpackage with everything its ``__all__`` lists.",
+        "Each public subpackage with everything its ``__all__`` lists, and the modules the command line's",
+        "help sends readers to.",
         "",
         ".. toctree::",
         "   :maxdepth: 1",
@@ -150,25 +162,48 @@ def api_page() -> str:
     return "\n".join(lines)
 
 
-def module_page(module: str) -> str:
-    """An automodule of ``module``'s ``__all__``, less what ``import grainshear`` gives (documented once,
-    on the top-level page, and listed here as links)."""
+def owners(modules: list[str]) -> dict[int, str]:
+    """Which page documents each object that several pages list: the top-level page for what
+    ``import grainshear`` gives ("grainshear"), else the page of the package it is defined in (the longest
+    prefix of its ``__module__``), else the first page that lists it."""
     import grainshear
 
+    own: dict[int, str] = {
+        id(getattr(grainshear, n)): "grainshear" for n in grainshear.__all__ if n != "__version__"
+    }
+    listed: dict[int, list[str]] = {}
+    for module in modules:
+        mod = importlib.import_module(module)
+        for n in mod.__all__:
+            listed.setdefault(id(getattr(mod, n, None)), []).append(module)
+    for module in modules:
+        mod = importlib.import_module(module)
+        for n in mod.__all__:
+            obj = getattr(mod, n, None)
+            if id(obj) in own or not callable(obj):  # constants stay on each page that lists them
+                continue
+            pages = listed[id(obj)]
+            home = getattr(obj, "__module__", "") or ""
+            prefixes = [m for m in pages if home == m or home.startswith(m + ".")]
+            own[id(obj)] = max(prefixes, key=len) if prefixes else pages[0]
+    return own
+
+
+def module_page(module: str, own: dict[int, str]) -> str:
+    """An automodule of ``module``'s ``__all__``, less what another page documents (listed as links)."""
     mod = importlib.import_module(module)
-    top = [
-        n for n in mod.__all__ if n in grainshear.__all__ and getattr(grainshear, n) is getattr(mod, n, None)
-    ]
+    elsewhere = {
+        n: own.get(id(getattr(mod, n, None)), module) for n in mod.__all__ if callable(getattr(mod, n, None))
+    }
+    elsewhere = {n: page for n, page in elsewhere.items() if page != module}
     title = f":mod:`{module}`"
     lines = [f".. {NOTE}", "", title, "=" * len(title), "", f".. automodule:: {module}", "   :members:"]
-    if top:
-        lines.append(f"   :exclude-members: {', '.join(top)}")
-        lines += [
-            "",
-            "Also here, documented with what ``import grainshear`` gives: "
-            + ", ".join(f":obj:`grainshear.{n}`" for n in top)
-            + ".",
-        ]
+    if elsewhere:
+        lines.append(f"   :exclude-members: {', '.join(sorted(elsewhere))}")
+        links = []
+        for n, page in sorted(elsewhere.items()):
+            links.append(f":obj:`grainshear.{n}`" if page == "grainshear" else f":obj:`{page}.{n}`")
+        lines += ["", "Also here, documented with their own package: " + ", ".join(links) + "."]
     return "\n".join([*lines, ""])
 
 
@@ -395,7 +430,7 @@ def results_page(results: Path, study: str) -> str:
     for title, page in README_SECTIONS.items():
         body = re.sub(rf'"{re.escape(title)}"', f'"[{title}]({page})"', body)
     body = _shift_headings(body, 1)
-    lines = [GENERATED, f"# {STUDY_TITLES.get(study, study)}", ""]
+    lines = [GENERATED, f"# {_title(results, study)}", ""]
     present = [f for f in REPORT_FILES if (folder / f).exists()]
     if present:
         links = " and ".join(
@@ -416,8 +451,35 @@ def results_page(results: Path, study: str) -> str:
     return "\n".join(lines)
 
 
+def studies(results: Path) -> list[str]:
+    """The study folders of docs/results with a README: STUDIES' order first, then any other, by name."""
+    found = {p.parent.name for p in results.glob("*/README.md")}
+    return [s for s in STUDIES if s in found] + sorted(found - set(STUDIES))
+
+
+def _title(results: Path, study: str) -> str:
+    if study in STUDY_TITLES:
+        return STUDY_TITLES[study]
+    first = (results / study / "README.md").read_text(encoding="utf-8").splitlines()[:1]
+    return first[0].lstrip("# ").strip() if first and first[0].startswith("#") else study
+
+
+def studies_include(results: Path) -> str:
+    """The Results page's table of studies and their toctree (included by results/index.md)."""
+    lines = ["| study | what | report |", "|---|---|---|"]
+    for study in studies(results):
+        report = (
+            f'<a href="../reports/{study}/index.html">HTML</a>'
+            if (results / study / "index.html").exists()
+            else ""
+        )
+        lines.append(f"| [{study}]({study}.md) | {_cell(_title(results, study))} | {report} |")
+    lines += ["", "```{toctree}", ":maxdepth: 1", ":hidden:", "", *studies(results), "```", ""]
+    return "\n".join(lines)
+
+
 def copy_reports(results: Path, dest: Path) -> None:
-    for study in STUDIES:
+    for study in studies(results):
         folder = results / study
         if not (folder / "index.html").exists():
             continue
@@ -466,23 +528,68 @@ def plain_text_safe(lines: list[str]) -> None:
             literal_indent = indent
 
 
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip())
+
+
+def aligned_blocks_literal(lines: list[str]) -> None:
+    """Make, in place, each indented block of aligned columns a literal block.
+
+    The package's docstrings lay out tables of files or names as an indented block after a blank line
+    (``    scales.py          SCALES, ...``), meant to be read as preformatted text; reStructuredText would
+    read them as a block quote and reject their continuation lines. A block deeper than the paragraph before it,
+    after a blank line, not introduced by ``::``, not a doctest, with two or more spaces between words on
+    some line, gets a ``::`` line before it.
+    """
+    i = 0
+    prev = None  # index of the last non-blank line
+    while i < len(lines):
+        line = lines[i]
+        if not line.strip():
+            i += 1
+            continue
+        if (
+            prev is not None
+            and i > prev + 1
+            and _indent(line) > _indent(lines[prev])
+            and not lines[prev].rstrip().endswith("::")
+            and not line.lstrip().startswith(">>>")
+        ):
+            end = i
+            while end < len(lines) and (not lines[end].strip() or _indent(lines[end]) >= _indent(line)):
+                end += 1
+            block = lines[i:end]
+            if any(re.search(r"\S {2,}\S", b.strip()) for b in block):
+                lines[i:i] = [" " * _indent(lines[prev]) + "::", ""]
+                i = end + 2
+                prev = i - 1
+                continue
+        prev = i
+        i += 1
+
+
 def _process_docstring(app, what, name, obj, options, lines) -> None:
+    aligned_blocks_literal(lines)
     plain_text_safe(lines)
 
 
 # ------------------------------------------------------------------------------------------ Sphinx
-def generate(app) -> None:
+def generate(app, config=None) -> None:
+    """Write the generated pages (at ``config-inited``: before Sphinx lists the sources, so that a fresh
+    checkout's first build reads them, and autosummary writes its stubs for them)."""
     src = Path(app.srcdir)
     results = src.parent / "results"
     _write(src / "reference" / "api.rst", api_page())
-    for module in public_subpackages():
-        _write(src / "reference" / "modules" / f"{module}.rst", module_page(module))
+    modules = public_subpackages()
+    own = owners(modules)
+    for module in modules:
+        _write(src / "reference" / "modules" / f"{module}.rst", module_page(module, own))
     _write(src / "reference" / "study-file.md", study_file_page())
     with redirect_stdout(io.StringIO()):
         _write(src / "reference" / "cli.md", cli_page())
-    for study in STUDIES:
-        if (results / study / "README.md").exists():
-            _write(src / "results" / f"{study}.md", results_page(results, study))
+    for study in studies(results):
+        _write(src / "results" / f"{study}.md", results_page(results, study))
+    _write(src / "results" / "_studies.inc", studies_include(results))
 
 
 def finish(app, exception) -> None:
@@ -492,7 +599,7 @@ def finish(app, exception) -> None:
 
 def setup(app):
     app.setup_extension("sphinx.ext.autodoc")
-    app.connect("builder-inited", generate)
+    app.connect("config-inited", generate)
     app.connect("autodoc-process-docstring", _process_docstring, priority=100)  # before numpydoc (500)
     app.connect("build-finished", finish)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
