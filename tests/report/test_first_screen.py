@@ -101,7 +101,10 @@ def test_first_screen_has_each_geometry_beside_the_paper(plain, analyses):
     assert f"{n} runs" in first and "core-hours" in first
     assert first.count("What more data would buy: not computed") == 2
     assert md_first.count("What more data would buy: not computed") == 2
-    assert "What more data would buy: twice the runs at L = 14 halve sd(ν)" in first and "halve sd(ν)" in md_first
+    assert (
+        "What more data would buy: twice the runs at L = 14 halve sd(ν)" in first
+        and "halve sd(ν)" in md_first
+    )
     # the fits are real FitResults: their 95 % intervals are on the first screen, on both pages
     from grainshear.report.headline import fit_interval, format_interval
 
