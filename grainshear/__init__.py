@@ -11,6 +11,8 @@ What a notebook needs, loaded on first use (``import grainshear`` itself loads n
     df = gs.load_results("runs/tiny-2d")             # the run table of a sweep directory
     stats = gs.ensemble_stats(df)                    # per-point ensemble statistics
     rec = gs.run_to_dir(p, "runs/x", seed=3)         # what `grainshear run` does: files and result.json
+    gs.merge("runs/big", ["runs/laptop", "runs/cluster"])  # what `grainshear merge` does
+    batch = gs.plan_batch("study.toml", df, 2.0)      # `grainshear plan study.toml --from DIR --budget 2`
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ _EXPORTS = {
     "resume_run": ".rundir",
     "RunRecord": ".rundir",
     "export_runs": ".export",
+    "merge": ".study.merge",
+    "plan_batch": ".study.planner.lookahead",
 }
 
 __all__ = [  # grouped as _EXPORTS
@@ -65,6 +69,8 @@ __all__ = [  # grouped as _EXPORTS
     "resume_run",
     "RunRecord",
     "export_runs",
+    "merge",
+    "plan_batch",
 ]
 assert set(__all__) == {"__version__", *_EXPORTS}
 
