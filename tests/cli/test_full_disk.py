@@ -69,8 +69,13 @@ def grainshear(*argv, timeout=300) -> subprocess.CompletedProcess:
 
 
 def stopped_clearly(res) -> None:
-    """Exit status 1 and one line of ours saying the disk is full (Dask's own log lines aside)."""
-    ours = [ln for ln in res.stderr.splitlines() if ln.startswith("grainshear ")]
+    """Exit status 1 and one line of ours saying the disk is full (Dask's own log lines and the notice of a
+    first run's compilation aside)."""
+    ours = [
+        ln
+        for ln in res.stderr.splitlines()
+        if ln.startswith("grainshear ") and "compiling the engine" not in ln  # a first run says so first
+    ]
     assert res.returncode == 1, res.stderr
     assert "Traceback" not in res.stderr, res.stderr
     assert len(ours) == 1 and "no space left on the device" in ours[0], res.stderr
