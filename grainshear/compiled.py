@@ -11,8 +11,9 @@ import hashlib
 import os
 import sys
 
-#: the engine's kernels that every run compiles (module file under grainshear/engine, function name)
-KEY_KERNELS = (("kernels", "run_kernel"), ("kernels", "forces_kernel"), ("kernels", "build_list_kernel"))
+#: the engine's modules whose kernels every run compiles (paths under grainshear/engine; numba-cached, which
+#: tests/cli/test_help.py checks, so that a change of the engine's layout updates this list)
+KEY_MODULES = ("kernels/frictionless.py", "kernels/neighbours.py")
 
 #: what a command says when it is about to compile the engine
 COMPILE_NOTICE = (
@@ -36,9 +37,9 @@ def _cache_dirs(source: str) -> list[str]:
 
 
 def engine_is_compiled() -> bool:
-    """True when numba's cache holds the engine's key kernels, newer than their sources (a run starts at
-    once); False when the next run compiles them first. A heuristic (numba checks more: the signature, the
-    CPU), cheap: a few ``stat`` calls.
+    """True when numba's cache holds kernels of each of the engine's key modules, newer than their sources
+    (a run starts at once); False when the next run compiles them first. A heuristic (numba checks more: each
+    function, its signature, the CPU), cheap: a few ``stat`` calls.
 
     Examples
     --------
@@ -46,15 +47,16 @@ def engine_is_compiled() -> bool:
     True
     """
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    for module, function in KEY_KERNELS:
-        source = os.path.join(_ENGINE, f"{module}.py")
+    for relative in KEY_MODULES:
+        source = os.path.join(_ENGINE, *relative.split("/"))
+        module = os.path.splitext(os.path.basename(source))[0]
         try:
             stamp = os.stat(source).st_mtime
         except OSError:
             return False
         found = False
         for folder in _cache_dirs(source):
-            for index in glob.glob(os.path.join(glob.escape(folder), f"{module}.{function}-*.{tag}.nbi")):
+            for index in glob.glob(os.path.join(glob.escape(folder), f"{module}.*-*.{tag}.nbi")):
                 try:
                     found = found or os.stat(index).st_mtime >= stamp
                 except OSError:
@@ -70,4 +72,4 @@ def compile_notice() -> str | None:
     return None if engine_is_compiled() else COMPILE_NOTICE
 
 
-__all__ = ["COMPILE_NOTICE", "KEY_KERNELS", "compile_notice", "engine_is_compiled"]
+__all__ = ["COMPILE_NOTICE", "KEY_MODULES", "compile_notice", "engine_is_compiled"]
