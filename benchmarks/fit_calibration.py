@@ -100,8 +100,17 @@ def main(argv=None) -> int:
     ap.add_argument("--size-draws", type=int, default=200, help="draws of the paper2d case (the rule's size)")
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--json", default=os.path.join(ROOT, "benchmarks", "fit_calibration.json"))
+    ap.add_argument(
+        "--rescore-unreliable",
+        default="",
+        metavar="CASES",
+        help="refit only the draws of these cases (in --json) that were not reliable, after a change of the "
+        "reliability rule that can only make more draws reliable (the fitted numbers do not depend on it)",
+    )
     args = ap.parse_args(argv)
     names = [c for c in args.cases.split(",") if c]
+    if args.rescore_unreliable and args.cases == ",".join(CASES):
+        names = []  # only the rescoring
     unknown = [c for c in names if c not in CASES]
     if unknown:
         print(f"unknown case(s) {unknown}; the cases are {', '.join(CASES)}", file=sys.stderr)
@@ -117,6 +126,22 @@ def main(argv=None) -> int:
         with open(args.json) as fh:
             old = json.load(fh)
         result["cases"] = {k: v for k, v in old.get("cases", {}).items() if k not in names}
+        result["command"] = old.get("command", "") + " ; " + result["command"]
+    for name in [c for c in args.rescore_unreliable.split(",") if c]:
+        case, old = CASES[name], result["cases"][name]
+        rows, t0 = list(old["draws_rows"]), time.process_time()
+        redo = [i for i, r in enumerate(rows) if not r["reliable"]]
+        for i in redo:
+            seed = rows[i]["seed"]
+            rows[i] = score(fit_critical(draw(case, 7000 + seed), OPTIONS), case, seed)
+        s = summarise(case, rows, old["fit_failed"])
+        s["cpu_seconds"] = old["cpu_seconds"] + time.process_time() - t0
+        s["rescored"] = f"{len(redo)} draws that were not reliable refitted with the current rule"
+        s["draws_rows"] = rows
+        result["cases"][name] = s
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=1)
+        print(name, "rescored", len(redo), "reliable_share", s["reliable_share"], flush=True)
     for name in names:
         case = CASES[name]
         n = args.size_draws if name == "paper2d" else args.draws

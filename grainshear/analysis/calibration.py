@@ -16,12 +16,10 @@ import numpy as np
 import pandas as pd
 
 from .agreement import agreement
-from .synthetic import PAPER_2D, realistic_runs
+from .synthetic import PAPER_2D, PAPER_2D_PUBLISHED, realistic_runs
 
 __all__ = ["CASES", "PAPER_2D_PUBLISHED", "Case", "draw", "published_draw", "score"]
 
-#: the paper's 2D values with their quoted errors (paper-values.toml, simple_shear_2d)
-PAPER_2D_PUBLISHED = {"sigma_c": (0.11, 0.01), "nu": (1.84, 0.3), "beta_over_nu": (0.57, 0.06)}
 _NAMES = ("sigma_c", "nu", "beta_over_nu")
 
 
@@ -146,7 +144,13 @@ def published_draw(seed: int, published: dict = PAPER_2D_PUBLISHED, truth: dict 
 
 def score(fit, case: Case, seed: int) -> dict:
     """What the fit of one draw of ``case`` got right (JSON-ready)."""
-    out: dict = {"seed": int(seed), "reliable": bool(fit.reliable), "n_warnings": len(fit.warnings)}
+    out: dict = {
+        "seed": int(seed),
+        "reliable": bool(fit.reliable),
+        "reliability": fit.reliability[:100],
+        "n_warnings": len(fit.warnings),
+        "warnings": [w[:60] for w in fit.warnings],
+    }
     for n in _NAMES:
         lo, hi = fit.ci95[n]
         v = case.truth[n]

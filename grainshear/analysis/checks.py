@@ -242,11 +242,14 @@ def wald_intervals(corr: dict, bounds: tuple) -> tuple[dict, dict, dict]:
 def reliability(inp, scan, choice, ivs, chk, open_ends) -> tuple[bool, str]:
     """Whether the numbers can be quoted, and one sentence: what makes them unreliable and what data fix it.
 
-    Unreliable: a fallback window (none of the paper's windows gave a clean fit), a primary window given by
-    hand that is not clean, chi2/n > 2, a grid search that found a lower minimum, the best Sigma_c at the
-    search box, or a 95 % interval open on both sides (the data bound that value on neither side). An
-    interval open on one side only is reported open there and leaves the fit reliable: its error rates on
-    designs that can and cannot see Sigma_c (benchmarks/fit_calibration.py) are what this rule is judged by.
+    Unreliable: a fallback window (none of the paper's windows gave a clean fit: at a bound of the box,
+    unsettled or one-sided), a primary window given by hand that is not clean, chi2/n > 2, or a grid search
+    that found a lower minimum. A 95 % interval that reaches the search box is reported open there (a warning
+    when on both sides) and leaves the fit reliable: such an interval is honest, it says the data do not bound
+    the value (on the paper's 2D design with Sigma within +-0.02 of Sigma_c, a quarter of the draws have a
+    Sigma_c interval spanning the whole grid, and the intervals still cover the truth in 96 % of draws). The
+    rule is judged by its error rates on designs that can and cannot see Sigma_c
+    (benchmarks/fit_calibration.py).
     """
     prim, d = choice.primary, inp.data
     if choice.fallback is not None:
@@ -268,17 +271,9 @@ def reliability(inp, scan, choice, ivs, chk, open_ends) -> tuple[bool, str]:
             "not reliable: the grid search found a lower chi2 than LM (a local minimum); fit with --initial",
         )
     both = [n for n, (lo, hi) in open_ends.items() if lo and hi]
-    if both:
-        where = (
-            "measure Sigma values on both sides of Sigma_c, closer to it, and more sizes"
-            if "sigma_c" in both
-            else "add larger sizes or more runs per point so that the exponents are bounded"
-        )
-        return (
-            False,
-            f"not reliable: the 95 % interval of {', '.join(both)} reaches the search box on both sides; {where}",
-        )
-    return (
-        True,
-        "reliable: a clean fit in the paper's windows, chi2/n <= 2, every value bounded by the data on a side at least",
+    note = (
+        f" ({', '.join(both)} not bounded by the data: its 95 % interval spans the search box)"
+        if both
+        else ""
     )
+    return True, f"reliable: a clean fit in the paper's windows, chi2/n <= 2, the grid search agrees{note}"

@@ -83,8 +83,9 @@ class FitResult:
         unsettled, one-sided), and which data would fix it; None when it is.
     reliable : bool
         True when the primary fit is clean (interior, settled, two-sided) inside the paper's X_max range, with
-        chi2/n <= 2, agreeing with the grid search, and every 95 % interval inside the search box. Its error
-        rates on designs that can and cannot see Sigma_c are measured by benchmarks/fit_calibration.py.
+        chi2/n <= 2 and agreeing with the grid search (an interval reaching the search box is reported open,
+        not unreliable). Its error rates on designs that can and cannot see Sigma_c are measured by
+        benchmarks/fit_calibration.py.
     reliability : str
         One sentence: why the numbers are (not) reliable, and which data would fix it.
     start : dict

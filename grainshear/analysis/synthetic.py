@@ -11,10 +11,32 @@ import pandas as pd
 
 from ..errors import ParameterError
 
-__all__ = ["PAPER_2D", "crossover_g", "realistic_runs", "synthetic_points", "synthetic_runs", "synthetic_y"]
+__all__ = [
+    "PAPER_2D",
+    "PAPER_2D_PUBLISHED",
+    "crossover_g",
+    "realistic_runs",
+    "synthetic_points",
+    "synthetic_runs",
+    "synthetic_y",
+]
 
-#: critical values of 2D simple shear (Clark et al. 2018, Sec. III A), used as defaults
-PAPER_2D = {"sigma_c": 0.11, "nu": 1.84, "beta_over_nu": 0.57}
+
+def _paper_2d() -> dict:
+    """The paper's 2D simple-shear (Sigma_c, nu, beta/nu) with their errors, from the one table of published
+    values shipped with the package (grainshear/data/paper-values.toml, section simple_shear_2d)."""
+    import tomllib
+    from importlib import resources
+
+    with (resources.files("grainshear") / "data" / "paper-values.toml").open("rb") as fh:
+        sec = tomllib.load(fh)["simple_shear_2d"]
+    return {n: (float(sec[n]["value"]), float(sec[n]["err"])) for n in ("sigma_c", "nu", "beta_over_nu")}
+
+
+#: critical values of 2D simple shear (Clark et al. 2018, Sec. III A) with their quoted errors
+PAPER_2D_PUBLISHED = _paper_2d()
+#: the same values alone, used as defaults of the synthetic studies
+PAPER_2D = {n: v for n, (v, _) in PAPER_2D_PUBLISHED.items()}
 #: the paper's 2D sizes (L from 7 to 40) and a Sigma grid from 0.05 to 0.2 in steps of 0.005
 DEFAULT_L = (7, 10, 14, 20, 28, 40)
 DEFAULT_SIGMA = tuple(np.round(np.arange(0.05, 0.2 + 1e-9, 0.005), 4))

@@ -102,8 +102,8 @@ def test_fitted_values_and_verdicts(analyses):
     assert row.paper == 0.11 and row.paper_err == 0.01
     # the one rule: our 95 % interval's side facing the paper as a standard deviation, with the paper's error
     lo, hi = f.ci95["sigma_c"]
-    iv = f.profile_ci["95"]["sigma_c"]
-    if iv.open_low or iv.open_high or lo is None or hi is None:
+    open_low, open_high = f.open_intervals.get("sigma_c", (False, False))
+    if open_low if 0.11 < f.sigma_c else open_high:  # the side facing the paper's value reaches the box
         assert row.verdict == NOT_A_MEASUREMENT and math.isnan(row.n_sigma)
     else:
         side = (f.sigma_c - lo) if 0.11 < f.sigma_c else (hi - f.sigma_c)

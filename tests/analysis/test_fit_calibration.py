@@ -1,0 +1,51 @@
+"""A few draws of the calibration's cases kept honest (issue 29; the full rates: benchmarks/fit_calibration.py).
+
+Coverage over several draws, never one seed: with 95 % intervals, 4 draws x 3 parameters miss the truth more
+than twice with probability 2 %; a design that sees Sigma_c is reliable in most draws, one that cannot (the
+Sigma grid entirely on one side of Sigma_c) in none; without a correction the likelihood-ratio test keeps it
+rarely (5 % per draw), with b = 2 it covers the truth as well.
+"""
+
+import numpy as np
+import pytest
+
+from grainshear.analysis import FitOptions, fit_critical
+from grainshear.analysis.calibration import CASES, draw, score
+
+OPTIONS = FitOptions(n_bootstrap=0, collapse_check=False, grid=False)
+NAMES = ("sigma_c", "nu", "beta_over_nu")
+
+
+def _scores(name, n, first=0):
+    case = CASES[name]
+    return [score(fit_critical(draw(case, 100 + first + s), OPTIONS), case, s) for s in range(n)]
+
+
+def _covered(rows):
+    return sum(r[f"{n}_covered"] for r in rows for n in NAMES)
+
+
+def test_a_design_that_sees_sigma_c_covers_the_truth_and_is_reliable_with_few_warnings():
+    rows = _scores("paper2d", 4)
+    assert _covered(rows) >= 10, rows  # of 12
+    assert sum(r["reliable"] for r in rows) >= 3, rows
+    assert np.median([r["n_warnings"] for r in rows]) <= 1
+    assert sum(r["correction_kept"] for r in rows) <= 1
+    # the one rule at the paper's values: "not consistent" at most once in 4 (its size is 5 %)
+    assert sum(r["verdict_scattered_published"] == "not consistent" for r in rows) <= 1
+
+
+def test_a_correction_in_the_data_still_covers_the_truth():
+    rows = _scores("paper2d_corr", 4)
+    assert _covered(rows) >= 10, rows
+
+
+def test_a_design_that_cannot_see_sigma_c_is_not_reliable():
+    rows = _scores("one_side", 3)
+    assert not any(r["reliable"] for r in rows), rows
+
+
+@pytest.mark.parametrize("name", ["other_truth", "medium"])
+def test_other_truths_and_designs_cover(name):
+    rows = _scores(name, 3)
+    assert _covered(rows) >= 7, rows  # of 9: more than two misses has probability 0.8 %
