@@ -137,7 +137,7 @@ def _fit_value(a, name: str):
         return None, None, f"no fit: {a.fit_error}"
     f = a.fit
     flags = []
-    if getattr(a, "fit_note", None):
+    if getattr(a, "fit_note", None) or f.X_max > 0.3 + 1e-12:
         flags.append("from wider windows than the paper's")
     w = f.windows
     prim = w[(w["X_max"] == f.X_max) & (w["L_min"] == f.L_min)]
@@ -258,7 +258,11 @@ def _fit_quality_rows(key: str, v, analyses: dict) -> list[ComparisonRow]:
     if key == "X_max_scanned":
         from ..analysis import DEFAULT_X_MAX
 
-        wide = [g for g, a in analyses.items() if getattr(a, "fit_note", None)]
+        wide = [
+            g
+            for g, a in analyses.items()
+            if getattr(a, "fit_note", None) or (a.fit is not None and a.fit.X_max > 0.3 + 1e-12)
+        ]
         note = "the X_max scanned by every fit of this report"
         if wide:
             note = (

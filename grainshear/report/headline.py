@@ -151,7 +151,7 @@ def _fit_flags(a) -> list[str]:
     out = [
         f"Fit window X_max = {f.X_max:g}, L ≥ {f.L_min:g}: {f.n_points} points, χ²/n = {f.chi2_per_dof:.3g}."
     ]
-    if a.fit_note:
+    if a.fit_note or f.X_max > 0.3 + 1e-12:
         out.append("Outside the paper's method: none of its windows (X_max ≤ 0.3) could be fitted.")
     w = f.windows
     at_bound = ""

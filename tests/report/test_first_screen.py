@@ -129,6 +129,7 @@ class Centred(WithIntervals):
             setattr(self, n, v)
         self.ci95 = {n: [v - h, v + h] for n, v, h in zip(names, best, half)}
         self.profile_ci = None
+        self.open_intervals = {}
         self.covariance = np.diag([*(np.asarray(half) / 1.96) ** 2, 1.0, 1.0, 1.0, 1.0])
 
 

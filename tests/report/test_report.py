@@ -181,7 +181,8 @@ def test_wider_window_fallback_is_flagged(tmp_path):
     spec = make_spec(dim=2, L=(5, 7, 10, 14), sigma=(0.04, 0.055, 0.075, 0.1, 0.135, 0.18), runs=30)
     a = analyse_table(spec, make_table(spec), "shear2d", n_bootstrap=0)
     assert a.fit is not None, a.fit_error
-    assert a.fit.X_max > 0.3 and a.fit_note and "outside the paper's method" in a.fit_note
+    # the wider scan is the analysis's own (one answer with grainshear fit), said in the fit's fallback
+    assert a.fit.X_max > 0.3 and "wider X_max" in a.fit.fallback and not a.fit.reliable
     rep = build({"shear2d": a}, tmp_path)
     md = Path(rep.report_md).read_text(encoding="utf-8")
     assert "Outside the paper's method" in md and "from wider windows than the paper's" in md
