@@ -52,6 +52,9 @@ CREATE TABLE IF NOT EXISTS checkpoints (
     session INTEGER NOT NULL, at REAL NOT NULL);
 """
 
+#: the columns a preparation's row and a run's row share after their values: the microstructure, the error,
+#: the kept packing, who computed it and in which session
+_OUTCOME = ("measure", "error", "traceback", "packing_file", "worker", "version", "session")
 RESULT_COLUMNS = (
     "task_id",
     "status",
@@ -67,13 +70,7 @@ RESULT_COLUMNS = (
     "phi_ms",
     "plate_initial",
     "plate_final",
-    "measure",
-    "error",
-    "traceback",
-    "packing_file",
-    "worker",
-    "version",
-    "session",
+    *_OUTCOME,
     "attempts",
     "started_at",
     "finished_at",
@@ -94,13 +91,7 @@ PREP_COLUMNS = (
     "wall_seconds",
     "task_seconds",
     "phi",
-    "measure",
-    "error",
-    "traceback",
-    "packing_file",
-    "worker",
-    "version",
-    "session",
+    *_OUTCOME,
     "finished_at",
     "cpu_seconds",
 )

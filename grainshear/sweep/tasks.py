@@ -182,12 +182,8 @@ def step_task(
             checkpoint=checkpoint,
         )
         final = step.final
+        row.update({k: getattr(step, k) for k in ("status", "delta_value", "value", "steps", "wall_seconds")})
         row.update(
-            status=step.status,
-            delta_value=step.delta_value,
-            value=step.value,
-            steps=step.steps,
-            wall_seconds=step.wall_seconds,
             phi_ms=step.phi_ms,
             plate_final=plate_of(final),
             measure=measure_columns(final),
