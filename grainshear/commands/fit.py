@@ -382,6 +382,12 @@ def run(args) -> int:
     out = args.out
     if out is not None and os.path.exists(out) and not os.path.isdir(out):
         raise ParameterError(f"--out {out!r} exists and is not a directory")
+    if out is not None:
+        atomic.check_writable_dir(out, "--out")  # before the fit, not after it
+    if not os.path.exists(args.source):
+        raise ParameterError(
+            f"SOURCE {args.source!r} is neither a file nor a directory (give a CSV of runs or points, or a results directory)"
+        )
     if args.bootstrap is not None and args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0 (got {args.bootstrap})")
     options_from(args)  # every option checked before anything is read
