@@ -31,6 +31,11 @@ STATE_ARRAYS = (
     "pred",
     "pred_plate",
 )
+#: the frictional grains' part of the saved state (rotations, torques, the list and its stretches); for
+#: frictionless grains these are empty arrays and not part of the state
+FRICTION_SAVED = ("ws", "thetas", "Ts", "nb_start_s", "nb_j_s", "nb_img_s", "hist_s")
+#: of those, the arrays whose length follows the Verlet list's (it grows as needed)
+_GROWING = ("nb_j_s", "nb_img_s", "hist_s")
 
 
 class FireFinish:
@@ -38,7 +43,8 @@ class FireFinish:
 
     Parameters
     ----------
-    sim : Simulation, advanced in place.
+    sim : Simulation or FrictionalSimulation, advanced in place (frictional grains: FIRE moves their
+        rotations too, and an attempt saves and restores every contact's stretch).
     switch_F : float > 0, residual (p D^(d-1)) below which the stage may be handed to FIRE.
     steady : bool, hand over only on a steadily decaying tail and verify FIRE's end point against the
         tail's prediction (the driven stage); False: hand over at once, accept FIRE's MS state (preparation).
@@ -82,6 +88,22 @@ class FireFinish:
         self.plate_shift_s = np.zeros_like(sim.plate_shift)
         self.pred = np.zeros((N, dim))
         self.pred_plate = np.zeros(dim)
+        #: frictional grains (a FrictionalSimulation): the Spin and Tangential of its kernels
+        self.frictional = hasattr(sim, "spin")
+        nrot = sim.omega.shape[1] if self.frictional else 1
+        n, cap = (N, sim.nb_j.shape[0]) if self.frictional else (0, 0)
+        self.ws = np.zeros((n, nrot))
+        self.thetas = np.zeros(n)
+        self.Ts = np.zeros((n, nrot))
+        self.nb_start_s = np.zeros(n + 1 if self.frictional else 0, dtype=sim.nb_start.dtype)
+        self.nb_j_s = np.zeros(cap, dtype=sim.nb_j.dtype)
+        self.nb_img_s = np.zeros((cap, 2), dtype=np.int8)
+        self.hist_s = np.zeros((cap, dim))
+
+    @property
+    def state_arrays(self) -> tuple:
+        """The names of the arrays that are this finish's whole mutable state."""
+        return STATE_ARRAYS + (FRICTION_SAVED if self.frictional else ())
 
     def run(
         self,
@@ -107,8 +129,12 @@ class FireFinish:
             self.max_fire_iter,
             bool(hand_back),
         )
-        status, done, nb = finish_kernel(g, b, nb, m, d, rule, self.saved())
+        spin, tan = (s.spin(), s.tangential()) if self.frictional else (None, None)
+        status, done, nb, spin, sv = finish_kernel(g, b, nb, m, d, rule, self.saved(), spin, tan)
         s.take_verlet(nb)
+        if spin is not None:
+            s.hist = spin.hist
+        self.nb_j_s, self.nb_img_s, self.hist_s = sv.nb_j_s, sv.nb_img_s, sv.hist_s
         s.step += int(done)
         if status < 0:
             raise SimulationError(ERROR_TEXT[status], s.step)
@@ -116,20 +142,23 @@ class FireFinish:
 
     def saved(self) -> kc.FireSaved:
         """The finish's bookkeeping and saved state as the kernels take it (its own arrays)."""
-        return kc.FireSaved(*(getattr(self, name) for name in STATE_ARRAYS))
+        return kc.FireSaved(*(getattr(self, name) for name in STATE_ARRAYS + FRICTION_SAVED))
 
     def get_state(self) -> dict[str, np.ndarray]:
         """The finish's mutable state, ``{name: array}`` (:data:`STATE_ARRAYS`), as copies."""
-        return {name: np.array(getattr(self, name), copy=True) for name in STATE_ARRAYS}
+        return {name: np.array(getattr(self, name), copy=True) for name in self.state_arrays}
 
     def set_state(self, state: dict) -> None:
         """Restore a state of :meth:`get_state`; ValueError when an array is missing or does not fit."""
-        for name in STATE_ARRAYS:
+        for name in self.state_arrays:
             old = getattr(self, name)
             new = np.asarray(state[name]) if name in state else None
-            if new is None or new.dtype != old.dtype or new.shape != old.shape:
+            fits = new is not None and (
+                new.shape == old.shape or (name in _GROWING and new.shape[1:] == old.shape[1:])
+            )
+            if new is None or new.dtype != old.dtype or not fits:
                 raise ValueError(f"FIRE state array {name!r} is missing or does not fit")
-        for name in STATE_ARRAYS:
+        for name in self.state_arrays:
             setattr(self, name, np.array(state[name], copy=True))
 
     def begin_attempt(self, state: np.ndarray, lam: float) -> None:
@@ -139,8 +168,10 @@ class FireFinish:
         point as finish_kernel does there; :meth:`run` then goes on as finish_kernel would have."""
         s = self.sim
         self.state = np.array(state, dtype=np.float64, copy=True)
-        g, b, _nb, _m = s.containers()
-        fire_begin(g, b, s.N, s.L, s.dim, float(lam), self.saved())
+        if self.frictional:
+            raise ValueError("begin_attempt is the batched backend's, which has no frictional grains")
+        g, b, nb, _m = s.containers()
+        fire_begin(g, b, nb, None, s.N, s.L, s.dim, float(lam), self.saved())
 
     @property
     def stats(self) -> dict:

@@ -147,7 +147,7 @@ class FrictionalSimulation(Simulation):
         g, b, nb, m = self.containers()
         pair_geometry_kernel(self.diam, self.N, self.L, self.dim, nb.start, nb.j, nb.img, nb.geo)
         spin = self.spin()
-        bad = fk.friction_forces_kernel(g, b, nb, spin, m, self.tangential(), update, True, stats)
+        bad = fk.friction_forces_kernel(g, b, nb, spin, m, self.tangential(), m.dt, update, True, stats)
         fk.body_forces_kernel(
             self.F, self.x, self.mass, self.B_i, self.N, self.config.gravity, self.config.flow_rate
         )

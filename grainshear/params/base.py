@@ -171,14 +171,6 @@ class ModelParams:
                         f"friction = 0)"
                     )
             return
-        unsupported = [
-            (self.finish == "fire", "finish = 'fire' (FIRE has no rotations; use finish = 'damped')"),
-        ]
-        for bad, what in unsupported:
-            if bad:
-                raise ParameterError(
-                    f"friction > 0 is not supported with {what} yet (got friction = {self.friction!r})"
-                )
 
     @classmethod
     def checked_fields(cls) -> list:

@@ -297,7 +297,6 @@ def test_friction_zero_is_the_frictionless_engine():
         ({"friction": 0.3, "kt_ratio": 1.5}, "kt_ratio"),
         ({"friction": 0.3, "rot_drag": -1.0}, "rot_drag"),
         ({"kt_ratio": 0.5}, "kt_ratio"),
-        ({"friction": 0.3, "finish": "fire"}, "finish"),
     ],
 )
 def test_bad_friction_parameters_are_refused(kw, name):
@@ -307,11 +306,10 @@ def test_bad_friction_parameters_are_refused(kw, name):
 
 def test_riverbed_friction_takes_either_floor():
     """The riverbed's default flat no-slip floor and the frozen lattice both take friction (the flat floor's
-    rolling rule: tests/engine/test_friction_floor.py); FIRE is still refused with either."""
+    rolling rule: tests/engine/test_friction_floor.py), with either finish (tests/engine/test_friction_fire.py)."""
     for floor in ("flat_noslip", "frozen_lattice"):
         assert RiverbedParams(L=10, friction=0.3, floor=floor).friction == 0.3
-        with pytest.raises(ParameterError, match="finish"):
-            RiverbedParams(L=10, friction=0.3, floor=floor, finish="fire")
+        assert RiverbedParams(L=10, friction=0.3, floor=floor, finish="fire").finish == "fire"
     assert ShearParams(L=5, friction=0.3, floor="flat_noslip").floor == "flat_noslip"
 
 

@@ -5,7 +5,8 @@
 - :mod:`.contact`: the contact law: normal (two laws), the flat floor's normal force, the riverbed's body
   forces, the Cundall-Strack tangential spring;
 - :mod:`.neighbours`: wrapping, the cell list, the half Verlet list and its per-pair constants, the sort;
-- :mod:`.pairs`: the neighbour loop (one row of the list), frictionless or frictional;
+- :mod:`.pairs`: the frictionless neighbour loop (one row of the list); the frictional row is its twin in
+  :mod:`.friction` (numba reference-counts arrays passed to inlined helpers: see there);
 - :mod:`.motion`: the half kicks and drift, the plate's coupling, the MS test and the strain gamma;
 - :mod:`.history`: the tangential stretches carried through list rebuilds;
 - drivers: :mod:`.frictionless` (run_kernel), :mod:`.friction` (friction_run_kernel), :mod:`.fire` and

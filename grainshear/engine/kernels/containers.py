@@ -47,9 +47,13 @@ Spin = namedtuple("Spin", "w theta T inv_I br hist work")
 Tangential = namedtuple("Tangential", "kt_ratio mu arm")
 #: the FIRE finish's rule: see :func:`.fire_finish.finish_kernel`
 FireRule = namedtuple("FireRule", "switch_F steady hist_every verify_tol dt_max max_fire_iter hand_back")
-#: the FIRE finish's bookkeeping (``state``, slots S_*) and the state saved at an attempt's start
+#: the FIRE finish's bookkeeping (``state``, slots S_*), the state saved at an attempt's start and the
+#: predicted end point; for frictional grains also their rotations, torques and the list with every pair's
+#: stretch (ws .. hist_s; empty arrays for frictionless grains)
 FireSaved = namedtuple(
-    "FireSaved", "state xs vs Fs consts_s image_s touch_s perm_s plate_s plate_shift_s pred pred_plate"
+    "FireSaved",
+    "state xs vs Fs consts_s image_s touch_s perm_s plate_s plate_shift_s pred pred_plate "
+    "ws thetas Ts nb_start_s nb_j_s nb_img_s hist_s",
 )
 
 

@@ -23,7 +23,9 @@ import numpy as np
 from numba import njit
 
 from .codes import ERR_NONFINITE, ERR_OVERLAP, MS_REACHED, RAN_OUT, STRAIN_CAP
+from .friction import friction_step_forces, roll_grain
 from .frictionless import forces_kernel
+from .history import friction_rebuild_kernel
 from .motion import drift, escaped, hold_on_floor, place_plate, plate_force_kernel, strain_capped
 from .neighbours import pair_geometry_kernel, rebuild_kernel
 
@@ -84,14 +86,21 @@ def residual_kernel(F, N, n_plate, dim, plate_ext, plate_check_scale):
 
 
 @njit(cache=True)
-def fire_kernel(g, b, nb, m, d, dt_max, state):
+def fire_kernel(g, b, nb, m, d, dt_max, state, spin, tan):
     """Up to ``d.n_steps`` FIRE iterations (semi-implicit Euler, FIRE 2.0) from x, v with F = F(x) on entry.
 
     Grains have their masses; the plate is one body of mass n_plate driven by its contact force plus
     ``m.plate_ext``; floor particles are fixed; grains on a flat no-slip floor keep zero tangential velocity.
     Ends with MS_REACHED (velocities zeroed) when every grain force and the plate's net force (times
     ``plate_check_scale``) are below F_tol, STRAIN_CAP, RAN_OUT, or a negative error code. Returns
-    (status, iterations, nb); F = F(x) on exit.
+    (status, iterations, nb, spin); F = F(x) on exit.
+
+    Frictional grains (``spin`` a Spin, ``tan`` the Tangential law; None: frictionless): each grain's
+    rotation is one more degree of freedom of FIRE's generalised vector, taken as the contact-point
+    velocity a_i w_i (D per time) with its force T_i / a_i (a_i = D_i / 2), so the power is F.v + T.w and
+    the mixing is w = (1 - alpha) w + mix T / a_i^2; the stretches advance with FIRE's step (dt_f v_t);
+    grains on the flat floor have their contact point brought to rest instead of their tangential velocity
+    zeroed; MS also asks |T_i| / a_i < F_tol.
     """
     x, v, F, inv_m, touch, N, L = g.x, g.v, g.F, g.inv_m, g.touch, m.N, m.L
     plate_pos, plate_vel, plate_ext = b.plate_pos, b.plate_vel, m.plate_ext
@@ -110,6 +119,9 @@ def fire_kernel(g, b, nb, m, d, dt_max, state):
         dmax = max(dmax, g.diam[i])
     pair_geometry_kernel(g.diam, N, L, dim, nb.start, nb.j, nb.img, nb.geo)
     Fp = np.zeros(dim)
+    stats = np.zeros(5)
+    sp = spin  # the Spin with the present stretches (a rebuild gives new ones); ``spin`` itself is not
+    # rebound, so that numba drops the frictional branches where it is None
     maxd2 = 0.0
     for it in range(d.n_steps):
         # power, norms and the convergence test at the current (x, F)
@@ -123,14 +135,28 @@ def fire_kernel(g, b, nb, m, d, dt_max, state):
                 fk = F[i, k]
                 P += fk * v[i, k]
                 f2 += fk * fk
+            if spin is not None:
+                # the rotation as a contact-point velocity a w with its force T / a
+                ai = 0.5 * g.diam[i]
+                t2 = 0.0
+                for k in range(spin.T.shape[1]):
+                    tk = spin.T[i, k]
+                    P += tk * spin.w[i, k]
+                    t2 += tk * tk
+                t2 /= ai * ai
+                f_norm2 += t2
+                if t2 > fmax2:
+                    fmax2 = t2
+                if not t2 < 1e300:
+                    return ERR_NONFINITE, it, nb, sp
             if not f2 < 1e300:
-                return ERR_NONFINITE, it, nb
+                return ERR_NONFINITE, it, nb, sp
             f_norm2 += f2
             if f2 > fmax2:
                 fmax2 = f2
             err = escaped(x, i, plate_pos, n_plate)
             if err != 0:
-                return err, it, nb
+                return err, it, nb, sp
         fp2 = 0.0
         for k in range(dim):
             fk = Fp[k] + plate_ext[k]
@@ -139,14 +165,16 @@ def fire_kernel(g, b, nb, m, d, dt_max, state):
             fs = fk * plate_check_scale
             fp2 += fs * fs
         if strain_capped(b, d, n_plate):
-            return STRAIN_CAP, it, nb
+            return STRAIN_CAP, it, nb, sp
         if fmax2 < F_tol2 and fp2 < F_tol2:
             for i in range(N):
                 for k in range(dim):
                     v[i, k] = 0.0
             for k in range(dim):
                 plate_vel[k] = 0.0
-            return MS_REACHED, it, nb
+            if spin is not None:
+                spin.w[:, :] = 0.0
+            return MS_REACHED, it, nb, sp
         # FIRE 2.0 step control
         if P > 0.0:
             n_pos += 1
@@ -165,13 +193,27 @@ def fire_kernel(g, b, nb, m, d, dt_max, state):
             for k in range(dim):
                 plate_pos[k] -= 0.5 * dt_f * plate_vel[k]
                 plate_vel[k] = 0.0
+            if spin is not None:
+                for i in range(N):
+                    if dim == 2:
+                        spin.theta[i] -= 0.5 * dt_f * spin.w[i, 0]
+                spin.w[:, :] = 0.0
         # semi-implicit Euler with FIRE mixing: v += dt F/m; v = (1 - a) v + a |v| F_hat; x += dt v
         vn = 0.0
         for i in range(N):
             for k in range(dim):
                 v[i, k] += dt_f * F[i, k] * inv_m[i]
-            if touch[i]:
-                hold_on_floor(v, i, dim)
+            if spin is None:
+                if touch[i]:
+                    hold_on_floor(v, i, dim)
+            else:
+                ai = 0.5 * g.diam[i]
+                for k in range(spin.w.shape[1]):
+                    spin.w[i, k] += dt_f * spin.T[i, k] * spin.inv_I[i]
+                if m.floor_kind == 1 and touch[i]:
+                    roll_grain(v, spin.w, ai, inv_m[i], spin.inv_I[i], i, dim)
+                for k in range(spin.w.shape[1]):
+                    vn += (ai * spin.w[i, k]) * (ai * spin.w[i, k])
             for k in range(dim):
                 vn += v[i, k] * v[i, k]
         if n_plate > 0:
@@ -185,8 +227,17 @@ def fire_kernel(g, b, nb, m, d, dt_max, state):
         for i in range(N):
             for k in range(dim):
                 v[i, k] = (1.0 - alpha) * v[i, k] + mix * F[i, k]
-            if touch[i]:
-                hold_on_floor(v, i, dim)
+            if spin is None:
+                if touch[i]:
+                    hold_on_floor(v, i, dim)
+            else:
+                ai = 0.5 * g.diam[i]
+                for k in range(spin.w.shape[1]):
+                    spin.w[i, k] = (1.0 - alpha) * spin.w[i, k] + mix * spin.T[i, k] / (ai * ai)
+                if m.floor_kind == 1 and touch[i]:
+                    roll_grain(v, spin.w, ai, inv_m[i], spin.inv_I[i], i, dim)
+                if dim == 2:
+                    spin.theta[i] += dt_f * spin.w[i, 0]
             d2 = drift(x, v, nb.x_ref, i, dim, dt_f)
             if d2 > maxd2:
                 maxd2 = d2
@@ -200,15 +251,21 @@ def fire_kernel(g, b, nb, m, d, dt_max, state):
             if d2 > maxd2:
                 maxd2 = d2
             place_plate(x, N, b)
-        if maxd2 > half_skin2:
-            nb = rebuild_kernel(g, b, nb, N, L, dim, m.skin, dmax)
-        _U, bad = forces_kernel(g, b, nb, m, False)
+        if spin is None:
+            if maxd2 > half_skin2:
+                nb = rebuild_kernel(g, b, nb, N, L, dim, m.skin, dmax)
+            _U, bad = forces_kernel(g, b, nb, m, False)
+        else:
+            if maxd2 > half_skin2:
+                nb, sp = friction_rebuild_kernel(g, b, nb, sp, N, L, dim, m.skin)
+            bad = friction_step_forces(g, b, nb, sp, m, tan, dt_f, stats)
+            spin.work[0] += stats[2]
         if bad:
-            return ERR_OVERLAP, it + 1, nb
+            return ERR_OVERLAP, it + 1, nb, sp
         state[S_DT] = dt_f
         state[S_ALPHA] = alpha
         state[S_NPOS] = n_pos
-    return RAN_OUT, d.n_steps, nb
+    return RAN_OUT, d.n_steps, nb, sp
 
 
 @njit(cache=True)

@@ -1,6 +1,6 @@
 """The frictional driver: Cundall-Strack contacts with rotations, the flat floor's rolling constraint and
-the time loop (friction_run_kernel). Composed of :mod:`.pairs` (the same neighbour loop as the frictionless
-engine, with ``fric``), :mod:`.contact`, :mod:`.history` and :mod:`.motion`.
+the time loop (friction_run_kernel). Composed of :mod:`.contact` (the normal law and the tangential spring),
+:mod:`.history` and :mod:`.motion`, with its own row loop (:func:`friction_forces_kernel`).
 
 The contact (grain-grain, grain-plate and grain-floor particle alike), for a pair (i, j) at centre distance
 r < D_ij, n = (x_i - x_j) / r: the normal force of the frictionless law; the tangential spring of
@@ -18,59 +18,174 @@ has its contact point at rest, u = v_i + w_i x (-a_i e_y) = 0 along the floor; i
 Units are the caller's (D = m = p = 1 for simple shear).
 """
 
+import math
+
 import numpy as np
 from numba import njit
 
 from . import motion as mo
 from .codes import ERR_OVERLAP, GO_ON, RAN_OUT
-from .contact import body_force, floor_normal
+from .contact import body_force, floor_normal, pair_energy_kernel, pair_force_kernel, tangential_force
 from .history import friction_rebuild_kernel
 from .neighbours import pair_geometry_kernel
-from .pairs import contact_row
 
 
 @njit(cache=True, error_model="numpy")
-def friction_forces_kernel(g, b, nb, spin, m, tan, update, want_energy, stats):
+def friction_forces_kernel(g, b, nb, spin, m, tan, dt, update, want_energy, stats):
     """Contact forces ``g.F`` (N_all, dim) and grain torques ``spin.T`` (N, 1 or 3) with tangential history.
 
     ``g.v`` and ``spin.w`` are the grains' velocities at which the contact points slide (the half-step ones
     inside a step); plate particles move with ``b.plate_vel`` and do not rotate, floor particles are at
-    rest. With ``update`` each contact's xi is rotated and advanced by dt v_t (a step); without, forces are
-    those of the stored xi (set-up). ``stats`` receives (normal energy, tangential spring energy, frictional
-    work of this call, contacts, sliding contacts); the energies only ``want_energy`` (else 0: the normal
-    energy costs a logarithm per contact). Returns the overlap error flag.
+    rest. With ``update`` each contact's xi is rotated and advanced by dt v_t (a step of ``dt``: the MD step,
+    or FIRE's); without, forces are those of the stored xi (set-up). ``stats`` receives (normal energy,
+    tangential spring energy, frictional work of this call, contacts, sliding contacts); the energies only
+    ``want_energy`` (else 0: the normal energy costs a logarithm per contact). Returns the overlap error flag.
+
+    This loop over the list is the frictional twin of :func:`.pairs.contact_row` (the same pair vector, normal
+    law and overlap test, then :func:`.contact.tangential_force`), written over plain arrays: the rows' many arrays
+    passed to an inlined helper are reference-counted at every row by numba (measured 2.5 to 7 times
+    slower), so the frictional row is not that helper with a flag.
     """
-    x, F, T, N = g.x, g.F, spin.T, m.N
-    three = len(m.plate_ext) == 3
-    dim = len(m.plate_ext)
-    for i in range(x.shape[0]):
+    x, v, w, diam, F, T, hist = g.x, g.v, spin.w, g.diam, g.F, spin.T, spin.hist
+    nb_start, nb_j, nb_img, plate_vel = nb.start, nb.j, nb.img, b.plate_vel
+    N, L, K, law, dim = m.N, m.L, m.K, m.law, len(m.plate_ext)
+    kt_ratio, mu, arm = tan.kt_ratio, tan.mu, tan.arm
+    n_plate = b.plate_off.shape[0]
+    N_all = x.shape[0]
+    for i in range(N_all):
         for k in range(dim):
             F[i, k] = 0.0
     for i in range(N):
         for k in range(T.shape[1]):
             T[i, k] = 0.0
-    n_plate = b.plate_off.shape[0]
-    acc = (0.0, 0.0, 0.0, 0, 0)
+    Un = 0.0
+    Ut = 0.0
+    Wf = 0.0
+    nc = 0
+    ns = 0
     bad = False
     for i in range(N):
-        fric = (i, g.v, spin.w, T, spin.hist, b.plate_vel, g.diam, N, n_plate, tan.kt_ratio, tan.mu, tan.arm,
-                m.dt, update)  # fmt: skip
-        zi = x[i, 2] if three else 0.0
-        fzi = F[i, 2] if three else 0.0
-        fxi, fyi, fzi, bad_i, acc = contact_row(
-            x, F, nb, nb.start[i], nb.start[i + 1], x[i, 0], x[i, 1], zi, F[i, 0], F[i, 1], fzi, m.K, m.law,
-            three, want_energy, acc, fric,
-        )  # fmt: skip
-        bad |= bad_i
-        F[i, 0] = fxi
-        F[i, 1] = fyi
-        if three:
-            F[i, 2] = fzi
-    stats[0] = acc[0]
-    stats[1] = acc[1]
-    stats[2] = acc[2]
-    stats[3] = acc[3]
-    stats[4] = acc[4]
+        ai = 0.5 * diam[i]
+        for kk in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[kk]
+            dx = x[i, 0] - x[j, 0] - nb_img[kk, 0] * L
+            dy = x[i, 1] - x[j, 1]
+            dz = 0.0
+            r2 = dx * dx + dy * dy
+            if dim == 3:
+                dz = x[i, 2] - x[j, 2] - nb_img[kk, 1] * L
+                r2 += dz * dz
+            dij = 0.5 * (diam[i] + diam[j])
+            if r2 >= dij * dij:
+                for d in range(dim):
+                    hist[kk, d] = 0.0
+                continue
+            if r2 < 0.25 * dij * dij:
+                bad = True
+            fr = pair_force_kernel(r2, dij, K, law)
+            r = math.sqrt(r2)
+            inv_r = 1.0 / r
+            fn = fr * r
+            nx = dx * inv_r
+            ny = dy * inv_r
+            nz = dz * inv_r
+            aj = 0.5 * diam[j]
+            # relative velocity of i's and j's material points at the contact
+            vjx = 0.0
+            vjy = 0.0
+            vjz = 0.0
+            wjx = 0.0
+            wjy = 0.0
+            wjz = 0.0
+            if j < N:
+                vjx = v[j, 0]
+                vjy = v[j, 1]
+                if dim == 3:
+                    vjz = v[j, 2]
+                    wjx = w[j, 0]
+                    wjy = w[j, 1]
+                    wjz = w[j, 2]
+                else:
+                    wjz = w[j, 0]
+            elif j < N + n_plate:
+                vjx = plate_vel[0]
+                vjy = plate_vel[1]
+                if dim == 3:
+                    vjz = plate_vel[2]
+            vrx = v[i, 0] - vjx
+            vry = v[i, 1] - vjy
+            vrz = 0.0
+            if dim == 3:
+                vrz = v[i, 2] - vjz
+                wrx = ai * w[i, 0] + aj * wjx
+                wry = ai * w[i, 1] + aj * wjy
+                wrz = ai * w[i, 2] + aj * wjz
+            else:
+                wrx = 0.0
+                wry = 0.0
+                wrz = ai * w[i, 0] + aj * wjz
+            vnn = vrx * nx + vry * ny + vrz * nz
+            # v_t - (wr x n)
+            vtx = vrx - vnn * nx - (wry * nz - wrz * ny)
+            vty = vry - vnn * ny - (wrz * nx - wrx * nz)
+            vtz = vrz - vnn * nz - (wrx * ny - wry * nx)
+            kt = kt_ratio * K / dij
+            fcrit = mu * fn
+            hx = hist[kk, 0]
+            hy = hist[kk, 1]
+            hz = 0.0
+            if dim == 3:
+                hz = hist[kk, 2]
+            fsx, fsy, fsz, hx, hy, hz, slid, wf = tangential_force(
+                hx, hy, hz, nx, ny, nz, vtx, vty, vtz, kt, fcrit, dt, update
+            )
+            nc += 1
+            if slid:
+                ns += 1
+                Wf += wf
+            hist[kk, 0] = hx
+            hist[kk, 1] = hy
+            if dim == 3:
+                hist[kk, 2] = hz
+            if want_energy:
+                Un += pair_energy_kernel(r2, dij, K, law)
+                Ut += 0.5 * kt * (hx * hx + hy * hy + hz * hz)
+            fx = fr * dx + fsx
+            fy = fr * dy + fsy
+            F[i, 0] += fx
+            F[i, 1] += fy
+            F[j, 0] -= fx
+            F[j, 1] -= fy
+            if dim == 3:
+                fz = fr * dz + fsz
+                F[i, 2] += fz
+                F[j, 2] -= fz
+            # n x F_t, and the torque arms
+            ci = ai
+            cj = aj
+            if arm == 1:
+                ci = ai - 0.5 * (dij - r)
+                cj = aj - 0.5 * (dij - r)
+            tx = ny * fsz - nz * fsy
+            ty = nz * fsx - nx * fsz
+            tz = nx * fsy - ny * fsx
+            if dim == 3:
+                T[i, 0] -= ci * tx
+                T[i, 1] -= ci * ty
+                T[i, 2] -= ci * tz
+                if j < N:
+                    T[j, 0] -= cj * tx
+                    T[j, 1] -= cj * ty
+                    T[j, 2] -= cj * tz
+            else:
+                T[i, 0] -= ci * tz
+                if j < N:
+                    T[j, 0] -= cj * tz
+    stats[0] = Un
+    stats[1] = Ut
+    stats[2] = Wf
+    stats[3] = nc
+    stats[4] = ns
     return bad
 
 
@@ -85,6 +200,41 @@ def body_forces_kernel(F, x, mass, Bi, N, gravity, flow_rate):
 
 
 @njit(cache=True)
+def floor_grain(i, x, F, T, touch, diam, inv_m, inv_I, wall_F, K, law, dim, want_energy):
+    """Grain i and the flat no-slip wall (:func:`flat_floor_kernel`), its force and torque complete: sets
+    ``touch[i]``; returns (energy, overlap error)."""
+    di = diam[i]
+    yi = x[i, 1]
+    if yi >= 0.5 * di:
+        touch[i] = False
+        return 0.0, False
+    touch[i] = True
+    fy, Uw, bad = floor_normal(yi, di, K, law, want_energy)
+    U = 0.0
+    if yi > 0.0:
+        U = Uw
+        F[i, 1] += fy
+        wall_F[1] -= fy
+    a = 0.5 * di
+    im = inv_m[i]
+    iI = inv_I[i]
+    inv_M = 1.0 / (im + a * a * iI)
+    kz = 2 if dim == 3 else 0
+    # along x: u_x = v_x + a w_z; an impulse J e_x at c gives w_z its a J / I
+    fw = -(F[i, 0] * im + a * T[i, kz] * iI) * inv_M
+    F[i, 0] += fw
+    T[i, kz] += a * fw
+    wall_F[0] -= fw
+    if dim == 3:
+        # along z: u_z = v_z - a w_x; an impulse J e_z at c gives w_x its -a J / I
+        fw = -(F[i, 2] * im - a * T[i, 0] * iI) * inv_M
+        F[i, 2] += fw
+        T[i, 0] -= a * fw
+        wall_F[2] -= fw
+    return U, bad
+
+
+@njit(cache=True)
 def flat_floor_kernel(g, spin, b, m, want_energy):
     """The flat no-slip wall at y = 0 for rotating grains: a grain touches it when y_i < a_i = D_i / 2.
 
@@ -96,41 +246,17 @@ def flat_floor_kernel(g, spin, b, m, want_energy):
     other force and torque (contacts, body forces). ``touch[i]`` is set for touching grains; ``wall_F``
     (dim,) receives the force of the grains on the wall (normal, and -f_w). Returns (U, overlap_error).
     """
-    x, F, T, diam, touch, wall_F = g.x, g.F, spin.T, g.diam, g.touch, b.wall_F
+    wall_F = b.wall_F
     dim = len(m.plate_ext)
     U = 0.0
     bad = False
     for k in range(dim):
         wall_F[k] = 0.0
+    x, F, T, touch, diam, inv_m, inv_I = g.x, g.F, spin.T, g.touch, g.diam, g.inv_m, spin.inv_I
     for i in range(m.N):
-        di = diam[i]
-        yi = x[i, 1]
-        if yi >= 0.5 * di:
-            touch[i] = False
-            continue
-        touch[i] = True
-        fy, Uw, bad_w = floor_normal(yi, di, m.K, m.law, want_energy)
+        Uw, bad_w = floor_grain(i, x, F, T, touch, diam, inv_m, inv_I, wall_F, m.K, m.law, dim, want_energy)
+        U += Uw
         bad |= bad_w
-        if yi > 0.0:
-            U += Uw
-            F[i, 1] += fy
-            wall_F[1] -= fy
-        a = 0.5 * di
-        im = g.inv_m[i]
-        iI = spin.inv_I[i]
-        inv_M = 1.0 / (im + a * a * iI)
-        kz = 2 if dim == 3 else 0
-        # along x: u_x = v_x + a w_z; an impulse J e_x at c gives w_z its a J / I
-        fw = -(F[i, 0] * im + a * T[i, kz] * iI) * inv_M
-        F[i, 0] += fw
-        T[i, kz] += a * fw
-        wall_F[0] -= fw
-        if dim == 3:
-            # along z: u_z = v_z - a w_x; an impulse J e_z at c gives w_x its -a J / I
-            fw = -(F[i, 2] * im - a * T[i, 0] * iI) * inv_M
-            F[i, 2] += fw
-            T[i, 0] -= a * fw
-            wall_F[2] -= fw
     return U, bad
 
 
@@ -160,15 +286,72 @@ def roll_grain(v, w, a, im, iI, i, dim):
 
 
 @njit(cache=True)
-def friction_step_forces(g, b, nb, spin, m, tan, stats):
-    """The forces of a step at the drifted positions: contacts (stretches advanced), body forces, the flat
-    floor. Returns the overlap error flag; ``stats`` as :func:`friction_forces_kernel`'s."""
-    bad = friction_forces_kernel(g, b, nb, spin, m, tan, True, False, stats)
+def friction_step_forces(g, b, nb, spin, m, tan, dt, stats):
+    """The forces of a step of ``dt`` at the drifted positions: contacts (stretches advanced by dt v_t), body
+    forces, the flat floor. Returns the overlap error flag; ``stats`` as :func:`friction_forces_kernel`'s."""
+    bad = friction_forces_kernel(g, b, nb, spin, m, tan, dt, True, False, stats)
     body_forces_kernel(g.F, g.x, g.mass, g.B_i, m.N, m.gravity, m.flow_rate)
     if m.floor_kind == 1:
         _u, bad_floor = flat_floor_kernel(g, spin, b, m, False)
         bad = bad or bad_floor
     return bad
+
+
+@njit(cache=True)
+def first_half(g, spin, nb, m, h, dt, dim, maxd2):
+    """Every grain's first half kick (translation and rotation), the contact point on the flat floor brought
+    to rest, the drift and (2D) the angle. Returns the largest squared displacement since the list was
+    built, ``maxd2`` included."""
+    x, v, w, F, T, theta = g.x, g.v, spin.w, g.F, spin.T, spin.theta
+    inv_m, bm_a, inv_I, br_a, touch, diam, x_ref = (
+        g.inv_m,
+        g.bm,
+        spin.inv_I,
+        spin.br,
+        g.touch,
+        g.diam,
+        nb.x_ref,
+    )
+    for i in range(m.N):
+        im = inv_m[i]
+        bm = bm_a[i]
+        for k in range(dim):
+            v[i, k] += h * (F[i, k] * im - bm * v[i, k])
+        iI = inv_I[i]
+        br = br_a[i]
+        for k in range(w.shape[1]):
+            w[i, k] += h * (T[i, k] * iI - br * w[i, k])
+        if m.floor_kind == 1 and touch[i]:
+            # on the flat floor (at x): the contact point at rest before the drift
+            roll_grain(v, w, 0.5 * diam[i], im, iI, i, dim)
+        d2 = 0.0  # the drift written out: an inlined helper taking arrays costs reference counts per grain
+        for k in range(dim):
+            x[i, k] += dt * v[i, k]
+            dd = x[i, k] - x_ref[i, k]
+            d2 += dd * dd
+        if d2 > maxd2:
+            maxd2 = d2
+        if dim == 2:
+            theta[i] += dt * w[i, 0]
+    return maxd2
+
+
+@njit(cache=True)
+def second_half(g, spin, m, h, dim):
+    """Every grain's second half kick, translation and rotation, and the flat floor's rolling rule."""
+    v, w, F, T = g.v, spin.w, g.F, spin.T
+    inv_m, bm_a, inv_I, br_a, touch, diam = g.inv_m, g.bm, spin.inv_I, spin.br, g.touch, g.diam
+    for i in range(m.N):
+        im = inv_m[i]
+        c = 1.0 / (1.0 + h * bm_a[i])
+        for k in range(dim):
+            v[i, k] = (v[i, k] + h * F[i, k] * im) * c
+        iI = inv_I[i]
+        cr = 1.0 / (1.0 + h * br_a[i])
+        for k in range(w.shape[1]):
+            w[i, k] = (w[i, k] + h * T[i, k] * iI) * cr
+        if m.floor_kind == 1 and touch[i]:
+            roll_grain(v, w, 0.5 * diam[i], im, iI, i, dim)
 
 
 @njit(cache=True)
@@ -179,13 +362,13 @@ def friction_run_kernel(g, b, nb, spin, m, tan, d):
         v_h = v + (dt/2)(F/m - bm v),  w_h = w + (dt/2)(T/I - br w),  x' = x + dt v_h,  theta' = theta + dt w_h;
         F', T' = the contacts at x' sliding at (v_h, w_h), xi advanced;  v' = (v_h + (dt/2) F'/m)/(1 + (dt/2) bm),
         w' likewise. The plate as in :func:`.frictionless.run_kernel`. Grains on the flat floor have their
-        contact point brought to rest after each half kick. Entry and exit: x, v, w at a full step and F, T
-        those of x and the stored xi. The MS test (:func:`.motion.ms_test` with ``spin``) also asks |T| / a_i
-        and a_i |w| of every grain. ``spin.work`` accumulates the frictional work. Returns
+        contact point brought to rest after each half kick. Entry and exit: x, v, w at a full
+        step and F, T those of x and the stored xi. The MS test (:func:`.motion.ms_test` with ``spin``) also
+        asks |T| / a_i and a_i |w| of every grain. ``spin.work`` accumulates the frictional work. Returns
         (status, steps_done, nb, spin); the list arrays and the stretches may be new, larger ones.
     """
-    x, v, F, N, L, dt = g.x, g.v, g.F, m.N, m.L, m.dt
-    dim, n_plate, nrot = len(m.plate_ext), b.plate_off.shape[0], spin.w.shape[1]
+    x, F, N, L, dt = g.x, g.F, m.N, m.L, m.dt
+    dim, n_plate = len(m.plate_ext), b.plate_off.shape[0]
     h = 0.5 * dt
     half_skin2 = 0.25 * m.skin * m.skin
     Fp = mo.plate_force(F, N, n_plate, dim)
@@ -198,26 +381,10 @@ def friction_run_kernel(g, b, nb, spin, m, tan, d):
             dd = x[i, k] - nb.x_ref[i, k]
             d2 += dd * dd
         maxd2 = max(maxd2, d2)
+    if d.n_steps <= 0:
+        return RAN_OUT, 0, nb, spin
+    maxd2 = first_half(g, spin, nb, m, h, dt, dim, maxd2)
     for s in range(d.n_steps):
-        # first half kicks and drift
-        w, T = spin.w, spin.T
-        for i in range(N):
-            im = g.inv_m[i]
-            bm = g.bm[i]
-            for k in range(dim):
-                v[i, k] += h * (F[i, k] * im - bm * v[i, k])
-            iI = spin.inv_I[i]
-            br = spin.br[i]
-            for k in range(nrot):
-                w[i, k] += h * (T[i, k] * iI - br * w[i, k])
-            if m.floor_kind == 1 and g.touch[i]:
-                # on the flat floor (at x): the contact point at rest before the drift
-                roll_grain(v, w, 0.5 * g.diam[i], im, iI, i, dim)
-            d2 = mo.drift(x, v, nb.x_ref, i, dim, dt)
-            if d2 > maxd2:
-                maxd2 = d2
-            if dim == 2:
-                spin.theta[i] += dt * w[i, 0]
         if n_plate > 0:
             maxd2 = max(
                 maxd2,
@@ -227,31 +394,22 @@ def friction_run_kernel(g, b, nb, spin, m, tan, d):
         if maxd2 > half_skin2:
             nb, spin = friction_rebuild_kernel(g, b, nb, spin, N, L, dim, m.skin)
             maxd2 = 0.0
-        bad = friction_step_forces(g, b, nb, spin, m, tan, stats)
+        step = d.step0 + s + 1
+        check = step % m.n_check == 0
+        bad = friction_step_forces(g, b, nb, spin, m, tan, dt, stats)
         spin.work[0] += stats[2]
         if n_plate > 0:
             mo.plate_force_kernel(F, N, n_plate, dim, Fp)
-        # second half kicks
-        w, T = spin.w, spin.T
-        for i in range(N):
-            im = g.inv_m[i]
-            c = 1.0 / (1.0 + h * g.bm[i])
-            for k in range(dim):
-                v[i, k] = (v[i, k] + h * F[i, k] * im) * c
-            iI = spin.inv_I[i]
-            cr = 1.0 / (1.0 + h * spin.br[i])
-            for k in range(nrot):
-                w[i, k] = (w[i, k] + h * T[i, k] * iI) * cr
-            if m.floor_kind == 1 and g.touch[i]:
-                roll_grain(v, w, 0.5 * g.diam[i], im, iI, i, dim)
+        second_half(g, spin, m, h, dim)
         if n_plate > 0:
             mo.plate_final_kick(b, Fp, m.plate_ext, n_plate, m.plate_B, dim, h)
         if bad:
             return ERR_OVERLAP, s + 1, nb, spin
-        step = d.step0 + s + 1
-        if step % m.n_check != 0:
-            continue
-        status = mo.ms_test(g, b, m, d, Fp, spin, N, dim, n_plate)
-        if status != GO_ON:
-            return status, s + 1, nb, spin
+        if check:
+            status = mo.ms_test(g, b, m, d, Fp, spin, N, dim, n_plate)
+            if status != GO_ON:
+                return status, s + 1, nb, spin
+        if s == d.n_steps - 1:
+            break
+        maxd2 = first_half(g, spin, nb, m, h, dt, dim, maxd2)
     return RAN_OUT, d.n_steps, nb, spin

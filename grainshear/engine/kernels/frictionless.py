@@ -70,20 +70,18 @@ def forces_kernel(g, b, nb, m, want_energy):
             bx, by = body_force(g.mass[i], g.B_i[i], x[i, 1], m.gravity, m.flow_rate)
             F[i, 1] += by
             F[i, 0] += bx
-    acc = (0.0, 0.0, 0.0, 0, 0)
+    U = 0.0
     bad = False
     for i in range(N):
         zi = x[i, 2] if three else 0.0
-        fxi, fyi, fzi, bad_i, acc = contact_row(
-            x, F, nb, nb.start[i], nb.start[i + 1], x[i, 0], x[i, 1], zi, 0.0, 0.0, 0.0, m.K, m.law, three,
-            want_energy, acc, None,
-        )  # fmt: skip
+        fxi, fyi, fzi, bad_i, U = contact_row(
+            x, F, nb, m, nb.start[i], nb.start[i + 1], x[i, 0], x[i, 1], zi, 0.0, 0.0, 0.0, want_energy, U
+        )
         bad |= bad_i
         F[i, 0] += fxi
         F[i, 1] += fyi
         if three:
             F[i, 2] += fzi
-    U = acc[0]
     if m.floor_kind == 1:
         wall_F = b.wall_F
         for k in range(dim):
@@ -128,7 +126,6 @@ def fused_step(g, nb, m, wall_F, h, dt):
     maxd2 = 0.0
     body = m.gravity != 0.0 or m.flow_rate != 0.0
     flat = m.floor_kind == 1
-    acc = (0.0, 0.0, 0.0, 0, 0)
     k0 = nb.start[0]
     for i in range(N):
         xi = x[i, 0]
@@ -142,9 +139,7 @@ def fused_step(g, nb, m, wall_F, h, dt):
             fyi += by
             fxi += bx
         k1 = nb.start[i + 1]
-        fxi, fyi, fzi, bad_i, acc = contact_row(
-            x, F, nb, k0, k1, xi, yi, zi, fxi, fyi, fzi, m.K, m.law, three, False, acc, None
-        )
+        fxi, fyi, fzi, bad_i, _U = contact_row(x, F, nb, m, k0, k1, xi, yi, zi, fxi, fyi, fzi, False, 0.0)
         bad |= bad_i
         fxi += F[i, 0]
         fyi += F[i, 1]
