@@ -30,6 +30,16 @@ FLOWING = {
         **fast_settings("shear", 3),
     },
     "riverbed": {"geometry": "riverbed", "L": 20, "sigma": 0.8, "delta_cap": 200.0},
+    # frictional grains with the fast settings (FIRE finish): rotations, stretches and the finish's state
+    "friction-fast": {
+        "geometry": "shear",
+        "dim": 2,
+        "L": 8,
+        "sigma": 0.8,
+        "strain_cap": 10.0,
+        "friction": 0.3,
+        **fast_settings("shear", 2),
+    },
 }
 
 
@@ -41,7 +51,7 @@ def _flags(d: dict) -> list:
 
 
 def _same_packing(a, b) -> None:
-    for name in ("pos", "vel", "image", "plate_pos", "plate_vel", "diam"):
+    for name in ("pos", "vel", "image", "plate_pos", "plate_vel", "diam", "omega", "theta"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
