@@ -466,7 +466,7 @@ def _title(results: Path, study: str) -> str:
 
 def studies_include(results: Path) -> str:
     """The Results page's table of studies and their toctree (included by results/index.md)."""
-    lines = ["| study | what | report |", "|---|---|---|"]
+    lines = [f"% {NOTE}", "", "| study | what | report |", "|---|---|---|"]
     for study in studies(results):
         report = (
             f'<a href="../reports/{study}/index.html">HTML</a>'
