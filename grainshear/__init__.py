@@ -10,6 +10,9 @@ What a notebook needs, loaded on first use (``import grainshear`` itself loads n
     run = gs.shear_to_ms(prep.packing, p, seed=3)    # run.gamma_ms, run.status (a gs.RunStatus)
     df = gs.load_results("runs/tiny-2d")             # the run table of a sweep directory
     stats = gs.ensemble_stats(df)                    # per-point ensemble statistics
+    rec = gs.run_to_dir(p, "runs/x", seed=3)         # what `grainshear run` does: files and result.json
+    gs.merge("runs/big", ["runs/laptop", "runs/cluster"])  # what `grainshear merge` does
+    batch = gs.plan_batch("study.toml", df, 2.0)      # `grainshear plan study.toml --from DIR --budget 2`
 """
 
 from __future__ import annotations
@@ -36,6 +39,12 @@ _EXPORTS = {
     "ensemble_stats": ".analysis",
     "fit_critical": ".analysis",
     "RunStatus": ".status",
+    "run_to_dir": ".rundir",
+    "resume_run": ".rundir",
+    "RunRecord": ".rundir",
+    "export_runs": ".export",
+    "merge": ".study.merge",
+    "plan_batch": ".study.planner.lookahead",
 }
 
 __all__ = [  # grouped as _EXPORTS
@@ -56,6 +65,12 @@ __all__ = [  # grouped as _EXPORTS
     "ensemble_stats",
     "fit_critical",
     "RunStatus",
+    "run_to_dir",
+    "resume_run",
+    "RunRecord",
+    "export_runs",
+    "merge",
+    "plan_batch",
 ]
 assert set(__all__) == {"__version__", *_EXPORTS}
 

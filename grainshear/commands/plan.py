@@ -13,6 +13,7 @@ import json
 import math
 import os
 
+from ..atomic import check_writable_file
 from ..errors import ParameterError
 
 __all__ = ["add_parser", "run"]
@@ -25,9 +26,12 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "plan",
         help="predict a study's precision and core-hours; propose the cheapest design for a target",
-        description="Predict, from synthetic studies of its design fitted as in App. B, the uncertainty a study "
-        "will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target, propose the "
-        "cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.",
+        description="grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
+        "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
+        "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
+        "    grainshear plan examples/tiny-2d.toml\n"
+        "    grainshear plan study.toml --target sigma_c=0.01,nu=0.3 --write-study proposed.toml\n"
+        "    grainshear plan study.toml --budget 500 --from runs/pilot --json",
     )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (runs may be a table keyed by L)")
     p.add_argument(
@@ -40,7 +44,8 @@ def add_parser(subparsers) -> None:
         type=float,
         metavar="CORE_HOURS",
         help="instead of --target: the most informative design of the family within this many core-hours "
-        "(judged against the paper's quoted errors)",
+        "(judged against the paper's quoted errors); with --from, the next batch of the study: where to add "
+        "runs, given the runs already in DIR, for this many CPU core-hours",
     )
     p.add_argument(
         "--from",
@@ -95,11 +100,7 @@ def _check_args(args):
     if args.write_study is not None:
         if target is None and args.budget is None:
             raise ParameterError("--write-study needs --target or --budget (it writes the proposed design)")
-        parent = os.path.dirname(os.path.abspath(args.write_study))
-        if os.path.isdir(args.write_study):
-            raise ParameterError(f"--write-study: {args.write_study} is a directory")
-        if not os.path.isdir(parent):
-            raise ParameterError(f"--write-study: the directory {parent} does not exist")
+        check_writable_file(args.write_study, "--write-study")
     return target
 
 
@@ -195,12 +196,59 @@ def _text(plan) -> str:
     return "\n".join(lines)
 
 
+def _batch_text(batch, design) -> str:
+    names = {"sigma_c": "Sigma_c", "nu": "nu", "beta_over_nu": "beta/nu"}
+    lines = [
+        f"next batch of {design.name or 'the study'} for {batch.core_hours:.3g} CPU core-hours:",
+        "  runs per Sigma after it: " + ", ".join(f"L = {L}: {n}" for L, n in batch.runs_per_L.items()),
+    ]
+    if len(batch.added):
+        per_L = batch.added.groupby("L").agg(runs=("runs_added", "sum"), hours=("core_hours", "sum"))
+        for L, r in per_L.iterrows():
+            lines.append(f"  L = {L}: +{int(r.runs)} runs, {r.hours:.3g} core-hours")
+    lines.append("  predicted sd (linearised, with a possible correction to scaling), before -> after:")
+    for k, label in names.items():
+        lines.append(
+            f"    {label:8s} {_fmt(batch.sd_before[k])} -> {_fmt(batch.sd_after[k])}"
+            f"  (the paper's error {batch.reference[k]:g})"
+        )
+    lines += ["notes:", *[f"  - {n}" for n in batch.notes]]
+    return "\n".join(lines)
+
+
+def _run_batch(args, design, pilot) -> int:
+    from ..study.planner.lookahead import plan_batch
+
+    batch = plan_batch(design, pilot, args.budget)
+    if args.write_study is not None:
+        from ..atomic import write_text
+
+        Ls = sorted(L for L, n in batch.runs_per_L.items() if n > 0)  # the seeds of each L after the batch
+        new = design.with_(L=tuple(Ls), runs=tuple(int(batch.runs_per_L[L]) for L in Ls))
+        header = (
+            f"The next batch proposed by `grainshear plan {os.path.basename(args.study)} --from "
+            f"{os.path.basename(os.path.normpath(args.pilot))} --budget {args.budget:g}`: "
+            f"{batch.core_hours:.3g} CPU core-hours.\n"
+            "Predicted sd after it: " + ", ".join(f"{k} {v:.2g}" for k, v in batch.sd_after.items()) + "."
+        )
+        write_text(args.write_study, new.to_toml(header))
+    if args.json:
+        print(json.dumps(batch.to_dict(), indent=2, default=float))
+    else:
+        print(_batch_text(batch, design))
+        if args.write_study is not None:
+            print(f"wrote {args.write_study}")
+    return 0
+
+
 def run(args) -> int:
     from ..study.planner import load_design, plan_study
 
     target = _check_args(args)
     design = load_design(args.study)
     pilot = _load_pilot(args.pilot) if args.pilot is not None else None
+    if pilot is not None and args.budget is not None:
+        return _run_batch(args, design, pilot)
     plan = plan_study(
         design,
         target=target,
