@@ -40,6 +40,7 @@ STUDIES = (
     "small",
     "small-fast",
     "medium",
+    "large",
     "ensembles",
     "riverbed-conventions",
     "friction-pilot",
@@ -431,7 +432,8 @@ def results_page(results: Path, study: str) -> str:
         body = re.sub(rf'"{re.escape(title)}"', f'"[{title}]({page})"', body)
     body = _shift_headings(body, 1)
     lines = [GENERATED, f"# {_title(results, study)}", ""]
-    present = [f for f in REPORT_FILES if (folder / f).exists()]
+    where = report_folder(results, study)
+    present = [f for f in REPORT_FILES if where is not None and (where / f).exists()]
     if present:
         links = " and ".join(
             f'<a href="../reports/{study}/{f}">{"the report (HTML)" if f.endswith(".html") else f}</a>'
@@ -478,10 +480,18 @@ def studies_include(results: Path) -> str:
     return "\n".join(lines)
 
 
+def report_folder(results: Path, study: str) -> Path | None:
+    """Where a study's report is: its folder itself, or its ``report/`` (a study that grows keeps it apart)."""
+    for folder in (results / study, results / study / "report"):
+        if (folder / "index.html").exists():
+            return folder
+    return None
+
+
 def copy_reports(results: Path, dest: Path) -> None:
     for study in studies(results):
-        folder = results / study
-        if not (folder / "index.html").exists():
+        folder = report_folder(results, study)
+        if folder is None:
             continue
         out = dest / "reports" / study
         out.mkdir(parents=True, exist_ok=True)
