@@ -2,7 +2,7 @@
 
 Sources are MyST Markdown (pages and the tutorials, which are MyST notebooks executed at build time by
 myst-nb) and reStructuredText (the generated API pages); docstrings are numpydoc. The pages generated from the
-package (the API, study-file and CLI references, the results pages) are written by ``_ext/gsdocs.py`` when the
+package (the API, study-file and CLI references, the results pages) are written by ``_ext/gsdocs/`` when the
 build starts.
 """
 

@@ -1,11 +1,11 @@
-"""The pages the docs site generates from the package (docs/site/_ext/gsdocs.py) state what the code checks:
+"""The pages the docs site generates from the package (docs/site/_ext/gsdocs) state what the code checks:
 every study-file key and every model parameter with the rule the code applies, every sub-command's help,
 and every exported name. Skips without Sphinx (the ``docs`` extra)."""
 
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
+import importlib
 import sys
 from pathlib import Path
 
@@ -13,16 +13,16 @@ import pytest
 
 pytest.importorskip("sphinx")
 
-EXT = Path(__file__).resolve().parents[2] / "docs" / "site" / "_ext" / "gsdocs.py"
+EXT = Path(__file__).resolve().parents[2] / "docs" / "site" / "_ext"
 
 
 @pytest.fixture(scope="module")
 def gsdocs():
-    spec = importlib.util.spec_from_file_location("gsdocs", EXT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["gsdocs"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    sys.path.insert(0, str(EXT))
+    try:
+        return importlib.import_module("gsdocs")
+    finally:
+        sys.path.remove(str(EXT))
 
 
 def test_the_study_file_page_has_every_key_and_parameter_with_its_rule(gsdocs):
