@@ -1,13 +1,16 @@
 """The planner's cost model against what runs really cost: predicted and measured CPU seconds per (L, Sigma).
 
-    python benchmarks/planner_cost.py RESULTS_DIR [RESULTS_DIR ...] --json benchmarks/planner_cost.json
+    python benchmarks/planner_cost.py RESULTS_DIR [RESULTS_DIR ...] --json benchmarks/planner_cost.json \
+        [--write-calibration]
 
 For every run that recorded its CPU time (``cpu_seconds``, the worker's process time over the task), the
 engine's cost model (:class:`grainshear.study.planner.EngineRunCost`, the study's dt_factor and finish)
 predicts the CPU seconds of its driven stage from the run's own value and censoring, so the comparison tests
 the cost model alone (not the scaling form that the planner also predicts values from). Per (L, Sigma) and per
 L: runs, measured and predicted core-seconds, and their ratio; the preparations likewise. A ratio off by more
-than 25 % is what the planner's calibration (``grainshear/data/cost_calibration.toml``) corrects.
+than 25 % is what the planner's calibration (``grainshear/data/cost_calibration.toml``) corrects:
+``--write-calibration`` writes the measured ratio per L there (for the geometry measured, keeping the others'),
+the sizes with fewer than ``--min-runs`` runs left out.
 """
 
 from __future__ import annotations
@@ -84,6 +87,8 @@ def compare(dirs) -> dict:
                           "predicted": float(cost.prepare_seconds(int(L))),
                           "ratio": measured / float(cost.prepare_seconds(int(L)))})  # fmt: skip
     return {
+        "geometry": design.geometry,
+        "dim": int(design.dim),
         "dirs": [os.path.basename(os.path.normpath(d)) for d in dirs],
         "cost_model": cost.source,
         "runs": int(len(runs)),
@@ -94,10 +99,58 @@ def compare(dirs) -> dict:
     }
 
 
+def calibration_key(geometry: str, dim: int) -> str:
+    """The key of a geometry in ``cost_calibration.toml`` (as :class:`EngineRunCost` reads it)."""
+    return f"{geometry}{int(dim)}d" if geometry == "shear" else geometry
+
+
+def write_calibration(out: dict, path: str, min_runs: int) -> dict:
+    """Write the per-L ratios of ``out`` (from :func:`compare`) into the TOML file at ``path`` (other geometries'
+    entries kept); returns the entry written."""
+    import tomllib
+
+    rows = [r for r in out["per_L"] if r["runs"] >= min_runs and math.isfinite(r["ratio"])]
+    if not rows:
+        raise SystemExit(f"no size has {min_runs} runs with a CPU time: nothing to calibrate")
+    table = {}
+    if os.path.isfile(path):
+        with open(path, "rb") as fh:
+            table = tomllib.load(fh)
+    entry = {
+        "L": [int(r["L"]) for r in rows],
+        "ratio": [round(float(r["ratio"]), 3) for r in rows],
+        "runs": [int(r["runs"]) for r in rows],
+        "cpu_hours": round(sum(float(r["measured"]) for r in rows) / 3600, 3),
+        "measured_on": ", ".join(out["dirs"]),
+    }
+    table[calibration_key(out["geometry"], out["dim"])] = entry
+    lines = [
+        "# The planner's cost model calibrated on measured CPU time: measured / predicted CPU seconds of a run's",
+        "# driven stage per L (grainshear.study.planner.EngineRunCost interpolates in log L). Written by",
+        "# `python benchmarks/planner_cost.py DIR... --write-calibration`; do not edit by hand.",
+    ]
+    for key in sorted(table):
+        e = table[key]
+        lines += ["", f"[{key}]"]
+        for k, v in e.items():
+            lines.append(f"{k} = {json.dumps(v)}")
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    os.replace(tmp, path)
+    return entry
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dirs", nargs="+", help="results directories whose runs recorded cpu_seconds")
     ap.add_argument("--json", help="write the comparison here")
+    ap.add_argument(
+        "--write-calibration",
+        action="store_true",
+        help="write the per-L ratios into grainshear/data/cost_calibration.toml (the planner then uses them)",
+    )
+    ap.add_argument("--min-runs", type=int, default=30, help="sizes with fewer runs are not calibrated (30)")
     args = ap.parse_args(argv)
     out = compare(args.dirs)
     print(f"{out['runs']} runs; the cost model: {out['cost_model']}")
@@ -118,6 +171,11 @@ def main(argv=None) -> int:
                 default=lambda v: None if isinstance(v, float) and not math.isfinite(v) else v,
             )
             fh.write("\n")
+    if args.write_calibration:
+        path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "grainshear", "data")
+        path = os.path.join(os.path.normpath(path), "cost_calibration.toml")
+        entry = write_calibration(out, path, args.min_runs)
+        print(f"wrote {os.path.relpath(path)}: ratio {entry['ratio']} at L = {entry['L']}")
     return 0
 
 
