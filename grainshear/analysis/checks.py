@@ -25,7 +25,15 @@ from .scan import (
 from .steps import GOOD_CHI2_PER_DOF, Choice, FitInput, WindowScan
 from .window_fit import N_PARAMS, PARAM_NAMES
 
-__all__ = ["Checks", "Intervals", "interval_estimates", "reliability", "run_checks", "wald_intervals"]
+__all__ = [
+    "MAX_RELATIVE_ERROR",
+    "Checks",
+    "Intervals",
+    "interval_estimates",
+    "reliability",
+    "run_checks",
+    "wald_intervals",
+]
 
 _CRIT = ("sigma_c", "nu", "beta_over_nu")
 #: the standard normal's quantiles of the two levels (Wald intervals of the corrected fit)
@@ -239,19 +247,71 @@ def wald_intervals(corr: dict, bounds: tuple) -> tuple[dict, dict, dict]:
     return ci, lists, opened
 
 
-def reliability(inp, scan, choice, ivs, chk, open_ends) -> tuple[bool, str]:
+#: the largest median e_Y/Y of the primary window's points for which the fit's chi^2 is one: it treats ln Y as
+#: Gaussian with standard deviation e_Y/Y, both estimated from the point's runs; for the mean of n exponential
+#: runs the residual's variance is 1.7 at n = 8, 1.25 at n = 20 and 1.1 at n = 50 (its 5 % tail 12 %, 8 %, 6.5 %;
+#: ``tests/analysis/test_reliability.py`` checks it), so below about 20 runs (e_Y/Y > 1/sqrt(20)) the intervals
+#: lose their level
+MAX_RELATIVE_ERROR = 1.0 / math.sqrt(20.0)
+
+
+def _reaches(iv, box) -> tuple[bool, bool]:
+    """Whether the interval [low, high] (None: unbounded) reaches the low and the high end of the box."""
+    lo, hi = (None, None) if iv is None else iv
+    tol = 1e-9 * max(abs(box[0]), abs(box[1]), 1.0)
+    return (lo is None or lo <= box[0] + tol), (hi is None or hi >= box[1] - tol)
+
+
+def _sigma_side(inp, ci68, ci95) -> str:
+    """Which data would fix a Sigma_c that the data do not locate, in words: Sigma values beyond the end of the
+    search box that Sigma_c's interval reaches (the 95 % one, else the 68 % one), or, when its 95 % interval
+    spans the whole box, larger sizes, more runs or a wider grid."""
+    box = inp.bounds[0]
+    sig = np.unique(inp.data.sigma)
+    Ls = np.unique(inp.data.L)
+    if all(_reaches(ci95.get("sigma_c"), box)):
+        return (
+            f"Sigma_c's 95 % interval spans the whole search box ({box[0]:.4g}-{box[1]:.4g}): add larger sizes "
+            f"(now L = {Ls[0]:g}-{Ls[-1]:g}) or more runs per point so that the sizes' curves separate, or widen "
+            "the Sigma grid on both sides"
+        )
+    for iv in (ci95.get("sigma_c"), ci68.get("sigma_c")):
+        low, high = _reaches(iv, box)
+        if low != high:
+            end, where = (box[0], "below") if low else (box[1], "above")
+            return (
+                f"Sigma_c's interval reaches the {'low' if low else 'high'} end of the search box ({end:.4g}): the "
+                f"Sigma grid ({sig[0]:.4g}-{sig[-1]:.4g}) may not bracket the crossing; add Sigma values {where} "
+                f"{end:.4g}"
+            )
+    return f"add larger sizes (now L = {Ls[0]:g}-{Ls[-1]:g}) or more runs per point"
+
+
+def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) -> tuple[bool, str]:
     """Whether the numbers can be quoted, and one sentence: what makes them unreliable and what data fix it.
 
-    Unreliable: a fallback window (none of the paper's windows gave a clean fit: at a bound of the box,
-    unsettled or one-sided), a primary window given by hand that is not clean, chi2/n > 2, or a grid search
-    that found a lower minimum. A 95 % interval that reaches the search box is reported open there (a warning
-    when on both sides) and leaves the fit reliable: such an interval is honest, it says the data do not bound
-    the value (on the paper's 2D design with Sigma within +-0.02 of Sigma_c, a quarter of the draws have a
-    Sigma_c interval spanning the whole grid, and the intervals still cover the truth in 96 % of draws). The
-    rule is judged by its error rates on designs that can and cannot see Sigma_c
-    (benchmarks/fit_calibration.py).
+    Unreliable, in this order: a fallback window (none of the paper's windows gave a clean fit: at a bound of
+    the box, unsettled or one-sided), a primary window given by hand that is not clean, chi2/n > 2, a grid
+    search that found a lower minimum; and two rules about the data themselves:
+
+    - the points are too noisy: the primary window's median e_Y/Y exceeds :data:`MAX_RELATIVE_ERROR`
+      (fewer than about 20 runs per point), where the chi^2 in ln Y is no longer a chi^2;
+    - nu is not measured: its reported 68 % interval (``ci68``) reaches an end of the search box, i.e. the data
+      do not bound nu even at one standard deviation. Sigma_c is defined by how the sizes' curves fan out
+      (L^(1/nu)); when nu is free to reach the box (curves that barely fan out, nu = 4) the data cannot place
+      the crossing. This is what designs that cannot see Sigma_c show: a Sigma grid entirely on one side of it
+      (Sigma_c's interval then reaches that end of the data's Sigma range, and the sentence says to add Sigma
+      values beyond it), sizes far below the correlation length (the Sigma_c interval spans the whole range).
+
+    A 95 % interval of Sigma_c or beta/nu that reaches the search box is reported open there (a warning when on
+    both sides) and by itself leaves the fit reliable: such an interval is honest (on the paper's 2D design with
+    Sigma within +-0.02 of Sigma_c, most draws have a Sigma_c interval reaching an end of the grid, and the
+    intervals still cover the truth at their level). The error rates of the rule on designs that can and cannot
+    see Sigma_c are measured by benchmarks/fit_calibration.py.
     """
     prim, d = choice.primary, inp.data
+    ci68 = ivs.ci68 if ci68 is None else ci68
+    ci95 = ivs.ci95 if ci95 is None else ci95
     if choice.fallback is not None:
         return False, "not reliable: " + choice.fallback
     if not is_clean(d, prim):
@@ -270,10 +330,31 @@ def reliability(inp, scan, choice, ivs, chk, open_ends) -> tuple[bool, str]:
             False,
             "not reliable: the grid search found a lower chi2 than LM (a local minimum); fit with --initial",
         )
+    rel = float(np.median(d.s[prim.sel]))
+    if rel > MAX_RELATIVE_ERROR:
+        return False, (
+            f"not reliable: the points are too noisy for the fit's chi^2: the window's median point has e_Y/Y = "
+            f"{rel:.2g} (about {1.0 / rel**2:.0f} runs), and ln Y is Gaussian with that error only from about 20 "
+            f"runs per point (e_Y/Y <= {MAX_RELATIVE_ERROR:.2g}): measure at least 20 runs per point"
+        )
+    nu_box = inp.bounds[1]
+    low, high = _reaches(ci68.get("nu"), nu_box)
+    if low or high:
+        iv = ci68.get("nu") or [None, None]
+        shown = ", ".join("open" if v is None else f"{v:.3g}" for v in iv)
+        return False, (
+            f"not reliable: nu is not measured (its 68 % interval [{shown}] reaches the search box's "
+            f"{'lower' if low and not high else 'upper' if high and not low else 'both'} end"
+            f"{'s' if low and high else ''}, {nu_box[0]:g}-{nu_box[1]:g}), so the data do not locate Sigma_c: "
+            + _sigma_side(inp, ci68, ci95)
+        )
     both = [n for n, (lo, hi) in open_ends.items() if lo and hi]
     note = (
         f" ({', '.join(both)} not bounded by the data: its 95 % interval spans the search box)"
         if both
         else ""
     )
-    return True, f"reliable: a clean fit in the paper's windows, chi2/n <= 2, the grid search agrees{note}"
+    return True, (
+        "reliable: a clean fit in the paper's windows, chi2/n <= 2, the grid search agrees, the points hold "
+        f"enough runs and nu is bounded at 68 %{note}"
+    )

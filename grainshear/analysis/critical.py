@@ -114,7 +114,7 @@ def assemble(
             "the 95 % interval reaches the search box at one end (open there): "
             + ", ".join(f"{n} ({side})" for n, side in one.items())
         )
-    reliable, why = reliability(inp, scan, choice, ivs, chk, open_ends)
+    reliable, why = reliability(inp, scan, choice, ivs, chk, open_ends, ci68, ci95)
     sc, nu = prim.lm.x[:2]
     pts_all = inp.points
     p = pts_all[["sigma", "L", "y", "y_err"]].copy()
