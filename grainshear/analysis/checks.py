@@ -354,7 +354,8 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
         if both
         else ""
     )
+    grid = ", the grid search agrees" if chk.grid is not None else ""
     return True, (
-        "reliable: a clean fit in the paper's windows, chi2/n <= 2, the grid search agrees, the points hold "
-        f"enough runs and nu is bounded at 68 %{note}"
+        f"reliable: a clean fit in the paper's windows, chi2/n <= 2{grid}, the points hold enough runs and nu "
+        f"is bounded at 68 %{note}"
     )

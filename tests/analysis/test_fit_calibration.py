@@ -1,10 +1,10 @@
 """A few draws of the calibration's cases kept honest (issue 29; the full rates: benchmarks/fit_calibration.py).
 
 Coverage over several draws, never one seed: with 95 % intervals, 4 draws x 3 parameters miss the truth more
-than twice with probability 2 %; a design that sees Sigma_c is reliable in most draws, one that cannot (the
-Sigma grid entirely on one side of Sigma_c) says so; without a correction the likelihood-ratio test keeps it
-rarely (5 % per draw), with b = 2 it covers the truth as well. A design whose Sigma grid lies on one side of
-Sigma_c is unreliable or says its Sigma_c interval reaches the box.
+than twice with probability 2 %; a design that sees Sigma_c is reliable in most draws; the designs that cannot
+(the Sigma grid entirely above Sigma_c, sizes far below the correlation length, 8 runs per point) are not
+reliable, and the sentence names the data that would fix it; without a correction the likelihood-ratio test
+keeps it rarely (5 % per draw), with b = 2 it covers the truth as well.
 """
 
 import numpy as np
@@ -41,12 +41,22 @@ def test_a_correction_in_the_data_still_covers_the_truth():
     assert _covered(rows) >= 10, rows
 
 
-def test_a_design_that_cannot_see_sigma_c_says_so():
-    """The Sigma grid entirely above Sigma_c: each draw is unreliable or its Sigma_c interval reaches the search
-    box (the fit says the data do not bound it there). The flag alone misses 40 % of such draws (measured by
-    benchmarks/fit_calibration.py): this is the weaker promise that holds."""
-    rows = _scores("one_side", 3)
-    assert all(not r["reliable"] or r["sigma_c_open"] for r in rows), rows
+@pytest.mark.parametrize(
+    "name, n, fix",
+    [
+        ("one_side", 3, ("Sigma values", "add")),  # the grid entirely above Sigma_c
+        ("small_L", 2, ("larger sizes", "Sigma values")),  # L = 3-5: sizes far below the correlation length
+        ("few_runs", 2, ("runs per point", "Sigma values")),  # 8 runs per point
+    ],
+)
+def test_a_design_that_cannot_see_sigma_c_is_not_reliable_and_names_the_data(name, n, fix):
+    """Every draw of a design that cannot see Sigma_c is flagged (the flag's miss rate, measured by
+    benchmarks/fit_calibration.py, is 0-8 % on these cases), and its sentence says which data would fix it."""
+    case = CASES[name]
+    fits = [fit_critical(draw(case, 100 + s), OPTIONS) for s in range(n)]
+    assert not any(f.reliable for f in fits), [f.reliability for f in fits]
+    for f in fits:
+        assert f.reliability.startswith("not reliable") and any(w in f.reliability for w in fix), f.reliability
 
 
 @pytest.mark.parametrize("name", ["other_truth", "medium"])
