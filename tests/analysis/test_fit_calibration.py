@@ -42,7 +42,7 @@ def test_a_correction_in_the_data_still_covers_the_truth():
 
 
 @pytest.mark.parametrize(
-    "name, n, fix",
+    ("name", "n", "fix"),
     [
         ("one_side", 3, ("Sigma values", "add")),  # the grid entirely above Sigma_c
         ("small_L", 2, ("larger sizes", "Sigma values")),  # L = 3-5: sizes far below the correlation length
@@ -56,7 +56,9 @@ def test_a_design_that_cannot_see_sigma_c_is_not_reliable_and_names_the_data(nam
     fits = [fit_critical(draw(case, 100 + s), OPTIONS) for s in range(n)]
     assert not any(f.reliable for f in fits), [f.reliability for f in fits]
     for f in fits:
-        assert f.reliability.startswith("not reliable") and any(w in f.reliability for w in fix), f.reliability
+        assert f.reliability.startswith("not reliable") and any(w in f.reliability for w in fix), (
+            f.reliability
+        )
 
 
 @pytest.mark.parametrize("name", ["other_truth", "medium"])
