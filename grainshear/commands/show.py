@@ -8,22 +8,30 @@ grainshear show runs/x/log.csv --out log.png
 
 from __future__ import annotations
 
-import argparse
 import os
 
 from ..atomic import check_writable_file
 from ..errors import ParameterError
+from .args import (
+    DRAWING_FLAGS,
+    add_command,
+    add_drawing_flags,
+    add_force_width,
+    add_view_arguments,
+    drawing_options,
+)
 
 #: Picture formats matplotlib writes without extra software.
 OUT_SUFFIXES = (".png", ".pdf", ".svg", ".eps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "show",
-        help="draw a packing with its force chains, or plot a run log",
+        run,
+        summary="draw a packing with its force chains, or plot a run log",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("file", metavar="PACKING.npz|LOG.csv", help="a packing file or a run's log CSV")
     p.add_argument(
@@ -42,18 +50,8 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--title", default=None, help="title (default: dim, L, N, Sigma and stage; '' for none)")
     g = p.add_argument_group("packing pictures")
-    g.add_argument("--no-forces", action="store_true", help="do not draw the contact forces")
-    g.add_argument("--no-rattlers", action="store_true", help="do not mark rattlers")
-    g.add_argument("--no-images", action="store_true", help="do not draw periodic images at x = 0 and x = L")
-    g.add_argument("--no-load", action="store_true", help="do not draw the load arrows on the plate")
-    g.add_argument("--no-legend", action="store_true", help="no legend row")
-    g.add_argument(
-        "--force-width",
-        type=float,
-        default=None,
-        help="line width in D of a unit contact force (default: 0.07 D per p D^(d-1) for simple shear; "
-        "riverbed: the mean force drawn 0.085 D wide)",
-    )
+    add_drawing_flags(g, DRAWING_FLAGS)
+    add_force_width(g)
     g.add_argument(
         "--eigen",
         choices=("stress", "fabric", "both"),
@@ -62,9 +60,7 @@ def add_parser(sub) -> None:
     )
     g.add_argument("--grain", type=int, default=None, help="the grain for --eigen/--zoom (default: central)")
     g.add_argument("--zoom", type=float, default=None, help="close-up of half-width ZOOM D around the grain")
-    g.add_argument("--view", choices=("slab", "projection"), default="slab", help="3D: a slab or all grains")
-    g.add_argument("--slab-z", type=float, default=None, help="3D: slab centre z in D (default L/2)")
-    g.add_argument("--slab-width", type=float, default=1.0, help="3D: slab width in D (default 1)")
+    add_view_arguments(g)
     g = p.add_argument_group("log plots")
     g.add_argument(
         "--F-tol",
@@ -73,7 +69,6 @@ def add_parser(sub) -> None:
         default=None,
         help="draw the MS force tolerance on the residual panel",
     )
-    p.set_defaults(func=run)
 
 
 def _out_path(args) -> str:
@@ -109,18 +104,10 @@ def run(args) -> int:
             packing = load_packing(args.file)
             fig = draw_packing(
                 packing,
-                forces=not args.no_forces,
-                rattlers=not args.no_rattlers,
-                images=not args.no_images,
-                load=not args.no_load,
-                legend=not args.no_legend,
-                force_width=args.force_width,
                 eigen=args.eigen,
                 grain=args.grain,
                 zoom=args.zoom,
-                view=args.view,
-                slab_z=args.slab_z,
-                slab_width=args.slab_width,
+                **drawing_options(args, DRAWING_FLAGS),
                 title=args.title,
                 width=args.width,
             )
