@@ -10,7 +10,6 @@ The run table is :func:`grainshear.sweep.load_results`: one row per finished run
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import os
 import sys
@@ -18,17 +17,19 @@ import sys
 from ..atomic import check_writable_file
 from ..errors import ParameterError
 from ..export import TABLE_FORMATS
+from .args import add_command
 
 PACKING_FORMATS = ("extxyz", "gsd", "vtk")
 PACKING_SUFFIX = {"extxyz": ".xyz", "gsd": ".gsd", "vtk": ".vtk"}
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "export",
-        help="write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, vtk)",
+        run,
+        summary="write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, vtk)",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
         "source", metavar="DIR|PACKING.npz", help="a sweep's --out directory, or a packing .npz file"
@@ -60,7 +61,6 @@ def add_parser(sub) -> None:
         choices=("shear", "riverbed"),
         help="with --chunks: only the runs of this geometry",
     )
-    p.set_defaults(func=run)
 
 
 def _export_table(args) -> int:

@@ -18,6 +18,7 @@ from ..analysis.agreement import agreement
 from ..analysis.consistency import PARAMETERS, check_values
 from ..errors import ParameterError
 from ..study.paper import PAPER_SECTIONS, paper_values
+from .args import add_command, add_json_flag, add_seed
 
 #: the geometries a reproduce directory may hold, in the report's order
 GEOMETRIES = ("shear3d", "shear2d", "riverbed")
@@ -28,9 +29,11 @@ OUTPUT_FILES = ("windows.csv", "points.csv", "fit.json")
 
 def add_parser(subparsers) -> None:
     """Register the ``fit`` sub-command on an argparse ``subparsers`` object."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "fit",
-        help="fit Sigma_c, nu, beta/nu to <gamma_ms>^-1 (App. B)",
+        run,
+        summary="fit Sigma_c, nu, beta/nu to <gamma_ms>^-1 (App. B)",
         description="Fit Sigma_c, nu and beta/nu to <gamma_ms>^-1 = L^(-beta/nu) g((Sigma - Sigma_c) L^(1/nu)) "
         "as Appendix B of Clark et al. (2018) does, scanning the windows X_max and L_min.",
     )
@@ -38,7 +41,7 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--out", metavar="DIR", help="write windows.csv (the Fig. 8/9 scan), points.csv and fit.json"
     )
-    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    add_json_flag(p, "print the result as JSON on stdout")
     p.add_argument(
         "--x-max",
         type=float,
@@ -121,8 +124,7 @@ def add_parser(subparsers) -> None:
         help="fail (exit 2, naming the data that would fix it) instead of falling back to a window outside "
         "0.1 <= X_max <= 0.2 or a fit at a bound",
     )
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    p.set_defaults(func=run)
+    add_seed(p, "bootstrap seed")
 
 
 def parse_compare(text: str) -> dict:

@@ -9,28 +9,29 @@ the stress (Eq. 8) and fabric (Eq. 9) tensors, lambda, rho, Sigma_i and theta'.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
 import sys
 
 from ..errors import ParameterError
+from .args import add_command, add_json_flag
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "measure",
-        help="packing fraction, contacts, stress and fabric tensors of a packing",
+        run,
+        summary="packing fraction, contacts, stress and fabric tensors of a packing",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
         "packing",
         metavar="PACKING.npz",
         help="a packing written by 'grainshear run' (or the LAMMPS cross-check's layout)",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_flag(p, "print one JSON object")
     p.add_argument(
         "--min-force",
         type=float,
@@ -39,7 +40,6 @@ def add_parser(sub) -> None:
         help="count only contacts carrying more than F (p D^(d-1)); e.g. 1e-6 = 100 F_tol leaves out "
         "the contacts of a few F_tol that depend on how the relaxation ended (default 0)",
     )
-    p.set_defaults(func=run)
 
 
 def load_packing(path: str):

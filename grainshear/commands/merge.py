@@ -12,19 +12,21 @@ it. See grainshear.study.merge for the rules.
 
 from __future__ import annotations
 
-import argparse
 import json
+
+from .args import add_command, add_json_flag
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
     """Register the ``merge`` sub-command on an argparse ``subparsers`` object."""
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "merge",
-        help="fold runs from results directories and run tables into one results directory",
+        run,
+        summary="fold runs from results directories and run tables into one results directory",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("dest", metavar="DEST", help="the results directory to merge into (created if missing)")
     p.add_argument(
@@ -43,8 +45,7 @@ def add_parser(sub) -> None:
         metavar="DIR",
         help="a results directory for the runs of sources that belong to another study than DEST's",
     )
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.set_defaults(func=run)
+    add_json_flag(p, "print the summary as JSON")
 
 
 def run(args) -> int:

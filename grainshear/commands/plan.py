@@ -15,6 +15,7 @@ import os
 
 from ..atomic import check_writable_file
 from ..errors import ParameterError
+from .args import add_command, add_json_flag, add_seed
 
 __all__ = ["add_parser", "run"]
 
@@ -23,9 +24,11 @@ def add_parser(subparsers) -> None:
     """Register the ``plan`` sub-command on an argparse ``subparsers`` object."""
     from ..study.planner import DEFAULT_DRAWS, DEFAULT_LEVEL
 
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "plan",
-        help="predict a study's precision and core-hours; propose the cheapest design for a target",
+        run,
+        summary="predict a study's precision and core-hours; propose the cheapest design for a target",
         description="grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
         "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
         "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
@@ -67,7 +70,7 @@ def add_parser(subparsers) -> None:
         metavar="P",
         help=f"probability of landing every targeted parameter in its band (default {DEFAULT_LEVEL})",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic studies (default 0)")
+    add_seed(p, "seed of the synthetic studies (default 0)")
     p.add_argument(
         "--workers", type=int, default=1, metavar="N", help="processes fitting the draws (default 1)"
     )
@@ -76,8 +79,7 @@ def add_parser(subparsers) -> None:
         metavar="PATH",
         help="with --target or --budget: write the proposed design as a study file",
     )
-    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    p.set_defaults(func=run)
+    add_json_flag(p, "print the result as JSON on stdout")
 
 
 def _check_args(args):

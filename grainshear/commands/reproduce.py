@@ -16,7 +16,6 @@ Exit status: 0 done, 1 some runs failed or another sweep holds DIR, 2 bad input 
 
 from __future__ import annotations
 
-import argparse
 import shlex
 import signal
 import sys
@@ -24,6 +23,7 @@ import time
 from contextlib import nullcontext
 
 from ..errors import ParameterError
+from .args import add_command, add_quiet_flag, add_retry_failed_flag
 from .execution import (
     add_execution_arguments,
     check_execution_arguments,
@@ -36,11 +36,12 @@ from .execution import (
 def add_parser(sub) -> None:
     from ..study import GEOMETRIES, SCALES
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "reproduce",
-        help="run the paper's study at a scale and write the report beside the paper",
+        run,
+        summary="run the paper's study at a scale and write the report beside the paper",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
         "--scale",
@@ -58,7 +59,7 @@ def add_parser(sub) -> None:
         default=None,
         help="run only this geometry (repeatable; default all three)",
     )
-    p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
+    add_retry_failed_flag(p)
     p.add_argument(
         "--fast",
         action="store_true",
@@ -84,8 +85,7 @@ def add_parser(sub) -> None:
         action="store_true",
         help="print the paths of the shipped study files (of --scale, or of every scale) and exit",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.set_defaults(func=run)
+    add_quiet_flag(p)
 
 
 def _raise_interrupt(signum, frame):

@@ -33,6 +33,7 @@ import time
 
 from ..errors import ParameterError
 from ..params import GEOMETRIES, PREPARATION_FIELDS, describe, fast_settings, params_class, params_from_dict
+from .args import add_command, add_json_flag, add_quiet_flag, add_seed
 
 #: the fields with flags of their own (above the generated ones)
 _OWN_FLAGS = ("dim", "L", "sigma")
@@ -71,11 +72,8 @@ def _param_fields() -> dict:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "run",
-        help="prepare a packing and shear it to the next MS packing",
-        description=__doc__,
-        formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
+    p = add_command(
+        sub, "run", run, summary="prepare a packing and shear it to the next MS packing", description=__doc__
     )
     p.add_argument("--geometry", default="shear", help="shear (default) or riverbed")
     p.add_argument("--dim", type=int, default=None, help="2 or 3 (default 2; riverbed: 2)")
@@ -87,7 +85,7 @@ def add_parser(sub) -> None:
         help="Sigma = tau/p (riverbed: Sigma' = B v0/(m g')), dimensionless, in [0, 10]; required for a "
         "driven run (also with --from), not with --prepare-only",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the random initial placement (default 0)")
+    add_seed(p, "seed of the random initial placement (default 0)")
     p.add_argument("--out", default=None, help="directory for initial.npz, final.npz and result.json")
     p.add_argument(
         "--from",
@@ -118,8 +116,8 @@ def add_parser(sub) -> None:
         "shear the fast preparation: pushed placement at phi0 0.6; see grainshear.params.fast_settings); "
         "explicit model flags still win",
     )
-    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_json_flag(p)
+    add_quiet_flag(p)
     p.add_argument(
         "--frames-every-steps",
         type=int,
@@ -151,7 +149,6 @@ def add_parser(sub) -> None:
             metavar=metavar,
             help=text,
         )
-    p.set_defaults(func=run)
 
 
 def _build_params(args, packing=None):

@@ -6,27 +6,23 @@ grainshear status runs/tiny-2d --json
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 
 from ..errors import ParameterError
 from ..status import RunStatus
+from .args import add_command, add_json_flag
 
 #: the count column of runs whose preparation never reached MS (not censored: counted apart)
 PREP_CAP = RunStatus.PREPARE_CAP.value
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "status",
-        help="per-point counts and cost of a sweep directory",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_command(
+        sub, "status", run, summary="per-point counts and cost of a sweep directory", description=__doc__
     )
     p.add_argument("dir", metavar="DIR", help="a sweep's --out directory")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    p.set_defaults(func=run)
+    add_json_flag(p, "print one JSON object instead of tables")
 
 
 def _table(df, columns, formats) -> str:

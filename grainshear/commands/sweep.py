@@ -17,30 +17,26 @@ another sweep holds --out, 2 bad input (nothing written), 130 interrupted (finis
 
 from __future__ import annotations
 
-import argparse
 import os
 import signal
 import sys
 
 from ..atomic import check_writable_dir
+from .args import add_command, add_quiet_flag, add_retry_failed_flag
 from .execution import add_execution_arguments, check_execution_arguments, scheduler_for, sweep_options
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "sweep",
-        help="run a study of many runs (TOML), resumably, on Dask",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_command(
+        sub, "sweep", run, summary="run a study of many runs (TOML), resumably, on Dask", description=__doc__
     )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/tiny-2d.toml)")
     p.add_argument(
         "--out", required=True, metavar="DIR", help="results directory (created; resumed if present)"
     )
     add_execution_arguments(p)
-    p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
+    add_retry_failed_flag(p)
+    add_quiet_flag(p, "no progress bar")
 
 
 def _raise_interrupt(signum, frame):
