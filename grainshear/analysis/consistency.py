@@ -23,7 +23,7 @@ from ..errors import ParameterError
 from .intervals import LEVELS, chi2_threshold, profile_chi2
 from .window_fit import FitData, chi2_profiled
 
-__all__ = ["PARAMETERS", "Consistency", "check_values", "consistency", "joint_region"]
+__all__ = ["PARAMETERS", "Consistency", "check_values", "consistency", "joint_region", "split_assignments"]
 
 #: the critical values a comparison names
 PARAMETERS = ("sigma_c", "nu", "beta_over_nu")
@@ -80,6 +80,25 @@ class Consistency:
             "delta_chi2": f(self.delta_chi2),
             "joint_threshold": f(self.joint_threshold),
         }
+
+
+def split_assignments(text: str):
+    """Yield ``(item, name, value)`` for each non-empty item of a comma-separated ``"NAME=VALUE,..."`` list
+    (how the command line gives critical values: ``sigma_c=0.11,nu=1.84``).
+
+    ``item`` and ``name`` are stripped; ``value`` is the text after the first ``=``, unstripped, or None
+    where the item has no ``=``. Checking the names and the values is the caller's.
+
+    Examples
+    --------
+    >>> list(split_assignments(" sigma_c=0.11, ,nu"))
+    [('sigma_c=0.11', 'sigma_c', '0.11'), ('nu', 'nu', None)]
+    """
+    for item in str(text).split(","):
+        item = item.strip()
+        if item:
+            name, sep, value = item.partition("=")
+            yield item, name.strip(), value if sep else None
 
 
 def check_values(values) -> dict:

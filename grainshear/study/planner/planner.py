@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ...analysis.consistency import split_assignments
 from ...errors import ParameterError
 from .cost import MeasuredRunCost, RunCost, cost_table, effective_caps, engine_run_cost
 from .design import Design, design_from_dict, load_design
@@ -59,13 +60,8 @@ def check_target(target) -> dict | None:
 def parse_target(text: str) -> dict:
     """``"sigma_c=0.01,nu=0.3"`` -> {"sigma_c": 0.01, "nu": 0.3}; ParameterError naming what is wrong."""
     out = {}
-    for item in str(text).split(","):
-        item = item.strip()
-        if not item:
-            continue
-        name, sep, val = item.partition("=")
-        name = name.strip()
-        if not sep:
+    for item, name, val in split_assignments(text):
+        if val is None:
             raise ParameterError(f"--target: {item!r} is not NAME=VALUE (allowed names: {', '.join(PARAMS)})")
         if name not in PARAMS:
             raise ParameterError(f"--target: unknown parameter {name!r} (allowed: {', '.join(PARAMS)})")
