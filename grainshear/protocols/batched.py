@@ -18,7 +18,7 @@ from ..model.geometry import get_geometry
 from ..model.laws import law_code
 from ..model.state import Packing
 from ..status import RunStatus
-from .results import PrepareResult, RunResult
+from .results import PrepareResult, RunResult, identity_fields
 from .shear_to_ms import _check_compatible
 from .stages import block_size, finisher_for
 
@@ -287,16 +287,8 @@ def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunRes
     meta.update(sigma=params.sigma, stage="driven", status=status, steps=job.steps, params=params.to_dict())
     final = _final_packing(job, meta)
     return RunResult(
-        geometry=params.geometry,
-        dim=params.dim,
-        L=params.L,
-        sigma=params.sigma,
-        seed=seed,
-        observable=geom.observable,
+        **identity_fields(params, geom, seed, status, p0, final),
         value=float(geom.measure(p0, final)),
-        censored=status.censored,
-        converged=status is RunStatus.MS,
-        status=status,
         steps=job.steps,
         wall_seconds=wall_seconds,
         prepare_steps=0,
@@ -304,9 +296,6 @@ def _result(job, params, geom, seed, wall_seconds: float, device: str) -> RunRes
         plate_initial=p0.plate_pos.copy(),
         plate_final=final.plate_pos.copy(),
         phi_ms=geom.packing_fraction(final),
-        params=params.to_dict(),
-        initial=p0,
-        final=final,
         extras={
             **geom.extras(final),
             **_fire_extras(job),

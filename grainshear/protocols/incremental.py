@@ -30,7 +30,7 @@ from ..model.geometry import get_geometry
 from ..model.state import Packing
 from ..status import RunStatus
 from .prepare import prepare_packing
-from .results import RunResult
+from .results import RunResult, identity_fields
 from .shear_to_ms import iter_shear
 from .stages import drain
 
@@ -277,19 +277,12 @@ def path_result(initial, params, seed, steps, prepare_steps=0, prepare_seconds=0
     geom = get_geometry(params.geometry)
     last = steps[-1]
     plate = initial.plate_offsets.shape[0]
+    seed = seed if seed is not None else initial.meta.get("seed")
     return IncrementalResult(
-        geometry=params.geometry,
-        dim=params.dim,
-        L=params.L,
-        sigma=params.sigma,
+        **identity_fields(params, geom, seed, last.status, initial, last.final),
         sigma_step=params.sigma_step,
-        seed=seed if seed is not None else initial.meta.get("seed"),
-        observable=geom.observable,
         increments=tuple(steps),
-        status=RunStatus(last.status),
         value=last.value,
-        censored=RunStatus(last.status).censored,
-        converged=last.status is RunStatus.MS,
         steps=sum(s.steps for s in steps),
         wall_seconds=sum(s.wall_seconds for s in steps),
         prepare_steps=prepare_steps,
@@ -297,9 +290,6 @@ def path_result(initial, params, seed, steps, prepare_steps=0, prepare_seconds=0
         plate_initial=initial.plate_pos.copy() if plate else np.zeros(0),
         plate_final=last.final.plate_pos.copy() if plate else np.zeros(0),
         phi_ms=last.phi_ms,
-        params=params.to_dict(),
-        initial=initial,
-        final=last.final,
         extras=dict(last.extras),
     )
 

@@ -115,3 +115,38 @@ class RunResult:
         d["delta_ms"] = self.delta_ms
         d["status"] = str(self.status)
         return d
+
+
+def identity_fields(params, geom, seed: int | None, status, initial: Packing, final: Packing) -> dict:
+    """The fields a run's result (:class:`RunResult`, or an incremental path's) takes from what was run: the
+    parameters' geometry, dim, L, Sigma and every value, the seed, the geometry's observable, the status
+    (with ``censored`` and ``converged``: MS) and the two states.
+
+    Parameters
+    ----------
+    params : ShearParams or RiverbedParams
+        The parameters of the run.
+    geom : Geometry
+        ``get_geometry(params.geometry)``.
+    seed : int or None
+        The seed recorded in the result.
+    status : RunStatus or str
+        How the run ended.
+    initial, final : Packing
+        The state the run started from and the state it ended in.
+    """
+    status = RunStatus(status)
+    return {
+        "geometry": params.geometry,
+        "dim": params.dim,
+        "L": params.L,
+        "sigma": params.sigma,
+        "seed": seed,
+        "observable": geom.observable,
+        "status": status,
+        "censored": status.censored,
+        "converged": status is RunStatus.MS,
+        "params": params.to_dict(),
+        "initial": initial,
+        "final": final,
+    }

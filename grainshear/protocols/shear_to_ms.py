@@ -16,7 +16,7 @@ from ..model.state import Packing
 from ..status import RunStatus
 from .checkpoint import identity
 from .prepare import prepare_packing
-from .results import RunResult
+from .results import RunResult, identity_fields
 from .stages import drain, finisher_for, iter_stage
 
 
@@ -69,17 +69,10 @@ def iter_shear(
     meta.update(sigma=params.sigma, stage="driven", status=status, steps=sim.step, params=params.to_dict())
     final = sim.packing(meta)
     value = float(geom.measure(packing, final))
+    seed = seed if seed is not None else packing.meta.get("seed")
     return RunResult(
-        geometry=params.geometry,
-        dim=params.dim,
-        L=params.L,
-        sigma=params.sigma,
-        seed=seed if seed is not None else packing.meta.get("seed"),
-        observable=geom.observable,
+        **identity_fields(params, geom, seed, status, packing, final),
         value=value,
-        censored=status.censored,
-        converged=status is RunStatus.MS,
-        status=status,
         steps=sim.step,
         wall_seconds=sim.wall_seconds,
         prepare_steps=prepare_steps,
@@ -87,9 +80,6 @@ def iter_shear(
         plate_initial=packing.plate_pos.copy() if plate else np.zeros(0),
         plate_final=final.plate_pos.copy() if plate else np.zeros(0),
         phi_ms=geom.packing_fraction(final),
-        params=params.to_dict(),
-        initial=packing,
-        final=final,
         extras={**geom.extras(final), **(finisher.stats if finisher else {})},
         resumed_from=sim.resumed_from,
     )
@@ -142,16 +132,8 @@ def _unprepared(params, seed, prep) -> RunResult:
     geom = get_geometry(params.geometry)
     p = prep.packing
     return RunResult(
-        geometry=params.geometry,
-        dim=params.dim,
-        L=params.L,
-        sigma=params.sigma,
-        seed=seed,
-        observable=geom.observable,
+        **identity_fields(params, geom, seed, RunStatus.PREPARE_CAP, p, p),
         value=0.0,
-        censored=RunStatus.PREPARE_CAP.censored,
-        converged=False,
-        status=RunStatus.PREPARE_CAP,
         steps=0,
         wall_seconds=0.0,
         prepare_steps=prep.steps,
@@ -159,8 +141,5 @@ def _unprepared(params, seed, prep) -> RunResult:
         plate_initial=p.plate_pos.copy(),
         plate_final=p.plate_pos.copy(),
         phi_ms=prep.phi,
-        params=params.to_dict(),
-        initial=p,
-        final=p,
         extras=geom.extras(p),
     )
