@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._version import __version__
 from ..errors import ParameterError
 
 
@@ -105,8 +106,38 @@ def packing_height_for(total_volume: float, L: int, dim: int, phi: float) -> flo
     return total_volume / (L ** (dim - 1) * phi)
 
 
+def bidisperse_layer(
+    N: int, n_large: int, ratio: float, dim: int, L: int, phi0: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The grains of a new packing and the layer they are placed in.
+
+    Returns ``(diam, mass, h)``: the (N,) diameters of :func:`bidisperse_diameters` (``n_large`` of diameter
+    ``ratio``, the rest 1, drawn from ``rng``), the masses m_i = D_i^dim in m, and the height h in D of a layer
+    of period L (L^(dim-1) across) that holds them at packing fraction ``phi0`` (:func:`packing_height_for`).
+    """
+    diam = bidisperse_diameters(N, n_large, ratio, rng)
+    h = packing_height_for(float(grain_volume(diam, dim).sum()), L, dim, phi0)
+    return diam, diam**dim, h
+
+
+def initial_meta(geometry: str, dim: int, L: int, seed: int, params) -> dict:
+    """The ``meta`` of a packing just placed at Sigma = 0: its geometry, dim, L in D, Sigma, seed, every model
+    parameter (``params.to_dict()``) and the version of grainshear that placed it."""
+    return {
+        "geometry": geometry,
+        "dim": dim,
+        "L": L,
+        "sigma": 0.0,
+        "seed": int(seed),
+        "params": params.to_dict(),
+        "version": __version__,
+    }
+
+
 __all__ = [
     "bidisperse_diameters",
+    "bidisperse_layer",
+    "initial_meta",
     "grain_volume",
     "random_sequential_addition",
     "lattice_layer",

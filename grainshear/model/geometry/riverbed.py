@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..._version import __version__
 from ..description import SystemDescription
 from ..laws import has_floor_particles
 from ..packing import (
-    bidisperse_diameters,
+    bidisperse_layer,
     grain_volume,
+    initial_meta,
     lattice_layer,
-    packing_height_for,
     seed_sequence,
 )
 from ..placement import place_grains
@@ -41,22 +40,12 @@ class Riverbed:
         L = params.L
         rng = np.random.default_rng(seed_sequence(seed, 1, 2, L))
         N = params.N
-        diam = bidisperse_diameters(N, N // 2, params.ratio, rng)
-        mass = diam**2
-        h = packing_height_for(float(grain_volume(diam, 2).sum()), L, 2, params.phi0)
+        diam, mass, h = bidisperse_layer(N, N // 2, params.ratio, 2, L, params.phi0, rng)
         frozen = has_floor_particles(params.floor)
         y_lo = 0.5 if frozen else 0.0
         pos = place_grains(params, diam, L, 2, y_lo, y_lo + h, rng)
         floor = lattice_layer(L, 2, 0.0) if frozen else np.zeros((0, 2))
-        meta = {
-            "geometry": "riverbed",
-            "dim": 2,
-            "L": L,
-            "sigma": 0.0,
-            "seed": int(seed),
-            "params": params.to_dict(),
-            "version": __version__,
-        }
+        meta = initial_meta("riverbed", 2, L, seed, params)
         return Packing(
             pos=pos,
             vel=np.zeros((N, 2)),

@@ -8,14 +8,13 @@ from __future__ import annotations
 import numpy as np
 
 from ... import units
-from ..._version import __version__
 from ..description import SystemDescription
 from ..laws import has_floor_particles
 from ..packing import (
-    bidisperse_diameters,
+    bidisperse_layer,
     grain_volume,
+    initial_meta,
     lattice_layer,
-    packing_height_for,
     seed_sequence,
 )
 from ..placement import place_grains
@@ -49,9 +48,7 @@ class ShearPlate:
         dim, L = params.dim, params.L
         rng = np.random.default_rng(seed_sequence(seed, 0, dim, L))
         N = params.N
-        diam = bidisperse_diameters(N, round(N / 3), params.ratio, rng)
-        mass = diam**dim
-        h = packing_height_for(float(grain_volume(diam, dim).sum()), L, dim, params.phi0)
+        diam, mass, h = bidisperse_layer(N, round(N / 3), params.ratio, dim, L, params.phi0, rng)
         # grains between the floor particles' top (y = 1/2) and the plate particles' bottom
         pos = place_grains(params, diam, L, dim, 0.5, 0.5 + h, rng)
         plate_y = float(pos[:, 1].max() + 0.5 * diam.max()) + 0.5
@@ -63,15 +60,7 @@ class ShearPlate:
             box[2] = L
         plate_pos = np.zeros(dim)
         plate_pos[1] = plate_y
-        meta = {
-            "geometry": "shear",
-            "dim": dim,
-            "L": L,
-            "sigma": 0.0,
-            "seed": int(seed),
-            "params": params.to_dict(),
-            "version": __version__,
-        }
+        meta = initial_meta("shear", dim, L, seed, params)
         return Packing(
             pos=pos,
             vel=np.zeros((N, dim)),
