@@ -25,6 +25,7 @@ __all__ = [
     "VALUE_COLUMNS",
     "ExponentialFit",
     "censored_mean",
+    "check_numeric_columns",
     "clean_runs",
     "ensemble_stats",
     "exponential_fit",
@@ -389,6 +390,18 @@ def _value_column(runs: pd.DataFrame, value: str | None) -> str:
     )
 
 
+def check_numeric_columns(table, columns, rows: str, kinds: str = "NaN, infinite or non-numeric") -> None:
+    """Refuse a table whose ``columns`` hold anything but finite numbers: a ParameterError names the first
+    such column, how many ``kinds`` values it has and the first one's row (``rows``: "runs", "points")."""
+    for col in columns:
+        bad = ~np.isfinite(pd.to_numeric(table[col], errors="coerce").to_numpy(dtype=float))
+        if bad.any():
+            raise ParameterError(
+                f"column {col!r} has {int(bad.sum())} {kinds} value(s) (first at row "
+                f"{table.index[np.argmax(bad)]!r}); remove or fix those {rows}"
+            )
+
+
 def clean_runs(
     runs: pd.DataFrame,
     value: str | None = None,
@@ -452,14 +465,7 @@ def clean_runs(
         raise ParameterError(
             f"the run table has no runs with a result (statuses accepted: {', '.join(status_ok)})"
         )
-    for col in ("L", "sigma", value):
-        vals = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
-        bad = ~np.isfinite(vals)
-        if bad.any():
-            raise ParameterError(
-                f"column {col!r} has {bad.sum()} NaN or non-numeric value(s) (first at row "
-                f"{df.index[np.argmax(bad)]!r}); remove or fix those runs"
-            )
+    check_numeric_columns(df, ("L", "sigma", value), "runs", kinds="NaN or non-numeric")
     if censored in df.columns:
         cflag = df[censored]
         if cflag.isna().any():

@@ -40,6 +40,21 @@ def _path_key(steps: pd.DataFrame) -> list:
     return ["task_id"] if "task_id" in steps else ["L", "seed"]
 
 
+def _observation(step, sigma: float, value: str, status: RunStatus, flowed_before: bool) -> dict:
+    """The row of :func:`path_observations` that reads a path at ``sigma`` from its step ``step``."""
+    dv = f"delta_{value}"
+    return {
+        "L": int(step["L"]),
+        "seed": int(step["seed"]),
+        "sigma": sigma,
+        value: float(step[value]),
+        dv: float(step[dv]),
+        "censored": status.censored,
+        "status": status.value,
+        "flowed_before": flowed_before,
+    }
+
+
 def path_observations(steps: pd.DataFrame, sigma=None, value: str = "gamma_ms") -> pd.DataFrame:
     """Run-like rows (one per path and Sigma) of the cumulative strain and the step increment.
 
@@ -68,32 +83,9 @@ def path_observations(steps: pd.DataFrame, sigma=None, value: str = "gamma_ms") 
         for s in grid:
             r = by_sigma.get(round(s, 12))
             if r is not None:
-                st = RunStatus(r["status"])
-                out.append(
-                    {
-                        "L": int(r["L"]),
-                        "seed": int(r["seed"]),
-                        "sigma": s,
-                        value: float(r[value]),
-                        dv: float(r[dv]),
-                        "censored": st.censored,
-                        "status": st.value,
-                        "flowed_before": False,
-                    }
-                )
-            elif s > float(last["sigma"]) and last_status.censored:
-                out.append(
-                    {
-                        "L": int(last["L"]),
-                        "seed": int(last["seed"]),
-                        "sigma": s,
-                        value: float(last[value]),
-                        dv: float(last[dv]),
-                        "censored": True,
-                        "status": last_status.value,
-                        "flowed_before": True,
-                    }
-                )
+                out.append(_observation(r, s, value, RunStatus(r["status"]), flowed_before=False))
+            elif s > float(last["sigma"]) and last_status.censored:  # flowed below s: censored at s
+                out.append(_observation(last, s, value, last_status, flowed_before=True))
     cols = ["L", "seed", "sigma", value, dv, "censored", "status", "flowed_before"]
     return pd.DataFrame(out, columns=cols)
 

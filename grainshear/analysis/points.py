@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError
-from .ensemble import VALUE_COLUMNS, clean_runs, ensemble_stats
+from .ensemble import VALUE_COLUMNS, check_numeric_columns, clean_runs, ensemble_stats
 
 __all__ = ["load_points"]
 
@@ -121,14 +121,7 @@ def load_points(source, value: str | None = None) -> tuple[pd.DataFrame, pd.Data
                 "(sigma={:g}, L={}: {:.0%})",
             )
             notes.append(f"{len(flagged)} point(s) more than 10% censored (exponential MLE used): {where}")
-    for col in ("L", "sigma", "y", "y_err"):
-        vals = pd.to_numeric(pts[col], errors="coerce").to_numpy(dtype=float)
-        bad = ~np.isfinite(vals)
-        if bad.any():
-            raise ParameterError(
-                f"column {col!r} has {int(bad.sum())} NaN, infinite or non-numeric value(s) (first at row "
-                f"{pts.index[np.argmax(bad)]!r}); remove or fix those points"
-            )
+    check_numeric_columns(pts, ("L", "sigma", "y", "y_err"), "points")
     out = pts.copy()
     for col in ("L", "sigma", "y", "y_err"):
         out[col] = pd.to_numeric(out[col]).astype(float)
