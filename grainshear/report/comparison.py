@@ -314,38 +314,23 @@ def _fit_quality_rows(key: str, v, analyses: dict) -> list[ComparisonRow]:
             )
         return rows
     if key == "chi2_per_dof_3d_best":
+        head = ("fit_quality", key, "shear3d", DESCRIPTIONS[key], paper, perr)  # the row's first six fields
         a = analyses.get("shear3d")
         if a is None or a.fit is None:
             why = "3D shear not run in this study" if a is None else f"no fit: {a.fit_error}"
-            return [
-                ComparisonRow.not_measured("fit_quality", key, "shear3d", DESCRIPTIONS[key], paper, perr, why)
-            ]
+            return [ComparisonRow.not_measured(*head, why)]
         w = a.fit.windows
         w = w[(w["status"] == "ok") & (w["X_max"] >= 0.1 - 1e-12) & (w["X_max"] <= 0.2 + 1e-12)]
         if w.empty:
-            return [
-                ComparisonRow.not_measured(
-                    "fit_quality",
-                    key,
-                    "shear3d",
-                    DESCRIPTIONS[key],
-                    paper,
-                    perr,
-                    "no window with 0.1 ≤ X_max ≤ 0.2 could be fitted (too few points in it)",
-                )
-            ]
+            why = "no window with 0.1 ≤ X_max ≤ 0.2 could be fitted (too few points in it)"
+            return [ComparisonRow.not_measured(*head, why)]
         med = float(np.median(w["chi2_per_dof"]))
         dof = float(np.median(w["dof"]))
         err = math.sqrt(2.0 / dof) if dof > 0 else math.nan
         n, verdict = _verdict(paper, perr, med, err)
         return [
             ComparisonRow(
-                "fit_quality",
-                key,
-                "shear3d",
-                DESCRIPTIONS[key],
-                paper,
-                perr,
+                *head,
                 med,
                 err,
                 n,
