@@ -1,7 +1,9 @@
 """The ``grainshear`` command line: one sub-command per module of :mod:`grainshear.commands`.
 
-Each module there defines ``add_parser(subparsers)`` (which registers its sub-command and sets
-``func=run`` on it) and ``run(args) -> int``; a sub-command parses, calls one library function and prints.
+Each module there defines ``SUMMARY`` (its line in ``grainshear --help``), ``add_arguments(parser)`` (its
+options) and ``run(args) -> int``, its ``--help`` text being its docstring (or ``DESCRIPTION`` where that
+differs); :func:`build_parser` registers them all. A sub-command parses, calls one library function and
+prints.
 Every failure ends as one line on stderr (:func:`classify`): bad input exit status 2, with nothing written
 (sub-commands check their input, output paths included, before writing anything); a failed command exit
 status 1 (an internal error's traceback under ``--verbose`` only). Output into a pipe that closes early
@@ -120,7 +122,14 @@ def build_parser() -> argparse.ArgumentParser:
             if exc.name and exc.name.endswith(f"commands.{name}"):
                 continue
             raise
-        mod.add_parser(sub)
+        p = sub.add_parser(
+            name,
+            help=mod.SUMMARY,
+            description=getattr(mod, "DESCRIPTION", mod.__doc__),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
     for name, sp in sub.choices.items():  # the help as plain text, with an example
         sp.formatter_class = argparse.RawDescriptionHelpFormatter
         sp.description = plain_text(sp.description)

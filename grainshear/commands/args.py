@@ -1,6 +1,6 @@
-"""What the sub-commands of :mod:`grainshear.commands` share: registering a sub-command, the flags several
-of them take (``--json``, ``--quiet``, ``--seed``, ``--retry-failed``), the drawing options of ``grainshear
-show`` and ``grainshear movie``, and the one-line notes a command prints on stderr.
+"""What the sub-commands of :mod:`grainshear.commands` share: the flags several of them take (``--json``,
+``--quiet``, ``--seed``, ``--retry-failed``), the drawing options of ``grainshear show`` and ``grainshear
+movie``, and the one-line notes a command prints on stderr.
 
 Each helper adds its arguments in the order it is called, so that a command's ``--help`` lists them where the
 command puts them; the help texts that differ between commands are the callers' arguments.
@@ -8,15 +8,12 @@ command puts them; the help texts that differ between commands are the callers' 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from typing import Any
 
 __all__ = [
     "DRAWING_FLAGS",
-    "add_command",
     "add_drawing_flags",
-    "add_force_width",
     "add_json_flag",
     "add_quiet_flag",
     "add_retry_failed_flag",
@@ -25,32 +22,6 @@ __all__ = [
     "drawing_options",
     "note",
 ]
-
-
-def add_command(sub, name: str, run, *, summary: str, description: str | None) -> argparse.ArgumentParser:
-    """Register the sub-command ``name`` on an argparse ``subparsers`` object; return its parser.
-
-    Parameters
-    ----------
-    sub : argparse subparsers action
-        What ``ArgumentParser.add_subparsers`` returned.
-    name : str
-        The sub-command's name (``grainshear NAME``).
-    run : callable
-        ``run(args) -> int``, set as the parser's ``func``.
-    summary : str
-        Its line in ``grainshear --help``.
-    description : str or None
-        Its ``--help`` text above the options (the command module's docstring, as written: line breaks kept).
-    """
-    p = sub.add_parser(
-        name,
-        help=summary,
-        description=description,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.set_defaults(func=run)
-    return p
 
 
 def add_json_flag(p, text: str = "print the result as one JSON object") -> None:
@@ -84,13 +55,10 @@ DRAWING_FLAGS = {
 
 
 def add_drawing_flags(p, names) -> None:
-    """The ``--no-NAME`` flags of ``names`` (keys of :data:`DRAWING_FLAGS`), each turning one layer off."""
+    """The ``--no-NAME`` flags of ``names`` (keys of :data:`DRAWING_FLAGS`), each turning one layer off, and
+    ``--force-width``, the line width of a unit contact force."""
     for name in names:
         p.add_argument(f"--no-{name}", action="store_true", help=DRAWING_FLAGS[name])
-
-
-def add_force_width(p) -> None:
-    """``--force-width``: the line width of a unit contact force."""
     p.add_argument(
         "--force-width",
         type=float,

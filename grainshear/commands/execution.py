@@ -11,6 +11,7 @@ anything is written) and the cluster they open.
 from __future__ import annotations
 
 import contextlib
+import signal
 from typing import Any
 
 from ..errors import ParameterError
@@ -224,3 +225,19 @@ def scheduler_for(args):
         if client is not None:
             client.close()
         cluster.close()  # cancels the worker jobs
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_interrupts():
+    """Inside the block SIGTERM (a batch system ending the job, ``kill``) raises KeyboardInterrupt, as Ctrl-C
+    does, so that a sweep stops cleanly and keeps its committed runs; the previous handler is restored on
+    leaving."""
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -12,25 +12,21 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import sys
 
 from ..atomic import check_writable_file
 from ..errors import ParameterError
 from ..export import TABLE_FORMATS
-from .args import add_command
+from .args import note
 
 PACKING_FORMATS = ("extxyz", "gsd", "vtk")
 PACKING_SUFFIX = {"extxyz": ".xyz", "gsd": ".gsd", "vtk": ".vtk"}
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub,
-        "export",
-        run,
-        summary="write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, vtk)",
-        description=__doc__,
-    )
+#: the line of ``grainshear --help`` that names ``grainshear export``
+SUMMARY = "write a sweep's run table (csv, parquet) or a packing (extxyz, gsd, vtk)"
+
+
+def add_arguments(p) -> None:
     p.add_argument(
         "source", metavar="DIR|PACKING.npz", help="a sweep's --out directory, or a packing .npz file"
     )
@@ -94,10 +90,8 @@ def _export_packing(args) -> int:
             f"--format {fmt} is for a sweep directory; a packing exports as {', '.join(PACKING_FORMATS)}"
         )
     if importlib.util.find_spec("grainshear.io") is None:
-        print(
-            "grainshear export: exporting a packing needs grainshear.io.export_packing, which this "
-            "installation lacks",
-            file=sys.stderr,
+        note(
+            "export", "exporting a packing needs grainshear.io.export_packing, which this installation lacks"
         )
         return 1
     from ..io import export_packing

@@ -15,10 +15,10 @@ import os
 from .. import atomic
 from ..analysis import DEFAULT_X_MAX, FitOptions, FitResult, consistency, fit_critical
 from ..analysis.agreement import agreement
-from ..analysis.consistency import PARAMETERS, check_values
+from ..analysis.consistency import PARAMETERS, check_values, split_assignments
 from ..errors import ParameterError
 from ..study.paper import PAPER_SECTIONS, paper_values
-from .args import add_command, add_json_flag, add_seed
+from .args import add_json_flag, add_seed
 
 #: the geometries a reproduce directory may hold, in the report's order
 GEOMETRIES = ("shear3d", "shear2d", "riverbed")
@@ -27,16 +27,17 @@ GEOMETRIES = ("shear3d", "shear2d", "riverbed")
 OUTPUT_FILES = ("windows.csv", "points.csv", "fit.json")
 
 
-def add_parser(subparsers) -> None:
-    """Register the ``fit`` sub-command on an argparse ``subparsers`` object."""
-    p = add_command(
-        subparsers,
-        "fit",
-        run,
-        summary="fit Sigma_c, nu, beta/nu to <gamma_ms>^-1 (App. B)",
-        description="Fit Sigma_c, nu and beta/nu to <gamma_ms>^-1 = L^(-beta/nu) g((Sigma - Sigma_c) L^(1/nu)) "
-        "as Appendix B of Clark et al. (2018) does, scanning the windows X_max and L_min.",
-    )
+#: the line of ``grainshear --help`` that names ``grainshear fit``
+SUMMARY = "fit Sigma_c, nu, beta/nu to <gamma_ms>^-1 (App. B)"
+
+#: what ``grainshear fit --help`` says above the options
+DESCRIPTION = (
+    "Fit Sigma_c, nu and beta/nu to <gamma_ms>^-1 = L^(-beta/nu) g((Sigma - Sigma_c) L^(1/nu)) "
+    "as Appendix B of Clark et al. (2018) does, scanning the windows X_max and L_min."
+)
+
+
+def add_arguments(p) -> None:
     p.add_argument("source", metavar="SOURCE", help="CSV of runs or points, or a sweep results directory")
     p.add_argument(
         "--out", metavar="DIR", help="write windows.csv (the Fig. 8/9 scan), points.csv and fit.json"
@@ -147,13 +148,8 @@ def parse_published(text: str, geometry: str | None = None) -> dict:
         return {n: (float(sec[n]["value"]), float(sec[n]["err"])) for n in PARAMETERS}
     out: dict = {}
     errs: dict = {}
-    for item in str(text).split(","):
-        item = item.strip()
-        if not item:
-            continue
-        name, eq, val = item.partition("=")
-        name = name.strip()
-        if not eq:
+    for item, name, val in split_assignments(text):
+        if val is None:
             raise ParameterError(
                 f"--compare: {item!r} is not NAME=VALUE (NAME one of {', '.join(PARAMETERS)})"
             )

@@ -15,17 +15,13 @@ import os
 import sys
 
 from ..errors import ParameterError
-from .args import add_command, add_json_flag
+from .args import add_json_flag
+
+#: the line of ``grainshear --help`` that names ``grainshear measure``
+SUMMARY = "packing fraction, contacts, stress and fabric tensors of a packing"
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub,
-        "measure",
-        run,
-        summary="packing fraction, contacts, stress and fabric tensors of a packing",
-        description=__doc__,
-    )
+def add_arguments(p) -> None:
     p.add_argument(
         "packing",
         metavar="PACKING.npz",

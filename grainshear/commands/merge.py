@@ -14,20 +14,16 @@ from __future__ import annotations
 
 import json
 
-from .args import add_command, add_json_flag
+from .args import add_json_flag
 
-__all__ = ["add_parser", "run"]
+__all__ = ["SUMMARY", "add_arguments", "run"]
 
 
-def add_parser(sub) -> None:
-    """Register the ``merge`` sub-command on an argparse ``subparsers`` object."""
-    p = add_command(
-        sub,
-        "merge",
-        run,
-        summary="fold runs from results directories and run tables into one results directory",
-        description=__doc__,
-    )
+#: the line of ``grainshear --help`` that names ``grainshear merge``
+SUMMARY = "fold runs from results directories and run tables into one results directory"
+
+
+def add_arguments(p) -> None:
     p.add_argument("dest", metavar="DEST", help="the results directory to merge into (created if missing)")
     p.add_argument(
         "sources",

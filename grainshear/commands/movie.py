@@ -11,16 +11,17 @@ import os
 
 from ..atomic import check_writable_file
 from ..errors import ParameterError
-from .args import add_command, add_drawing_flags, add_force_width, add_view_arguments, drawing_options, note
+from .args import add_drawing_flags, add_view_arguments, drawing_options, note
 
 #: the layers a movie's frames can leave out
 MOVIE_FLAGS = ("forces", "rattlers", "legend")
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub, "movie", run, summary="animate a recorded run (mp4 with ffmpeg, else gif)", description=__doc__
-    )
+#: the line of ``grainshear --help`` that names ``grainshear movie``
+SUMMARY = "animate a recorded run (mp4 with ffmpeg, else gif)"
+
+
+def add_arguments(p) -> None:
     p.add_argument("run_dir", metavar="RUN_DIR", help="run directory with frames.csv and frames/")
     p.add_argument("--out", default=None, help="movie file (.mp4, .gif, ...; default RUN_DIR/run.mp4)")
     p.add_argument("--fps", type=float, default=8.0, help="frames per second (default 8)")
@@ -28,7 +29,6 @@ def add_parser(sub) -> None:
     p.add_argument("--every", type=int, default=1, help="use every EVERY-th frame (the last is always used)")
     p.add_argument("--width", type=float, default=3.4, help="picture width in inches (default 3.4)")
     add_drawing_flags(p, MOVIE_FLAGS)
-    add_force_width(p)
     add_view_arguments(p)
 
 

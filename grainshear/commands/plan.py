@@ -15,27 +15,28 @@ import os
 
 from ..atomic import check_writable_file
 from ..errors import ParameterError
-from .args import add_command, add_json_flag, add_seed
+from .args import add_json_flag, add_seed
 
-__all__ = ["add_parser", "run"]
+__all__ = ["DESCRIPTION", "SUMMARY", "add_arguments", "run"]
 
 
-def add_parser(subparsers) -> None:
-    """Register the ``plan`` sub-command on an argparse ``subparsers`` object."""
+#: the line of ``grainshear --help`` that names ``grainshear plan``
+SUMMARY = "predict a study's precision and core-hours; propose the cheapest design for a target"
+
+#: what ``grainshear plan --help`` says above the options
+DESCRIPTION = (
+    "grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
+    "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
+    "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
+    "    grainshear plan examples/tiny-2d.toml\n"
+    "    grainshear plan study.toml --target sigma_c=0.01,nu=0.3 --write-study proposed.toml\n"
+    "    grainshear plan study.toml --budget 500 --from runs/pilot --json"
+)
+
+
+def add_arguments(p) -> None:
     from ..study.planner import DEFAULT_DRAWS, DEFAULT_LEVEL
 
-    p = add_command(
-        subparsers,
-        "plan",
-        run,
-        summary="predict a study's precision and core-hours; propose the cheapest design for a target",
-        description="grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
-        "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
-        "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
-        "    grainshear plan examples/tiny-2d.toml\n"
-        "    grainshear plan study.toml --target sigma_c=0.01,nu=0.3 --write-study proposed.toml\n"
-        "    grainshear plan study.toml --budget 500 --from runs/pilot --json",
-    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (runs may be a table keyed by L)")
     p.add_argument(
         "--target",

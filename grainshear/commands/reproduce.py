@@ -17,32 +17,28 @@ Exit status: 0 done, 1 some runs failed or another sweep holds DIR, 2 bad input 
 from __future__ import annotations
 
 import shlex
-import signal
 import sys
 import time
 from contextlib import nullcontext
 
 from ..errors import ParameterError
-from .args import add_command, add_quiet_flag, add_retry_failed_flag
+from .args import add_quiet_flag, add_retry_failed_flag, note
 from .execution import (
     add_execution_arguments,
     check_execution_arguments,
     execution_argv,
     scheduler_for,
+    sigterm_interrupts,
     sweep_options,
 )
 
+#: the line of ``grainshear --help`` that names ``grainshear reproduce``
+SUMMARY = "run the paper's study at a scale and write the report beside the paper"
 
-def add_parser(sub) -> None:
+
+def add_arguments(p) -> None:
     from ..study import GEOMETRIES, SCALES
 
-    p = add_command(
-        sub,
-        "reproduce",
-        run,
-        summary="run the paper's study at a scale and write the report beside the paper",
-        description=__doc__,
-    )
     p.add_argument(
         "--scale",
         choices=SCALES,
@@ -86,10 +82,6 @@ def add_parser(sub) -> None:
         help="print the paths of the shipped study files (of --scale, or of every scale) and exit",
     )
     add_quiet_flag(p)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 class _LineProgress:
@@ -158,9 +150,11 @@ def run(args) -> int:
             + (["--friction", repr(args.friction)] if args.friction else [])
         )
     )
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        with scheduler_for(args) if not args.report_only else nullcontext(args.scheduler) as scheduler:
+        with (
+            sigterm_interrupts(),
+            scheduler_for(args) if not args.report_only else nullcontext(args.scheduler) as scheduler,
+        ):
             result = reproduce(
                 args.scale,
                 args.out,
@@ -177,14 +171,12 @@ def run(args) -> int:
                 **sweep_options(args),
             )
     except KeyboardInterrupt:
-        print(
-            f"grainshear reproduce: interrupted; the finished runs are in {args.out} (run again to continue, "
+        note(
+            "reproduce",
+            f"interrupted; the finished runs are in {args.out} (run again to continue, "
             "or add --report-only for a partial report now)",
-            file=sys.stderr,
         )
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     drawn = sum(1 for f in result.figures if not f.skipped)
     skipped = [f.name for f in result.figures if f.skipped]
     print(f"report: {result.index_html}")
@@ -204,14 +196,8 @@ def run(args) -> int:
         else:
             print(f"{g}: no fit ({a.fit_error})")
     if not result.complete:
-        print(
-            "grainshear reproduce: the report is partial (runs are missing); run again to continue",
-            file=sys.stderr,
-        )
+        note("reproduce", "the report is partial (runs are missing); run again to continue")
     if result.failed:
-        print(
-            f"grainshear reproduce: {result.failed} runs failed; the report lists their errors",
-            file=sys.stderr,
-        )
+        note("reproduce", f"{result.failed} runs failed; the report lists their errors")
         return 1
     return 0

@@ -33,7 +33,7 @@ import time
 
 from ..errors import ParameterError
 from ..params import GEOMETRIES, PREPARATION_FIELDS, describe, fast_settings, params_class, params_from_dict
-from .args import add_command, add_json_flag, add_quiet_flag, add_seed
+from .args import add_json_flag, add_quiet_flag, add_seed, note
 
 #: the fields with flags of their own (above the generated ones)
 _OWN_FLAGS = ("dim", "L", "sigma")
@@ -71,10 +71,11 @@ def _param_fields() -> dict:
     return out
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub, "run", run, summary="prepare a packing and shear it to the next MS packing", description=__doc__
-    )
+#: the line of ``grainshear --help`` that names ``grainshear run``
+SUMMARY = "prepare a packing and shear it to the next MS packing"
+
+
+def add_arguments(p) -> None:
     p.add_argument("--geometry", default="shear", help="shear (default) or riverbed")
     p.add_argument("--dim", type=int, default=None, help="2 or 3 (default 2; riverbed: 2)")
     p.add_argument("--L", type=int, default=None, help="box edge in D (integer; default 10)")
@@ -270,7 +271,7 @@ def run(args) -> int:
 
 
 def _announce(message: str) -> None:
-    print(f"grainshear run: {message}", file=sys.stderr, flush=True)
+    note("run", message)
 
 
 def _print(outcome, as_json: bool) -> None:

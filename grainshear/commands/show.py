@@ -14,9 +14,7 @@ from ..atomic import check_writable_file
 from ..errors import ParameterError
 from .args import (
     DRAWING_FLAGS,
-    add_command,
     add_drawing_flags,
-    add_force_width,
     add_view_arguments,
     drawing_options,
 )
@@ -25,14 +23,11 @@ from .args import (
 OUT_SUFFIXES = (".png", ".pdf", ".svg", ".eps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub,
-        "show",
-        run,
-        summary="draw a packing with its force chains, or plot a run log",
-        description=__doc__,
-    )
+#: the line of ``grainshear --help`` that names ``grainshear show``
+SUMMARY = "draw a packing with its force chains, or plot a run log"
+
+
+def add_arguments(p) -> None:
     p.add_argument("file", metavar="PACKING.npz|LOG.csv", help="a packing file or a run's log CSV")
     p.add_argument(
         "--out", default=None, help="picture to write (.png, .pdf, .svg, ...; default: FILE with .png)"
@@ -51,7 +46,6 @@ def add_parser(sub) -> None:
     p.add_argument("--title", default=None, help="title (default: dim, L, N, Sigma and stage; '' for none)")
     g = p.add_argument_group("packing pictures")
     add_drawing_flags(g, DRAWING_FLAGS)
-    add_force_width(g)
     g.add_argument(
         "--eigen",
         choices=("stress", "fabric", "both"),

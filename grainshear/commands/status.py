@@ -11,16 +11,17 @@ import os
 
 from ..errors import ParameterError
 from ..status import RunStatus
-from .args import add_command, add_json_flag
+from .args import add_json_flag
 
 #: the count column of runs whose preparation never reached MS (not censored: counted apart)
 PREP_CAP = RunStatus.PREPARE_CAP.value
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub, "status", run, summary="per-point counts and cost of a sweep directory", description=__doc__
-    )
+#: the line of ``grainshear --help`` that names ``grainshear status``
+SUMMARY = "per-point counts and cost of a sweep directory"
+
+
+def add_arguments(p) -> None:
     p.add_argument("dir", metavar="DIR", help="a sweep's --out directory")
     add_json_flag(p, "print one JSON object instead of tables")
 

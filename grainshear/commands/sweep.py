@@ -18,18 +18,23 @@ another sweep holds --out, 2 bad input (nothing written), 130 interrupted (finis
 from __future__ import annotations
 
 import os
-import signal
 import sys
 
 from ..atomic import check_writable_dir
-from .args import add_command, add_quiet_flag, add_retry_failed_flag
-from .execution import add_execution_arguments, check_execution_arguments, scheduler_for, sweep_options
+from .args import add_quiet_flag, add_retry_failed_flag, note
+from .execution import (
+    add_execution_arguments,
+    check_execution_arguments,
+    scheduler_for,
+    sigterm_interrupts,
+    sweep_options,
+)
+
+#: the line of ``grainshear --help`` that names ``grainshear sweep``
+SUMMARY = "run a study of many runs (TOML), resumably, on Dask"
 
 
-def add_parser(sub) -> None:
-    p = add_command(
-        sub, "sweep", run, summary="run a study of many runs (TOML), resumably, on Dask", description=__doc__
-    )
+def add_arguments(p) -> None:
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/tiny-2d.toml)")
     p.add_argument(
         "--out", required=True, metavar="DIR", help="results directory (created; resumed if present)"
@@ -37,10 +42,6 @@ def add_parser(sub) -> None:
     add_execution_arguments(p)
     add_retry_failed_flag(p)
     add_quiet_flag(p, "no progress bar")
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def _check_store(out) -> None:
@@ -78,11 +79,10 @@ def run(args) -> int:
 
         notice = compile_notice()
         if notice:
-            print(f"grainshear sweep: {notice}", file=sys.stderr, flush=True)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
+            note("sweep", notice)
     try:
         # with --slurm, sbatch --test-only checks the job first; a refusal is bad input (exit 2)
-        with scheduler_for(args) as scheduler:
+        with sigterm_interrupts(), scheduler_for(args) as scheduler:
             summary = run_sweep(
                 spec,
                 args.out,
@@ -94,13 +94,8 @@ def run(args) -> int:
                 **sweep_options(args),
             )
     except KeyboardInterrupt:
-        print(
-            f"grainshear sweep: interrupted; the finished runs are in {args.out} (run again to resume)",
-            file=sys.stderr,
-        )
+        note("sweep", f"interrupted; the finished runs are in {args.out} (run again to resume)")
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     print(
         f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
         f"{summary.done} done ({summary.censored} censored"
@@ -111,10 +106,10 @@ def run(args) -> int:
         f"{summary.wall_seconds:.1f} s"
     )
     if summary.failed:
-        print(
-            f"grainshear sweep: {summary.failed} runs failed; see `grainshear status {args.out}` and the "
+        note(
+            "sweep",
+            f"{summary.failed} runs failed; see `grainshear status {args.out}` and the "
             "error / traceback columns of the run table",
-            file=sys.stderr,
         )
         return 1
     return 0
