@@ -92,6 +92,17 @@ def _design(sigma, L):
     return S.ravel(), LL.ravel()
 
 
+def _exponential_runs(sigma_c, nu, beta_over_nu, L, sigma, n_runs, seed, amplitude, width):
+    """(Sigma, L, Y, values) of every point of the design: the exact Y of the scaling form and ``n_runs``
+    exponential values of mean 1/Y at each point, one row per point (ParameterError for n_runs < 2)."""
+    if int(n_runs) < 2:
+        raise ParameterError(f"n_runs must be >= 2 (got {n_runs})")
+    S, LL = _design(sigma, L)
+    Y = synthetic_y(S, LL, sigma_c, nu, beta_over_nu, amplitude=amplitude, width=width)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    return S, LL, Y, rng.exponential(1.0, size=(S.size, int(n_runs))) / Y[:, None]
+
+
 def synthetic_runs(
     *,
     sigma_c: float = PAPER_2D["sigma_c"],
@@ -128,14 +139,9 @@ def synthetic_runs(
     pandas.DataFrame
         Columns L (int), sigma, gamma_ms, censored (bool); gamma_ms of each run is exponential with mean 1/Y.
     """
-    if int(n_runs) < 2:
-        raise ParameterError(f"n_runs must be >= 2 (got {n_runs})")
+    S, LL, _, g = _exponential_runs(sigma_c, nu, beta_over_nu, L, sigma, n_runs, seed, amplitude, width)
     if strain_cap is not None and not strain_cap > 0:
         raise ParameterError(f"strain_cap must be > 0 (got {strain_cap})")
-    S, LL = _design(sigma, L)
-    Y = synthetic_y(S, LL, sigma_c, nu, beta_over_nu, amplitude=amplitude, width=width)
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    g = rng.exponential(1.0, size=(S.size, int(n_runs))) / Y[:, None]
     cens = np.zeros(g.shape, dtype=bool)
     if strain_cap is not None:
         cens = g >= strain_cap
@@ -172,12 +178,7 @@ def synthetic_points(
     pandas.DataFrame
         Columns L, sigma, y, y_err, y_true (the exact Y).
     """
-    if int(n_runs) < 2:
-        raise ParameterError(f"n_runs must be >= 2 (got {n_runs})")
-    S, LL = _design(sigma, L)
-    Y = synthetic_y(S, LL, sigma_c, nu, beta_over_nu, amplitude=amplitude, width=width)
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    g = rng.exponential(1.0, size=(S.size, int(n_runs))) / Y[:, None]
+    S, LL, Y, g = _exponential_runs(sigma_c, nu, beta_over_nu, L, sigma, n_runs, seed, amplitude, width)
     mean = g.mean(axis=1)
     sem = g.std(axis=1, ddof=1) / np.sqrt(n_runs)
     return pd.DataFrame(
