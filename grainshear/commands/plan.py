@@ -15,24 +15,28 @@ import os
 
 from ..atomic import check_writable_file
 from ..errors import ParameterError
+from .args import add_json_flag, add_seed
 
-__all__ = ["add_parser", "run"]
+__all__ = ["DESCRIPTION", "SUMMARY", "add_arguments", "run"]
 
 
-def add_parser(subparsers) -> None:
-    """Register the ``plan`` sub-command on an argparse ``subparsers`` object."""
+#: the line of ``grainshear --help`` that names ``grainshear plan``
+SUMMARY = "predict a study's precision and core-hours; propose the cheapest design for a target"
+
+#: what ``grainshear plan --help`` says above the options
+DESCRIPTION = (
+    "grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
+    "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
+    "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
+    "    grainshear plan examples/tiny-2d.toml\n"
+    "    grainshear plan study.toml --target sigma_c=0.01,nu=0.3 --write-study proposed.toml\n"
+    "    grainshear plan study.toml --budget 500 --from runs/pilot --json"
+)
+
+
+def add_arguments(p) -> None:
     from ..study.planner import DEFAULT_DRAWS, DEFAULT_LEVEL
 
-    p = subparsers.add_parser(
-        "plan",
-        help="predict a study's precision and core-hours; propose the cheapest design for a target",
-        description="grainshear plan: predict, from synthetic studies of its design fitted as in App. B, the\n"
-        "uncertainty a study will give Sigma_c, nu and beta/nu and the core-hours it will cost; with --target,\n"
-        "propose the cheapest design (Sigma grid, runs per point for each L, set of L) that reaches it.\n\n"
-        "    grainshear plan examples/tiny-2d.toml\n"
-        "    grainshear plan study.toml --target sigma_c=0.01,nu=0.3 --write-study proposed.toml\n"
-        "    grainshear plan study.toml --budget 500 --from runs/pilot --json",
-    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (runs may be a table keyed by L)")
     p.add_argument(
         "--target",
@@ -67,7 +71,7 @@ def add_parser(subparsers) -> None:
         metavar="P",
         help=f"probability of landing every targeted parameter in its band (default {DEFAULT_LEVEL})",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic studies (default 0)")
+    add_seed(p, "seed of the synthetic studies (default 0)")
     p.add_argument(
         "--workers", type=int, default=1, metavar="N", help="processes fitting the draws (default 1)"
     )
@@ -76,8 +80,7 @@ def add_parser(subparsers) -> None:
         metavar="PATH",
         help="with --target or --budget: write the proposed design as a study file",
     )
-    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    p.set_defaults(func=run)
+    add_json_flag(p, "print the result as JSON on stdout")
 
 
 def _check_args(args):

@@ -6,27 +6,24 @@ grainshear status runs/tiny-2d --json
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 
 from ..errors import ParameterError
 from ..status import RunStatus
+from .args import add_json_flag
 
 #: the count column of runs whose preparation never reached MS (not censored: counted apart)
 PREP_CAP = RunStatus.PREPARE_CAP.value
 
 
-def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "status",
-        help="per-point counts and cost of a sweep directory",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+#: the line of ``grainshear --help`` that names ``grainshear status``
+SUMMARY = "per-point counts and cost of a sweep directory"
+
+
+def add_arguments(p) -> None:
     p.add_argument("dir", metavar="DIR", help="a sweep's --out directory")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    p.set_defaults(func=run)
+    add_json_flag(p, "print one JSON object instead of tables")
 
 
 def _table(df, columns, formats) -> str:

@@ -17,34 +17,31 @@ another sweep holds --out, 2 bad input (nothing written), 130 interrupted (finis
 
 from __future__ import annotations
 
-import argparse
 import os
-import signal
 import sys
 
 from ..atomic import check_writable_dir
-from .execution import add_execution_arguments, check_execution_arguments, scheduler_for, sweep_options
+from .args import add_quiet_flag, add_retry_failed_flag, note
+from .execution import (
+    add_execution_arguments,
+    check_execution_arguments,
+    scheduler_for,
+    sigterm_interrupts,
+    sweep_options,
+)
+
+#: the line of ``grainshear --help`` that names ``grainshear sweep``
+SUMMARY = "run a study of many runs (TOML), resumably, on Dask"
 
 
-def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "sweep",
-        help="run a study of many runs (TOML), resumably, on Dask",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def add_arguments(p) -> None:
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/tiny-2d.toml)")
     p.add_argument(
         "--out", required=True, metavar="DIR", help="results directory (created; resumed if present)"
     )
     add_execution_arguments(p)
-    p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+    add_retry_failed_flag(p)
+    add_quiet_flag(p, "no progress bar")
 
 
 def _check_store(out) -> None:
@@ -82,11 +79,10 @@ def run(args) -> int:
 
         notice = compile_notice()
         if notice:
-            print(f"grainshear sweep: {notice}", file=sys.stderr, flush=True)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # stop cleanly: committed runs are kept
+            note("sweep", notice)
     try:
         # with --slurm, sbatch --test-only checks the job first; a refusal is bad input (exit 2)
-        with scheduler_for(args) as scheduler:
+        with sigterm_interrupts(), scheduler_for(args) as scheduler:
             summary = run_sweep(
                 spec,
                 args.out,
@@ -98,13 +94,8 @@ def run(args) -> int:
                 **sweep_options(args),
             )
     except KeyboardInterrupt:
-        print(
-            f"grainshear sweep: interrupted; the finished runs are in {args.out} (run again to resume)",
-            file=sys.stderr,
-        )
+        note("sweep", f"interrupted; the finished runs are in {args.out} (run again to resume)")
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     print(
         f"{summary.out}: {summary.total} runs: {summary.skipped} already done, {summary.executed} run now; "
         f"{summary.done} done ({summary.censored} censored"
@@ -115,10 +106,10 @@ def run(args) -> int:
         f"{summary.wall_seconds:.1f} s"
     )
     if summary.failed:
-        print(
-            f"grainshear sweep: {summary.failed} runs failed; see `grainshear status {args.out}` and the "
+        note(
+            "sweep",
+            f"{summary.failed} runs failed; see `grainshear status {args.out}` and the "
             "error / traceback columns of the run table",
-            file=sys.stderr,
         )
         return 1
     return 0
