@@ -73,9 +73,8 @@ def load_study(scale: str, geometry: str, fast: bool = False, friction: float = 
     """The shipped study of ``geometry`` at ``scale`` as a checked :class:`~grainshear.sweep.SweepSpec`.
 
     With ``fast``, :func:`~grainshear.params.fast_settings` are added to its ``[params]`` (a key the study
-    sets itself is kept); with ``friction`` > 0, ``friction = mu`` is (frictional grains: not with
-    ``fast``, whose FIRE finish has no rotations; the parameters' checks say so). The spec's
-    ``text`` is then the study file as run.
+    sets itself is kept); with ``friction`` > 0, ``friction = mu`` is (frictional grains; with ``fast`` too:
+    the FIRE finish moves the grains' rotations). The spec's ``text`` is then the study file as run.
     """
     from ..sweep import SweepSpec
 

@@ -373,7 +373,6 @@ CONFLICTS = [
     (["sweep", "{d}/study.toml", "--out", "{d}/never", "--batch-size", "4"], "batch"),
     (["sweep", "{d}/study.toml", "--out", "{d}/never", "--slurm-jobs", "4"], "slurm"),
     (["sweep", "{d}/study.toml"], "--out"),
-    (["reproduce", "--scale", "smoke", "--out", "{d}/never", "--fast", "--friction", "0.3"], "fast"),
     (["reproduce", "--out", "{d}/never"], "--scale"),
     (["reproduce", "--scale", "smoke"], "--out"),
     (["plan", "{d}/study.toml", "--target", "nu=0.3", "--budget", "10"], "--budget"),

@@ -33,8 +33,7 @@ def test_run_with_friction_writes_a_frictional_packing(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra",
     [["--friction", "-0.2"], ["--friction", "0.3", "--kt-ratio", "2"], ["--kt-ratio", "0.5"],
-     ["--friction", "0.3", "--finish", "fire"],
-     ["--geometry", "riverbed", "--friction", "0.3", "--finish", "fire"]],
+     ["--friction", "nan"], ["--geometry", "riverbed", "--friction", "0.3", "--kt-ratio", "1.5"]],
 )  # fmt: skip
 def test_bad_friction_input_exits_2_writing_nothing(tmp_path, capsys, extra):
     out = tmp_path / "x"
@@ -81,12 +80,12 @@ def test_sweep_with_friction(tmp_path):
     assert np.isfinite(df["gamma_ms"]).all()
 
 
-def test_reproduce_with_friction(tmp_path, capsys):
-    """Every shipped study takes friction (the riverbed's on its flat no-slip floor); with --fast (the FIRE
-    finish) reproduce refuses it, writing nothing."""
+def test_reproduce_with_friction(tmp_path):
+    """Every shipped study takes friction (the riverbed's on its flat no-slip floor), with the spec's settings
+    and with --fast (the FIRE finish, which moves the rotations): every state point carries both."""
     for geometry in ("shear2d", "riverbed"):
-        spec = load_study("smoke", geometry, friction=0.3)
-        assert all(sp.params["friction"] == 0.3 for sp in spec.statepoints())
-    rc = main(["reproduce", "--scale", "smoke", "--out", str(tmp_path / "r"), "--friction", "0.3", "--fast"])
-    assert rc == 2 and not (tmp_path / "r").exists()
-    assert "finish" in capsys.readouterr().err
+        for fast in (False, True):
+            spec = load_study("smoke", geometry, fast=fast, friction=0.3)
+            points = spec.statepoints()
+            assert points and all(sp.params["friction"] == 0.3 for sp in points)
+            assert all((sp.params.get("finish") == "fire") == fast for sp in points)
