@@ -78,6 +78,7 @@ def fig2ab_distribution(
     -------
     Axes, log-linear (an exponential is a straight line). Histograms are normalised by every run (censored
     ones included), the model by the censored-exponential mean (:func:`~grainshear.analysis.exponential_fit`).
+    A run with gamma_ms < 0 (the plate slid back; docs/model.md) is counted at 0, where the exponential starts.
     """
     lab = labels(geometry)
     need(runs, ("L", "sigma", lab.value), "runs")
@@ -90,7 +91,9 @@ def fig2ab_distribution(
         drawn = 0
         for L in sorted(pd.unique(t["L"])):
             sel = (t["L"] == L).to_numpy()
-            vals = t.loc[sel, lab.value].to_numpy(dtype=float)
+            # gamma_ms is signed (docs/model.md); the exponential lives on gamma_ms >= 0, so this diagnostic
+            # sees max(gamma_ms, 0), as the fit's KS check does
+            vals = np.maximum(t.loc[sel, lab.value].to_numpy(dtype=float), 0.0)
             c = cens[sel]
             if np.count_nonzero(~c) < min_completed:
                 continue

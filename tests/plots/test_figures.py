@@ -120,6 +120,19 @@ def test_distribution_picks_nearest_sigma(runs):
     assert F.nearest_sigma([0.1, 0.2], 0.15) == 0.1
 
 
+def test_distribution_counts_a_run_that_slid_back_at_zero(runs):
+    """gamma_ms is signed; the exponential diagnostic sees max(gamma_ms, 0), so a run below zero is drawn in
+    the first bin (as the fit's KS check counts it), not refused."""
+    r = runs.copy()
+    first = r.index[(r.sigma == 0.08) & (r.L == SIZES[0]) & ~r.censored][0]
+    r.loc[first, "gamma_ms"] = -0.004
+    ax = F.fig2ab_distribution(r, 0.08, geometry="shear3d", bins=8)
+    x, _ = [ln for ln in ax.get_lines() if ln.get_marker() == "o"][0].get_data()
+    sel = r[(r.sigma == 0.08) & (r.L == SIZES[0]) & ~r.censored].gamma_ms.clip(lower=0.0)
+    edges = np.histogram_bin_edges(sel, bins=8)
+    assert edges[0] == 0.0 and x.min() < edges[1]
+
+
 def test_distribution_riverbed_uses_delta():
     r = synthetic_runs(L=(5, 10), sigma=(0.3, 0.5), n_runs=20, seed=1).rename(
         columns={"gamma_ms": "delta_ms"}
