@@ -127,7 +127,7 @@ def test_distribution_counts_a_run_that_slid_back_at_zero(runs):
     first = r.index[(r.sigma == 0.08) & (r.L == SIZES[0]) & ~r.censored][0]
     r.loc[first, "gamma_ms"] = -0.004
     ax = F.fig2ab_distribution(r, 0.08, geometry="shear3d", bins=8)
-    x, _ = [ln for ln in ax.get_lines() if ln.get_marker() == "o"][0].get_data()
+    x, _ = next(ln for ln in ax.get_lines() if ln.get_marker() == "o").get_data()
     sel = r[(r.sigma == 0.08) & (r.L == SIZES[0]) & ~r.censored].gamma_ms.clip(lower=0.0)
     edges = np.histogram_bin_edges(sel, bins=8)
     assert edges[0] == 0.0 and x.min() < edges[1]
