@@ -10,6 +10,7 @@ What a notebook needs, loaded on first use (``import grainshear`` itself loads n
     run = gs.shear_to_ms(prep.packing, p, seed=3)    # run.gamma_ms, run.status (a gs.RunStatus)
     df = gs.load_results("runs/tiny-2d")             # the run table of a sweep directory
     stats = gs.ensemble_stats(df)                    # per-point ensemble statistics
+    fits = gs.fit_source("runs/tiny-2d", compare="paper")  # what `grainshear fit DIR --compare paper` does
     rec = gs.run_to_dir(p, "runs/x", seed=3)         # what `grainshear run` does: files and result.json
     gs.merge("runs/big", ["runs/laptop", "runs/cluster"])  # what `grainshear merge` does
     batch = gs.plan_batch("study.toml", df, 2.0)      # `grainshear plan study.toml --from DIR --budget 2`
@@ -39,6 +40,7 @@ _EXPORTS = {
     "ensemble_stats": ".analysis",
     "fit_critical": ".analysis",
     "FitOptions": ".analysis",
+    "fit_source": ".study.source_fit",
     "RunStatus": ".status",
     "run_to_dir": ".rundir",
     "resume_run": ".rundir",
@@ -66,6 +68,7 @@ __all__ = [  # grouped as _EXPORTS
     "ensemble_stats",
     "fit_critical",
     "FitOptions",
+    "fit_source",
     "RunStatus",
     "run_to_dir",
     "resume_run",

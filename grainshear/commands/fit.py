@@ -13,15 +13,11 @@ import math
 import os
 
 from .. import atomic
-from ..analysis import DEFAULT_X_MAX, FitOptions, FitResult, consistency, fit_critical
-from ..analysis.agreement import agreement
-from ..analysis.consistency import PARAMETERS, check_values, split_assignments
+from ..analysis import DEFAULT_X_MAX, FitOptions, FitResult
+from ..analysis.consistency import PARAMETERS
 from ..errors import ParameterError
-from ..study.paper import PAPER_SECTIONS, paper_values
+from ..study.source_fit import TableFit, fit_source, parse_published
 from .args import add_json_flag, add_seed
-
-#: the geometries a reproduce directory may hold, in the report's order
-GEOMETRIES = ("shear3d", "shear2d", "riverbed")
 
 #: files written into --out
 OUTPUT_FILES = ("windows.csv", "points.csv", "fit.json")
@@ -134,53 +130,6 @@ def parse_compare(text: str) -> dict:
     return {k: v for k, (v, _) in parse_published(text).items()}
 
 
-def parse_published(text: str, geometry: str | None = None) -> dict:
-    """``"sigma_c=0.11+-0.01,..."`` (errors optional) or ``"paper"`` / ``"paper:GEOMETRY"`` (the paper's values
-    of the one paper-values table) as ``{name: (value, err)}``; a ParameterError names what is wrong."""
-    text = str(text).strip()
-    if text == "paper" or text.startswith("paper:"):
-        g = text.partition(":")[2] or geometry
-        if g not in PAPER_SECTIONS:
-            raise ParameterError(
-                f"--compare {text}: name the geometry, one of {', '.join(PAPER_SECTIONS)} (e.g. paper:shear2d)"
-            )
-        sec = paper_values()[PAPER_SECTIONS[g]]
-        return {n: (float(sec[n]["value"]), float(sec[n]["err"])) for n in PARAMETERS}
-    out: dict = {}
-    errs: dict = {}
-    for item, name, val in split_assignments(text):
-        if val is None:
-            raise ParameterError(
-                f"--compare: {item!r} is not NAME=VALUE (NAME one of {', '.join(PARAMETERS)})"
-            )
-        if name not in PARAMETERS:
-            raise ParameterError(
-                f"--compare: unknown parameter {name!r}; the names are {', '.join(PARAMETERS)}"
-            )
-        val, _, err = val.partition("+-")
-        try:
-            v = float(val)
-            e = float(err) if err.strip() else 0.0
-        except ValueError as exc:
-            raise ParameterError(f"--compare: {name} must be a number (got {val.strip()!r})") from exc
-        if not math.isfinite(v):
-            raise ParameterError(f"--compare: {name} must be finite (got {val.strip()!r})")
-        if not (math.isfinite(e) and e >= 0):
-            raise ParameterError(f"--compare: the error of {name} must be >= 0 (got {err.strip()!r})")
-        if name in out:
-            raise ParameterError(f"--compare: {name} given twice")
-        out[name] = v
-        errs[name] = e
-    missing = [p for p in PARAMETERS if p not in out]
-    if missing:
-        raise ParameterError(f"--compare: missing {', '.join(missing)} (give all of {', '.join(PARAMETERS)})")
-    try:
-        vals = check_values(out)
-    except ParameterError as exc:
-        raise ParameterError(f"--compare: {exc}") from None
-    return {n: (vals[n], errs[n]) for n in PARAMETERS}
-
-
 def _omega(text):
     if text is None or text == "fit":
         return text
@@ -193,62 +142,14 @@ def _omega(text):
     return v
 
 
-def read_source(source: str):
-    """The table to fit: a sweep results directory's run table (:func:`grainshear.sweep.load_results`), or the
-    CSV path itself (read and checked by the analysis)."""
-    if os.path.isdir(source):
-        from ..sweep import load_results
-
-        return load_results(source)
-    return source
-
-
-def geometry_sources(source: str) -> dict:
-    """``{geometry: source}`` of a ``grainshear reproduce`` output directory (``sweeps/<geometry>/``) or a
-    committed results directory (``runs/<geometry>.csv.gz`` or ``.csv``); empty for anything else."""
-    if not os.path.isdir(source):
-        return {}
-    out = {}
-    for g in GEOMETRIES:
-        sweep = os.path.join(source, "sweeps", g)
-        tables = [os.path.join(source, "runs", f"{g}.csv{ext}") for ext in (".gz", "")]
-        if os.path.isdir(sweep):
-            out[g] = sweep
-        else:
-            found = [t for t in tables if os.path.isfile(t)]
-            if found:
-                out[g] = found[0]
-    return out
-
-
-def _value_of(table, geometry: str | None, value: str | None) -> str | None:
-    """The observable the report fits: delta_ms for the riverbed, gamma_ms for simple shear."""
-    if value is not None:
-        return value
-    g = geometry
-    if g is None and hasattr(table, "columns") and "geometry" in table.columns and len(table):
-        g = "riverbed" if str(table["geometry"].iloc[0]) == "riverbed" else None
-    return "delta_ms" if g == "riverbed" else None
-
-
-def result_dict(result: FitResult, compare=None, agree=None) -> dict:
-    """The JSON of a fit, with ``agreement`` (the one consistency rule) and ``compare`` (the goodness of fit at
-    the values held fixed) when a comparison was asked for."""
-    out = result.to_dict()
-    if agree is not None:
-        out["agreement"] = agree.to_dict()
-    if compare is not None:
-        out["compare"] = compare.to_dict()
-    return out
-
-
-def write_outputs(result: FitResult, out: str, compare=None, agree=None) -> list[str]:
-    """Write the window scan, the points and the whole result into directory ``out``; return the paths."""
+def write_outputs(fit: TableFit, out: str) -> list[str]:
+    """Write the window scan, the points and the whole result (``fit.to_dict()``) into directory ``out``;
+    return the paths."""
     os.makedirs(out, exist_ok=True)
     paths = [os.path.join(out, name) for name in OUTPUT_FILES]
-    atomic.write_text(paths[0], result.windows.to_csv(index=False))
-    atomic.write_text(paths[1], result.points.to_csv(index=False))
-    atomic.write_text(paths[2], json.dumps(result_dict(result, compare, agree), indent=2) + "\n")
+    atomic.write_text(paths[0], fit.fit.windows.to_csv(index=False))
+    atomic.write_text(paths[1], fit.fit.points.to_csv(index=False))
+    atomic.write_text(paths[2], json.dumps(fit.to_dict(), indent=2) + "\n")
     return paths
 
 
@@ -388,79 +289,39 @@ def run(args) -> int:
         )
     if args.bootstrap is not None and args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0 (got {args.bootstrap})")
-    options_from(args)  # every option checked before anything is read
-    many = geometry_sources(args.source)
-    if not many:
-        return _fit_one(args, args.source, None, out)
+    options = options_from(args, args.value)  # every option checked before anything is read
+    fits = fit_source(args.source, options, args.compare)
+    dests = [
+        out if out is None or not fits.per_geometry else os.path.join(out, t.geometry) for t in fits.tables
+    ]
+    for t, dest in zip(fits.tables, dests, strict=True):
+        if t.fit is not None and dest is not None:
+            write_outputs(t, dest)
     if args.json:
-        results = {}
-        for g, src in many.items():
-            results[g] = _fit_one(args, src, g, None if out is None else os.path.join(out, g), collect=True)
-        print(json.dumps(results, indent=2))
+        print(json.dumps(fits.to_dict(), indent=2))
         return 0
-    for g, src in many.items():
-        print(f"== {g} ({os.path.relpath(src, args.source)}) ==")
-        _fit_one(args, src, g, None if out is None else os.path.join(out, g))
+    for t, dest in zip(fits.tables, dests, strict=True):
+        if fits.per_geometry:
+            print(f"== {t.geometry} ({os.path.relpath(t.source, args.source)}) ==")
+        _print(t, dest, args.verbose)
     return 0
 
 
-def _fit_one(args, source: str, geometry: str | None, out, collect: bool = False):
-    """Fit one table; print (or, with ``collect``, return) its result. A geometry of a reproduce directory that
-    cannot be fitted says why and the others go on."""
-    table = read_source(source)
-    value = _value_of(table, geometry, args.value)
-    o = options_from(args, value)
-    published = None
-    if args.compare is not None:
-        g = geometry
-        if g is None and hasattr(table, "columns") and "geometry" in table.columns and len(table):
-            first = table.iloc[0]
-            g = "riverbed" if first["geometry"] == "riverbed" else f"shear{int(first.get('dim', 2))}d"
-        published = parse_published(args.compare, g)
-    values = None if published is None else {k: v for k, (v, _) in published.items()}
-    try:
-        result = fit_critical(table, o)
-    except ParameterError as exc:
-        if geometry is not None and "no window has enough points" in str(exc) and values is None:
-            if collect:
-                return {"fit_error": str(exc)}
-            print(f"no fit: {exc}")
-            return 0
-        if values is None or "no window has enough points" not in str(exc):
-            raise
-        # the data cannot be fitted, but the values can still be tested against them (no joint region)
-        verdict = consistency(
-            table,
-            values,
-            L_min=None if args.l_min is None else min(args.l_min),
-            value=value,
-            select=not args.keep_all_points,
-        )
-        if collect:
-            return {"fit_error": str(exc), "compare": verdict.to_dict()}
-        if args.json:
-            print(json.dumps({"fit_error": str(exc), "compare": verdict.to_dict()}, indent=2))
-        else:
-            print(f"no fit: {exc}")
-            c = verdict
-            print(
-                f"at fixed   : {', '.join(f'{k}={v:g}' for k, v in c.values.items())}: chi2/n "
-                f"{c.chi2_per_dof:.3g} (n = {c.dof}, X_max = {c.X_max:g}, L_min = {c.L_min:g}), "
-                f"p = {c.p_value:.3g}; no verdict without a fit"
-            )
-            if out is not None:
-                print("nothing written (no fit)")
-        return 0
-    verdict = None if values is None else consistency(result, values)
-    agree = None if published is None else agreement(result, published)
-    if out is not None:
-        write_outputs(result, out, verdict, agree)
-    if collect:
-        return result_dict(result, verdict, agree)
-    if args.json:
-        print(json.dumps(result_dict(result, verdict, agree), indent=2))
-    else:
-        print(_summary(result, verdict, agree, verbose=args.verbose))
+def _print(t: TableFit, out, verbose: bool) -> None:
+    """The text summary of one table's fit (and what was written)."""
+    if t.fit is not None:
+        print(_summary(t.fit, t.compare, t.agreement, verbose=verbose))
         if out is not None:
             print(f"wrote {', '.join(OUTPUT_FILES)} to {out}")
-    return 0
+        return
+    print(f"no fit: {t.fit_error}")
+    if t.compare is None:
+        return
+    c = t.compare
+    print(
+        f"at fixed   : {', '.join(f'{k}={v:g}' for k, v in c.values.items())}: chi2/n "
+        f"{c.chi2_per_dof:.3g} (n = {c.dof}, X_max = {c.X_max:g}, L_min = {c.L_min:g}), "
+        f"p = {c.p_value:.3g}; no verdict without a fit"
+    )
+    if out is not None:
+        print("nothing written (no fit)")

@@ -6,6 +6,8 @@ input, :class:`StudyAnalysis`, made from a study's run table.
     paper.py           PAPER_SECTIONS, paper_values (the published numbers)
     analysis_input.py  StudyAnalysis, analyse_table (pure over a run table), value_runs, run_counts
     sweep_input.py     study_table, sweep_sessions, analyse_study (read from a sweep directory)
+    source_fit.py      fit_source, SourceFit, TableFit: the critical fit of a CSV, a sweep or a reproduce
+                       directory, compared with published values (``grainshear fit``)
     planner/           plan_study, Plan: a design's predicted precision and cost (``grainshear plan``);
                        import it as :mod:`grainshear.study.planner` (it loads the sweep and the engine's cost model)
 
@@ -32,6 +34,7 @@ from .scales import (
     load_study,
     study_path,
 )
+from .source_fit import SourceFit, TableFit, fit_source
 from .sweep_input import analyse_study, study_table, sweep_sessions
 
 __all__ = [
@@ -41,12 +44,15 @@ __all__ = [
     "PAPER_SECTIONS",
     "SCALES",
     "SECTION_GEOMETRY",
+    "SourceFit",
     "StudyAnalysis",
+    "TableFit",
     "analyse_study",
     "analyse_table",
     "check_geometries",
     "check_scale",
     "fast_study_text",
+    "fit_source",
     "load_study",
     "negative_runs",
     "paper_values",

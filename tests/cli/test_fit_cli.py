@@ -269,3 +269,50 @@ def test_fit_of_a_reproduce_directory_fits_each_geometry_as_the_report_does(tmp_
     text = capsys.readouterr().out
     assert "== shear2d" in text and "== riverbed" in text and "verdict     :" in text
     assert "detail :" not in text
+
+
+@pytest.mark.parametrize(
+    "compare",
+    [None, "sigma_c=0.11+-0.01,nu=1.84+-0.3,beta_over_nu=0.57"],
+    ids=["fit", "compare"],
+)
+def test_the_library_function_gives_the_commands_json(points_csv, capsys, compare):
+    """``grainshear.fit_source`` is what ``grainshear fit --json`` prints, to the byte."""
+    import grainshear
+
+    flags = ["--x-max", "0.2", "--no-grid", *([] if compare is None else ["--compare", compare])]
+    assert main(["fit", str(points_csv), "--json", *flags]) == 0
+    printed = capsys.readouterr().out
+    fits = grainshear.fit_source(points_csv, compare=compare, X_max=(0.2,), grid=False)
+    assert not fits.per_geometry and fits.tables[0].fit is not None
+    assert json.dumps(fits.to_dict(), indent=2) + "\n" == printed
+    assert (fits.tables[0].compare is None) == (compare is None)
+
+
+def test_the_library_function_tests_values_on_data_it_cannot_fit(tmp_path, capsys):
+    path = tmp_path / "few.csv"
+    sig = [0.1, 0.105, 0.11, 0.115, 0.12]
+    synthetic_points(seed=1, L=(10, 14), sigma=sig).drop(columns="y_true").to_csv(path, index=False)
+    values = {"sigma_c": 0.11, "nu": 1.84, "beta_over_nu": 0.57}
+    assert main(["fit", str(path), "--json", "--compare", "sigma_c=0.11,nu=1.84,beta_over_nu=0.57"]) == 0
+    from grainshear import fit_source
+
+    (t,) = fit_source(path, compare=values).tables  # a dict of values is the text's equal
+    assert t.fit is None and "no window has enough points" in t.fit_error and t.agreement is None
+    assert json.dumps(t.to_dict(), indent=2) + "\n" == capsys.readouterr().out
+    with pytest.raises(ParameterError, match="no window has enough points"):
+        fit_source(path)  # without values, a table that cannot be fitted is an error
+
+
+def test_a_reproduce_directory_that_fails_in_its_second_geometry_prints_and_writes_nothing(tmp_path, capsys):
+    """Every geometry is fitted before anything is printed or written: the riverbed here has too few points
+    about the paper's Sigma_c to test its values, so the command exits 2 with shear2d's results unwritten."""
+    (tmp_path / "runs").mkdir()
+    _study_table(1).to_csv(tmp_path / "runs" / "shear2d.csv.gz", index=False)
+    _study_table(2, "riverbed").query("L >= 10").to_csv(tmp_path / "runs" / "riverbed.csv.gz", index=False)
+    out = tmp_path / "out"
+    argv = ["fit", str(tmp_path), "--bootstrap", "0", "--no-grid", "--compare", "paper", "--out", str(out)]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "too few to test the values" in captured.err
+    assert not out.exists() or list(out.iterdir()) == []
