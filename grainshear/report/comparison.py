@@ -143,7 +143,10 @@ def _fit_value(a, name: str):
     prim = w[(w["X_max"] == f.X_max) & (w["L_min"] == f.L_min)]
     at_bound = str(prim["at_bound"].iloc[0]) if len(prim) and "at_bound" in prim else ""
     if at_bound:
-        flags.append(f"at a bound of the search box ({at_bound}), so not a measurement")
+        flags.append(
+            f"best value at the edge of the search box ({at_bound}): a bound there, only the interval's other end "
+            "measured"
+        )
     text = (
         f"App. B fit, window X_max = {f.X_max:g}, L_min = {f.L_min:g} ({f.n_points} points, "
         f"χ²/n = {f.chi2_per_dof:.3g})"

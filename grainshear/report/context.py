@@ -58,6 +58,11 @@ def _dur(seconds: float) -> str:
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d} ({seconds:.0f} s)"
 
 
+def _wall(seconds: float) -> str:
+    """A sweep's wall time, or why there is none (a directory whose runs were all merged in from tables)."""
+    return _dur(seconds) if seconds > 0 else "not recorded (the runs were merged in, not swept here)"
+
+
 def _sigma_list(values) -> str:
     return ", ".join(f"{v:g}" for v in sorted(values))
 
@@ -111,7 +116,7 @@ def study_rows(ctx) -> list[dict]:
                 "failed": c["failed"],
                 "pending": c["pending"],
                 "core-hours": _hours(a.run_core_seconds + a.prep_core_seconds),
-                "sweep wall": _dur(a.sweep_wall_seconds),
+                "sweep wall": _wall(a.sweep_wall_seconds),
             }
         )
     return rows
@@ -344,7 +349,7 @@ def overview(ctx) -> str:
     if math.isfinite(f["censored_fraction"]):
         text += f", {f['censored_fraction']:.0%} of those with a value censored"
     return text + (
-        f"; {_hours(f['core_seconds'])} core-hours; sweep wall time {_dur(f['sweep_wall'])}"
+        f"; {_hours(f['core_seconds'])} core-hours; sweep wall time {_wall(f['sweep_wall'])}"
         f"; {len(ctx['analyses'])} geometr{'y' if len(ctx['analyses']) == 1 else 'ies'}."
     )
 
@@ -447,7 +452,7 @@ def provenance(ctx) -> list[tuple[str, str]]:
             "Wall time of this command",
             _dur(ctx["wall_seconds"]) + f", of which sweeps {_dur(ctx['sweep_seconds'])}",
         ),
-        ("Wall time of every sweep session", _dur(f["sweep_wall"])),
+        ("Wall time of every sweep session", _wall(f["sweep_wall"])),
         (
             "Compute",
             (f"{_hours(f['core_seconds'])} core-hours (task time of the runs and their Σ = 0 preparations)"),

@@ -148,9 +148,14 @@ def _fit_flags(a) -> list[str]:
     f = a.fit
     if f is None:
         return []
-    out = [
+    out = []
+    if not getattr(f, "reliable", True):
+        why = str(getattr(f, "reliability", "") or "").strip()
+        why = why[len("Not reliable:") :].strip() if why.startswith("Not reliable:") else why
+        out.append(f"Not reliable: {why}" if why else "Not reliable (see Fit details).")
+    out.append(
         f"Fit window X_max = {f.X_max:g}, L ≥ {f.L_min:g}: {f.n_points} points, χ²/n = {f.chi2_per_dof:.3g}."
-    ]
+    )
     if a.fit_note or f.X_max > 0.3 + 1e-12:
         out.append("Outside the paper's method: none of its windows (X_max ≤ 0.3) could be fitted.")
     w = f.windows
@@ -161,7 +166,10 @@ def _fit_flags(a) -> list[str]:
     if at_bound and at_bound != "nan":
         names = {"sigma_c": "Σ_c", "nu": "ν", "beta_over_nu": "β/ν"}
         shown = ", ".join(names.get(x.strip(), x.strip()) for x in at_bound.split(","))
-        out.append(f"At a bound of the search box in {shown}: not a measurement there.")
+        out.append(
+            f"The best {shown} sits at the edge of the search box: a bound there, so only the other end of its "
+            "interval is measured."
+        )
     excluded = getattr(f, "points_excluded", None)
     if excluded is None:
         out.append("Points left out by the fit's rules: not computed.")
@@ -216,6 +224,9 @@ def headline(a, comparison, figures, titles: dict, plan=None) -> dict:
         )
     else:
         badge = (cls, {"agrees": "agrees", "disagrees": "disagrees"}.get(cls, "undecided"))
+    if a.fit is not None and not getattr(a.fit, "reliable", True):
+        # the verdict is read from a fit that says it cannot be trusted: the badge says so, not only the details
+        badge = ("unknown", f"{badge[1]}, from a fit that is not reliable")
     by_name = {f["name"]: f for f in figures}
     return {
         "geometry": a.geometry,

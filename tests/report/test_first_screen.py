@@ -133,6 +133,7 @@ class Centred(WithIntervals):
         self.ci95 = {n: [v - h, v + h] for n, v, h in zip(names, best, half)}
         self.profile_ci = None
         self.open_intervals = {}
+        self.reliable, self.reliability = True, "Reliable: a clean fit."
         self.covariance = np.diag([*(np.asarray(half) / 1.96) ** 2, 1.0, 1.0, 1.0, 1.0])
 
 
@@ -159,6 +160,17 @@ def test_intervals_points_excluded_and_the_one_verdict(analyses, tmp_path):
     assert '<span class="badge disagrees">not consistent with the paper</span>' in html
     for page in (htmllib.unescape(html), md):
         assert "Not consistent with the paper's values" in page and "outside it: Σ_c" in page
+    # the same good numbers from a fit that says it is not reliable: the badge and the first lines say so
+    shaky = Centred(a.fit, [], (0.11, 1.84, 0.57), (0.005, 0.1, 0.02))
+    shaky.reliable, shaky.reliability = False, "Not reliable: measure Sigma values above 0.13."
+    html, md = pages(build({"shear2d": dataclasses.replace(a, fit=shaky)}, tmp_path / "d"))
+    assert (
+        '<span class="badge unknown">consistent with the paper, from a fit that is not reliable</span>'
+        in html
+    )
+    assert "### 2D simple shear: consistent with the paper, from a fit that is not reliable" in md
+    for page in (htmllib.unescape(html), md):
+        assert "Not reliable: measure Sigma values above 0.13." in page
 
 
 def test_warnings_grouped_by_kind_said_once_and_never_shouted(plain, analyses):
