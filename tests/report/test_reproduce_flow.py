@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from grainshear import reproduce as R
+from grainshear.errors import ParameterError
 
 
 @pytest.fixture
@@ -59,7 +60,9 @@ def test_one_sweep_per_geometry_on_one_client(tmp_path, fake_sweeps):
 
 
 def test_report_only_runs_no_sweep(tmp_path, fake_sweeps):
-    R.reproduce("smoke", tmp_path / "o", geometries=("shear3d",), run=False)
+    """A report-only call never sweeps; on a folder that holds no reproduce study it is refused, saying so."""
+    with pytest.raises(ParameterError, match=r"--report-only: .* holds no reproduce study"):
+        R.reproduce("smoke", tmp_path / "o", geometries=("shear3d",), run=False)
     assert fake_sweeps == []
 
 
