@@ -152,6 +152,7 @@ def _fit_flags(a) -> list[str]:
     if not getattr(f, "reliable", True):
         why = str(getattr(f, "reliability", "") or "").strip()
         why = why[len("not reliable:") :].strip() if why.lower().startswith("not reliable:") else why
+        why = why if not why or why.endswith((".", "!", "?")) else why + "."
         out.append(f"Not reliable: {why}" if why else "Not reliable (see Fit details).")
     out.append(
         f"Fit window X_max = {f.X_max:g}, L ≥ {f.L_min:g}: {f.n_points} points, χ²/n = {f.chi2_per_dof:.3g}."
