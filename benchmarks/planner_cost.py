@@ -129,14 +129,12 @@ def write_calibration(out: dict, path: str, min_runs: int) -> dict:
         "# driven stage per L (grainshear.study.planner.EngineRunCost interpolates in log L). Written by",
         "# `python benchmarks/planner_cost.py DIR... --write-calibration`; do not edit by hand.",
     ]
-    for key in sorted(table):
-        e = table[key]
-        lines += ["", f"[{key}]"]
-        for k, v in e.items():
-            lines.append(f"{k} = {json.dumps(v)}")
+    import tomli_w
+
+    body = tomli_w.dumps({key: table[key] for key in sorted(table)})
     tmp = path + ".tmp"
     with open(tmp, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+        fh.write("\n".join(lines) + "\n\n" + body)
     os.replace(tmp, path)
     return entry
 
