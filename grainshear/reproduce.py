@@ -31,24 +31,12 @@ from .errors import ParameterError
 from .report import build_report
 from .study import (
     BOOTSTRAP,
-    EXTENDED_X_MAX,
     GEOMETRIES,
-    PAPER_SECTIONS,
-    SCALES,
-    StudyAnalysis,
     analyse_study,
-    analyse_table,
     check_geometries,
     check_scale,
-    fast_study_text,
     load_study,
-    negative_runs,
     paper_values,
-    paper_values_path,
-    study_path,
-    study_table,
-    sweep_sessions,
-    value_runs,
 )
 from .study.planner.lookahead import more_data_line
 from .sweep import StoreError, load_results
@@ -337,30 +325,12 @@ def reproduce(
 
 
 __all__ = [
-    "BOOTSTRAP",
-    "EXTENDED_X_MAX",
-    "GEOMETRIES",
-    "PAPER_SECTIONS",
-    "SCALES",
     "ReproduceResult",
-    "StudyAnalysis",
-    "analyse_study",
-    "analyse_table",
-    "check_geometries",
     "check_out",
     "check_report_only",
-    "check_scale",
     "check_workers",
-    "fast_study_text",
-    "load_study",
-    "negative_runs",
-    "paper_values",
-    "paper_values_path",
+    "more_data",
     "reproduce",
     "source_revision",
-    "study_path",
-    "study_table",
     "sweep_dir",
-    "sweep_sessions",
-    "value_runs",
 ]

@@ -20,7 +20,7 @@ from grainshear.report.comparison import (
     comparison_table,
     format_value,
 )
-from grainshear.reproduce import paper_values
+from grainshear.study import paper_values
 
 
 def leaves(paper):
