@@ -234,11 +234,11 @@ def reproduce(
     # checked before anything is written
     specs = {g: load_study(scale, g, fast, friction) for g in geometries}
     if backend != "serial":
-        from .sweep.runner import _check_backend
+        from .sweep.runner import check_backend
 
         for g, spec in specs.items():
             try:
-                _check_backend(backend, batch_size, spec.statepoints(), checkpoint_every, bundle_seconds)
+                check_backend(backend, batch_size, spec.statepoints(), checkpoint_every, bundle_seconds)
             except ParameterError as exc:
                 raise ParameterError(f"geometry {g}: {exc}") from None
     say = log or (lambda msg: None)

@@ -76,3 +76,47 @@ def test_imports_at_the_top(package):
         if not top
     ]
     assert not hidden, hidden
+
+
+#: the layers from the bottom (docs/layout.md's table): a module imports only its own layer and those below
+LAYERS = (
+    ("errors", "status", "units", "atomic", "compiled", "_version"),
+    ("model", "params"),
+    ("engine",),
+    ("measure",),
+    ("protocols",),
+    ("io",),
+    ("rundir", "sweep", "export"),
+    ("analysis",),
+    ("study",),
+    ("viz", "plots"),
+    ("report", "reproduce"),
+    ("commands", "cli", "__main__"),
+)
+
+
+def test_every_arrow_points_down():
+    rank = {name: r for r, names in enumerate(LAYERS) for name in names}
+    files = [p for p in sorted(ROOT.rglob("*.py")) if p.parent != ROOT or p.stem != "__init__"]
+    assert {(p.relative_to(ROOT).parts[0].removesuffix(".py")) for p in files} <= set(rank)
+    up = [
+        f"{p.relative_to(ROOT.parent)}:{line} imports {target}"
+        for p in files
+        for target, line, _top in _imports(p)
+        if _layer(target) in rank
+        and rank[_layer(target)] > rank[p.relative_to(ROOT).parts[0].removesuffix(".py")]
+    ]
+    assert not up, up
+
+
+def test_no_private_name_crosses_a_module():
+    # a helper two modules share gets a public name where it belongs (issue 32)
+    crossing = [
+        f"{p.relative_to(ROOT.parent)}:{node.lineno} imports {a.name}"
+        for p in sorted(ROOT.rglob("*.py"))
+        for node in ast.walk(ast.parse(p.read_text()))
+        if isinstance(node, ast.ImportFrom)
+        for a in node.names
+        if a.name.startswith("_") and not a.name.startswith("__")
+    ]
+    assert not crossing, crossing

@@ -288,7 +288,8 @@ def _sigma_side(inp, ci68, ci95) -> str:
 
 
 def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) -> tuple[bool, str]:
-    """Whether the numbers can be quoted, and one sentence: what makes them unreliable and what data fix it.
+    """Whether the numbers can be quoted, and one sentence without a "reliable"/"not reliable" prefix (the flag
+    says which): what makes them unreliable and what data fix it, or what makes them reliable.
 
     Unreliable, in this order: a fallback window (none of the paper's windows gave a clean fit: at a bound of
     the box, unsettled or one-sided), a primary window given by hand that is not clean, chi2/n > 2, a grid
@@ -313,27 +314,27 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
     ci68 = ivs.ci68 if ci68 is None else ci68
     ci95 = ivs.ci95 if ci95 is None else ci95
     if choice.fallback is not None:
-        return False, "not reliable: " + choice.fallback
+        return False, choice.fallback
     if not is_clean(d, prim):
         return False, (
-            "not reliable: the primary window was chosen by hand and is not clean (at a bound, unsettled or "
+            "the primary window was chosen by hand and is not clean (at a bound, unsettled or "
             "one-sided); " + data_needed(d, float(prim.lm.x[0]), prim.X_max, float(prim.L_min))
         )
     if choice.chi2_per_dof > GOOD_CHI2_PER_DOF:
         return False, (
-            f"not reliable: chi2/n = {choice.chi2_per_dof:.3g} > {GOOD_CHI2_PER_DOF:g}, the scaling form does not "
+            f"chi2/n = {choice.chi2_per_dof:.3g} > {GOOD_CHI2_PER_DOF:g}, the scaling form does not "
             "describe these data within their errors: look for points outside the scaling regime (small L, far "
             "from Sigma_c) or errors that are too small"
         )
     if chk.grid_disagrees:
         return (
             False,
-            "not reliable: the grid search found a lower chi2 than LM (a local minimum); fit with --initial",
+            "the grid search found a lower chi2 than LM (a local minimum); fit with --initial",
         )
     rel = float(np.median(d.s[prim.sel]))
     if rel > MAX_RELATIVE_ERROR:
         return False, (
-            f"not reliable: the points are too noisy for the fit's chi^2: the window's median point has e_Y/Y = "
+            f"the points are too noisy for the fit's chi^2: the window's median point has e_Y/Y = "
             f"{rel:.2g} (about {1.0 / rel**2:.0f} runs), and ln Y is Gaussian with that error only from about 20 "
             f"runs per point (e_Y/Y <= {MAX_RELATIVE_ERROR:.2g}): measure at least 20 runs per point"
         )
@@ -343,7 +344,7 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
         iv = ci68.get("nu") or [None, None]
         shown = ", ".join("open" if v is None else f"{v:.3g}" for v in iv)
         return False, (
-            f"not reliable: nu is not measured (its 68 % interval [{shown}] reaches the search box's "
+            f"nu is not measured (its 68 % interval [{shown}] reaches the search box's "
             f"{'lower' if low and not high else 'upper' if high and not low else 'both'} end"
             f"{'s' if low and high else ''}, {nu_box[0]:g}-{nu_box[1]:g}), so the data do not locate Sigma_c: "
             + _sigma_side(inp, ci68, ci95)
@@ -356,6 +357,6 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
     )
     grid = ", the grid search agrees" if chk.grid is not None else ""
     return True, (
-        f"reliable: a clean fit in the paper's windows, chi2/n <= 2{grid}, the points hold enough runs and nu "
+        f"a clean fit in the paper's windows, chi2/n <= 2{grid}, the points hold enough runs and nu "
         f"is bounded at 68 %{note}"
     )

@@ -66,9 +66,9 @@ def run(args) -> int:
     spec = SweepSpec.from_toml(args.study)  # every check happens here, before anything is written
     check_execution_arguments(args)
     if args.backend == "batched":  # what the batched backend does not run: exit 2, before anything starts
-        from ..sweep.runner import _check_backend
+        from ..sweep.runner import check_backend
 
-        _check_backend(
+        check_backend(
             "batched", args.batch_size, spec.statepoints(), args.checkpoint_every, args.bundle_seconds
         )
     check_writable_dir(args.out, "--out")

@@ -146,9 +146,9 @@ def export_packing(path_or_packing, out, fmt: str | None = None) -> str:
     fmt = _check_fmt(fmt, out)
     packing = path_or_packing if isinstance(path_or_packing, Packing) else load_packing(path_or_packing)
     if fmt == "gsd":
-        from .gsd_format import _gsd_hoomd
+        from .gsd_format import import_gsd_hoomd
 
-        _gsd_hoomd()  # fail before anything is computed or written
+        import_gsd_hoomd()  # fail before anything is computed or written
     table = particle_table(packing)
     return _write([table], [packing], out, fmt)
 
@@ -198,9 +198,9 @@ def export_run(run_dir, out, fmt: str | None = None) -> str:
             "one, or use extxyz or gsd for a trajectory"
         )
     if fmt == "gsd":
-        from .gsd_format import _gsd_hoomd
+        from .gsd_format import import_gsd_hoomd
 
-        _gsd_hoomd()
+        import_gsd_hoomd()
     frames = read_run(run_dir)
     packings = [frames.packing(k) for k in range(len(frames))]
     tables = [particle_table(pk) for pk in packings]

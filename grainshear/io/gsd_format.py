@@ -14,7 +14,8 @@ from ..errors import ParameterError
 from .particles import TYPES, ParticleTable
 
 
-def _gsd_hoomd():
+def import_gsd_hoomd():
+    """The ``gsd.hoomd`` module, or ParameterError naming the optional dependency when gsd is not installed."""
     try:
         import gsd.hoomd
     except ImportError as exc:  # gsd is an optional dependency
@@ -42,7 +43,7 @@ def write_gsd(path, tables, steps=None) -> None:
     ParameterError
         If the gsd package is not installed (checked before the file is created).
     """
-    hoomd = _gsd_hoomd()
+    hoomd = import_gsd_hoomd()
     steps = steps or list(range(len(tables)))
     with hoomd.open(name=path, mode="w") as traj:
         for t, step in zip(tables, steps):

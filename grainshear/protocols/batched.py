@@ -19,7 +19,7 @@ from ..model.laws import law_code
 from ..model.state import Packing
 from ..status import RunStatus
 from .results import PrepareResult, RunResult, identity_fields
-from .shear_to_ms import _check_compatible
+from .shear_to_ms import check_compatible
 from .stages import block_size, finisher_for
 
 #: the settings the batched backend runs, per parameter (others are refused, never run another way)
@@ -99,7 +99,7 @@ def shear_batch(
     if not packings:
         return []
     for p in packings:
-        _check_compatible(p, params)
+        check_compatible(p, params)
     geom = get_geometry(params.geometry)
     strain_cap, _ = geom.caps(params)
     max_steps = int(params.max_steps_shear)

@@ -321,9 +321,9 @@ def run_incremental(params, seed: int, progress=None):
     _check(params)
     prep = prepare_packing(params, seed, progress)
     if not prep.converged:
-        from .shear_to_ms import _unprepared
+        from .shear_to_ms import unprepared_result
 
-        return _unprepared(params, seed, prep)
+        return unprepared_result(params, seed, prep)
     return drain(
         iter_incremental(
             prep.packing, params, seed=seed, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds

@@ -20,7 +20,9 @@ from .results import RunResult, identity_fields
 from .stages import drain, finisher_for, iter_stage
 
 
-def _check_compatible(packing: Packing, params) -> None:
+def check_compatible(packing: Packing, params) -> None:
+    """ParameterError unless ``packing`` was prepared for ``params``' geometry, dimension and L (a run
+    started from a stored packing)."""
     meta_geom = packing.meta.get("geometry", "shear")
     if meta_geom != params.geometry:
         raise ParameterError(
@@ -46,7 +48,7 @@ def iter_shear(
 
     ``checkpoint``: a :class:`~.checkpoint.Checkpoint`, or None (see :func:`.stages.iter_stage`).
     """
-    _check_compatible(packing, params)
+    check_compatible(packing, params)
     geom = get_geometry(params.geometry)
     sim = simulation_for(packing, geom.engine_config(params, packing, driven=True))
     plate = packing.plate_offsets.shape[0]
@@ -118,7 +120,7 @@ def run_once(params, seed: int, progress=None) -> RunResult:
     """
     prep = prepare_packing(params, seed, progress)
     if not prep.converged:
-        return _unprepared(params, seed, prep)
+        return unprepared_result(params, seed, prep)
     result = drain(
         iter_shear(
             prep.packing, params, seed=seed, prepare_steps=prep.steps, prepare_seconds=prep.wall_seconds
@@ -128,7 +130,9 @@ def run_once(params, seed: int, progress=None) -> RunResult:
     return result
 
 
-def _unprepared(params, seed, prep) -> RunResult:
+def unprepared_result(params, seed, prep) -> RunResult:
+    """The :class:`RunResult` of a run whose preparation did not reach an MS packing: status
+    PREPARE_CAP, no strain (value 0, no drive steps), the preparation's steps, seconds and phi kept."""
     geom = get_geometry(params.geometry)
     p = prep.packing
     return RunResult(

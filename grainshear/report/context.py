@@ -249,7 +249,9 @@ def fit_notes(ctx) -> list[tuple[str, list[dict]]]:
             )
             why = getattr(f, "reliability", "")
             if why:
-                lines.append(_line(f"Reliability: {why[:1].upper() + why[1:]}."))
+                lines.append(
+                    _line(f"{'Reliable' if getattr(f, 'reliable', True) else 'Not reliable'}: {why}.")
+                )
             corr = getattr(f, "correction", None)
             if isinstance(corr, dict) and "decision" in corr and "error" not in corr:
                 dec = corr["decision"]

@@ -151,7 +151,6 @@ def _fit_flags(a) -> list[str]:
     out = []
     if not getattr(f, "reliable", True):
         why = str(getattr(f, "reliability", "") or "").strip()
-        why = why[len("not reliable:") :].strip() if why.lower().startswith("not reliable:") else why
         why = why if not why or why.endswith((".", "!", "?")) else why + "."
         out.append(f"Not reliable: {why}" if why else "Not reliable (see Fit details).")
     out.append(

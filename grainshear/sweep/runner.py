@@ -293,7 +293,6 @@ def check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds)
 
 
 #: the name the command line and the orchestrator call it by
-_check_backend = check_backend
 
 
 def _remove_finished_checkpoints(out, store) -> None:

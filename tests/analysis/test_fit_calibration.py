@@ -56,9 +56,7 @@ def test_a_design_that_cannot_see_sigma_c_is_not_reliable_and_names_the_data(nam
     fits = [fit_critical(draw(case, 100 + s), OPTIONS) for s in range(n)]
     assert not any(f.reliable for f in fits), [f.reliability for f in fits]
     for f in fits:
-        assert f.reliability.startswith("not reliable") and any(w in f.reliability for w in fix), (
-            f.reliability
-        )
+        assert not f.reliable and any(w in f.reliability for w in fix), f.reliability
 
 
 @pytest.mark.parametrize("name", ["other_truth", "medium"])

@@ -162,7 +162,7 @@ def test_intervals_points_excluded_and_the_one_verdict(analyses, tmp_path):
         assert "Not consistent with the paper's values" in page and "outside it: Σ_c" in page
     # the same good numbers from a fit that says it is not reliable: the badge and the first lines say so
     shaky = Centred(a.fit, [], (0.11, 1.84, 0.57), (0.005, 0.1, 0.02))
-    shaky.reliable, shaky.reliability = False, "not reliable: measure Sigma values above 0.13."
+    shaky.reliable, shaky.reliability = False, "measure Sigma values above 0.13."
     html, md = pages(build({"shear2d": dataclasses.replace(a, fit=shaky)}, tmp_path / "d"))
     assert (
         '<span class="badge unknown">consistent with the paper, from a fit that is not reliable</span>'

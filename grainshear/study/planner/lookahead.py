@@ -26,7 +26,7 @@ import pandas as pd
 
 from ...errors import ParameterError
 from .cost import RunCost, expected_drive_seconds
-from .planner import _as_design, _cost_source, _pilot_runs
+from .planner import as_design, checked_pilot, run_cost_for
 from .truth import PARAMS, ScalingTruth, paper_errors, pilot_truth
 
 __all__ = ["Batch", "fisher_covariance", "next_batch"]
@@ -304,10 +304,10 @@ def plan_batch(design, runs: pd.DataFrame, budget: float, *, cost: RunCost | Non
     grow are the study's L, the Sigma grid the study's. Returns a :class:`Batch` whose ``runs_per_L`` is the
     study file's new ``[runs]`` table.
     """
-    design = _as_design(design)
-    runs = _pilot_runs(runs, design)
+    design = as_design(design)
+    runs = checked_pilot(runs, design)
     truth, notes = pilot_truth(runs, design.geometry, design.dim)
-    cost, cost_notes = _cost_source(design, runs, cost)
+    cost, cost_notes = run_cost_for(design, runs, cost)
     assert cost is not None
     ok = (
         runs[runs["status"].isin(["ms", "strain_cap", "step_cap", "delta_cap"])] if "status" in runs else runs

@@ -172,7 +172,9 @@ class Plan:
         return clean(out)
 
 
-def _as_design(spec) -> Design:
+def as_design(spec) -> Design:
+    """A :class:`Design` from a Design, a study file's path, a dict of a study file or a SweepSpec; ParameterError
+    otherwise."""
     if isinstance(spec, Design):
         return spec
     if isinstance(spec, (str, os.PathLike)):
@@ -199,7 +201,9 @@ def _as_design(spec) -> Design:
     )
 
 
-def _pilot_runs(pilot, design: Design) -> pd.DataFrame:
+def checked_pilot(pilot, design: Design) -> pd.DataFrame:
+    """The pilot run table (a DataFrame of :func:`grainshear.sweep.load_results`) narrowed to the design's
+    geometry and dimension; ParameterError when it is not a DataFrame or holds no such runs."""
     if not isinstance(pilot, pd.DataFrame):
         raise ParameterError(
             f"pilot must be a run table (pandas DataFrame from grainshear.sweep.load_results), got "
@@ -216,7 +220,9 @@ def _pilot_runs(pilot, design: Design) -> pd.DataFrame:
     return r
 
 
-def _cost_source(design: Design, pilot_runs, cost) -> tuple[RunCost | None, list[str]]:
+def run_cost_for(design: Design, pilot_runs, cost) -> tuple[RunCost | None, list[str]]:
+    """The run-cost model of a plan and its notes: ``cost`` if given, else the pilot's measured costs, else the
+    engine's model of the design's parameters (CPU seconds a run)."""
     notes = []
     if cost is not None:
         return cost, notes
@@ -357,9 +363,9 @@ def plan_study(
         raise ParameterError(f"draws must be an integer >= 2 (got {draws!r})")
     if not (0.0 < float(level) < 1.0):
         raise ParameterError(f"level must be in (0, 1) (got {level!r})")
-    design = _as_design(spec)
+    design = as_design(spec)
     notes = []
-    runs = _pilot_runs(pilot, design) if pilot is not None else None
+    runs = checked_pilot(pilot, design) if pilot is not None else None
     if truth is None:
         if runs is not None:
             truth, n = pilot_truth(runs, design.geometry, design.dim)
@@ -367,7 +373,7 @@ def plan_study(
         else:
             truth = paper_truth(design.geometry, design.dim)
     notes.insert(0, f"truth: {truth.source}")
-    cost, n = _cost_source(design, runs, cost)
+    cost, n = run_cost_for(design, runs, cost)
     notes += n
     evaluate = functools.partial(_evaluate, fit=fit)
     plan = evaluate(design, truth, cost, int(draws), int(seed), workers, target, float(level), notes)
