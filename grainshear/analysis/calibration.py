@@ -62,6 +62,26 @@ CASES = {
             correction_b=2.0,
         ),
         Case(
+            "paper2d_corr6",
+            "as paper2d with a strong correction to scaling Y (1 + 6/L) (60 % at L = 10)",
+            (10, 14, 20, 28, 40),
+            _grid(0.09, 0.13, 0.005),
+            correction_b=6.0,
+        ),
+        Case(
+            "wide",
+            "the paper's 2D values over a wider range of sizes, L = 5-80 (nine sizes), Sigma = 0.09-0.13, 200 runs",
+            (5, 7, 10, 14, 20, 28, 40, 56, 80),
+            _grid(0.09, 0.13, 0.005),
+        ),
+        Case(
+            "wide_corr",
+            "as wide with a correction to scaling Y (1 + 2/L) (40 % at L = 5)",
+            (5, 7, 10, 14, 20, 28, 40, 56, 80),
+            _grid(0.09, 0.13, 0.005),
+            correction_b=2.0,
+        ),
+        Case(
             "other_truth",
             "Sigma_c = 0.2, nu = 1.3, beta/nu = 0.9, L = 8-32, Sigma = 0.19-0.21 (the same u range), 200 runs",
             (8, 12, 16, 24, 32),

@@ -26,10 +26,12 @@ from .steps import GOOD_CHI2_PER_DOF, Choice, FitInput, WindowScan
 from .window_fit import N_PARAMS, PARAM_NAMES
 
 __all__ = [
+    "MAX_DRIFT_Z",
     "MAX_RELATIVE_ERROR",
     "Checks",
     "Intervals",
     "interval_estimates",
+    "lmin_drift",
     "reliability",
     "run_checks",
     "wald_intervals",
@@ -287,16 +289,56 @@ def _sigma_side(inp, ci68, ci95) -> str:
     return f"add larger sizes (now L = {Ls[0]:g}-{Ls[-1]:g}) or more runs per point"
 
 
+#: how far (in combined standard deviations, sqrt(err_a^2 + err_b^2): a conservative scale, the two fits share
+#: their larger sizes' points) an estimate may move between the primary window and one with a larger L_min at
+#: the same X_max before the fit is not reliable (the estimates drift with L_min: the smallest sizes are not yet
+#: in the scaling regime, or a correction to scaling matters that the likelihood-ratio test did not keep).
+#: Measured by benchmarks/fit_calibration.py: the cases with a correction over L = 5-80 (wide_corr) drift, the
+#: paper's design without one does not
+MAX_DRIFT_Z = 2.5
+
+
+def lmin_drift(
+    drift: pd.DataFrame, L_min: float, sizes=None
+) -> tuple[str, float, float, float, float, float] | None:
+    """The largest move of Sigma_c, nu or beta/nu from the window at ``L_min`` to a clean window (status "ok")
+    with a larger L_min in the L_min drift table (:func:`~.scan.lmin_drift_table`), in combined standard
+    deviations: (name, z, L_min, value there, larger L_min, value there), or None when no such pair exists.
+    With ``sizes`` (the data's L), only windows that keep at least three sizes count (two sizes fix nu and
+    beta/nu by one crossing, with errors that the polynomial's freedom makes unreliable)."""
+    ok = drift[drift["status"] == "ok"]
+    base = ok[np.isclose(ok["L_min"], L_min)]
+    if base.empty:
+        return None
+    a = base.iloc[0]
+    best = None
+    Ls = None if sizes is None else np.unique(np.asarray(sizes, dtype=float))
+    for _, r in ok[ok["L_min"] > L_min + 1e-9].iterrows():
+        if Ls is not None and np.sum(Ls >= float(r["L_min"]) - 1e-9) < 3:
+            continue
+        for n in _CRIT:
+            s = math.hypot(float(a[f"{n}_err"]), float(r[f"{n}_err"]))
+            if not (s > 0 and math.isfinite(s)):
+                continue
+            z = (float(r[n]) - float(a[n])) / s
+            if best is None or abs(z) > abs(best[1]):
+                best = (n, z, float(L_min), float(a[n]), float(r["L_min"]), float(r[n]))
+    return best
+
+
 def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) -> tuple[bool, str]:
     """Whether the numbers can be quoted, and one sentence without a "reliable"/"not reliable" prefix (the flag
     says which): what makes them unreliable and what data fix it, or what makes them reliable.
 
     Unreliable, in this order: a fallback window (none of the paper's windows gave a clean fit: at a bound of
     the box, unsettled or one-sided), a primary window given by hand that is not clean, chi2/n > 2, a grid
-    search that found a lower minimum; and two rules about the data themselves:
+    search that found a lower minimum; and three rules about the data themselves:
 
     - the points are too noisy: the primary window's median e_Y/Y exceeds :data:`MAX_RELATIVE_ERROR`
       (fewer than about 20 runs per point), where the chi^2 in ln Y is no longer a chi^2;
+    - the estimates drift with L_min (without a kept correction): one of them moves by more than
+      :data:`MAX_DRIFT_Z` combined standard deviations from the primary window to a clean one with a larger
+      L_min at the same X_max (:func:`lmin_drift`);
     - nu is not measured: its reported 68 % interval (``ci68``) reaches an end of the search box, i.e. the data
       do not bound nu even at one standard deviation. Sigma_c is defined by how the sizes' curves fan out
       (L^(1/nu)); when nu is free to reach the box (curves that barely fan out, nu = 4) the data cannot place
@@ -337,6 +379,15 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
             f"the points are too noisy for the fit's chi^2: the window's median point has e_Y/Y = "
             f"{rel:.2g} (about {1.0 / rel**2:.0f} runs), and ln Y is Gaussian with that error only from about 20 "
             f"runs per point (e_Y/Y <= {MAX_RELATIVE_ERROR:.2g}): measure at least 20 runs per point"
+        )
+    moved = None if chk.correction_kept else lmin_drift(chk.drift, float(prim.L_min), d.L[d.valid])
+    if moved is not None and abs(moved[1]) > MAX_DRIFT_Z:
+        n, z, L0, v0, L1, v1 = moved
+        return False, (
+            f"the estimates drift with L_min: {n} {v0:.4g} at L >= {L0:g}, {v1:.4g} at L >= {L1:g} ({abs(z):.2g} "
+            f"combined standard deviations, more than {MAX_DRIFT_Z:g}), so the smallest sizes are not yet in the "
+            "scaling regime or a correction to scaling matters: add larger sizes, or fit with --l-min "
+            f"{L1:g} or --correction always"
         )
     nu_box = inp.bounds[1]
     low, high = _reaches(ci68.get("nu"), nu_box)
