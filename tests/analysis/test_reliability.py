@@ -1,14 +1,16 @@
-"""The reliability rules about the data (issue 29): too few runs per point, nu not bounded at 68 %.
+"""The reliability rules about the data (issue 29): too few runs per point, estimates that drift with L_min,
+nu not bounded at 68 %.
 
 The threshold of the first rule is stated as a property of exponential runs, checked here; the rules
 themselves on fits whose data break exactly one of them.
 """
 
 import numpy as np
+import pandas as pd
 
 from grainshear.analysis import fit_critical
 from grainshear.analysis.calibration import CASES, draw
-from grainshear.analysis.checks import MAX_RELATIVE_ERROR
+from grainshear.analysis.checks import MAX_DRIFT_Z, MAX_RELATIVE_ERROR, lmin_drift
 from grainshear.analysis.synthetic import synthetic_points
 
 FAST = {"n_bootstrap": 0, "collapse_check": False, "grid": False}
@@ -55,3 +57,49 @@ def test_nu_not_bounded_at_68_percent_is_not_reliable():
     # the paper's design, 200 runs per point: nu bounded, reliable
     r = fit_critical(synthetic_points(seed=1), **FAST)
     assert r.reliable, r.reliability
+
+
+def _drift_table(rows):
+    cols = {"L_min": [], "status": []}
+    for n in ("sigma_c", "nu", "beta_over_nu"):
+        cols[n], cols[f"{n}_err"] = [], []
+    for L_min, status, bn, bn_err in rows:
+        cols["L_min"].append(L_min)
+        cols["status"].append(status)
+        for n, v, e in (("sigma_c", 0.11, 0.005), ("nu", 1.8, 0.2), ("beta_over_nu", bn, bn_err)):
+            cols[n].append(v)
+            cols[f"{n}_err"].append(e)
+    return pd.DataFrame(cols)
+
+
+def test_the_l_min_drift_is_the_largest_move_in_combined_standard_deviations():
+    t = _drift_table(
+        [(10, "ok", 0.80, 0.03), (14, "ok", 0.70, 0.04), (20, "ok", 0.62, 0.06), (28, "fail", 0, 1)]
+    )
+    name, z, L0, v0, L1, v1 = lmin_drift(t, 10, sizes=[10, 14, 20, 28, 40])
+    assert (name, L0, L1) == ("beta_over_nu", 10, 20) and (v0, v1) == (0.80, 0.62)
+    assert np.isclose(z, (0.62 - 0.80) / np.hypot(0.03, 0.06))  # -2.68: beyond MAX_DRIFT_Z
+    assert abs(z) > MAX_DRIFT_Z
+    # a window that keeps fewer than three sizes does not count, nor one that is not clean
+    name, z, *_, L1, _ = lmin_drift(t, 10, sizes=[10, 14, 20, 28])
+    assert L1 == 14 and np.isclose(z, -0.10 / 0.05)
+    assert lmin_drift(t, 28) is None and lmin_drift(t, 40) is None
+
+
+def test_a_fit_whose_estimates_drift_with_l_min_is_not_reliable_and_says_so():
+    # Y (1 + 2/L) over L = 5-80 (the calibration's wide_corr case): the uncorrected fit drifts with L_min in
+    # about half of the draws; every draw whose drift exceeds the threshold is not reliable, and where no
+    # earlier rule speaks first the sentence is the drift's, with what to do
+    case = CASES["wide_corr"]
+    said = 0
+    for seed in range(4, 8):
+        f = fit_critical(draw(case, 7000 + seed), **FAST)
+        kept = bool(f.correction and f.correction.get("decision", {}).get("kept"))
+        w = f.windows
+        m = lmin_drift(w[np.isclose(w["X_max"], f.X_max)], f.L_min, case.L)
+        if not kept and m is not None and abs(m[1]) > MAX_DRIFT_Z:
+            assert not f.reliable, f.reliability
+            if "drift with L_min" in f.reliability:
+                assert "--l-min" in f.reliability and "--correction always" in f.reliability
+                said += 1
+    assert said >= 1
