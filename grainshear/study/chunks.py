@@ -18,9 +18,11 @@ from ..atomic import atomic_path
 from ..errors import ParameterError
 from ..sweep import load_results
 
-__all__ = ["chunk_files", "chunked_task_ids", "write_chunk"]
+__all__ = ["TABLE_SUFFIXES", "chunk_files", "chunked_task_ids", "write_chunk"]
 
 _PART = re.compile(r"^part-(\d{4,})\.csv\.gz$")
+#: the names of merge sources that are run tables (``source`` of a merged run): their runs are not chunked again
+TABLE_SUFFIXES = (".csv", ".csv.gz")
 
 
 def chunk_files(folder) -> list:
@@ -49,8 +51,11 @@ def write_chunk(out, folder, geometry: str | None = None) -> tuple[str | None, i
     Returns
     -------
     (path of the new chunk or None when every finished run is already chunked, number of runs written).
-    Failed runs are not written (a later session runs them again). Every stored row is written (each run
-    under each cap it was run with), with its parameter columns, so the chunk merges without a study file.
+    Failed runs are not written (a later session runs them again), nor runs merged in from a run table (their
+    ``source`` ends in .csv or .csv.gz: that table holds them, e.g. another study's committed runs that this
+    one started from); runs merged from another results directory are written. Every stored row is written
+    (each run under each cap it was run with), with its parameter columns, so the chunk merges without a
+    study file.
     """
     folder = os.fspath(folder)
     if os.path.exists(folder) and not os.path.isdir(folder):
@@ -59,6 +64,8 @@ def write_chunk(out, folder, geometry: str | None = None) -> tuple[str | None, i
     if geometry is not None:
         df = df[df.geometry == geometry]
     df = df[df.status != "failed"]
+    if "source" in df:  # runs merged in from a run table are committed already, in that table
+        df = df[~df["source"].fillna("").astype(str).str.endswith(TABLE_SUFFIXES)]
     done = chunked_task_ids(folder) if os.path.isdir(folder) else set()
     new = df[~df.task_id.astype(str).isin(done)]
     if new.empty:

@@ -23,7 +23,9 @@ The rules (:func:`merge`):
 - Everything is written in one SQLite transaction under DEST's lock (a new DEST is built beside it and moved
   into place): a merge killed at any moment leaves DEST as it was or fully merged.
 - Provenance per run: ``source`` (the source's name: its file or directory name, never a path), ``merged_at``
-  and ``version`` (the grainshear version that computed the run, where the source says).
+  and ``version`` (the grainshear version that computed the run, where the source says). A run that was
+  merged before keeps its first source and time, so ``grainshear export --chunks`` can tell the runs that a
+  committed run table already holds (:func:`~grainshear.study.chunks.write_chunk`).
 
 A sweep started on DEST afterwards runs only the runs it still lacks.
 """
@@ -516,6 +518,10 @@ def _insert(store: Store, chosen: dict, origin: dict, ident: dict | None) -> Non
             tasks.append((tid, r["prep_id"], p["geometry"], int(p.get("dim", 2)), int(p["L"]), float(p["sigma"]),
                           r["seed"], to_json(p), session, identity.run_key(p, r["seed"])))  # fmt: skip
             row = dict(r["result"], session=session, source=origin[tid], merged_at=now)
+            first = r["result"].get("source")
+            if isinstance(first, str) and first:  # merged before: the run keeps where it first came from
+                at = r["result"].get("merged_at")
+                row["source"], row["merged_at"] = first, at if isinstance(at, float) and at == at else now
             row.setdefault("finished_at", now)
             if row.get("finished_at") is None:
                 row["finished_at"] = now
