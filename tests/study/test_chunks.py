@@ -7,29 +7,17 @@ import os
 import pathlib
 
 import pandas as pd
-import pytest
 
 from grainshear.cli import main
 from grainshear.study.chunks import chunk_files, write_chunk
 from grainshear.study.merge import merge
 from grainshear.sweep import load_results, run_sweep
 
-from ..sweep.conftest import study_text
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    from grainshear.sweep import local_cluster
-
-    c = local_cluster(1)
-    yield c
-    c.close()
+from .conftest import study_file
 
 
 def _study(tmp_path, name, **kw):
-    path = tmp_path / f"{name}.toml"
-    path.write_text(study_text(L=(5,), sigma=(0.05, 0.15), **kw))
-    return str(path)
+    return study_file(tmp_path, name, L=(5,), sigma=(0.05, 0.15), **kw)
 
 
 def _ids(path) -> set:

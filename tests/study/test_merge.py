@@ -24,23 +24,13 @@ from grainshear.sweep.identity import run_key
 from grainshear.sweep.layout import db_path
 
 from ..sweep.conftest import study_text
+from .conftest import study_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    from grainshear.sweep import local_cluster
-
-    c = local_cluster(1)
-    yield c
-    c.close()
-
-
 def _study(tmp_path, name, **kw):
-    path = tmp_path / f"{name}.toml"
-    path.write_text(study_text(**kw))
-    return str(path)
+    return study_file(tmp_path, name, **kw)
 
 
 def _values(out) -> pd.Series:
