@@ -21,7 +21,8 @@ The rules (:func:`merge`):
   them from ``study`` (a study file); either way each row's task_id is computed again from them and must
   match, so a table cannot be merged under parameters it was not made with.
 - Everything is written in one SQLite transaction under DEST's lock (a new DEST is built beside it and moved
-  into place): a merge killed at any moment leaves DEST as it was or fully merged.
+  into place): a merge killed at any moment leaves DEST as it was or fully merged, and the next merge into
+  DEST removes the build folder a killed one left.
 - Provenance per run: ``source`` (the source's name: its file or directory name, never a path), ``merged_at``
   and ``version`` (the grainshear version that computed the run, where the source says). A run that was
   merged before keeps its first source and time, so ``grainshear export --chunks`` can tell the runs that a
@@ -455,6 +456,25 @@ def merge(dest, sources, study=None, other=None, progress=None) -> MergeSummary:
     return summary
 
 
+def _remove_stale_builds(parent: str, name: str) -> None:
+    """Remove the build folders that killed merges into ``name`` left in ``parent`` (their process is gone)."""
+    prefix = f".{name}.merging-"
+    try:
+        entries = os.listdir(parent)
+    except OSError:
+        return
+    for entry in entries:
+        pid = entry[len(prefix):]
+        if not entry.startswith(prefix) or not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(os.path.join(parent, entry), ignore_errors=True)
+        except OSError:
+            pass  # alive under another user: not ours to remove
+
+
 def _write(dest: str, sources: list, ident: dict | None) -> dict:
     """Write the runs of ``sources`` into ``dest`` in one transaction; {source name: (added, present)}."""
     new = not os.path.isfile(layout.db_path(dest))
@@ -465,6 +485,7 @@ def _write(dest: str, sources: list, ident: dict | None) -> dict:
             os.makedirs(parent, exist_ok=True)
         except OSError as exc:
             raise MergeError(f"DEST {_name(dest)}: cannot create its folder ({exc.strerror})") from exc
+        _remove_stale_builds(parent, _name(dest))
         target = os.path.join(parent, f".{_name(dest)}.merging-{os.getpid()}")
         shutil.rmtree(target, ignore_errors=True)
         os.makedirs(target)

@@ -238,8 +238,6 @@ def test_sigkill_mid_merge_leaves_dest_whole(tmp_path):
         assert _results(dest) == n
         got = load_results(dest).set_index("task_id").gamma_ms
         np.testing.assert_array_equal(got.loc[df.task_id].values, df.gamma_ms.values)
-        leftovers = [f for f in os.listdir(tmp_path) if ".merging-" in f]
-        assert (
-            not leftovers or not existing
-        )  # a killed new DEST may leave its build folder, never DEST half made
+        # the merge that completed DEST removed the build folder the killed one left
+        assert [f for f in os.listdir(tmp_path) if f.startswith(f".{dest.name}.merging-")] == []
     assert run_key(spec.statepoints()[0].params, 0)  # the identity is computable for every run
