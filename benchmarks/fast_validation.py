@@ -28,19 +28,22 @@ from grainshear import __version__
 from grainshear.sweep import SweepSpec, load_results, run_sweep
 
 FAST = {"finish": "fire", "placement": "pushed", "phi0": 0.6, "fire_switch_prepare": 1.0, "dt_factor": 0.4}
+#: the settings compared with the spec's: "fast" (the large study's first batches), "dt" (the larger time step
+#: alone, the spec's preparation and damped dynamics otherwise)
+SETTINGS = {"spec": {}, "fast": FAST, "dt": {"dt_factor": 0.4}}
 SIGMA = (0.10, 0.12)
 CAP = {"strain_cap": 2.0}
 
 
-def study(setting: str, Ls, runs: int) -> SweepSpec:
-    params = {**CAP, **(FAST if setting == "fast" else {})}
+def study(setting: str, Ls, runs: int, sigmas=SIGMA) -> SweepSpec:
+    params = {**CAP, **SETTINGS[setting]}
     return SweepSpec.from_dict(
         {
             "name": f"fastval-{setting}",
             "geometry": "shear",
             "dim": 2,
             "L": list(Ls),
-            "sigma": list(SIGMA),
+            "sigma": list(sigmas),
             "runs": int(runs),
             "base_seed": 20_000,
             "params": params,
@@ -54,26 +57,33 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--L", type=int, nargs="+", default=[20])
     ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument("--settings", nargs="+", default=["fast"], choices=[s for s in SETTINGS if s != "spec"],
+                    help="the settings compared with the spec's (default: fast)")  # fmt: skip
+    ap.add_argument("--sigma", type=float, nargs="+", default=list(SIGMA))
     ap.add_argument("--analyse-only", action="store_true")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
-    dirs = {s: os.path.join(args.out, s) for s in ("spec", "fast")}
+    dirs = {s: os.path.join(args.out, s) for s in ("spec", *args.settings)}
     if not args.analyse_only:
         for rounds in sorted({min(50, args.runs), args.runs}):  # a stopped validation has balanced ensembles
-            for s in ("fast", "spec"):
-                run_sweep(study(s, args.L, rounds), dirs[s], workers=args.workers)
-    ref, alt = (load_results(dirs[s]) for s in ("spec", "fast"))
-    res = {"version": __version__, "fast": FAST, "cap": CAP, "points": []}
-    for (L, sigma), a in ref.groupby(["L", "sigma"]):
-        b = alt[(alt.L == L) & (alt.sigma == sigma)]
-        a, b = a[a.status != "failed"], b[b.status != "failed"]
-        if len(a) and len(b):
-            res["points"].append({"L": int(L), "sigma": float(sigma), **compare_point(a, b, "gamma_ms")})
+            for s in (*args.settings, "spec"):
+                run_sweep(study(s, args.L, rounds, args.sigma), dirs[s], workers=args.workers)
+    ref = load_results(dirs["spec"])
+    res = {"version": __version__, "fast": FAST, "settings": {s: SETTINGS[s] for s in args.settings}, "cap": CAP,
+           "points": []}  # fmt: skip
+    for setting in args.settings:
+        alt = load_results(dirs[setting])
+        for (L, sigma), a in ref.groupby(["L", "sigma"]):
+            b = alt[(alt.L == L) & (alt.sigma == sigma)]
+            a, b = a[a.status != "failed"], b[b.status != "failed"]
+            if len(a) and len(b):
+                res["points"].append({"setting": setting, "L": int(L), "sigma": float(sigma),
+                                      **compare_point(a, b, "gamma_ms")})  # fmt: skip
     for p in res["points"]:
         r, f = p["ref"], p["alt"]
-        print(f"L = {p['L']}, Sigma = {p['sigma']:g}: spec {r['n']} runs <gamma_ms> {r['mean']:.4g} +- {r['err']:.2g}, "
-              f"fast {f['n']} runs {f['mean']:.4g} +- {f['err']:.2g}; pull {p['mean_pull']:+.2f}, KS p {p['ks_p']:.2g}, "
-              f"AD p {p['ad_p']}")  # fmt: skip
+        print(f"{p['setting']}, L = {p['L']}, Sigma = {p['sigma']:g}: spec {r['n']} runs <gamma_ms> {r['mean']:.4g} "
+              f"+- {r['err']:.2g}, {p['setting']} {f['n']} runs {f['mean']:.4g} +- {f['err']:.2g}; pull "
+              f"{p['mean_pull']:+.2f}, KS p {p['ks_p']:.2g}, AD p {p['ad_p']}")  # fmt: skip
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)

@@ -33,6 +33,7 @@ import time
 
 from ..errors import ParameterError
 from ..params import GEOMETRIES, PREPARATION_FIELDS, describe, fast_settings, params_class, params_from_dict
+from ..params.checks import Choice
 from .args import add_json_flag, add_quiet_flag, add_seed, note
 
 #: the fields with flags of their own (above the generated ones)
@@ -65,7 +66,9 @@ def _param_fields() -> dict:
             else:
                 parts.append(", ".join(f"{t} ({g})" for g, t in texts.items()))
         only = "" if len(by_geom) == len(GEOMETRIES) else f" [{', '.join(by_geom)} only]"
-        typ = float if first.default is None else type(first.default)
+        typ = type(first.default) if first.default is not None else (
+            str if isinstance(first.metadata.get("check"), Choice) else float
+        )
         metavar = {int: "N", float: "X", str: "NAME"}.get(typ, "X")
         out[name] = (typ, metavar, ("; ".join(parts) + only).replace("%", "%%"))
     return out

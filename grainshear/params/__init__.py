@@ -68,6 +68,8 @@ LATER_FIELDS = {
     "friction": 0.0,
     "kt_ratio": KT_RATIO,
     "rot_drag": 1.0,
+    "prepare_dt_factor": None,
+    "prepare_finish": None,
 }
 
 

@@ -111,6 +111,13 @@ class ModelParams:
     fire_switch_prepare: float = param(
         0.1, "residual below which the preparation is handed to FIRE", "p D^(d-1)", Real(0.0, lo_open=True)
     )
+    prepare_dt_factor: float | None = param(
+        None, "time step of the preparation in units of sqrt(m/K') (None: dt_factor)", "",
+        Real(0.0, 1.0, lo_open=True, allow_none=True),
+    )  # fmt: skip
+    prepare_finish: str | None = param(
+        None, "how the preparation's last relaxation ends (None: finish)", "", Choice((*FINISHES, None)),
+    )  # fmt: skip
     placement: str = param(
         "rsa",
         "initial placement: random sequential addition, or random centres pushed apart (O(N), dense)",
@@ -189,6 +196,18 @@ class ModelParams:
     def v_tol_value(self) -> float:
         """The MS speed tolerance actually used: ``v_tol``, or ``F_tol`` where it is None."""
         return self.F_tol if self.v_tol is None else self.v_tol
+
+    def preparation(self):
+        """The parameters the Sigma = 0 preparation runs with: ``dt_factor`` and ``finish`` replaced by
+        ``prepare_dt_factor`` and ``prepare_finish`` where those are given (a preparation of the spec's
+        dynamics under a faster drive, say), the two then left at None. Units: D = m = p = 1."""
+        if self.prepare_dt_factor is None and self.prepare_finish is None:
+            return self
+        return self.replace(
+            dt_factor=self.dt_factor if self.prepare_dt_factor is None else self.prepare_dt_factor,
+            finish=self.finish if self.prepare_finish is None else self.prepare_finish,
+            prepare_dt_factor=None, prepare_finish=None,
+        )  # fmt: skip
 
     def replace(self, **changes):
         """A copy with some fields changed (checked again)."""

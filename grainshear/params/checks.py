@@ -108,4 +108,4 @@ class Choice:
         return check_choice(name, value, self.choices)
 
     def describe(self) -> str:
-        return "one of " + ", ".join(self.choices)
+        return "one of " + ", ".join(map(str, self.choices))

@@ -40,7 +40,8 @@ class RiverbedParams(ModelParams):
         "L", "sigma", "H", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "delta_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
         "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "placement", "protocol",
-        "sigma_step", "friction", "kt_ratio", "rot_drag", "geometry",
+        "sigma_step", "friction", "kt_ratio", "rot_drag", "prepare_dt_factor", "prepare_finish",
+        "geometry",
     )  # fmt: skip
 
     # the shared fields whose default or range differ here (they keep their place and their help)

@@ -54,7 +54,8 @@ class ShearParams(ModelParams):
         "dim", "L", "sigma", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "strain_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
         "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "placement", "protocol",
-        "sigma_step", "friction", "kt_ratio", "rot_drag", "geometry",
+        "sigma_step", "friction", "kt_ratio", "rot_drag", "prepare_dt_factor", "prepare_finish",
+        "geometry",
     )  # fmt: skip
 
     dim: int = param(2, "dimension", "", Int(2, 3))

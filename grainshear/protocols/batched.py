@@ -156,6 +156,7 @@ def prepare_batch(
     """
     from ..engine.batched.stepper import Job, default_device
 
+    params = params.preparation()
     check_batched(params)
     if slots is not None and (isinstance(slots, bool) or int(slots) < 1):
         raise ParameterError(f"slots must be an integer >= 1 or None (got {slots!r})")

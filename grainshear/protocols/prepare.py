@@ -17,8 +17,10 @@ from .stages import drain, finisher_for, iter_stage
 def iter_prepare(params, seed: int, block_steps: int | None = None, checkpoint=None):
     """Generator form of :func:`prepare_packing`: yields Progress per block, returns a PrepareResult.
 
-    ``checkpoint``: a :class:`~.checkpoint.Checkpoint`, or None (see :func:`.stages.iter_stage`).
+    ``checkpoint``: a :class:`~.checkpoint.Checkpoint`, or None (see :func:`.stages.iter_stage`). The
+    preparation runs with ``params.preparation()`` (its own time step and finish where they are given).
     """
+    params = params.preparation()
     geom = get_geometry(params.geometry)
     initial = geom.initial_packing(params, seed)
     sim = simulation_for(initial, geom.engine_config(params, initial, driven=False))

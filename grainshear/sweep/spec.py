@@ -121,12 +121,15 @@ def task_id(params: dict, seed: int) -> str:
 
 
 def prep_params(params):
-    """The parameters of the Sigma = 0 preparation of ``params``: every drive-only field set to its default.
+    """The parameters of the Sigma = 0 preparation of ``params``: the preparation's own time step and finish
+    (``params.preparation()``), every drive-only field set to its default.
 
-    Runs that differ only in drive-only fields (:data:`DRIVE_ONLY`) therefore share one preparation.
+    Runs that differ only in drive-only fields (:data:`DRIVE_ONLY`) therefore share one preparation, and a run
+    whose ``prepare_dt_factor`` and ``prepare_finish`` name another study's ``dt_factor`` and ``finish`` has
+    that study's preparations.
     """
     defaults = {f.name: f.default for f in dataclasses.fields(params) if f.init and f.name in DRIVE_ONLY}
-    return params.replace(**defaults)
+    return params.preparation().replace(**defaults)
 
 
 def prep_id(params, seed: int) -> str:

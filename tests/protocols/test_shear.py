@@ -127,6 +127,19 @@ def test_dt_halved_same_gamma_ms():
     assert g2 == pytest.approx(g1, rel=1e-6)
 
 
+def test_a_preparation_with_its_own_dt_and_finish_is_that_preparation_bit_for_bit():
+    """prepare_dt_factor and prepare_finish: the preparation is the one dt_factor and finish would give, and
+    the drive keeps its own (here the fast drive on the spec's preparation)."""
+    spec = ShearParams(dim=2, L=6, sigma=0.1)
+    mixed = spec.replace(dt_factor=0.4, finish="fire", prepare_dt_factor=0.1, prepare_finish="damped")
+    a, b = prepare_packing(spec, 5), prepare_packing(mixed, 5)
+    assert a.packing.equals(b.packing) and a.steps == b.steps
+    fast = run_once(mixed, 5)
+    assert fast.initial.equals(a.packing)
+    assert fast.steps == shear_to_ms(a.packing, spec.replace(dt_factor=0.4, finish="fire")).steps
+    assert fast.steps < shear_to_ms(a.packing, spec).steps  # the larger time step took fewer steps
+
+
 def test_strain_cap_censors_with_strain_so_far():
     params, res = sheared(2, 7, 0.1, 1)
     assert not res.censored and res.converged

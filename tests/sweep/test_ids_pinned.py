@@ -101,3 +101,14 @@ def test_to_dict_keys_and_order_unchanged():
         "linear",
         1.4,
     )
+
+
+@pytest.mark.parametrize(("params", "tid", "pid"), PINNED)
+def test_a_drive_with_its_own_preparation_settings_names_the_preparation_they_give(params, tid, pid):
+    """prepare_dt_factor and prepare_finish (a later field pair) at their default None leave ids alone; set,
+    they give the run the preparation of the run whose dt_factor and finish they name."""
+    p = params_from_dict(params)
+    assert task_id(p.replace(prepare_dt_factor=None, prepare_finish=None).to_dict(), 1001) == tid
+    q = p.replace(dt_factor=0.37, finish="fire", prepare_dt_factor=p.dt_factor, prepare_finish=p.finish)
+    assert prep_id(q, 1001) == pid
+    assert task_id(q.to_dict(), 1001) not in (tid, task_id(p.replace(dt_factor=0.37).to_dict(), 1001))
