@@ -128,8 +128,16 @@ def analyse(out: str, L: int, sigma: float) -> dict:
 
     def cmp(what, a, b, same_packings):
         if a in runs and b in runs:
-            c = {"what": what, "a": "{} preparation, {} drive".format(*a), "b": "{} preparation, {} drive".format(*b),
-                 **{k: v for k, v in compare_point(runs[a], runs[b], "gamma_ms").items() if k not in ("ref", "alt")}}
+            c = {
+                "what": what,
+                "a": "{} preparation, {} drive".format(*a),
+                "b": "{} preparation, {} drive".format(*b),
+                **{
+                    k: v
+                    for k, v in compare_point(runs[a], runs[b], "gamma_ms").items()
+                    if k not in ("ref", "alt")
+                },
+            }
             if same_packings:
                 c["paired"] = paired(runs[a], runs[b])
             res["comparisons"].append(c)  # fmt: skip

@@ -29,8 +29,14 @@ from grainshear.sweep import SweepSpec, load_results, run_sweep
 
 FAST = {"finish": "fire", "placement": "pushed", "phi0": 0.6, "fire_switch_prepare": 1.0, "dt_factor": 0.4}
 #: the settings compared with the spec's: "fast" (the large study's first batches), "dt" (the larger time step
-#: alone, the spec's preparation and damped dynamics otherwise)
-SETTINGS = {"spec": {}, "fast": FAST, "dt": {"dt_factor": 0.4}}
+#: alone, the spec's placement and damped dynamics otherwise), "fireprep" (the larger time step and the FIRE
+#: finish, the spec's placement: the FIRE finish's preparation from a residual of 0.1)
+SETTINGS = {
+    "spec": {},
+    "fast": FAST,
+    "dt": {"dt_factor": 0.4},
+    "fireprep": {"dt_factor": 0.4, "finish": "fire"},
+}
 SIGMA = (0.10, 0.12)
 CAP = {"strain_cap": 2.0}
 

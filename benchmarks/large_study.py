@@ -2,6 +2,9 @@
 
     python benchmarks/large_study.py --work WORK [--extra RESULTS_DIR ...] [--bootstrap 200]
 
+``--study shear2d-specprep`` does the same for the study with the spec's preparation (its own chunks, design,
+``report-specprep/`` and ``tables-specprep/``; no medium runs: their preparations are the fast ones).
+
 Folds into ``WORK/sweeps/shear2d`` (a results directory; merging is idempotent) the medium study's committed 2D
 runs (docs/results/medium/runs/shear2d.csv.gz, with its study file), every committed chunk of the large
 study (docs/results/large/runs/shear2d/part-*.csv.gz) and any ``--extra`` results directory (a batch still
@@ -42,6 +45,13 @@ from grainshear.sweep import SweepSpec, load_results
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LARGE = os.path.join(ROOT, "docs", "results", "large")
 MEDIUM = os.path.join(ROOT, "docs", "results", "medium")
+#: the large study's two studies: "shear2d" (the fast settings, merged with the medium study's runs) and
+#: "shear2d-specprep" (the spec's preparation under the fast drive: studies/shear2d-specprep.toml says why);
+#: each with its chunks (runs/NAME), its whole design (studies/NAME.toml), its report and its tables
+STUDIES = {
+    "shear2d": {"medium": True, "report": "report", "tables": "tables"},
+    "shear2d-specprep": {"medium": False, "report": "report-specprep", "tables": "tables-specprep"},
+}
 
 
 def predicted_vs_achieved(fit, runs: pd.DataFrame) -> pd.DataFrame:
@@ -69,27 +79,31 @@ def main(argv=None) -> int:
     ap.add_argument("--work", required=True, help="a folder outside the checkout for the merged results")
     ap.add_argument("--extra", nargs="*", default=[], help="results directories of batches not yet committed")
     ap.add_argument("--bootstrap", type=int, default=200)
+    ap.add_argument("--study", choices=sorted(STUDIES), default="shear2d")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    dest = os.path.join(args.work, "sweeps", "shear2d")
-    s = merge(dest, [os.path.join(MEDIUM, "runs", "shear2d.csv.gz")],
-              study=os.path.join(MEDIUM, "studies", "shear2d.toml"))  # fmt: skip
-    print(f"medium: {s.added} added, {s.present} already there")
-    chunks = os.path.join(LARGE, "runs", "shear2d")
+    name, where = args.study, STUDIES[args.study]
+    dest = os.path.join(args.work, "sweeps", name)
+    if where["medium"]:
+        s = merge(dest, [os.path.join(MEDIUM, "runs", "shear2d.csv.gz")],
+                  study=os.path.join(MEDIUM, "studies", "shear2d.toml"))  # fmt: skip
+        print(f"medium: {s.added} added, {s.present} already there")
+    chunks = os.path.join(LARGE, "runs", name)
     sources = ([chunks] if chunk_files(chunks) else []) + list(args.extra)
     if sources:
         s = merge(dest, sources)
         print(
             f"large: {s.added} added, {s.present} already there ({', '.join(x['name'] for x in s.sources)})"
         )
-    spec = SweepSpec.from_toml(os.path.join(LARGE, "studies", "shear2d.toml"))
+    spec = SweepSpec.from_toml(os.path.join(LARGE, "studies", f"{name}.toml"))
     a = analyse_study(spec, dest, "shear2d", n_bootstrap=args.bootstrap)
     plan = {"shear2d": more_data(spec, dest)}
     rep = build_report(
         {"shear2d": a},
-        os.path.join(LARGE, "report"),
+        os.path.join(LARGE, where["report"]),
         scale="large",
-        command="python benchmarks/large_study.py --work WORK" + "".join(" --extra DIR" for _ in args.extra),
+        command=f"python benchmarks/large_study.py --work WORK --study {name}"
+        + "".join(" --extra DIR" for _ in args.extra),
         version=__version__,
         revision=source_revision(),
         paper=paper_values(),
@@ -98,13 +112,13 @@ def main(argv=None) -> int:
         plan=plan,
     )
     print(f"report: {os.path.relpath(rep.index_html, ROOT)}")
-    tables = os.path.join(LARGE, "tables")
+    tables = os.path.join(LARGE, where["tables"])
     os.makedirs(tables, exist_ok=True)
     runs = load_results(dest, params=False)
     shape = shape_table(runs)
     shape.to_csv(os.path.join(tables, "shape.csv"), index=False)
     shape_crossover(shape).to_csv(os.path.join(tables, "shape_crossover.csv"), index=False)
-    shape_figure(shape, os.path.join(LARGE, "report", "figures", "shape_q10"))
+    shape_figure(shape, os.path.join(LARGE, where["report"], "figures", "shape_q10"))
     summary = {"runs": int(len(runs)), "per_L": {str(k): int(v) for k, v in runs.groupby("L").size().items()},
                "cpu_hours": float(pd.to_numeric(runs.get("cpu_seconds"), errors="coerce").sum() / 3600.0),
                "plan": plan["shear2d"], "paper_errors": paper_errors("shear", 2)}  # fmt: skip

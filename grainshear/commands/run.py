@@ -66,8 +66,10 @@ def _param_fields() -> dict:
             else:
                 parts.append(", ".join(f"{t} ({g})" for g, t in texts.items()))
         only = "" if len(by_geom) == len(GEOMETRIES) else f" [{', '.join(by_geom)} only]"
-        typ = type(first.default) if first.default is not None else (
-            str if isinstance(first.metadata.get("check"), Choice) else float
+        typ = (
+            type(first.default)
+            if first.default is not None
+            else (str if isinstance(first.metadata.get("check"), Choice) else float)
         )
         metavar = {int: "N", float: "X", str: "NAME"}.get(typ, "X")
         out[name] = (typ, metavar, ("; ".join(parts) + only).replace("%", "%%"))

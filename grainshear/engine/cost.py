@@ -172,7 +172,10 @@ def fast_kind(geometry: str, dim: int) -> str:
 
 
 def prepare_kind(params) -> str:
-    """The kind of preparation ``params`` make: "fast" (pushed placement), "fire" or "spec"."""
+    """The kind of preparation ``params`` make: "fast" (pushed placement), "fire" or "spec" (judged on
+    ``params.preparation()``, the dynamics the preparation runs with)."""
+    if hasattr(params, "preparation"):
+        params = params.preparation()
     if getattr(params, "placement", "rsa") == "pushed":
         return "fast"
     return "fire" if getattr(params, "finish", "damped") == "fire" else "spec"

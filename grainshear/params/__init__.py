@@ -38,6 +38,7 @@ __all__ = [
     "LATER_FIELDS",
     "PLACEMENTS",
     "PLATE_CHECKS",
+    "PREPARATIONS",
     "PREPARATION_FIELDS",
     "PROTOCOLS",
     "ModelParams",
@@ -54,7 +55,7 @@ __all__ = [
 ]
 
 #: the fields of the fast settings that act only on the preparation (dropped when a prepared packing is given)
-PREPARATION_FIELDS = ("phi0", "placement", "fire_switch_prepare")
+PREPARATION_FIELDS = ("phi0", "placement", "fire_switch_prepare", "prepare_dt_factor", "prepare_finish")
 #: fields added after the first release, with the defaults that leave a run as it was: ids of runs (sweep
 #: task and preparation ids) omit them at these values, so that existing sweeps resume unchanged
 LATER_FIELDS = {
@@ -91,12 +92,15 @@ def params_from_dict(d: dict):
     return cls(**d)
 
 
+#: the preparations the fast settings can keep: the spec's ("spec", the default), the drive's FIRE finish and
+#: time step ("fire"), or the pushed placement at a high phi0 as well ("fast", simple shear; biased at 2D L = 20)
+PREPARATIONS = ("spec", "fire", "fast")
 #: the time step of the fast settings, in units of sqrt(m / K')
 LARGER_DT_FACTOR = 0.4
 
 
 def fast_settings(
-    geometry: str = "shear", dim: int = 2, larger_dt: bool = True, fast_preparation: bool | None = None
+    geometry: str = "shear", dim: int = 2, larger_dt: bool = True, preparation: str = "spec"
 ) -> dict:
     """The fast settings of a geometry, as parameter overrides.
 
@@ -104,20 +108,29 @@ def fast_settings(
       each run's value as the damped dynamics gives it (measured: 100 runs of 2D L = 10 and 20 at Sigma =
       0.12, 32 at L = 10, Sigma = 0.06 and 0.17, 20 of 3D L = 6, 12 riverbed runs at L = 20: none changed
       by more than 3e-7 relative);
-    - the fast preparation (``fast_preparation``; by default in 2D simple shear only):
+    - ``preparation = "spec"`` (the default, every geometry): ``prepare_finish = "damped"`` and, with the larger
+      time step, ``prepare_dt_factor = 0.1``, so that the Sigma = 0 packings are the spec's bit for bit and
+      only the drive is fast. The fast drive on the spec's packings gives the spec's gamma_ms run by run: 198
+      of 200 equal to 1e-3 at 2D L = 20, Sigma = 0.10, mean difference +1.5e-5 +- 1.6e-4, at 1.4 CPU s a run
+      against 8.8 (``benchmarks/cross_drive.py``). The preparation then costs the spec's (13 CPU s at 2D
+      L = 20), shared by every Sigma of a seed in a sweep.
+    - ``preparation = "fast"`` (simple shear; the riverbed's is "fire"), the 2D default until the spec's
+      preparation could be kept under a fast drive:
       ``placement = "pushed"`` (random centres pushed apart, O(N); see :mod:`grainshear.model.placement`)
-      at ``phi0 = 0.6`` in 2D and ``0.45`` in 3D (random sequential addition, O(N^2), cannot place the 3D
-      mixture above 0.3), and ``fire_switch_prepare = 1.0`` (FIRE takes the compression over once the
-      largest net force is below p D^(d-1)). Median steps per preparation: 0.11 of the spec's at 2D L = 20,
-      0.15-0.17 at 3D L = 5-8 (``benchmarks/steps.json``, "preparations"). At 2D L = 20 the Sigma = 0
-      ensemble (phi_ms, z without rattlers, fabric anisotropy) is unchanged within errors against the fast
-      preparation before it (random sequential addition at phi0 0.45, FIRE from a residual of 0.1); in 3D it
-      is not quite: z without rattlers rises by 0.025 +- 0.009 at L = 6 and 0.021 +- 0.007 at L = 8 (and
-      phi_ms falls by 0.0011 +- 0.0005 at L = 8), so 3D keeps the preparation before it (phi0 0.3, random
-      sequential addition) unless ``fast_preparation=True``. 2D simple shear without it keeps phi0 = 0.45.
-      The riverbed keeps its preparation: a bed sedimented from a column at 0.45 is denser (bed packing
-      fraction 0.7432 +- 0.0025 against 0.7297 +- 0.0031 at L = 20, 40 seeds), whereas the FIRE finish
-      leaves it as it was.
+      at ``phi0 = 0.6`` in 2D and ``0.45`` in 3D, ``fire_switch_prepare = 1.0`` (FIRE takes the compression
+      over once the largest net force is below p D^(d-1)), and the drive's FIRE finish and time step. 0.05
+      of the spec's preparation's CPU time at 2D L = 20, but **biased**: its Sigma = 0 packings are looser
+      (phi_ms 0.83771 against 0.83834, 2.6 standard errors, 200 seeds) and at 2D L = 20 its <gamma_ms> is
+      1.20 times the spec's at Sigma = 0.10 (KS p 1.8e-5) and 1.18 times at 0.12
+      (``benchmarks/fast_validation.json``), though it passed at L = 14. In 3D z without rattlers rises by
+      0.021-0.025 at L = 6-8. Use it for exploration, not for numbers.
+    - ``preparation = "fire"``: random sequential addition at the spec's phi0 0.3 with the drive's FIRE
+      finish (from a residual of ``fire_switch_prepare``, 0.1) and time step in the preparation too (2.0 CPU s
+      at 2D L = 20; the 3D default before). It, and the same with dt_factor 0.4 alone
+      (3.0 s), gave <gamma_ms> 4 % and 7 % above the spec's at L = 20, Sigma = 0.10 with 200 seeds (pulls
+      +0.55 and +0.99, KS p 0.22 and 0.04): not rejected at 1 %, not excluded either.
+      The riverbed's bed: FIRE leaves it as it was (bed packing fraction at L = 20, 40 seeds), but the
+      default there too is the spec's preparation.
 
     - the larger time step (``larger_dt``, on by default): ``dt_factor = 0.4``, about 3.7 times fewer steps
       (steps go as dt_factor^-0.92, ``grainshear/data/cost_model.json``), stable (a run at 0.9 still reaches
@@ -136,24 +149,25 @@ def fast_settings(
     Examples
     --------
     >>> sorted(fast_settings("shear", 2).items())
+    [('dt_factor', 0.4), ('finish', 'fire'), ('prepare_dt_factor', 0.1), ('prepare_finish', 'damped')]
+    >>> sorted(fast_settings("shear", 2, preparation="fast").items())
     [('dt_factor', 0.4), ('finish', 'fire'), ('fire_switch_prepare', 1.0), ('phi0', 0.6), ('placement', 'pushed')]
-    >>> fast_settings("shear", 3)
-    {'finish': 'fire', 'dt_factor': 0.4}
-    >>> fast_settings("shear", 3, fast_preparation=True)["placement"]
-    'pushed'
-    >>> fast_settings("riverbed")
-    {'finish': 'fire', 'dt_factor': 0.4}
+    >>> fast_settings("riverbed") == fast_settings("shear", 3)
+    True
     >>> fast_settings("shear", 3, larger_dt=False)
-    {'finish': 'fire'}
+    {'finish': 'fire', 'prepare_finish': 'damped'}
+    >>> fast_settings("shear", 3, preparation="fire")
+    {'finish': 'fire', 'dt_factor': 0.4}
     """
     check_choice("geometry", geometry, GEOMETRIES)
+    check_choice("preparation", preparation, PREPARATIONS)
     out: dict[str, str | float] = {"finish": "fire"}
-    if fast_preparation is None:
-        fast_preparation = geometry == "shear" and dim == 2
-    if geometry == "shear" and fast_preparation:
+    if preparation == "fast" and geometry == "shear":
         out.update(placement="pushed", phi0=0.6 if dim == 2 else 0.45, fire_switch_prepare=1.0)
-    elif geometry == "shear" and dim == 2:
-        out["phi0"] = 0.45
+    elif preparation == "spec":
+        out.update(prepare_finish="damped")
+        if larger_dt:
+            out["prepare_dt_factor"] = 0.1
     if larger_dt:
         out["dt_factor"] = LARGER_DT_FACTOR
     return out

@@ -54,15 +54,18 @@ class HandBack(Exception):  # noqa: N818 - what it does, not an error
         self.stage, self.step, self.path = stage, int(step), path
 
 
-#: the friction fields at the values that leave a run frictionless: left out of identities there, so that the
-#: checkpoints of runs written before they existed still match
-_FRICTIONLESS = {"friction": 0.0, "kt_ratio": 2.0 / 7.0, "rot_drag": 1.0}
+#: the fields added after checkpoints existed, at the values that leave a run as it was (frictionless, prepared
+#: with its own dt and finish): left out of identities there, so that the checkpoints of runs written before
+#: they existed still match
+_LATER_DEFAULTS = {
+    "friction": 0.0, "kt_ratio": 2.0 / 7.0, "rot_drag": 1.0, "prepare_dt_factor": None, "prepare_finish": None,
+}  # fmt: skip
 
 
 def identity(stage: str, params: dict, seed, initial) -> str:
     """The identity of a stage of a run: SHA-256 of its stage name, parameters, seed and initial packing
     (with its spins and contact stretches, for a frictional packing)."""
-    params = {k: v for k, v in params.items() if not (k in _FRICTIONLESS and v == _FRICTIONLESS[k])}
+    params = {k: v for k, v in params.items() if not (k in _LATER_DEFAULTS and v == _LATER_DEFAULTS[k])}
     h = hashlib.sha256()
     h.update(json.dumps({"stage": stage, "params": params, "seed": seed}, sort_keys=True).encode())
     arrays = [initial.pos, initial.diam, initial.vel, initial.plate_pos]

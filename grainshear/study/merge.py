@@ -464,7 +464,7 @@ def _remove_stale_builds(parent: str, name: str) -> None:
     except OSError:
         return
     for entry in entries:
-        pid = entry[len(prefix):]
+        pid = entry[len(prefix) :]
         if not entry.startswith(prefix) or not pid.isdigit():
             continue
         try:

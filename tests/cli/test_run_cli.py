@@ -173,7 +173,8 @@ def test_run_fast(tmp_path, capsys):
     assert d["status"] == "ms"
     assert (
         d["params"]["finish"] == "fire"
-        and d["params"]["phi0"] == 0.6
-        and d["params"]["placement"] == "pushed"
+        and d["params"]["prepare_finish"] == "damped"  # the spec's preparation under the fast drive
+        and d["params"]["prepare_dt_factor"] == 0.1
+        and d["params"]["placement"] == "rsa"
         and d["params"]["dt_factor"] == 0.3
     )

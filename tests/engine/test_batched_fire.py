@@ -27,15 +27,15 @@ from grainshear.engine import fire as fk
 from grainshear.engine.integrate import Simulation
 from grainshear.model.geometry import get_geometry
 from grainshear.model.state import Packing
-from grainshear.params import ShearParams, fast_settings
+from grainshear.params import PREPARATIONS, ShearParams, fast_settings
 from grainshear.protocols import prepare_packing, shear_to_ms
 from grainshear.protocols.batched import check_batched, prepare_batch, shear_batch
 from tests.conftest import DATA
 
 pytest.importorskip("warp")
 
-FAST2 = fast_settings("shear", 2)
-FAST3 = fast_settings("shear", 3)
+FAST2 = fast_settings("shear", 2, preparation="fast")  # the FIRE finish in the preparation too
+FAST3 = fast_settings("shear", 3, preparation="fire")
 
 
 @pytest.fixture(scope="module")
@@ -250,8 +250,8 @@ def test_caps_of_the_host_part_are_the_serial_caps(fast_2d):
 
 def test_the_fast_settings_are_accepted():
     for dim in (2, 3):
-        for fast_preparation in (None, True):
-            fast = fast_settings("shear", dim, fast_preparation=fast_preparation)
+        for preparation in PREPARATIONS:
+            fast = fast_settings("shear", dim, preparation=preparation)
             check_batched(ShearParams(dim=dim, L=5, sigma=0.1, **fast))
 
 

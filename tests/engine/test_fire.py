@@ -151,7 +151,7 @@ def test_fast_preparation_keeps_the_sigma0_ensemble(dim, L):
     from grainshear.measure import measure_packing
 
     plain = ShearParams(dim=dim, L=L)
-    fast = plain.replace(**fast_settings("shear", dim, fast_preparation=True))
+    fast = plain.replace(**fast_settings("shear", dim, preparation="fast"))
     assert fast.placement == "pushed"
     rows = {"plain": [], "fast": []}
     for seed in range(40):
@@ -172,7 +172,7 @@ def test_fast_preparation_keeps_the_riverbed_bed():
     seeds, within three standard errors) in fewer steps; a denser start (phi0 0.45) would make it denser, so
     the riverbed keeps phi0 = 0.3."""
     plain = RiverbedParams(L=20)
-    fast = plain.replace(**fast_settings("riverbed", 2))
+    fast = plain.replace(**fast_settings("riverbed", 2, preparation="fire"))
     assert fast.phi0 == plain.phi0
     rows = {"plain": [], "fast": []}
     geom = get_geometry("riverbed")

@@ -27,7 +27,9 @@ K = 1000.0
 
 @functools.cache
 def _prepared(dim: int, L: int, seed: int = 1) -> Packing:
-    params = ShearParams(dim=dim, L=L, **fast_settings("shear", dim))
+    params = ShearParams(
+        dim=dim, L=L, **fast_settings("shear", dim, preparation="fast" if dim == 2 else "fire")
+    )
     return prepare_packing(params, seed).packing
 
 

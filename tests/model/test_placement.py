@@ -102,7 +102,7 @@ def test_too_dense_is_a_clear_error():
 
 @pytest.mark.parametrize(("dim", "L"), [(2, 6), (3, 4)])
 def test_geometry_uses_the_placement(dim, L):
-    p = ShearParams(dim=dim, L=L, **fast_settings("shear", dim, fast_preparation=True))
+    p = ShearParams(dim=dim, L=L, **fast_settings("shear", dim, preparation="fast"))
     assert p.placement == "pushed"
     pk = get_geometry("shear").initial_packing(p, 3)
     _, rel = _brute_overlaps(pk.pos, pk.diam, L, dim)

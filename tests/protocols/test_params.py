@@ -75,15 +75,22 @@ def test_fast_settings():
 
     prep = {"placement": "pushed", "fire_switch_prepare": 1.0}
     dt = {"dt_factor": 0.4}  # validated as ensembles (benchmarks/ensembles.py)
-    assert fast_settings("shear", 2) == {"finish": "fire", "phi0": 0.6, **prep, **dt}
-    # in 3D the fast preparation is opt-in: it shifts z_nr a little
-    assert fast_settings("shear", 3) == {"finish": "fire", **dt}
-    assert fast_settings("shear", 3, fast_preparation=True) == {"finish": "fire", "phi0": 0.45, **prep, **dt}
-    assert fast_settings("shear", 3, larger_dt=False) == {"finish": "fire"}
-    assert fast_settings("shear", 2, fast_preparation=False) == {"finish": "fire", "phi0": 0.45, **dt}
-    assert fast_settings("shear", 2, larger_dt=False) == {"finish": "fire", "phi0": 0.6, **prep}
-    assert fast_settings("riverbed", 2) == {"finish": "fire", **dt}
-    assert "phi0" not in fast_settings("riverbed", 2)
+    spec_prep = {"prepare_finish": "damped", "prepare_dt_factor": 0.1}  # the spec's preparation, fast drive
+    for geometry, dim in (("shear", 2), ("shear", 3), ("riverbed", 2)):
+        assert fast_settings(geometry, dim) == {"finish": "fire", **spec_prep, **dt}
+        assert fast_settings(geometry, dim, larger_dt=False) == {"finish": "fire", "prepare_finish": "damped"}
+    # the fast preparation is opt-in: biased at 2D L = 20 (benchmarks/fast_validation.json)
+    assert fast_settings("shear", 2, preparation="fast") == {"finish": "fire", "phi0": 0.6, **prep, **dt}
+    assert fast_settings("shear", 3, preparation="fast") == {"finish": "fire", "phi0": 0.45, **prep, **dt}
+    assert fast_settings("shear", 2, larger_dt=False, preparation="fast") == {"finish": "fire", "phi0": 0.6,
+                                                                                 **prep}  # fmt: skip
+    assert "phi0" not in fast_settings("riverbed", 2, preparation="fast")
+    for geometry, dim in (
+        ("shear", 2),
+        ("shear", 3),
+    ):  # the spec's preparation: its dynamics, not the drive's
+        q = params_from_dict({"geometry": geometry, "dim": dim, "L": 4, **fast_settings(geometry, dim)})
+        assert (q.preparation().dt_factor, q.preparation().finish) == (0.1, "damped")
     ShearParams(dim=3, L=4, **fast_settings("shear", 3))  # valid parameters
     with pytest.raises(ParameterError, match="geometry"):
         fast_settings("couette", 2)

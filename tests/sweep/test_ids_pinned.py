@@ -80,20 +80,20 @@ def test_placement_at_its_default_leaves_ids_alone():
 
 def test_to_dict_keys_and_order_unchanged():
     """The keys of the first release in their order; the later ones (placement ... friction, kt_ratio,
-    rot_drag) before geometry."""
+    rot_drag, prepare_dt_factor, prepare_finish) before geometry."""
     shear = params_from_dict({"geometry": "shear"}).to_dict()
     assert list(shear) == [
         "dim", "L", "sigma", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "strain_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
         "skin", "plate_check", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "placement", "protocol",
-        "sigma_step", "friction", "kt_ratio", "rot_drag", "geometry",
+        "sigma_step", "friction", "kt_ratio", "rot_drag", "prepare_dt_factor", "prepare_finish", "geometry",
     ]  # fmt: skip
     river = params_from_dict({"geometry": "riverbed"}).to_dict()
     assert list(river) == [
         "L", "sigma", "H", "kappa", "Gamma", "dt_factor", "F_tol", "v_tol", "n_check", "delta_cap",
         "max_steps_prepare", "max_steps_shear", "floor", "damping", "force_law", "phi0", "diameter_ratio",
         "skin", "finish", "fire_switch", "fire_verify", "fire_switch_prepare", "placement", "protocol", "sigma_step",
-        "friction", "kt_ratio", "rot_drag", "geometry",
+        "friction", "kt_ratio", "rot_drag", "prepare_dt_factor", "prepare_finish", "geometry",
     ]  # fmt: skip
     assert (river["L"], river["floor"], river["force_law"], river["diameter_ratio"]) == (
         40,

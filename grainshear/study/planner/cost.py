@@ -210,11 +210,15 @@ class EngineRunCost(RunCost):
     they dominate the designs of many small runs)."""
 
     def __init__(
-        self, model, geometry: str, dim: int, dt_factor: float, finish: str, calibrated: bool = True
-    ):
+        self, model, geometry: str, dim: int, dt_factor: float, finish: str, calibrated: bool = True,
+        prepare_kind: str | None = None, prepare_dt_factor: float | None = None,
+    ):  # fmt: skip
         self.model, self.geometry, self.dim = model, geometry, int(dim)
         self.calibrated = bool(calibrated)
         self.dt_factor, self.finish = float(dt_factor), str(finish)
+        # the preparation's own kind and time step (grainshear.engine.cost.prepare_kind), where they are known
+        self.prepare_kind = prepare_kind
+        self.prepare_dt_factor = self.dt_factor if prepare_dt_factor is None else float(prepare_dt_factor)
         cal = _calibration().get(f"{geometry}{int(dim)}d" if geometry == "shear" else geometry)
         cal = cal if calibrated else None
         self.source = (
@@ -248,8 +252,9 @@ class EngineRunCost(RunCost):
 
     def prepare_seconds(self, L: int) -> float:
         steps = self.model.prepare_steps(
-            self.geometry, self.dim, L, fast=self.finish == "fire", dt_factor=self.dt_factor
-        )
+            self.geometry, self.dim, L, fast=self.finish == "fire", dt_factor=self.prepare_dt_factor,
+            kind=self.prepare_kind,
+        )  # fmt: skip
         return float(self._core_seconds(steps, L)) + self._overhead("prepare")
 
     def drive_steps(self, L, sigma, value, censored):
@@ -284,7 +289,11 @@ class EngineRunCost(RunCost):
 
 def engine_run_cost(design) -> EngineRunCost:
     """The engine's cost model (:mod:`grainshear.engine.cost`) for ``design``."""
-    return EngineRunCost(load_cost_model(), design.geometry, design.dim, design.dt_factor, design.finish)
+    prep = design.preparation
+    return EngineRunCost(
+        load_cost_model(), design.geometry, design.dim, design.dt_factor, design.finish,
+        prepare_kind=prep["kind"], prepare_dt_factor=prep["dt_factor"],
+    )  # fmt: skip
 
 
 def effective_caps(design, cost: RunCost | None) -> pd.DataFrame:

@@ -22,7 +22,9 @@ from dataclasses import dataclass, field, replace
 
 import tomli_w
 
+from ...engine.cost import prepare_kind
 from ...errors import ParameterError, SweepSpecError
+from ...params import params_from_dict
 from ...sweep import SweepSpec
 from .truth import geometry_key
 
@@ -98,6 +100,13 @@ class Design:
     @property
     def finish(self) -> str:
         return str(self.resolved.get("finish", "damped"))
+
+    @property
+    def preparation(self) -> dict:
+        """The preparation's kind ("spec", "fire" or "fast": :func:`grainshear.engine.cost.prepare_kind`) and
+        time step (``prepare_dt_factor``, else ``dt_factor``)."""
+        prep = params_from_dict({"geometry": self.geometry, **self.resolved}).preparation()
+        return {"kind": prepare_kind(prep), "dt_factor": float(prep.dt_factor)}
 
     @property
     def runs_per_L(self) -> dict:
