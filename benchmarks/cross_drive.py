@@ -30,7 +30,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pandas as pd
-from ensembles import compare_point
+from ensembles import compare_point, write_json
 from scipy import stats
 
 from grainshear import __version__
@@ -174,10 +174,7 @@ def main(argv=None) -> int:
             line += (f"; paired: {p['pairs']} pairs, mean difference {p['mean_difference']:+.3g} +- "
                      f"{p['mean_difference_err']:.2g}, {p['same_to_1e-3']} equal to 1e-3")  # fmt: skip
         print(line)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
-            fh.write("\n")
+    write_json(args.json, res, allow_nan=True)
     return 0
 
 

@@ -320,11 +320,16 @@ def main(argv=None) -> int:
         run_all(out, args.workers, args.cases, [DT_REFERENCE, *args.dt], rounds)
     res = analyse(out, args.cases, args.dt)
     print_table(res)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1, allow_nan=False)
-            fh.write("\n")
+    write_json(args.json, res)
     return 0
+
+
+def write_json(path: str | None, res: dict, allow_nan: bool = False) -> None:
+    """Write ``res`` to ``path`` (nothing when None), indented, with a final newline."""
+    if path:
+        with open(path, "w") as fh:
+            json.dump(res, fh, indent=1, allow_nan=allow_nan)
+            fh.write("\n")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,12 @@ preparations, 200 seeds per point and setting.
 
     python benchmarks/fast_validation.py --out ~/runs/fastval [--runs 200] [--L 20] [--workers 2] \\
         [--json benchmarks/fast_validation.json]
-    python benchmarks/fast_validation.py --out ~/runs/fastval --analyse-only --json benchmarks/fast_validation.json
+    python benchmarks/fast_validation.py --out ~/runs/fastval --settings fast dt fireprep --sigma 0.10 \
+        --analyse-only --json benchmarks/fast_validation.json
+
+``--settings`` names the settings compared with the spec's (:data:`SETTINGS`: "fast", the first fast settings;
+"dt", dt_factor 0.4 alone; "fireprep", dt_factor 0.4 and the FIRE finish in the preparation too), each a sweep
+of its own under ``--out``; ``--sigma`` the Sigma values run.
 
 The fast settings are the large study's (the medium study's: the FIRE finish, dt_factor 0.4, the pushed
 placement at phi0 0.6, fire_switch_prepare 1); the spec's are the defaults (the damped finish, dt_factor 0.1,
@@ -18,11 +23,10 @@ the spec's settings is about 3 CPU hours, the fast ones 0.3 (L = 28: about 4x bo
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 
-from ensembles import compare_point
+from ensembles import compare_point, write_json
 
 from grainshear import __version__
 from grainshear.sweep import SweepSpec, load_results, run_sweep
@@ -90,10 +94,7 @@ def main(argv=None) -> int:
         print(f"{p['setting']}, L = {p['L']}, Sigma = {p['sigma']:g}: spec {r['n']} runs <gamma_ms> {r['mean']:.4g} "
               f"+- {r['err']:.2g}, {p['setting']} {f['n']} runs {f['mean']:.4g} +- {f['err']:.2g}; pull "
               f"{p['mean_pull']:+.2f}, KS p {p['ks_p']:.2g}, AD p {p['ad_p']}")  # fmt: skip
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
-            fh.write("\n")
+    write_json(args.json, res, allow_nan=True)
     return 0
 
 
