@@ -78,8 +78,8 @@ class CostModel:
                       kind: str | None = None) -> float:  # fmt: skip
         """Median steps of one Sigma = 0 preparation: the fast settings' (``fast``) or the spec's.
 
-        The fast settings' kind is that of :func:`~grainshear.params.fast_settings` ("fast" in simple
-        shear, "fire" in the riverbed); ``kind`` ("spec", "fire" or "fast") overrides ``fast``. A kind the
+        The fast settings' kind is that of :func:`~grainshear.params.fast_settings` (now "spec": they keep
+        the spec's preparation); ``kind`` ("spec", "fire" or "fast") overrides ``fast``. A kind the
         model lacks falls back to the first it has of "fire", "spec", "fast".
         """
         laws = self._get("prepare", geometry, dim)

@@ -120,7 +120,7 @@ def fast_study_text(text: str) -> str:
     --------
     >>> t = fast_study_text('name = "x"\\ngeometry = "shear"\\ndim = 2\\n[params]\\nstrain_cap = 2.0\\n')
     >>> tomllib.loads(t)["params"]
-    {'strain_cap': 2.0, 'finish': 'fire', 'placement': 'pushed', 'phi0': 0.6, 'fire_switch_prepare': 1.0, 'dt_factor': 0.4}
+    {'strain_cap': 2.0, 'finish': 'fire', 'prepare_finish': 'damped', 'prepare_dt_factor': 0.1, 'dt_factor': 0.4}
     """
     from ..params import fast_settings
 

@@ -40,7 +40,8 @@ def model(tmp_path):
 
 def test_laws_as_stated(model):
     assert model.prepare_steps("shear", 2, 10) == pytest.approx(1e5)
-    assert model.prepare_steps("shear", 2, 10, fast=True) == pytest.approx(1e4)
+    assert model.prepare_steps("shear", 2, 10, kind="fast") == pytest.approx(1e4)
+    assert model.prepare_steps("shear", 2, 10, fast=True) == pytest.approx(1e5)  # the fast settings keep the spec's
     assert model.prepare_steps("shear", 2, 10, kind="fire") == pytest.approx(1e5)  # missing kind: spec's
     # MS-seeking: rate * strain + the finish's relaxation; flowing: the flow rate, no relaxation
     assert model.drive_steps("shear", 2, 10, 0.1, 0.2) == pytest.approx(1e5 * 0.2 + 5000)
@@ -100,7 +101,9 @@ def test_package_model_covers_every_geometry():
     m = load_cost_model()
     assert isinstance(m, CostModel)
     for geometry, dim, L in (("shear", 2, 10), ("shear", 3, 6), ("riverbed", 2, 40)):
-        assert m.prepare_steps(geometry, dim, L) > m.prepare_steps(geometry, dim, L, fast=True) > 0
+        quick = "fast" if geometry == "shear" else "fire"  # the quicker preparations, opt-in
+        assert m.prepare_steps(geometry, dim, L) > m.prepare_steps(geometry, dim, L, kind=quick) > 0
+        assert m.prepare_steps(geometry, dim, L, fast=True) == m.prepare_steps(geometry, dim, L)
         assert m.drive_steps(geometry, dim, L, 0.1, 0.05) > 0
         assert m.drive_steps(geometry, dim, 2 * L, 0.1, 1.0, censored=True) > m.drive_steps(
             geometry, dim, L, 0.1, 1.0, censored=True
