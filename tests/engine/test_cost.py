@@ -41,7 +41,9 @@ def model(tmp_path):
 def test_laws_as_stated(model):
     assert model.prepare_steps("shear", 2, 10) == pytest.approx(1e5)
     assert model.prepare_steps("shear", 2, 10, kind="fast") == pytest.approx(1e4)
-    assert model.prepare_steps("shear", 2, 10, fast=True) == pytest.approx(1e5)  # the fast settings keep the spec's
+    assert model.prepare_steps("shear", 2, 10, fast=True) == pytest.approx(
+        1e5
+    )  # the fast settings keep the spec's
     assert model.prepare_steps("shear", 2, 10, kind="fire") == pytest.approx(1e5)  # missing kind: spec's
     # MS-seeking: rate * strain + the finish's relaxation; flowing: the flow rate, no relaxation
     assert model.drive_steps("shear", 2, 10, 0.1, 0.2) == pytest.approx(1e5 * 0.2 + 5000)
