@@ -122,7 +122,8 @@ def fast_settings(
       of the spec's preparation's CPU time at 2D L = 20, but **biased**: its Sigma = 0 packings are looser
       (phi_ms 0.83771 against 0.83834, 2.6 standard errors, 200 seeds) and at 2D L = 20 its <gamma_ms> is
       1.20 times the spec's at Sigma = 0.10 (KS p 1.8e-5) and 1.18 times at 0.12
-      (``benchmarks/fast_validation.json``), though it passed at L = 14. In 3D z without rattlers rises by
+      (``benchmarks/fast_validation.json``); at L = 7-20 below the crossing the spec's preparation gives 0.68-0.85
+      of its <gamma_ms> (the large study's README). In 3D z without rattlers rises by
       0.021-0.025 at L = 6-8. Use it for exploration, not for numbers.
     - ``preparation = "fire"``: random sequential addition at the spec's phi0 0.3 with the drive's FIRE
       finish (from a residual of ``fire_switch_prepare``, 0.1) and time step in the preparation too (2.0 CPU s
