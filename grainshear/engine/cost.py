@@ -203,8 +203,7 @@ def task_seconds(spec, values=None, model: CostModel | None = None, points=None)
             p = built[(sp.L, sp.sigma)] = spec.build_params(sp.L, sp.sigma)
         g, dim, L = p.geometry, p.dim, p.L
         if sp.prep_id not in preps:
-            q = p.preparation()
-            st = model.prepare_steps(g, dim, L, dt_factor=q.dt_factor, kind=prepare_kind(q))
+            st = model.prepare_steps(g, dim, L, dt_factor=p.preparation().dt_factor, kind=prepare_kind(p))
             preps[sp.prep_id] = (st, model.core_seconds(st, g, dim, L) + model.overhead_seconds("prepare"), L)
         strain, censored = _strain_of(model, p, sp, lookup)
         st = model.drive_steps(g, dim, L, p.sigma, strain, censored=censored, dt_factor=p.dt_factor,
