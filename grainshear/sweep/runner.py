@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import socket
 import time
 from dataclasses import dataclass
@@ -295,14 +296,20 @@ def check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds)
 #: the name the command line and the orchestrator call it by
 
 
+#: the temporary name of a checkpoint's save (:func:`grainshear.atomic.atomic_path`) and the name it would have had
+_CHECKPOINT_TMP = re.compile(r"^\.(.+)\.tmp\d+\.npz$")
+
+
 def _remove_finished_checkpoints(out, store) -> None:
     """Delete the checkpoints of preparations and runs whose rows are stored (Dask may have run a finished
-    preparation again, for a run whose worker died, and left its checkpoint)."""
+    preparation again, for a run whose worker died, and left its checkpoint), and the temporaries of their
+    saves that a killed worker left mid-write (``.run-ID.tmpPID.npz``: a worker stopped by ``scancel`` may
+    still be saving when another finishes the run and clears its checkpoint)."""
     folder = os.path.join(out, layout.CHECKPOINT_DIR)
     if not os.path.isdir(folder):
         return
     done = {"prep": set(store.preps()), "run": set(store.finished())}
     for name in os.listdir(folder):
-        kind, _, rest = name.partition("-")
+        kind, _, rest = _CHECKPOINT_TMP.sub(r"\1", name).partition("-")
         if kind in done and rest.removesuffix(".npz") in done[kind]:
             remove(os.path.join(folder, name))

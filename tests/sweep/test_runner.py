@@ -15,8 +15,8 @@ from grainshear.errors import PhysicsWarning, SimulationError
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing, shear_to_ms
-from grainshear.sweep import SweepProgress, load_preps, load_results, load_sessions, local_cluster, run_sweep
-from grainshear.sweep.layout import db_path
+from grainshear.sweep import SweepProgress, SweepSpec, load_preps, load_results, load_sessions, local_cluster, run_sweep
+from grainshear.sweep.layout import CHECKPOINT_DIR, db_path
 
 
 def test_values_match_direct_runs_and_preparations_are_shared(tmp_path, write_study, cluster):
@@ -81,6 +81,31 @@ def test_rerun_skips_and_extension_runs_only_the_new(tmp_path, write_study, clus
     row = after[(after.sigma == 0.2) & (after.seed == 1)].iloc[0]
     p = ShearParams(dim=2, L=5, sigma=0.2)
     assert row.gamma_ms == shear_to_ms(prepare_packing(p, 1).packing, p, seed=1).value
+
+
+def test_a_sweep_with_checkpoints_removes_what_killed_saves_left_of_stored_runs(tmp_path, write_study, cluster):
+    """A worker stopped mid-save (scancel, SIGKILL) leaves its temporary ``.run-ID.tmpPID.npz``, possibly while
+    the sweep runs (after its start has cleared the old ones); once the run's row is stored, the sweep's end
+    removes it with the run's checkpoint. The checkpoint of a run not stored is kept."""
+    out = tmp_path / "out"
+    study = write_study(L=(5,), sigma=(0.1,), runs=1)
+    (point,) = SweepSpec.from_toml(study).statepoints()
+    ckdir = out / CHECKPOINT_DIR
+    left = [f".run-{point.task_id}.tmp999999.npz", f".prep-{point.prep_id}.tmp7.npz"]
+    foreign = ["run-0123456789abcdef.npz"]
+
+    planted = []
+
+    def plant(progress):  # a save killed mid-write, by a worker of this sweep, while the sweep runs
+        if not planted and not progress.finished:
+            planted.append(progress)
+            ckdir.mkdir(exist_ok=True)
+            for name in left + foreign:
+                (ckdir / name).write_bytes(b"half a save")
+
+    s = run_sweep(study, out, scheduler=cluster.scheduler_address, checkpoint_every=10.0, progress=plant)
+    assert s.done == 1 and planted
+    assert os.listdir(ckdir) == foreign
 
 
 def test_keep_packings(tmp_path, write_study, cluster):
