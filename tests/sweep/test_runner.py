@@ -15,7 +15,15 @@ from grainshear.errors import PhysicsWarning, SimulationError
 from grainshear.model.state import Packing
 from grainshear.params import ShearParams
 from grainshear.protocols import prepare_packing, shear_to_ms
-from grainshear.sweep import SweepProgress, SweepSpec, load_preps, load_results, load_sessions, local_cluster, run_sweep
+from grainshear.sweep import (
+    SweepProgress,
+    SweepSpec,
+    load_preps,
+    load_results,
+    load_sessions,
+    local_cluster,
+    run_sweep,
+)
 from grainshear.sweep.layout import CHECKPOINT_DIR, db_path
 
 
@@ -83,7 +91,9 @@ def test_rerun_skips_and_extension_runs_only_the_new(tmp_path, write_study, clus
     assert row.gamma_ms == shear_to_ms(prepare_packing(p, 1).packing, p, seed=1).value
 
 
-def test_a_sweep_with_checkpoints_removes_what_killed_saves_left_of_stored_runs(tmp_path, write_study, cluster):
+def test_a_sweep_with_checkpoints_removes_what_killed_saves_left_of_stored_runs(
+    tmp_path, write_study, cluster
+):
     """A worker stopped mid-save (scancel, SIGKILL) leaves its temporary ``.run-ID.tmpPID.npz``, possibly while
     the sweep runs (after its start has cleared the old ones); once the run's row is stored, the sweep's end
     removes it with the run's checkpoint. The checkpoint of a run not stored is kept."""
