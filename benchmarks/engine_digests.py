@@ -34,6 +34,8 @@ def cases() -> dict:
         "fire2d": (ShearParams(**s2, finish="fire"), 3),
         "fast2d": (ShearParams(**s2, **fast_settings("shear", 2)), 4),
         "fast3d": (ShearParams(dim=3, L=3, sigma=0.10, **fast_settings("shear", 3)), 2),
+        # the fast settings' own (biased) preparation: fast2d's digest before --fast kept the spec's preparation
+        "fastprep2d": (ShearParams(**s2, **fast_settings("shear", 2, preparation="fast")), 4),
         "friction2d": (ShearParams(**s2, friction=0.5), 3),
         "friction2d_flat": (ShearParams(**s2, friction=0.3, floor="flat_noslip"), 5),
         "friction3d": (ShearParams(dim=3, L=3, sigma=0.10, friction=0.5), 2),
