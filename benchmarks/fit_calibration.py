@@ -107,7 +107,15 @@ def main(argv=None) -> int:
         help="refit only the draws of these cases (in --json) that were not reliable, after a change of the "
         "reliability rule that can only make more draws reliable (the fitted numbers do not depend on it)",
     )
+    ap.add_argument(
+        "--u-max",
+        type=float,
+        default=None,
+        help="bound the windows in u too (FitOptions.u_max; write to a --json of its own, e.g. "
+        "benchmarks/fit_calibration_umax.json)",
+    )
     args = ap.parse_args(argv)
+    options = OPTIONS.replace(u_max=args.u_max)
     names = [c for c in args.cases.split(",") if c]
     if args.rescore_unreliable and args.cases == ",".join(CASES):
         names = []  # only the rescoring
@@ -117,7 +125,7 @@ def main(argv=None) -> int:
         return 2
     result = {
         "version": __version__,
-        "options": OPTIONS.to_dict(),
+        "options": options.to_dict(),
         "command": "python benchmarks/fit_calibration.py "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "cases": {},
@@ -133,7 +141,7 @@ def main(argv=None) -> int:
         redo = [i for i, r in enumerate(rows) if not r["reliable"]]
         for i in redo:
             seed = rows[i]["seed"]
-            rows[i] = score(fit_critical(draw(case, 7000 + seed), OPTIONS), case, seed)
+            rows[i] = score(fit_critical(draw(case, 7000 + seed), options), case, seed)
         s = summarise(case, rows, old["fit_failed"])
         s["cpu_seconds"] = old["cpu_seconds"] + time.process_time() - t0
         s["rescored"] = f"{len(redo)} draws that were not reliable refitted with the current rule"
@@ -148,7 +156,7 @@ def main(argv=None) -> int:
         rows, failed, t0 = [], 0, time.process_time()
         for seed in range(n):
             try:
-                fit = fit_critical(draw(case, 7000 + seed), OPTIONS)
+                fit = fit_critical(draw(case, 7000 + seed), options)
             except ParameterError:
                 failed += 1
                 continue

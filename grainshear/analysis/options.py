@@ -40,6 +40,11 @@ class FitOptions:
         Window half-widths in X = |Sigma - Sigma_c|/Sigma_c to scan (the paper's 0.1, 0.15, 0.2, 0.3).
     L_min : tuple of float or None, in D
         Smallest sizes to scan (None: every measured L while a window keeps >= 14 points).
+    u_max : float or None
+        Also bound every window in u = (Sigma - Sigma_c) L^(1/nu): keep the points with |u| < u_max (None,
+        the default: windows bounded in X alone, as the paper's). An X window spans a range of u that grows
+        like L^(1/nu), over which a cubic ln g stops fitting the largest sizes to their precision; a u bound
+        fits g over one range of u at every size.
     extend_X_max : tuple of float
         Wider half-widths scanned when no window of ``X_max`` can be fitted (default 0.5, 1; () never): the
         fit then says it left the paper's method (``fallback``) and is not ``reliable``.
@@ -78,6 +83,7 @@ class FitOptions:
 
     X_max: tuple = DEFAULT_X_MAX
     L_min: tuple | None = None
+    u_max: float | None = None
     extend_X_max: tuple = EXTENDED_X_MAX
     primary: tuple | None = None
     initial: tuple | None = None
@@ -109,6 +115,14 @@ class FitOptions:
         put(self, "X_max", X)
         put(self, "L_min", L)
         put(self, "extend_X_max", ext)
+        if self.u_max is not None:
+            try:
+                u = float(self.u_max)
+            except (TypeError, ValueError) as exc:
+                raise ParameterError(f"u_max must be a number > 0 or None (got {self.u_max!r})") from exc
+            if not (math.isfinite(u) and u > 0):
+                raise ParameterError(f"u_max must be a number > 0 or None (got {self.u_max!r})")
+            put(self, "u_max", u)
         if self.primary is not None:
             try:
                 pX, pL = float(self.primary[0]), float(self.primary[1])

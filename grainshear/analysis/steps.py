@@ -5,6 +5,7 @@ fitted (:func:`scan_windows`) and the primary window with the paper's uncertaint
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 
@@ -99,6 +100,8 @@ def fit_input(source, options: FitOptions | None = None) -> FitInput:
             "(select=False, or grainshear fit --keep-all-points, uses them anyway)"
         )
     d = FitData.from_points(pts)
+    if o.u_max is not None:
+        d = dataclasses.replace(d, u_max=float(o.u_max))
     n_boot = o.n_bootstrap
     details = []
     if n_boot is None:
@@ -160,7 +163,7 @@ def _scan(d: FitData, inp: FitInput, X_list: tuple, L_scan: tuple, starts, o: Fi
     fits: list[WindowFit] = []
     for X in X_list:
         for Lm in L_scan:
-            n0 = int(d.window(starts[0][1][0], X, Lm).sum())
+            n0 = int(d.window(starts[0][1][0], X, Lm, starts[0][1][1]).sum())
             if o.L_min is None and n0 < MIN_POINTS and Lm > Ls[0]:
                 # larger L_min only removes points: stop this X_max's scan here
                 fits.append(WindowFit(X, Lm, f"too few points ({n0} < {MIN_POINTS})"))

@@ -55,6 +55,8 @@ class FitData:
     lny: np.ndarray
     s: np.ndarray
     valid: np.ndarray
+    #: the largest |u| = |Sigma - Sigma_c| L^(1/nu) a window keeps (None: windows bounded in X alone)
+    u_max: float | None = None
 
     @classmethod
     def from_points(cls, pts: pd.DataFrame) -> FitData:
@@ -69,9 +71,16 @@ class FitData:
             valid=np.ones(y.shape, dtype=bool),
         )
 
-    def window(self, sigma_c: float, X_max: float, L_min: float) -> np.ndarray:
-        """Points with X = |Sigma - Sigma_c|/Sigma_c < X_max and L >= L_min."""
-        return self.valid & (np.abs(self.sigma - sigma_c) < X_max * abs(sigma_c)) & (L_min <= self.L)
+    def window(self, sigma_c: float, X_max: float, L_min: float, nu: float | None = None) -> np.ndarray:
+        """Points with X = |Sigma - Sigma_c|/Sigma_c < X_max and L >= L_min; given ``nu`` and with
+        :attr:`u_max` set, also |u| = |Sigma - Sigma_c| L^(1/nu) < u_max (the cubic g(u) is fitted over the
+        same range of u at every size, not a range that grows like L^(1/nu))."""
+        dist = np.abs(self.sigma - sigma_c)
+        mask = self.valid & (dist < X_max * abs(sigma_c)) & (L_min <= self.L)
+        if self.u_max is not None and nu is not None:
+            with np.errstate(over="ignore"):
+                mask &= dist * np.exp(self.lnL / float(nu)) < self.u_max
+        return mask
 
 
 def chi2_profiled(
@@ -326,9 +335,10 @@ def values_errors(f: LMFit) -> tuple[dict, dict]:
 def fit_window(
     d: FitData, X_max: float, L_min: float, start, bounds, max_iter: int, a_start=None
 ) -> WindowFit:
-    """LM fit with the window X < X_max, L >= L_min re-selected at each new Sigma_c until it settles."""
+    """LM fit with the window X < X_max, L >= L_min (and |u| < ``d.u_max``) re-selected at each new Sigma_c
+    (and nu) until it settles."""
     start = np.asarray(start, dtype=float)
-    mask = d.window(start[0], X_max, L_min)
+    mask = d.window(start[0], X_max, L_min, start[1])
     history: list[tuple[bytes, LMFit, np.ndarray]] = []
     for it in range(1, max_iter + 1):
         if mask.sum() < MIN_POINTS:
@@ -336,7 +346,7 @@ def fit_window(
         fit = lm_fit(d, mask, start, a_start, bounds)
         if not fit.ok:
             return WindowFit(X_max, L_min, fit.message, n_iter=it)
-        new = d.window(fit.x[0], X_max, L_min)
+        new = d.window(fit.x[0], X_max, L_min, fit.x[1])
         key = mask.tobytes()
         history.append((key, fit, mask))
         if np.array_equal(new, mask):

@@ -56,6 +56,14 @@ def add_arguments(p) -> None:
         help="smallest sizes to scan (default: every L that leaves enough points)",
     )
     p.add_argument(
+        "--u-max",
+        type=float,
+        default=None,
+        metavar="U",
+        help="also bound every window in u = (Sigma - Sigma_c) L^(1/nu): keep |u| < U (default: none, the "
+        "paper's windows in X alone)",
+    )
+    p.add_argument(
         "--primary",
         type=float,
         nargs=2,
@@ -263,6 +271,7 @@ def options_from(args, value=None) -> FitOptions:
     return FitOptions(
         X_max=tuple(args.x_max),
         L_min=None if args.l_min is None else tuple(args.l_min),
+        u_max=args.u_max,
         primary=None if args.primary is None else tuple(args.primary),
         initial=None if args.initial is None else tuple(args.initial),
         n_bootstrap=args.bootstrap,

@@ -37,6 +37,8 @@ def test_options_are_frozen_checked_and_named():
         ({"omega": "soon"}, "omega"),
         ({"initial": (0.1, -1, 0.5)}, "initial"),
         ({"ks_alpha": 2}, "ks_alpha"),
+        ({"u_max": 0}, "u_max must be a number > 0"),
+        ({"u_max": "wide"}, "u_max must be a number > 0"),
     ):
         with pytest.raises(ParameterError, match=match):
             FitOptions(**bad)
@@ -81,3 +83,32 @@ def test_no_private_name_crosses_a_module_of_analysis_or_report():
                 continue  # the planner moves to the study layer (issue 32, point 2)
             found += _private_imports(path)
     assert found == []
+
+
+def test_a_u_bound_keeps_each_window_within_it_at_the_fitted_values():
+    """``u_max``: the windows are bounded in u = (Sigma - Sigma_c) L^(1/nu) too, and a settled window holds
+    exactly the points of its X window with |u| < u_max at its own fitted Sigma_c and nu; without it, the same
+    data's windows reach beyond that u (so the bound is what selects)."""
+    import numpy as np
+
+    pts = synthetic_points(seed=3, n_runs=200)
+    o = FitOptions(grid=False, collapse_check=False, n_bootstrap=0)
+
+    def reach(fit_options):
+        inp = fit_input(pts, fit_options)
+        scan = scan_windows(inp, fit_options)
+        d, out = inp.data, []
+        for w in scan.ok:
+            if not w.settled:
+                continue
+            sc, nu = w.lm.x[0], w.lm.x[1]
+            u = np.abs(d.sigma - sc) * d.L ** (1 / nu)
+            x_window = d.valid & (np.abs(d.sigma - sc) < w.X_max * sc) & (w.L_min <= d.L)
+            out.append((w.sel, u, x_window))
+        return out
+
+    bounded = reach(o.replace(u_max=0.1))
+    assert bounded
+    for sel, u, x_window in bounded:
+        assert np.array_equal(sel, x_window & (u < 0.1))
+    assert any(np.max(u[sel]) > 0.1 for sel, u, _ in reach(o))

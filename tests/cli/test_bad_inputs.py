@@ -388,6 +388,7 @@ CONFLICTS = [
     (["merge", "{d}/never"], "SOURCE"),
     (["fit", "{d}/foreign.csv", "--compare", "nu=1"], "compare"),
     (["fit", "{d}/foreign.csv", "--omega", "-1"], "omega"),
+    (["fit", "{d}/foreign.csv", "--u-max", "-1"], "u_max"),
 ]
 
 
