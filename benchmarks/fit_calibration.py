@@ -114,8 +114,13 @@ def main(argv=None) -> int:
         help="bound the windows in u too (FitOptions.u_max; write to a --json of its own, e.g. "
         "benchmarks/fit_calibration_umax.json)",
     )
+    ap.add_argument(
+        "--correction",
+        default=OPTIONS.correction,
+        help="FitOptions.correction (test, always, never, prior; write another mode to a --json of its own)",
+    )
     args = ap.parse_args(argv)
-    options = OPTIONS.replace(u_max=args.u_max)
+    options = OPTIONS.replace(u_max=args.u_max, correction=args.correction)
     names = [c for c in args.cases.split(",") if c]
     if args.rescore_unreliable and args.cases == ",".join(CASES):
         names = []  # only the rescoring

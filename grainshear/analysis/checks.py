@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .collapse import houdayer_hartmann
-from .correction import fit_with_correction, likelihood_ratio
+from .correction import B_PRIOR_SD, fit_with_correction, likelihood_ratio
 from .grid import GridSearchResult, grid_search_data
 from .intervals import Interval, bootstrap_intervals, bootstrap_refits, profile_intervals
 from .options import FitOptions
@@ -195,10 +195,14 @@ def run_checks(
             )
     corr = None
     if o.fits_correction:
-        corr = fit_with_correction(d, prim.sel, prim.lm.x, o.omega, inp.bounds)
+        prior = B_PRIOR_SD if o.correction == "prior" else None
+        corr = fit_with_correction(d, prim.sel, prim.lm.x, o.omega, inp.bounds, b_prior=prior)
         decision = likelihood_ratio(prim.lm.chi2, corr)
         if o.correction == "always" and "error" not in corr:
             decision = {**decision, "kept": True, "criterion": "always kept (correction='always')"}
+        if o.correction == "prior" and "error" not in corr:
+            decision = {**decision, "kept": True,
+                        "criterion": f"always kept, with the prior b ~ N(0, {prior:g}^2) (correction='prior')"}  # fmt: skip
         corr["decision"] = decision
         if corr.get("at_bound"):
             details.append(
@@ -207,7 +211,13 @@ def run_checks(
             )
         elif "error" in corr:
             details.append(f"correction to scaling: {corr['error']}")
-        if decision["kept"]:
+        if decision["kept"] and o.correction == "prior":
+            details.append(
+                f"the values are the fit with a correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) "
+                f"and the prior b ~ N(0, {prior:g}^2): b = {corr['b']:.3g} +- {corr['b_err']:.2g} (without it: "
+                f"Sigma_c {prim.lm.x[0]:.4g}, nu {prim.lm.x[1]:.4g}, beta/nu {prim.lm.x[2]:.4g})"
+            )
+        elif decision["kept"]:
             warn.append(
                 f"the data ask for a correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) "
                 f"(b = {corr['b']:.3g}, omega = {corr['omega']:.3g}; {decision['criterion']}: Delta chi2 = "

@@ -15,10 +15,14 @@ from scipy import optimize
 from ..errors import ParameterError
 from .window_fit import FitData
 
-__all__ = ["OMEGA_RANGE", "check_omega", "fit_with_correction", "likelihood_ratio"]
+__all__ = ["B_PRIOR_SD", "OMEGA_RANGE", "check_omega", "fit_with_correction", "likelihood_ratio"]
 
 #: box of a fitted omega
 OMEGA_RANGE = (0.2, 4.0)
+#: the standard deviation of the prior on the correction's amplitude b (omega = 1) of correction='prior', and
+#: the planner's width of what is known of a correction the data have not measured: a modest leading
+#: correction, Y times 1 + 2/L (the size the fit's calibration tests with)
+B_PRIOR_SD = 2.0
 
 
 def check_omega(omega):
@@ -34,12 +38,18 @@ def check_omega(omega):
     return w
 
 
-def fit_with_correction(d: FitData, mask: np.ndarray, best: np.ndarray, omega, bounds) -> dict:
+def fit_with_correction(
+    d: FitData, mask: np.ndarray, best: np.ndarray, omega, bounds, b_prior: float | None = None
+) -> dict:
     """Least squares of ln Y = -(beta/nu) ln L + ln(1 + b L^-omega) + cubic(u) on the points ``mask``.
 
     ``best`` is the (7,) uncorrected fit (Sigma_c, nu, beta/nu, a0..a3 in powers of u). Returns a JSON-ready
     dict: sigma_c, nu, beta_over_nu, b, omega, each with ``*_err`` (from the Jacobian, inflated by chi^2/n
     when above 1), chi2_per_dof, dof, omega_fitted, and the shift of each critical value from ``best``.
+
+    ``b_prior``: a Gaussian prior b ~ N(0, b_prior^2) on the amplitude, one more residual b / b_prior (a
+    constrained fit: the errors then carry a correction of about that size, which these sizes alone cannot
+    tell from a shift of beta/nu). ``chi2`` and ``dof`` count the prior as a point.
     """
     sig, lnL, lny, s = d.sigma[mask], d.lnL[mask], d.lny[mask], d.s[mask]
     fit_w = omega == "fit"
@@ -69,7 +79,8 @@ def fit_with_correction(d: FitData, mask: np.ndarray, best: np.ndarray, omega, b
                 + t * (a[1] + t * (a[2] + t * a[3]))
             )
             r = (lny - model) / s
-        return np.where(np.isfinite(r), r, 1e6)
+        r = np.where(np.isfinite(r), r, 1e6)
+        return r if b_prior is None else np.append(r, amp / b_prior)
 
     lo = np.concatenate(
         ([b[0] for b in bounds], np.full(4, -np.inf), [-np.inf], [OMEGA_RANGE[0]] if fit_w else [])
@@ -85,7 +96,7 @@ def fit_with_correction(d: FitData, mask: np.ndarray, best: np.ndarray, omega, b
     x = res.x
     r = resid(x)
     chi2 = float(r @ r)
-    dof = n - n_par
+    dof = n - n_par + (0 if b_prior is None else 1)
     J = res.jac
     try:
         cov = np.linalg.pinv(J.T @ J)
@@ -96,6 +107,8 @@ def fit_with_correction(d: FitData, mask: np.ndarray, best: np.ndarray, omega, b
     err = np.sqrt(np.clip(np.diag(cov), 0, None))
     names = ["sigma_c", "nu", "beta_over_nu"]
     out = {"method": "Y = L^(-beta/nu) (1 + b L^(-omega)) exp(cubic(u))", "omega_fitted": bool(fit_w)}
+    if b_prior is not None:
+        out["b_prior"] = float(b_prior)
     for i, name in enumerate(names):
         out[name] = float(x[i])
         out[f"{name}_err"] = float(err[i])

@@ -23,7 +23,7 @@ __all__ = ["CORRECTION_MODES", "EXTENDED_X_MAX", "FitOptions"]
 #: the wider windows tried when none of the scan's windows can be fitted (outside the paper's method: said so)
 EXTENDED_X_MAX = (0.5, 1.0)
 #: how the correction to scaling enters: decided by a likelihood-ratio test, always kept, or never fitted
-CORRECTION_MODES = ("test", "always", "never")
+CORRECTION_MODES = ("test", "always", "never", "prior")
 
 
 def _floats(v) -> tuple:

@@ -15,6 +15,7 @@ import os
 from .. import atomic
 from ..analysis import DEFAULT_X_MAX, FitOptions, FitResult
 from ..analysis.consistency import PARAMETERS
+from ..analysis.options import CORRECTION_MODES
 from ..errors import ParameterError
 from ..study.source_fit import TableFit, fit_source, parse_published
 from .args import add_json_flag, add_seed
@@ -107,10 +108,10 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--correction",
-        choices=("test", "always", "never"),
+        choices=CORRECTION_MODES,
         default="test",
         help="keep the correction when a likelihood-ratio test at 5%% asks for it (test, the default), always, "
-        "or never fit it",
+        "never fit it, or always with a Gaussian prior on its amplitude, b ~ N(0, 2^2) (prior)",
     )
     p.add_argument(
         "--verbose",

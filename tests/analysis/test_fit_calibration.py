@@ -63,3 +63,33 @@ def test_a_design_that_cannot_see_sigma_c_is_not_reliable_and_names_the_data(nam
 def test_other_truths_and_designs_cover(name):
     rows = _scores(name, 3)
     assert _covered(rows) >= 7, rows  # of 9: more than two misses has probability 0.8 %
+
+
+def test_the_prior_on_the_correction_constrains_its_amplitude_and_covers_with_a_correction_in_the_data():
+    """correction="prior": the corrected fit with b ~ N(0, 2^2) gives the values. A vanishing prior width
+    gives back the fit without a correction; a very wide one the free corrected fit. Over the wide_corr draws
+    (L = 5-80, Y (1 + 2/L)), where the likelihood-ratio test's fit misses the truth in most draws, its
+    intervals cover in most."""
+    from grainshear.analysis import synthetic_points
+    from grainshear.analysis.correction import fit_with_correction
+    from grainshear.analysis.window_fit import FitData, lm_fit
+
+    pts = synthetic_points(seed=5, n_runs=200)
+    fit = fit_critical(pts, FitOptions(n_bootstrap=0, collapse_check=False, grid=False, correction="never"))
+    d = FitData.from_points(pts.reset_index(drop=True))
+    mask = np.abs(d.sigma - fit.sigma_c) < 0.2 * fit.sigma_c
+    bounds = ((0.05, 0.2), (0.5, 4.0), (-1.0, 3.0))
+    lm = lm_fit(d, mask, np.array([fit.sigma_c, fit.nu, fit.beta_over_nu]), None, bounds)
+    assert lm.ok
+    best = lm.x  # the fit without a correction on these points
+    free = fit_with_correction(d, mask, best, 1.0, bounds)
+    tight = fit_with_correction(d, mask, best, 1.0, bounds, b_prior=1e-8)
+    wide = fit_with_correction(d, mask, best, 1.0, bounds, b_prior=1e8)
+    assert abs(tight["b"]) < 1e-6 and tight["b_prior"] == 1e-8 and tight["dof"] == free["dof"] + 1
+    for n in NAMES:
+        assert tight[n] == pytest.approx(best[NAMES.index(n)], abs=3e-3 * max(1, abs(best[NAMES.index(n)])))
+        assert wide[n] == pytest.approx(free[n], rel=1e-3, abs=1e-5)
+    case, o = CASES["wide_corr"], OPTIONS.replace(correction="prior")
+    rows = [score(fit_critical(draw(case, 300 + s), o), case, s) for s in range(4)]
+    assert all(r["correction_kept"] for r in rows)
+    assert _covered(rows) >= 9, rows  # of 12; without the prior about 5 (coverage 0.29 / 0.73 / 0.20)

@@ -24,17 +24,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ...analysis.correction import B_PRIOR_SD
 from ...errors import ParameterError
 from .cost import RunCost, expected_drive_seconds
 from .planner import as_design, checked_pilot, run_cost_for
 from .truth import PARAMS, ScalingTruth, paper_errors, pilot_truth
 
 __all__ = ["Batch", "fisher_covariance", "next_batch"]
-
-
-#: the prior standard deviation of a correction's amplitude b (at omega = 1) when the data have not measured
-#: one: a modest leading correction, Y times 1 + 2/L (the size the fit's calibration tests with)
-B_PRIOR_SD = 2.0
 
 
 def _theta(truth: ScalingTruth) -> np.ndarray:
