@@ -203,13 +203,27 @@ def rebuild_begin_kernel(
     need[r] = n
 
 
+@wp.struct
+class CellGrid:
+    """The cell grid of a rebuild, the box it covers and its periodic edge: ``ncx x ncy x ncz`` cells of
+    ``1 / hx`` along x (and z) and ``1 / hy`` along y, from y = ``y0``; the box's edge ``L``."""
+
+    hx: wp.float64
+    hy: wp.float64
+    y0: wp.float64
+    ncx: int
+    ncy: int
+    ncz: int
+    L: wp.float64
+
+
 @wp.func
-def cell_coords(xi: wp.vec3d, hx: wp.float64, hy: wp.float64, y0: wp.float64, ncx: int, ncy: int, ncz: int):
-    cx = wp.min(ncx - 1, wp.max(0, int(xi[0] * hx)))
-    cy = wp.min(ncy - 1, wp.max(0, int((xi[1] - y0) * hy)))
+def cell_coords(xi: wp.vec3d, grid: CellGrid):
+    cx = wp.min(grid.ncx - 1, wp.max(0, int(xi[0] * grid.hx)))
+    cy = wp.min(grid.ncy - 1, wp.max(0, int((xi[1] - grid.y0) * grid.hy)))
     cz = 0
-    if ncz > 1:
-        cz = wp.min(ncz - 1, wp.max(0, int(xi[2] * hx)))
+    if grid.ncz > 1:
+        cz = wp.min(grid.ncz - 1, wp.max(0, int(xi[2] * grid.hx)))
     return wp.vec3i(cx, cy, cz)
 
 
@@ -227,17 +241,15 @@ def bin_kernel(
     N: int,
     n_plate: int,
     n_all: int,
-    L: wp.float64,
-    hx: wp.float64,
-    hy: wp.float64,
-    y0: wp.float64,
-    ncx: int,
-    ncy: int,
-    ncz: int,
+    grid: CellGrid,
 ):
     """Per particle of a replica that rebuilds: wrap it (grains: x and z into [0, L), counting images, as
     wrap_kernel; plate particles: from the plate's position) and put it into its cell (clamped along y)."""
     t = wp.tid()
+    L = grid.L
+    ncx = grid.ncx
+    ncy = grid.ncy
+    ncz = grid.ncz
     r = t / n_all
     if need[r] == 0:
         return
@@ -272,7 +284,7 @@ def bin_kernel(
         plate_shift[r * n_plate + a] = s
         xi = px - s
         x[t] = xi
-    cc = cell_coords(xi, hx, hy, y0, ncx, ncy, ncz)
+    cc = cell_coords(xi, grid)
     ncell = ncx * ncy * ncz
     cell = r * ncell + (cc[2] * ncy + cc[1]) * ncx + cc[0]
     slot = wp.atomic_add(cell_count, cell, 1)
@@ -297,18 +309,16 @@ def list_kernel(
     n_plate: int,
     n_all: int,
     skin: wp.float64,
-    hx: wp.float64,
-    hy: wp.float64,
-    y0: wp.float64,
-    ncx: int,
-    ncy: int,
-    ncz: int,
-    L: wp.float64,
+    grid: CellGrid,
 ):
     """The full neighbour row of one grain (every other particle within D_ij + skin) or plate particle (its
     grains): one key per neighbour, :func:`nb_key` of j and its periodic image, the row sorted by key (so by j,
     then the image: independent of the order the cells were filled in)."""
     t = wp.tid()
+    L = grid.L
+    ncx = grid.ncx
+    ncy = grid.ncy
+    ncz = grid.ncz
     nm = N + n_plate
     r = t / nm
     if need[r] == 0:
@@ -317,7 +327,7 @@ def list_kernel(
     p = r * n_all + i
     xi = x[p]
     di = diam[p]
-    cc = cell_coords(xi, hx, hy, y0, ncx, ncy, ncz)
+    cc = cell_coords(xi, grid)
     ncell = ncx * ncy * ncz
     cap = nb.shape[1]
     cell_cap = cells.shape[1]

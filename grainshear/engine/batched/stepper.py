@@ -211,7 +211,9 @@ class BatchedShear:
                  N, n_all, h, dt, hs2, kick2, drift],
             )  # fmt: skip
 
-        grid = (f64(self.hx), f64(self.hy), f64(self.y0), self.ncx, self.ncy, self.ncz)
+        grid = bk.CellGrid()
+        grid.hx, grid.hy, grid.y0 = f64(self.hx), f64(self.hy), f64(self.y0)
+        grid.ncx, grid.ncy, grid.ncz, grid.L = self.ncx, self.ncy, self.ncz, f64(self.L)
         self.cmd_drift = [plate(self.active, 0, 1), grain(0, 1)]
         self.cmd_fused = [plate(self.active, 1, 1), grain(1, 1)]
         self.cmd_kick2 = [plate(self.active, 1, 0), grain(1, 0)]
@@ -227,13 +229,13 @@ class BatchedShear:
                 bk.bin_kernel,
                 R * n_all,
                 [self.need, self.x, self.image, self.plate_pos, self.plate_off, self.plate_shift,
-                 self.cell_count, self.cells, self.overflow, N, self.n_plate, n_all, f64(self.L), *grid],
+                 self.cell_count, self.cells, self.overflow, N, self.n_plate, n_all, grid],
             ),
             rec(
                 bk.list_kernel,
                 R * nm,
                 [self.need, self.x, self.diam, self.x_ref, self.cell_count, self.cells, self.nb, self.nb_n,
-                 self.overflow, N, self.n_plate, n_all, f64(c.skin), *grid, f64(self.L)],
+                 self.overflow, N, self.n_plate, n_all, f64(c.skin), grid],
             ),
         ]  # fmt: skip
 
