@@ -185,78 +185,51 @@ class BatchedShear:
     def _record(self) -> None:
         """Build every launch once (``record_cmd``): a step is then a few calls with no argument packing."""
         wp, bk, c = self.wp, self.bk, self.config
-        R, N, n_all, nm = self.R_launch, self.N, self.n_all, self.nm
+        R, N, nm = self.R_launch, self.N, self.nm
         f64 = wp.float64
-        ext = wp.vec3d(*[float(c.plate_ext[k]) if k < self.dim else 0.0 for k in range(3)])
-        h, dt = f64(self.h), f64(c.dt)
-        hs2 = f64(0.25 * c.skin * c.skin)
-
-        def rec(kernel, dim, inputs):
-            return wp.launch(kernel, dim=dim, inputs=inputs, device=self.device, record_cmd=True)
-
-        def plate(mask, kick2, drift):
-            return rec(
-                bk.plate_kernel,
-                R,
-                [mask, self.x, self.F, self.plate_pos, self.plate_vel, self.plate_ref, self.plate_off,
-                 self.plate_shift, self.Fp, self.moved, self.step, ext, f64(c.plate_B), N, self.n_plate,
-                 n_all, h, dt, hs2, kick2, drift],
-            )  # fmt: skip
-
-        def grain(kick2, drift):
-            return rec(
-                bk.grain_kernel,
-                R * N,
-                [self.active, self.x, self.v, self.F, self.x_ref, self.inv_m, self.bm, self.kc, self.moved,
-                 N, n_all, h, dt, hs2, kick2, drift],
-            )  # fmt: skip
-
+        bt = bk.Batch()
+        bt.N, bt.n_plate, bt.n_all, bt.L = N, self.n_plate, self.n_all, f64(self.L)
+        bt.h, bt.dt, bt.half_skin2 = f64(self.h), f64(c.dt), f64(0.25 * c.skin * c.skin)
+        bt.skin, bt.K, bt.law = f64(c.skin), f64(c.K), int(c.law)
+        pl = bk.Plate()
+        pl.pos, pl.vel, pl.ref, pl.F = self.plate_pos, self.plate_vel, self.plate_ref, self.Fp
+        pl.off, pl.shift, pl.B = self.plate_off, self.plate_shift, f64(c.plate_B)
+        pl.ext = wp.vec3d(*[float(c.plate_ext[k]) if k < self.dim else 0.0 for k in range(3)])
         grid = bk.CellGrid()
         grid.hx, grid.hy, grid.y0 = f64(self.hx), f64(self.hy), f64(self.y0)
-        grid.ncx, grid.ncy, grid.ncz, grid.L = self.ncx, self.ncy, self.ncz, f64(self.L)
+        grid.ncx, grid.ncy, grid.ncz = self.ncx, self.ncy, self.ncz
+        pa, fl, ls = (self._arrays(kind) for kind in (bk.Particles, bk.Flags, bk.Lists))
+
+        def rec(kernel, dim, *inputs):
+            return wp.launch(kernel, dim=dim, inputs=list(inputs), device=self.device, record_cmd=True)
+
+        def plate(mask, kick2, drift):
+            return rec(bk.plate_kernel, R, mask, bt, pa, pl, fl, kick2, drift)
+
+        def grain(kick2, drift):
+            return rec(bk.grain_kernel, R * N, bt, pa, fl, kick2, drift)
+
         self.cmd_drift = [plate(self.active, 0, 1), grain(0, 1)]
         self.cmd_fused = [plate(self.active, 1, 1), grain(1, 1)]
         self.cmd_kick2 = [plate(self.active, 1, 0), grain(1, 0)]
         self.cmd_plate_sum = plate(self.force, 2, 0)
         self.cmd_rebuild = [
-            rec(
-                bk.rebuild_begin_kernel,
-                R,
-                [self.active, self.force, self.moved, self.need, self.cell_count, self.plate_pos,
-                 self.plate_ref, self.rebuilds, self.ncell],
-            ),
-            rec(
-                bk.bin_kernel,
-                R * n_all,
-                [self.need, self.x, self.image, self.plate_pos, self.plate_off, self.plate_shift,
-                 self.cell_count, self.cells, self.overflow, N, self.n_plate, n_all, grid],
-            ),
-            rec(
-                bk.list_kernel,
-                R * nm,
-                [self.need, self.x, self.diam, self.x_ref, self.cell_count, self.cells, self.nb, self.nb_n,
-                 self.overflow, N, self.n_plate, n_all, f64(c.skin), grid],
-            ),
-        ]  # fmt: skip
-
-        def forces(mask):
-            return rec(
-                bk.forces_kernel,
-                R * nm,
-                [mask, self.x, self.diam, self.nb, self.nb_n, self.F, f64(self.L), self.step, self.bad_step,
-                 N, self.n_plate, n_all, f64(c.K), int(c.law)],
-            )  # fmt: skip
-
-        self.cmd_forces = forces(self.active)
-        self.cmd_forces_fresh = forces(self.force)
-        self.cmd_check = rec(
-            bk.check_kernel,
-            R * N,
-            [self.active, self.x, self.v, self.F, self.plate_pos, self.fmax2, self.vmax2, self.nonfinite,
-             self.below, self.above, N, n_all, 1],
-        )  # fmt: skip
+            rec(bk.rebuild_begin_kernel, R, pl, fl, ls, self.ncell),
+            rec(bk.bin_kernel, R * self.n_all, bt, pa, pl, fl, ls, grid),
+            rec(bk.list_kernel, R * nm, bt, pa, fl, ls, grid),
+        ]
+        self.cmd_forces = rec(bk.forces_kernel, R * nm, self.active, bt, pa, fl, ls)
+        self.cmd_forces_fresh = rec(bk.forces_kernel, R * nm, self.force, bt, pa, fl, ls)
+        self.cmd_check = rec(bk.check_kernel, R * N, bt, pa, pl, fl, 1)
         self._moved_view = self.moved.numpy() if self._cpu else None
         self._active_view = self.active.numpy() if self._cpu else None
+
+    def _arrays(self, kind):
+        """An instance of the Warp struct ``kind`` whose fields are this engine's device arrays of their names."""
+        out = kind()
+        for name in kind.vars:
+            setattr(out, name, getattr(self, name))
+        return out
 
     def _put(self, arr, offset: int, values) -> None:
         """Write ``values`` into ``arr[offset : offset + len(values)]`` on the device."""
