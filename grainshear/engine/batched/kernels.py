@@ -49,9 +49,9 @@ def nb_key(j: int, imx: int, imz: int):
 @wp.struct
 class Batch:
     """The sizes and constants shared by every replica: ``N`` grains, ``n_plate`` plate particles and
-    ``n_all`` particles in all (floor included) a replica; the box's periodic edge ``L``; the half step ``h``
-    and the step ``dt``; ``half_skin2`` = (skin / 2)^2 and the list's ``skin``; the contact force's ``K`` and
-    ``law`` (as :func:`pair_force`)."""
+    ``n_all`` particles in all (floor included) a replica; the box's periodic edge ``L`` (D); the half step
+    ``h`` and the step ``dt``; ``half_skin2`` = (skin / 2)^2 (D^2) and the list's ``skin`` (D); the contact
+    force's ``K`` and ``law`` (as :func:`pair_force`)."""
 
     N: int
     n_plate: int
@@ -136,8 +136,8 @@ class Lists:
 
 @wp.struct
 class CellGrid:
-    """The cell grid of a rebuild and the box it covers: ``ncx x ncy x ncz`` cells of ``1 / hx`` along x (and
-    z) and ``1 / hy`` along y, from y = ``y0``."""
+    """The cell grid of a rebuild: ``ncx x ncy x ncz`` cells of ``1 / hx`` along x (and z) and ``1 / hy``
+    along y (D), from y = ``y0``."""
 
     hx: wp.float64
     hy: wp.float64
