@@ -27,6 +27,24 @@ def _tmp_name(path: str) -> str:
     return os.path.join(folder, f".{root}.tmp{os.getpid()}{ext}")
 
 
+def destination_of(name: str) -> str | None:
+    """The file name a temporary of :func:`atomic_path` (``.NAME.tmpPID.EXT``) stands for (``NAME.EXT``), or
+    None when ``name`` is not one. Names only, no folders.
+
+    Examples
+    --------
+    >>> destination_of(".run-ab12.tmp4711.npz"), destination_of("run-ab12.npz")
+    ('run-ab12.npz', None)
+    """
+    if not name.startswith("."):
+        return None
+    root, sep, rest = name[1:].rpartition(".tmp")
+    pid, dot, ext = rest.partition(".")
+    if not (sep and root and pid.isdigit()):
+        return None
+    return root + dot + ext
+
+
 @contextlib.contextmanager
 def atomic_path(path) -> Iterator[str]:
     """Yield a temporary path to write; on success it replaces ``path`` atomically, on error it is removed.

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import logging
 import os
-import re
 import socket
 import time
 from dataclasses import dataclass
 
 from .._version import __version__
+from ..atomic import destination_of
 from ..errors import ParameterError
 from ..protocols.batched import check_batched
 from . import identity, layout
@@ -296,10 +296,6 @@ def check_backend(backend, batch_size, points, checkpoint_every, bundle_seconds)
 #: the name the command line and the orchestrator call it by
 
 
-#: the temporary name of a checkpoint's save (:func:`grainshear.atomic.atomic_path`) and the name it would have had
-_CHECKPOINT_TMP = re.compile(r"^\.(.+)\.tmp\d+\.npz$")
-
-
 def _remove_finished_checkpoints(out, store) -> None:
     """Delete the checkpoints of preparations and runs whose rows are stored (Dask may have run a finished
     preparation again, for a run whose worker died, and left its checkpoint), and the temporaries of their
@@ -310,6 +306,6 @@ def _remove_finished_checkpoints(out, store) -> None:
         return
     done = {"prep": set(store.preps()), "run": set(store.finished())}
     for name in os.listdir(folder):
-        kind, _, rest = _CHECKPOINT_TMP.sub(r"\1", name).partition("-")
+        kind, _, rest = (destination_of(name) or name).partition("-")
         if kind in done and rest.removesuffix(".npz") in done[kind]:
             remove(os.path.join(folder, name))
