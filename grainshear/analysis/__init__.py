@@ -20,6 +20,7 @@ from .critical import (
     fit_critical,
     fit_input,
     interval_estimates,
+    restart_from_grid,
     run_checks,
     scan_windows,
 )
@@ -61,6 +62,7 @@ __all__ = [
     "choose_window",
     "fit_input",
     "interval_estimates",
+    "restart_from_grid",
     "run_checks",
     "scan_windows",
     "DEFAULT_X_MAX",

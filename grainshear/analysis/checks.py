@@ -147,6 +147,9 @@ class Checks:
     collapse: dict | None
     warnings: tuple = ()
     details: tuple = ()
+    #: set when the grid's lower chi^2 proved not to be a fit of its own window (see
+    #: :func:`~.critical.restart_from_grid`)
+    grid_not_a_fit: bool = False
 
     @property
     def correction_kept(self) -> bool:
@@ -340,9 +343,13 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
     """Whether the numbers can be quoted, and one sentence without a "reliable"/"not reliable" prefix (the flag
     says which): what makes them unreliable and what data fix it, or what makes them reliable.
 
-    Unreliable, in this order: a fallback window (none of the paper's windows gave a clean fit: at a bound of
-    the box, unsettled or one-sided), a primary window given by hand that is not clean, chi2/n > 2, a grid
-    search that found a lower minimum; and three rules about the data themselves:
+    Unreliable, in this order: a fallback window that is not clean (no window gave a clean fit: each is at a
+    bound of the box, unsettled or one-sided; or only the wider :attr:`~.options.FitOptions.extend_X_max`
+    could be fitted), a primary window given by hand that is not clean, chi2/n > 2, a grid search that found
+    a lower minimum that is a fit of its own window; and three rules about the data themselves. A clean
+    window outside the paper's 0.1 <= X_max <= 0.2 (X_max = 0.3 of the default scan) is a fit like the
+    others: the rules below judge it (on the calibration's designs that can see Sigma_c such draws cover
+    the truth at the rate of the others).
 
     - the points are too noisy: the primary window's median e_Y/Y exceeds :data:`MAX_RELATIVE_ERROR`
       (fewer than about 20 runs per point), where the chi^2 in ln Y is no longer a chi^2;
@@ -365,7 +372,8 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
     prim, d = choice.primary, inp.data
     ci68 = ivs.ci68 if ci68 is None else ci68
     ci95 = ivs.ci95 if ci95 is None else ci95
-    if choice.fallback is not None:
+    outside = choice.fallback is not None and is_clean(d, prim) and not scan.extended
+    if choice.fallback is not None and not outside:
         return False, choice.fallback
     if not is_clean(d, prim):
         return False, (
@@ -416,8 +424,16 @@ def reliability(inp, scan, choice, ivs, chk, open_ends, ci68=None, ci95=None) ->
         if both
         else ""
     )
-    grid = ", the grid search agrees" if chk.grid is not None else ""
-    return True, (
-        f"a clean fit in the paper's windows, chi2/n <= 2{grid}, the points hold enough runs and nu "
-        f"is bounded at 68 %{note}"
+    grid = ""
+    if chk.grid is not None:
+        grid = (
+            ", the grid search's lower chi2 (on fixed points) is not a fit of its own window"
+            if chk.grid_not_a_fit
+            else ", the grid search agrees"
+        )
+    where = (
+        f"a clean fit in the window X_max = {prim.X_max:g} (no clean fit in the paper's 0.1-0.2)"
+        if outside
+        else "a clean fit in the paper's windows"
     )
+    return True, (f"{where}, chi2/n <= 2{grid}, the points hold enough runs and nu is bounded at 68 %{note}")

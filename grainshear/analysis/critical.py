@@ -5,6 +5,7 @@
     choice = choose_window(inp, scan, options)  # the primary window and the paper's uncertainty
     ivs = interval_estimates(inp, choice, options)  # 4. profile and bootstrap 68 % / 95 % intervals
     chk = run_checks(inp, scan, choice, ivs, options)  # grid search, L_min drift, correction, collapse
+    scan, choice, ivs, chk = restart_from_grid(inp, scan, choice, ivs, chk, options)  # LM's local minimum
     result = assemble(inp, scan, choice, ivs, chk, options)  # a FitResult, its reliability and warnings
 
 The options are one frozen, checked :class:`~.options.FitOptions`. Tables in, results out: a sweep's runs come
@@ -17,6 +18,7 @@ Clark et al., Phys. Rev. E 97, 062901 (2018): Eq. (7), Appendix B (Figs. 7-9).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -53,12 +55,70 @@ __all__ = [
     "fit_critical",
     "fit_input",
     "interval_estimates",
+    "restart_from_grid",
     "run_checks",
     "scan_windows",
 ]
 
 log = logging.getLogger(__name__)
 _CRIT = ("sigma_c", "nu", "beta_over_nu")
+
+
+def restart_from_grid(
+    inp: FitInput,
+    scan: WindowScan,
+    choice: Choice,
+    ivs: Intervals,
+    chk: Checks,
+    options: FitOptions | None = None,
+) -> tuple[WindowScan, Choice, Intervals, Checks]:
+    """When the grid search found a lower chi^2 than LM on the primary window's points, every window fitted
+    again with the grid's minimum tried first.
+
+    The grid holds the primary window's points fixed while it moves Sigma_c; a fit re-selects the window at its
+    own Sigma_c. So the grid's minimum is a fit only if LM started there, re-selecting as it goes, stays lower:
+    then the steps again from there replace the first ones (said in the details). When LM returns to the first
+    fit (or to a worse one), the grid's minimum lies at a Sigma_c whose own window holds other points: the
+    first fit stands and the grid's finding goes to the details, not to the warnings and the reliability
+    flag. Start values given by hand (:attr:`FitOptions.initial`) are never replaced."""
+    o = options or FitOptions()
+    if not chk.grid_disagrees or chk.grid is None or o.initial is not None:
+        return scan, choice, ivs, chk
+    g = chk.grid
+    x = np.array([g.sigma_c, g.nu, g.beta_over_nu], dtype=float)
+    scan2 = scan_windows(inp, o, starts=[("grid", x), *list(scan.starts)])
+    choice2 = choose_window(inp, scan2, o)
+    p1, p2 = choice.primary, choice2.primary
+    moved = not np.allclose(p2.lm.x[:3], p1.lm.x[:3], rtol=1e-4, atol=1e-6)
+    if moved and choice2.chi2_per_dof < choice.chi2_per_dof:
+        ivs2 = interval_estimates(inp, choice2, o)
+        chk2 = run_checks(inp, scan2, choice2, ivs2, o)
+        note = (
+            f"LM had stopped in a local minimum in (X_max={p1.X_max:g}, L_min={p1.L_min:g}) (chi2/n "
+            f"{choice.chi2_per_dof:.4g}; the grid search found {g.chi2_per_dof:.4g}): every window was fitted "
+            f"again from the grid's minimum first; the primary window is (X_max={p2.X_max:g}, "
+            f"L_min={p2.L_min:g}), chi2/n {choice2.chi2_per_dof:.4g}"
+        )
+        return scan2, choice2, ivs2, dataclasses.replace(chk2, details=(*tuple(chk2.details), note))
+    note = (
+        f"the grid search found chi2/n = {g.chi2_per_dof:.4g} at (Sigma_c, nu, beta/nu) = ({g.sigma_c:.4g}, "
+        f"{g.nu:.4g}, {g.beta_over_nu:.4g}) on the primary window's points held fixed, below LM's "
+        f"{choice.chi2_per_dof:.4g}; LM started there, re-selecting the window at its own Sigma_c, returns to "
+        "this fit (or a worse one), so that minimum is not a fit of its own window"
+    )
+    warnings = tuple(w for w in chk.warnings if not w.startswith("grid search found chi2/n"))
+    return (
+        scan,
+        choice,
+        ivs,
+        dataclasses.replace(
+            chk,
+            grid_disagrees=False,
+            grid_not_a_fit=True,
+            warnings=warnings,
+            details=(*tuple(chk.details), note),
+        ),
+    )
 
 
 def assemble(
@@ -229,7 +289,9 @@ def fit_critical(source, options: FitOptions | None = None, **changes) -> FitRes
     re-selected at the fitted Sigma_c until it no longer changes; 4. the uncertainty as the paper states it,
     68 % and 95 % intervals (profile of chi^2 and bootstrap percentiles, their union); the grid search, the L_min
     drift, the correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) kept when a likelihood-ratio test
-    at 5 % asks for it (then its values and Wald intervals are reported), and the Houdayer-Hartmann collapse.
+    at 5 % asks for it (then its values and Wald intervals are reported), and the Houdayer-Hartmann collapse;
+    when the grid search finds a lower minimum than LM, every window fitted again from it first
+    (:func:`restart_from_grid`).
     """
     o = options or FitOptions()
     if changes:
@@ -239,6 +301,7 @@ def fit_critical(source, options: FitOptions | None = None, **changes) -> FitRes
     choice = choose_window(inp, scan, o)
     ivs = interval_estimates(inp, choice, o)
     chk = run_checks(inp, scan, choice, ivs, o)
+    scan, choice, ivs, chk = restart_from_grid(inp, scan, choice, ivs, chk, o)
     return assemble(inp, scan, choice, ivs, chk, o)
 
 

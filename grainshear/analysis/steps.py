@@ -172,16 +172,17 @@ def _scan(d: FitData, inp: FitInput, X_list: tuple, L_scan: tuple, starts, o: Fi
     return fits
 
 
-def scan_windows(inp: FitInput, options: FitOptions | None = None) -> WindowScan:
+def scan_windows(inp: FitInput, options: FitOptions | None = None, starts=None) -> WindowScan:
     """Steps 1-3: start values (:func:`~.start.start_candidates`, the best on the widest paper window first),
     then every window X < X_max, L >= L_min fitted from the starts in turn (:func:`~.scan.fit_window_multi`).
     When none can be fitted, the wider :attr:`FitOptions.extend_X_max` are scanned too; when still none,
-    a ParameterError names what the data lack."""
+    a ParameterError names what the data lack. ``starts`` (a list of (name, (Sigma_c, nu, beta/nu)), tried
+    in that order) replaces the start values: the restart from the grid search's minimum uses it."""
     o = options or FitOptions()
     d = inp.data
     L_scan = tuple(np.unique(d.L)) if o.L_min is None else o.L_min
     X_list = o.X_max
-    starts = _starts(d, inp, X_list, o)
+    starts = _starts(d, inp, X_list, o) if starts is None else list(starts)
     fits = _scan(d, inp, X_list, L_scan, starts, o)
     extended = False
     wider = tuple(x for x in o.extend_X_max if x > max(X_list) + 1e-12)
