@@ -204,6 +204,7 @@ def _batch_text(batch, design) -> str:
     lines = [
         f"next batch of {design.name or 'the study'} for {batch.core_hours:.3g} CPU core-hours:",
         "  runs per Sigma after it: " + ", ".join(f"L = {L}: {n}" for L, n in batch.runs_per_L.items()),
+        f"  at Sigma = {', '.join(f'{v:g}' for v in batch.sigma)}",
     ]
     if len(batch.added):
         per_L = batch.added.groupby("L").agg(runs=("runs_added", "sum"), hours=("core_hours", "sum"))
@@ -227,7 +228,9 @@ def _run_batch(args, design, pilot) -> int:
         from ..atomic import write_text
 
         Ls = sorted(L for L, n in batch.runs_per_L.items() if n > 0)  # the seeds of each L after the batch
-        new = design.with_(L=tuple(Ls), runs=tuple(int(batch.runs_per_L[L]) for L in Ls))
+        new = design.with_(
+            L=tuple(Ls), runs=tuple(int(batch.runs_per_L[L]) for L in Ls), sigma=tuple(batch.sigma)
+        )
         header = (
             f"The next batch proposed by `grainshear plan {os.path.basename(args.study)} --from "
             f"{os.path.basename(os.path.normpath(args.pilot))} --budget {args.budget:g}`: "

@@ -1,8 +1,9 @@
 """The planner's look-ahead: the linearised covariance of a design's fit and the greedy next batch.
 
-Exact properties of the linearisation (variances scale as 1/n; a point outside the window adds nothing), the
-effect of a possible correction to scaling (it moves the batch to larger sizes), the budget respected, and
-the batch read from a real run table as ``plan --from DIR --budget H`` does."""
+Exact properties of the linearisation (it is the fit's own covariance; variances scale as 1/n; a point
+outside the window adds nothing), the effect of a possible correction to scaling (it costs precision),
+the budget respected, a batch that grows no size more than MAX_GROWTH-fold and runs only the
+fit's window, and the batch read from a real run table as ``plan --from DIR --budget H`` does."""
 
 import math
 
@@ -10,10 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from grainshear.analysis import realistic_runs
+from grainshear.analysis import fit_critical, realistic_runs
 from grainshear.study.planner import engine_run_cost, paper_truth
 from grainshear.study.planner.design import design_from_dict
-from grainshear.study.planner.lookahead import fisher_covariance, next_batch, plan_batch
+from grainshear.study.planner.lookahead import MAX_GROWTH, fisher_covariance, next_batch, plan_batch
 
 SIGMA = tuple(round(0.088 + 0.0055 * k, 4) for k in range(13))
 
@@ -35,6 +36,49 @@ def _design(Ls=(7, 10, 14, 20, 28, 40)):
     )
 
 
+def test_the_linearised_covariance_is_the_fits_own():
+    """Points at the truth's exact Y with the errors of 400 exponential runs: the fit (the same window, no
+    correction) ends at the truth, and its LM standard deviations are the look-ahead's (the same model: the
+    cubic's four coefficients free beside Sigma_c, nu and beta/nu), to the cubic's small misfit of g."""
+    truth = paper_truth("shear", 2)
+    sigma = np.round(np.arange(0.086, 0.1341, 0.004), 4)
+    n = 400
+    rows = []
+    for L in (10, 14, 20, 28, 40):
+        y = truth.y(sigma, np.full(sigma.size, float(L)))
+        rows += [{"L": L, "sigma": s, "y": v, "y_err": v / math.sqrt(n), "n": n, "p": 1.0} for s, v in zip(sigma, y)]
+    pts = pd.DataFrame(rows)
+    fit = fit_critical(pts[["L", "sigma", "y", "y_err"]], X_max=(0.2,), L_min=(10,), n_bootstrap=0, grid=False,
+                       collapse_check=False, correction="never")  # fmt: skip
+    assert fit.sigma_c == pytest.approx(truth.sigma_c, abs=1e-6) and fit.chi2_per_dof < 0.01
+    sd = np.sqrt(np.diag(fisher_covariance(truth, pts, X_max=0.2, L_min=10, b_sd=0.0)))
+    np.testing.assert_allclose(sd, [fit.lm_err[k] for k in ("sigma_c", "nu", "beta_over_nu")], rtol=0.02)
+
+
+def test_a_batch_grows_no_size_beyond_max_growth_and_runs_the_fits_window():
+    """However cheap a size, one batch multiplies its seeds by at most MAX_GROWTH; and it runs only the
+    grid's Sigma inside the fit's window about Sigma_c (widened by two of its sd), where runs inform the fit."""
+    truth = paper_truth("shear", 2)
+    wide = tuple(round(0.03 + 0.01 * k, 4) for k in range(21))  # 0.03-0.23 about Sigma_c = 0.11
+    design = _design().with_(sigma=wide)
+    cost = engine_run_cost(design)
+    have = (7, 10, 14, 20, 28, 40)
+    existing = pd.DataFrame({"L": np.repeat(have, 200 * len(wide)),
+                             "sigma": np.tile(np.repeat(wide, 200), len(have))})  # fmt: skip
+    ref = {"sigma_c": 0.01, "nu": 0.3, "beta_over_nu": 0.06}
+    b = next_batch(existing, truth, cost, 20.0, sizes=design.L, sigma=wide, cap=2.0, reference=ref)
+    assert 0 < b.core_hours <= 20.0
+    for L, n in b.runs_per_L.items():
+        assert 200 < n <= MAX_GROWTH * 200
+    reach = 0.2 * truth.sigma_c + 2 * b.sd_before["sigma_c"]
+    assert b.sigma == tuple(s for s in wide if abs(s - truth.sigma_c) <= reach) and len(b.sigma) < len(wide)
+    assert set(b.added.sigma) <= set(b.sigma) and min(b.sigma) <= 0.088 and max(b.sigma) >= 0.132
+    assert b.runs_per_L[7] == MAX_GROWTH * 200  # the cheapest size, stopped at the ceiling
+    assert any("grown" in n for n in b.notes) and any("window" in n for n in b.notes)
+    with pytest.raises(ValueError, match="max_growth"):
+        next_batch(existing, truth, cost, 1.0, sizes=design.L, sigma=wide, cap=2.0, reference=ref, max_growth=0.5)
+
+
 def test_variances_scale_as_one_over_n_and_the_window_counts():
     truth = paper_truth("shear", 2)
     c1 = fisher_covariance(truth, _points((7, 10, 14), 100), b_sd=0.0)
@@ -52,12 +96,13 @@ def test_variances_scale_as_one_over_n_and_the_window_counts():
     assert np.isinf(fisher_covariance(truth, _points((7,), 10).head(3))).all()
 
 
-def test_a_possible_correction_costs_precision_and_moves_the_batch_to_large_sizes():
+def test_a_possible_correction_costs_precision_and_the_budget_is_kept():
     truth = paper_truth("shear", 2)
     pts = _points((7, 10, 14), 200)
-    assert np.all(
-        np.diag(fisher_covariance(truth, pts, b_sd=2.0)) > np.diag(fisher_covariance(truth, pts, b_sd=0.0))
-    )
+    with_b = np.diag(fisher_covariance(truth, pts, b_sd=2.0))
+    without = np.diag(fisher_covariance(truth, pts, b_sd=0.0))
+    # Sigma_c and beta/nu lose; nu, on this grid symmetric about Sigma_c in the window, is orthogonal to b
+    assert with_b[0] > without[0] and with_b[2] > 1.1 * without[2] and with_b[1] >= without[1] * (1 - 1e-9)
     design = _design()
     cost = engine_run_cost(design)
     existing = pd.DataFrame({"L": np.repeat([7, 10, 14], 50 * len(SIGMA)),
@@ -70,12 +115,9 @@ def test_a_possible_correction_costs_precision_and_moves_the_batch_to_large_size
         assert 0 < b.core_hours <= 1.0
         assert math.isclose(b.added.core_hours.sum() + _prep_hours(b, cost), b.core_hours, rel_tol=1e-9)
         assert all(b.sd_after[k] < b.sd_before[k] for k in ref)
-
-    def large_share(b):
-        h = b.added.groupby("L").core_hours.sum()
-        return h[h.index >= 20].sum() / h.sum()
-
-    assert large_share(corrected) > large_share(plain)
+    # what the same budget buys is less precise when a correction may be there
+    assert corrected.sd_after["sigma_c"] > plain.sd_after["sigma_c"]
+    assert corrected.sd_after["beta_over_nu"] > 1.5 * plain.sd_after["beta_over_nu"]
 
 
 def _prep_hours(batch, cost):

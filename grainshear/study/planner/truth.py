@@ -82,8 +82,8 @@ class ScalingTruth:
     b, omega : float, dimensionless
         A leading correction to scaling, Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (b = 0: none), as
         ``grainshear fit --omega`` fits it: a design over small L is then not promised a precision the
-        correction takes away. b_err: the data's standard error of b (0: not measured), which the
-        planner's look-ahead takes as the width of what is known of a correction.
+        correction takes away. b_err: the data's standard error of b (0: not measured), reported; the
+        planner's look-ahead allows a correction of the size expected (``B_PRIOR_SD``) or of b, the larger.
     """
 
     sigma_c: float
