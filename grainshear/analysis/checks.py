@@ -14,7 +14,13 @@ import pandas as pd
 from .collapse import houdayer_hartmann
 from .correction import B_PRIOR_SD, fit_with_correction, likelihood_ratio
 from .grid import GridSearchResult, grid_search_data
-from .intervals import Interval, bootstrap_intervals, bootstrap_refits, profile_intervals
+from .intervals import (
+    Interval,
+    bootstrap_intervals,
+    bootstrap_refits,
+    correction_profile_intervals,
+    profile_intervals,
+)
 from .options import FitOptions
 from .scan import (
     data_needed,
@@ -68,18 +74,21 @@ def interval_estimates(inp: FitInput, choice: Choice, options: FitOptions | None
     d, prim = inp.data, choice.primary
     dof = prim.lm.n - N_PARAMS
     prof = None
-    if o.intervals:
-        prof, _ = profile_intervals(
-            d,
-            prim.sel,
-            prim.lm.x[:3],
-            np.array([choice.lm_err[n] for n in _CRIT]),
-            prim.lm.chi2,
-            dof,
-            inp.bounds,
-        )
-    boot_err, n_ok, n_failed, n_bound, boot_ci = None, 0, 0, 0, None
     details = []
+    marginal = o.correction == "marginal" and isinstance(o.omega, float)
+    if o.intervals:
+        args = (d, prim.sel, prim.lm.x[:3], np.array([choice.lm_err[n] for n in _CRIT]), prim.lm.chi2, dof)
+        if marginal:
+            prof, rec = correction_profile_intervals(*args, inp.bounds, o.omega, B_PRIOR_SD)
+            best_b = rec["b"][int(np.argmin(rec["delta"]))]
+            details.append(
+                f"the profile intervals count a correction Y (1 + b L^-{o.omega:g}) of the expected size (b ~ "
+                f"N(0, {B_PRIOR_SD:g}^2), minimised over b = {', '.join(f'{v:g}' for v in rec['b'])}; the "
+                f"lowest at b = {best_b:g}): correction='marginal'"
+            )
+        else:
+            prof, _ = profile_intervals(*args, inp.bounds)
+    boot_err, n_ok, n_failed, n_bound, boot_ci = None, 0, 0, 0, None
     n_boot = inp.n_bootstrap
     if n_boot:
         samples, n_failed, n_bound = bootstrap_refits(

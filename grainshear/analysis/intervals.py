@@ -23,7 +23,15 @@ import numpy as np
 
 from .window_fit import FitData, chi2_profiled
 
-__all__ = ["LEVELS", "Interval", "bootstrap_intervals", "chi2_threshold", "profile_chi2", "profile_intervals"]
+__all__ = [
+    "LEVELS",
+    "Interval",
+    "bootstrap_intervals",
+    "chi2_threshold",
+    "correction_profile_intervals",
+    "profile_chi2",
+    "profile_intervals",
+]
 
 #: the two confidence levels reported: one and two standard deviations' worth (68.27 %, 95 %)
 LEVELS = {"68": 0.6827, "95": 0.95}
@@ -132,15 +140,23 @@ def profile_intervals(
     chi2_min: float,
     dof: int,
     bounds,
+    *,
+    scale: float | None = None,
+    thresholds: dict | None = None,
 ) -> tuple[dict, dict]:
     """68 % and 95 % profile intervals of (Sigma_c, nu, beta/nu) about the fit ``best`` (3,).
 
     ``errors`` (3,) are the LM standard deviations, which set the step of the walk outwards (an eighth of one).
+    ``scale`` (default max(1, chi2_min / dof)) divides Delta chi^2; ``thresholds`` ({"68": t, "95": t}, default
+    the chi^2 quantiles of one degree of freedom) are where the intervals end.
     Returns ``{level: {name: Interval}}`` for levels "68" and "95", and ``{name: [(value, delta_chi2/s)]}``,
     the profile as walked.
     """
-    scale = max(1.0, chi2_min / dof) if dof > 0 else 1.0
+    if scale is None:
+        scale = max(1.0, chi2_min / dof) if dof > 0 else 1.0
     t68, t95 = chi2_threshold(LEVELS["68"]), chi2_threshold(LEVELS["95"])
+    if thresholds is not None:
+        t68, t95 = float(thresholds["68"]), float(thresholds["95"])
     out: dict = {"68": {}, "95": {}}
     curves: dict = {}
     for k, name in enumerate(_CRIT):
@@ -269,3 +285,70 @@ def bootstrap_refits(
         vals, _ = values_errors(f)
         out[k] = [vals[name] for name in PARAM_NAMES]
     return out, failed, at_bound
+
+
+def _union(a: Interval, b: Interval) -> Interval:
+    lo = a if a.low <= b.low else b
+    top = a if a.high >= b.high else b
+    return Interval(low=lo.low, high=top.high, open_low=lo.open_low, open_high=top.open_high)
+
+
+def correction_profile_intervals(
+    d: FitData,
+    mask: np.ndarray,
+    best: np.ndarray,
+    errors: np.ndarray,
+    chi2_min: float,
+    dof: int,
+    bounds,
+    omega: float,
+    b_sd: float,
+    b_steps: tuple = (-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0),
+) -> tuple[dict, dict]:
+    """68 % and 95 % profile intervals that count a correction to scaling of the expected size.
+
+    The profile is minimised over a correction Y (1 + b L^(-omega)) too, with a Gaussian prior b ~ N(0,
+    b_sd^2): f(theta) = min_b [chi^2_b(theta) / s + (b / b_sd)^2], where chi^2_b is the fit without a
+    correction on the data divided by (1 + b L^(-omega)) and s = max(1, chi2_min / dof) the uncorrected fit's
+    inflation. The set {f - min f < t} is the union over b of {chi^2_b / s - min chi^2_b / s < t - delta_b},
+    delta_b = min chi^2_b / s + (b / b_sd)^2 - min f, so each b on the grid ``b_steps`` (in units of b_sd;
+    |b| beyond 2 b_sd costs more than the 95 % threshold) gives an ordinary profile interval at a lower
+    threshold, and the result is their union with the uncorrected profile's (b = 0). It widens the intervals
+    by what a correction these sizes cannot tell from a shift of beta/nu would move them.
+
+    Returns ``{level: {name: Interval}}`` and ``{"b": [...], "delta": [...]}`` (the grid and each delta_b).
+    """
+    scale = max(1.0, chi2_min / dof) if dof > 0 else 1.0
+    t = {k: chi2_threshold(v) for k, v in LEVELS.items()}
+    base, _ = profile_intervals(d, mask, best, errors, chi2_min, dof, bounds, scale=scale)
+    Lw = np.power(d.L, -float(omega))
+    members = [(0.0, float(chi2_min), np.asarray(best, dtype=float)[:3], d)]
+    for k in b_steps:
+        b = float(k) * float(b_sd)
+        if not np.all(1.0 + b * Lw[mask] > 0):
+            continue
+        shifted = FitData(
+            sigma=d.sigma, L=d.L, lnL=d.lnL, lny=d.lny - np.log(np.abs(1.0 + b * Lw)), s=d.s,
+            valid=d.valid, u_max=d.u_max,
+        )  # fmt: skip
+        c, x = profile_chi2(shifted, mask, {}, np.asarray(best, dtype=float)[:3], bounds, steps=errors / 4)
+        members.append((b, float(c), x, shifted))
+    f_min = min(c / scale + (b / b_sd) ** 2 for b, c, _, _ in members)
+    out = {lvl: dict(v) for lvl, v in base.items()}
+    record: dict = {"b": [], "delta": []}
+    for b, c, x, dd in members:
+        delta = c / scale + (b / b_sd) ** 2 - f_min
+        record["b"].append(b)
+        record["delta"].append(float(delta))
+        if b == 0.0 and delta <= 1e-12:
+            continue  # the uncorrected profile at its own thresholds: ``base``
+        if t["95"] - delta <= 0:
+            continue
+        thr = {lvl: max(t[lvl] - delta, 1e-9) for lvl in t}
+        ivs, _ = profile_intervals(dd, mask, x, errors, c, dof, bounds, scale=scale, thresholds=thr)
+        for lvl in out:
+            if t[lvl] - delta <= 0:
+                continue
+            for name in _CRIT:
+                out[lvl][name] = _union(out[lvl][name], ivs[lvl][name])
+    return out, record

@@ -23,7 +23,7 @@ __all__ = ["CORRECTION_MODES", "EXTENDED_X_MAX", "FitOptions"]
 #: the wider windows tried when none of the scan's windows can be fitted (outside the paper's method: said so)
 EXTENDED_X_MAX = (0.5, 1.0)
 #: how the correction to scaling enters: decided by a likelihood-ratio test, always kept, or never fitted
-CORRECTION_MODES = ("test", "always", "never", "prior")
+CORRECTION_MODES = ("test", "always", "never", "prior", "marginal")
 
 
 def _floats(v) -> tuple:
@@ -70,9 +70,12 @@ class FitOptions:
     omega : float, "fit" or None
         Exponent of the correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (default 1, the leading
         analytic correction; "fit" fits it too; None: no correction fitted).
-    correction : "test", "always" or "never"
+    correction : "test", "always", "never", "prior" or "marginal"
         "test" (default): fit with and without the correction and keep it when a likelihood-ratio test at 5 %
-        asks for it; "always": keep it; "never": do not fit it.
+        asks for it; "always": keep it; "never": do not fit it; "prior": the corrected fit with the prior
+        b ~ N(0, B_PRIOR_SD^2), always; "marginal": as "test", and the profile intervals of a fit without
+        the correction count one of the expected size (b ~ N(0, B_PRIOR_SD^2), minimised over b:
+        :func:`~grainshear.analysis.intervals.correction_profile_intervals`).
     collapse_check : bool
         The Houdayer-Hartmann collapse cross-check.
     intervals : bool

@@ -22,15 +22,15 @@ from grainshear.analysis import (
 )
 from grainshear.analysis.calibration import CASES, draw
 
-O = FitOptions(n_bootstrap=0, collapse_check=False)
+OPTS = FitOptions(n_bootstrap=0, collapse_check=False)
 
 
 def _steps(table, starts=None):
-    inp = fit_input(table, O)
-    scan = scan_windows(inp, O, starts=starts)
-    choice = choose_window(inp, scan, O)
-    ivs = interval_estimates(inp, choice, O)
-    return inp, scan, choice, ivs, run_checks(inp, scan, choice, ivs, O)
+    inp = fit_input(table, OPTS)
+    scan = scan_windows(inp, OPTS, starts=starts)
+    choice = choose_window(inp, scan, OPTS)
+    ivs = interval_estimates(inp, choice, OPTS)
+    return inp, scan, choice, ivs, run_checks(inp, scan, choice, ivs, OPTS)
 
 
 def test_a_grid_minimum_on_fixed_points_that_is_no_fit_goes_to_the_details():
@@ -39,12 +39,12 @@ def test_a_grid_minimum_on_fixed_points_that_is_no_fit_goes_to_the_details():
     started there returns to its fit, so the fit stands and neither the warnings nor the flag carry it."""
     inp, scan, choice, ivs, chk = _steps(draw(CASES["paper2d"], 7043))
     assert chk.grid_disagrees and any(w.startswith("grid search found") for w in chk.warnings)
-    scan2, choice2, ivs2, chk2 = restart_from_grid(inp, scan, choice, ivs, chk, O)
+    _, choice2, ivs2, chk2 = restart_from_grid(inp, scan, choice, ivs, chk, OPTS)
     assert choice2 is choice and ivs2 is ivs
     assert not chk2.grid_disagrees and chk2.grid_not_a_fit
     assert not any(w.startswith("grid search found") for w in chk2.warnings)
     assert any("is not a fit of its own window" in d for d in chk2.details)
-    fit = fit_critical(draw(CASES["paper2d"], 7043), O)
+    fit = fit_critical(draw(CASES["paper2d"], 7043), OPTS)
     assert fit.sigma_c == choice.values["sigma_c"] and fit.nu == choice.values["nu"]
     assert "grid search found a lower chi2" not in fit.reliability
     assert not any(w.startswith("grid search found") for w in fit.warnings)
@@ -64,7 +64,7 @@ def test_a_real_local_minimum_is_left_for_the_grid_minimum():
         grid_disagrees=True,
         grid=dataclasses.replace(chk.grid, sigma_c=float(x[0]), nu=float(x[1]), beta_over_nu=float(x[2])),
     )
-    scan2, choice2, ivs2, chk2 = restart_from_grid(inp, scan, choice, ivs, told, O)
+    _, choice2, _, chk2 = restart_from_grid(inp, scan, choice, ivs, told, OPTS)
     assert choice2.chi2_per_dof < choice.chi2_per_dof - 0.05
     assert np.allclose(choice2.primary.lm.x[:3], x[:3], rtol=1e-3)
     assert any(d.startswith("LM had stopped in a local minimum") for d in chk2.details)
@@ -72,5 +72,5 @@ def test_a_real_local_minimum_is_left_for_the_grid_minimum():
 
 def test_start_values_given_by_hand_are_never_replaced():
     inp, scan, choice, ivs, chk = _steps(draw(CASES["paper2d"], 7043))
-    o = O.replace(initial=(0.093, 1.23, 0.12))
+    o = OPTS.replace(initial=(0.093, 1.23, 0.12))
     assert restart_from_grid(inp, scan, choice, ivs, chk, o)[3] is chk

@@ -46,7 +46,10 @@ def test_the_linearised_covariance_is_the_fits_own():
     rows = []
     for L in (10, 14, 20, 28, 40):
         y = truth.y(sigma, np.full(sigma.size, float(L)))
-        rows += [{"L": L, "sigma": s, "y": v, "y_err": v / math.sqrt(n), "n": n, "p": 1.0} for s, v in zip(sigma, y)]
+        rows += [
+            {"L": L, "sigma": s, "y": v, "y_err": v / math.sqrt(n), "n": n, "p": 1.0}
+            for s, v in zip(sigma, y)
+        ]
     pts = pd.DataFrame(rows)
     fit = fit_critical(pts[["L", "sigma", "y", "y_err"]], X_max=(0.2,), L_min=(10,), n_bootstrap=0, grid=False,
                        collapse_check=False, correction="never")  # fmt: skip
@@ -68,7 +71,7 @@ def test_a_batch_grows_no_size_beyond_max_growth_and_runs_the_fits_window():
     ref = {"sigma_c": 0.01, "nu": 0.3, "beta_over_nu": 0.06}
     b = next_batch(existing, truth, cost, 20.0, sizes=design.L, sigma=wide, cap=2.0, reference=ref)
     assert 0 < b.core_hours <= 20.0
-    for L, n in b.runs_per_L.items():
+    for n in b.runs_per_L.values():
         assert 200 < n <= MAX_GROWTH * 200
     reach = 0.2 * truth.sigma_c + 2 * b.sd_before["sigma_c"]
     assert b.sigma == tuple(s for s in wide if abs(s - truth.sigma_c) <= reach) and len(b.sigma) < len(wide)
@@ -76,7 +79,9 @@ def test_a_batch_grows_no_size_beyond_max_growth_and_runs_the_fits_window():
     assert b.runs_per_L[7] == MAX_GROWTH * 200  # the cheapest size, stopped at the ceiling
     assert any("grown" in n for n in b.notes) and any("window" in n for n in b.notes)
     with pytest.raises(ValueError, match="max_growth"):
-        next_batch(existing, truth, cost, 1.0, sizes=design.L, sigma=wide, cap=2.0, reference=ref, max_growth=0.5)
+        next_batch(
+            existing, truth, cost, 1.0, sizes=design.L, sigma=wide, cap=2.0, reference=ref, max_growth=0.5
+        )
 
 
 def test_variances_scale_as_one_over_n_and_the_window_counts():
