@@ -75,11 +75,11 @@ def interval_estimates(inp: FitInput, choice: Choice, options: FitOptions | None
     dof = prim.lm.n - N_PARAMS
     prof = None
     details = []
-    marginal = o.correction == "marginal" and isinstance(o.omega, float)
+    omega = o.omega if isinstance(o.omega, float) else None
     if o.intervals:
         args = (d, prim.sel, prim.lm.x[:3], np.array([choice.lm_err[n] for n in _CRIT]), prim.lm.chi2, dof)
-        if marginal:
-            prof, rec = correction_profile_intervals(*args, inp.bounds, o.omega, B_PRIOR_SD)
+        if o.correction == "marginal" and omega is not None:
+            prof, rec = correction_profile_intervals(*args, inp.bounds, omega, B_PRIOR_SD)
             best_b = rec["b"][int(np.argmin(rec["delta"]))]
             details.append(
                 f"the profile intervals count a correction Y (1 + b L^-{o.omega:g}) of the expected size (b ~ "

@@ -288,8 +288,15 @@ def bootstrap_refits(
 
 
 def _union(a: Interval, b: Interval) -> Interval:
-    lo = a if a.low <= b.low else b
-    top = a if a.high >= b.high else b
+    """The union of two profile intervals (their ends are numbers: an open end sits at the box)."""
+    lo = (
+        a if (a.low if a.low is not None else -math.inf) <= (b.low if b.low is not None else -math.inf) else b
+    )
+    top = (
+        a
+        if (a.high if a.high is not None else math.inf) >= (b.high if b.high is not None else math.inf)
+        else b
+    )
     return Interval(low=lo.low, high=top.high, open_low=lo.open_low, open_high=top.open_high)
 
 
