@@ -194,7 +194,8 @@ def reproduce(
     workers : int >= 1 or None, worker processes of the embedded Dask cluster (default one per core).
     scheduler : None, the address of a running Dask scheduler, or a ``distributed.Client``.
     geometries : which of "shear3d", "shear2d", "riverbed" to run (default all three).
-    run : False skips the sweeps and reports on what ``out`` holds (a partial report when runs are missing).
+    run : False skips the sweeps and reports on what ``out`` holds (a partial report when runs are missing),
+        on the study files in ``out/studies`` where they exist (the studies as run), else the shipped ones.
     progress : callable(SweepProgress) or None, given each sweep's progress.
     log : callable(str) or None, told each stage ("sweep shear2d: 288 runs", "fit shear2d", ...).
     command : str or None, the command line to state in the report (default: this Python call).
@@ -233,6 +234,16 @@ def reproduce(
         check_report_only(out, geometries)
     # checked before anything is written
     specs = {g: load_study(scale, g, fast, friction) for g in geometries}
+    as_run = {}
+    if not run:
+        # a report on what ``out`` holds is a report on the study as it was run: its own study file, which a
+        # later change of the shipped study (or of the fast settings) must not replace
+        from .sweep import SweepSpec
+
+        for g in geometries:
+            path = os.path.join(out, "studies", f"{g}.toml")
+            if os.path.isfile(path):
+                specs[g] = as_run[g] = SweepSpec.from_toml(path)
     if backend != "serial":
         from .sweep.runner import check_backend
 
@@ -248,7 +259,10 @@ def reproduce(
 
     os.makedirs(os.path.join(out, "studies"), exist_ok=True)
     for g in geometries:
-        write_text(os.path.join(out, "studies", f"{g}.toml"), specs[g].text)
+        if g in as_run:
+            say(f"report on {g} as run: {os.path.join(out, 'studies', f'{g}.toml')}")
+        else:
+            write_text(os.path.join(out, "studies", f"{g}.toml"), specs[g].text)
 
     sweep_seconds = 0.0
     if run:

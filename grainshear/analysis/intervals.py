@@ -334,10 +334,9 @@ def correction_profile_intervals(
         b = float(k) * float(b_sd)
         if not np.all(1.0 + b * Lw[mask] > 0):
             continue
-        shifted = FitData(
-            sigma=d.sigma, L=d.L, lnL=d.lnL, lny=d.lny - np.log(np.abs(1.0 + b * Lw)), s=d.s,
-            valid=d.valid, u_max=d.u_max,
-        )  # fmt: skip
+        lny = d.lny.copy()
+        lny[mask] -= np.log1p(b * Lw[mask])  # only the window's points enter the profile
+        shifted = FitData(sigma=d.sigma, L=d.L, lnL=d.lnL, lny=lny, s=d.s, valid=d.valid, u_max=d.u_max)
         c, x = profile_chi2(shifted, mask, {}, np.asarray(best, dtype=float)[:3], bounds, steps=errors / 4)
         members.append((b, float(c), x, shifted))
     f_min = min(c / scale + (b / b_sd) ** 2 for b, c, _, _ in members)

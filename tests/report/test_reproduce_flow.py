@@ -71,3 +71,24 @@ def test_sessions_of_an_empty_directory(tmp_path):
 
     s = sweep_sessions(tmp_path)
     assert s.empty and "wall_seconds" in s.columns
+
+
+def test_a_report_only_call_reports_on_the_study_files_as_run(tmp_path, fake_sweeps):
+    """A study directory whose study file differs from the shipped one (its own fast settings, or a shipped
+    study changed since): --report-only reports on that file and never writes the shipped one over it."""
+    out = tmp_path / "o"
+    R.reproduce("smoke", out, geometries=("shear2d",), command="test")  # the study copy
+    from grainshear.sweep.layout import db_path
+    from grainshear.sweep.store import Store
+
+    (out / "sweeps" / "shear2d").mkdir(parents=True)  # the (fake) sweep ran nothing: an empty store
+    Store.open(db_path(out / "sweeps" / "shear2d")).conn.close()
+    study = out / "studies" / "shear2d.toml"
+    text = study.read_text(encoding="utf-8").replace('name = "shear2d-smoke"', 'name = "shear2d-as-run"')
+    assert text != study.read_text(encoding="utf-8")
+    study.write_text(text, encoding="utf-8")
+    said = []
+    res = R.reproduce("smoke", out, geometries=("shear2d",), run=False, log=said.append)
+    assert study.read_text(encoding="utf-8") == text
+    assert res.analyses["shear2d"].spec.name == "shear2d-as-run"
+    assert any("as run" in m for m in said)
