@@ -139,3 +139,24 @@ def test_plan_batch_from_a_run_table():
     assert any("truth" in n for n in batch.notes) and any("correction" in n for n in batch.notes)
     with pytest.raises(ValueError, match="budget"):
         plan_batch(design, runs, -1.0, cost=engine_run_cost(design))
+
+
+def test_a_pilot_without_preparation_times_takes_them_from_the_engines_model():
+    """Runs merged from run tables carry no preparation time: the measured cost then prices preparations with
+    the engine's model (once NaN, which made every step's cost NaN and the batch "buy nothing")."""
+    from grainshear.study.planner.cost import MeasuredRunCost
+
+    rng = np.random.default_rng(0)
+    L = np.repeat([7, 10, 14], 40)
+    g = rng.exponential(0.05, L.size)
+    runs = pd.DataFrame({"L": L, "sigma": 0.1, "gamma_ms": g, "steps": (2000 * L**2 * (0.01 + g)).astype(int),
+                         "cpu_seconds": 1e-6 * L**4 * (0.01 + g), "prepare_seconds": np.nan,
+                         "prep_id": np.arange(L.size)})  # fmt: skip
+    design = _design((7, 10, 14))
+    engine = engine_run_cost(design)
+    bare = MeasuredRunCost(runs, "gamma_ms", 2)
+    assert not bare.prepares_measured and math.isnan(bare.prepare_seconds(10))
+    c = MeasuredRunCost(runs, "gamma_ms", 2, prepare_fallback=engine)
+    for size in (7, 10, 14, 20):
+        assert c.prepare_seconds(size) == engine.prepare_seconds(size)
+    assert math.isfinite(float(np.atleast_1d(c.drive_seconds(10, 0.1, np.array([0.05]), False))[0]))

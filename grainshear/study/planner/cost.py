@@ -107,10 +107,12 @@ class MeasuredRunCost(RunCost):
     ``wall_seconds / steps``, and seconds per preparation the median ``prepare_seconds`` (one per
     ``prep_id``): medians, because a worker's first run also compiles the numba kernels. Other L: power laws
     in L fitted over the pilot's sizes (a single size: steps ~ L^2, seconds per step ~ L^dim, assumed and
-    said in ``notes``). The dependence of b_L on Sigma is averaged over.
+    said in ``notes``). The dependence of b_L on Sigma is averaged over. ``prepare_fallback`` (a RunCost)
+    gives the preparations' seconds where the pilot records none.
     """
 
-    def __init__(self, runs: pd.DataFrame, value: str, dim: int):
+    def __init__(self, runs: pd.DataFrame, value: str, dim: int, prepare_fallback: RunCost | None = None):
+        self.prepare_fallback = prepare_fallback
         need = {"L", "steps", "prepare_seconds", value}
         missing = need - set(runs.columns)
         if not {"wall_seconds", "task_seconds", "cpu_seconds"} & set(runs.columns):
@@ -181,7 +183,16 @@ class MeasuredRunCost(RunCost):
         return float(c * L**p)
 
     def prepare_seconds(self, L: int) -> float:
-        return self._at(L, "prepare_seconds", self._prep)
+        sec = self._at(L, "prepare_seconds", self._prep)
+        if not math.isfinite(sec) and self.prepare_fallback is not None:
+            return float(self.prepare_fallback.prepare_seconds(L))
+        return sec
+
+    @property
+    def prepares_measured(self) -> bool:
+        """Whether the pilot's runs carry the CPU time of their preparations (run tables merged from
+        ``grainshear export`` chunks carry none)."""
+        return bool(np.isfinite(self.per_L["prepare_seconds"]).any())
 
     def drive_steps(self, L: int, sigma: float, value, censored) -> np.ndarray:
         a, b = self._at(L, "a", self._a), self._at(L, "b", self._b)

@@ -376,9 +376,8 @@ def more_data_line(design, runs: pd.DataFrame, budget: float | None = None) -> s
     except (ParameterError, ValueError, np.linalg.LinAlgError) as exc:
         return f"not computed ({str(exc).split(':')[0][:120]})"
     if not len(b.added):
-        return (
-            f"a batch of {budget:.2g} CPU core-hours buys nothing the linearised fit can see ({b.notes[-1]})"
-        )
+        why = next((n for n in b.notes if n.startswith("no step")), b.notes[-1])
+        return f"a batch of {budget:.2g} CPU core-hours buys nothing the linearised fit can see ({why})"
     per_L = b.added.groupby("L").runs_added.sum()
     where = ", ".join(f"L = {L}: +{int(n)} runs" for L, n in per_L.items())
     sds = ", ".join(

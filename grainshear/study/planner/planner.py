@@ -227,7 +227,14 @@ def run_cost_for(design: Design, pilot_runs, cost) -> tuple[RunCost | None, list
     if cost is not None:
         return cost, notes
     if pilot_runs is not None:
-        c = MeasuredRunCost(pilot_runs, design.observable, design.dim)
+        c = MeasuredRunCost(
+            pilot_runs, design.observable, design.dim, prepare_fallback=engine_run_cost(design)
+        )
+        if not c.prepares_measured:
+            notes.append(
+                "the pilot's runs record no preparation time (merged from run tables): the preparations' cost "
+                "is the engine's model's"
+            )
         lo, hi = c.L_range
         out = [L for L in design.L if lo > L or hi < L]
         if out:
