@@ -289,7 +289,9 @@ def fit_critical(source, options: FitOptions | None = None, **changes) -> FitRes
     re-selected at the fitted Sigma_c until it no longer changes; 4. the uncertainty as the paper states it,
     68 % and 95 % intervals (profile of chi^2 and bootstrap percentiles, their union); the grid search, the L_min
     drift, the correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) kept when a likelihood-ratio test
-    at 5 % asks for it (then its values and Wald intervals are reported), and the Houdayer-Hartmann collapse;
+    at 5 % asks for it (then its values and Wald intervals are reported; when it is not, the profile intervals
+    count a correction of the expected size all the same: ``correction="marginal"``), and the Houdayer-Hartmann
+    collapse;
     when the grid search finds a lower minimum than LM, every window fitted again from it first
     (:func:`restart_from_grid`).
     """

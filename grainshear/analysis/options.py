@@ -22,8 +22,9 @@ __all__ = ["CORRECTION_MODES", "EXTENDED_X_MAX", "FitOptions"]
 
 #: the wider windows tried when none of the scan's windows can be fitted (outside the paper's method: said so)
 EXTENDED_X_MAX = (0.5, 1.0)
-#: how the correction to scaling enters: decided by a likelihood-ratio test, always kept, or never fitted
-CORRECTION_MODES = ("test", "always", "never", "prior", "marginal")
+#: how the correction to scaling enters (the first is the default): decided by a likelihood-ratio test with
+#: intervals that count a correction of the expected size, the test alone, always kept, never fitted, a prior
+CORRECTION_MODES = ("marginal", "test", "always", "never", "prior")
 
 
 def _floats(v) -> tuple:
@@ -70,12 +71,14 @@ class FitOptions:
     omega : float, "fit" or None
         Exponent of the correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (default 1, the leading
         analytic correction; "fit" fits it too; None: no correction fitted).
-    correction : "test", "always", "never", "prior" or "marginal"
-        "test" (default): fit with and without the correction and keep it when a likelihood-ratio test at 5 %
-        asks for it; "always": keep it; "never": do not fit it; "prior": the corrected fit with the prior
-        b ~ N(0, B_PRIOR_SD^2), always; "marginal": as "test", and the profile intervals of a fit without
-        the correction count one of the expected size (b ~ N(0, B_PRIOR_SD^2), minimised over b:
-        :func:`~grainshear.analysis.intervals.correction_profile_intervals`).
+    correction : "marginal", "test", "always", "never" or "prior"
+        "marginal" (default): fit with and without the correction and keep it when a likelihood-ratio test
+        at 5 % asks for it; when it is not kept, the profile intervals count a correction of the expected
+        size all the same (b ~ N(0, B_PRIOR_SD^2), minimised over b:
+        :func:`~grainshear.analysis.intervals.correction_profile_intervals`), since on a few sizes the test
+        cannot tell one from a shift of beta/nu. "test": the same test, intervals without a correction;
+        "always": keep it; "never": do not fit it; "prior": the corrected fit with the prior
+        b ~ N(0, B_PRIOR_SD^2), always.
     collapse_check : bool
         The Houdayer-Hartmann collapse cross-check.
     intervals : bool
@@ -101,7 +104,7 @@ class FitOptions:
     ks_alpha: float = DEFAULT_KS_ALPHA
     censored_share: float = DEFAULT_CENSORED_SHARE
     omega: float | str | None = 1.0
-    correction: str = "test"
+    correction: str = "marginal"
     collapse_check: bool = True
     intervals: bool = True
     strict: bool = False

@@ -109,9 +109,10 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--correction",
         choices=CORRECTION_MODES,
-        default="test",
-        help="keep the correction when a likelihood-ratio test at 5%% asks for it (test, the default), always, "
-        "never fit it, or always with a Gaussian prior on its amplitude, b ~ N(0, 2^2) (prior)",
+        default="marginal",
+        help="keep the correction when a likelihood-ratio test at 5%% asks for it, with intervals that count a "
+        "correction of the expected size, b ~ N(0, 2^2), when it is not kept (marginal, the default); the test "
+        "alone (test); always; never fit it; or always with that prior on its amplitude (prior)",
     )
     p.add_argument(
         "--verbose",

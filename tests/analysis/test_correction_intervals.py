@@ -40,7 +40,7 @@ def test_a_vanishing_prior_gives_the_plain_profile_and_any_prior_contains_it():
 
 def test_the_marginal_mode_reports_those_intervals_and_says_so():
     table = draw(CASES["paper2d_corr"], 7002)
-    test = fit_critical(table, OPTS)
+    test = fit_critical(table, OPTS.replace(correction="test"))
     marg = fit_critical(table, OPTS.replace(correction="marginal"))
     assert marg.sigma_c == test.sigma_c and marg.beta_over_nu == test.beta_over_nu
     if not marg.correction["decision"]["kept"]:

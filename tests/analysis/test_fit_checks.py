@@ -153,7 +153,8 @@ def test_bootstrap_percentiles_count_failed_refits_beyond_both_ends():
 
 def test_profile_intervals_match_lm_where_chi2_is_quadratic():
     """Exact cubic data with 2 % errors: chi^2 is nearly quadratic, so the 68 % profile half-width equals the
-    LM standard deviation and the 95 % one is 1.96 of it."""
+    LM standard deviation and the 95 % one is 1.96 of it (the plain profile, ``correction="test"``: the
+    default's also counts a possible correction, which LM's covariance of the fit without one does not)."""
     S, L = np.meshgrid(
         np.round(np.arange(0.08, 0.145, 0.005), 4), np.array([7.0, 10, 14, 20, 28]), indexing="ij"
     )
@@ -161,7 +162,7 @@ def test_profile_intervals_match_lm_where_chi2_is_quadratic():
     u = (S - SC) * L ** (1 / NU)
     y = L ** (-BN) * np.exp(np.polynomial.polynomial.polyval(u, (1.0, -9.0, 2.0, 20.0)))
     pts = pd.DataFrame({"L": L, "sigma": S, "y": y, "y_err": 0.02 * y})
-    r = fit_critical(pts, X_max=(0.2,), **FAST)
+    r = fit_critical(pts, X_max=(0.2,), correction="test", **FAST)
     for k in ("sigma_c", "nu", "beta_over_nu"):
         lo, hi = r.ci68[k]
         assert 0.5 * (hi - lo) == pytest.approx(r.lm_err[k], rel=0.1)

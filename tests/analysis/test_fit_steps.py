@@ -26,7 +26,7 @@ PKG = Path(grainshear.__file__).parent
 
 def test_options_are_frozen_checked_and_named():
     o = FitOptions()
-    assert o.X_max == (0.1, 0.15, 0.2, 0.3) and o.n_bootstrap is None and o.correction == "test"
+    assert o.X_max == (0.1, 0.15, 0.2, 0.3) and o.n_bootstrap is None and o.correction == "marginal"
     with pytest.raises(dataclasses.FrozenInstanceError):
         o.seed = 3  # type: ignore[misc]
     for bad, match in (
