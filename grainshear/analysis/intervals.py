@@ -346,8 +346,8 @@ def correction_profile_intervals(
         delta = c / scale + (b / b_sd) ** 2 - f_min
         record["b"].append(b)
         record["delta"].append(float(delta))
-        if b == 0.0 and delta <= 1e-12:
-            continue  # the uncorrected profile at its own thresholds: ``base``
+        if b == 0.0:
+            continue  # the uncorrected profile: ``base`` holds it at the full thresholds, a superset
         if t["95"] - delta <= 0:
             continue
         thr = {lvl: max(t[lvl] - delta, 1e-9) for lvl in t}
