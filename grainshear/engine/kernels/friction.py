@@ -1,6 +1,7 @@
 """The frictional driver: Cundall-Strack contacts with rotations, the flat floor's rolling constraint and
 the time loop (friction_run_kernel). Composed of :mod:`.contact` (the normal law and the tangential spring),
-:mod:`.history` and :mod:`.motion`, with its own row loop (:func:`friction_forces_kernel`).
+:mod:`.history` and :mod:`.motion`, with its own pass over the grains (:func:`friction_pass`: the row loop,
+then each grain's body forces, floor and kicks as soon as its row is done; a common step is one pass).
 
 The contact (grain-grain, grain-plate and grain-floor particle alike), for a pair (i, j) at centre distance
 r < D_ij, n = (x_i - x_j) / r: the normal force of the frictionless law; the tangential spring of
@@ -14,7 +15,8 @@ m D^2 / 10 (spheres); drag torque -B_r w with B_r / I = rot_drag B_i / m_i. The 
 
 The flat no-slip floor (``floor_kind`` 1) with rotating grains: a grain touching the wall (y_i < D_i / 2)
 has its contact point at rest, u = v_i + w_i x (-a_i e_y) = 0 along the floor; it may roll, not slide
-(:func:`flat_floor_kernel` after the other forces, :func:`floor_roll_kernel` after each half kick).
+(:func:`floor_grain` once the grain's other forces are complete, :func:`roll_grain` after each half kick;
+:func:`flat_floor_kernel` and :func:`floor_roll_kernel` are those for every grain, outside a step).
 Units are the caller's (D = m = p = 1 for simple shear).
 """
 
@@ -29,35 +31,87 @@ from .contact import body_force, floor_normal, pair_energy_kernel, pair_force_ke
 from .history import friction_rebuild_kernel
 from .neighbours import pair_geometry_kernel
 
+#: the parts of a :func:`friction_pass` (a bit mask): the list's rows (contact forces and torques, with
+#: ``g.F`` and ``spin.T`` zeroed first), each grain's body forces and flat floor once its row is done, its
+#: second half kick, its first half kick and drift
+ROWS, FINISH, KICK2, KICK1 = 1, 2, 4, 8
+#: a whole step in one pass (:func:`friction_run_kernel`'s common step)
+FUSED = ROWS | FINISH | KICK2 | KICK1
+
 
 @njit(cache=True, error_model="numpy")
 def friction_forces_kernel(g, b, nb, spin, m, tan, dt, update, want_energy, stats):
-    """Contact forces ``g.F`` (N_all, dim) and grain torques ``spin.T`` (N, 1 or 3) with tangential history.
+    """Contact forces ``g.F`` (N_all, dim) and grain torques ``spin.T`` (N, 1 or 3) with tangential history:
+    :func:`friction_pass`'s rows alone (body forces and the flat floor are the caller's). Returns the overlap
+    error flag."""
+    bad, _d2 = friction_pass(g, b, nb, spin, m, tan, dt, 0.5 * dt, update, want_energy, stats, ROWS, 0.0)
+    return bad
 
-    ``g.v`` and ``spin.w`` are the grains' velocities at which the contact points slide (the half-step ones
-    inside a step); plate particles move with ``b.plate_vel`` and do not rotate, floor particles are at
-    rest. With ``update`` each contact's xi is rotated and advanced by dt v_t (a step of ``dt``: the MD step,
-    or FIRE's); without, forces are those of the stored xi (set-up). ``stats`` receives (normal energy,
-    tangential spring energy, frictional work of this call, contacts, sliding contacts); the energies only
-    ``want_energy`` (else 0: the normal energy costs a logarithm per contact). Returns the overlap error flag.
 
-    This loop over the list is the frictional twin of :func:`.pairs.contact_row` (the same pair vector, normal
-    law and overlap test, then :func:`.contact.tangential_force`), written over plain arrays: the rows' many arrays
-    passed to an inlined helper are reference-counted at every row by numba (measured 2.5 to 7 times
-    slower), so the frictional row is not that helper with a flag.
+@njit(cache=True, error_model="numpy")
+def friction_pass(g, b, nb, spin, m, tan, dt, h, update, want_energy, stats, parts, maxd2):
+    """One pass over the grains doing the ``parts`` (:data:`ROWS` | :data:`FINISH` | :data:`KICK2` |
+    :data:`KICK1`) of a step of ``dt = 2 h``, each grain's in that order.
+
+    ROWS: contact forces ``g.F`` (N_all, dim) and grain torques ``spin.T`` (N, 1 or 3) with tangential
+    history. ``g.v`` and ``spin.w`` are the grains' velocities at which the contact points slide (the
+    half-step ones inside a step); plate particles move with ``b.plate_vel`` and do not rotate, floor
+    particles are at rest. With ``update`` each contact's xi is rotated and advanced by dt v_t (a step of
+    ``dt``: the MD step, or FIRE's); without, forces are those of the stored xi (set-up). ``stats`` receives
+    (normal energy, tangential spring energy, frictional work of this call, contacts, sliding contacts); the
+    energies only ``want_energy`` (else 0: the normal energy costs a logarithm per contact).
+
+    The half list holds, for grain i, only grains j > i and wall particles, so when row i is done grain i's
+    force and torque are complete and grain i is not read again. So the rest of its step can follow at once,
+    as in :func:`.frictionless.fused_step`. FINISH: its body forces (:func:`.contact.body_force`) and the flat
+    no-slip floor (:func:`floor_grain`, ``b.wall_F`` zeroed first). KICK2: its second half kick, translation
+    and rotation, ``v = (v + h F / m) / (1 + h bm)`` (and ``w`` with ``T / I``, ``br``), then the floor's
+    rolling rule. KICK1: the next step's first half kick ``v += h (F / m - bm v)``, the rolling rule, the
+    drift ``x += dt v`` and (2D) the angle. A part done for each grain in turn is the same arithmetic in
+    the same order as the part done for all grains in a pass of its own: the fused step is bit-identical.
+
+    Returns (overlap error flag, the largest squared displacement since the list was built, ``maxd2``
+    included (KICK1; else ``maxd2``)).
+
+    The row loop is the frictional twin of :func:`.pairs.contact_row` (the same pair vector, normal law and
+    overlap test, then :func:`.contact.tangential_force`), written over plain arrays taken from the
+    containers once a call: arrays passed to an inlined helper, or read from a container, are
+    reference-counted by numba at every use (measured 2.5 to 7 times slower per row, and 3 times slower
+    per step for kick helpers that read the containers), so neither the row nor the kicks are helpers.
     """
     x, v, w, diam, F, T, hist = g.x, g.v, spin.w, g.diam, g.F, spin.T, spin.hist
+    inv_m, bm_a, inv_I, br_a, touch, x_ref, theta = (
+        g.inv_m,
+        g.bm,
+        spin.inv_I,
+        spin.br,
+        g.touch,
+        nb.x_ref,
+        spin.theta,
+    )
+    mass, B_i, wall_F = g.mass, g.B_i, b.wall_F
     nb_start, nb_j, nb_img, plate_vel = nb.start, nb.j, nb.img, b.plate_vel
     N, L, K, law, dim = m.N, m.L, m.K, m.law, len(m.plate_ext)
     kt_ratio, mu, arm = tan.kt_ratio, tan.mu, tan.arm
     n_plate = b.plate_off.shape[0]
     N_all = x.shape[0]
-    for i in range(N_all):
+    rows = (parts & ROWS) != 0
+    body = (parts & FINISH) != 0 and (m.gravity != 0.0 or m.flow_rate != 0.0)
+    flat = m.floor_kind == 1
+    floor = (parts & FINISH) != 0 and flat
+    kick2 = (parts & KICK2) != 0
+    kick1 = (parts & KICK1) != 0
+    nw = w.shape[1]
+    if rows:
+        for i in range(N_all):
+            for k in range(dim):
+                F[i, k] = 0.0
+        for i in range(N):
+            for k in range(T.shape[1]):
+                T[i, k] = 0.0
+    if floor:
         for k in range(dim):
-            F[i, k] = 0.0
-    for i in range(N):
-        for k in range(T.shape[1]):
-            T[i, k] = 0.0
+            wall_F[k] = 0.0
     Un = 0.0
     Ut = 0.0
     Wf = 0.0
@@ -66,7 +120,8 @@ def friction_forces_kernel(g, b, nb, spin, m, tan, dt, update, want_energy, stat
     bad = False
     for i in range(N):
         ai = 0.5 * diam[i]
-        for kk in range(nb_start[i], nb_start[i + 1]):
+        k_end = nb_start[i + 1] if rows else nb_start[i]
+        for kk in range(nb_start[i], k_end):
             j = nb_j[kk]
             dx = x[i, 0] - x[j, 0] - nb_img[kk, 0] * L
             dy = x[i, 1] - x[j, 1]
@@ -181,12 +236,49 @@ def friction_forces_kernel(g, b, nb, spin, m, tan, dt, update, want_energy, stat
                 T[i, 0] -= ci * tz
                 if j < N:
                     T[j, 0] -= cj * tz
+        if body:
+            bx, by = body_force(mass[i], B_i[i], x[i, 1], m.gravity, m.flow_rate)
+            F[i, 1] += by
+            F[i, 0] += bx
+        if floor:
+            _uw, bad_w = floor_grain(i, x, F, T, touch, diam, inv_m, inv_I, wall_F, K, law, dim, False)
+            bad |= bad_w
+        im = inv_m[i]
+        iI = inv_I[i]
+        if kick2:
+            c = 1.0 / (1.0 + h * bm_a[i])
+            for k in range(dim):
+                v[i, k] = (v[i, k] + h * F[i, k] * im) * c
+            cr = 1.0 / (1.0 + h * br_a[i])
+            for k in range(nw):
+                w[i, k] = (w[i, k] + h * T[i, k] * iI) * cr
+            if flat and touch[i]:
+                roll_grain(v, w, ai, im, iI, i, dim)
+        if kick1:
+            bm = bm_a[i]
+            for k in range(dim):
+                v[i, k] += h * (F[i, k] * im - bm * v[i, k])
+            br = br_a[i]
+            for k in range(nw):
+                w[i, k] += h * (T[i, k] * iI - br * w[i, k])
+            if flat and touch[i]:
+                # on the flat floor (at x): the contact point at rest before the drift
+                roll_grain(v, w, ai, im, iI, i, dim)
+            d2 = 0.0
+            for k in range(dim):
+                x[i, k] += dt * v[i, k]
+                dd = x[i, k] - x_ref[i, k]
+                d2 += dd * dd
+            if d2 > maxd2:
+                maxd2 = d2
+            if dim == 2:
+                theta[i] += dt * w[i, 0]
     stats[0] = Un
     stats[1] = Ut
     stats[2] = Wf
     stats[3] = nc
     stats[4] = ns
-    return bad
+    return bad, maxd2
 
 
 @njit(cache=True)
@@ -289,69 +381,16 @@ def roll_grain(v, w, a, im, iI, i, dim):
 def friction_step_forces(g, b, nb, spin, m, tan, dt, stats):
     """The forces of a step of ``dt`` at the drifted positions: contacts (stretches advanced by dt v_t), body
     forces, the flat floor. Returns the overlap error flag; ``stats`` as :func:`friction_forces_kernel`'s."""
-    bad = friction_forces_kernel(g, b, nb, spin, m, tan, dt, True, False, stats)
-    body_forces_kernel(g.F, g.x, g.mass, g.B_i, m.N, m.gravity, m.flow_rate)
-    if m.floor_kind == 1:
-        _u, bad_floor = flat_floor_kernel(g, spin, b, m, False)
-        bad = bad or bad_floor
+    bad, _d2 = friction_pass(g, b, nb, spin, m, tan, dt, 0.5 * dt, True, False, stats, ROWS | FINISH, 0.0)
     return bad
 
 
 @njit(cache=True)
-def first_half(g, spin, nb, m, h, dt, dim, maxd2):
-    """Every grain's first half kick (translation and rotation), the contact point on the flat floor brought
-    to rest, the drift and (2D) the angle. Returns the largest squared displacement since the list was
-    built, ``maxd2`` included."""
-    x, v, w, F, T, theta = g.x, g.v, spin.w, g.F, spin.T, spin.theta
-    inv_m, bm_a, inv_I, br_a, touch, diam, x_ref = (
-        g.inv_m,
-        g.bm,
-        spin.inv_I,
-        spin.br,
-        g.touch,
-        g.diam,
-        nb.x_ref,
-    )
-    for i in range(m.N):
-        im = inv_m[i]
-        bm = bm_a[i]
-        for k in range(dim):
-            v[i, k] += h * (F[i, k] * im - bm * v[i, k])
-        iI = inv_I[i]
-        br = br_a[i]
-        for k in range(w.shape[1]):
-            w[i, k] += h * (T[i, k] * iI - br * w[i, k])
-        if m.floor_kind == 1 and touch[i]:
-            # on the flat floor (at x): the contact point at rest before the drift
-            roll_grain(v, w, 0.5 * diam[i], im, iI, i, dim)
-        d2 = 0.0  # the drift written out: an inlined helper taking arrays costs reference counts per grain
-        for k in range(dim):
-            x[i, k] += dt * v[i, k]
-            dd = x[i, k] - x_ref[i, k]
-            d2 += dd * dd
-        if d2 > maxd2:
-            maxd2 = d2
-        if dim == 2:
-            theta[i] += dt * w[i, 0]
+def first_half(g, b, nb, spin, m, tan, h, dt, maxd2):
+    """Every grain's first half kick and drift (:func:`friction_pass`'s KICK1). Returns the largest squared
+    displacement since the list was built, ``maxd2`` included."""
+    _bad, maxd2 = friction_pass(g, b, nb, spin, m, tan, dt, h, False, False, np.zeros(5), KICK1, maxd2)
     return maxd2
-
-
-@njit(cache=True)
-def second_half(g, spin, m, h, dim):
-    """Every grain's second half kick, translation and rotation, and the flat floor's rolling rule."""
-    v, w, F, T = g.v, spin.w, g.F, spin.T
-    inv_m, bm_a, inv_I, br_a, touch, diam = g.inv_m, g.bm, spin.inv_I, spin.br, g.touch, g.diam
-    for i in range(m.N):
-        im = inv_m[i]
-        c = 1.0 / (1.0 + h * bm_a[i])
-        for k in range(dim):
-            v[i, k] = (v[i, k] + h * F[i, k] * im) * c
-        iI = inv_I[i]
-        cr = 1.0 / (1.0 + h * br_a[i])
-        for k in range(w.shape[1]):
-            w[i, k] = (w[i, k] + h * T[i, k] * iI) * cr
-        if m.floor_kind == 1 and touch[i]:
-            roll_grain(v, w, 0.5 * diam[i], im, iI, i, dim)
 
 
 @njit(cache=True)
@@ -383,7 +422,7 @@ def friction_run_kernel(g, b, nb, spin, m, tan, d):
         maxd2 = max(maxd2, d2)
     if d.n_steps <= 0:
         return RAN_OUT, 0, nb, spin
-    maxd2 = first_half(g, spin, nb, m, h, dt, dim, maxd2)
+    maxd2 = first_half(g, b, nb, spin, m, tan, h, dt, maxd2)
     for s in range(d.n_steps):
         if n_plate > 0:
             maxd2 = max(
@@ -396,12 +435,14 @@ def friction_run_kernel(g, b, nb, spin, m, tan, d):
             maxd2 = 0.0
         step = d.step0 + s + 1
         check = step % m.n_check == 0
-        bad = friction_step_forces(g, b, nb, spin, m, tan, dt, stats)
+        last = s == d.n_steps - 1
+        # the common step in one pass; a check step, or the last of the block, ends on a full step (F, T those
+        # of x) before its first half kick
+        parts = ROWS | FINISH | KICK2 if check or last else FUSED
+        bad, maxd2 = friction_pass(g, b, nb, spin, m, tan, dt, h, True, False, stats, parts, maxd2)
         spin.work[0] += stats[2]
         if n_plate > 0:
             mo.plate_force_kernel(F, N, n_plate, dim, Fp)
-        second_half(g, spin, m, h, dim)
-        if n_plate > 0:
             mo.plate_final_kick(b, Fp, m.plate_ext, n_plate, m.plate_B, dim, h)
         if bad:
             return ERR_OVERLAP, s + 1, nb, spin
@@ -409,7 +450,8 @@ def friction_run_kernel(g, b, nb, spin, m, tan, d):
             status = mo.ms_test(g, b, m, d, Fp, spin, N, dim, n_plate)
             if status != GO_ON:
                 return status, s + 1, nb, spin
-        if s == d.n_steps - 1:
+        if last:
             break
-        maxd2 = first_half(g, spin, nb, m, h, dt, dim, maxd2)
+        if parts != FUSED:
+            maxd2 = first_half(g, b, nb, spin, m, tan, h, dt, maxd2)
     return RAN_OUT, d.n_steps, nb, spin
