@@ -223,14 +223,14 @@ def _handover(params, geom, stage: str, template: Packing, max_steps: int, strai
 
 
 def _error(job) -> SimulationError:
-    from ..engine.batched.stepper import BATCH_ERROR_TEXT
+    from ..engine.batched.scheduler import BATCH_ERROR_TEXT
 
     text = BATCH_ERROR_TEXT.get(job.code, "the run did not end") if job.code is not None else "no end"
     return SimulationError(text, job.error_step)
 
 
 def _run(jobs, config, slots, dev, handover, outcome, on_done) -> list:
-    from ..engine.batched.stepper import run_jobs
+    from ..engine.batched.scheduler import run_jobs
 
     hook = None
     if on_done is not None:

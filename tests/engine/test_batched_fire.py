@@ -81,7 +81,8 @@ def test_the_residual_of_a_record_is_that_of_the_check_kernel():
     """The grains' part of the record (residual_kernel on the device's forces) is the check kernel's
     sqrt(max |F|^2) to the bit: the square root is monotonic and both sum the same squares in the same
     order (x, y, then z = +0.0)."""
-    from grainshear.engine.batched.stepper import Job, run_jobs
+    from grainshear.engine.batched.scheduler import run_jobs
+    from grainshear.engine.batched.stepper import Job
 
     params = ShearParams(dim=2, L=5, sigma=0.1, **FAST2)
     packing = prepare_packing(params, 1).packing

@@ -40,7 +40,7 @@ def initial_fire_state(switch_F: float, step: int = 0) -> np.ndarray:
 
 
 class FireHandover:
-    """The host's part of the FIRE finish for the jobs of :func:`.stepper.run_jobs` (its ``handover``).
+    """The host's part of the FIRE finish for the jobs of :func:`.scheduler.run_jobs` (its ``handover``).
 
     Parameters
     ----------
@@ -85,7 +85,7 @@ class FireHandover:
         return job.fire
 
     def __call__(self, eng, r: int, job) -> bool:
-        """At the end of a segment of slot ``r`` (which goes on by :func:`.stepper.decide`): record the
+        """At the end of a segment of slot ``r`` (which goes on by :func:`.scheduler.decide`): record the
         residual if this is a record step, and when FIRE takes over here, read the replica's state and run the
         attempt on the host (now, or in a worker thread), which fills ``job`` (code, steps, final, extras; or
         ``resume``). Returns whether the run left its slot; :meth:`collect` gives it back."""
