@@ -3,6 +3,10 @@
     python benchmarks/engine.py [--json OUT.json] [--quick] [--no-lammps]
     python benchmarks/engine.py --friction-only --json benchmarks/engine-friction.json
 
+The full run ends with the frictional cases (``friction_cases``: mu = 0.3 beside mu = 0 on the same packing,
+at 2D N = 100, 400, 1600 and 3D N = 512, 4096), so that one JSON holds both engines and LAMMPS; ``--friction-only``
+times those alone.
+
 Cases: 2D N = 100, 196, 400, 1600 (L = 10, 14, 20, 40), 3D N = 512, 4096 (L = 8, 16), and the riverbed at
 N = 200, 1600 (L = 40, 320), compared with simple shear at about the same N. Each packing is prepared by
 uniaxial compression with a loose force tolerance (1e-4: a jammed packing, much cheaper to make than a full MS
@@ -153,15 +157,19 @@ def engine_case(dim: int, L: int, steps: int, seed: int = 1, tile: int = 1, lamm
     return out
 
 
-def friction_case(dim: int, L: int, steps: int, mu: float = 0.3, seed: int = 1) -> dict:
+def friction_case(dim: int, L: int, steps: int, mu: float = 0.3, seed: int = 1, tile: int = 1) -> dict:
     """The frictional engine beside the frictionless one on the same jammed packing under shear, timed back
-    to back (friction mu, the default k_t/k_n and rotational drag; the packing prepared without friction)."""
+    to back (friction mu, the default k_t/k_n and rotational drag; the packing prepared without friction;
+    ``tile`` as :func:`engine_case`'s)."""
     import dataclasses
 
     from grainshear.engine.friction import FrictionalSimulation
 
-    params = ShearParams(dim=dim, L=L, sigma=0.12, F_tol=1e-4)
+    params = ShearParams(dim=dim, L=L // tile, sigma=0.12, F_tol=1e-4)
     packing = prepare_packing(params, seed).packing
+    if tile > 1:
+        packing = tiled(packing, tile)
+    params = params.replace(L=L)
     config = get_geometry("shear").engine_config(params, packing, driven=True)
     out = {"name": f"{dim}D N={packing.N} (L={L}) under shear, mu = {mu}", "dim": dim, "N": packing.N, "L": L,
            "mu": mu, "steps": steps}  # fmt: skip
@@ -287,6 +295,28 @@ def _line(c: dict) -> str:
     return s
 
 
+def friction_cases(quick: bool) -> list[dict]:
+    """The frictional engine beside the frictionless one (:func:`friction_case`) at 2D N = 100, 400 and 3D
+    N = 512, 4096, each pair timed back to back on the same packing; printed as they come."""
+    fcases = []
+    friction_case(2, 10, 2000)  # warm-up, discarded (see main)
+    for dim, L, steps, tile in [
+        (2, 10, 20000, 1),
+        (2, 20, 5000, 1),
+        (2, 40, 2000, 1),
+        (3, 8, 3000, 1),
+        (3, 16, 500, 2),
+    ]:
+        fcases.append(friction_case(dim, L, steps // (10 if quick else 1), tile=tile))
+        c = fcases[-1]
+        print(
+            f"{c['name']:<44s} {c['frictional_ns_per_grain_step']:7.1f} ns/grain-step, frictionless "
+            f"{c['frictionless_ns_per_grain_step']:6.1f} (x{c['ratio']:.2f})",
+            flush=True,
+        )
+    return fcases
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="write the results here")
@@ -303,16 +333,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     q = args.quick
     if args.friction_only:
-        fcases = []
-        friction_case(2, 10, 2000)  # warm-up, discarded (see below)
-        for dim, L, steps in [(2, 10, 20000), (2, 20, 5000), (3, 8, 3000)]:
-            fcases.append(friction_case(dim, L, steps // (10 if q else 1)))
-            c = fcases[-1]
-            print(
-                f"{c['name']:<44s} {c['frictional_ns_per_grain_step']:7.1f} ns/grain-step, frictionless "
-                f"{c['frictionless_ns_per_grain_step']:6.1f} (x{c['ratio']:.2f})",
-                flush=True,
-            )
+        fcases = friction_cases(q)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(
@@ -370,6 +391,7 @@ def main(argv=None) -> int:
             flush=True,
         )
     out = {"cases": cases, "machine": machine(), "version": __version__, "lammps": lmp_info}
+    out["friction_cases"] = friction_cases(q)
     if lmp_info is None:
         out["lammps_reason"] = lmp_reason
     if args.json:
