@@ -1,7 +1,8 @@
 """Engine speed: ns per grain-step on jammed packings under shear, and the cost of one gamma_ms sample.
 
     python benchmarks/engine.py [--json OUT.json] [--quick] [--no-lammps]
-    python benchmarks/engine.py --friction-only --json benchmarks/engine-friction.json
+    python benchmarks/engine.py --json benchmarks/engine-friction.json    # all of it, frictional cases last
+    python benchmarks/engine.py --friction-only --json OUT.json           # the frictional cases alone
 
 The full run ends with the frictional cases (``friction_cases``: mu = 0.3 beside mu = 0 on the same packing,
 at 2D N = 100, 400, 1600 and 3D N = 512, 4096), so that one JSON holds both engines and LAMMPS; ``--friction-only``
@@ -73,6 +74,9 @@ def machine() -> dict:
         "cores": os.cpu_count(),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
+        # the machine's load when the results are written (1, 5 and 15 minutes): other processes share
+        # the cores, and the CPU-time figures above are the best of 9 under that load
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
 
 
