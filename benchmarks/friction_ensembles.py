@@ -4,6 +4,9 @@ spec's settings (the damped finish at dt_factor 0.1), each with its own preparat
     python benchmarks/friction_ensembles.py --runs 200 [--workers 2] --json benchmarks/friction_ensembles.json
     python benchmarks/friction_ensembles.py --runs 4 --points 2d-s0.12-mu0.5 --json /tmp/smoke.json   # a smoke run
 
+A file written before at the same seeds per point keeps its other points: the points can be run one at a time
+(``--points 2d-s0.12-mu0.1``), across sessions, into one JSON.
+
 Points: 2D simple shear L = 10 at Sigma = 0.12 and 0.16, mu = 0.1 and 0.5 (four points); 3D L = 4 at
 Sigma = 0.12, mu = 0.5. Settings: "spec" (damped finish, dt_factor 0.1, the spec's preparation), "fire" (the
 FIRE finish, otherwise the spec's) and "fast" (``fast_settings``: FIRE, dt_factor 0.4, the fast preparation in
@@ -129,6 +132,18 @@ def compare(ref: list, alt: list) -> dict:
     return out
 
 
+def earlier_points(path, runs: int) -> dict:
+    """The points already in the JSON file ``path`` when it was written with the same seeds per point, strain
+    cap and level (so that points can be run one at a time, across sessions, into one file); else none."""
+    try:
+        with open(path) as fh:
+            old = json.load(fh)
+    except (TypeError, OSError, ValueError):
+        return {}
+    same = (old.get("runs"), old.get("strain_cap"), old.get("alpha")) == (runs, STRAIN_CAP, ALPHA)
+    return dict(old.get("points", {})) if same else {}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=200, help="seeds per point and setting (default 200)")
@@ -144,6 +159,7 @@ def main(argv=None) -> int:
     else:
         rows = [one_run(t) for t in tasks]
     res: dict = {"runs": args.runs, "strain_cap": STRAIN_CAP, "alpha": ALPHA, "points": {}}
+    kept = earlier_points(args.json, args.runs)
     for p in args.points:
         by = {
             s: [r for r in rows if r["point"] == p and r["setting"] == s and r["prepared"]] for s in SETTINGS
@@ -155,6 +171,7 @@ def main(argv=None) -> int:
                 for s in SETTINGS
             },
             **{f"{s}_vs_spec": compare(by["spec"], by[s]) for s in ("fire", "fast")},
+            "cpu_seconds": float(sum(r["cpu_s"] for r in rows if r["point"] == p)),
         }
         for s in ("fire", "fast"):
             c = res["points"][p][f"{s}_vs_spec"]
@@ -165,8 +182,12 @@ def main(argv=None) -> int:
                 f"agrees {c['agrees']}",
                 flush=True,
             )
-    res["cpu_seconds"] = float(sum(r["cpu_s"] for r in rows))
-    res["cpu_seconds_by_setting"] = {
+    # the points of an earlier file at the same settings stay (a point run again replaces its own)
+    res["points"] = {**{k: v for k, v in kept.items() if k not in res["points"]}, **res["points"]}
+    res["cpu_seconds"] = float(sum(r["cpu_s"] for r in rows)) + sum(
+        float(v.get("cpu_seconds", 0.0)) for k, v in kept.items() if k not in args.points
+    )
+    res["cpu_seconds_by_setting"] = {  # of the points run by this call
         s: float(sum(r["cpu_s"] for r in rows if r["setting"] == s)) for s in SETTINGS
     }
     res["wall_seconds"] = time.perf_counter() - t0
