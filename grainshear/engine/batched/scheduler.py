@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import kernels as kn
 from ..integrate import ERROR_TEXT
-from .stepper import _BIG, BatchConfig, BatchedShear, Job
+from .stepper import NO_BAD_STEP, BatchConfig, BatchedShear, Job
 
 
 def decide(cfg: BatchConfig, st: dict, r: int, step: int, x0: float, y0: float) -> tuple[int | None, int]:
@@ -21,7 +21,7 @@ def decide(cfg: BatchConfig, st: dict, r: int, step: int, x0: float, y0: float) 
     step cap)."""
     if st["overflow"][r]:
         return OVERFLOW, step
-    if st["bad_step"][r] < _BIG:
+    if st["bad_step"][r] < NO_BAD_STEP:
         return kn.ERR_OVERLAP, int(st["bad_step"][r])
     if step % cfg.n_check == 0:
         if st["nonfinite"][r]:

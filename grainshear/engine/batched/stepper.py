@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-_BIG = np.iinfo(np.int32).max
+#: a replica's bad_step while it has had no step with an overlap (the largest int32)
+NO_BAD_STEP = np.iinfo(np.int32).max
 
 
 def warp_module():
@@ -157,7 +158,7 @@ class BatchedShear:
         )
         for name in names:
             setattr(self, name, z(R, wp.int32))
-        self.bad_step = wp.full(R, _BIG, dtype=wp.int32, device=device)
+        self.bad_step = wp.full(R, NO_BAD_STEP, dtype=wp.int32, device=device)
         self.cell_count = z(R * self.ncell, wp.int32)
         self.cells = wp.zeros((R * self.ncell, cell_cap), dtype=wp.int32, device=device)
         self.nb = wp.zeros((R * nm, nb_cap), dtype=wp.int32, device=device)
@@ -288,7 +289,7 @@ class BatchedShear:
             self._put(arr, r, np.array([val], dtype=np.int32))
         for arr in (self.nonfinite, self.below, self.above, self.overflow):
             self._put(arr, r, np.zeros(1, dtype=np.int32))
-        self._put(self.bad_step, r, np.array([_BIG], dtype=np.int32))
+        self._put(self.bad_step, r, np.array([NO_BAD_STEP], dtype=np.int32))
         self.mass[r] = packing.mass
         self.slot_steps[r] = 0
         self.is_active[r] = True
