@@ -1,5 +1,6 @@
 """Ensemble validation of frictional grains with the FIRE finish and with the fast settings, against the
-spec's settings (the damped finish at dt_factor 0.1), each with its own preparations, compared as ensembles.
+spec's settings (the damped finish at dt_factor 0.1), compared as ensembles (and seed by seed where the
+packings are the same).
 
     python benchmarks/friction_ensembles.py --runs 200 [--workers 2] --json benchmarks/friction_ensembles.json
     python benchmarks/friction_ensembles.py --runs 4 --points 2d-s0.12-mu0.5 --json /tmp/smoke.json   # a smoke run
@@ -9,9 +10,14 @@ A file written before at the same seeds per point keeps its other points: the po
 
 Points: 2D simple shear L = 10 at Sigma = 0.12 and 0.16, mu = 0.1 and 0.5 (four points); 3D L = 4 at
 Sigma = 0.12, mu = 0.5. Settings: "spec" (damped finish, dt_factor 0.1, the spec's preparation), "fire" (the
-FIRE finish, otherwise the spec's) and "fast" (``fast_settings``: FIRE, dt_factor 0.4, the fast preparation in
-2D). Every run has strain cap 3 and a step cap far above it, so that the same strain censors a run in every
-setting. Seeds 1..runs in every setting (each setting prepares its own packings).
+FIRE finish, otherwise the spec's) and "fast" (``fast_settings``: FIRE, dt_factor 0.4, the spec's
+preparation). Every run has strain cap 3 and a step cap far above it, so that the same strain censors a run in every
+setting. Seeds 1..runs in every setting.
+
+"fast" keeps the spec's preparation (``fast_settings`` does since the fast preparation was found biased), so
+a seed's packing is the same as the spec's and the two ensembles are paired: ``paired`` compares them seed by
+seed as well (the two-sample tests are conservative on paired samples). "fire" prepares with the FIRE finish
+too, so its packings are its own and the comparison is of two independent ensembles.
 
 For each point and each of "fire" and "fast" against "spec" the JSON gives: n, the censored fraction, the mean
 with its error (censored runs: the exponential MLE of :mod:`grainshear.analysis.ensemble`, as the analysis
@@ -105,7 +111,9 @@ def summary(rows: list) -> dict:
     }
 
 
-def compare(ref: list, alt: list) -> dict:
+def compare(ref: list, alt: list, same_packings: bool = False) -> dict:
+    """The two ensembles' summaries and tests; with ``same_packings`` (both settings prepare a seed's packing
+    alike) also seed by seed (``paired``), else ``paired`` is None."""
     out = {"ref": summary(ref), "alt": summary(alt)}
     va = np.array([r["value"] for r in ref], float)
     vb = np.array([r["value"] for r in alt], float)
@@ -129,7 +137,38 @@ def compare(ref: list, alt: list) -> dict:
     if out["mean_pull"] is not None:
         ps.append(float(2 * stats.norm.sf(abs(out["mean_pull"]))))
     out["agrees"] = bool(all(p >= ALPHA / max(len(ps), 1) for p in ps))
+    out["paired"] = paired(ref, alt) if same_packings else None
     return out
+
+
+def paired(ref: list, alt: list) -> dict:
+    """Seed by seed, for two settings that prepare a seed's packing alike (so the two ensembles are paired and
+    the two-sample tests of :func:`compare` are conservative). Over the seeds uncensored in both:
+    their number, the share whose gamma_ms agree to 1e-3 relative, the median relative difference and the
+    Wilcoxon signed-rank p-value of the differences (None where every difference is zero or too few)."""
+    a = {r["seed"]: r for r in ref if not r["censored"]}
+    b = {r["seed"]: r for r in alt if not r["censored"]}
+    seeds = sorted(set(a) & set(b))
+    va = np.array([a[k]["value"] for k in seeds], float)
+    vb = np.array([b[k]["value"] for k in seeds], float)
+    rel = np.abs(vb - va) / np.maximum(np.abs(va), 1e-12)
+    try:
+        w = float(stats.wilcoxon(vb - va).pvalue) if len(seeds) >= 10 and np.any(vb != va) else None
+    except ValueError:
+        w = None
+    return {
+        "n": len(seeds),
+        "equal_to_1e-3": float(np.mean(rel < 1e-3)) if len(seeds) else None,
+        "median_rel_diff": float(np.median(rel)) if len(seeds) else None,
+        "wilcoxon_p": w,
+        "values": [[k, a[k]["value"], b[k]["value"]] for k in seeds],
+    }
+
+
+def same_packings(point: str, setting: str) -> bool:
+    """Whether ``setting`` prepares a seed's packing as the spec's settings do (the same preparation
+    parameters): "fast" keeps the spec's preparation, "fire" prepares with the FIRE finish too."""
+    return bool(params_of(point, "spec").preparation() == params_of(point, setting).preparation())
 
 
 def earlier_points(path, runs: int) -> dict:
@@ -170,7 +209,7 @@ def main(argv=None) -> int:
                 s: sum(not r["prepared"] for r in rows if (r["point"], r["setting"]) == (p, s))
                 for s in SETTINGS
             },
-            **{f"{s}_vs_spec": compare(by["spec"], by[s]) for s in ("fire", "fast")},
+            **{f"{s}_vs_spec": compare(by["spec"], by[s], same_packings(p, s)) for s in ("fire", "fast")},
             "cpu_seconds": float(sum(r["cpu_s"] for r in rows if r["point"] == p)),
         }
         for s in ("fire", "fast"):
