@@ -300,8 +300,8 @@ def _line(c: dict) -> str:
 
 
 def friction_cases(quick: bool) -> list[dict]:
-    """The frictional engine beside the frictionless one (:func:`friction_case`) at 2D N = 100, 400 and 3D
-    N = 512, 4096, each pair timed back to back on the same packing; printed as they come."""
+    """The frictional engine beside the frictionless one (:func:`friction_case`) at 2D N = 100, 400, 1600 and
+    3D N = 512, 4096 (tiled), each pair timed back to back on the same packing; printed as they come."""
     fcases = []
     friction_case(2, 10, 2000)  # warm-up, discarded (see main)
     for dim, L, steps, tile in [
@@ -331,8 +331,8 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--friction-only",
         action="store_true",
-        help="time only the frictional engine beside the frictionless one (write them with --json to a file "
-        "of their own, e.g. benchmarks/engine-friction.json)",
+        help="time only the frictional engine beside the frictionless one (the full run ends with the same "
+        "cases; benchmarks/engine-friction.json is such a full run)",
     )
     args = ap.parse_args(argv)
     q = args.quick
