@@ -8,6 +8,9 @@ touches it when y_i < D_i / 2, with the normal force of the same law at r = 2 y_
 Tangential (frictional grains): k_t = kt_ratio K / D_ij; the stretch xi of a contact is rotated into the
 tangent plane keeping its length (skipped when |xi . n| k_t <= FRAME_EPS mu F_n, as LAMMPS does), advanced by
 dt v_t, and F_t = -k_t xi capped at mu F_n (then xi = -F_t / k_t, the slip counted as frictional work).
+In 2D a stretch rotated into the tangent plane is a multiple xi_t of t = (-n_y, n_x), so the same law
+runs on that one number (:func:`tangent_stretch_2d`, :func:`tangential_force_2d`): the same values in exact
+arithmetic with two square roots and a division fewer, the last bits rounded otherwise.
 """
 
 import math
@@ -103,3 +106,30 @@ def tangential_force(hx, hy, hz, nx, ny, nz, vtx, vty, vtz, kt, fcrit, dt, updat
             fsz = 0.0
         slid = True
     return fsx, fsy, fsz, hx, hy, hz, slid, wf
+
+
+@njit(cache=True, inline="always")
+def tangent_stretch_2d(hx, hy, nx, ny):
+    """A 2D stretch (hx, hy) rotated into the tangent plane of n keeping its length, as the signed length
+    xi_t along t = (-n_y, n_x): :func:`tangential_force`'s frame update when it applies."""
+    c = nx * hy - ny * hx
+    if c == 0.0:  # along n: no tangent part to keep (tangential_force's prj = 0)
+        return 0.0
+    return math.copysign(math.sqrt(hx * hx + hy * hy), c)
+
+
+@njit(cache=True, inline="always")
+def tangential_force_2d(hs, vts, kt, fcrit, dt):
+    """:func:`tangential_force` in 2D on a stretch in the tangent plane, xi = hs t, advanced by dt v_t with
+    v_t = vts t. Returns (F_t . t, new hs, sliding, frictional work)."""
+    hs += dt * vts
+    fts = -kt * hs
+    slid = False
+    wf = 0.0
+    if abs(fts) > fcrit:
+        h0 = abs(hs)
+        fts = math.copysign(fcrit, fts)
+        hs = -fts / kt
+        wf = fcrit * (h0 - abs(hs))
+        slid = True
+    return fts, hs, slid, wf

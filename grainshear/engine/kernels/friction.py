@@ -27,7 +27,16 @@ from numba import njit
 
 from . import motion as mo
 from .codes import ERR_OVERLAP, GO_ON, RAN_OUT
-from .contact import body_force, floor_normal, pair_energy_kernel, pair_force_kernel, tangential_force
+from .contact import (
+    FRAME_EPS,
+    body_force,
+    floor_normal,
+    pair_energy_kernel,
+    pair_force_kernel,
+    tangent_stretch_2d,
+    tangential_force,
+    tangential_force_2d,
+)
 from .history import friction_rebuild_kernel
 from .neighbours import pair_geometry_kernel
 
@@ -179,11 +188,6 @@ def friction_pass(g, b, nb, spin, m, tan, dt, h, update, want_energy, stats, par
                 wrx = 0.0
                 wry = 0.0
                 wrz = ai * w[i, 0] + aj * wjz
-            vnn = vrx * nx + vry * ny + vrz * nz
-            # v_t - (wr x n)
-            vtx = vrx - vnn * nx - (wry * nz - wrz * ny)
-            vty = vry - vnn * ny - (wrz * nx - wrx * nz)
-            vtz = vrz - vnn * nz - (wrx * ny - wry * nx)
             kt = kt_ratio * K / dij
             fcrit = mu * fn
             hx = hist[kk, 0]
@@ -191,9 +195,25 @@ def friction_pass(g, b, nb, spin, m, tan, dt, h, update, want_energy, stats, par
             hz = 0.0
             if dim == 3:
                 hz = hist[kk, 2]
-            fsx, fsy, fsz, hx, hy, hz, slid, wf = tangential_force(
-                hx, hy, hz, nx, ny, nz, vtx, vty, vtz, kt, fcrit, dt, update
-            )
+            if dim == 2 and update and abs(hx * nx + hy * ny) * kt > FRAME_EPS * fcrit:
+                # the stretch is turned into the tangent plane: the law on xi_t along t = (-n_y, n_x)
+                vts = nx * vry - ny * vrx - wrz
+                hs = tangent_stretch_2d(hx, hy, nx, ny)
+                fts, hs, slid, wf = tangential_force_2d(hs, vts, kt, fcrit, dt)
+                fsx = -fts * ny
+                fsy = fts * nx
+                fsz = 0.0
+                hx = -hs * ny
+                hy = hs * nx
+            else:
+                vnn = vrx * nx + vry * ny + vrz * nz
+                # v_t - (wr x n)
+                vtx = vrx - vnn * nx - (wry * nz - wrz * ny)
+                vty = vry - vnn * ny - (wrz * nx - wrx * nz)
+                vtz = vrz - vnn * nz - (wrx * ny - wry * nx)
+                fsx, fsy, fsz, hx, hy, hz, slid, wf = tangential_force(
+                    hx, hy, hz, nx, ny, nz, vtx, vty, vtz, kt, fcrit, dt, update
+                )
             nc += 1
             if slid:
                 ns += 1
