@@ -15,7 +15,7 @@ filled in rounds of 50, 100, 200 runs per point so that a stopped validation has
 
 For every (geometry, L, Sigma) and each larger dt against 0.1 the JSON gives: n, the censored fraction, the
 mean with its error (censored runs at the cap: the exponential MLE and the Kaplan-Meier restricted mean, both
-from :mod:`grainshear.analysis.ensemble`), the two-sample Kolmogorov-Smirnov and Anderson-Darling p-values of the
+from :mod:`grainshear.analysis.censored`), the two-sample Kolmogorov-Smirnov and Anderson-Darling p-values of the
 values (censored runs enter at the cap, which both share), Fisher's exact p of the censored counts, and the
 steps and CPU seconds per run; and per (geometry, L) the Sigma = 0 ensemble: phi_ms and z without rattlers
 (mean +- SEM, KS p). A shift of one sign at every point is tested by a combined pull (the pulls of each L
@@ -38,7 +38,7 @@ import pandas as pd
 from scipy import stats
 
 from grainshear import __version__
-from grainshear.analysis.ensemble import censored_mean, km_restricted_mean
+from grainshear.analysis.censored import censored_mean, km_restricted_mean
 from grainshear.sweep import SweepSpec, load_results, run_sweep
 
 #: the fast settings the validation runs with, pinned (they name the runs: a later ``fast_settings`` must

@@ -20,7 +20,7 @@ seed as well (the two-sample tests are conservative on paired samples). "fire" p
 too, so its packings are its own and the comparison is of two independent ensembles.
 
 For each point and each of "fire" and "fast" against "spec" the JSON gives: n, the censored fraction, the mean
-with its error (censored runs: the exponential MLE of :mod:`grainshear.analysis.ensemble`, as the analysis
+with its error (censored runs: the exponential MLE of :mod:`grainshear.analysis.censored`, as the analysis
 does), the median steps and CPU seconds per run, the two-sample Kolmogorov-Smirnov and Anderson-Darling
 (midrank, permutation) p-values of gamma_ms (censored runs enter at the cap), the pull of the means, and
 ``agrees``: no test rejects at 1 % after a Bonferroni correction over the point's tests. CPU seconds of the
@@ -40,7 +40,7 @@ import numpy as np
 from scipy import stats
 
 from grainshear import __version__
-from grainshear.analysis.ensemble import censored_mean
+from grainshear.analysis.censored import censored_mean
 from grainshear.params import ShearParams, fast_settings
 from grainshear.protocols import run_once
 

@@ -50,8 +50,8 @@ import numpy as np
 
 from grainshear import __version__
 from grainshear.analysis import fit_critical
+from grainshear.analysis.censored import censored_mean
 from grainshear.analysis.consistency import consistency
-from grainshear.analysis.ensemble import censored_mean
 from grainshear.errors import ParameterError
 from grainshear.params import fast_settings
 from grainshear.sweep import SweepSpec, load_preps, load_results, run_sweep

@@ -13,6 +13,7 @@ windowed LM fit of App. B), :mod:`.grid` (the brute-force grid search), :mod:`.o
 """
 
 from .agreement import Agreement, agreement
+from .censored import ExponentialFit, censored_mean, exponential_fit, kaplan_meier, km_restricted_mean
 from .consistency import Consistency, consistency, joint_region
 from .critical import (
     assemble,
@@ -24,15 +25,7 @@ from .critical import (
     run_checks,
     scan_windows,
 )
-from .ensemble import (
-    ExponentialFit,
-    censored_mean,
-    clean_runs,
-    ensemble_stats,
-    exponential_fit,
-    kaplan_meier,
-    km_restricted_mean,
-)
+from .ensemble import clean_runs, ensemble_stats
 from .grid import GridSearchResult, collapse_quality, grid_search
 from .microstructure import JammingFit, SlopeFit, ensemble_mean, jamming_fit, ratio_slope
 from .options import FitOptions

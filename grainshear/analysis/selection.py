@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ParameterError
-from .ensemble import exponential_fit
+from .censored import exponential_fit
 
 __all__ = ["DEFAULT_CENSORED_SHARE", "DEFAULT_KS_ALPHA", "select_points"]
 

@@ -22,7 +22,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
-from ..analysis.ensemble import exponential_fit
+from ..analysis.censored import exponential_fit
 from ..analysis.scaling import large_system_limit, plateau_amplitude, scale_two_branch
 from ..errors import ParameterError
 from .fit_figures import default_ltilde, fig7_single_branch, fig8_window_scan, fig10_constant_ltilde
