@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..measure.contacts import Contacts, find_contacts, find_rattlers, net_contact_forces
+from ..measure.contacts import Contacts, find_contacts, net_contact_forces
+from ..measure.coordination import find_rattlers
 
 #: Type names, in the order of the type ids (0-based here; extended XYZ writes id + 1, as OVITO counts).
 TYPES = ("small", "large", "plate", "floor")

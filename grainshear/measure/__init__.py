@@ -14,16 +14,14 @@ from ..model.state import Packing
 from .contacts import (
     ContactGroup,
     Contacts,
-    Coordination,
     contact_force_magnitude,
     contact_model,
-    coordination,
     find_contacts,
-    find_rattlers,
     net_contact_forces,
     net_contact_torques,
     sliding_fraction,
 )
+from .coordination import Coordination, coordination, find_rattlers
 from .packing_fraction import gap_height, packing_fraction, phi_ms
 from .tensors import (
     boundary_stress_tensor,
@@ -137,7 +135,7 @@ def measure_packing(packing: Packing, min_force: float = 0.0) -> dict:
         - phi_ms : packing fraction, grain volume / (L^(d-1) h) (riverbed: the whole-bed value).
         - h : y_plate - 1, in D (riverbed: bed height max(y_i + D_i/2)); the stress volume is L^(d-1) h.
         - z, z_nr, n_rattlers : grain-grain contacts per grain, with every grain and with the rattlers removed
-          (rule: :func:`~grainshear.measure.contacts.find_rattlers`), and the number of rattlers.
+          (rule: :func:`~grainshear.measure.coordination.find_rattlers`), and the number of rattlers.
         - n_contacts, n_contacts_plate, n_contacts_floor : grain-grain, grain-plate, grain-floor contacts.
         - sigma_ab : stress of Eq. (8), grain-grain contacts, in p; stress_ratio_xy = sigma_xy / sigma_yy.
         - R_ab : fabric tensor of Eq. (9), trace = z; fabric_ratio_xy = R_xy / R_yy.

@@ -18,7 +18,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Patch, Rectangle
 
 from ..errors import ParameterError
-from ..measure.contacts import Contacts, find_contacts, find_rattlers
+from ..measure.contacts import Contacts, find_contacts
+from ..measure.coordination import find_rattlers
 from ..model.state import Packing
 from ..status import RunStatus
 from .eigen import draw_eigen
