@@ -160,3 +160,58 @@ def test_a_pilot_without_preparation_times_takes_them_from_the_engines_model():
     for size in (7, 10, 14, 20):
         assert c.prepare_seconds(size) == engine.prepare_seconds(size)
     assert math.isfinite(float(np.atleast_1d(c.drive_seconds(10, 0.1, np.array([0.05]), False))[0]))
+
+
+def _drift_table(sc_at_10):
+    """An L_min drift table: clean windows at L_min = 7, 10, 14 with Sigma_c 0.093 +- 0.01 at 7."""
+    rows = []
+    for L_min, sc in ((7.0, 0.093), (10.0, sc_at_10), (14.0, sc_at_10)):
+        rows.append({"L_min": L_min, "status": "ok", "sigma_c": sc, "sigma_c_err": 0.01, "nu": 1.5,
+                     "nu_err": 0.3, "beta_over_nu": 0.6, "beta_over_nu_err": 0.1})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _fit_like(sc_at_10, reliable=False, kept=False):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        lmin_drift=_drift_table(sc_at_10), L_min=7.0, reliable=reliable,
+        correction={"decision": {"kept": kept}},
+    )  # fmt: skip
+
+
+def test_a_pilot_that_drifts_with_l_min_is_planned_without_its_smallest_sizes():
+    """The fit's own rule (MAX_DRIFT_Z combined standard deviations between the window and a clean one with a
+    larger L_min) sends the planner's truth to that L_min; no drift, a reliable fit or a kept correction
+    leave every size in."""
+    from grainshear.analysis.checks import MAX_DRIFT_Z
+    from grainshear.study.planner.truth import drift_l_min
+
+    sizes = np.array([7, 10, 14, 20, 28], dtype=float)
+    # Sigma_c moves by 0.045 between L_min 7 and 10: 3.2 combined standard deviations (0.01 * sqrt 2 each)
+    far = 0.093 + 0.045
+    assert 0.045 / (0.01 * math.sqrt(2)) > MAX_DRIFT_Z
+    moved = drift_l_min(_fit_like(far), sizes)
+    assert moved is not None and moved[0] == 10.0 and "L >= 10" in moved[1]
+    near = 0.093 + 0.02  # 1.4 combined standard deviations
+    assert drift_l_min(_fit_like(near), sizes) is None
+    assert drift_l_min(_fit_like(far, reliable=True), sizes) is None
+    assert drift_l_min(_fit_like(far, kept=True), sizes) is None
+    # larger L_min that keep fewer than three sizes (10-14, 14) do not count
+    assert drift_l_min(_fit_like(far), np.array([7, 10, 14], dtype=float)) is None
+
+
+def test_next_batch_adds_nothing_below_the_truths_l_min():
+    """The setting where L = 7, the cheapest size, grows to the batch's ceiling without an L_min (the test
+    above): with L_min = 10 the look-ahead's fit holds no L = 7 point, so the batch leaves L = 7 as it was."""
+    truth = paper_truth("shear", 2)
+    wide = tuple(round(0.03 + 0.01 * k, 4) for k in range(21))
+    design = _design().with_(sigma=wide)
+    have = (7, 10, 14, 20, 28, 40)
+    existing = pd.DataFrame({"L": np.repeat(have, 200 * len(wide)),
+                             "sigma": np.tile(np.repeat(wide, 200), len(have))})  # fmt: skip
+    ref = {"sigma_c": 0.01, "nu": 0.3, "beta_over_nu": 0.06}
+    b = next_batch(existing, truth, engine_run_cost(design), 20.0, sizes=design.L, sigma=wide, cap=2.0,
+                   reference=ref, L_min=10.0)  # fmt: skip
+    assert 0 < b.core_hours <= 20.0
+    assert b.runs_per_L[7] == 200 and max(b.runs_per_L.values()) > 200

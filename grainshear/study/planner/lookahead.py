@@ -350,6 +350,7 @@ def plan_batch(design, runs: pd.DataFrame, budget: float, *, cost: RunCost | Non
         design.sigma,
         design.cap,
         paper_errors(design.geometry, design.dim),
+        L_min=truth.L_min,
         value=design.observable,
         b_sd=b_sd,
     )

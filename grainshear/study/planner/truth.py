@@ -27,6 +27,7 @@ import pandas as pd
 from scipy import optimize
 
 from ...analysis import ensemble_stats, fit_critical, synthetic_y
+from ...analysis.checks import MAX_DRIFT_Z, lmin_drift
 from ...errors import ParameterError
 
 __all__ = [
@@ -84,6 +85,10 @@ class ScalingTruth:
         ``grainshear fit --omega`` fits it: a design over small L is then not promised a precision the
         correction takes away. b_err: the data's standard error of b (0: not measured), reported; the
         planner's look-ahead allows a correction of the size expected (``B_PRIOR_SD``) or of b, the larger.
+    L_min : float, in D
+        The smallest size the values hold at (0: every size). A pilot whose fit drifts with L_min (the
+        smallest sizes not yet in the scaling regime, :func:`pilot_truth`) is fitted without them, and the
+        look-ahead counts only L >= L_min, as that fit does.
     """
 
     sigma_c: float
@@ -95,6 +100,7 @@ class ScalingTruth:
     b: float = 0.0
     omega: float = 1.0
     b_err: float = 0.0
+    L_min: float = 0.0
 
     def __post_init__(self):
         for name in ("sigma_c", "nu", "beta_over_nu", "amplitude", "width", "b", "omega"):
@@ -289,6 +295,9 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         reason = str(exc).split(": ")[0]
         notes.append(f"the pilot could not be fitted ({reason}); the paper's values are used instead")
         return paper_truth(geometry, dim), notes
+    fit, L_min, drift_note = _without_drifting_sizes(runs, fit)
+    if drift_note:
+        notes.append(drift_note)
     bound = primary_at_bound(fit)
     if bound:
         notes.append(
@@ -296,6 +305,8 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         )
         return paper_truth(geometry, dim), notes
     pts = ensemble_stats(runs)
+    if L_min > 0:
+        pts = pts[pts["L"] >= L_min - 1e-9]
     b, omega, b_err, values = 0.0, 1.0, 0.0, (fit.sigma_c, fit.nu, fit.beta_over_nu)
     corr = fit.correction or {}
     if corr and not corr.get("error"):
@@ -332,8 +343,47 @@ def pilot_truth(runs: pd.DataFrame, geometry: str, dim: int) -> tuple[ScalingTru
         b=float(b),
         omega=float(omega),
         b_err=float(b_err),
+        L_min=float(L_min),
         source="the pilot study's fit (fit_critical"
+        + (f" at L >= {L_min:g}" if L_min > 0 else "")
         + (f", with a correction to scaling b = {b:.3g}, omega = {omega:g}" if b else "")
         + ") with g calibrated on its points",
     )
     return truth, notes
+
+
+def drift_l_min(fit, sizes) -> tuple[float, str] | None:
+    """The L_min a fit's own reliability rule sends it to: where the estimates drift with L_min by more than
+    :data:`~grainshear.analysis.checks.MAX_DRIFT_Z` combined standard deviations from the fit's window to a
+    clean one with a larger L_min (:func:`~grainshear.analysis.checks.lmin_drift`, without a kept correction),
+    that larger L_min (in D) and a sentence saying so; else None. ``sizes``: the data's L values."""
+    corr = fit.correction or {}
+    if corr.get("decision", {}).get("kept") or fit.lmin_drift is None or fit.reliable:
+        return None
+    moved = lmin_drift(fit.lmin_drift, float(fit.L_min), sizes)
+    if moved is None or not abs(moved[1]) > MAX_DRIFT_Z:
+        return None
+    name, z, L0, v0, L1, v1 = moved
+    return float(L1), (
+        f"the pilot's fit drifts with L_min ({name} {v0:.4g} at L >= {L0:g}, {v1:.4g} at L >= {L1:g}: "
+        f"{abs(z):.2g} combined standard deviations), so the sizes below L = {L1:g} are not yet in the scaling "
+        f"regime: the truth is the fit at L >= {L1:g}, and the look-ahead counts only those sizes"
+    )
+
+
+def _without_drifting_sizes(runs: pd.DataFrame, fit):
+    """(fit, L_min, note): the pilot's fit again at the L_min its drift sends it to (:func:`drift_l_min`),
+    where that fit can be made; else the fit as it was, L_min 0 and no note."""
+    moved = drift_l_min(fit, runs["L"].to_numpy(dtype=float))
+    if moved is None:
+        return fit, 0.0, ""
+    L1, note = moved
+    try:
+        refit = fit_critical(runs, grid=False, n_bootstrap=0, L_min=(L1,))
+    except ParameterError as exc:
+        return (
+            fit,
+            0.0,
+            f"{note}; but that fit could not be made ({str(exc).split(': ')[0]}), so all sizes count",
+        )
+    return refit, L1, note
