@@ -39,7 +39,8 @@ from .study import (
     paper_values,
 )
 from .study.planner.lookahead import more_data_line
-from .sweep import StoreError, load_results
+from .study.sweep_input import study_table
+from .sweep import StoreError
 
 
 def check_workers(workers) -> int | None:
@@ -144,14 +145,16 @@ def check_report_only(out, geometries) -> None:
 
 def more_data(spec, out) -> str:
     """The report's "What more data would buy" line of one study's sweep directory (the planner's next batch,
-    :func:`grainshear.study.planner.lookahead.more_data_line`)."""
+    :func:`grainshear.study.planner.lookahead.more_data_line`), on the runs the report's fit reads: the
+    study's own (:func:`grainshear.study.sweep_input.study_table`), not every run the directory holds."""
     try:
-        runs = load_results(out)
+        runs = study_table(spec, out)
     except StoreError as exc:
         return f"not computed ({exc})"
+    runs = runs[runs["status"] != "pending"] if "status" in runs else runs
     if runs.empty:
         return "not computed (no run has finished yet)"
-    return more_data_line(spec, runs)
+    return more_data_line(spec, runs.reset_index(drop=True))
 
 
 def _where(scheduler) -> str | None:
