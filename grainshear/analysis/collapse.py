@@ -92,12 +92,13 @@ def houdayer_hartmann(d: FitData, mask: np.ndarray, start, bounds) -> dict:
 
     z0 = np.clip((np.asarray(start, dtype=float)[:3] - lo) / width, 0.0, 1.0)
     simplex = np.vstack([z0] + [z0 + np.eye(3)[k] * 0.03 for k in range(3)])
-    res = optimize.minimize(
-        f,
-        z0,
-        method="Nelder-Mead",
-        options={"initial_simplex": simplex, "xatol": 2e-4, "fatol": 1e-4, "maxiter": 600},
-    )
+    with np.errstate(invalid="ignore"):  # S = inf off the collapse's overlap: inf - inf in the simplex test
+        res = optimize.minimize(
+            f,
+            z0,
+            method="Nelder-Mead",
+            options={"initial_simplex": simplex, "xatol": 2e-4, "fatol": 1e-4, "maxiter": 600},
+        )
     x = lo + np.clip(res.x, 0.0, 1.0) * width
     S, N = S_at(x)
     errs: list[float | None] = [None, None, None]

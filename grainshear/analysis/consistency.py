@@ -160,7 +160,7 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
     from .critical import PAPER_X_RANGE, fit_critical
     from .points import load_points
     from .result import FitResult
-    from .selection import select_points
+    from .selection import DEFAULT_MIN_RUNS, select_points
 
     vals = check_values(values)
     fit = None
@@ -178,7 +178,7 @@ def consistency(fit_or_points, values, *, X_max: float | None = None, L_min: flo
             # no fit of these data: the test at fixed values needs none, the joint region does
             pts, runs, _ = load_points(fit_or_points, fit_kw.get("value"))
             if fit_kw.get("select", True):
-                keep, _ = select_points(pts, runs)
+                keep, _ = select_points(pts, runs, min_runs=fit_kw.get("min_runs", DEFAULT_MIN_RUNS))
                 pts = pts[keep].reset_index(drop=True)
             d, prim = FitData.from_points(pts), None
     X = (fit.X_max if fit is not None else PAPER_X_RANGE[1]) if X_max is None else float(X_max)

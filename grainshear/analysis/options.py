@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ParameterError
 from .correction import check_omega
 from .grid import check_grid_shape
-from .selection import DEFAULT_CENSORED_SHARE, DEFAULT_KS_ALPHA
+from .selection import DEFAULT_CENSORED_SHARE, DEFAULT_KS_ALPHA, DEFAULT_MIN_RUNS
 from .window_fit import DEFAULT_X_MAX, check_window_args
 
 __all__ = ["CORRECTION_MODES", "EXTENDED_X_MAX", "FitOptions"]
@@ -66,8 +66,9 @@ class FitOptions:
         Observable column of a run table (gamma_ms, delta_ms).
     max_iter : int
         Most re-selections of a window as Sigma_c moves.
-    select, ks_alpha, censored_share : bool, float, float
-        The point selection (:mod:`~grainshear.analysis.selection`) and its two thresholds.
+    select, ks_alpha, censored_share, min_runs : bool, float, float, int or None
+        The point selection (:mod:`~grainshear.analysis.selection`) and its thresholds: a point of fewer
+        than ``min_runs`` runs (default 8) does not enter the fit, nor count as a size.
     omega : float, "fit" or None
         Exponent of the correction to scaling Y = L^(-beta/nu) (1 + b L^(-omega)) g(u) (default 1, the leading
         analytic correction; "fit" fits it too; None: no correction fitted).
@@ -103,6 +104,7 @@ class FitOptions:
     select: bool = True
     ks_alpha: float = DEFAULT_KS_ALPHA
     censored_share: float = DEFAULT_CENSORED_SHARE
+    min_runs: int | None = DEFAULT_MIN_RUNS
     omega: float | str | None = 1.0
     correction: str = "marginal"
     collapse_check: bool = True
@@ -152,6 +154,11 @@ class FitOptions:
             raise ParameterError(
                 f"correction must be one of {', '.join(CORRECTION_MODES)} (got {self.correction!r})"
             )
+        if self.min_runs is not None:
+            m = self.min_runs
+            if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
+                raise ParameterError(f"min_runs must be an integer >= 1 or None (got {m!r})")
+            put(self, "min_runs", int(m))
         for name in ("ks_alpha", "censored_share"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and 0 < v <= 1):

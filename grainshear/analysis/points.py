@@ -47,7 +47,9 @@ def _list_points(rows, fmt: str, most: int = 8) -> str:
     return text + (f", and {len(rows) - most} more" if len(rows) > most else "")
 
 
-def load_points(source, value: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame | None, list[str]]:
+def load_points(
+    source, value: str | None = None, min_runs: int | None = None
+) -> tuple[pd.DataFrame, pd.DataFrame | None, list[str]]:
     """Read a table of points (L, sigma, y, y_err) or of raw runs, checked, with Y and e_Y per point.
 
     Parameters
@@ -59,6 +61,8 @@ def load_points(source, value: str | None = None) -> tuple[pd.DataFrame, pd.Data
         run table: ``grainshear.sweep.load_results(path)``); or a path to a CSV file holding either.
     value : str, optional
         Observable column of a run table.
+    min_runs : int, optional
+        Points of fewer runs, which the fit's selection leaves out, are not named in the censoring note.
 
     Returns
     -------
@@ -114,8 +118,9 @@ def load_points(source, value: str | None = None) -> tuple[pd.DataFrame, pd.Data
                 f"{where}; raise the strain cap there"
             )
             pts = pts[~dead]
-        if pts["flag_censored"].any():
-            flagged = pts[pts["flag_censored"]]
+        flag = pts["flag_censored"] & (pts["n"] >= (min_runs or 0))
+        if flag.any():
+            flagged = pts[flag]
             where = _list_points(
                 flagged[["sigma", "L", "censored_fraction"]].itertuples(index=False),
                 "(sigma={:g}, L={}: {:.0%})",

@@ -2,7 +2,17 @@
 
 Y = 1/<gamma_ms> of a point is the sample mean of its runs, or, with censored runs, the exponential
 maximum-likelihood mean sum(values)/completed (:func:`~grainshear.analysis.censored_mean`). Two things make
-that number untrustworthy, and each is tested per point:
+that number untrustworthy, and each is tested per point, after a first test of the point's size:
+
+- ``too_few_runs``: fewer than ``min_runs`` runs (default :data:`DEFAULT_MIN_RUNS` = 8). The fit weighs a
+  point by 1/e_Y^2 with e_Y estimated from its own runs; from n runs that weight scatters about its true
+  value like (n - 1)/chi^2_(n-1), whose mean is infinite for n <= 3 and (n - 1)/(n - 3) times the true
+  weight above (3 at n = 4, 1.4 at n = 8), before the heavy tail of P(gamma_ms) adds to it. So a point of
+  2-4 runs is not yet a measurement, and a size made of such points would count as a size in the window
+  choice (measured on the large study: 3 runs at L = 40 turned its verdict). 8 is the fewest runs per
+  point at which the fit's coverage was measured (benchmarks/fit_calibration.py, case ``few_runs``: the
+  95 % intervals covered the truth in 96 % of draws) and the fewest the planner designs
+  (:mod:`grainshear.study.planner.search`). From runs, or from a point table with an ``n`` column.
 
 - ``non_exponential``: the point's mean leans on the exponential model, and its runs reject that model.
   The exponential form P(gamma_ms) ~ exp(-gamma_ms/<gamma_ms>) of Sec. III A enters the mean only through
@@ -31,7 +41,11 @@ import pandas as pd
 from ..errors import ParameterError
 from .censored import exponential_fit
 
-__all__ = ["DEFAULT_CENSORED_SHARE", "DEFAULT_KS_ALPHA", "select_points"]
+__all__ = ["DEFAULT_CENSORED_SHARE", "DEFAULT_KS_ALPHA", "DEFAULT_MIN_RUNS", "select_points"]
+
+#: fewest runs a point needs to enter the fit (see the module's text: the weight of a point estimated from
+#: fewer runs scatters too much, and 8 is the fewest at which the fit's coverage was measured)
+DEFAULT_MIN_RUNS = 8
 
 #: p-value below which a point's runs reject the exponential form. With ~100 points a few true exponentials
 #: fall below 0.01 by chance (1 in 100), which costs them nothing but their weight; the points the issue
@@ -43,9 +57,13 @@ DEFAULT_CENSORED_SHARE = 0.5
 KS_N_MC = 400
 
 
-def selection_rule(ks_alpha: float | None, censored_share: float | None) -> str:
+def selection_rule(ks_alpha: float | None, censored_share: float | None, min_runs: int | None = None) -> str:
     """The rule in words, as the fit's output states it."""
     parts = []
+    if min_runs is not None and min_runs > 1:
+        parts.append(
+            f"a point of fewer than {min_runs} runs (its error bar is not yet a measurement) is left out"
+        )
     if ks_alpha is not None:
         parts.append(
             f"a point whose mean leans on the exponential P(gamma_ms) (its censored runs move the MLE from the "
@@ -73,7 +91,9 @@ def _leans_on_the_model(t: np.ndarray, c: np.ndarray) -> bool:
     return (n - d) / n > 1.0 / np.sqrt(d)
 
 
-def _check(ks_alpha, censored_share) -> None:
+def _check(ks_alpha, censored_share, min_runs=None) -> None:
+    if min_runs is not None and (isinstance(min_runs, bool) or int(min_runs) != min_runs or min_runs < 1):
+        raise ParameterError(f"min_runs must be an integer >= 1 or None (got {min_runs!r})")
     if ks_alpha is not None and not (0.0 < float(ks_alpha) < 1.0):
         raise ParameterError(f"ks_alpha must be in (0, 1) or None (got {ks_alpha})")
     if censored_share is not None and not (0.0 < float(censored_share) <= 1.0):
@@ -86,6 +106,7 @@ def select_points(
     *,
     ks_alpha: float | None = DEFAULT_KS_ALPHA,
     censored_share: float | None = DEFAULT_CENSORED_SHARE,
+    min_runs: int | None = DEFAULT_MIN_RUNS,
     seed: int = 0,
 ) -> tuple[np.ndarray, list[dict]]:
     """Test each point; return which to keep and why the others were left out.
@@ -101,6 +122,8 @@ def select_points(
         Significance of the exponential test (None: no test).
     censored_share : float or None
         Largest share of the total strain carried by censored runs (None: no test).
+    min_runs : int or None
+        Fewest runs a point needs (None: no test); counted from ``runs``, or from the points' ``n`` column.
     seed : int
         Seed of the KS Monte Carlo (point j uses ``seed + j``).
 
@@ -108,10 +131,10 @@ def select_points(
     -------
     keep : (n_points,) bool ndarray, in the order of ``points``
     excluded : list of dict
-        One per point left out: ``sigma``, ``L``, ``reason`` (``"non_exponential"`` or
-        ``"censored_dominated"``), ``detail`` (the number behind it).
+        One per point left out: ``sigma``, ``L``, ``reason`` (``"too_few_runs"``,
+        ``"non_exponential"`` or ``"censored_dominated"``), ``detail`` (the number behind it).
     """
-    _check(ks_alpha, censored_share)
+    _check(ks_alpha, censored_share, min_runs)
     n = len(points)
     keep = np.ones(n, dtype=bool)
     excluded: list[dict] = []
@@ -134,7 +157,10 @@ def select_points(
                 share = nc * tau / (mean * nd)
             elif nc == 0:
                 share = 0.0
-        if censored_share is not None and np.isfinite(share) and share > censored_share:
+        n_runs = len(grp) if grp is not None else (int(row.n) if "n" in cols else None)
+        if min_runs is not None and n_runs is not None and n_runs < min_runs:
+            reason, detail = "too_few_runs", f"{n_runs} run(s), fewer than {int(min_runs)}"
+        elif censored_share is not None and np.isfinite(share) and share > censored_share:
             reason, detail = "censored_dominated", f"censored runs carry {share:.0%} of the total strain"
         elif ks_alpha is not None and grp is not None and _leans_on_the_model(t, c):
             fit = exponential_fit(np.maximum(t, 0.0), c, bins=10, n_mc=KS_N_MC, seed=seed + j)

@@ -80,9 +80,12 @@ def fit_input(source, options: FitOptions | None = None) -> FitInput:
     o = options or FitOptions()
     ks = o.ks_alpha if o.select else None
     share = o.censored_share if o.select else None
-    pts_all, runs, notes = load_points(source, o.value)
-    keep, excluded = select_points(pts_all, runs, ks_alpha=ks, censored_share=share, seed=o.seed)
-    rule = selection_rule(ks, share)
+    few = o.min_runs if o.select else None
+    pts_all, runs, notes = load_points(source, o.value, few)
+    keep, excluded = select_points(
+        pts_all, runs, ks_alpha=ks, censored_share=share, min_runs=few, seed=o.seed
+    )
+    rule = selection_rule(ks, share, few)
     pts = pts_all[keep].reset_index(drop=True)
     warn = list(notes)
     if excluded:

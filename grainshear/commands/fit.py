@@ -16,6 +16,7 @@ from .. import atomic
 from ..analysis import DEFAULT_X_MAX, FitOptions, FitResult
 from ..analysis.consistency import PARAMETERS
 from ..analysis.options import CORRECTION_MODES
+from ..analysis.selection import DEFAULT_MIN_RUNS
 from ..errors import ParameterError
 from ..study.source_fit import TableFit, fit_source, parse_published
 from .args import add_json_flag, add_seed
@@ -122,8 +123,16 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--keep-all-points",
         action="store_true",
-        help="fit every point, also those whose runs reject the exponential form or whose mean is dominated "
-        "by censored runs (left out by default)",
+        help="fit every point, also those of fewer than --min-runs runs, those whose runs reject the "
+        "exponential form and those whose mean is dominated by censored runs (left out by default)",
+    )
+    p.add_argument(
+        "--min-runs",
+        type=int,
+        default=DEFAULT_MIN_RUNS,
+        metavar="N",
+        help=f"fewest runs a point needs to enter the fit and count as a size (default {DEFAULT_MIN_RUNS}, "
+        "the fewest at which the fit's coverage was measured; an integer >= 1)",
     )
     p.add_argument(
         "--strict",
@@ -281,6 +290,7 @@ def options_from(args, value=None) -> FitOptions:
         seed=args.seed,
         value=value,
         select=not args.keep_all_points,
+        min_runs=args.min_runs,
         omega=_omega(args.omega),
         correction=args.correction,
         strict=args.strict,

@@ -221,9 +221,17 @@ def _batch_text(batch, design) -> str:
 
 
 def _run_batch(args, design, pilot) -> int:
+    from ..study import own_runs
     from ..study.planner.lookahead import plan_batch
+    from ..sweep import SweepSpec
 
+    pilot, others = own_runs(SweepSpec.from_toml(args.study), pilot)
     batch = plan_batch(design, pilot, args.budget)
+    if others:
+        batch.notes.append(
+            f"{others} run(s) in {os.path.basename(os.path.normpath(args.pilot))} are not this study's (other "
+            "sizes, Sigma, seeds or settings) and were left out, as the report's fit leaves them out"
+        )
     if args.write_study is not None:
         from ..atomic import write_text
 

@@ -191,7 +191,8 @@ def run(args) -> int:
             f = a.fit
             print(
                 f"{g}: Sigma_c = {f.sigma_c:.4g} +- {f.sigma_c_err:.2g}, nu = {f.nu:.3g} +- {f.nu_err:.2g}, "
-                f"beta/nu = {f.beta_over_nu:.3g} +- {f.beta_over_nu_err:.2g} (chi2/n = {f.chi2_per_dof:.3g})"
+                f"beta/nu = {f.beta_over_nu:.3g} +- {f.beta_over_nu_err:.2g} (chi2/n = {f.chi2_per_dof:.3g}); "
+                + ("reliable" if f.reliable else "not reliable")
             )
         else:
             print(f"{g}: no fit ({a.fit_error})")

@@ -5,7 +5,7 @@ input, :class:`StudyAnalysis`, made from a study's run table.
     scales.py          SCALES, GEOMETRIES, BOOTSTRAP, study_path, load_study (package data)
     paper.py           PAPER_SECTIONS, paper_values (the published numbers)
     analysis_input.py  StudyAnalysis, analyse_table (pure over a run table), value_runs, run_counts
-    sweep_input.py     study_table, sweep_sessions, analyse_study (read from a sweep directory)
+    sweep_input.py     study_table, own_runs, sweep_sessions, analyse_study (read from a sweep directory)
     source_fit.py      fit_source, SourceFit, TableFit: the critical fit of a CSV, a sweep or a reproduce
                        directory, compared with published values (``grainshear fit``)
     planner/           plan_study, Plan: a design's predicted precision and cost (``grainshear plan``);
@@ -35,7 +35,7 @@ from .scales import (
     study_path,
 )
 from .source_fit import SourceFit, TableFit, fit_source
-from .sweep_input import analyse_study, study_table, sweep_sessions
+from .sweep_input import analyse_study, own_runs, study_table, sweep_sessions
 
 __all__ = [
     "BOOTSTRAP",
@@ -59,6 +59,7 @@ __all__ = [
     "paper_values_path",
     "run_counts",
     "study_path",
+    "own_runs",
     "study_table",
     "sweep_sessions",
     "value_runs",

@@ -247,6 +247,7 @@ def _fit_table(source: str, geometry: str | None, options: FitOptions, compare) 
             L_min=None if o.L_min is None else min(o.L_min),
             value=o.value,
             select=o.select,
+            min_runs=o.min_runs,
         )
         return TableFit(source, geometry, None, fit_error=str(exc), compare=verdict)
     verdict = None if values is None else consistency(result, values)

@@ -25,6 +25,19 @@ def study_table(spec, sweep_dir) -> pd.DataFrame:
     return df[df["task_id"].isin(ids)].reset_index(drop=True)
 
 
+def own_runs(spec, runs: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """The rows of ``runs`` (a run table of :func:`grainshear.sweep.load_results`) that are ``spec``'s own runs,
+    and how many other rows were left out; the whole table when none of its runs is the study's (a pilot of
+    another study). So ``grainshear plan STUDY --from DIR`` reads the runs the report's fit of STUDY reads."""
+    if "task_id" not in runs.columns:
+        return runs, 0
+    ids = {p.task_id for p in spec.statepoints()}
+    mine = runs["task_id"].isin(ids)
+    if not mine.any():
+        return runs, 0
+    return runs[mine].reset_index(drop=True), int((~mine).sum())
+
+
 def sweep_sessions(sweep_dir) -> pd.DataFrame:
     """One row per sweep session on ``sweep_dir`` (every invocation, resumed ones included): session,
     started_at, ended_at (Unix seconds), wall_seconds, n_tasks, n_skipped, n_submitted, n_threads, version,

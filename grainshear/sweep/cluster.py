@@ -85,4 +85,12 @@ def connected(workers=None, scheduler=None, dashboard: bool = False):
     finally:
         client.close()
         if cluster is not None:
-            cluster.close()
+            # a worker still inside compiled code when the sweep ends is killed after the nanny's grace period;
+            # its warning says nothing the user must act on (the runs are stored), so it is not printed
+            nanny = logging.getLogger("distributed.nanny")
+            level = nanny.level
+            nanny.setLevel(logging.ERROR)
+            try:
+                cluster.close()
+            finally:
+                nanny.setLevel(level)

@@ -8,6 +8,7 @@ import pytest
 
 from grainshear import reproduce as R
 from grainshear import study as S
+from grainshear.analysis.selection import DEFAULT_MIN_RUNS
 from grainshear.errors import ParameterError
 from grainshear.reproduce import check_out, check_workers, reproduce
 from grainshear.study import (
@@ -67,8 +68,10 @@ def test_scales_grow(geometry):
 
 
 def test_smoke_is_small_enough_for_ci():
-    # the CI budget (5 minutes on 2 cores) holds for these sizes: engine costs per run of ~0.05-0.5 s
-    assert sum(load_study("smoke", g).n_runs for g in GEOMETRIES) <= 700
+    # make demo's budget (about 5 minutes of sweeps on 2 cores) holds for these sizes: engine costs per run of
+    # ~0.05-0.7 s; every point has the 8 runs it needs to enter the fit
+    assert sum(load_study("smoke", g).n_runs for g in GEOMETRIES) <= 750
+    assert min(load_study("smoke", g).runs for g in GEOMETRIES) >= DEFAULT_MIN_RUNS
     assert max(load_study("smoke", "shear2d").L) <= 8 and max(load_study("smoke", "shear3d").L) <= 4
     assert max(load_study("smoke", "riverbed").L) <= 10
 

@@ -28,6 +28,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from ...analysis.selection import DEFAULT_MIN_RUNS
 from ...errors import ParameterError
 from .cost import cost_table, effective_caps
 
@@ -38,7 +39,7 @@ DEFAULT_FAMILY = {
     "a": (0.0, 1.0, 2.0),
     "L_sets": None,  # None: contiguous runs of the base study's L with >= 3 sizes, dropping an end or both
     "n0_ref": 200,
-    "runs_min": 8,
+    "runs_min": DEFAULT_MIN_RUNS,  # the fewest runs a point needs to enter the fit
     "search_draws": None,  # None: max(8, draws // 4)
 }
 #: margin of max_steps_shear over the steps a run needs to reach the value cap at the largest L
