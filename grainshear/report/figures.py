@@ -158,7 +158,8 @@ def figure_plan(a, paper: dict) -> list[tuple[str, str, str, str, object]]:
 
     def need_fit():
         if fit is None:
-            raise ParameterError(f"no critical fit ({a.fit_error})")
+            # the fit's error is said once, in the report's fit section and the run's log, not per figure
+            raise ParameterError("no critical fit (the report's fit section says why)")
         return fit
 
     def need_points():
