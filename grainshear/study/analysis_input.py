@@ -280,7 +280,9 @@ def analyse_table(
                     f"{', '.join(f'{x:g}' for x in EXTENDED_X_MAX)}, outside the paper's method"
                 )
                 fit, fit_error = wide, None
-            elif wide_error and wide_error != fit_error:  # the fit's own scan may already hold the wide windows
+            elif (
+                wide_error and wide_error != fit_error
+            ):  # the fit's own scan may already hold the wide windows
                 fit_error = f"{fit_error}; with X_max up to {EXTENDED_X_MAX[-1]:g}: {wide_error}"
         if fit_error:
             logger.warning("%s: critical fit failed: %s", geometry, fit_error)
