@@ -66,6 +66,10 @@ class Intervals:
     details: tuple = ()
 
 
+#: an interval's end within this share of the box's width from the box's edge lies on the box
+_AT_BOX = 1e-6
+
+
 def interval_estimates(inp: FitInput, choice: Choice, options: FitOptions | None = None) -> Intervals:
     """Step 4: 68 % and 95 % intervals from the profile of chi^2 on the primary window's points and from the
     bootstrap percentiles over the runs (failed refits counted), reported as their union; ``open_ends`` maps
@@ -119,12 +123,17 @@ def interval_estimates(inp: FitInput, choice: Choice, options: FitOptions | None
     )
     method = (method + (" (their union)" if prof is not None and boot_ci is not None else "")) or "none"
     open_ends = {}
-    for n in _CRIT:
+    for i, n in enumerate(_CRIT):
+        # open where the profile says so, where the united interval is unbounded, or where its end lies on the
+        # search box (a bootstrap percentile made of refits that stopped at the bound is not a measured end)
+        b_lo, b_hi = inp.bounds[i]
+        tol = _AT_BOX * (b_hi - b_lo)
+        iv = ci95[n]
         lo_open = (prof is not None and prof["95"][n].open_low) or (
-            ci95[n] is not None and ci95[n][0] is None
+            iv is not None and (iv[0] is None or iv[0] <= b_lo + tol)
         )
         hi_open = (prof is not None and prof["95"][n].open_high) or (
-            ci95[n] is not None and ci95[n][1] is None
+            iv is not None and (iv[1] is None or iv[1] >= b_hi - tol)
         )
         if lo_open or hi_open:
             open_ends[n] = [bool(lo_open), bool(hi_open)]

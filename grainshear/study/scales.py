@@ -19,8 +19,10 @@ from ..errors import ParameterError
 SCALES = ("smoke", "small", "medium", "paper")
 #: the geometries, in the paper's order (Fig. 2: 3D shear, Fig. 3: 2D shear, Fig. 4: riverbed)
 GEOMETRIES = ("shear3d", "shear2d", "riverbed")
-#: bootstrap resamplings of the critical fit at each scale (fewer at the smoke scale, to keep it quick)
-BOOTSTRAP = {"smoke": 40, "small": 200, "medium": 200, "paper": 200}
+#: bootstrap resamplings of the critical fit at each scale: the fit's default for a run table at every scale,
+#: so that ``grainshear fit DIR`` gives the report's numbers (the smoke scale had 40, which saved 12 s of the
+#: demo and gave other intervals than the CLI: nu's [0.5, 4] against [0.5, 1.73] on the same 3D runs)
+BOOTSTRAP = {"smoke": 200, "small": 200, "medium": 200, "paper": 200}
 
 
 def data_dir():
