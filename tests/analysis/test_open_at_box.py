@@ -2,6 +2,9 @@
 5): the union of the profile and the bootstrap once ended at nu's box (4) with a bootstrap percentile of refits
 stopped at the bound, was called measured, and the report read "agrees" off it."""
 
+from pathlib import Path
+
+import pandas as pd
 import pytest
 
 from grainshear.analysis import agreement, fit_critical, realistic_runs
@@ -39,10 +42,6 @@ def test_the_smoke_studys_bootstrap_end_on_the_box_is_open():
     """The 3D smoke study's runs: with 40 resamplings the bootstrap's 95 % percentile of nu is the box's 4
     (refits stopped there) while the profile's is 1.73; their union ends on the box, so it is open there and
     the paper's nu (above ours) is not compared with it."""
-    from pathlib import Path  # noqa: PLC0415
-
-    import pandas as pd  # noqa: PLC0415
-
     runs = pd.read_csv(Path(__file__).parents[1] / "data" / "smoke3d_runs.csv")
     fit = fit_critical(runs, n_bootstrap=40, grid=False, collapse_check=False)
     assert fit.ci95["nu"][1] == pytest.approx(fit.bounds[1][1], abs=1e-6)
