@@ -24,9 +24,10 @@ COMPILE_NOTICE = (
 _ENGINE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "engine")
 
 
-def _cache_dirs(source: str) -> list[str]:
-    """Where numba keeps the cache of ``source``: beside it, in NUMBA_CACHE_DIR, in the user-wide cache."""
-    folder = os.path.dirname(os.path.abspath(source))
+def cache_dirs(folder: str) -> list[str]:
+    """Where numba keeps the cache of the sources in ``folder``: beside them, in NUMBA_CACHE_DIR, in the
+    user-wide cache (the order numba's cache locators try)."""
+    folder = os.path.abspath(folder)
     sub = "_".join([os.path.basename(folder), hashlib.sha1(folder.encode()).hexdigest()])
     dirs = [os.path.join(folder, "__pycache__")]
     if os.environ.get("NUMBA_CACHE_DIR"):
@@ -55,7 +56,7 @@ def engine_is_compiled() -> bool:
         except OSError:
             return False
         found = False
-        for folder in _cache_dirs(source):
+        for folder in cache_dirs(os.path.dirname(source)):
             for index in glob.glob(os.path.join(glob.escape(folder), f"{module}.*-*.{tag}.nbi")):
                 try:
                     found = found or os.stat(index).st_mtime >= stamp
@@ -72,4 +73,4 @@ def compile_notice() -> str | None:
     return None if engine_is_compiled() else COMPILE_NOTICE
 
 
-__all__ = ["COMPILE_NOTICE", "KEY_MODULES", "compile_notice", "engine_is_compiled"]
+__all__ = ["COMPILE_NOTICE", "KEY_MODULES", "cache_dirs", "compile_notice", "engine_is_compiled"]

@@ -1,5 +1,6 @@
 """Every numba kernel of grainshear, one home per piece of physics, composed into the drivers.
 
+- :mod:`.cache`: numba's cache kept consistent with these sources (emptied when any of them changed);
 - :mod:`.codes`: status codes and the Verlet list's dtypes;
 - :mod:`.containers`: the named containers (namedtuples) the kernels take, and why namedtuples;
 - :mod:`.contact`: the contact law: normal (two laws), the flat floor's normal force, the riverbed's body
@@ -17,7 +18,11 @@ Pure functions over plain float64 arrays, serial and bit-reproducible. Units are
 for shear, D = m = g' = 1 for the riverbed).
 """
 
-from .codes import (
+from .cache import drop_stale_cache
+
+drop_stale_cache()  # before any kernel is loaded from numba's cache (see .cache: numba tracks one file each)
+
+from .codes import (  # noqa: E402
     ERR_ABOVE_PLATE,
     ERR_BELOW_FLOOR,
     ERR_NONFINITE,
@@ -28,10 +33,10 @@ from .codes import (
     RAN_OUT,
     STRAIN_CAP,
 )
-from .contact import pair_energy_kernel, pair_force_kernel
-from .containers import Bounds, Drive, FireRule, FireSaved, Grains, Model, Spin, Tangential, Verlet
-from .frictionless import forces_kernel, run_kernel
-from .neighbours import (
+from .contact import pair_energy_kernel, pair_force_kernel  # noqa: E402
+from .containers import Bounds, Drive, FireRule, FireSaved, Grains, Model, Spin, Tangential, Verlet  # noqa: E402
+from .frictionless import forces_kernel, run_kernel  # noqa: E402
+from .neighbours import (  # noqa: E402
     brute_force_pairs_kernel,
     build_list_kernel,
     pair_geometry_kernel,
