@@ -15,6 +15,7 @@ wrong result: numba recompiles a kernel whose cache file has gone.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import hashlib
 import os
@@ -49,10 +50,8 @@ def drop_stale_cache(folder: str = _HERE) -> bool:
     ]
     dropped = False
     dirs = cache_dirs(folder)
-    try:  # where numba will write first: so that the cache it makes there starts with its stamp
+    with contextlib.suppress(OSError):  # where numba writes first: the cache it makes there has its stamp
         os.makedirs(dirs[0], exist_ok=True)
-    except OSError:
-        pass
     for d in dirs:
         if not os.path.isdir(d):
             continue
