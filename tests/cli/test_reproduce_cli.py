@@ -12,7 +12,7 @@ from PIL import Image
 
 from grainshear.cli import main
 from grainshear.study import GEOMETRIES, paper_values
-from grainshear.study.scales import SCALES
+from grainshear.study.scales import SCALES, load_study
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -111,15 +111,16 @@ def test_help_names_the_scales(capsys):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_bundles_and_checkpoints_reach_the_sweeps(tmp_path, capsys):
-    # the riverbed's smoke study (144 short runs) in bundles of about 5 core-seconds, with checkpoints every 0.01 s (written, then removed)
+    # the riverbed's smoke study (short runs) in bundles of about 5 core-seconds, with checkpoints every 0.01 s (written, then removed)
+    n = load_study("smoke", "riverbed").n_runs
     out = tmp_path / "out"
     argv = ["reproduce", "--scale", "smoke", "--geometry", "riverbed", "--out", str(out), "--workers", "1"]
     rc = main([*argv, "--bundle-seconds", "5", "--checkpoint-every", "0.01"])
     err = capsys.readouterr().err
     assert rc == 0, err
-    bundles = re.search(r"sweep riverbed: 144 done .* 144 run now in (\d+) bundles", err)
+    bundles = re.search(rf"sweep riverbed: {n} done .* {n} run now in (\d+) bundles", err)
     assert bundles, err
-    assert 1 <= int(bundles.group(1)) < 144  # many runs a task
+    assert 1 <= int(bundles.group(1)) < n  # many runs a task
     md = (out / "report" / "report.md").read_text()
     command = next(line for line in md.splitlines() if "grainshear reproduce" in line)
     assert (

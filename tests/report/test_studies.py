@@ -70,7 +70,7 @@ def test_scales_grow(geometry):
 def test_smoke_is_small_enough_for_ci():
     # make demo's budget (about 6 minutes of sweeps on 2 cores) holds for these sizes: engine costs per run of
     # ~0.05-0.7 s; every point has the 8 runs it needs to enter the fit
-    assert sum(load_study("smoke", g).n_runs for g in GEOMETRIES) <= 820
+    assert sum(load_study("smoke", g).n_runs for g in GEOMETRIES) <= 780
     assert min(load_study("smoke", g).runs for g in GEOMETRIES) >= DEFAULT_MIN_RUNS
     assert max(load_study("smoke", "shear2d").L) <= 8 and max(load_study("smoke", "shear3d").L) <= 4
     assert max(load_study("smoke", "riverbed").L) <= 10
