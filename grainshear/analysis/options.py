@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ParameterError
 from .correction import check_omega
 from .grid import check_grid_shape
-from .selection import DEFAULT_CENSORED_SHARE, DEFAULT_KS_ALPHA, DEFAULT_MIN_RUNS
+from .selection import DEFAULT_CENSORED_SHARE, DEFAULT_KS_ALPHA, DEFAULT_MIN_RUNS, check_min_runs
 from .window_fit import DEFAULT_X_MAX, check_window_args
 
 __all__ = ["CORRECTION_MODES", "EXTENDED_X_MAX", "FitOptions"]
@@ -154,11 +154,7 @@ class FitOptions:
             raise ParameterError(
                 f"correction must be one of {', '.join(CORRECTION_MODES)} (got {self.correction!r})"
             )
-        if self.min_runs is not None:
-            m = self.min_runs
-            if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
-                raise ParameterError(f"min_runs must be an integer >= 1 or None (got {m!r})")
-            put(self, "min_runs", int(m))
+        put(self, "min_runs", check_min_runs(self.min_runs))
         for name in ("ks_alpha", "censored_share"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and 0 < v <= 1):

@@ -41,7 +41,13 @@ import pandas as pd
 from ..errors import ParameterError
 from .censored import exponential_fit
 
-__all__ = ["DEFAULT_CENSORED_SHARE", "DEFAULT_KS_ALPHA", "DEFAULT_MIN_RUNS", "select_points"]
+__all__ = [
+    "DEFAULT_CENSORED_SHARE",
+    "DEFAULT_KS_ALPHA",
+    "DEFAULT_MIN_RUNS",
+    "check_min_runs",
+    "select_points",
+]
 
 #: fewest runs a point needs to enter the fit (see the module's text: the weight of a point estimated from
 #: fewer runs scatters too much, and 8 is the fewest at which the fit's coverage was measured)
@@ -91,9 +97,17 @@ def _leans_on_the_model(t: np.ndarray, c: np.ndarray) -> bool:
     return (n - d) / n > 1.0 / np.sqrt(d)
 
 
-def _check(ks_alpha, censored_share, min_runs=None) -> None:
-    if min_runs is not None and (isinstance(min_runs, bool) or int(min_runs) != min_runs or min_runs < 1):
+def check_min_runs(min_runs) -> int | None:
+    """``min_runs`` as an int >= 1 (or None); a ParameterError names it otherwise (bool, float, str refused)."""
+    if min_runs is None:
+        return None
+    if isinstance(min_runs, bool) or not isinstance(min_runs, (int, np.integer)) or min_runs < 1:
         raise ParameterError(f"min_runs must be an integer >= 1 or None (got {min_runs!r})")
+    return int(min_runs)
+
+
+def _check(ks_alpha, censored_share, min_runs=None) -> None:
+    check_min_runs(min_runs)
     if ks_alpha is not None and not (0.0 < float(ks_alpha) < 1.0):
         raise ParameterError(f"ks_alpha must be in (0, 1) or None (got {ks_alpha})")
     if censored_share is not None and not (0.0 < float(censored_share) <= 1.0):
